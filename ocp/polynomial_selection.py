@@ -146,9 +146,7 @@ class ForwardSelector:
             coef[:m] = solve_triangular(r, self._qy[:m], lower=False)
         return cols, coef
 
-    def best_candidate(
-        self, allowed: np.ndarray, sigma_floor: float
-    ) -> tuple[int, float, float]:
+    def best_candidate(self, allowed: np.ndarray, sigma_floor: float) -> tuple[int, float, float]:
         """(column, its AICc, current AICc); column -1 when no candidate is left."""
         current = aicc(self.k, self.n, math.sqrt(self.rss / self.n), sigma_floor)
         rss = self.candidate_rss(allowed)

@@ -46,7 +46,9 @@ OutOfRange = Literal["error", "warn", "ignore"]
 def _finite_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
     """Float array of the given shape (None = any size) with finite entries, else ValueError."""
     arr = np.asarray(value, dtype=float)
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
+    if arr.ndim != len(shape) or any(
+        s is not None and a != s for a, s in zip(arr.shape, shape, strict=True)
+    ):
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -225,7 +227,10 @@ class _Targets:
 
 
 def _normalise_targets(
-    q: np.ndarray, length: np.ndarray, moment_arms: np.ndarray, q_min: np.ndarray,
+    q: np.ndarray,
+    length: np.ndarray,
+    moment_arms: np.ndarray,
+    q_min: np.ndarray,
     q_max: np.ndarray,
 ) -> _Targets:
     x = normalise_postures(q, q_min, q_max)
@@ -246,8 +251,11 @@ def _normalise_targets(
 
 
 def _apply_constraint(
-    sel_l: ForwardSelector, sel_m: list[ForwardSelector], terms: tuple[Term, ...],
-    index: dict[Term, int], d: int,
+    sel_l: ForwardSelector,
+    sel_m: list[ForwardSelector],
+    terms: tuple[Term, ...],
+    index: dict[Term, int],
+    d: int,
 ) -> None:
     """CP steps 1-3: L := L union integrals of M_i; M_i := dL/dx_i (structures only)."""
     s_l = {terms[j] for j in np.nonzero(sel_l.members)[0]}
@@ -304,8 +312,10 @@ def fit_muscle(
     """
     if mode not in MODES:
         raise ValueError(f"mode: unknown mode {mode!r}; allowed: {', '.join(MODES)}")
-    for nm, v in (("max_power_length", max_power_length),
-                  ("max_power_moment_arm", max_power_moment_arm)):
+    for nm, v in (
+        ("max_power_length", max_power_length),
+        ("max_power_moment_arm", max_power_moment_arm),
+    ):
         if not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{nm}: must be an integer >= 1, got {v!r}")
     q_arr = _finite_array("q", q, (None, None))
@@ -347,9 +357,9 @@ def fit_muscle(
         m_terms, m_coef = [], []
         for i in range(d):
             ts, cs = [], []
-            for t, c in zip(l_terms, l_coef):
+            for t, c in zip(l_terms, l_coef, strict=True):
                 if t[i] > 0:
-                    ts.append(t[:i] + (t[i] - 1,) + t[i + 1:])
+                    ts.append(t[:i] + (t[i] - 1,) + t[i + 1 :])
                     cs.append(c * t[i] * tg.chain[i])
             m_terms.append(ts)
             m_coef.append(np.asarray(cs, dtype=float))

@@ -1,0 +1,186 @@
+"""Inverse dynamics (``mj_inverse``) and the muscle-driven forward simulation.
+
+The forward simulation drives MuJoCo with *our* muscle model, not MuJoCo's: excitations
+go through excitation-contraction coupling (eq. 3-1) to activations, through the Hill
+model (eq. 3-2) to forces, and through ``tau = -(dL/dq)^T F`` to generalized forces
+applied via ``qfrc_applied``. MuJoCo's own actuators are disabled.
+
+What the non-controlled DOFs do is a choice (``UncontrolledMode``):
+
+- ``prescribed`` (default): they follow the desired trajectory exactly (a kinematic
+  constraint; the controlled DOFs are integrated with the partitioned equations of motion
+  ``M_cc qacc_c = f_c - M_cn qacc_n``, where f is every force but inertia).
+- ``held``: they are locked at their starting posture, in the inverse dynamics and the
+  forward simulation alike (the desired trajectory of those DOFs is replaced by a constant).
+- ``free``: every DOF is integrated under muscle, passive, gravity and joint-limit forces;
+  only the cDOFs are tracked by the inverse problem.
+
+The integrator is MuJoCo's semi-implicit Euler at the model's timestep (joint damping
+implicit), with excitations held constant over each frame of the desired trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from ocp.model import MusculoskeletalModel
+from ocp.movements import Trajectory
+from ocp.muscle import generalized_force, integrate_activation, muscle_force
+from ocp.parameters import MuscleParameters
+
+UncontrolledMode = Literal["prescribed", "held", "free"]
+UNCONTROLLED_MODES = ("prescribed", "held", "free")
+
+
+def inverse_dynamics(
+    model: MusculoskeletalModel, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+) -> np.ndarray:
+    """Generalized forces (T, n_dofs) that realise q, qdot, qddot (``qfrc_inverse``).
+
+    Gravity, Coriolis, joint damping and armature are included; MuJoCo's actuators are not.
+    """
+    m = model.mj_model
+    d = mujoco.MjData(m)
+    q, qdot, qddot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qdot, qddot))
+    tau = np.empty_like(q)
+    for k in range(q.shape[0]):
+        d.qpos[:], d.qvel[:], d.qacc[:] = q[k], qdot[k], qddot[k]
+        mujoco.mj_inverse(m, d)
+        tau[k] = d.qfrc_inverse
+    return tau
+
+
+def hold_uncontrolled(model: MusculoskeletalModel, trajectory: Trajectory) -> Trajectory:
+    """The trajectory with every non-controlled DOF locked at its first value (mode ``held``)."""
+    free = np.setdiff1d(np.arange(model.n_dofs), model.controlled_index)
+    q, qdot, qddot = trajectory.q.copy(), trajectory.qdot.copy(), trajectory.qddot.copy()
+    q[:, free] = q[0, free]
+    qdot[:, free] = 0.0
+    qddot[:, free] = 0.0
+    moving = tuple(d for d in trajectory.moving_dofs if d in model.controlled_dofs)
+    return Trajectory(trajectory.name, trajectory.time, q, qdot, qddot, moving)
+
+
+@dataclass
+class SimulationResult:
+    """Forward-simulated states at the frames of the desired trajectory."""
+
+    time: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    activation: np.ndarray
+    unstable: bool = False
+
+
+class MuscleDrivenSimulator:
+    """Forward simulation of excitations through ECC -> Hill -> tau -> MuJoCo."""
+
+    def __init__(
+        self,
+        model: MusculoskeletalModel,
+        params: MuscleParameters,
+        uncontrolled: UncontrolledMode = "prescribed",
+    ) -> None:
+        if uncontrolled not in UNCONTROLLED_MODES:
+            raise ValueError(
+                f"uncontrolled: {uncontrolled!r}; allowed: {', '.join(UNCONTROLLED_MODES)}"
+            )
+        self.model, self.params, self.uncontrolled = model, params, uncontrolled
+        m = model.mj_model
+        self._m = m
+        self._d = mujoco.MjData(m)
+        self._controlled = model.controlled_index
+        self._others = np.setdiff1d(np.arange(model.n_dofs), self._controlled)
+        self._dense_moment = np.zeros((m.nu, m.nv))
+        self._full_mass = np.zeros((m.nv, m.nv))
+
+    def _muscle_torque(self, activation: np.ndarray) -> np.ndarray:
+        d, m = self._d, self._m
+        mujoco.mju_sparse2dense(
+            self._dense_moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind
+        )
+        force = muscle_force(activation, d.actuator_length, d.actuator_velocity, self.params)
+        return generalized_force(self._dense_moment, force)
+
+    def simulate(
+        self,
+        excitation: np.ndarray,
+        desired: Trajectory,
+        initial_activation: np.ndarray,
+    ) -> SimulationResult:
+        """Simulate ``excitation`` (T, n_muscles), held constant over each frame.
+
+        Starts at the desired state of frame 0. Non-controlled DOFs follow ``self.uncontrolled``
+        (``held`` expects ``desired`` to come from ``hold_uncontrolled``).
+        """
+        m, d = self._m, self._d
+        dt = m.opt.timestep
+        frame_dt = desired.frame_dt
+        substeps = int(round(frame_dt / dt))
+        if abs(substeps * dt - frame_dt) > 1e-9:
+            raise ValueError(f"frame_dt {frame_dt} is not a multiple of the model timestep {dt}")
+        n_frames = desired.q.shape[0]
+        saved_flags = m.opt.disableflags
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        try:
+            mujoco.mj_resetData(m, d)
+            d.qpos[:], d.qvel[:] = desired.q[0], desired.qdot[0]
+            a = np.asarray(initial_activation, dtype=float).copy()
+            q_out = np.empty((n_frames, m.nv))
+            qdot_out = np.empty((n_frames, m.nv))
+            a_out = np.empty((n_frames, m.nu))
+            unstable = False
+            for k in range(n_frames):
+                q_out[k], qdot_out[k], a_out[k] = d.qpos, d.qvel, a
+                if k == n_frames - 1:
+                    break
+                for s in range(substeps):
+                    r = (s + 1) / substeps
+                    self._step(a, desired, k, r, dt)
+                    a = integrate_activation(a, excitation[k], dt)
+                if not np.all(np.isfinite(d.qpos)) or np.any(np.abs(d.qvel) > 1e3):
+                    unstable = True
+                    q_out[k + 1 :], qdot_out[k + 1 :], a_out[k + 1 :] = np.nan, np.nan, np.nan
+                    break
+        finally:
+            m.opt.disableflags = saved_flags
+        return SimulationResult(desired.time, q_out, qdot_out, a_out, unstable)
+
+    def _step(self, activation: np.ndarray, desired: Trajectory, k: int, r: float, dt: float):
+        """One model timestep from frame k towards k+1 (ending at fraction r of the frame)."""
+        m, d = self._m, self._d
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        d.qfrc_applied[:] = self._muscle_torque(activation)
+        mujoco.mj_fwdActuation(m, d)
+        mujoco.mj_fwdAcceleration(m, d)
+        mujoco.mj_fwdConstraint(m, d)
+        if self.uncontrolled == "free" or self._others.size == 0:
+            mujoco.mj_Euler(m, d)
+            return
+        # Partitioned dynamics: the other DOFs follow the desired trajectory exactly.
+        c, o = self._controlled, self._others
+        mujoco.mj_fullM(m, d, self._full_mass)
+        mass = self._full_mass + dt * np.diag(m.dof_damping)  # implicit damping, as mj_Euler
+        force = d.qfrc_smooth + d.qfrc_constraint
+        qacc_o = (1 - r) * desired.qddot[k, o] + r * desired.qddot[k + 1, o]
+        qacc_c = np.linalg.solve(mass[np.ix_(c, c)], force[c] - mass[np.ix_(c, o)] @ qacc_o)
+        d.qvel[c] += dt * qacc_c
+        d.qpos[c] += dt * d.qvel[c]
+        d.qpos[o], d.qvel[o] = _hermite(desired, k, r, o)
+
+
+def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
+    """Cubic Hermite interpolation of q and qdot between frames k and k+1 at fraction r."""
+    h = desired.frame_dt
+    q0, q1 = desired.q[k, dofs], desired.q[k + 1, dofs]
+    v0, v1 = desired.qdot[k, dofs], desired.qdot[k + 1, dofs]
+    h00, h10, h01, h11 = 2 * r**3 - 3 * r**2 + 1, r**3 - 2 * r**2 + r, -2 * r**3 + 3 * r**2, r**3 - r**2
+    q = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+    d00, d10, d01, d11 = 6 * r**2 - 6 * r, 3 * r**2 - 4 * r + 1, -6 * r**2 + 6 * r, 3 * r**2 - 2 * r
+    qdot = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
+    return q, qdot

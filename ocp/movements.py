@@ -1,0 +1,141 @@
+"""Desired movements built from a readable spec (``data/movements.yaml``, seed Table 3-1).
+
+Every segment is a minimum-jerk profile s(r) = 10 r^3 - 15 r^4 + 6 r^5, r = t/T, so the
+velocity is bell-shaped and positions, velocities and accelerations are analytic and
+mutually consistent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel
+
+MOVEMENTS_FILE = DATA_DIR / "movements.yaml"
+ROM_MARGIN = 0.05  # 90% of ROM: 5% in from each end
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A desired trajectory sampled at ``rate_hz``: q, qdot, qddot of shape (T, n_dofs)."""
+
+    name: str
+    time: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    moving_dofs: tuple[str, ...]
+
+    @property
+    def frame_dt(self) -> float:
+        return float(self.time[1] - self.time[0])
+
+
+def minimum_jerk(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s, ds/dr, d2s/dr2 of the minimum-jerk blend on r in [0, 1] (clipped outside)."""
+    r = np.clip(r, 0.0, 1.0)
+    s = 10 * r**3 - 15 * r**4 + 6 * r**5
+    ds = 30 * r**2 - 60 * r**3 + 30 * r**4
+    dds = 60 * r - 180 * r**2 + 120 * r**3
+    return s, ds, dds
+
+
+def _position(model: MusculoskeletalModel, dof: int, where: Any) -> float:
+    lo, hi = model.dof_range[dof]
+    margin = ROM_MARGIN * (hi - lo)
+    if isinstance(where, (int, float)):
+        value = float(where)
+    elif where == "low":
+        value = lo + margin
+    elif where == "high":
+        value = hi - margin
+    elif where == "neutral":
+        value = float(model.neutral_posture[dof])
+    else:
+        raise ModelError(
+            f"movement position: {where!r} for DOF {model.dof_names[dof]!r}; "
+            "allowed: low, high, neutral or a number"
+        )
+    if not lo - 1e-12 <= value <= hi + 1e-12:
+        raise ModelError(
+            f"movement position: DOF {model.dof_names[dof]!r} = {value:.4g} is outside its range "
+            f"[{lo:.4g}, {hi:.4g}]"
+        )
+    return value
+
+
+def _segments(pattern: str, duration: float, mid_hold: float, end_hold: float):
+    """(start time, length, from-keyframe, to-keyframe) of each moving segment."""
+    if pattern == "out_and_back":
+        half = duration / 2
+        return [(end_hold, half, "from", "to"), (end_hold + half, half, "to", "from")], (
+            2 * end_hold + duration
+        )
+    if pattern == "two_sided":
+        seg = (duration - mid_hold) / 4
+        t0 = end_hold
+        return [
+            (t0, seg, "rest", "to"),
+            (t0 + seg, seg, "to", "rest"),
+            (t0 + 2 * seg + mid_hold, seg, "rest", "from"),
+            (t0 + 3 * seg + mid_hold, seg, "from", "rest"),
+        ], 2 * end_hold + duration
+    raise ModelError(f"movement pattern: {pattern!r}; allowed: out_and_back, two_sided")
+
+
+def movement_names(path: Path = MOVEMENTS_FILE) -> list[str]:
+    return list(yaml.safe_load(path.read_text())["movements"])
+
+
+def build_movement(
+    model: MusculoskeletalModel,
+    movement: str,
+    variant: str = "neutral",
+    rate_hz: float | None = None,
+    path: Path = MOVEMENTS_FILE,
+) -> Trajectory:
+    """Sample a library movement on ``model`` (for example ``"grasp"``, variant ``"neutral"``)."""
+    library = yaml.safe_load(path.read_text())
+    movements, variants = library["movements"], library["variants"]
+    if movement not in movements:
+        raise ModelError(f"movement: unknown movement {movement!r}; allowed: {', '.join(movements)}")
+    if variant not in variants:
+        raise ModelError(f"variant: unknown variant {variant!r}; allowed: {', '.join(variants)}")
+    spec = dict(movements[movement])
+    moving = dict(movements[spec["like"]]["moving"]) if "like" in spec else {}
+    moving.update(spec.get("moving", {}))
+    hold = dict(variants[variant])
+    hold.update(spec.get("hold", {}))
+    rate = float(rate_hz or library["defaults"]["rate_hz"])
+    end_hold = float(spec.get("end_hold_s", library["defaults"]["end_hold_s"]))
+    segments, total = _segments(
+        spec["pattern"], float(spec["duration_s"]), float(spec.get("mid_hold_s", 0.0)), end_hold
+    )
+    n_frames = int(round(total * rate)) + 1
+    time = np.arange(n_frames) / rate
+    rest = model.neutral_posture.copy()
+    for name, where in hold.items():
+        j = int(model.dof_index([name])[0])
+        rest[j] = _position(model, j, where)
+    q = np.tile(rest, (n_frames, 1))
+    qdot = np.zeros_like(q)
+    qddot = np.zeros_like(q)
+    for name, (start, end) in moving.items():
+        j = int(model.dof_index([name])[0])
+        keyframes = {"from": _position(model, j, start), "to": _position(model, j, end)}
+        keyframes["rest"] = rest[j] if spec["pattern"] == "two_sided" else keyframes["from"]
+        q[:, j] = keyframes["rest"] if spec["pattern"] == "two_sided" else keyframes["from"]
+        for t0, length, a, b in segments:
+            inside = time >= t0 - 1e-12
+            s, ds, dds = minimum_jerk((time - t0) / length)
+            delta = keyframes[b] - keyframes[a]
+            q[inside, j] = keyframes[a] + delta * s[inside]
+            active = inside & (time <= t0 + length + 1e-12)
+            qdot[active, j] = delta * ds[active] / length
+            qddot[active, j] = delta * dds[active] / length**2
+    return Trajectory(f"{movement}/{variant}", time, q, qdot, qddot, tuple(moving))

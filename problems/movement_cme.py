@@ -1,0 +1,97 @@
+"""The dynamic CME problem over a whole movement, declared without a solution method.
+
+It holds what is to be achieved: the desired trajectory, the inverse-dynamics torques at
+the cDOFs, the stiffness level and the block weights. Solvers consume it: the seed's
+sequential method (``solvers/sequential.py``) today, a CasADi transcription later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ocp.dynamics import UNCONTROLLED_MODES, UncontrolledMode, hold_uncontrolled, inverse_dynamics
+from ocp.kinematics import ExactKinematics, KinematicsProvider
+from ocp.model import MusculoskeletalModel
+from ocp.movements import Trajectory
+from ocp.parameters import MuscleParameters, k_star
+from problems.static_cme import CMEWeights, max_static_torque
+
+
+def stiffness_label(level: float | None) -> str:
+    """Stiffness as written in tables: the multiple of K*, or "any" for no stiffness rows."""
+    return "any" if level is None else f"{level:g}"
+
+
+@dataclass
+class MovementCMEProblem:
+    """Computed muscle excitations that reproduce ``desired`` at the cDOFs.
+
+    Attributes:
+        stiffness: desired stiffness as a multiple of K* (None: no stiffness rows, "any").
+        tau_inverse: (T, n_cdofs) inverse-dynamics torques at the cDOFs.
+        k_star_reference: (n_cdofs,) the 1 x K* values (Table 3-2).
+        max_static_torque: (n_cdofs,) normalization of torque rows and torque errors.
+    """
+
+    model: MusculoskeletalModel
+    params: MuscleParameters
+    kinematics: KinematicsProvider
+    desired: Trajectory
+    uncontrolled: UncontrolledMode
+    stiffness: float | None
+    tau_inverse: np.ndarray
+    k_star_reference: np.ndarray
+    max_static_torque: np.ndarray
+    weights: CMEWeights
+
+    @classmethod
+    def declare(
+        cls,
+        model: MusculoskeletalModel,
+        params: MuscleParameters,
+        desired: Trajectory,
+        stiffness: float | None,
+        weights: CMEWeights = CMEWeights(),
+        uncontrolled: UncontrolledMode = "prescribed",
+        kinematics: KinematicsProvider | None = None,
+    ) -> MovementCMEProblem:
+        """Check the inputs, run inverse dynamics and return the declared problem."""
+        if uncontrolled not in UNCONTROLLED_MODES:
+            raise ValueError(
+                f"uncontrolled: {uncontrolled!r}; allowed: {', '.join(UNCONTROLLED_MODES)}"
+            )
+        if stiffness is not None and not (np.isfinite(stiffness) and stiffness >= 0):
+            raise ValueError(f"stiffness: {stiffness!r}; allowed: 'any' or a multiple of K* >= 0")
+        if uncontrolled == "held":
+            desired = hold_uncontrolled(model, desired)
+        for name in ("q", "qdot", "qddot"):
+            if not np.all(np.isfinite(getattr(desired, name))):
+                raise ValueError(f"desired.{name}: contains NaN or inf")
+        model.check_posture(desired.q, field_name="desired.q")
+        kinematics = kinematics or ExactKinematics(model)
+        c = model.controlled_index
+        tau = inverse_dynamics(model, desired.q, desired.qdot, desired.qddot)[:, c]
+        _, moment_neutral = kinematics.evaluate(model.neutral_posture[None])
+        return cls(
+            model=model,
+            params=params,
+            kinematics=kinematics,
+            desired=desired,
+            uncontrolled=uncontrolled,
+            stiffness=stiffness,
+            tau_inverse=tau,
+            k_star_reference=k_star(model),
+            max_static_torque=max_static_torque(params, moment_neutral[0], c),
+            weights=weights,
+        )
+
+    @property
+    def label(self) -> str:
+        return stiffness_label(self.stiffness)
+
+    @property
+    def k_star_target(self) -> np.ndarray:
+        """Desired stiffness per cDOF (zeros for "any", where it only serves measurement)."""
+        return self.k_star_reference * (0.0 if self.stiffness is None else self.stiffness)
