@@ -141,7 +141,9 @@ def _inputs(u: float | tuple[float, float]) -> tuple[float, float]:
     return uu[0], uu[1]
 
 
-def system_matrices(params: Params, u: float | tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+def system_matrices(
+    params: Params, u: float | tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
     """A = Gl + G (4x4) and B = U0 + Gu*u (4,) of eq. 4-1/4-2/4-8, rows LF, LE, RF, RE."""
     left, right = _sides(params)
     ul, ur = _inputs(u)
@@ -200,6 +202,25 @@ def _cs(p: float, t: float) -> tuple[float, float]:
     return 1.0, t
 
 
+def _exp(x: float) -> float:
+    """exp that saturates at e^700 instead of raising OverflowError."""
+    return math.exp(min(x, 700.0))
+
+
+def _ecs(s: float, p: float, t: float) -> tuple[float, float]:
+    """(e^{st} C, e^{st} S) without overflow of cosh/sinh separately from e^{st}."""
+    if p > 0.0:
+        q = math.sqrt(p)
+        if q * t < 1.0:
+            e = _exp(s * t)
+            return e * math.cosh(q * t), e * math.sinh(q * t) / q
+        e1, e2 = _exp((s + q) * t), _exp((s - q) * t)
+        return 0.5 * (e1 + e2), (e1 - e2) / (2.0 * q)
+    e = _exp(s * t)
+    c, sh = _cs(p, t)
+    return e * c, e * sh
+
+
 def _sp(a: np.ndarray) -> tuple[float, float]:
     """s = (a11 + a22)/2 and p = q^2 = ((a11 - a22)/2)^2 + a12 a21 (SPEC 3)."""
     s = 0.5 * (a[0, 0] + a[1, 1])
@@ -225,7 +246,7 @@ def is_singular(a: np.ndarray) -> bool:
 def _psi(s: float, p: float, t: float) -> tuple[float, float]:
     """psi0, psi1 with int_0^t e^{A tau} d tau = psi0 I + psi1 (A - sI), for det A = 0."""
     if abs(s) * t < 1e-6:  # nilpotent limit with a first-order correction
-        return t + s * t * t, 0.5 * t * t + (2.0 * s) * t**3 / 6.0
+        return t + 0.5 * s * t * t, 0.5 * t * t + s * t**3 / 3.0
     e = math.expm1(2.0 * s * t) / (2.0 * s)
     return 0.5 * (e + t), (e - t) / (2.0 * s)
 
@@ -267,8 +288,8 @@ class EventEquation:
         """Sign-equivalent to x_k(t) - 1 (eq. 4-11 times e^{st} when A is regular)."""
         if self.singular:
             return float(propagate2(self.a, self.b, self.x0, t)[self.k]) - 1.0
-        c, sh = _cs(self.p, t)
-        return math.exp(self.s * t) * (self.z1 * c + self.z2 * sh) - self.z3
+        ec, es = _ecs(self.s, self.p, t)
+        return self.z1 * ec + self.z2 * es - self.z3
 
     def critical_times(self, horizon: float) -> list[float]:
         """Times in (0, horizon) where dx_k/dt = 0: x_k is monotone between them."""
@@ -651,7 +672,7 @@ def step_cycle(
     for h in state.indices:
         started[h] = 0.0
     first = [math.nan] * 4
-    phases: list[list[tuple[float, float]]] = [[] for _ in range(4)]  # (start, duration)
+    phases: list[list[tuple[float, float]]] = [[] for _ in range(4)]  # (start, end)
     segments: list[tuple[float, float, bool]] = []
     t_prev, n_events, t_final = 0.0, 0, 0.0
     status = "incomplete"
@@ -671,8 +692,8 @@ def step_cycle(
             dur = t - started[h]
             if math.isnan(first[h]):
                 first[h] = dur
-            if started[h] > 0.0 or (started[h] == 0.0 and h not in state.indices):
-                phases[h].append((started[h], dur))
+            if started[h] > 0.0:  # complete phase, begun at a reset during the run
+                phases[h].append((started[h], t))
             started[h] = math.nan
             started[ANTAGONIST[h]] = t
         if status == "incomplete" and not any(math.isnan(d) for d in first):
@@ -716,9 +737,126 @@ def _last_cycles(
     A cycle is a complete flexor phase followed directly by a complete extensor phase.
     """
     out = []
-    stance = {round(s, 12): d for s, d in phases[e]}
-    for s, d in phases[f]:
-        st = stance.get(round(s + d, 12))
-        if st is not None:
-            out.append((s, d, st))
+    stance = {start: end for start, end in phases[e]}
+    for start, end in phases[f]:
+        if end in stance:
+            out.append((start, end - start, stance[end] - end))
     return out[-2:]
+
+
+# ------------------------------------------------------------------ periodic walking cycle
+
+WALKING_SEQUENCE = ("LF", "RE", "RF", "LE")
+
+
+@dataclass(frozen=True)
+class PeriodicCycle:
+    """The periodic walking orbit: a fixed point of the Poincare map at LF activation.
+
+    Section: LF has just become active (value 0) while RE is active at value y. One cycle
+    of the walking mode sequence LF, RE, RF, LE maps y to P(y); the orbit is y* = P(y*).
+    ``multiplier`` = P'(y*) (|.| < 1: the orbit attracts transients, ``stable``).
+    ``flexor_overlap`` is 0 on this sequence by construction. ``status``: ``"ok"`` or
+    ``"no_walking_cycle"`` (no fixed point on the walking sequence; durations are nan).
+    """
+
+    left: LimbCycle
+    right: LimbCycle
+    y: float
+    multiplier: float
+    status: str
+
+    @property
+    def stable(self) -> bool:
+        return abs(self.multiplier) < 1.0
+
+
+def _poincare(
+    params: Params, u: float | tuple[float, float], y: float, method: str, order: int,
+    dt: float, max_time: float,
+) -> tuple[float, tuple[float, float, float, float]] | None:
+    """P(y) and (LF reset, RE reset, RF reset, LE reset) times; None off the sequence."""
+    state = CPGState((0.0, 0.0, 0.0, y), ("LF", "RE"))
+    times: list[float] = []
+    for t, fired, pair, x in _event_stream(params, u, max_time, method, order, dt, state):
+        if len(fired) != 1:
+            return None
+        name = HALF_CENTERS[fired[0]]
+        if name != WALKING_SEQUENCE[len(times)]:
+            return None
+        times.append(t)
+        if len(times) == 4:
+            return float(x[pair[1]]), (times[0], times[1], times[2], times[3])
+    return None
+
+
+def periodic_cycle(
+    params: Params,
+    u: float | tuple[float, float] = 1.0,
+    method: str = "analytic",
+    order: int = 9,
+    dt: float = 1e-3,
+    y_guess: float | None = None,
+    max_time: float = 30.0,
+) -> PeriodicCycle:
+    """Steady walking cycle as the fixed point y* = P(y*) of the Poincare map (Brent).
+
+    Swing/stance of the left limb are the LF and LE phases of the cycle from y*; the
+    right limb's swing is the RF phase and its stance is the period minus that swing.
+    """
+    _check_method(method, order, dt, "hermite")
+    y_hi = 1.0 - 1e-12
+
+    def g(y: float) -> float:
+        r = _poincare(params, u, y, method, order, dt, max_time)
+        return math.nan if r is None else r[0] - y
+
+    fail = PeriodicCycle(LimbCycle(), LimbCycle(), math.nan, math.nan, "no_walking_cycle")
+    y0 = (_sides(params)[1].x0e if y_guess is None else y_guess)
+    y0 = min(max(y0, 0.0), 0.999)
+    # secant from the guess; fall back to a bracket scan plus Brent
+    ys = [y0, min(0.999, y0 + 1e-3)]
+    gs = [g(ys[0]), g(ys[1])]
+    y_star = math.nan
+    for _ in range(30):
+        if not all(math.isfinite(v) for v in gs[-2:]) or gs[-1] == gs[-2]:
+            break
+        y_new = ys[-1] - gs[-1] * (ys[-1] - ys[-2]) / (gs[-1] - gs[-2])
+        if not 0.0 <= y_new < y_hi:
+            break
+        ys.append(y_new)
+        gs.append(g(y_new))
+        if abs(ys[-1] - ys[-2]) < 1e-13 or gs[-1] == 0.0:
+            y_star = y_new
+            break
+    if not math.isfinite(y_star):
+        grid = np.linspace(0.0, 0.999, 21)
+        vals = [g(float(v)) for v in grid]
+        roots = []
+        for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True):
+            if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0.0:
+                roots.append(brentq(g, a, b, xtol=1e-14) if fa != 0.0 else float(a))
+        if not roots:
+            return fail
+        slopes = [_slope(g, r) + 1.0 for r in roots]
+        stable = [r for r, m in zip(roots, slopes, strict=True) if abs(m) < 1.0]
+        y_star = (stable or roots)[0]
+    r = _poincare(params, u, y_star, method, order, dt, max_time)
+    if r is None:
+        return fail
+    _, (t_lf, t_re, t_rf, t_le) = r
+    period = t_le
+    swing_r = t_rf - t_re
+    return PeriodicCycle(
+        left=LimbCycle(t_lf, t_le - t_lf),
+        right=LimbCycle(swing_r, period - swing_r),
+        y=float(y_star),
+        multiplier=_slope(g, y_star) + 1.0,
+        status="ok",
+    )
+
+
+def _slope(g, y: float, h: float = 1e-6) -> float:  # type: ignore[no-untyped-def]
+    """Central difference of g at y (one-sided near the ends of [0, 1))."""
+    lo, hi = max(0.0, y - h), min(1.0 - 1e-9, y + h)
+    return (g(hi) - g(lo)) / (hi - lo)
