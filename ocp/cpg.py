@@ -253,16 +253,31 @@ def _psi(s: float, p: float, t: float) -> tuple[float, float]:
 
 def propagate2(a: np.ndarray, b: np.ndarray, x0: np.ndarray, t: float) -> np.ndarray:
     """x(t) of dx/dt = A x + B, x(0) = x0 (eq. 4-9); a separate branch for singular A."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
-    if not is_singular(a):
-        ainv_b = np.linalg.solve(a, b)
-        return expm2(a, t) @ (x0 + ainv_b) - ainv_b
-    s, p = _sp(a)
+    (a11, a12), (a21, a22) = np.asarray(a, dtype=float).tolist()
+    b1, b2 = np.asarray(b, dtype=float).tolist()
+    x1, x2 = np.asarray(x0, dtype=float).tolist()
+    return np.array(_propagate(a11, a12, a21, a22, b1, b2, x1, x2, t))
+
+
+def _propagate(
+    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
+    x1: float, x2: float, t: float,
+) -> tuple[float, float]:
+    """Plain-float core of :func:`propagate2`."""
+    s = 0.5 * (a11 + a22)
+    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
+    det = a11 * a22 - a12 * a21
+    if abs(det) > _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
+        c1 = (a22 * b1 - a12 * b2) / det  # A^{-1} B
+        c2 = (a11 * b2 - a21 * b1) / det
+        w1, w2 = x1 + c1, x2 + c2
+        ec, es = _ecs(s, p, t)
+        return (ec * w1 + es * ((a11 - s) * w1 + a12 * w2) - c1,
+                ec * w2 + es * (a21 * w1 + (a22 - s) * w2) - c2)
     psi0, psi1 = _psi(s, p, t)
-    v = a @ x0 + b
-    return x0 + psi0 * v + psi1 * ((a - s * np.eye(2)) @ v)
+    v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2
+    return (x1 + psi0 * v1 + psi1 * ((a11 - s) * v1 + a12 * v2),
+            x2 + psi0 * v2 + psi1 * (a21 * v1 + (a22 - s) * v2))
 
 
 @dataclass(frozen=True)
@@ -270,7 +285,8 @@ class EventEquation:
     """Eq. 4-11 for state k: z1 C(t) + z2 S(t) = z3 e^{-st}, with p = q^2.
 
     For singular A (``singular``), eq. 4-11 does not exist; x_k(t) - 1 is then evaluated
-    directly from ``propagate2``.
+    directly from the singular branch of the closed form. ``w1``, ``w2`` give
+    dx_k/dt = e^{st} [w1 C(t) + w2 S(t)].
     """
 
     z1: float
@@ -279,25 +295,21 @@ class EventEquation:
     s: float
     p: float
     singular: bool
-    a: np.ndarray = field(repr=False)
-    b: np.ndarray = field(repr=False)
-    x0: np.ndarray = field(repr=False)
+    w1: float
+    w2: float
+    system: tuple[float, ...] = field(repr=False)  # a11, a12, a21, a22, b1, b2, x1, x2
     k: int = 0
 
     def residual(self, t: float) -> float:
         """Sign-equivalent to x_k(t) - 1 (eq. 4-11 times e^{st} when A is regular)."""
         if self.singular:
-            return float(propagate2(self.a, self.b, self.x0, t)[self.k]) - 1.0
+            return _propagate(*self.system, t)[self.k] - 1.0
         ec, es = _ecs(self.s, self.p, t)
         return self.z1 * ec + self.z2 * es - self.z3
 
     def critical_times(self, horizon: float) -> list[float]:
         """Times in (0, horizon) where dx_k/dt = 0: x_k is monotone between them."""
-        s, p = self.s, self.p
-        v = self.a @ self.x0 + self.b  # dx/dt at 0; dx/dt(t) = e^{At} v
-        w1 = float(v[self.k])
-        w2 = float(((self.a - s * np.eye(2)) @ v)[self.k])
-        # dx_k/dt = e^{st} [w1 C(t) + w2 S(t)]
+        s, p, w1, w2 = self.s, self.p, self.w1, self.w2
         out: list[float] = []
         if p > 0.0:
             q = math.sqrt(p)
@@ -312,21 +324,40 @@ class EventEquation:
             out.extend((theta + n * math.pi) / w for n in range(max(0, min(n_max, 10000))))
         elif w2 != 0.0:
             out.append(-w1 / w2)
+        del s
         return sorted(t for t in out if 0.0 < t < horizon)
 
 
 def event_equation(a: np.ndarray, b: np.ndarray, x0: np.ndarray, k: int) -> EventEquation:
     """z1, z2, z3, s, q^2 of eq. 4-11 for the reduced system (eq. 4-10) and state k."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
-    s, p = _sp(a)
-    if is_singular(a):
-        return EventEquation(math.nan, math.nan, math.nan, s, p, True, a, b, x0, k)
-    ainv_b = np.linalg.solve(a, b)
-    w = x0 + ainv_b
-    z2 = float(((a - s * np.eye(2)) @ w)[k])
-    return EventEquation(float(w[k]), z2, 1.0 + float(ainv_b[k]), s, p, False, a, b, x0, k)
+    (a11, a12), (a21, a22) = np.asarray(a, dtype=float).tolist()
+    b1, b2 = np.asarray(b, dtype=float).tolist()
+    x1, x2 = np.asarray(x0, dtype=float).tolist()
+    return _event_equation(a11, a12, a21, a22, b1, b2, x1, x2, k)
+
+
+def _event_equation(
+    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
+    x1: float, x2: float, k: int,
+) -> EventEquation:
+    """Plain-float core of :func:`event_equation`."""
+    s = 0.5 * (a11 + a22)
+    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
+    det = a11 * a22 - a12 * a21
+    v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2  # dx/dt at 0
+    w = (v1, (a11 - s) * v1 + a12 * v2) if k == 0 else (v2, a21 * v1 + (a22 - s) * v2)
+    system = (a11, a12, a21, a22, b1, b2, x1, x2)
+    nan = math.nan
+    if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
+        return EventEquation(nan, nan, nan, s, p, True, w[0], w[1], system, k)
+    c1 = (a22 * b1 - a12 * b2) / det  # A^{-1} B
+    c2 = (a11 * b2 - a21 * b1) / det
+    y1, y2 = x1 + c1, x2 + c2
+    if k == 0:
+        z1, z2, z3 = y1, (a11 - s) * y1 + a12 * y2, 1.0 + c1
+    else:
+        z1, z2, z3 = y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2
+    return EventEquation(z1, z2, z3, s, p, False, w[0], w[1], system, k)
 
 
 def event_time_brent(eq: EventEquation, horizon: float) -> float:
@@ -358,11 +389,12 @@ def maclaurin_coefficients(eq: EventEquation, order: int) -> np.ndarray:
     c = np.zeros(order + 1)
     fact = [math.factorial(m) for m in range(order + 1)]
     if eq.singular:
-        c[0] = eq.x0[eq.k] - 1.0
-        v = eq.a @ eq.x0 + eq.b
+        a11, a12, a21, a22, b1, b2, x1, x2 = eq.system
+        c[0] = (x1, x2)[eq.k] - 1.0
+        v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2
         for m in range(1, order + 1):
-            c[m] = v[eq.k] / fact[m]
-            v = eq.a @ v
+            c[m] = (v1, v2)[eq.k] / fact[m]
+            v1, v2 = a11 * v1 + a12 * v2, a21 * v1 + a22 * v2
         return c
     for m in range(order + 1):
         kk, odd = divmod(m, 2)
@@ -429,13 +461,10 @@ def _check_method(method: str, order: int, dt: float, interpolation: str) -> Non
 
 
 def _rk4_segment(
-    a: np.ndarray, b: np.ndarray, y: tuple[float, float], horizon: float, dt: float,
-    interpolation: str,
+    system: tuple[float, ...], horizon: float, dt: float, interpolation: str,
 ) -> tuple[float, tuple[float, float], tuple[bool, bool]]:
     """Integrate the 2x2 system until a state reaches 1 (or horizon); plain-float RK4."""
-    a11, a12, a21, a22 = float(a[0, 0]), float(a[0, 1]), float(a[1, 0]), float(a[1, 1])
-    b1, b2 = float(b[0]), float(b[1])
-    x1, x2 = y
+    a11, a12, a21, a22, b1, b2, x1, x2 = system
     t = 0.0
     while t < horizon:
         h = min(dt, horizon - t)
@@ -512,29 +541,30 @@ def _event_stream(
     The generator returns (via StopIteration) nothing; callers stop consuming when done.
     The last item has an empty ``fired`` list and the state at ``t_end``.
     """
-    a4, b4 = system_matrices(params, u)
+    a4m, b4m = system_matrices(params, u)
+    a4, b4 = a4m.tolist(), b4m.tolist()
     state = initial or default_initial_state(params)
     x = np.array(state.x, dtype=float)
     i, j = state.indices
     t = 0.0
     while True:
         idx = [i, j]
-        a2, b2, y0 = a4[np.ix_(idx, idx)], b4[idx], x[idx]
+        sys2 = (a4[i][i], a4[i][j], a4[j][i], a4[j][j], b4[i], b4[j], float(x[i]), float(x[j]))
         horizon = t_end - t
         if method == "rk4":
-            tau, (y1, y2), fired2 = _rk4_segment(a2, b2, (y0[0], y0[1]), horizon, dt, interpolation)
-            y = np.array([y1, y2])
+            tau, y, fired2 = _rk4_segment(sys2, horizon, dt, interpolation)
         else:
             taus = []
-            for k in (0, 1):
-                eq = event_equation(a2, b2, y0, k)
+            for k in (0, 1):  # the second state only matters up to the first one's event
+                eq = _event_equation(*sys2, k)
+                h = min(horizon, taus[0] + _SIMULTANEOUS) if taus else horizon
                 if method == "analytic":
-                    taus.append(event_time_brent(eq, horizon))
+                    taus.append(event_time_brent(eq, h))
                 else:
-                    taus.append(event_time_maclaurin(eq, horizon, order))
+                    taus.append(event_time_maclaurin(eq, h, order))
             tau = min(taus)
             fired2 = (taus[0] <= tau + _SIMULTANEOUS, taus[1] <= tau + _SIMULTANEOUS)
-            y = propagate2(a2, b2, y0, tau if math.isfinite(tau) else horizon)
+            y = _propagate(*sys2, tau if math.isfinite(tau) else horizon)
         if not math.isfinite(tau):
             x[idx] = y
             yield t_end, [], (i, j), x.copy()
