@@ -111,8 +111,12 @@ class MuscleDrivenSimulator:
         excitation: np.ndarray,
         desired: Trajectory,
         initial_activation: np.ndarray,
+        bypass_ecc: bool = False,
     ) -> SimulationResult:
         """Simulate ``excitation`` (T, n_muscles), held constant over each frame.
+
+        With ``bypass_ecc`` the excitation is applied as the activation itself (no ECC
+        dynamics): a diagnostic that isolates the activation-dynamics part of a deviation.
 
         Starts at the desired state of frame 0. Non-controlled DOFs follow ``self.uncontrolled``
         (``held`` expects ``desired`` to come from ``hold_uncontrolled``).
@@ -140,8 +144,11 @@ class MuscleDrivenSimulator:
                     break
                 for s in range(substeps):
                     r = (s + 1) / substeps
+                    if bypass_ecc:
+                        a = excitation[k] + r * (excitation[k + 1] - excitation[k])
                     self._step(a, desired, k, r, dt)
-                    a = integrate_activation(a, excitation[k], dt)
+                    if not bypass_ecc:
+                        a = integrate_activation(a, excitation[k], dt)
                 if not np.all(np.isfinite(d.qpos)) or np.any(np.abs(d.qvel) > 1e3):
                     unstable = True
                     q_out[k + 1 :], qdot_out[k + 1 :], a_out[k + 1 :] = np.nan, np.nan, np.nan

@@ -45,6 +45,7 @@ class MovementCMEProblem:
     k_star_reference: np.ndarray
     max_static_torque: np.ndarray
     weights: CMEWeights
+    excluded_muscles: tuple[str, ...] = ()
 
     @classmethod
     def declare(
@@ -56,6 +57,7 @@ class MovementCMEProblem:
         weights: CMEWeights = CMEWeights(),
         uncontrolled: UncontrolledMode = "prescribed",
         kinematics: KinematicsProvider | None = None,
+        excluded_muscles: tuple[str, ...] = (),
     ) -> MovementCMEProblem:
         """Check the inputs, run inverse dynamics and return the declared problem."""
         if uncontrolled not in UNCONTROLLED_MODES:
@@ -70,6 +72,7 @@ class MovementCMEProblem:
             if not np.all(np.isfinite(getattr(desired, name))):
                 raise ValueError(f"desired.{name}: contains NaN or inf")
         model.check_posture(desired.q, field_name="desired.q")
+        model.muscle_index(excluded_muscles)  # validates the names
         kinematics = kinematics or ExactKinematics(model)
         c = model.controlled_index
         tau = inverse_dynamics(model, desired.q, desired.qdot, desired.qddot)[:, c]
@@ -85,6 +88,7 @@ class MovementCMEProblem:
             k_star_reference=k_star(model),
             max_static_torque=max_static_torque(params, moment_neutral[0], c),
             weights=weights,
+            excluded_muscles=tuple(excluded_muscles),
         )
 
     @property

@@ -155,13 +155,21 @@ class StaticCMEProblem:
             cost = cost + cp.sum_squares(
                 self.stiffness_matrix @ self.activation - self.stiffness_target
             )
-        constraints = [self.activation >= 0, self.activation <= 1]
+        self.max_activation = cp.Parameter(n_muscles, name="max_activation", nonneg=True)
+        self.max_activation.value = np.ones(n_muscles)
+        constraints = [self.activation >= 0, self.activation <= self.max_activation]
         self.problem = cp.Problem(cp.Minimize(cost), constraints)
         assert self.problem.is_dpp()
 
     @property
     def with_stiffness(self) -> bool:
         return self.stiffness_scale is not None
+
+    def exclude_muscles(self, excluded: np.ndarray) -> None:
+        """Knock muscles out (boolean mask or indices): their activation is bounded to 0."""
+        upper = np.ones(self.activation.size)
+        upper[excluded] = 0.0
+        self.max_activation.value = upper
 
     def set_rows(self, rows: StaticRows) -> None:
         """Assign one posture's rows (normalized and weighted) to the parameters."""

@@ -16,7 +16,7 @@ from solvers.result import SolveResult
 
 QP_SOLVERS = {"clarabel": cp.CLARABEL, "osqp": cp.OSQP}
 _DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
-    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polish": True},
 }
 
@@ -46,7 +46,9 @@ def solve_qp(
     n = problem.activation.size
     x = np.full(n, np.nan) if x is None else np.asarray(x, dtype=float).copy()
     stats = problem.problem.solver_stats
-    residual = float(np.max(np.maximum(0.0, np.maximum(-x, x - 1.0)))) if np.all(np.isfinite(x)) else float("nan")
+    upper = problem.max_activation.value
+    finite = np.all(np.isfinite(x))
+    residual = float(np.max(np.maximum(0.0, np.maximum(-x, x - upper)))) if finite else float("nan")
     solve_seconds = stats.solve_time if stats is not None and stats.solve_time else wall
     return SolveResult(
         x=x,

@@ -67,6 +67,8 @@ def solve_sequential(
         None if problem.stiffness is None else problem.k_star_reference,
         problem.weights,
     )
+    if problem.excluded_muscles:
+        qp.exclude_muscles(model.muscle_index(problem.excluded_muscles))
     n_frames = desired.q.shape[0]
     activation = np.empty((n_frames, model.n_muscles))
     torque_error = np.empty((n_frames, len(c)))

@@ -1,0 +1,48 @@
+"""The ``experiments`` command: ``experiments list`` and ``experiments run FILE [--out DIR]``.
+
+Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+
+from experiments.config import ConfigError
+from experiments.runner import bundled_experiments, load_config, run_experiment
+from ocp.model import ModelError
+from solvers.result import SolveError
+
+USER_ERRORS = (ConfigError, ModelError, SolveError, ValueError, OSError)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="experiments", description=__doc__)
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the bundled experiment files")
+    run = sub.add_parser("run", help="run an experiment file")
+    run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
+    run.add_argument("--out", default="results", help="parent folder of result folders")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "list":
+            for path in bundled_experiments():
+                config = load_config(path)
+                print(f"{path.name:24s} {config.kind:16s} {config.description.strip().splitlines()[0] if config.description else ''}")
+            return 0
+        folder = run_experiment(args.file, args.out, quiet=args.quiet)
+        print(f"results: {folder}")
+        return 0
+    except USER_ERRORS as exc:
+        if args.debug:
+            traceback.print_exc()
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

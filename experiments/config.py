@@ -1,0 +1,76 @@
+"""Loading and validating experiment YAML files.
+
+Every experiment kind defines a pydantic model derived from ``ExperimentConfig``
+(unknown keys are rejected). Errors come out as one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+
+class ConfigError(ValueError):
+    """A malformed or invalid experiment file; the message is one line naming the field."""
+
+
+class ExperimentConfig(BaseModel):
+    """Fields every experiment has. Kinds add their own and set ``kind`` to a Literal."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="result folder name")
+    kind: str = Field(description="experiment kind, see `experiments list`")
+    seed: int = Field(0, ge=0, description="random seed for everything stochastic")
+    description: str = ""
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Parse a YAML mapping; malformed YAML gives a one-line error with the line number."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid syntax"
+        raise ConfigError(f"{path}: malformed YAML{where}: {problem}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of fields at the top level")
+    return data
+
+
+def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: str) -> Any:
+    """Build ``config_type`` from ``data``; the first error becomes a one-line ConfigError."""
+    try:
+        return config_type.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            allowed = _allowed_fields(config_type, err["loc"][:-1])
+            close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(
+                f"{source}: unknown field {field!r}{hint} allowed: {', '.join(allowed)}"
+            ) from None
+        raise ConfigError(f"{source}: field {field!r}: {err['msg']}") from None
+
+
+def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:
+    model: Any = config_type
+    for part in loc:
+        field = getattr(model, "model_fields", {}).get(part)
+        annotation = getattr(field, "annotation", None)
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            model = annotation
+        else:
+            return []
+    return list(getattr(model, "model_fields", {}))

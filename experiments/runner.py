@@ -1,0 +1,226 @@
+"""Run one experiment file into one result folder, atomically.
+
+The folder is built as a hidden temporary sibling (``.<name>.partial-<pid>``) and renamed
+to ``<out>/<name>/`` only after the run succeeded; a failed run removes it, so no
+half-written result folder is ever left behind. Each folder holds ``config.yaml``,
+``manifest.json``, every table as Parquet and CSV, figures as PNG, and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import importlib.metadata
+import json
+import os
+import platform
+import shutil
+import subprocess
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
+from experiments.registry import kind_module
+
+BUNDLED_DIR = Path(__file__).parent
+PACKAGES = (
+    "inverse-motor-control", "numpy", "scipy", "pandas", "pyarrow", "casadi", "cvxpy",
+    "clarabel", "osqp", "mujoco", "myo-sim", "pydantic", "matplotlib",
+)
+
+
+def bundled_experiments() -> list[Path]:
+    """The experiment files shipped inside the package."""
+    return sorted(BUNDLED_DIR.glob("*.yaml"))
+
+
+def resolve_experiment(file: str) -> Path:
+    """A path, or the name of a bundled file such as ``grasp.yaml`` (or ``grasp``)."""
+    path = Path(file)
+    if path.is_file():
+        return path
+    for candidate in (BUNDLED_DIR / file, BUNDLED_DIR / f"{file}.yaml"):
+        if candidate.is_file():
+            return candidate
+    names = ", ".join(p.name for p in bundled_experiments())
+    raise ConfigError(f"{file}: no such file and no bundled experiment of that name; bundled: {names}")
+
+
+def load_config(path: Path) -> ExperimentConfig:
+    """Read and validate an experiment file against the schema of its kind."""
+    data = read_yaml(path)
+    if "kind" not in data:
+        raise ConfigError(f"{path}: missing field 'kind'")
+    module = kind_module(str(data["kind"]))
+    return validate(module.Config, data, str(path))
+
+
+def _write_atomic(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _git_revision() -> str:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        if rev.returncode != 0:
+            return "unknown (not a git checkout)"
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=5,
+        ).stdout.strip()
+        return rev.stdout.strip() + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (git not available)"
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+@dataclass
+class RunContext:
+    """What an experiment kind writes through: tables, figures, report text and stages."""
+
+    folder: Path
+    config: ExperimentConfig
+    rng: np.random.Generator
+    quiet: bool = False
+    stages: dict[str, float] = field(default_factory=dict)
+    tables: list[str] = field(default_factory=list)
+    figures: list[str] = field(default_factory=list)
+    report_parts: list[str] = field(default_factory=list)
+    summary_parts: list[str] = field(default_factory=list)
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Time a stage; its wall seconds go to the manifest."""
+        self.log(f"[{self.config.name}] {name} ...")
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
+
+    def log(self, message: str) -> None:
+        if not self.quiet:
+            print(message, flush=True)
+
+    def write_table(self, name: str, table: pd.DataFrame) -> None:
+        """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically."""
+        table = table.reset_index(drop=True)
+        _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
+        _write_atomic(self.folder / f"{name}.csv", lambda p: table.to_csv(p, index=False))
+        self.tables.append(name)
+
+    def add_figure(self, name: str, figure: Any) -> None:
+        """Save a matplotlib figure as ``<name>.png`` and close it."""
+        import matplotlib.pyplot as plt
+
+        _write_atomic(self.folder / f"{name}.png", lambda p: figure.savefig(p, dpi=110, format="png"))
+        plt.close(figure)
+        self.figures.append(name)
+
+    def report(self, markdown: str) -> None:
+        """Append a markdown section to ``report.md``."""
+        self.report_parts.append(markdown.strip())
+
+    def summary(self, text: str) -> None:
+        """Text printed on the console at the end of the run (and kept in the report)."""
+        self.summary_parts.append(text.rstrip())
+
+
+def run_experiment(file: str, out: str | Path = "results", quiet: bool = False) -> Path:
+    """Validate, run and write one experiment; return its result folder."""
+    path = resolve_experiment(file)
+    config = load_config(path)
+    module = kind_module(config.kind)
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot create {out} ({exc.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise ConfigError(f"--out: {out} is not writable")
+    final = out / config.name
+    partial = out / f".{config.name}.partial-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir()
+    started = dt.datetime.now(dt.timezone.utc)
+    t0 = time.perf_counter()
+    ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
+    try:
+        (partial / "config.yaml").write_text(
+            yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+        )
+        module.run(config, ctx)
+        manifest = {
+            "experiment": config.name,
+            "kind": config.kind,
+            "source_file": str(path.resolve()),
+            "seed": config.seed,
+            "git_revision": _git_revision(),
+            "versions": _versions(),
+            "platform": platform.platform(),
+            "started_utc": started.isoformat(),
+            "finished_utc": dt.datetime.now(dt.timezone.utc).isoformat(),
+            "wall_seconds": time.perf_counter() - t0,
+            "stage_seconds": ctx.stages,
+            "tables": ctx.tables,
+            "figures": ctx.figures,
+        }
+        _write_atomic(partial / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
+        report = _report_text(config, ctx, manifest)
+        _write_atomic(partial / "report.md", lambda p: p.write_text(report))
+        if final.exists():
+            stale = out / f".{config.name}.old-{os.getpid()}"
+            os.replace(final, stale)
+            os.replace(partial, final)
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            os.replace(partial, final)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    for text in ctx.summary_parts:
+        print(text)
+    return final
+
+
+def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]) -> str:
+    lines = [f"# {config.name}", ""]
+    if config.description:
+        lines += [config.description.strip(), ""]
+    lines += [
+        f"Kind `{config.kind}`, seed {config.seed}, git `{manifest['git_revision']}`, "
+        f"{manifest['wall_seconds']:.1f} s wall.",
+        "",
+    ]
+    if ctx.summary_parts:
+        lines += ["## Summary", "", "```", *ctx.summary_parts, "```", ""]
+    lines += [*ctx.report_parts, ""]
+    if ctx.figures:
+        lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in ctx.figures] + [""]
+    lines += ["## Tables", ""] + [f"- `{t}` (`{t}.parquet`, `{t}.csv`)" for t in ctx.tables]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,396 @@
+"""Fitting and test datasets of exact muscle kinematics for the polynomials (SPEC section 1).
+
+Per muscle: the DOFs it spans (|dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
+grid over them (9 points per DOF by default) with test data at the midpoints between grid
+points, every other DOF at its neutral value. Muscles that span many DOFs get a coarser
+grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
+held at neutral. Muscles spanning the same DOFs share one batch of postures. Datasets are
+cached on disk as ``.npz`` keyed by a hash of the model name and the configuration, written
+atomically; a corrupt cache file is regenerated with a warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from scipy.stats import qmc
+
+from ocp.polynomial_terms import design_matrix, monomials
+
+Design = Literal["auto", "grid", "sobol", "lhs"]
+CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class SamplingConfig:
+    """How postures are sampled per muscle.
+
+    Attributes:
+        grid_points: points per DOF of the uniform grid (the seed: 9).
+        min_grid_points: the coarsest grid ``auto`` falls back to before random samples.
+        max_grid_size: ``auto`` coarsens the grid (down to ``min_grid_points``) until it has
+            at most this many postures, then switches to ``random_design``.
+        design: "auto", "grid", "sobol" or "lhs".
+        random_design: "sobol" or "lhs", used by ``auto`` for many-DOF muscles.
+        n_samples, n_test_samples: fitting and test postures of a random design.
+        seed: seed of the random designs.
+        span_threshold: |dL/dq| (m) above which a muscle spans a DOF.
+        hold_dofs: DOFs never sampled (held at neutral) for any muscle.
+        outlier_z: robust z-score above which a residual is an outlier ...
+        outlier_abs: ... if it also exceeds this, in normalised units.
+    """
+
+    grid_points: int = 9
+    min_grid_points: int = 5
+    max_grid_size: int = 20_000
+    design: Design = "auto"
+    random_design: Literal["sobol", "lhs"] = "sobol"
+    n_samples: int = 4096
+    n_test_samples: int = 2048
+    seed: int = 0
+    span_threshold: float = 1e-4
+    hold_dofs: tuple[str, ...] = ()
+    outlier_z: float = 8.0
+    outlier_abs: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.design not in ("auto", "grid", "sobol", "lhs"):
+            raise ValueError(
+                f"design: unknown design {self.design!r}; allowed: auto, grid, sobol, lhs"
+            )
+        if self.random_design not in ("sobol", "lhs"):
+            raise ValueError(f"random_design: {self.random_design!r}; allowed: sobol, lhs")
+        if self.grid_points < 2 or self.min_grid_points < 2:
+            raise ValueError("grid_points: need at least 2 points per DOF")
+        if self.n_samples < 2 or self.n_test_samples < 1:
+            raise ValueError("n_samples: need at least 2 fitting and 1 test posture")
+
+
+@dataclass
+class MuscleDataset:
+    """Exact kinematics of one muscle over the DOFs it spans.
+
+    Attributes:
+        muscle: muscle name.
+        dof_names, dof_index: the spanned (sampled) DOFs and their model indices.
+        q_min, q_max: (d,) their ranges.
+        design: "grid", "sobol" or "lhs"; grid_points for a grid.
+        q_fit, length_fit, moment_arms_fit: (N, d), (N,), (N, d) fitting data.
+        q_test, length_test, moment_arms_test: the test data.
+        outliers_fit, outliers_test: postures removed as outliers.
+        sample_seconds: seconds spent in exact kinematics for this muscle's group.
+    """
+
+    muscle: str
+    dof_names: list[str]
+    dof_index: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    design: str
+    grid_points: int
+    q_fit: np.ndarray
+    length_fit: np.ndarray
+    moment_arms_fit: np.ndarray
+    q_test: np.ndarray
+    length_test: np.ndarray
+    moment_arms_test: np.ndarray
+    outliers_fit: int = 0
+    outliers_test: int = 0
+    sample_seconds: float = 0.0
+    from_cache: bool = False
+
+    @property
+    def d(self) -> int:
+        return len(self.dof_names)
+
+
+def _cache_root() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "inverse-motor-control" / "datasets"
+
+
+def spanned_dofs(
+    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    dof_range: np.ndarray,
+    neutral: np.ndarray,
+    threshold: float = 1e-4,
+    points: int = 9,
+    random_points: int = 256,
+    seed: int = 0,
+) -> np.ndarray:
+    """(n_muscles, n_dofs) mask: |dL/dq| > threshold somewhere in the sampled range.
+
+    Samples a 1-D sweep per DOF (others neutral) plus a Sobol design over all DOFs.
+    """
+    n = dof_range.shape[0]
+    sweeps = []
+    for j in range(n):
+        q = np.tile(neutral, (points, 1))
+        q[:, j] = np.linspace(dof_range[j, 0], dof_range[j, 1], points)
+        sweeps.append(q)
+    u = qmc.Sobol(n, scramble=True, seed=seed).random(random_points)
+    rand = qmc.scale(u, dof_range[:, 0], dof_range[:, 1])
+    _, m = evaluate(np.vstack(sweeps + [rand]))
+    return np.abs(m).max(axis=0) > threshold
+
+
+def grid_postures(q_min: np.ndarray, q_max: np.ndarray, points: int) -> tuple[np.ndarray, ...]:
+    """Uniform grid (points^d, d) and its midpoints ((points-1)^d, d)."""
+    axes = [np.linspace(a, b, points) for a, b in zip(q_min, q_max, strict=True)]
+    mids = [0.5 * (ax[1:] + ax[:-1]) for ax in axes]
+    fit = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
+    test = np.stack(np.meshgrid(*mids, indexing="ij"), -1).reshape(-1, len(axes))
+    return fit, test
+
+
+def random_postures(
+    q_min: np.ndarray, q_max: np.ndarray, n: int, design: str, seed: int
+) -> np.ndarray:
+    """Sobol (scrambled, base-2 block) or LHS postures (n, d) inside [q_min, q_max]."""
+    d = len(q_min)
+    if design == "sobol":
+        m = int(np.ceil(np.log2(max(n, 2))))
+        u = qmc.Sobol(d, scramble=True, seed=seed).random_base2(m)[:n]
+    else:
+        u = qmc.LatinHypercube(d, seed=seed).random(n)
+    return qmc.scale(u, q_min, q_max)
+
+
+def choose_design(d: int, cfg: SamplingConfig) -> tuple[str, int]:
+    """(design, grid points) for a muscle spanning d sampled DOFs."""
+    if cfg.design in ("sobol", "lhs"):
+        return cfg.design, 0
+    if cfg.design == "grid":
+        return "grid", cfg.grid_points
+    for p in range(cfg.grid_points, cfg.min_grid_points - 1, -1):
+        if p**d <= cfg.max_grid_size:
+            return "grid", p
+    return cfg.random_design, 0
+
+
+def detect_outliers(
+    q: np.ndarray,
+    length: np.ndarray,
+    moment_arms: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    z: float = 8.0,
+    absolute: float = 0.01,
+    power: int = 3,
+) -> np.ndarray:
+    """Mask (N,) of outlying postures (after Sartori et al. 2012, as in the seed).
+
+    Each normalised target (length over its range, moment arms over their max |M|) is
+    fitted by the full polynomial of power ``power``; a posture is an outlier when some
+    residual has a robust z-score (median / 1.4826 MAD) above ``z`` and exceeds
+    ``absolute`` normalised units.
+    """
+    x = 2.0 * (q - q_min) / (q_max - q_min) - 1.0
+    d = q.shape[1]
+    phi = design_matrix(x, monomials(d, power))
+    if phi.shape[0] <= phi.shape[1]:
+        return np.zeros(q.shape[0], dtype=bool)
+    span = np.ptp(length)
+    targets = [(length - length.min()) / (span if span > 1e-12 else 1.0)]
+    scale = np.abs(moment_arms).max(axis=0)
+    targets += [moment_arms[:, i] / (scale[i] if scale[i] > 1e-12 else 1.0) for i in range(d)]
+    y = np.stack(targets, 1)
+    coef, *_ = np.linalg.lstsq(phi, y, rcond=None)
+    r = y - phi @ coef
+    med = np.median(r, axis=0)
+    mad = 1.4826 * np.median(np.abs(r - med), axis=0)
+    robust = np.abs(r - med) / np.maximum(mad, 1e-15)
+    return np.any((robust > z) & (np.abs(r) > absolute), axis=1)
+
+
+def _key(
+    model_name: str,
+    dof_names: Sequence[str],
+    held: np.ndarray,
+    cfg: SamplingConfig,
+    design: str,
+    points: int,
+) -> str:
+    payload = json.dumps(
+        {
+            "version": CACHE_VERSION,
+            "model": model_name,
+            "dofs": list(dof_names),
+            "held": np.round(held, 12).tolist(),
+            "config": {
+                k: v for k, v in asdict(cfg).items() if k not in ("outlier_z", "outlier_abs")
+            },
+            "design": design,
+            "points": points,
+        },
+        sort_keys=True,
+        default=list,
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:24]
+
+
+def _save_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+_FIELDS = ("q_fit", "l_fit", "m_fit", "q_test", "l_test", "m_test", "seconds")
+
+
+def _load(path: Path) -> dict[str, np.ndarray] | None:
+    """Arrays of a cache file, or None (with a warning) when it is unreadable."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as data:
+            out = {k: np.array(data[k]) for k in _FIELDS}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+        warnings.warn(f"cache: {path} is corrupt ({err}); regenerating it", stacklevel=3)
+        path.unlink(missing_ok=True)
+        return None
+    return out
+
+
+@dataclass
+class KinematicsSampler:
+    """Samples exact kinematics of a model's muscles, one batch per spanned-DOF set.
+
+    Attributes:
+        model: a ``MusculoskeletalModel`` (``dof_names``, ``dof_range``,
+            ``neutral_posture``, ``muscle_names``, ``name``).
+        evaluate: batch exact kinematics q (N, n_dofs) -> (L (N, n_m), M (N, n_m, n_dofs)).
+        config: the sampling configuration.
+        cache_dir: where ``.npz`` datasets go; None disables the cache.
+    """
+
+    model: Any
+    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    config: SamplingConfig = field(default_factory=SamplingConfig)
+    cache_dir: Path | None = field(default_factory=_cache_root)
+    _spans: np.ndarray | None = None
+
+    def spans(self) -> np.ndarray:
+        """(n_muscles, n_dofs) span mask, held DOFs removed."""
+        if self._spans is None:
+            mask = spanned_dofs(
+                self.evaluate,
+                np.asarray(self.model.dof_range, dtype=float),
+                np.asarray(self.model.neutral_posture, dtype=float),
+                self.config.span_threshold,
+                seed=self.config.seed,
+            )
+            for name in self.config.hold_dofs:
+                if name not in self.model.dof_names:
+                    raise ValueError(
+                        f"hold_dofs: unknown DOF {name!r}; allowed: {', '.join(self.model.dof_names)}"
+                    )
+                mask[:, self.model.dof_names.index(name)] = False
+            self._spans = mask
+        return self._spans
+
+    def _sample_group(self, dof_index: np.ndarray) -> tuple[dict[str, np.ndarray], str, int, bool]:
+        import time
+
+        cfg = self.config
+        rng = np.asarray(self.model.dof_range, dtype=float)[dof_index]
+        neutral = np.asarray(self.model.neutral_posture, dtype=float)
+        design, points = choose_design(len(dof_index), cfg)
+        names = [self.model.dof_names[j] for j in dof_index]
+        path = None
+        if self.cache_dir is not None:
+            key = _key(str(self.model.name), names, neutral, cfg, design, points)
+            path = Path(self.cache_dir) / f"{key}.npz"
+            cached = _load(path)
+            if cached is not None:
+                return cached, design, points, True
+        if design == "grid":
+            q_fit, q_test = grid_postures(rng[:, 0], rng[:, 1], points)
+        else:
+            q_fit = random_postures(rng[:, 0], rng[:, 1], cfg.n_samples, design, cfg.seed)
+            q_test = random_postures(rng[:, 0], rng[:, 1], cfg.n_test_samples, design, cfg.seed + 1)
+        t0 = time.perf_counter()
+        arrays: dict[str, np.ndarray] = {}
+        for tag, qs in (("fit", q_fit), ("test", q_test)):
+            full = np.tile(neutral, (qs.shape[0], 1))
+            full[:, dof_index] = qs
+            length, moments = self.evaluate(full)
+            arrays[f"q_{tag}"] = qs
+            arrays[f"l_{tag}"] = length
+            arrays[f"m_{tag}"] = moments[:, :, dof_index]
+        arrays["seconds"] = np.array(time.perf_counter() - t0)
+        if path is not None:
+            _save_atomic(path, arrays)
+        return arrays, design, points, False
+
+    def datasets(self, muscles: Sequence[str] | None = None) -> list[MuscleDataset]:
+        """One ``MuscleDataset`` per muscle (default all), outliers removed and counted."""
+        names = list(self.model.muscle_names)
+        chosen = list(muscles) if muscles is not None else names
+        for m in chosen:
+            if m not in names:
+                raise ValueError(f"muscles: unknown muscle {m!r}; allowed: {', '.join(names)}")
+        spans = self.spans()
+        groups: dict[tuple[int, ...], list[int]] = {}
+        for m in chosen:
+            k = names.index(m)
+            ix = tuple(int(j) for j in np.nonzero(spans[k])[0])
+            groups.setdefault(ix, []).append(k)
+        out: dict[int, MuscleDataset] = {}
+        rng = np.asarray(self.model.dof_range, dtype=float)
+        for ix, members in groups.items():
+            if not ix:
+                continue  # spans nothing: a constant length, no polynomial needed
+            dof_index = np.array(ix, dtype=int)
+            arrays, design, points, cached = self._sample_group(dof_index)
+            lo, hi = rng[dof_index, 0], rng[dof_index, 1]
+            for k in members:
+                parts = {}
+                removed = {}
+                for tag in ("fit", "test"):
+                    q, length, m = (
+                        arrays[f"q_{tag}"],
+                        arrays[f"l_{tag}"][:, k],
+                        arrays[f"m_{tag}"][:, k],
+                    )
+                    bad = detect_outliers(
+                        q, length, m, lo, hi, self.config.outlier_z, self.config.outlier_abs
+                    )
+                    parts[tag] = (q[~bad], length[~bad], m[~bad])
+                    removed[tag] = int(bad.sum())
+                out[k] = MuscleDataset(
+                    muscle=names[k],
+                    dof_names=[self.model.dof_names[j] for j in dof_index],
+                    dof_index=dof_index,
+                    q_min=lo.copy(),
+                    q_max=hi.copy(),
+                    design=design,
+                    grid_points=points,
+                    q_fit=parts["fit"][0],
+                    length_fit=parts["fit"][1],
+                    moment_arms_fit=parts["fit"][2],
+                    q_test=parts["test"][0],
+                    length_test=parts["test"][1],
+                    moment_arms_test=parts["test"][2],
+                    outliers_fit=removed["fit"],
+                    outliers_test=removed["test"],
+                    sample_seconds=float(arrays["seconds"]),
+                    from_cache=cached,
+                )
+        return [out[names.index(m)] for m in chosen if names.index(m) in out]
