@@ -298,9 +298,8 @@ class KinematicsSampler:
             )
             for name in self.config.hold_dofs:
                 if name not in self.model.dof_names:
-                    raise ValueError(
-                        f"hold_dofs: unknown DOF {name!r}; allowed: {', '.join(self.model.dof_names)}"
-                    )
+                    allowed = ", ".join(self.model.dof_names)
+                    raise ValueError(f"hold_dofs: unknown DOF {name!r}; allowed: {allowed}")
                 mask[:, self.model.dof_names.index(name)] = False
             self._spans = mask
         return self._spans
