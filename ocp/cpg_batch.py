@@ -204,8 +204,8 @@ def event_times_batch(sys: tuple[np.ndarray, ...], k: int, horizon: np.ndarray) 
         d = eq.derivative(np.where(active, t, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             newton = t - ft / d
-        ok = np.isfinite(newton) & (newton > lo) & (newton < hi)
-        t_new = np.where(ok, newton, 0.5 * (lo + hi))
+        ok = np.isfinite(newton) & (newton >= lo) & (newton <= hi)
+        t_new = np.where(ft == 0.0, t, np.where(ok, newton, 0.5 * (lo + hi)))
         converged = (np.abs(t_new - t) <= 4e-16 * np.maximum(1.0, t)) | (hi - lo <= 1e-15) | (
             ft == 0.0
         )
