@@ -820,6 +820,26 @@ def _poincare(
     return None
 
 
+def _half_poincare(
+    params: CPGParams, u: float | tuple[float, float], y: float, method: str, order: int,
+    dt: float, max_time: float,
+) -> tuple[float, tuple[float, float]] | None:
+    """Mirror half-map of a symmetric CPG: (0, y) at LF activation -> LE value at RF's.
+
+    By the left/right symmetry of eq. 4-2 the state (LE, RF) = (y', 0) mirrors
+    (RE, LF) = (y', 0), so a symmetric walking orbit is a fixed point of this map.
+    """
+    state = CPGState((0.0, 0.0, 0.0, y), ("LF", "RE"))
+    times: list[float] = []
+    for t, fired, pair, x in _event_stream(params, u, max_time, method, order, dt, state):
+        if len(fired) != 1 or HALF_CENTERS[fired[0]] != WALKING_SEQUENCE[len(times)]:
+            return None
+        times.append(t)
+        if len(times) == 2:
+            return float(x[pair[0]]), (times[0], times[1])
+    return None
+
+
 def periodic_cycle(
     params: Params,
     u: float | tuple[float, float] = 1.0,
@@ -828,23 +848,31 @@ def periodic_cycle(
     dt: float = 1e-3,
     y_guess: float | None = None,
     max_time: float = 30.0,
+    with_multiplier: bool = True,
 ) -> PeriodicCycle:
-    """Steady walking cycle as the fixed point y* = P(y*) of the Poincare map (Brent).
+    """Steady walking cycle as the fixed point y* = P(y*) of the Poincare map.
 
-    Swing/stance of the left limb are the LF and LE phases of the cycle from y*; the
-    right limb's swing is the RF phase and its stance is the period minus that swing.
+    Secant iteration from ``y_guess`` (default x0e), falling back to a bracket scan plus
+    Brent (preferring an attracting fixed point). Symmetric parameters with equal inputs
+    use the mirror half-map (half the events per evaluation). Swing and stance of the
+    left limb are the LF and LE phases of the cycle from y*; the right limb's swing is the
+    RF phase and its stance is the period minus that swing.
     """
     _check_method(method, order, dt, "hermite")
     y_hi = 1.0 - 1e-12
+    ul, ur = _inputs(u)
+    half = isinstance(params, CPGParams) and ul == ur
 
     def g(y: float) -> float:
+        if half:
+            r2 = _half_poincare(params, u, y, method, order, dt, max_time)  # type: ignore[arg-type]
+            return math.nan if r2 is None else r2[0] - y
         r = _poincare(params, u, y, method, order, dt, max_time)
         return math.nan if r is None else r[0] - y
 
     fail = PeriodicCycle(LimbCycle(), LimbCycle(), math.nan, math.nan, "no_walking_cycle")
     y0 = (_sides(params)[1].x0e if y_guess is None else y_guess)
     y0 = min(max(y0, 0.0), 0.999)
-    # secant from the guess; fall back to a bracket scan plus Brent
     ys = [y0, min(0.999, y0 + 1e-3)]
     gs = [g(ys[0]), g(ys[1])]
     y_star = math.nan
@@ -865,7 +893,10 @@ def periodic_cycle(
         roots = []
         for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True):
             if math.isfinite(fa) and math.isfinite(fb) and fa * fb <= 0.0:
-                roots.append(brentq(g, a, b, xtol=1e-14) if fa != 0.0 else float(a))
+                try:
+                    roots.append(brentq(g, a, b, xtol=1e-14) if fa != 0.0 else float(a))
+                except ValueError:  # nan inside the bracket: the sequence breaks there
+                    continue
         if not roots:
             return fail
         slopes = [_slope(g, r) + 1.0 for r in roots]
@@ -877,11 +908,16 @@ def periodic_cycle(
     _, (t_lf, t_re, t_rf, t_le) = r
     period = t_le
     swing_r = t_rf - t_re
+    def g_full(y: float) -> float:
+        rr = _poincare(params, u, y, method, order, dt, max_time)
+        return math.nan if rr is None else rr[0] - y
+
+    mult = _slope(g_full, y_star) + 1.0 if with_multiplier else math.nan
     return PeriodicCycle(
         left=LimbCycle(t_lf, t_le - t_lf),
         right=LimbCycle(swing_r, period - swing_r),
         y=float(y_star),
-        multiplier=_slope(g, y_star) + 1.0,
+        multiplier=mult,
         status="ok",
     )
 
