@@ -1,0 +1,402 @@
+"""Fitting the bilateral CPG to cat walking: the cost Jc (eq. 4-4) and its CasADi NLP.
+
+Jc = k1 H + k2 M + k3 O + k4 C with (k1, k2, k3, k4) = (1, 0.7, 2, 0.4), over the six
+inputs u = 0.1..1.5 (SPEC 3, "Fitting cost"). The seed gives the parts only in words; the
+normalisation used here (each part in [0, 1], a failed input counts as 1) is:
+
+- H: per input and limb, h = ((swing - swing_H)/swing_H)^2 + ((stance - stance_H)/stance_H)^2
+  with Halbertsma evaluated at the simulated cycle duration; H = mean of h / (1 + h).
+- M: m = ((V_min - 0.1)^2 + (V_max - 1.5)^2) / 1.4^2 with Goslow speeds over the inputs
+  (the "speed range" against the desired 0.1..1.5 m/s); M = m / (1 + m).
+- O: mean over inputs of the fraction of the cycle with both flexors active.
+- C: mean over inputs of ((V_left - V_right) / (V_left + V_right))^2.
+
+The gait is the steady walking cycle (``ocp.cpg.periodic_cycle``); if no walking fixed
+point exists the iterated steady state of ``step_cycle`` is used, which measures O.
+
+The NLP (:func:`cpg_fit_nlp`) declares the symmetric periodic walking cycle of a fixed
+mode sequence: (LF, RE) until LF resets, then (LE, RE) until RE resets, then the mirror
+image. Per input its variables are the two segment durations and two states; the
+threshold conditions x = 1 (closed form, eq. 4-9/4-11) and the mirror periodicity are
+equality constraints. With this sequence O = C = 0 by construction, so the objective is
+k1 H + k2 M; every optimum must be validated by simulation (``validate``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ocp.cpg import (
+    PARAM_NAMES,
+    CPGParams,
+    Params,
+    periodic_cycle,
+    propagate2,
+    simulate,
+    step_cycle,
+)
+from ocp.cpg_phenomenology import (
+    FIT_INPUTS,
+    goslow_speed,
+    halbertsma_stance,
+    halbertsma_swing,
+)
+from problems.nlp import NonlinearProgram
+
+#: search box of the fit (and the "feasible range" of the sensitivity analysis)
+BOUNDS: dict[str, tuple[float, float]] = {
+    "x0f": (0.0, 0.9), "x0e": (0.0, 0.9),
+    "guf": (0.2, 4.0), "gue": (0.2, 5.0),
+    "glf": (-3.0, 1.0), "gle": (-1.0, 3.0),
+    "u0f": (0.0, 5.0), "u0e": (-2.0, 2.0),
+    "rfe": (-2.0, 2.0), "ref": (-1.0, 5.0), "ree": (-2.0, 2.0),
+}
+#: parameters the periodic cost depends on (x0f, x0e only set the transient)
+FIT_NAMES = ("guf", "gue", "glf", "gle", "u0f", "u0e", "rfe", "ref", "ree")
+V_RANGE = (0.1, 1.5)
+#: fractions of each segment where the NLP requires the non-switching state below 1
+INTERIOR = (0.25, 0.5, 0.75)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """(k1, k2, k3, k4) of eq. 4-4; the seed's values by default."""
+
+    k1: float = 1.0
+    k2: float = 0.7
+    k3: float = 2.0
+    k4: float = 0.4
+
+    @classmethod
+    def asymmetric(cls) -> CostWeights:
+        """For asymmetric gait the seed drops M and C."""
+        return cls(k2=0.0, k4=0.0)
+
+
+@dataclass
+class Gait:
+    """Per-input phases of the steady walking cycle, arrays over ``inputs``."""
+
+    inputs: np.ndarray
+    swing_left: np.ndarray
+    stance_left: np.ndarray
+    swing_right: np.ndarray
+    stance_right: np.ndarray
+    flexor_overlap: np.ndarray
+    walking: np.ndarray  # True where the periodic walking cycle exists
+    ok: np.ndarray  # True where some steady cycle was found
+
+    @property
+    def cycle_left(self) -> np.ndarray:
+        return self.swing_left + self.stance_left
+
+    @property
+    def cycle_right(self) -> np.ndarray:
+        return self.swing_right + self.stance_right
+
+    @property
+    def speed_left(self) -> np.ndarray:
+        return goslow_speed(self.cycle_left)
+
+    @property
+    def speed_right(self) -> np.ndarray:
+        return goslow_speed(self.cycle_right)
+
+
+def simulate_gait(
+    params: Params, inputs: np.ndarray | None = None, method: str = "analytic",
+    u_right: np.ndarray | None = None, y_guess: np.ndarray | None = None,
+) -> Gait:
+    """Steady cycle per input (periodic walking orbit, else the iterated steady state).
+
+    ``y_guess`` (per input) starts the fixed-point search of the walking orbit.
+    """
+    ul = FIT_INPUTS if inputs is None else np.asarray(inputs, dtype=float)
+    ur = ul if u_right is None else np.asarray(u_right, dtype=float)
+    n = ul.size
+    out = {k: np.full(n, np.nan) for k in ("sl", "tl", "sr", "tr", "ov")}
+    walking = np.zeros(n, dtype=bool)
+    ok = np.zeros(n, dtype=bool)
+    for k in range(n):
+        u = (float(ul[k]), float(ur[k]))
+        yg = None if y_guess is None else float(y_guess[k])
+        cyc = periodic_cycle(params, u, method=method, y_guess=yg, with_multiplier=False)
+        if cyc.status == "ok":
+            vals = (cyc.left.swing, cyc.left.stance, cyc.right.swing, cyc.right.stance, 0.0)
+            walking[k] = ok[k] = True
+        else:
+            st = step_cycle(params, u, method=method, max_time=20.0, tol=1e-6)
+            if math.isnan(st.steady_left.swing) or math.isnan(st.steady_right.swing):
+                continue
+            ov = st.steady_flexor_overlap
+            vals = (st.steady_left.swing, st.steady_left.stance, st.steady_right.swing,
+                    st.steady_right.stance, 0.0 if math.isnan(ov) else ov)
+            ok[k] = True
+        for key, v in zip(("sl", "tl", "sr", "tr", "ov"), vals, strict=True):
+            out[key][k] = v
+    return Gait(ul, out["sl"], out["tl"], out["sr"], out["tr"], out["ov"], walking, ok)
+
+
+@dataclass
+class CostParts:
+    """H, M, O, C of eq. 4-4 (each in [0, 1]) and the weighted total Jc."""
+
+    H: float
+    M: float
+    O: float  # noqa: E741 - the seed's name
+    C: float
+    total: float
+    weights: CostWeights = field(default_factory=CostWeights)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"H": self.H, "M": self.M, "O": self.O, "C": self.C, "Jc": self.total}
+
+
+def _squash(x: np.ndarray | float) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    return x / (1.0 + x)
+
+
+def cost_from_gait(gait: Gait, weights: CostWeights | None = None) -> CostParts:
+    """Jc (eq. 4-4) of simulated phases; a failed input counts 1 in every part."""
+    w = weights or CostWeights()
+    h_parts = []
+    for sw, st in ((gait.swing_left, gait.stance_left), (gait.swing_right, gait.stance_right)):
+        tc = sw + st
+        h = ((sw - halbertsma_swing(tc)) / halbertsma_swing(tc)) ** 2 + (
+            (st - halbertsma_stance(tc)) / halbertsma_stance(tc)
+        ) ** 2
+        h_parts.append(np.where(gait.ok & np.isfinite(h), _squash(np.abs(h)), 1.0))
+    H = float(np.mean(np.concatenate(h_parts)))
+    v = 0.5 * (gait.speed_left + gait.speed_right)
+    if gait.ok.all() and np.all(np.isfinite(v)):
+        m = ((v.min() - V_RANGE[0]) ** 2 + (v.max() - V_RANGE[1]) ** 2) / (
+            V_RANGE[1] - V_RANGE[0]
+        ) ** 2
+        M = float(_squash(m))
+    else:
+        M = 1.0
+    O = float(np.mean(np.where(gait.ok, np.nan_to_num(gait.flexor_overlap, nan=1.0), 1.0)))  # noqa: E741
+    vl, vr = gait.speed_left, gait.speed_right
+    c = ((vl - vr) / (vl + vr)) ** 2
+    C = float(np.mean(np.where(gait.ok & np.isfinite(c), c, 1.0)))
+    total = w.k1 * H + w.k2 * M + w.k3 * O + w.k4 * C
+    return CostParts(H, M, O, C, float(total), w)
+
+
+def cost_jc(
+    params: Params, weights: CostWeights | None = None, inputs: np.ndarray | None = None,
+    method: str = "analytic",
+) -> CostParts:
+    """Jc (eq. 4-4) of a parameter set, from the event simulator."""
+    return cost_from_gait(simulate_gait(params, inputs, method), weights)
+
+
+def params_from_fit_vector(z: np.ndarray, base: CPGParams | None = None) -> CPGParams:
+    """CPGParams with ``FIT_NAMES`` taken from z and x0f, x0e from ``base`` (Table 1)."""
+    base = base or CPGParams.from_seed_table()
+    values = {n: getattr(base, n) for n in PARAM_NAMES}
+    values.update(dict(zip(FIT_NAMES, map(float, np.asarray(z).ravel()), strict=True)))
+    return CPGParams(**values)
+
+
+def fit_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of the ``FIT_NAMES`` vector."""
+    lo = np.array([BOUNDS[n][0] for n in FIT_NAMES])
+    hi = np.array([BOUNDS[n][1] for n in FIT_NAMES])
+    return lo, hi
+
+
+# ---------------------------------------------------------------------------- CasADi NLP
+
+
+def _ca_propagate(a11, a12, a21, a22, b1, b2, x1, x2, t):  # type: ignore[no-untyped-def]
+    """Closed form x(t) of the 2x2 system as CasADi expressions (eq. 4-9, SPEC 3)."""
+    s = 0.5 * (a11 + a22)
+    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
+    eps = 1e-12
+    qp = ca.sqrt(ca.fmax(p, eps))
+    qn = ca.sqrt(ca.fmax(-p, eps))
+    c = ca.if_else(p > 0, ca.cosh(qp * t), ca.cos(qn * t))
+    sh = ca.if_else(p > 0, ca.sinh(qp * t) / qp, ca.sin(qn * t) / qn)
+    det = a11 * a22 - a12 * a21
+    c1 = (a22 * b1 - a12 * b2) / det
+    c2 = (a11 * b2 - a21 * b1) / det
+    w1, w2 = x1 + c1, x2 + c2
+    e = ca.exp(s * t)
+    y1 = e * (c * w1 + sh * ((a11 - s) * w1 + a12 * w2)) - c1
+    y2 = e * (c * w2 + sh * (a21 * w1 + (a22 - s) * w2)) - c2
+    return y1, y2
+
+
+@dataclass
+class CPGFitNLP:
+    """The declared NLP plus what is needed to read and validate its solutions."""
+
+    program: NonlinearProgram
+    inputs: np.ndarray
+    weights: CostWeights
+    base: CPGParams
+
+    def params(self, x: np.ndarray) -> CPGParams:
+        """CPG parameters of a solution vector."""
+        return params_from_fit_vector(self.program.unpack(x)["theta"], self.base)
+
+    def initial_guess(self, params: CPGParams) -> np.ndarray | None:
+        """x0 consistent with ``params``: event times and states from the simulator."""
+        theta = np.array([getattr(params, n) for n in FIT_NAMES])
+        blocks = [theta]
+        for u in self.inputs:
+            cyc = periodic_cycle(params, float(u), with_multiplier=False)
+            if cyc.status != "ok":
+                return None
+            a, _ = _segment_states(params, float(u), cyc.y, cyc.left.swing)
+            t2 = 0.5 * cyc.left.cycle_duration - cyc.left.swing
+            blocks.append(np.array([cyc.left.swing, t2, cyc.y, a]))
+        return np.concatenate(blocks)
+
+
+def _segment_states(params: CPGParams, u: float, y: float, t1: float) -> tuple[float, float]:
+    """(LF, RE) at the end of the swing segment of the walking cycle from (0, y)."""
+    a = np.array([[params.glf, params.ref], [params.rfe, params.gle]])
+    b = np.array([params.u0f + params.guf * u, params.u0e + params.gue * u])
+    lf, re = propagate2(a, b, np.array([0.0, y]), t1)
+    return float(re), float(lf)
+
+
+def cpg_fit_nlp(
+    inputs: np.ndarray | None = None,
+    weights: CostWeights | None = None,
+    base: CPGParams | None = None,
+    x0: CPGParams | None = None,
+) -> CPGFitNLP:
+    """Declare the periodic-walking fit as a :class:`problems.nlp.NonlinearProgram`.
+
+    Variables: theta (``FIT_NAMES``), then per input (tau1, tau2, y, y1): tau1 = swing
+    (LF from 0 to 1 with RE from y to y1), tau2 = double stance (RE from y1 to 1 with LE
+    from 0 to y, the mirror periodicity). Constraints (all equalities, per input):
+    x_LF(tau1) = 1, x_RE(tau1) = y1, x_RE(tau2) = 1, x_LE(tau2) = y.
+    """
+    u_all = FIT_INPUTS if inputs is None else np.asarray(inputs, dtype=float)
+    w = weights or CostWeights()
+    base = base or CPGParams.from_seed_table()
+    start = x0 or base
+    theta = ca.SX.sym("theta", len(FIT_NAMES))
+    th = dict(zip(FIT_NAMES, ca.vertsplit(theta), strict=True))
+    xs, g, h_terms, speeds, path = [theta], [], [], [], []
+    lbx = list(fit_bounds()[0])
+    ubx = list(fit_bounds()[1])
+    for k, u in enumerate(u_all):
+        v = ca.SX.sym(f"cycle_{k}", 4)
+        tau1, tau2, y, y1 = ca.vertsplit(v)
+        xs.append(v)
+        lbx += [0.02, 0.0, 0.0, 0.0]
+        ubx += [3.0, 3.0, 0.999, 0.999]
+        bf = th["u0f"] + th["guf"] * u
+        be = th["u0e"] + th["gue"] * u
+        # segment 1: (LF, RE) from (0, y); A = [[glf, ref], [rfe, gle]]
+        lf1, re1 = _ca_propagate(th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y, tau1)
+        # segment 2: (LE, RE) from (0, y1); A = [[gle, ree], [ree, gle]]
+        le2, re2 = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1,
+                                 tau2)
+        g += [lf1 - 1.0, re1 - y1, re2 - 1.0, le2 - y]
+        for frac in INTERIOR:  # the other active state stays below 1 inside each segment
+            _, re_i = _ca_propagate(th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y,
+                                    frac * tau1)
+            le_i, _ = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1,
+                                    frac * tau2)
+            path += [re_i, le_i]
+        swing = tau1
+        tc = 2.0 * (tau1 + tau2)
+        stance = tc - swing
+        sw_h = 0.168 + 0.0938 * tc
+        st_h = -0.168 + 0.9062 * tc
+        hk = ((swing - sw_h) / sw_h) ** 2 + ((stance - st_h) / st_h) ** 2
+        h_terms.append(hk / (1.0 + hk))
+        speeds.append((1.84 * tc) ** -1.68)
+    H = ca.sum1(ca.vertcat(*h_terms)) / len(h_terms)
+    vmin, vmax = speeds[int(np.argmin(u_all))], speeds[int(np.argmax(u_all))]
+    m = ((vmin - V_RANGE[0]) ** 2 + (vmax - V_RANGE[1]) ** 2) / (V_RANGE[1] - V_RANGE[0]) ** 2
+    M = m / (1.0 + m)
+    f = w.k1 * H + w.k2 * M
+    x = ca.vertcat(*xs)
+    names = {"theta": slice(0, len(FIT_NAMES))}
+    for k in range(len(u_all)):
+        off = len(FIT_NAMES) + 4 * k
+        names[f"cycle_{k}"] = slice(off, off + 4)
+    gg = ca.vertcat(*g, *path)
+    n_eq = len(g)
+    program = NonlinearProgram(
+        x=x, f=f, g=gg, lbx=np.array(lbx), ubx=np.array(ubx),
+        lbg=np.r_[np.zeros(n_eq), np.full(len(path), -np.inf)],
+        ubg=np.r_[np.zeros(n_eq), np.full(len(path), 0.999)],
+        x0=np.zeros(x.numel()), variable_names=names,
+    )
+    fit = CPGFitNLP(program, u_all, w, base)
+    guess = fit.initial_guess(start)
+    if guess is not None:
+        program.x0 = guess
+    return fit
+
+
+@dataclass
+class Validation:
+    """An NLP optimum checked by the event simulator.
+
+    ``walking_sequence``: from each input's NLP state (0, y) the simulator really produces
+    LF, RE, RF, LE at the NLP's event times (``max_event_time_error``).
+    ``cost``: Jc recomputed from the simulated steady cycles (fixed-point search started
+    at the NLP's y). ``multipliers``: Poincare multipliers of the orbits (|.| < 1: the
+    orbit attracts transients).
+    """
+
+    walking_sequence: bool
+    cost: CostParts
+    nlp_objective: float
+    max_event_time_error: float
+    multipliers: np.ndarray
+
+    @property
+    def valid(self) -> bool:
+        return self.walking_sequence and self.max_event_time_error < 1e-6
+
+    @property
+    def stable(self) -> bool:
+        return bool(np.all(np.abs(self.multipliers) < 1.0))
+
+
+def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
+    """Replay the optimum's mode sequence and recompute Jc with the simulator (SPEC 3)."""
+    from ocp.cpg import CPGState
+
+    params = fit.params(x)
+    blocks = fit.program.unpack(x)
+    err, walking = 0.0, True
+    ys = np.zeros(fit.inputs.size)
+    mults = np.full(fit.inputs.size, np.nan)
+    for k, u in enumerate(fit.inputs):
+        tau1, tau2, y, _ = (float(v) for v in blocks[f"cycle_{k}"])
+        ys[k] = y
+        sim = simulate(params, float(u), t_end=2.0 * (tau1 + tau2) * (1.0 + 1e-6) + 1e-9,
+                       initial=CPGState((0.0, 0.0, 0.0, min(y, 0.999)), ("LF", "RE")))
+        names = [e.half_center for e in sim.events[:4]]
+        if names != ["LF", "RE", "RF", "LE"]:
+            walking = False
+            continue
+        want = np.array([tau1, tau1 + tau2, 2 * tau1 + tau2, 2 * (tau1 + tau2)])
+        err = max(err, float(np.max(np.abs(sim.times()[:4] - want))))
+        mults[k] = periodic_cycle(params, float(u), y_guess=y).multiplier
+    gait = simulate_gait(params, fit.inputs, y_guess=ys)
+    return Validation(walking, cost_from_gait(gait, fit.weights), objective,
+                      err if walking else math.nan, mults)
+
+
+__all__ = [
+    "BOUNDS", "FIT_NAMES", "CostWeights", "CostParts", "Gait", "CPGFitNLP", "Validation",
+    "cost_jc", "cost_from_gait", "simulate_gait", "cpg_fit_nlp", "validate",
+    "params_from_fit_vector", "fit_bounds",
+]
