@@ -30,8 +30,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "list":
             for path in bundled_experiments():
-                config = load_config(path)
-                print(f"{path.name:24s} {config.kind:16s} {config.description.strip().splitlines()[0] if config.description else ''}")
+                try:
+                    config = load_config(path)
+                except USER_ERRORS as exc:
+                    print(f"{path.name:24s} (invalid: {str(exc).splitlines()[0]})")
+                    continue
+                first = config.description.strip().splitlines()[0] if config.description else ""
+                print(f"{path.name:24s} {config.kind:16s} {first}")
             return 0
         folder = run_experiment(args.file, args.out, quiet=args.quiet)
         print(f"results: {folder}")

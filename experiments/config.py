@@ -59,9 +59,10 @@ def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: 
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ConfigError(
-                f"{source}: unknown field {field!r}{hint} allowed: {', '.join(allowed)}"
+                f"{source}: unknown field '{field}'{hint} allowed: {', '.join(allowed)}"
             ) from None
-        raise ConfigError(f"{source}: field {field!r}: {err['msg']}") from None
+        message = str(err["msg"]).removeprefix("Value error, ")
+        raise ConfigError(f"{source}: field '{field}': {message}") from None
 
 
 def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:

@@ -8,11 +8,11 @@ check), diagnose (re-runs with one source of deviation removed at a time), repor
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeFloat, PositiveFloat
 
 from experiments.config import ExperimentConfig
 from experiments.runner import RunContext
@@ -38,20 +38,34 @@ class Weights(BaseModel):
     stiffness: NonNegativeFloat = 1e-3
 
 
+def _stiffness_level(value: object) -> str | float:
+    if value == "any":
+        return "any"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ValueError(f"{value!r} is not allowed; use 'any' or a multiple of K* >= 0")
+    return float(value)
+
+
+StiffnessLevel = Annotated[str | float, BeforeValidator(_stiffness_level)]
+
+
 class Config(ExperimentConfig):
     kind: Literal["movement_cmes"]
     model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     muscle_table: str | None = Field(None, description="muscle-parameter CSV (default: shipped)")
+    joint_damping_scale: NonNegativeFloat = Field(1.0, description="scales the model's dof_damping")
     controlled_dofs: list[str] | None = Field(None, min_length=1)
     exclude_muscles: list[str] = Field(default_factory=list)
     movement: str = "grasp"
     variant: str = "neutral"
-    stiffness: list[Literal["any"] | NonNegativeFloat] = Field(
-        default_factory=lambda: ["any", 0.0, 1.0], min_length=1,
+    stiffness: list[StiffnessLevel] = Field(
+        default_factory=lambda: ["any", 0.0, 1.0],
+        min_length=1,
         description="levels as multiples of K*, or 'any' for no stiffness rows",
     )
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     solver: Literal["clarabel", "osqp"] = "clarabel"
+    solver_options: dict[str, float | int | bool] = Field(default_factory=dict)
     weights: Weights = Weights()
     inverse_ecc: Literal["analytic", "discrete"] = "analytic"
     activation_rate: Literal["central", "forward"] = "central"
@@ -67,12 +81,18 @@ def _run_one(config, model, params, trajectory, level, **overrides):
     """Declare, solve and forward-simulate one stiffness level (with optional overrides)."""
     uncontrolled = overrides.get("uncontrolled", config.uncontrolled_dofs)
     problem = MovementCMEProblem.declare(
-        model, params, trajectory, level, CMEWeights(**config.weights.model_dump()),
-        uncontrolled=uncontrolled, excluded_muscles=tuple(config.exclude_muscles),
+        model,
+        params,
+        trajectory,
+        level,
+        CMEWeights(**config.weights.model_dump()),
+        uncontrolled=uncontrolled,
+        excluded_muscles=tuple(config.exclude_muscles),
     )
     solution = solve_sequential(
         problem,
         config.solver,
+        qp_options=config.solver_options,
         activation_rate=overrides.get("activation_rate", config.activation_rate),
         inverse_ecc=overrides.get("inverse_ecc", config.inverse_ecc),
     )
@@ -87,12 +107,14 @@ def _run_one(config, model, params, trajectory, level, **overrides):
 def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("load"):
         model = load_model(config.model, config.controlled_dofs)
+        model.mj_model.dof_damping[:] *= config.joint_damping_scale
         params = load_muscle_parameters(model, config.muscle_table)
         trajectory = build_movement(model, config.movement, config.variant)
     c = model.controlled_index
     cdofs = [model.dof_names[i] for i in c]
-    tables: dict[str, list[pd.DataFrame]] = {k: [] for k in
-        ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")}
+    tables: dict[str, list[pd.DataFrame]] = {
+        k: [] for k in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
+    }
     runs = {}
     for level in _levels(config):
         label = stiffness_label(level)
@@ -102,7 +124,9 @@ def run(config: Config, ctx: RunContext) -> None:
         failed = solution.failed_solves
         if failed and config.on_failed_solve == "error":
             bad = next(r for r in solution.solves if not r.success)
-            raise SolveError(bad, f"stiffness {label}: {failed} of {len(solution.solves)} frames failed")
+            raise SolveError(
+                bad, f"stiffness {label}: {failed} of {len(solution.solves)} frames failed"
+            )
         _collect(tables, model, config, problem, solution, sim, label)
     with ctx.stage("write tables"):
         for name, parts in tables.items():
@@ -125,40 +149,82 @@ def _collect(tables, model, config, problem, solution: SequentialSolution, sim, 
     time = desired.time
     names = model.muscle_names
     n_t, n_m = solution.activation.shape
-    tables["cmes"].append(pd.DataFrame({
-        "time": np.repeat(time, n_m), "stiffness": label, "muscle": np.tile(names, n_t),
-        "excitation": solution.excitation.ravel(), "activation": solution.activation.ravel(),
-        "simulated_activation": sim.activation.ravel(), "clipped": solution.clipped.ravel(),
-    }))
+    tables["cmes"].append(
+        pd.DataFrame(
+            {
+                "time": np.repeat(time, n_m),
+                "stiffness": label,
+                "muscle": np.tile(names, n_t),
+                "excitation": solution.excitation.ravel(),
+                "activation": solution.activation.ravel(),
+                "simulated_activation": sim.activation.ravel(),
+                "clipped": solution.clipped.ravel(),
+            }
+        )
+    )
     cdofs = [model.dof_names[i] for i in c]
-    tables["torque_error"].append(pd.DataFrame({
-        "time": np.repeat(time, len(c)), "stiffness": label, "dof": np.tile(cdofs, n_t),
-        "error_pct_max_static_torque": solution.torque_error_pct.ravel(),
-    }))
+    tables["torque_error"].append(
+        pd.DataFrame(
+            {
+                "time": np.repeat(time, len(c)),
+                "stiffness": label,
+                "dof": np.tile(cdofs, n_t),
+                "error_pct_max_static_torque": solution.torque_error_pct.ravel(),
+            }
+        )
+    )
     _, moment_arms = problem.kinematics.evaluate(desired.q)
     omega = coactivation(solution.excitation, moment_arms, c)
-    tables["stiffness"].append(pd.DataFrame({
-        "time": np.repeat(time, len(c)), "stiffness": label, "dof": np.tile(cdofs, n_t),
-        "k_desired": np.tile(problem.k_star_target if problem.stiffness is not None
-                             else np.full(len(c), np.nan), n_t),
-        "k_measured": solution.stiffness_measured.ravel(), "coactivation": omega.ravel(),
-    }))
+    tables["stiffness"].append(
+        pd.DataFrame(
+            {
+                "time": np.repeat(time, len(c)),
+                "stiffness": label,
+                "dof": np.tile(cdofs, n_t),
+                "k_desired": np.tile(
+                    problem.k_star_target
+                    if problem.stiffness is not None
+                    else np.full(len(c), np.nan),
+                    n_t,
+                ),
+                "k_measured": solution.stiffness_measured.ravel(),
+                "coactivation": omega.ravel(),
+            }
+        )
+    )
     deviation = deviation_pct_rom(sim.q, desired.q, model.range_of_motion)
     tracked = np.arange(model.n_dofs) if problem.uncontrolled == "free" else c
-    tables["tracking"].append(pd.DataFrame({
-        "movement": desired.name, "stiffness": label,
-        "dof": [model.dof_names[i] for i in tracked],
-        "controlled": [i in set(c) for i in tracked],
-        "mean_abs_dev_pct_rom": np.nanmean(deviation[:, tracked], axis=0),
-        "max_abs_dev_pct_rom": np.nanmax(deviation[:, tracked], axis=0),
-    }))
-    tables["trajectories"].append(pd.DataFrame({
-        "time": np.repeat(time, model.n_dofs), "stiffness": label,
-        "dof": np.tile(model.dof_names, n_t),
-        "q_desired": desired.q.ravel(), "q_simulated": sim.q.ravel(),
-    }))
-    tables["solves"].append(pd.DataFrame([{"time": t, "stiffness": label, **r.summary()}
-                                          for t, r in zip(time, solution.solves)]))
+    tables["tracking"].append(
+        pd.DataFrame(
+            {
+                "movement": desired.name,
+                "stiffness": label,
+                "dof": [model.dof_names[i] for i in tracked],
+                "controlled": [i in set(c) for i in tracked],
+                "mean_abs_dev_pct_rom": np.nanmean(deviation[:, tracked], axis=0),
+                "max_abs_dev_pct_rom": np.nanmax(deviation[:, tracked], axis=0),
+            }
+        )
+    )
+    tables["trajectories"].append(
+        pd.DataFrame(
+            {
+                "time": np.repeat(time, model.n_dofs),
+                "stiffness": label,
+                "dof": np.tile(model.dof_names, n_t),
+                "q_desired": desired.q.ravel(),
+                "q_simulated": sim.q.ravel(),
+            }
+        )
+    )
+    tables["solves"].append(
+        pd.DataFrame(
+            [
+                {"time": t, "stiffness": label, **r.summary()}
+                for t, r in zip(time, solution.solves, strict=True)
+            ]
+        )
+    )
 
 
 def _mean_dev(model, problem, sim, exclude=()) -> float:
@@ -177,56 +243,88 @@ def _diagnose(config: Config, model, params, trajectory) -> pd.DataFrame:
         "non-controlled DOFs free": ({"uncontrolled": "free"}, params),
         "no passive force (Fpass = 0)": ({}, replace(params, f_pass=np.zeros_like(params.f_pass))),
     }
+    low_damping = load_model(config.model, config.controlled_dofs)
+    low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
     rows = []
-    for variant, (overrides, variant_params) in variants.items():
+    for variant, (overrides, variant_params) in [
+        *variants.items(),
+        ("joint damping x 0.1", ({}, params)),
+    ]:
+        variant_model = low_damping if variant.startswith("joint damping") else model
         for level in _levels(config):
-            problem, solution, sim = _run_one(config, model, variant_params, trajectory, level, **overrides)
-            rows.append({
-                "variant": variant, "stiffness": stiffness_label(level),
-                "mean_abs_dev_pct_rom": _mean_dev(model, problem, sim),
-                "mean_abs_dev_pct_rom_without_thumb": _mean_dev(model, problem, sim, THUMB),
-                "clipping_fraction": solution.clipping_fraction,
-                "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
-                "failed_solves": solution.failed_solves, "unstable": sim.unstable,
-            })
+            problem, solution, sim = _run_one(
+                config, variant_model, variant_params, trajectory, level, **overrides
+            )
+            rows.append(
+                {
+                    "variant": variant,
+                    "stiffness": stiffness_label(level),
+                    "mean_abs_dev_pct_rom": _mean_dev(model, problem, sim),
+                    "mean_abs_dev_pct_rom_without_thumb": _mean_dev(model, problem, sim, THUMB),
+                    "clipping_fraction": solution.clipping_fraction,
+                    "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
+                    "failed_solves": solution.failed_solves,
+                    "unstable": sim.unstable,
+                }
+            )
     return pd.DataFrame(rows)
 
 
 def _summary(tracking: pd.DataFrame, runs) -> str:
     controlled = tracking[tracking.controlled]
-    table = controlled.pivot_table(index="dof", columns="stiffness", values="mean_abs_dev_pct_rom",
-                                   sort=False)
+    table = controlled.pivot_table(
+        index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
+    )
     table.loc["MEAN"] = table.mean()
-    lines = ["Tracking: mean |deviation| per controlled DOF, % of ROM (columns: stiffness x K*)",
-             table.to_string(float_format=lambda v: f"{v:7.2f}")]
+    lines = [
+        "Tracking: mean |deviation| per controlled DOF, % of ROM (columns: stiffness x K*)",
+        table.to_string(float_format=lambda v: f"{v:7.2f}"),
+    ]
     stats = ["", "stiffness  clipped%  torque-err p99%  failed-solves"]
     for label, (_, sol, _) in runs.items():
-        stats.append(f"{label:>9}  {100 * sol.clipping_fraction:8.1f}  "
-                     f"{np.percentile(sol.torque_error_pct, 99):15.3f}  {sol.failed_solves:13d}")
+        stats.append(
+            f"{label:>9}  {100 * sol.clipping_fraction:8.1f}  "
+            f"{np.percentile(sol.torque_error_pct, 99):15.3f}  {sol.failed_solves:13d}"
+        )
     return "\n".join(lines + stats)
 
 
 def _findings(config, model, tracking, runs, diagnostics) -> str:
     c = [model.dof_names[i] for i in model.controlled_index]
     lines = ["## Findings", ""]
-    means = tracking[tracking.controlled].groupby("stiffness", sort=False).mean_abs_dev_pct_rom.mean()
+    means = (
+        tracking[tracking.controlled].groupby("stiffness", sort=False).mean_abs_dev_pct_rom.mean()
+    )
     lines.append("Mean deviation over the controlled DOFs (% of ROM; seed: < 5% on most DOFs):")
     lines += [f"- stiffness {k}: {v:.2f}%" for k, v in means.items()]
     lines.append("")
     non_thumb = [i for i, d in enumerate(c) if d not in THUMB]
-    lines.append("Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
-                 "torque; seed: < 0.15%):")
+    lines.append(
+        "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
+        "torque; seed: < 0.15%):"
+    )
     for label, (_, sol, _) in runs.items():
         err = sol.torque_error_pct
-        lines.append(f"- stiffness {label}: all cDOFs {np.percentile(err, 99):.3f}%, without the "
-                     f"thumb CMC {np.percentile(err[:, non_thumb], 99):.4f}%")
-    lines += ["", "Clipping of the analytic inverse ECC (fraction of muscle-frames outside [0, 1]):"]
+        lines.append(
+            f"- stiffness {label}: all cDOFs {np.percentile(err, 99):.3f}%, without the "
+            f"thumb CMC {np.percentile(err[:, non_thumb], 99):.4f}%"
+        )
+    lines += [
+        "",
+        "Clipping of the analytic inverse ECC (fraction of muscle-frames outside [0, 1]):",
+    ]
     lines += [f"- stiffness {k}: {100 * s.clipping_fraction:.1f}%" for k, (_, s, _) in runs.items()]
     if diagnostics is not None:
-        lines += ["", "### Where the deviation comes from", "",
-                  "Each row re-runs the method with one suspected source removed or changed.", "",
-                  diagnostics.to_markdown(index=False, floatfmt=".3f") if _has_tabulate()
-                  else "```\n" + diagnostics.to_string(index=False) + "\n```"]
+        lines += [
+            "",
+            "### Where the deviation comes from",
+            "",
+            "Each row re-runs the method with one suspected source removed or changed.",
+            "",
+            diagnostics.to_markdown(index=False, floatfmt=".3f")
+            if _has_tabulate()
+            else "```\n" + diagnostics.to_string(index=False) + "\n```",
+        ]
     return "\n".join(lines)
 
 
@@ -246,7 +344,7 @@ def _figures(ctx: RunContext, model, runs, cdofs) -> None:
 
     c = model.controlled_index
     fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
-    for ax, i, name in zip(axes.ravel(), c, cdofs):
+    for ax, i, name in zip(axes.ravel(), c, cdofs, strict=False):
         first = next(iter(runs.values()))[0]
         ax.plot(first.desired.time, first.desired.q[:, i], "k--", lw=2, label="desired")
         for label, (_, _, sim) in runs.items():
@@ -259,8 +357,14 @@ def _figures(ctx: RunContext, model, runs, cdofs) -> None:
     ctx.add_figure("kinematic_traces", fig)
     label, (problem, sol, _) = list(runs.items())[-1]
     fig, ax = plt.subplots(figsize=(8, 8))
-    im = ax.imshow(sol.excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1,
-                   extent=[problem.desired.time[0], problem.desired.time[-1], model.n_muscles, 0])
+    im = ax.imshow(
+        sol.excitation.T,
+        aspect="auto",
+        cmap="viridis",
+        vmin=0,
+        vmax=1,
+        extent=[problem.desired.time[0], problem.desired.time[-1], model.n_muscles, 0],
+    )
     ax.set_yticks(np.arange(model.n_muscles) + 0.5, model.muscle_names, fontsize=6)
     ax.set_xlabel("time (s)")
     ax.set_title(f"CMEs at stiffness {label} x K*")

@@ -10,6 +10,7 @@ from types import ModuleType
 
 KINDS: dict[str, str] = {
     "movement_cmes": "experiments.movement_cmes",
+    "polynomials": "experiments.polynomials",
 }
 
 
@@ -18,5 +19,7 @@ def kind_module(kind: str) -> ModuleType:
     from experiments.config import ConfigError
 
     if kind not in KINDS:
-        raise ConfigError(f"field 'kind': unknown experiment kind {kind!r}; allowed: {', '.join(KINDS)}")
+        raise ConfigError(
+            f"field 'kind': unknown experiment kind {kind!r}; allowed: {', '.join(KINDS)}"
+        )
     return importlib.import_module(KINDS[kind])

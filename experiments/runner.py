@@ -31,8 +31,19 @@ from experiments.registry import kind_module
 
 BUNDLED_DIR = Path(__file__).parent
 PACKAGES = (
-    "inverse-motor-control", "numpy", "scipy", "pandas", "pyarrow", "casadi", "cvxpy",
-    "clarabel", "osqp", "mujoco", "myo-sim", "pydantic", "matplotlib",
+    "inverse-motor-control",
+    "numpy",
+    "scipy",
+    "pandas",
+    "pyarrow",
+    "casadi",
+    "cvxpy",
+    "clarabel",
+    "osqp",
+    "mujoco",
+    "myo-sim",
+    "pydantic",
+    "matplotlib",
 )
 
 
@@ -50,7 +61,9 @@ def resolve_experiment(file: str) -> Path:
         if candidate.is_file():
             return candidate
     names = ", ".join(p.name for p in bundled_experiments())
-    raise ConfigError(f"{file}: no such file and no bundled experiment of that name; bundled: {names}")
+    raise ConfigError(
+        f"{file}: no such file and no bundled experiment of that name; bundled: {names}"
+    )
 
 
 def load_config(path: Path) -> ExperimentConfig:
@@ -82,7 +95,9 @@ def _git_revision() -> str:
             return "unknown (not a git checkout)"
         dirty = subprocess.run(
             ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5,
+            capture_output=True,
+            text=True,
+            timeout=5,
         ).stdout.strip()
         return rev.stdout.strip() + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
@@ -138,7 +153,9 @@ class RunContext:
         """Save a matplotlib figure as ``<name>.png`` and close it."""
         import matplotlib.pyplot as plt
 
-        _write_atomic(self.folder / f"{name}.png", lambda p: figure.savefig(p, dpi=110, format="png"))
+        _write_atomic(
+            self.folder / f"{name}.png", lambda p: figure.savefig(p, dpi=110, format="png")
+        )
         plt.close(figure)
         self.figures.append(name)
 
@@ -190,7 +207,9 @@ def run_experiment(file: str, out: str | Path = "results", quiet: bool = False) 
             "tables": ctx.tables,
             "figures": ctx.figures,
         }
-        _write_atomic(partial / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
+        _write_atomic(
+            partial / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2))
+        )
         report = _report_text(config, ctx, manifest)
         _write_atomic(partial / "report.md", lambda p: p.write_text(report))
         if final.exists():

@@ -99,7 +99,7 @@ class MuscleDrivenSimulator:
         self._full_mass = np.zeros((m.nv, m.nv))
 
     def _muscle_torque(self, activation: np.ndarray) -> np.ndarray:
-        d, m = self._d, self._m
+        d = self._d
         mujoco.mju_sparse2dense(
             self._dense_moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind
         )
@@ -186,7 +186,12 @@ def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
     h = desired.frame_dt
     q0, q1 = desired.q[k, dofs], desired.q[k + 1, dofs]
     v0, v1 = desired.qdot[k, dofs], desired.qdot[k + 1, dofs]
-    h00, h10, h01, h11 = 2 * r**3 - 3 * r**2 + 1, r**3 - 2 * r**2 + r, -2 * r**3 + 3 * r**2, r**3 - r**2
+    h00, h10, h01, h11 = (
+        2 * r**3 - 3 * r**2 + 1,
+        r**3 - 2 * r**2 + r,
+        -2 * r**3 + 3 * r**2,
+        r**3 - r**2,
+    )
     q = h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
     d00, d10, d01, d11 = 6 * r**2 - 6 * r, 3 * r**2 - 4 * r + 1, -6 * r**2 + 6 * r, 3 * r**2 - 2 * r
     qdot = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1

@@ -26,6 +26,8 @@ def coactivation(excitation: np.ndarray, moment_arms: np.ndarray, dofs: np.ndarr
     return out
 
 
-def deviation_pct_rom(q: np.ndarray, q_desired: np.ndarray, range_of_motion: np.ndarray) -> np.ndarray:
+def deviation_pct_rom(
+    q: np.ndarray, q_desired: np.ndarray, range_of_motion: np.ndarray
+) -> np.ndarray:
     """|q - q_desired| as % of each DOF's range of motion, (T, n_dofs)."""
     return 100.0 * np.abs(q - q_desired) / range_of_motion

@@ -162,21 +162,23 @@ def load_model(
     allowed = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
     if not jnt_types <= allowed or mj_model.nq != mj_model.nv:
         raise ModelError(f"model: {source!r} has free or ball joints; only hinge/slide supported")
-    dof_names = [mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(mj_model.njnt)]
+    dof_names = [
+        mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(mj_model.njnt)
+    ]
     dof_range = np.array(mj_model.jnt_range, dtype=float).copy()
     unlimited = ~np.asarray(mj_model.jnt_limited, dtype=bool)
     if np.any(unlimited):
         names = [dof_names[j] for j in np.nonzero(unlimited)[0]]
         raise ModelError(f"model: DOFs without a range are not supported: {', '.join(names)}")
-    neutral = np.where(
-        (dof_range[:, 0] <= 0) & (dof_range[:, 1] >= 0), 0.0, dof_range.mean(axis=1)
-    )
+    neutral = np.where((dof_range[:, 0] <= 0) & (dof_range[:, 1] >= 0), 0.0, dof_range.mean(axis=1))
     muscle_names = [
         mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(mj_model.nu)
     ]
     table = dof_table(str(source))
     if controlled_dofs is None:
-        controlled = table.loc[table["controlled"].astype(bool), "dof"].tolist() if len(table) else []
+        controlled = (
+            table.loc[table["controlled"].astype(bool), "dof"].tolist() if len(table) else []
+        )
         controlled = controlled or list(dof_names)
     else:
         controlled = list(controlled_dofs)

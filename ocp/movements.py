@@ -103,7 +103,9 @@ def build_movement(
     library = yaml.safe_load(path.read_text())
     movements, variants = library["movements"], library["variants"]
     if movement not in movements:
-        raise ModelError(f"movement: unknown movement {movement!r}; allowed: {', '.join(movements)}")
+        raise ModelError(
+            f"movement: unknown movement {movement!r}; allowed: {', '.join(movements)}"
+        )
     if variant not in variants:
         raise ModelError(f"variant: unknown variant {variant!r}; allowed: {', '.join(variants)}")
     spec = dict(movements[movement])

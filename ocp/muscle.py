@@ -71,9 +71,11 @@ def force_passive(length, l_pass, l_min, l_max):
 
 
 def muscle_force(activation, length, length_rate, params):
-    """F = Fmax FL FV a + Fpass FP (eq. 3-2). ``params`` is an ``ocp.parameters.MuscleParameters``."""
-    active = params.f_max * force_length(length, params.l_min, params.l_max) * force_velocity(
-        length_rate, params.l_rest
+    """F = Fmax FL FV a + Fpass FP (eq. 3-2); ``params`` is a ``MuscleParameters``."""
+    active = (
+        params.f_max
+        * force_length(length, params.l_min, params.l_max)
+        * force_velocity(length_rate, params.l_rest)
     )
     passive = params.f_pass * force_passive(length, params.l_pass, params.l_min, params.l_max)
     return active * activation + passive

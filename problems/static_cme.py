@@ -29,11 +29,14 @@ STIFFNESS_FD_FRACTION = 0.01  # the seed's central-difference step: 1% of ROM
 
 @dataclass(frozen=True)
 class CMEWeights:
-    """Block weights after normalization. Torque dominates, so its error stays < 0.15%."""
+    """Block weights after normalization, close to a lexicographic order: torque first (so
+    its error stays far below the seed's 0.15%), then stiffness, then metabolic cost. The
+    values were chosen on grasp (docs/model.md): larger stiffness or metabolic weights
+    traded torque error for them (p99 up to 24% at the thumb with stiffness = 0.1)."""
 
     torque: float = 1.0
-    metabolic: float = 0.01
-    stiffness: float = 0.1
+    metabolic: float = 1e-4
+    stiffness: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,9 @@ def static_rows(
     )
 
 
-def max_static_torque(params: MuscleParameters, moment_arms: np.ndarray, dofs: np.ndarray) -> np.ndarray:
+def max_static_torque(
+    params: MuscleParameters, moment_arms: np.ndarray, dofs: np.ndarray
+) -> np.ndarray:
     """Maximum static torque per DOF: the larger of the flexing and extending sums of
     |dL/dq| Fmax (a = 1, FL = FV = 1), from moment arms (n_muscles, n_dofs) at one posture."""
     rows = -moment_arms[:, dofs].T * params.f_max

@@ -26,7 +26,9 @@ def solve_nlp(
 ) -> SolveResult:
     """Solve ``program`` and report status, iterations, time, residual and objective."""
     if solver not in NLP_SOLVERS:
-        raise ValueError(f"solver: unknown NLP solver {solver!r}; allowed: {', '.join(NLP_SOLVERS)}")
+        raise ValueError(
+            f"solver: unknown NLP solver {solver!r}; allowed: {', '.join(NLP_SOLVERS)}"
+        )
     opts: dict[str, Any] = {"error_on_fail": False}
     if solver == "ipopt":
         opts["ipopt"] = {"print_level": 5 if verbose else 0, "sb": "yes"}

@@ -6,6 +6,7 @@ One call, one uniform ``SolveResult``, in the spirit of qpsolvers' ``solve_qp``.
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import cvxpy as cp
@@ -17,7 +18,7 @@ from solvers.result import SolveResult
 QP_SOLVERS = {"clarabel": cp.CLARABEL, "osqp": cp.OSQP}
 _DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polish": True},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000},
 }
 
 
@@ -36,7 +37,9 @@ def solve_qp(
     opts = {**_DEFAULT_OPTIONS[solver], **(options or {})}
     t0 = time.perf_counter()
     try:
-        problem.problem.solve(solver=QP_SOLVERS[solver], warm_start=True, **opts)
+        with warnings.catch_warnings():  # an inaccurate solve is reported in the status
+            warnings.simplefilter("ignore", UserWarning)
+            problem.problem.solve(solver=QP_SOLVERS[solver], warm_start=True, **opts)
         status = problem.problem.status
         message = ""
     except cp.error.SolverError as exc:
@@ -55,9 +58,13 @@ def solve_qp(
         status=str(status),
         success=status == cp.OPTIMAL,
         solver=solver,
-        objective=float(problem.problem.value) if problem.problem.value is not None else float("nan"),
+        objective=float(problem.problem.value)
+        if problem.problem.value is not None
+        else float("nan"),
         primal_residual=residual,
-        iterations=int(stats.num_iters) if stats is not None and stats.num_iters is not None else -1,
+        iterations=int(stats.num_iters)
+        if stats is not None and stats.num_iters is not None
+        else -1,
         solve_seconds=float(solve_seconds),
         setup_seconds=max(0.0, wall - float(solve_seconds)),
         message=message,

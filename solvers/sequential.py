@@ -17,7 +17,12 @@ from typing import Literal
 
 import numpy as np
 
-from ocp.muscle import clip_excitation, excitation_for_step, excitation_from_activation, integrate_activation
+from ocp.muscle import (
+    clip_excitation,
+    excitation_for_step,
+    excitation_from_activation,
+    integrate_activation,
+)
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import StaticCMEProblem, static_rows
 from solvers.qp import solve_qp
@@ -54,6 +59,7 @@ class SequentialSolution:
 def solve_sequential(
     problem: MovementCMEProblem,
     qp_solver: str = "clarabel",
+    qp_options: dict | None = None,
     activation_rate: ActivationRate = "central",
     inverse_ecc: InverseECC = "analytic",
     substeps: int | None = None,
@@ -86,7 +92,7 @@ def solve_sequential(
             problem.k_star_target,
         )
         qp.set_rows(rows)
-        result = solve_qp(qp, qp_solver)
+        result = solve_qp(qp, qp_solver, qp_options)
         solves.append(result)
         a = np.clip(result.x, 0.0, 1.0)
         activation[k] = a
@@ -94,7 +100,9 @@ def solve_sequential(
             100 * np.abs(rows.torque_matrix @ a - rows.torque_target) / problem.max_static_torque
         )
         stiffness[k] = -(rows.stiffness_matrix @ a + rows.passive_stiffness)
-    excitation, clipped = _excitation(activation, desired.frame_dt, activation_rate, inverse_ecc, substeps or _substeps(problem))
+    excitation, clipped = _excitation(
+        activation, desired.frame_dt, activation_rate, inverse_ecc, substeps or _substeps(problem)
+    )
     return SequentialSolution(activation, excitation, clipped, torque_error, stiffness, solves)
 
 
@@ -113,7 +121,9 @@ def _excitation(
         if activation_rate == "central":
             rate = np.gradient(activation, frame_dt, axis=0)
         elif activation_rate == "forward":
-            rate = np.vstack([np.diff(activation, axis=0) / frame_dt, np.zeros((1, activation.shape[1]))])
+            rate = np.vstack(
+                [np.diff(activation, axis=0) / frame_dt, np.zeros((1, activation.shape[1]))]
+            )
         else:
             raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
         return clip_excitation(excitation_from_activation(activation, rate))

@@ -1,0 +1,102 @@
+"""The experiments CLI: a real small run, and bad input that fails with one clear line."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+
+BASE = """name: tiny
+kind: movement_cmes
+movement: grasp
+stiffness: [1]
+diagnostics: false
+"""
+
+
+def _run(tmp_path, text, capsys):
+    path = tmp_path / "exp.yaml"
+    path.write_text(text)
+    code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    return code, capsys.readouterr()
+
+
+def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
+    code, out = _run(tmp_path, BASE, capsys)
+    assert code == 0, out.err
+    folder = tmp_path / "out" / "tiny"
+    for name in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves"):
+        assert (folder / f"{name}.parquet").is_file() and (folder / f"{name}.csv").is_file()
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert {"git_revision", "versions", "stage_seconds", "started_utc"} <= set(manifest)
+    assert manifest["versions"]["mujoco"].startswith("3.")
+    tracking = pd.read_parquet(folder / "tracking.parquet")
+    assert list(tracking.columns) == [
+        "movement",
+        "stiffness",
+        "dof",
+        "controlled",
+        "mean_abs_dev_pct_rom",
+        "max_abs_dev_pct_rom",
+    ]
+    assert set(tracking.stiffness) == {"1"} and tracking.controlled.sum() == 8
+    assert (folder / "report.md").read_text().startswith("# tiny")
+    assert "Tracking" in out.out
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+
+
+BAD = {
+    "malformed yaml": ("name: x\nkind: [movement_cmes\n", "malformed YAML at line"),
+    "unknown kind": ("name: x\nkind: dance\n", "unknown experiment kind 'dance'"),
+    "unknown key": (BASE + "stifness: [1]\n", "unknown field 'stifness'; did you mean 'stiffness'"),
+    "unknown model": (BASE + "model: myohand_q\n", "model: unknown model 'myohand_q'"),
+    "unknown dof": (BASE + "controlled_dofs: [wrist]\n", "dof: unknown dof 'wrist'"),
+    "empty dof list": (BASE + "controlled_dofs: []\n", "field 'controlled_dofs'"),
+    "unknown muscle": (BASE + "exclude_muscles: [FCX_r]\n", "muscle: unknown muscle 'FCX_r'"),
+    "unknown solver": (BASE + "solver: gurobi\n", "field 'solver'"),
+    "negative stiffness": (BASE.replace("[1]", "[-1]"), "field 'stiffness.0"),
+    "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
+    "unknown movement": (BASE.replace("grasp", "juggle"), "movement: unknown movement 'juggle'"),
+    "failed solve": (BASE + "solver: osqp\nsolver_options: {max_iter: 1}\n", "frames failed"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_exits_with_one_line_naming_the_field(tmp_path, capsys, case):
+    text, expected = BAD[case]
+    code, out = _run(tmp_path, text, capsys)
+    assert code == 2
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert expected in lines[0]
+    out_dir = tmp_path / "out"
+    assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_unwritable_output_directory(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("not a folder")
+    path = tmp_path / "exp.yaml"
+    path.write_text(BASE)
+    assert main(["run", str(path), "--out", str(target / "sub")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_list_shows_bundled_experiments(capsys):
+    assert main(["list"]) == 0
+    assert "grasp.yaml" in capsys.readouterr().out
+
+
+def test_posture_outside_range_is_rejected(model, params):
+    from ocp.model import ModelError
+    from ocp.movements import build_movement
+    from problems.movement_cme import MovementCMEProblem
+
+    traj = build_movement(model, "grasp")
+    traj.q[10, model.dof_index(["mcp2_flexion_r"])[0]] = 3.0
+    with pytest.raises(ModelError, match="desired.q: DOF 'mcp2_flexion_r'"):
+        MovementCMEProblem.declare(model, params, traj, 1.0)
+    traj.q[10, 0] = float("nan")
+    with pytest.raises(ValueError, match="desired.q: contains NaN"):
+        MovementCMEProblem.declare(model, params, traj, 1.0)

@@ -1,0 +1,77 @@
+"""Inverse dynamics, movements, and the muscle-driven forward simulation."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from ocp.dynamics import MuscleDrivenSimulator, inverse_dynamics
+from ocp.movements import Trajectory, build_movement, movement_names
+
+
+def test_inverse_dynamics_reproduces_the_acceleration(model):
+    rng = np.random.default_rng(0)
+    m = model.mj_model
+    q = model.neutral_posture + 0.1 * model.range_of_motion * rng.random(model.n_dofs)
+    qdot, qddot = rng.normal(size=model.n_dofs), rng.normal(size=model.n_dofs)
+    tau = inverse_dynamics(model, q, qdot, qddot)[0]
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, qdot, tau
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    try:
+        mujoco.mj_forward(m, d)
+    finally:
+        m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    np.testing.assert_allclose(d.qacc, qddot, atol=1e-6)
+
+
+@pytest.mark.parametrize("movement", movement_names())
+def test_movement_derivatives_are_consistent(model, movement):
+    traj = build_movement(model, movement)
+    fd = np.gradient(traj.q, traj.time, axis=0)
+    peak = np.abs(traj.qdot).max()
+    assert peak > 0
+    assert np.abs(fd - traj.qdot)[1:-1].max() < 0.02 * peak
+    np.testing.assert_allclose(traj.qdot[[0, -1]], 0.0, atol=1e-12)
+    model.check_posture(traj.q)
+    lo = model.dof_range[:, 0] + 0.05 * model.range_of_motion - 1e-9
+    hi = model.dof_range[:, 1] - 0.05 * model.range_of_motion + 1e-9
+    moving = model.dof_index(traj.moving_dofs)
+    assert np.all(traj.q[:, moving] >= lo[moving]) and np.all(traj.q[:, moving] <= hi[moving])
+
+
+def test_grasp_spans_90_percent_of_rom(model):
+    traj = build_movement(model, "grasp")
+    j = model.dof_index(["mcp2_flexion_r"])[0]
+    swing = traj.q[:, j].max() - traj.q[:, j].min()
+    assert swing == pytest.approx(0.9 * model.range_of_motion[j])
+    assert traj.time[-1] == pytest.approx(1.5) and traj.frame_dt == pytest.approx(0.01)
+
+
+def _rest(model, n_frames=31):
+    time = np.arange(n_frames) * 0.01
+    q = np.tile(model.neutral_posture, (n_frames, 1))
+    zeros = np.zeros_like(q)
+    return Trajectory("rest", time, q, zeros, zeros, ())
+
+
+@pytest.mark.parametrize("mode", ["free", "prescribed"])
+def test_activating_a_wrist_flexor_alone_flexes_the_wrist(model, params, mode):
+    desired = _rest(model)
+    flexion = model.dof_index(["flexion_r"])[0]
+    sim = MuscleDrivenSimulator(model, params, mode)
+    idle = np.zeros((len(desired.time), model.n_muscles))
+    baseline = sim.simulate(idle, desired, np.zeros(model.n_muscles))
+    excitation = idle.copy()
+    excitation[:, model.muscle_index(["FCR_r"])[0]] = 1.0
+    flexed = sim.simulate(excitation, desired, np.zeros(model.n_muscles))
+    gain = flexed.q[-1, flexion] - baseline.q[-1, flexion]
+    assert gain > 0.05  # rad, over 0.3 s
+    assert not flexed.unstable
+
+
+def test_prescribed_dofs_follow_the_desired_trajectory(model, params):
+    traj = build_movement(model, "grasp")
+    sim = MuscleDrivenSimulator(model, params, "prescribed")
+    out = sim.simulate(np.zeros((len(traj.time), model.n_muscles)), traj, np.zeros(model.n_muscles))
+    others = np.setdiff1d(np.arange(model.n_dofs), model.controlled_index)
+    np.testing.assert_allclose(out.q[:, others], traj.q[:, others], atol=1e-9)

@@ -1,0 +1,97 @@
+"""The static CME problem and its QP backends."""
+
+import numpy as np
+import pytest
+
+from problems.static_cme import StaticCMEProblem, max_static_torque, static_rows, torque_rows
+from solvers.qp import solve_qp
+
+
+def _rows(model, params, kinematics, k_star_target=None, seed=0):
+    rng = np.random.default_rng(seed)
+    c = model.controlled_index
+    q = model.neutral_posture + 0.3 * (rng.random(model.n_dofs) - 0.5) * model.range_of_motion
+    q = np.clip(q, model.dof_range[:, 0] + 0.02, model.dof_range[:, 1] - 0.02)
+    qdot = 0.2 * rng.normal(size=model.n_dofs)
+    zero = np.zeros(len(c))
+    rows = static_rows(kinematics, params, q, qdot, zero, c, model.range_of_motion, k_star_target)
+    return q, qdot, rows
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "osqp"])
+def test_qp_reproduces_a_reachable_torque(model, params, kinematics, solver):
+    c = model.controlled_index
+    _, moment_arms = kinematics.at(model.neutral_posture)
+    scale = max_static_torque(params, moment_arms, c)
+    _, _, rows = _rows(model, params, kinematics)
+    a_true = np.random.default_rng(3).uniform(0.2, 0.6, model.n_muscles)
+    target = rows.torque_matrix @ a_true
+    reachable = type(rows)(rows.torque_matrix, target, rows.passive_torque)
+    problem = StaticCMEProblem(params, scale)
+    problem.set_rows(reachable)
+    result = solve_qp(problem, solver)
+    assert result.success and result.iterations > 0 and result.solve_seconds > 0
+    error = np.abs(rows.torque_matrix @ result.x - target) / scale
+    assert error.max() < 1e-5  # well below the seed's 0.15% (1.5e-3)
+    assert result.primal_residual < 1e-6
+
+
+def test_stiffness_rows_match_an_independent_derivative(model, params, kinematics):
+    c = model.controlled_index
+    q, qdot, rows = _rows(model, params, kinematics, np.zeros(len(c)))
+    a = np.random.default_rng(5).uniform(0, 1, model.n_muscles)
+    measured = -(rows.stiffness_matrix @ a + rows.passive_stiffness)
+
+    def net_torque(qq):
+        lengths, moment_arms = kinematics.at(qq)
+        a_mat, tau_pass = torque_rows(params, lengths, moment_arms, qdot, c)
+        return a_mat @ a + tau_pass
+
+    h = 1e-5
+    for i, dof in enumerate(c):
+        step = np.zeros(model.n_dofs)
+        step[dof] = h
+        exact = -(net_torque(q + step)[i] - net_torque(q - step)[i]) / (2 * h)
+        assert measured[i] == pytest.approx(exact, rel=0.05, abs=1e-3)
+
+
+def test_stiffness_target_is_met_when_reachable(model, params, kinematics):
+    from ocp.parameters import k_star
+
+    c = model.controlled_index
+    _, moment_arms = kinematics.at(model.neutral_posture)
+    target = k_star(model)
+    _, _, rows = _rows(model, params, kinematics, target)
+    a_true = np.random.default_rng(7).uniform(0.1, 0.5, model.n_muscles)
+    reachable = type(rows)(
+        rows.torque_matrix,
+        rows.torque_matrix @ a_true,
+        rows.passive_torque,
+        rows.stiffness_matrix,
+        rows.stiffness_matrix @ a_true,
+        rows.passive_stiffness,
+    )
+    problem = StaticCMEProblem(params, max_static_torque(params, moment_arms, c), target)
+    problem.set_rows(reachable)
+    result = solve_qp(problem)
+    assert result.success
+    residual = np.abs(rows.stiffness_matrix @ result.x - rows.stiffness_matrix @ a_true)
+    assert residual.max() < 1e-3 * target.max()
+
+
+def test_excluded_muscles_stay_silent(model, params, kinematics):
+    c = model.controlled_index
+    _, moment_arms = kinematics.at(model.neutral_posture)
+    _, _, rows = _rows(model, params, kinematics)
+    problem = StaticCMEProblem(params, max_static_torque(params, moment_arms, c))
+    problem.exclude_muscles(model.muscle_index(["FCR_r", "FCU_r"]))
+    problem.set_rows(type(rows)(rows.torque_matrix, 0.01 * np.ones(len(c)), rows.passive_torque))
+    result = solve_qp(problem)
+    assert result.success
+    assert np.all(result.x[model.muscle_index(["FCR_r", "FCU_r"])] < 1e-7)
+
+
+def test_unknown_qp_solver_is_a_one_line_error(model, params):
+    problem = StaticCMEProblem(params, np.ones(len(model.controlled_dofs)))
+    with pytest.raises(ValueError, match="^solver: unknown QP solver 'gurobi'"):
+        solve_qp(problem, "gurobi")
