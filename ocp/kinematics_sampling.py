@@ -114,7 +114,8 @@ class MuscleDataset:
         return len(self.dof_names)
 
 
-def _cache_root() -> Path:
+def default_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/inverse-motor-control/datasets`` (or under ``~/.cache``)."""
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "inverse-motor-control" / "datasets"
 
@@ -283,7 +284,7 @@ class KinematicsSampler:
     model: Any
     evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
     config: SamplingConfig = field(default_factory=SamplingConfig)
-    cache_dir: Path | None = field(default_factory=_cache_root)
+    cache_dir: Path | None = field(default_factory=default_cache_dir)
     _spans: np.ndarray | None = None
 
     def spans(self) -> np.ndarray:

@@ -1,8 +1,12 @@
-"""Compiled fast path for a ``PolynomialSet``: CasADi C code generation + gcc + ctypes.
+"""Compiled fast path for a ``PolynomialSet``: generated C + gcc + ctypes.
 
-The set's SX function is generated as C, a small driver is appended (a batch loop with a
-range check, and a timing loop that measures the compiled call without Python), and the
-result is compiled into a shared library cached on disk under the user cache directory
+The set's monomial table and sparse coefficient matrix are written as static C arrays with
+a small evaluator (monomials by one multiplication each, CSR row dot products with four
+independent accumulators), a batch loop with a range check, and a timing loop that
+measures the compiled call without Python. CasADi's own code generation of the SX
+function was measured first and was 3-4x slower: its straight-line code sums each output
+in one dependency chain. The library is compiled and cached on disk under the user cache
+directory
 (``$XDG_CACHE_HOME/inverse-motor-control`` or ``~/.cache/inverse-motor-control``), keyed
 by a hash of the C source and compiler flags. It is written atomically (temp file, then
 ``os.replace``). ``fast_evaluator`` falls back to the numpy evaluator when no C compiler
@@ -26,49 +30,76 @@ import numpy as np
 
 from ocp.polynomial_set import PolynomialSet
 
-CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
-_FN = "imc_poly"
+CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
 
-_DRIVER = r"""
-#include <stdlib.h>
+_TEMPLATE = r"""
+#include <string.h>
 #include <time.h>
 
-#define IMC_NQ {nq}
-#define IMC_NM {nm}
-static const double imc_lo[IMC_NQ] = {{ {lo} }};
-static const double imc_hi[IMC_NQ] = {{ {hi} }};
+#define NQ {nq}
+#define NM {nm}
+#define NMONO {nmono}
+#define NOUT {nout}
+#define NENT {nent}
+static const double q_lo[NQ] = {{ {lo} }};
+static const double q_hi[NQ] = {{ {hi} }};
+static const double q_min[NQ] = {{ {qmin} }};
+static const double q_span[NQ] = {{ {span} }};
+static const int mono_parent[NMONO] = {{ {parent} }};
+static const int mono_dof[NMONO] = {{ {dof} }};
+static const int row_ptr[NOUT + 1] = {{ {rowptr} }};
+static const int col[{nnz}] = {{ {col} }};
+static const double val[{nnz}] = {{ {val} }};
+static const double offset[NM] = {{ {offset} }};
+static const int entry[NENT + 1] = {{ {entry} }};
 
-/* Evaluate n postures q (n, NQ) row-major into L (n, NM) and M (n, NM, NQ).
-   Returns 0, or -(1 + k * NQ + j) for the first posture k, DOF j out of range
-   (only when check != 0). */
-CASADI_SYMBOL_EXPORT long long imc_batch(const double* q, double* L, double* M, long long n,
-                                         int check) {{
-  casadi_int iw[{sz_iw} + 1];
-  casadi_real w[{sz_w} + 1];
-  const casadi_real* arg[{sz_arg} + 1];
-  casadi_real* res[{sz_res} + 1];
+/* One posture: x = 2 (q - q_min) / span - 1, monomials m[k] = m[parent[k]] * x[dof[k]],
+   then each output is a CSR row dot product with four independent accumulators. */
+static void imc_eval(const double* q, double* L, double* M) {{
+  double x[NQ];
+  double m[NMONO];
+  for (int j = 0; j < NQ; ++j) x[j] = 2.0 * (q[j] - q_min[j]) / q_span[j] - 1.0;
+  m[0] = 1.0;
+  for (int k = 1; k < NMONO; ++k) m[k] = m[mono_parent[k]] * x[mono_dof[k]];
+  memset(M, 0, sizeof(double) * NM * NQ);
+  for (int r = 0; r < NOUT; ++r) {{
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int k = row_ptr[r];
+    const int e = row_ptr[r + 1];
+    for (; k + 3 < e; k += 4) {{
+      s0 += val[k] * m[col[k]];
+      s1 += val[k + 1] * m[col[k + 1]];
+      s2 += val[k + 2] * m[col[k + 2]];
+      s3 += val[k + 3] * m[col[k + 3]];
+    }}
+    for (; k < e; ++k) s0 += val[k] * m[col[k]];
+    const double s = (s0 + s1) + (s2 + s3);
+    if (r < NM) L[r] = offset[r] + s;
+    else M[entry[r - NM]] = s;
+  }}
+}}
+
+/* n postures q (n, NQ) row-major -> L (n, NM), M (n, NM, NQ). Returns 0, or
+   -(1 + k * NQ + j) for the first posture k, DOF j out of range (when check != 0). */
+long long imc_batch(const double* q, double* L, double* M, long long n, int check) {{
   for (long long k = 0; k < n; ++k) {{
-    const double* qk = q + k * IMC_NQ;
+    const double* qk = q + k * NQ;
     if (check) {{
-      for (int j = 0; j < IMC_NQ; ++j) {{
-        if (!(qk[j] >= imc_lo[j] && qk[j] <= imc_hi[j])) return -(1 + k * IMC_NQ + j);
+      for (int j = 0; j < NQ; ++j) {{
+        if (!(qk[j] >= q_lo[j] && qk[j] <= q_hi[j])) return -(1 + k * NQ + j);
       }}
     }}
-    arg[0] = qk;
-    res[0] = L + k * IMC_NM;
-    res[1] = M + k * IMC_NM * IMC_NQ;
-    if ({fn}(arg, res, iw, w, 0)) return 1;
+    imc_eval(qk, L + k * NM, M + k * NM * NQ);
   }}
   return 0;
 }}
 
 /* Nanoseconds per single-posture call, cycling through n postures reps times. */
-CASADI_SYMBOL_EXPORT double imc_bench(const double* q, double* L, double* M, long long n,
-                                      long long reps) {{
+double imc_bench(const double* q, double* L, double* M, long long n, long long reps) {{
   struct timespec t0, t1;
   clock_gettime(CLOCK_MONOTONIC, &t0);
   for (long long r = 0; r < reps; ++r) {{
-    for (long long k = 0; k < n; ++k) imc_batch(q + k * IMC_NQ, L, M, 1, 0);
+    for (long long k = 0; k < n; ++k) imc_eval(q + k * NQ, L, M);
   }}
   clock_gettime(CLOCK_MONOTONIC, &t1);
   double ns = (t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec);
@@ -83,27 +114,67 @@ def cache_dir() -> Path:
     return Path(base) / "inverse-motor-control"
 
 
-def c_source(pset: PolynomialSet) -> str:
-    """C source of the set: CasADi's generated function plus the batch/timing driver."""
-    import casadi as ca
+def _closed_monomials(factors: list) -> tuple[list, dict]:
+    """Monomials plus every parent on the way down (a power of its last DOF lowered),
+    sorted by degree so that each parent precedes its children."""
+    seen = set(factors)
+    stack = list(factors)
+    while stack:
+        f = stack.pop()
+        if not f:
+            continue
+        j, e = f[-1]
+        parent = f[:-1] + (((j, e - 1),) if e > 1 else ())
+        if parent not in seen:
+            seen.add(parent)
+            stack.append(parent)
+    order = sorted(seen, key=lambda f: (sum(e for _, e in f), f))
+    return order, {f: k for k, f in enumerate(order)}
 
-    q = ca.SX.sym("q", pset.n_dofs)
-    lengths, moments = pset.casadi_expressions(q)
-    flat = ca.reshape(ca.densify(moments).T, pset.n_muscles * pset.n_dofs, 1)
-    fun = ca.Function(_FN, [q], [lengths, flat])
-    cg = ca.CodeGenerator(f"{_FN}.c", {"with_header": False})
-    cg.add(fun)
+
+def _join(values, fmt=repr) -> str:
+    return ", ".join(fmt(v) for v in values) or "0"
+
+
+def c_source(pset: PolynomialSet) -> str:
+    """Self-contained C source of the set: static coefficient tables and a CSR evaluator.
+
+    The same monomial table and coefficient matrix as the numpy and CasADi evaluators;
+    only the order of the floating-point additions differs (round-off level).
+    """
+    t = pset.evaluation_table()
+    order, index = _closed_monomials(list(t["factors"]))
+    parent = [0] * len(order)
+    dof = [0] * len(order)
+    for k, f in enumerate(order):
+        if f:
+            j, e = f[-1]
+            parent[k] = index[f[:-1] + (((j, e - 1),) if e > 1 else ())]
+            dof[k] = j
+    a = t["a"]
+    remap = np.array([index[f] for f in t["factors"]], dtype=int)
+    entries = t["entries"]
+    flat = [int(m) * pset.n_dofs + int(j) for m, j in entries]
     tol = 1e-9 * (pset.q_max - pset.q_min)
-    return cg.dump() + _DRIVER.format(
+    fl = lambda v: repr(float(v))  # noqa: E731
+    return _TEMPLATE.format(
         nq=pset.n_dofs,
         nm=pset.n_muscles,
-        lo=", ".join(repr(float(v)) for v in pset.q_min - tol),
-        hi=", ".join(repr(float(v)) for v in pset.q_max + tol),
-        sz_iw=fun.sz_iw(),
-        sz_w=fun.sz_w(),
-        sz_arg=fun.sz_arg(),
-        sz_res=fun.sz_res(),
-        fn=_FN,
+        nmono=len(order),
+        nout=a.shape[0],
+        nent=len(flat),
+        nnz=max(a.nnz, 1),
+        lo=_join(pset.q_min - tol, fl),
+        hi=_join(pset.q_max + tol, fl),
+        qmin=_join(pset.q_min, fl),
+        span=_join(pset.q_max - pset.q_min, fl),
+        parent=_join(parent, str),
+        dof=_join(dof, str),
+        rowptr=_join(a.indptr, str),
+        col=_join(remap[a.indices], str),
+        val=_join(a.data, fl),
+        offset=_join(t["offsets"], fl),
+        entry=_join(flat, str),
     )
 
 
@@ -140,11 +211,13 @@ class CompiledPolynomialSet:
         self._lib.imc_bench.restype = ctypes.c_double
         nq, nm = self.pset.n_dofs, self.pset.n_muscles
         q1, l1, m1 = np.zeros(nq), np.zeros(nm), np.zeros((nm, nq))
+        self._call = self._lib.imc_batch
         self._buf = {
             "q": q1,
             "L": l1,
             "M": m1,
             "ptr": (q1.ctypes.data, l1.ctypes.data, m1.ctypes.data),
+            "check": int(self.pset.out_of_range != "ignore"),
         }
 
     @property
@@ -167,12 +240,12 @@ class CompiledPolynomialSet:
         arrays are internal buffers, overwritten by the next call (copy to keep)."""
         b = self._buf
         b["q"][:] = q
-        code = self._lib.imc_batch(*b["ptr"], 1, self.pset.out_of_range != "ignore")
+        code = self._call(*b["ptr"], 1, b["check"])
         if code:
             if code > 0:
                 raise RuntimeError("compiled polynomial evaluation failed")
             self._raise(code, b["q"])
-            self._lib.imc_batch(*b["ptr"], 1, 0)
+            self._call(*b["ptr"], 1, 0)
         return b["L"], b["M"]
 
     def evaluate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:

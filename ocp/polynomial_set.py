@@ -23,6 +23,18 @@ from ocp.polynomials import MusclePolynomial, OutOfRange, normalise_postures
 Factors = tuple[tuple[int, int], ...]  # ((global dof, power), ...) sorted by dof
 
 
+def _pairwise_sum(parts: list[Any]) -> Any:
+    """Balanced-tree sum: short dependency chains in generated code, pairwise round-off."""
+    if not parts:
+        return 0.0
+    while len(parts) > 1:
+        nxt = [parts[k] + parts[k + 1] for k in range(0, len(parts) - 1, 2)]
+        if len(parts) % 2:
+            nxt.append(parts[-1])
+        parts = nxt
+    return parts[0]
+
+
 @dataclass
 class PolynomialSet:
     """Polynomials of all muscles of a model over the model's DOFs.
@@ -126,6 +138,11 @@ class PolynomialSet:
             "max_power": int(f_pow.max(initial=0)),
         }
 
+    def evaluation_table(self) -> dict[str, Any]:
+        """The shared table: ``factors`` (monomials as ((dof, power), ...)), ``a`` (CSR
+        coefficients, rows = lengths then moment-arm entries), ``offsets``, ``entries``."""
+        return self._table
+
     @property
     def n_monomials(self) -> int:
         return len(self._table["factors"])
@@ -203,10 +220,10 @@ class PolynomialSet:
         outs = []
         for r in range(a.shape[0]):
             lo, hi = a.indptr[r], a.indptr[r + 1]
-            expr = 0.0
-            for c, v in zip(a.indices[lo:hi], a.data[lo:hi], strict=True):
-                expr = expr + float(v) * monos[c]
-            outs.append(expr)
+            parts = [
+                float(v) * monos[c] for c, v in zip(a.indices[lo:hi], a.data[lo:hi], strict=True)
+            ]
+            outs.append(_pairwise_sum(parts))
         lengths = ca.vertcat(*[float(t["offsets"][m]) + outs[m] for m in range(self.n_muscles)])
         moments = type(q).zeros(self.n_muscles, self.n_dofs)
         for k, (m, j) in enumerate(t["entries"]):
