@@ -173,7 +173,7 @@ def choose_design(d: int, cfg: SamplingConfig) -> tuple[str, int]:
         return cfg.design, 0
     if cfg.design == "grid":
         return "grid", cfg.grid_points
-    for p in range(cfg.grid_points, cfg.min_grid_points - 1, -1):
+    for p in range(cfg.grid_points, min(cfg.min_grid_points, cfg.grid_points) - 1, -1):
         if p**d <= cfg.max_grid_size:
             return "grid", p
     return cfg.random_design, 0
