@@ -214,13 +214,12 @@ def _time_batch(fn, postures: np.ndarray, repeats: int) -> np.ndarray:
 
 def _benchmark(config: Config, model, exact, sets: dict, ctx) -> pd.DataFrame:
     import mujoco
-    from scipy.stats import qmc
 
     from ocp.polynomial_codegen import compile_set
 
     rng = model.dof_range
-    u = qmc.Sobol(model.n_dofs, scramble=True, seed=config.seed).random(config.benchmark_postures)
-    postures = qmc.scale(u, rng[:, 0], rng[:, 1])
+    u = np.random.default_rng(config.seed).random((config.benchmark_postures, model.n_dofs))
+    postures = rng[:, 0] + u * (rng[:, 1] - rng[:, 0])
     reps = config.benchmark_repeats
     mj, data = model.mj_model, mujoco.MjData(model.mj_model)
     dense = np.zeros((mj.nu, mj.nv))
@@ -490,13 +489,141 @@ def run(config: Config, ctx) -> None:
     _report(config, fit, bench, targets, datasets, ctx)
 
 
+# The seed's functional groups (data/seed_tables/muscles_ch2.csv) mapped to MyoHand names;
+# MyoHand's intrinsic hand muscles (not in the seed's model) get their own group.
+FUNCTIONAL_GROUPS = {
+    **dict.fromkeys(["PT", "PQ"], "wrist pronators"),
+    **dict.fromkeys(["ECRL", "ECRB", "ECU"], "wrist extensors"),
+    **dict.fromkeys(["FCR", "FCU", "PL"], "wrist flexors"),
+    **dict.fromkeys([f"FD{s}{k}" for s in "SP" for k in range(2, 6)], "finger flexors"),
+    **dict.fromkeys(["EDM", "EIP"] + [f"EDC{k}" for k in range(2, 6)], "finger extensors"),
+    **dict.fromkeys(["EPL", "EPB", "FPL", "APL", "OP"], "thumb"),
+    **dict.fromkeys(
+        [f"{m}{k}" for m in ("RI", "LU_RB", "UI_UB") for k in range(2, 6)], "intrinsic hand"
+    ),
+}
+
+
+def functional_group(muscle: str) -> str:
+    """The seed's functional group of a MyoHand muscle name (``_r``/``_l`` suffix dropped)."""
+    base = muscle[:-2] if muscle[-2:] in ("_r", "_l") else muscle
+    return FUNCTIONAL_GROUPS.get(base, "other")
+
+
 def _structure(fits: dict, model, ctx) -> None:
-    """Structure analysis (seed Figs. 2-5 to 2-7); filled in by ocp.polynomial_structure."""
-    try:
-        from ocp import polynomial_structure  # noqa: F401
-    except ImportError:
-        ctx.log("structure analysis not available")
-        return
+    """Seed Figs. 2-5 to 2-7: SI(UP, CP), terms vs DOFs, invariants, clustering, PCA, tests."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy import stats
+    from scipy.cluster.hierarchy import dendrogram
+
+    from ocp.polynomial_structure import (
+        analyse_structures,
+        fractional_complexity,
+        pair_test,
+        similarity_index,
+    )
+
+    up = {p.name: p for p in fits["unconstrained"]}
+    cp = fits["constrained"]
+    names = [p.name for p in cp]
+    rows = []
+    for p in cp:
+        rows.append(
+            {
+                "muscle": p.name,
+                "group": functional_group(p.name),
+                "n_dofs": p.d,
+                "terms_length_up": len(up[p.name].terms),
+                "terms_length_cp": len(p.terms),
+                "similarity_index_up_cp_pct": similarity_index(up[p.name].terms, p.terms),
+                "fractional_complexity_cp": fractional_complexity(len(p.terms), p.d),
+            }
+        )
+    per_muscle = pd.DataFrame(rows)
+    fit_up = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_up)
+    fit_cp = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_cp)
+    an = analyse_structures(names, [p.terms for p in cp], [p.coefficients for p in cp])
+    spans = {p.name: set(p.dof_names) for p in cp}
+    n = len(names)
+    shared_dof = np.array([[bool(spans[a] & spans[b]) for b in names] for a in names])
+    groups = [functional_group(m) for m in names]
+    shared_fn = np.array([[ga == gb for gb in groups] for ga in groups])
+    tests = [
+        pair_test("shared DOF", an.distances, shared_dof),
+        pair_test("shared function", an.distances, shared_fn),
+    ]
+    iu = np.triu_indices(n, 1)
+    pairs = pd.DataFrame(
+        {
+            "muscle_a": [names[i] for i in iu[0]],
+            "muscle_b": [names[j] for j in iu[1]],
+            "distance": an.distances[iu],
+            "shared_dof": shared_dof[iu],
+            "shared_function": shared_fn[iu],
+        }
+    )
+    ctx.write_table("structure_muscles", per_muscle)
+    ctx.write_table("structure_pairs", pairs)
+    test_table = pd.DataFrame([t.__dict__ for t in tests])
+    ctx.write_table("structure_tests", test_table)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for col, fit, lab in (("terms_length_up", fit_up, "UP"), ("terms_length_cp", fit_cp, "CP")):
+        ax.scatter(per_muscle.n_dofs, per_muscle[col], s=14, label=f"{lab} (r = {fit.rvalue:.2f})")
+        xs = np.array([per_muscle.n_dofs.min(), per_muscle.n_dofs.max()])
+        ax.plot(xs, fit.intercept + fit.slope * xs, lw=1)
+    ax.set_xlabel("DOFs spanned")
+    ax.set_ylabel("length terms")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    ctx.add_figure("structure_terms_vs_dofs", fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
+    im = axes[0].imshow(an.distances, cmap="viridis")
+    axes[0].set_xticks(range(n), names, rotation=90, fontsize=6)
+    axes[0].set_yticks(range(n), names, fontsize=6)
+    fig.colorbar(im, ax=axes[0], shrink=0.7, label="invariant distance")
+    dendrogram(an.linkage, labels=names, ax=axes[1], leaf_font_size=7)
+    axes[1].set_title("average linkage")
+    fig.tight_layout()
+    ctx.add_figure("structure_distances_dendrogram", fig)
+
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for g in sorted(set(groups)):
+        k = [i for i, gi in enumerate(groups) if gi == g]
+        ax.scatter(an.scores[k, 0], an.scores[k, 1], s=18, label=g)
+    ev = an.explained_variance
+    ax.set_xlabel(f"PC1 ({100 * ev[0]:.0f}%)")
+    ax.set_ylabel(f"PC2 ({100 * ev[1]:.0f}%)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    ctx.add_figure("structure_pca", fig)
+
+    si = per_muscle.similarity_index_up_cp_pct
+    ctx.report(
+        "\n".join(
+            [
+                "## Structure analysis (CP length polynomials)",
+                "",
+                f"- Similarity index SI(UP, CP): mean {si.mean():.1f}% (sd {si.std():.1f}%, "
+                f"range {si.min():.0f}-{si.max():.0f}%).",
+                f"- Length terms against DOFs: UP slope {fit_up.slope:.1f} terms/DOF, "
+                f"r = {fit_up.rvalue:.2f}; CP slope {fit_cp.slope:.1f}, r = {fit_cp.rvalue:.2f}.",
+                f"- Fractional complexity (CP): mean "
+                f"{per_muscle.fractional_complexity_cp.mean():.2f} of the full power-5 pool.",
+                f"- PCA of the 18-dimensional invariants: PC1 {100 * ev[0]:.0f}%, "
+                f"PC2 {100 * ev[1]:.0f}% (together {100 * ev[:2].sum():.0f}%; the seed: 86%).",
+                f"- D'Agostino K^2 of the pairwise distances: K2 = {an.normality_k2:.1f}, "
+                f"p = {an.normality_p:.3g}.",
+                "",
+                _md(test_table),
+                "",
+            ]
+        )
+    )
 
 
 def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -524,6 +651,8 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
             rmse_length_test_sd=("rmse_length_test_pct", "std"),
             rmse_moment_arm_test_mean=("rmse_moment_arm_test_pct", "mean"),
             rmse_moment_arm_test_sd=("rmse_moment_arm_test_pct", "std"),
+            rmse_length_test_median=("rmse_length_test_pct", "median"),
+            rmse_moment_arm_test_median=("rmse_moment_arm_test_pct", "median"),
             terms_length=("terms_length", "sum"),
             terms_moment_arm=("terms_moment_arm", "sum"),
             fit_seconds=("fit_seconds", "sum"),

@@ -28,6 +28,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ocp.polynomial_blas import blas_threads as _blas_threads
 from ocp.polynomial_selection import ForwardSelector, aicc
 from ocp.polynomial_terms import (
     Term,
@@ -295,6 +296,7 @@ def fit_muscle(
     name: str = "",
     dof_names: list[str] | None = None,
     max_matrix_entries: int = 200_000_000,
+    blas_threads: int | None = 1,
 ) -> MusclePolynomial:
     """Select and fit length and moment-arm polynomials of one muscle (SPEC section 1).
 
@@ -309,7 +311,42 @@ def fit_muscle(
         sigma_floor: RMSE floor (normalised units) inside the AICc, see ``aicc``.
         max_terms: optional cap on terms per function.
         max_matrix_entries: guard on the size of the design matrix (rows x candidates).
+        blas_threads: OpenBLAS threads during the fit (None: unchanged), see
+            ``ocp.polynomial_blas``.
     """
+    with _blas_threads(blas_threads):
+        return _fit_muscle(
+            q,
+            length,
+            moment_arms,
+            q_min,
+            q_max,
+            mode,
+            max_power_length,
+            max_power_moment_arm,
+            sigma_floor,
+            max_terms,
+            name,
+            dof_names,
+            max_matrix_entries,
+        )
+
+
+def _fit_muscle(
+    q: Any,
+    length: Any,
+    moment_arms: Any,
+    q_min: Any,
+    q_max: Any,
+    mode: str,
+    max_power_length: int,
+    max_power_moment_arm: int,
+    sigma_floor: float,
+    max_terms: int | None,
+    name: str,
+    dof_names: list[str] | None,
+    max_matrix_entries: int,
+) -> MusclePolynomial:
     if mode not in MODES:
         raise ValueError(f"mode: unknown mode {mode!r}; allowed: {', '.join(MODES)}")
     for nm, v in (

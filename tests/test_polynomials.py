@@ -245,3 +245,16 @@ def test_bad_input_raises_one_line_value_errors():
     poly.out_of_range = "warn"
     with pytest.warns(UserWarning, match="outside"):
         poly.length(hi + 0.1)
+
+
+def test_blas_threads_are_limited_and_restored():
+    from ocp.polynomial_blas import _openblas, blas_threads
+
+    funcs = _openblas()
+    if funcs is None:
+        pytest.skip("numpy's OpenBLAS not found")
+    get, _ = funcs
+    before = get()
+    with blas_threads(1):
+        assert get() == 1
+    assert get() == before
