@@ -246,6 +246,14 @@ class CPGFitNLP:
         """CPG parameters of a solution vector."""
         return params_from_fit_vector(self.program.unpack(x)["theta"], self.base)
 
+    def start(self, params: CPGParams) -> np.ndarray:
+        """Initial guess from ``params``: simulated cycles, else generic walking values."""
+        guess = self.initial_guess(params)
+        if guess is not None:
+            return guess
+        theta = np.array([getattr(params, n) for n in FIT_NAMES])
+        return np.concatenate([theta, np.tile([0.25, 0.15, 0.3, 0.5], self.inputs.size)])
+
     def initial_guess(self, params: CPGParams) -> np.ndarray | None:
         """x0 consistent with ``params``: event times and states from the simulator."""
         theta = np.array([getattr(params, n) for n in FIT_NAMES])
