@@ -344,6 +344,27 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
         )
         add(f"{method}: worst muscle test RMSE %", worst, "< 5", None, worst < 5)
         add(
+            f"{method}: median test RMSE length % (no target)",
+            f.rmse_length_test_pct.median(),
+            "",
+            None,
+            None,
+        )
+        add(
+            f"{method}: median test RMSE moment arm % (no target)",
+            f.rmse_moment_arm_test_pct.median(),
+            "",
+            None,
+            None,
+        )
+        add(
+            f"{method}: muscles at or above 5%",
+            float(np.sum(np.maximum(f.rmse_length_test_pct, f.rmse_moment_arm_test_pct) >= 5)),
+            "0",
+            None,
+            None,
+        )
+        add(
             f"{method}: generation seconds (all muscles)",
             generation_s.get(method, np.nan),
             "<= 300",
@@ -483,10 +504,10 @@ def run(config: Config, ctx) -> None:
     targets = _targets(fit, bench, generation_s)
     ctx.write_table("targets", targets)
     _figures(fit, ctx)
+    _report(config, fit, bench, targets, datasets, ctx)
     if config.structure and {"unconstrained", "constrained"} <= set(fits):
         with ctx.stage("structure"):
             _structure(fits, model, ctx)
-    _report(config, fit, bench, targets, datasets, ctx)
 
 
 # The seed's functional groups (data/seed_tables/muscles_ch2.csv) mapped to MyoHand names;
