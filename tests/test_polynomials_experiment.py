@@ -1,0 +1,61 @@
+"""The ``polynomials`` experiment kind end to end on a few MyoHand muscles."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+import yaml
+
+from experiments.polynomials import Config, functional_group
+
+SMALL = {
+    "name": "polynomials_small",
+    "kind": "polynomials",
+    "muscles": ["PT_r", "OP_r", "RI3_r", "PL_r"],
+    "sampling": {"grid_points": 9},  # AICc underfits 1-DOF muscles on 7 points
+    "benchmark_postures": 40,
+    "benchmark_repeats": 1,
+}
+
+
+def test_bundled_yaml_validates():
+    from pathlib import Path
+
+    path = Path(__file__).parent.parent / "experiments" / "polynomials.yaml"
+    cfg = Config.model_validate(yaml.safe_load(path.read_text()))
+    assert cfg.modes == ["unconstrained", "constrained", "exact"] and not cfg.full
+
+
+def test_config_rejects_unknown_fields_and_modes():
+    with pytest.raises(ValueError):
+        Config.model_validate(SMALL | {"modes": ["fancy"]})
+    with pytest.raises(ValueError):
+        Config.model_validate(SMALL | {"grid": 9})
+
+
+def test_functional_groups():
+    assert functional_group("FDP3_r") == "finger flexors"
+    assert functional_group("EIP_r") == "finger extensors"
+    assert functional_group("LU_RB2_r") == "intrinsic hand"
+    assert functional_group("OP_r") == "thumb"
+
+
+def test_small_run_writes_tables(tmp_path, monkeypatch):
+    from experiments.runner import run_experiment
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump(SMALL))
+    folder = run_experiment(str(path), out=tmp_path / "results", quiet=True)
+    fit = pd.read_parquet(folder / "fit_summary.parquet")
+    assert set(fit.method) == {"unconstrained", "constrained", "exact", "cubic_spline"}
+    assert set(fit.muscle) == set(SMALL["muscles"])
+    poly = fit[fit.method != "cubic_spline"]
+    assert (poly.rmse_length_test_pct < 1.0).all()
+    bench = pd.read_csv(folder / "benchmark.csv")
+    assert "mujoco_mj_fwdPosition" in set(bench.method)
+    assert (bench.median_us_per_posture > 0).all()
+    compiled = bench[bench.method.str.endswith("_compiled")]
+    assert len(compiled) and (compiled.max_abs_diff_vs_numpy < 1e-12).all()
+    assert (folder / "structure_pairs.csv").is_file()
+    assert "Targets against the seed" in (folder / "report.md").read_text()
