@@ -119,6 +119,7 @@ def _fit_rows(ds: MuscleDataset, poly: MusclePolynomial, method: str) -> dict:
         "fit_seconds": float(info["fit_seconds"]),
         "outliers_fit": ds.outliers_fit,
         "outliers_test": ds.outliers_test,
+        "path_jumps": ds.path_jumps,
         "memory_kb": 8.0 * (n_l + n_m) / 1000.0,
     }
 
@@ -712,11 +713,28 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
         ),
         "",
     ]
+    jumps = sorted(set(poly.muscle[poly.path_jumps > 0]))
     if len(miss):
+        text += [f"Muscles at or above 5%: {', '.join(sorted(set(miss.muscle)))}.", ""]
+    if jumps:
         text += [
-            f"Muscles at or above 5%: {', '.join(sorted(set(miss.muscle)))}. RI2_r's MuJoCo "
-            "path jumps by about 11 mm where its tendon switches sides of a wrapping surface "
-            "(low MCP2 flexion with ulnar abduction), a discontinuity no polynomial represents.",
+            f"Exact MuJoCo lengths jump between grid neighbours for: {', '.join(jumps)} "
+            "(`path_jumps` > 0: the change of L between neighbours differs from the integral "
+            "of M by more than 2% of the range). On MyoHand, RI2_r's path jumps by about "
+            "11 mm where its tendon switches sides of a wrapping surface (low MCP2 flexion "
+            "with ulnar abduction): a discontinuity no polynomial represents. `path_jumps` "
+            "is -1 for random designs, where it is not checked.",
+            "",
+        ]
+    thumb = poly[poly.muscle.isin(THUMB) & (poly.method == "constrained")]
+    if len(thumb):
+        text += [
+            "Thumb muscles (CP), the seed's hard case: "
+            + ", ".join(
+                f"{r.muscle} {r.rmse_length_test_pct:.3f}% / {r.rmse_moment_arm_test_pct:.2f}%"
+                for r in thumb.itertuples()
+            )
+            + " (length / moment arm test RMSE).",
             "",
         ]
     text += [

@@ -88,6 +88,7 @@ class MuscleDataset:
         q_fit, length_fit, moment_arms_fit: (N, d), (N,), (N, d) fitting data.
         q_test, length_test, moment_arms_test: the test data.
         outliers_fit, outliers_test: postures removed as outliers.
+        path_jumps: grid steps where the exact length jumps (``path_jumps``; -1: not a grid).
         sample_seconds: seconds spent in exact kinematics for this muscle's group.
     """
 
@@ -106,6 +107,7 @@ class MuscleDataset:
     moment_arms_test: np.ndarray
     outliers_fit: int = 0
     outliers_test: int = 0
+    path_jumps: int = -1
     sample_seconds: float = 0.0
     from_cache: bool = False
 
@@ -212,6 +214,34 @@ def detect_outliers(
     mad = 1.4826 * np.median(np.abs(r - med), axis=0)
     robust = np.abs(r - med) / np.maximum(mad, 1e-15)
     return np.any((robust > z) & (np.abs(r) > absolute), axis=1)
+
+
+def path_jumps(
+    q: np.ndarray, length: np.ndarray, moment_arms: np.ndarray, points: int, tolerance: float = 0.02
+) -> int:
+    """Grid steps where the length jumps: |dL - trapezoid of M dq| > tolerance x range of L.
+
+    On a smooth path the length change between neighbouring grid points equals the
+    integral of the moment arm; a tendon switching sides of a wrapping surface breaks that.
+    ``q`` must be a full ``points``^d grid in C order (``grid_postures``); -1 otherwise.
+    """
+    n, d = q.shape
+    if points < 2 or n != points**d:
+        return -1
+    shape = (points,) * d
+    lg = length.reshape(shape)
+    span = float(np.ptp(length)) or 1.0
+    jumps = 0
+    for i in range(d):
+        qi = q[:, i].reshape(shape)
+        mi = moment_arms[:, i].reshape(shape)
+        dl = np.diff(lg, axis=i)
+        trap = 0.5 * (
+            np.take(mi, range(1, points), axis=i) + np.take(mi, range(points - 1), axis=i)
+        )
+        trap = trap * np.diff(qi, axis=i)
+        jumps += int(np.sum(np.abs(dl - trap) > tolerance * span))
+    return jumps
 
 
 def _key(
@@ -374,6 +404,8 @@ class KinematicsSampler:
                     )
                     parts[tag] = (q[~bad], length[~bad], m[~bad])
                     removed[tag] = int(bad.sum())
+                raw = arrays["q_fit"], arrays["l_fit"][:, k], arrays["m_fit"][:, k]
+                jumps = path_jumps(*raw, points) if design == "grid" else -1
                 out[k] = MuscleDataset(
                     muscle=names[k],
                     dof_names=[self.model.dof_names[j] for j in dof_index],
@@ -390,6 +422,7 @@ class KinematicsSampler:
                     moment_arms_test=parts["test"][2],
                     outliers_fit=removed["fit"],
                     outliers_test=removed["test"],
+                    path_jumps=jumps,
                     sample_seconds=float(arrays["seconds"]),
                     from_cache=cached,
                 )

@@ -153,3 +153,15 @@ def test_held_dofs_are_not_sampled():
     cfg = SamplingConfig(grid_points=4, hold_dofs=("b",))
     a = KinematicsSampler(_model(), FakeKinematics(), cfg, cache_dir=None).datasets(["A"])[0]
     assert a.dof_names == ["a"] and a.q_fit.shape == (4, 1)
+
+
+def test_path_jumps_find_a_discontinuous_length():
+    from ocp.kinematics_sampling import path_jumps
+
+    q, _ = grid_postures(np.array([-1.0, 0.0]), np.array([1.0, 1.0]), 9)
+    smooth = 0.1 + 0.01 * np.sin(q[:, 0]) + 0.02 * q[:, 1] ** 2
+    m = np.stack([0.01 * np.cos(q[:, 0]), 0.04 * q[:, 1]], 1)
+    assert path_jumps(q, smooth, m, 9) == 0
+    jumped = smooth + 0.01 * (q[:, 0] > 0.1)  # a wrap switching sides at q0 = 0.1
+    assert path_jumps(q, jumped, m, 9) == 9  # one step per row of the other DOF
+    assert path_jumps(q[:-1], smooth[:-1], m[:-1], 9) == -1
