@@ -358,6 +358,22 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
             None,
             None,
         )
+        smooth = f[f.path_jumps <= 0]
+        ml_s, mm_s = smooth.rmse_length_test_pct.mean(), smooth.rmse_moment_arm_test_pct.mean()
+        add(
+            f"{method}: mean test RMSE length %, muscles without path jumps",
+            ml_s,
+            "<= 0.04",
+            None,
+            ml_s <= 0.04,
+        )
+        add(
+            f"{method}: mean test RMSE moment arm %, muscles without path jumps",
+            mm_s,
+            "<= 0.76",
+            None,
+            mm_s <= 0.76,
+        )
         add(
             f"{method}: muscles at or above 5%",
             float(np.sum(np.maximum(f.rmse_length_test_pct, f.rmse_moment_arm_test_pct) >= 5)),
