@@ -258,3 +258,18 @@ def test_blas_threads_are_limited_and_restored():
     with blas_threads(1):
         assert get() == 1
     assert get() == before
+
+
+@pytest.mark.parametrize("mode", ["unconstrained", "constrained"])
+def test_fitted_coefficients_equal_lstsq_on_the_chosen_terms(mode):
+    q, length, m = _smooth_data()
+    lo, hi = Q_MIN[:2], Q_MAX[:2]
+    poly = fit_muscle(q, length, m, lo, hi, mode=mode)
+    x = 2.0 * (q - lo) / (hi - lo) - 1.0
+    ln = (length - poly.length_offset) / poly.length_scale
+    ref, *_ = np.linalg.lstsq(design_matrix(x, poly.terms), ln, rcond=None)
+    np.testing.assert_allclose(poly.coefficients, ref, rtol=1e-7, atol=1e-10)
+    for i in range(2):
+        phi = design_matrix(x, poly.moment_arm_terms[i])
+        ref, *_ = np.linalg.lstsq(phi, m[:, i] / poly.moment_arm_scale[i], rcond=None)
+        np.testing.assert_allclose(poly.moment_arm_coefficients[i], ref, rtol=1e-7, atol=1e-10)
