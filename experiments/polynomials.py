@@ -30,13 +30,29 @@ from ocp.kinematics_sampling import (
 )
 from ocp.polynomials import MODES, MusclePolynomial, fit_muscle, normalised_errors
 
-# The seed's Table 2-2/2-3, constrained polynomials (data/seed_tables/performance_ch2.csv).
-SEED_CP = {
-    "rmse_length_pct": 0.0382,
-    "rmse_moment_arm_pct": 0.757,
-    "eval_us": 9.9,
-    "generation_min": 74.0,
-    "memory_kb": 73.0,
+# The seed's Tables 2-2/2-3 (data/seed_tables/performance_ch2.csv), by our mode names.
+SEED = {
+    "constrained": {
+        "rmse_length_pct": 0.0382,
+        "rmse_moment_arm_pct": 0.757,
+        "eval_us": 9.9,
+        "generation_min": 74.0,
+        "memory_kb": 73.0,
+    },
+    "unconstrained": {
+        "rmse_length_pct": 0.0383,
+        "rmse_moment_arm_pct": 0.757,
+        "eval_us": 9.7,
+        "generation_min": 243.0,
+        "memory_kb": 69.0,
+    },
+    "cubic_spline": {
+        "rmse_length_pct": 1.34e-5,
+        "rmse_moment_arm_pct": 1.84e-6,
+        "eval_us": 7.8e4,
+        "generation_min": 32.0,
+        "memory_kb": 20.6e6,
+    },
 }
 THUMB = ("EPL_r", "EPB_r", "FPL_r", "APL_r", "OP_r")
 
@@ -311,7 +327,6 @@ def _benchmark(config: Config, model, exact, sets: dict, ctx) -> pd.DataFrame:
 
 
 def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.DataFrame:
-    cp = SEED_CP
     rows = []
 
     def add(metric: str, measured: float, target: str, seed_value, met: bool | None) -> None:
@@ -333,14 +348,14 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
             f"{method}: mean test RMSE length %",
             ml,
             "<= 0.04",
-            cp.get("rmse_length_pct") if method == "constrained" else None,
+            SEED.get(method, {}).get("rmse_length_pct"),
             ml <= 0.04,
         )
         add(
             f"{method}: mean test RMSE moment arm %",
             mm,
             "<= 0.76",
-            cp.get("rmse_moment_arm_pct") if method == "constrained" else None,
+            SEED.get(method, {}).get("rmse_moment_arm_pct"),
             mm <= 0.76,
         )
         add(f"{method}: worst muscle test RMSE %", worst, "< 5", None, worst < 5)
@@ -385,8 +400,32 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
             f"{method}: generation seconds (all muscles)",
             generation_s.get(method, np.nan),
             "<= 300",
-            60 * cp.get("generation_min", np.nan) if method == "constrained" else None,
+            60 * SEED.get(method, {}).get("generation_min", np.nan),
             generation_s.get(method, np.inf) <= 300,
+        )
+    spl = fit[(fit.method == "cubic_spline") & fit.design.astype(str).str.startswith("grid")]
+    if len(spl):
+        seed_s = SEED["cubic_spline"]
+        add(
+            f"cubic_spline (<= {int(spl.n_dofs.max())} DOFs): mean test RMSE length %",
+            spl.rmse_length_test_pct.mean(),
+            "",
+            seed_s["rmse_length_pct"],
+            None,
+        )
+        add(
+            f"cubic_spline (<= {int(spl.n_dofs.max())} DOFs): mean test RMSE moment arm %",
+            spl.rmse_moment_arm_test_pct.mean(),
+            "",
+            seed_s["rmse_moment_arm_pct"],
+            None,
+        )
+        add(
+            "cubic_spline: median us per posture for one muscle (seed: all, <= 6 DOFs)",
+            spl.eval_us_per_posture.median(),
+            "",
+            seed_s["eval_us"],
+            None,
         )
     ref = bench[(bench.method == "mujoco_mj_fwdPosition")].median_us_per_posture.iloc[0]
     for _, r in bench[bench.method.str.endswith("_compiled")].iterrows():
@@ -395,7 +434,7 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
                 f"{r.method}: us per posture in compiled code",
                 r.median_us_per_posture,
                 "<= 2",
-                cp.get("eval_us"),
+                SEED["constrained"]["eval_us"],
                 r.median_us_per_posture <= 2,
             )
         if r.call == "single":
@@ -417,7 +456,7 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
                 f"{r.method}: coefficient memory KB",
                 r.memory_kb,
                 "<= 75",
-                cp.get("memory_kb"),
+                SEED["constrained"]["memory_kb"],
                 r.memory_kb <= 75,
             )
     return pd.DataFrame(rows)
