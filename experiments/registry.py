@@ -9,6 +9,7 @@ import importlib
 from types import ModuleType
 
 KINDS: dict[str, str] = {
+    "cpg": "experiments.cpg",
     "movement_cmes": "experiments.movement_cmes",
     "polynomials": "experiments.polynomials",
 }

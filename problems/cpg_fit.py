@@ -110,14 +110,20 @@ class Gait:
 def simulate_gait(
     params: Params, inputs: np.ndarray | None = None, method: str = "analytic",
     u_right: np.ndarray | None = None, y_guess: np.ndarray | None = None,
+    cycle: str = "periodic",
 ) -> Gait:
     """Steady cycle per input (periodic walking orbit, else the iterated steady state).
 
     ``y_guess`` (per input) starts the fixed-point search of the walking orbit.
+    ``cycle="first"`` uses the seed's first full step cycle from the initial state instead.
     """
     ul = FIT_INPUTS if inputs is None else np.asarray(inputs, dtype=float)
     ur = ul if u_right is None else np.asarray(u_right, dtype=float)
     n = ul.size
+    if cycle == "first":
+        return _first_cycle_gait(params, ul, ur, method)
+    if cycle != "periodic":
+        raise ValueError(f"cycle: must be 'periodic' or 'first', got {cycle!r}")
     out = {k: np.full(n, np.nan) for k in ("sl", "tl", "sr", "tr", "ov")}
     walking = np.zeros(n, dtype=bool)
     ok = np.zeros(n, dtype=bool)
@@ -139,6 +145,18 @@ def simulate_gait(
         for key, v in zip(("sl", "tl", "sr", "tr", "ov"), vals, strict=True):
             out[key][k] = v
     return Gait(ul, out["sl"], out["tl"], out["sr"], out["tr"], out["ov"], walking, ok)
+
+
+def _first_cycle_gait(params: Params, ul: np.ndarray, ur: np.ndarray, method: str) -> Gait:
+    """Gait from the seed's first full step cycle (``step_cycle(steady=False)``)."""
+    rows = []
+    for a, b in zip(ul, ur, strict=True):
+        st = step_cycle(params, (float(a), float(b)), method=method, steady=False)
+        rows.append((st.left.swing, st.left.stance, st.right.swing, st.right.stance,
+                     st.first_flexor_overlap, st.status == "ok"))
+    arr = np.array(rows, dtype=float).reshape(len(rows), 6)
+    ok = arr[:, 5] > 0
+    return Gait(ul, arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], ok, ok)
 
 
 @dataclass
@@ -190,10 +208,10 @@ def cost_from_gait(gait: Gait, weights: CostWeights | None = None) -> CostParts:
 
 def cost_jc(
     params: Params, weights: CostWeights | None = None, inputs: np.ndarray | None = None,
-    method: str = "analytic",
+    method: str = "analytic", cycle: str = "periodic",
 ) -> CostParts:
     """Jc (eq. 4-4) of a parameter set, from the event simulator."""
-    return cost_from_gait(simulate_gait(params, inputs, method), weights)
+    return cost_from_gait(simulate_gait(params, inputs, method, cycle=cycle), weights)
 
 
 def params_from_fit_vector(z: np.ndarray, base: CPGParams | None = None) -> CPGParams:
