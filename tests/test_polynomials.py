@@ -273,3 +273,16 @@ def test_fitted_coefficients_equal_lstsq_on_the_chosen_terms(mode):
         phi = design_matrix(x, poly.moment_arm_terms[i])
         ref, *_ = np.linalg.lstsq(phi, m[:, i] / poly.moment_arm_scale[i], rcond=None)
         np.testing.assert_allclose(poly.moment_arm_coefficients[i], ref, rtol=1e-7, atol=1e-10)
+
+
+def test_exact_moment_arms_are_analytic_derivatives_to_round_off():
+    from ocp.polynomial_terms import derivative_matrix
+
+    q, length, m = _smooth_data()
+    lo, hi = Q_MIN[:2], Q_MAX[:2]
+    poly = fit_muscle(q, length, m, lo, hi, mode="exact")
+    x = 2.0 * (q - lo) / (hi - lo) - 1.0
+    for i in range(2):
+        dl = derivative_matrix(x, poly.terms, i) @ poly.coefficients
+        analytic = poly.length_scale * dl * 2.0 / (hi[i] - lo[i])
+        np.testing.assert_allclose(poly.moment_arms(q)[:, i], analytic, rtol=1e-12, atol=1e-16)
