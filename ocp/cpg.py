@@ -690,8 +690,13 @@ def step_cycle(
     tol: float = 1e-6,
     steady: bool = True,
     interpolation: str = "hermite",
+    max_events: int = 2000,
 ) -> StepCycle:
-    """Swing, stance and cycle per limb: first full cycle (seed) and steady state (SPEC 3)."""
+    """Swing, stance and cycle per limb: first full cycle (seed) and steady state (SPEC 3).
+
+    Stops after ``max_time`` s or ``max_events`` resets, whichever comes first (a limb
+    that resets very fast while the other never does would otherwise run for long).
+    """
     _check_method(method, order, dt, interpolation)
     if not (max_time > 0.0 and math.isfinite(max_time)):
         raise ValueError(f"max_time: must be a positive finite time in s, got {max_time}")
@@ -716,6 +721,8 @@ def step_cycle(
         t_prev = t_final = t
         if not fired:
             status = "no_event" if n_events == 0 else status
+            break
+        if n_events >= max_events:
             break
         for h in fired:
             n_events += 1
