@@ -42,7 +42,6 @@ from problems.cpg_fit import (
     BOUNDS,
     FIT_NAMES,
     CostWeights,
-    Gait,
     cost_from_gait,
     cost_jc,
     cpg_fit_nlp,
@@ -78,6 +77,9 @@ class Config(ExperimentConfig):
     precision_u: PositiveFloat = Field(0.4, description="input of the precision study")
     throughput_sets: PositiveInt = 100_000
     nlp_starts: PositiveInt = 20
+    nlp_max_multiplier: PositiveFloat | None = Field(
+        0.9, description="bound on the Poincare multiplier of every orbit (None: no bound)"
+    )
     scipy: ScipyBudget = Field(default_factory=ScipyBudget)
     asym_grid: PositiveInt = Field(7, description="grid points per side, odd keeps 1.0")
     asym_span: PositiveFloat = Field(0.33, description="relative variation of each side")
@@ -285,7 +287,7 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
 
 
 def _fit(config: Config, ctx: RunContext, seed: CPGParams) -> None:
-    fit = cpg_fit_nlp()
+    fit = cpg_fit_nlp(max_multiplier=config.nlp_max_multiplier)
     lo, hi = fit_bounds()
     rows, params_rows = [], []
     starts = [fit.program.x0]  # Table 1
@@ -336,7 +338,8 @@ def _fit(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                                     seconds=("seconds", "sum")).reset_index()
     ctx.report(f"""## Fit: CasADi NLP multi-start vs the seed's SciPy route
 
-Jc of Table 1 (periodic cycle): {seed_jc:.4g}. Best validated Jc: NLP {best_nlp:.4g}
+Jc of Table 1 (periodic cycle): {seed_jc:.4g}. NLP orbits constrained to Poincare
+multiplier <= {config.nlp_max_multiplier}. Best validated Jc: NLP {best_nlp:.4g}
 ({nlp_wall:.1f} s wall for {config.nlp_starts} starts incl. setup), SciPy route
 {best_sci:.4g} ({scipy_wall:.1f} s wall for {config.scipy.n_seeds} seed(s) x 4 methods,
 brute force {config.scipy.n_brute}, basin hopping niter = {config.scipy.niter}, local
@@ -367,78 +370,69 @@ from the simulation); `stable`: all six orbits attract (|multiplier| < 1).
 # ----------------------------------------------------------------------------- asymmetry
 
 
-def _gait_from_batch(b, k: np.ndarray) -> Gait:  # type: ignore[no-untyped-def]
-    ok = b.status[k] == 0
-    return Gait(FIT_INPUTS, b.swing_left[k], b.stance_left[k], b.swing_right[k],
-                b.stance_right[k], b.flexor_overlap[k], ok, ok)
+def _stance_speed(stance: np.ndarray) -> np.ndarray:
+    """Limb speed from its stance duration: Goslow at the Halbertsma-equivalent cycle."""
+    return goslow_speed((np.asarray(stance) + 0.168) / 0.9062)
 
 
 def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
     families = {"gu_both": ("guf", "gue"), "guf": ("guf",), "gue": ("gue",),
                 "rfe": ("rfe",), "ref": ("ref",), "ree": ("ree",)}
     factors = np.linspace(1 - config.asym_span, 1 + config.asym_span, config.asym_grid)
-    z = seed.to_vector()
-    ix = {n: k for k, n in enumerate(PARAM_NAMES)}
     weights = CostWeights.asymmetric()
+    mid = FIT_INPUTS.size // 2
     rows = []
     for fam, names in families.items():
-        sets = []
         for fl in factors:
             for fr in factors:
-                left, right = z.copy(), z.copy()
-                for n in names:
-                    left[ix[n]] *= fl
-                    right[ix[n]] *= fr
-                sets.append(np.r_[left, right])
-        sets_arr = np.repeat(np.array(sets), FIT_INPUTS.size, axis=0)
-        us = np.tile(FIT_INPUTS, len(sets))
-        b = step_cycle_batch(sets_arr, us)
-        for g, (fl, fr) in enumerate((a, c) for a in factors for c in factors):
-            k = np.arange(g * FIT_INPUTS.size, (g + 1) * FIT_INPUTS.size)
-            gait = _gait_from_batch(b, k)
-            jc = cost_from_gait(gait, weights)
-            vl, vr = gait.speed_left, gait.speed_right
-            alpha = speed_ratio(vl, vr)
-            tc = 0.5 * (gait.cycle_left + gait.cycle_right)
-            mid = FIT_INPUTS.size // 2
-            rows.append({"family": fam, "factor_left": fl, "factor_right": fr,
-                         "alpha_mid_u": alpha[mid], "u_mid": FIT_INPUTS[mid],
-                         "abs_log_alpha_max": float(np.nanmax(np.abs(np.log(alpha)))),
-                         "turn_radius_m": float(turn_radius(alpha[mid], config.hip_width)),
-                         "heading_deg_per_step": float(heading_change(
-                             vl[mid], vr[mid], tc[mid], config.hip_width)),
-                         "jc": jc.total, "H": jc.H, "O": jc.O})
+                lr = seed.uncoupled()
+                lr = lr.with_side("left", **{n: getattr(seed, n) * fl for n in names})
+                lr = lr.with_side("right", **{n: getattr(seed, n) * fr for n in names})
+                gait = simulate_gait(lr)
+                jc = cost_from_gait(gait, weights)
+                vl, vr = _stance_speed(gait.stance_left), _stance_speed(gait.stance_right)
+                alpha = speed_ratio(vl, vr)
+                tc = gait.cycle_left
+                rows.append({"family": fam, "factor_left": fl, "factor_right": fr,
+                             "u": FIT_INPUTS[mid], "alpha": alpha[mid],
+                             "walking_inputs": int(gait.walking.sum()),
+                             "turn_radius_m": float(turn_radius(alpha[mid], config.hip_width)),
+                             "heading_deg_per_step": float(heading_change(
+                                 vl[mid], vr[mid], tc[mid], config.hip_width)),
+                             "jc": jc.total, "H": jc.H, "O": jc.O})
     df = pd.DataFrame(rows)
     ctx.write_table("asymmetry", df)
     low = df[df.jc <= 0.1]
     summ = (low.groupby("family")
-            .agg(alpha_min=("alpha_mid_u", "min"), alpha_max=("alpha_mid_u", "max"),
+            .agg(points=("alpha", "size"),
+                 locked=("walking_inputs", lambda s: int((s == FIT_INPUTS.size).sum())),
+                 alpha_min=("alpha", "min"), alpha_max=("alpha", "max"),
                  min_turn_diameter_m=("turn_radius_m", lambda s: 2 * s.min()),
                  max_heading_deg=("heading_deg_per_step", lambda s: s.abs().max()))
             .reset_index())
     ctx.write_table("asymmetry_summary", summ)
-    steady = periodic_cycle(seed.uncoupled().with_side("left", guf=seed.guf * 1.2), 0.8)
     ctx.report(f"""## Asymmetry and steering (Fig. 4-6, 4-7)
 
 Left and right factors in {factors[0]:.2f}..{factors[-1]:.2f} on the named parameters of
-the uncoupled model; speeds from the seed's first step cycle (per-limb cycle = first swing
-+ first stance), alpha = V_left / V_right at u = {FIT_INPUTS[FIT_INPUTS.size // 2]:.2f},
-L = {config.hip_width} m; Jc without M and C (seed). Rows with Jc <= 0.1:
+the uncoupled model (`UncoupledCPGParams`), steady walking orbit per input. In a
+phase-locked orbit both limbs share one cycle duration, so Goslow(Tc) cannot tell the
+limbs apart; each limb's speed is therefore Goslow at the cycle duration that Halbertsma
+assigns to its own stance, Tc = (stance + 0.168) / 0.9062. alpha = V_left / V_right at
+u = {FIT_INPUTS[mid]:.2f}, L = {config.hip_width} m, Jc without M and C (seed). Where no
+periodic walking orbit exists (other mode sequences, e.g. double stepping) the last
+cycle of the iterated steady state is used. Grid points with Jc <= 0.1 (`locked`: of
+them, those with a phase-locked walking orbit at all six inputs):
 
 {_md(summ)}
 
-Seed: alpha up to 1.1-1.2, turn diameter about 10 m, 10-20 deg per step. Note: in the
-periodic (phase-locked) orbit both limbs share one cycle duration, so Goslow speeds give
-alpha = 1 exactly (e.g. guf_left x 1.2 at u = 0.8: Tc_left = {steady.left.cycle_duration:.4f}
-s, Tc_right = {steady.right.cycle_duration:.4f} s); the asymmetry lives in the transient
-first cycle and in the swing/stance split.
+Seed: alpha up to 1.1-1.2, turn diameter about 10 m, 10-20 deg per step.
 """)
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, len(families), figsize=(18, 6))
     for c, fam in enumerate(families):
         sub = df[df.family == fam]
-        a = sub.pivot(index="factor_left", columns="factor_right", values="alpha_mid_u")
+        a = sub.pivot(index="factor_left", columns="factor_right", values="alpha")
         j = sub.pivot(index="factor_left", columns="factor_right", values="jc")
         ext = [factors[0], factors[-1], factors[0], factors[-1]]
         im = axes[0, c].imshow(a.values, origin="lower", extent=ext, cmap="coolwarm")
@@ -457,7 +451,7 @@ first cycle and in the swing/stance split.
 def _outtakes(config: Config, ctx: RunContext, seed: CPGParams) -> None:
     rows = []
     for label, w in (("full", CostWeights()), ("without_M", CostWeights(k2=0.0))):
-        fit = cpg_fit_nlp(weights=w)
+        fit = cpg_fit_nlp(weights=w, max_multiplier=config.nlp_max_multiplier)
         lo, hi = fit_bounds()
         starts = [fit.program.x0] + [fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
                                      for _ in range(max(1, config.nlp_starts // 2) - 1)]
@@ -466,7 +460,8 @@ def _outtakes(config: Config, ctx: RunContext, seed: CPGParams) -> None:
             continue
         r = min(res, key=lambda r: r.objective)
         p = fit.params(r.x)
-        gait = simulate_gait(p)
+        ys = np.array([fit.program.unpack(r.x)[f"cycle_{k}"][2] for k in range(fit.inputs.size)])
+        gait = simulate_gait(p, y_guess=ys)
         for k, u in enumerate(FIT_INPUTS):
             rows.append({"fit": label, "u": u, "swing": gait.swing_left[k],
                          "stance": gait.stance_left[k], "cycle": gait.cycle_left[k],

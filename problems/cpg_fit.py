@@ -299,6 +299,7 @@ def cpg_fit_nlp(
     weights: CostWeights | None = None,
     base: CPGParams | None = None,
     x0: CPGParams | None = None,
+    max_multiplier: float | None = None,
 ) -> CPGFitNLP:
     """Declare the periodic-walking fit as a :class:`problems.nlp.NonlinearProgram`.
 
@@ -306,6 +307,10 @@ def cpg_fit_nlp(
     (LF from 0 to 1 with RE from y to y1), tau2 = double stance (RE from y1 to 1 with LE
     from 0 to y, the mirror periodicity). Constraints (all equalities, per input):
     x_LF(tau1) = 1, x_RE(tau1) = y1, x_RE(tau2) = 1, x_LE(tau2) = y.
+    Inequalities: the non-switching state stays below 1 at ``INTERIOR`` points of each
+    segment. With ``max_multiplier`` every orbit must attract: the Poincare multiplier
+    P'(y*) = h'(y*)^2 of the mirror half-map h (implicit-function derivative of the
+    threshold conditions) is bounded by it.
     """
     u_all = FIT_INPUTS if inputs is None else np.asarray(inputs, dtype=float)
     w = weights or CostWeights()
@@ -313,7 +318,7 @@ def cpg_fit_nlp(
     start = x0 or base
     theta = ca.SX.sym("theta", len(FIT_NAMES))
     th = dict(zip(FIT_NAMES, ca.vertsplit(theta), strict=True))
-    xs, g, h_terms, speeds, path = [theta], [], [], [], []
+    xs, g, h_terms, speeds, path, stab = [theta], [], [], [], [], []
     lbx = list(fit_bounds()[0])
     ubx = list(fit_bounds()[1])
     for k, u in enumerate(u_all):
@@ -330,6 +335,12 @@ def cpg_fit_nlp(
         le2, re2 = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1,
                                  tau2)
         g += [lf1 - 1.0, re1 - y1, re2 - 1.0, le2 - y]
+        if max_multiplier is not None:  # h'(y) by the implicit function theorem
+            dtau1 = -ca.jacobian(lf1, y) / ca.jacobian(lf1, tau1)
+            dy1 = ca.jacobian(re1, y) + ca.jacobian(re1, tau1) * dtau1
+            dtau2 = -ca.jacobian(re2, y1) / ca.jacobian(re2, tau2)
+            dy2 = ca.jacobian(le2, y1) + ca.jacobian(le2, tau2) * dtau2
+            stab.append((dy2 * dy1) ** 2)
         for frac in INTERIOR:  # the other active state stays below 1 inside each segment
             _, re_i = _ca_propagate(th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y,
                                     frac * tau1)
@@ -354,12 +365,13 @@ def cpg_fit_nlp(
     for k in range(len(u_all)):
         off = len(FIT_NAMES) + 4 * k
         names[f"cycle_{k}"] = slice(off, off + 4)
-    gg = ca.vertcat(*g, *path)
+    gg = ca.vertcat(*g, *path, *stab)
     n_eq = len(g)
     program = NonlinearProgram(
         x=x, f=f, g=gg, lbx=np.array(lbx), ubx=np.array(ubx),
-        lbg=np.r_[np.zeros(n_eq), np.full(len(path), -np.inf)],
-        ubg=np.r_[np.zeros(n_eq), np.full(len(path), 0.999)],
+        lbg=np.r_[np.zeros(n_eq), np.full(len(path) + len(stab), -np.inf)],
+        ubg=np.r_[np.zeros(n_eq), np.full(len(path), 0.999),
+                  np.full(len(stab), max_multiplier or 0.0)],
         x0=np.zeros(x.numel()), variable_names=names,
     )
     fit = CPGFitNLP(program, u_all, w, base)
