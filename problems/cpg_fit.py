@@ -182,28 +182,43 @@ def _squash(x: np.ndarray | float) -> np.ndarray:
 def cost_from_gait(gait: Gait, weights: CostWeights | None = None) -> CostParts:
     """Jc (eq. 4-4) of simulated phases; a failed input counts 1 in every part."""
     w = weights or CostWeights()
+    parts = cost_arrays(gait.swing_left[None], gait.stance_left[None], gait.swing_right[None],
+                        gait.stance_right[None], gait.flexor_overlap[None], gait.ok[None], w)
+    H, M, O, C, total = (float(p[0]) for p in parts)  # noqa: E741
+    return CostParts(H, M, O, C, total, w)
+
+
+def cost_arrays(
+    swing_left: np.ndarray, stance_left: np.ndarray, swing_right: np.ndarray,
+    stance_right: np.ndarray, flexor_overlap: np.ndarray, ok: np.ndarray,
+    weights: CostWeights | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorized eq. 4-4: (H, M, O, C, Jc), each (N,), from (N, n_inputs) phase arrays."""
+    w = weights or CostWeights()
+    ok = np.asarray(ok, dtype=bool)
     h_parts = []
-    for sw, st in ((gait.swing_left, gait.stance_left), (gait.swing_right, gait.stance_right)):
-        tc = sw + st
-        h = ((sw - halbertsma_swing(tc)) / halbertsma_swing(tc)) ** 2 + (
-            (st - halbertsma_stance(tc)) / halbertsma_stance(tc)
-        ) ** 2
-        h_parts.append(np.where(gait.ok & np.isfinite(h), _squash(np.abs(h)), 1.0))
-    H = float(np.mean(np.concatenate(h_parts)))
-    v = 0.5 * (gait.speed_left + gait.speed_right)
-    if gait.ok.all() and np.all(np.isfinite(v)):
-        m = ((v.min() - V_RANGE[0]) ** 2 + (v.max() - V_RANGE[1]) ** 2) / (
+    speeds = []
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for sw, st in ((swing_left, stance_left), (swing_right, stance_right)):
+            tc = sw + st
+            hs, ht = halbertsma_swing(tc), halbertsma_stance(tc)
+            h = ((sw - hs) / hs) ** 2 + ((st - ht) / ht) ** 2
+            h_parts.append(np.where(ok & np.isfinite(h), _squash(np.abs(h)), 1.0))
+            speeds.append(goslow_speed(tc))
+        H = np.mean(np.concatenate(h_parts, axis=1), axis=1)
+        vl, vr = speeds
+        v = 0.5 * (vl + vr)
+        good = ok.all(axis=1) & np.all(np.isfinite(v), axis=1)
+        vv = np.where(np.isfinite(v), v, 0.0)
+        m = ((vv.min(axis=1) - V_RANGE[0]) ** 2 + (vv.max(axis=1) - V_RANGE[1]) ** 2) / (
             V_RANGE[1] - V_RANGE[0]
         ) ** 2
-        M = float(_squash(m))
-    else:
-        M = 1.0
-    O = float(np.mean(np.where(gait.ok, np.nan_to_num(gait.flexor_overlap, nan=1.0), 1.0)))  # noqa: E741
-    vl, vr = gait.speed_left, gait.speed_right
-    c = ((vl - vr) / (vl + vr)) ** 2
-    C = float(np.mean(np.where(gait.ok & np.isfinite(c), c, 1.0)))
+        M = np.where(good, _squash(m), 1.0)
+        O = np.mean(np.where(ok, np.nan_to_num(flexor_overlap, nan=1.0), 1.0), axis=1)  # noqa: E741
+        c = ((vl - vr) / (vl + vr)) ** 2
+        C = np.mean(np.where(ok & np.isfinite(c), c, 1.0), axis=1)
     total = w.k1 * H + w.k2 * M + w.k3 * O + w.k4 * C
-    return CostParts(H, M, O, C, float(total), w)
+    return H, M, O, C, total
 
 
 def cost_jc(
@@ -435,6 +450,6 @@ def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
 
 __all__ = [
     "BOUNDS", "FIT_NAMES", "CostWeights", "CostParts", "Gait", "CPGFitNLP", "Validation",
-    "cost_jc", "cost_from_gait", "simulate_gait", "cpg_fit_nlp", "validate",
+    "cost_jc", "cost_from_gait", "cost_arrays", "simulate_gait", "cpg_fit_nlp", "validate",
     "params_from_fit_vector", "fit_bounds",
 ]
