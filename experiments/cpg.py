@@ -53,7 +53,9 @@ from problems.cpg_fit import (
 from solvers.cpg_scipy import ScipyRouteOptions, scipy_route
 from solvers.multistart import multistart_nlp
 
-Analysis = Literal["phenomenology", "precision", "throughput", "fit", "asymmetry", "outtakes"]
+Analysis = Literal[
+    "phenomenology", "precision", "throughput", "sensitivity", "fit", "asymmetry", "outtakes"
+]
 SEED_JC_NOTE = "seed: R^2 about 0.999 (phases), r^2 = 0.999 (velocity)"
 
 
@@ -70,12 +72,14 @@ class ScipyBudget(BaseModel):
 class Config(ExperimentConfig):
     kind: Literal["cpg"]
     analyses: list[Analysis] = Field(
-        default_factory=lambda: ["phenomenology", "precision", "throughput", "fit", "asymmetry"]
+        default_factory=lambda: ["phenomenology", "precision", "throughput", "sensitivity",
+                                 "fit", "asymmetry"]
     )
     velocity_inputs: PositiveInt = Field(10, description="inputs u in 0.1..1.5 for Fig. 4-5")
     precision_sets: PositiveInt = Field(40, description="parameter sets per precision family")
     precision_u: PositiveFloat = Field(0.4, description="input of the precision study")
     throughput_sets: PositiveInt = 100_000
+    sensitivity_sets: PositiveInt = Field(100_000, description="samples per perturbation level")
     nlp_starts: PositiveInt = 20
     nlp_max_multiplier: PositiveFloat | None = Field(
         0.9, description="bound on the Poincare multiplier of every orbit (None: no bound)"
@@ -281,6 +285,56 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
     ctx.report("## Vectorized evaluation\n\nFirst step cycle (seed's algorithm) of "
                f"{config.throughput_sets} parameter sets at u = 1 in one numpy batch "
                "(target: 10^5 sets in <= 5 s on 2 cores):\n\n" + _md(df))
+
+
+# --------------------------------------------------------------------------- sensitivity
+
+
+def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
+    from problems.cpg_fit import cost_arrays
+
+    z = seed.to_vector()
+    n, k = config.sensitivity_sets, FIT_INPUTS.size
+    ref = step_cycle_batch(np.tile(z, (k, 1)), FIT_INPUTS)
+    ref_jc = cost_arrays(*(a.reshape(1, k) for a in (
+        ref.swing_left, ref.stance_left, ref.swing_right, ref.stance_right,
+        ref.flexor_overlap, ref.status == 0)))[4][0]
+    rows, hist = [], {}
+    for scale in (0.01, 0.1):
+        sets = z * (1.0 + scale * ctx.rng.standard_normal((n, 11)))
+        t0 = time.perf_counter()
+        b = step_cycle_batch(np.repeat(sets, k, axis=0), np.tile(FIT_INPUTS, n))
+        sec = time.perf_counter() - t0
+        arrs = [a.reshape(n, k) for a in (b.swing_left, b.stance_left, b.swing_right,
+                                          b.stance_right, b.flexor_overlap)]
+        ok = (b.status == 0).reshape(n, k)
+        h_part, _, o_part, _, jc = cost_arrays(*arrs, ok)
+        hist[scale] = jc
+        cyc = arrs[0] + arrs[1]
+        rows.append({"perturbation": scale, "sets": n, "seconds": sec,
+                     "all_inputs_ok": float(ok.all(axis=1).mean()),
+                     "jc_seed_first_cycle": ref_jc, "jc_p05": np.quantile(jc, 0.05),
+                     "jc_median": np.median(jc), "jc_p95": np.quantile(jc, 0.95),
+                     "within_2x_seed": float(np.mean(jc <= 2 * ref_jc)),
+                     "cycle_cv_mid_u": float(np.nanstd(cyc[:, k // 2])
+                                             / np.nanmean(cyc[:, k // 2])),
+                     "H_median": np.median(h_part), "O_mean": float(o_part.mean())})
+    df = pd.DataFrame(rows)
+    ctx.write_table("sensitivity", df)
+    ctx.report("## Sensitivity (10^5 samples, normal 1% and 10% around Table 1)\n\n"
+               f"Seed's first step cycle at the six inputs ({n * k} batch rows per level); "
+               "Jc of eq. 4-4 on those first cycles (Table 1 itself: "
+               f"{ref_jc:.4g}).\n\n" + _md(df))
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for scale, jc in hist.items():
+        ax.hist(jc, bins=100, histtype="step", density=True, label=f"{scale:.0%}")
+    ax.axvline(ref_jc, c="k", lw=0.8)
+    ax.set(xlabel="Jc (first cycle)", ylabel="density", xscale="log")
+    ax.legend()
+    fig.tight_layout()
+    ctx.add_figure("sensitivity_jc", fig)
 
 
 # ----------------------------------------------------------------------------------- fit

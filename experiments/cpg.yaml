@@ -7,7 +7,8 @@ description: |
   multi-start against the seed's SciPy route (Fig. 4-4), and asymmetric gaits from
   uncoupled gains and weights (Fig. 4-6, 4-7). Small budgets: about 2-3 min on 2 cores.
 seed: 0
-analyses: [phenomenology, precision, throughput, fit, asymmetry, outtakes]
+analyses: [phenomenology, precision, throughput, sensitivity, fit, asymmetry, outtakes]
+sensitivity_sets: 100000
 velocity_inputs: 10
 precision_sets: 30
 precision_u: 0.4
