@@ -25,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 from experiments.config import ExperimentConfig
 from experiments.runner import RunContext
 from ocp.cpg import PARAM_NAMES, CPGParams, periodic_cycle, step_cycle
-from ocp.cpg_batch import step_cycle_batch
+from ocp.cpg_batch import periodic_cycle_batch, step_cycle_batch
 from ocp.cpg_phenomenology import (
     FIT_INPUTS,
     HALBERTSMA_TC_RANGE,
@@ -80,6 +80,9 @@ class Config(ExperimentConfig):
     precision_u: PositiveFloat = Field(0.4, description="input of the precision study")
     throughput_sets: PositiveInt = 100_000
     sensitivity_sets: PositiveInt = Field(100_000, description="samples per perturbation level")
+    sensitivity_periodic_sets: int = Field(
+        10_000, ge=0, description="samples per level for the periodic-orbit Jc (0: skip)"
+    )
     nlp_starts: PositiveInt = 20
     nlp_max_multiplier: PositiveFloat | None = Field(
         0.9, description="bound on the Poincare multiplier of every orbit (None: no bound)"
@@ -319,12 +322,27 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                      "cycle_cv_mid_u": float(np.nanstd(cyc[:, k // 2])
                                              / np.nanmean(cyc[:, k // 2])),
                      "H_median": np.median(h_part), "O_mean": float(o_part.mean())})
+        if config.sensitivity_periodic_sets:
+            m = min(n, config.sensitivity_periodic_sets)
+            t0 = time.perf_counter()
+            pb = periodic_cycle_batch(np.repeat(sets[:m], k, axis=0), np.tile(FIT_INPUTS, m))
+            sec_p = time.perf_counter() - t0
+            sw, st = pb.swing.reshape(m, k), pb.stance.reshape(m, k)
+            okp = pb.ok.reshape(m, k)
+            jcp = cost_arrays(sw, st, sw, st, np.zeros((m, k)), okp)[4]
+            rows[-1] |= {"periodic_sets": m, "periodic_seconds": sec_p,
+                         "periodic_all_ok": float(okp.all(axis=1).mean()),
+                         "periodic_jc_p05": np.quantile(jcp, 0.05),
+                         "periodic_jc_median": np.median(jcp),
+                         "periodic_jc_p95": np.quantile(jcp, 0.95)}
     df = pd.DataFrame(rows)
     ctx.write_table("sensitivity", df)
     ctx.report("## Sensitivity (10^5 samples, normal 1% and 10% around Table 1)\n\n"
                f"Seed's first step cycle at the six inputs ({n * k} batch rows per level); "
                "Jc of eq. 4-4 on those first cycles (Table 1 itself: "
-               f"{ref_jc:.4g}).\n\n" + _md(df))
+               f"{ref_jc:.4g}); `periodic_*`: Jc on the symmetric walking orbit "
+               f"(vectorized fixed point; Table 1: {cost_jc(seed).total:.4g}) for the first "
+               f"{config.sensitivity_periodic_sets} samples.\n\n" + _md(df))
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))

@@ -328,3 +328,100 @@ def step_cycle_batch(
         swing_left=first[:, 0], stance_left=first[:, 1], swing_right=first[:, 2],
         stance_right=first[:, 3], flexor_overlap=fo, status=status, n_events=n_events,
     )
+
+
+# --------------------------------------------------------- periodic walking orbit (batch)
+
+
+@dataclass
+class BatchPeriodicCycle:
+    """Symmetric walking orbit per row: swing, stance (both limbs), y* and ok flag."""
+
+    swing: np.ndarray
+    stance: np.ndarray
+    y: np.ndarray
+    ok: np.ndarray
+
+    @property
+    def cycle_duration(self) -> np.ndarray:
+        return self.swing + self.stance
+
+
+def _half_map(
+    a4: np.ndarray, b4: np.ndarray, y: np.ndarray, horizon: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mirror half-map of symmetric rows: y -> LE value at the RE reset (ocp.cpg)."""
+    n = y.shape[0]
+    zero = np.zeros(n)
+    h = np.full(n, horizon)
+    sys1 = (a4[:, 0, 0], a4[:, 0, 3], a4[:, 3, 0], a4[:, 3, 3], b4[:, 0], b4[:, 3], zero, y)
+    t_lf = event_times_batch(sys1, 0, h)
+    t_re = event_times_batch(sys1, 1, np.minimum(h, np.where(np.isfinite(t_lf), t_lf, 0) + 1e-12))
+    ok = np.isfinite(t_lf) & ~np.isfinite(t_re)
+    _, y1 = _propagate(*sys1, np.where(ok, t_lf, 0.0))
+    sys2 = (a4[:, 1, 1], a4[:, 1, 3], a4[:, 3, 1], a4[:, 3, 3], b4[:, 1], b4[:, 3], zero,
+            np.where(ok, y1, 0.0))
+    t_re2 = event_times_batch(sys2, 1, h)
+    t_le = event_times_batch(sys2, 0, np.minimum(h, np.where(np.isfinite(t_re2), t_re2, 0)
+                                                 + 1e-12))
+    ok &= np.isfinite(t_re2) & ~np.isfinite(t_le)
+    y2, _ = _propagate(*sys2, np.where(ok, t_re2, 0.0))
+    ok &= y2 < 1.0
+    return np.where(ok, y2, np.nan), t_lf, t_re2
+
+
+def periodic_cycle_batch(
+    params: np.ndarray, u: np.ndarray | float, horizon: float = 30.0, grid: int = 12,
+) -> BatchPeriodicCycle:
+    """Vectorized :func:`ocp.cpg.periodic_cycle` for symmetric rows (N, 11), equal inputs.
+
+    Fixed point of the mirror half-map: a scan of ``grid`` values of y in [0, 0.999]
+    picks the lowest bracket where h(y) - y falls through 0 (an attracting orbit), else
+    the lowest sign change; regula falsi (Illinois) refines it to 1e-13.
+    """
+    p = np.atleast_2d(np.asarray(params, dtype=float))
+    if p.shape[1] != N_PARAMS:
+        raise ValueError(f"params: expected rows of {N_PARAMS} symmetric values, got {p.shape}")
+    n = p.shape[0]
+    a4, b4 = system_matrices_batch(p, u, u)
+    ys = np.linspace(0.0, 0.999, grid)
+    g = np.stack([_half_map(a4, b4, np.full(n, v), horizon)[0] - v for v in ys], axis=1)
+    fin = np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:])
+    down = fin & (g[:, :-1] >= 0.0) & (g[:, 1:] < 0.0)
+    anyc = fin & (g[:, :-1] * g[:, 1:] <= 0.0)
+    pick = np.where(down.any(axis=1), np.argmax(down, axis=1), np.argmax(anyc, axis=1))
+    ok = down.any(axis=1) | anyc.any(axis=1)
+    rows = np.arange(n)
+    a, b = ys[pick], ys[pick + 1]
+    fa, fb = g[rows, pick], g[rows, pick + 1]
+    side = np.zeros(n, dtype=int)
+    active = ok.copy()
+    c = a.copy()
+    for _ in range(60):
+        if not active.any():
+            break
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c_new = np.where(fb != fa, b - fb * (b - a) / (fb - fa), 0.5 * (a + b))
+        c_new = np.where(np.isfinite(c_new) & (c_new >= np.minimum(a, b))
+                         & (c_new <= np.maximum(a, b)), c_new, 0.5 * (a + b))
+        c = np.where(active, c_new, c)
+        fc = _half_map(a4, b4, c, horizon)[0] - c
+        bad = active & ~np.isfinite(fc)
+        ok &= ~bad
+        active &= ~bad
+        left = active & (fc * fa > 0.0)  # root in [c, b]
+        right = active & ~left
+        a, fa = np.where(left, c, a), np.where(left, fc, fa)
+        b, fb = np.where(right, c, b), np.where(right, fc, fb)
+        # Illinois: halve the stale end's value when the same side moves twice
+        fb = np.where(left & (side == 1), 0.5 * fb, fb)
+        fa = np.where(right & (side == -1), 0.5 * fa, fa)
+        side = np.where(left, 1, np.where(right, -1, side))
+        done = (np.abs(b - a) < 1e-13) | (np.abs(fc) < 1e-15)
+        active &= ~done
+    y = np.where(ok, c, np.nan)
+    _, t1, t2 = _half_map(a4, b4, np.where(ok, y, 0.0), horizon)
+    ok &= np.isfinite(t1) & np.isfinite(t2)
+    swing = np.where(ok, t1, np.nan)
+    tc = 2.0 * (t1 + t2)
+    return BatchPeriodicCycle(swing, np.where(ok, tc - t1, np.nan), y, ok)

@@ -77,3 +77,22 @@ def test_phenomenology_formulas():
     assert turn_radius(1.1, 0.5) == pytest.approx(5.0)
     assert math.isinf(turn_radius(1.0, 0.5))
     assert heading_change(1.0, 1.0 + 0.5 / 0.5, 0.5, 0.5) == pytest.approx(45.0)
+
+
+def test_periodic_batch_matches_scalar_fixed_point():
+    from ocp.cpg import periodic_cycle
+    from ocp.cpg_batch import periodic_cycle_batch
+
+    rng = np.random.default_rng(11)
+    rows = SEED.to_vector() * (1.0 + 0.05 * rng.standard_normal((40, 11)))
+    for u in (0.1, 1.2):
+        batch = periodic_cycle_batch(rows, u)
+        for k, row in enumerate(rows):
+            ref = periodic_cycle(CPGParams.from_vector(row), u, with_multiplier=False)
+            assert batch.ok[k] == (ref.status == "ok")
+            if ref.status == "ok":
+                assert batch.y[k] == pytest.approx(ref.y, abs=1e-9)
+                assert batch.swing[k] == pytest.approx(ref.left.swing, abs=1e-10)
+                assert batch.stance[k] == pytest.approx(ref.left.stance, abs=1e-10)
+    weak = CPGParams(0.0, 0.0, 0.1, 0.1, -2.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert not periodic_cycle_batch(weak.to_vector()[None, :], 0.5).ok[0]
