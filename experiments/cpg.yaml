@@ -9,6 +9,7 @@ description: |
 seed: 0
 analyses: [phenomenology, precision, throughput, sensitivity, fit, asymmetry, outtakes]
 sensitivity_sets: 100000
+sensitivity_periodic_sets: 5000
 velocity_inputs: 10
 precision_sets: 30
 precision_u: 0.4
