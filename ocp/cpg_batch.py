@@ -423,5 +423,6 @@ def periodic_cycle_batch(
     _, t1, t2 = _half_map(a4, b4, np.where(ok, y, 0.0), horizon)
     ok &= np.isfinite(t1) & np.isfinite(t2)
     swing = np.where(ok, t1, np.nan)
-    tc = 2.0 * (t1 + t2)
-    return BatchPeriodicCycle(swing, np.where(ok, tc - t1, np.nan), y, ok)
+    with np.errstate(invalid="ignore"):  # inf - inf on rows without an orbit
+        stance = np.where(ok, 2.0 * (t1 + t2) - t1, np.nan)
+    return BatchPeriodicCycle(swing, stance, y, ok)

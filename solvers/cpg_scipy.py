@@ -45,9 +45,9 @@ def brute_force(
     return pts[k], float(vals[k]), time.perf_counter() - t0
 
 
-def _local_options(method: str, maxiter: int) -> dict:
-    if method == "COBYLA":
-        return {"maxiter": maxiter, "rhobeg": 0.05}
+def _local_options(method: str, maxiter: int, n_vars: int) -> dict:
+    if method == "COBYLA":  # COBYLA needs at least n + 2 evaluations
+        return {"maxiter": max(maxiter, 2 * n_vars + 2), "rhobeg": 0.05}
     if method == "Powell":
         return {"maxfev": maxiter * 10, "xtol": 1e-6, "ftol": 1e-9}
     if method == "TNC":
@@ -75,7 +75,8 @@ def basin_hopping(
     def take_step(x: np.ndarray) -> np.ndarray:
         return np.clip(x + rng.uniform(-1, 1, x.size) * options.stepsize * width, lower, upper)
 
-    kwargs: dict = {"method": method, "options": _local_options(method, options.local_maxiter)}
+    local = _local_options(method, options.local_maxiter, x0.size)
+    kwargs: dict = {"method": method, "options": local}
     if method == "COBYLA":
         kwargs["constraints"] = [
             {"type": "ineq", "fun": lambda x: x - lower},
