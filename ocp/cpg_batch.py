@@ -191,7 +191,9 @@ def event_times_batch(sys: tuple[np.ndarray, ...], k: int, horizon: np.ndarray) 
     rows = np.arange(n)
     lo, hi = nodes[rows, first], nodes[rows, first + 1]
     flo = f[rows, first]
-    t = np.where(has, hi - (hi - lo) * f[rows, first + 1] / (f[rows, first + 1] - flo), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):  # regula-falsi start; guarded below
+        t = np.where(has, hi - (hi - lo) * f[rows, first + 1] / (f[rows, first + 1] - flo),
+                     np.inf)
     t = np.where(has & ~np.isfinite(t), 0.5 * (lo + hi), t)
     active = has.copy()
     for _ in range(60):
