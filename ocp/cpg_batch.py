@@ -102,8 +102,11 @@ class _Eq:
         return self.w1 * ec + self.w2 * es
 
 
-def _equation(sys: tuple[np.ndarray, ...], k: int) -> _Eq:
-    a11, a12, a21, a22, b1, b2, x1, x2 = sys
+def _spectral_offsets(
+    a11: np.ndarray, a12: np.ndarray, a21: np.ndarray, a22: np.ndarray, b1: np.ndarray,
+    b2: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """s, q^2 (eq. 4-10), the singular-A mask and c = A^{-1} B (1 where A is singular)."""
     s = 0.5 * (a11 + a22)
     p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
     det = a11 * a22 - a12 * a21
@@ -112,6 +115,12 @@ def _equation(sys: tuple[np.ndarray, ...], k: int) -> _Eq:
     d = np.where(singular, 1.0, det)
     c1 = (a22 * b1 - a12 * b2) / d
     c2 = (a11 * b2 - a21 * b1) / d
+    return s, p, singular, c1, c2
+
+
+def _equation(sys: tuple[np.ndarray, ...], k: int) -> _Eq:
+    a11, a12, a21, a22, b1, b2, x1, x2 = sys
+    s, p, singular, c1, c2 = _spectral_offsets(a11, a12, a21, a22, b1, b2)
     y1, y2 = x1 + c1, x2 + c2
     v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2
     if k == 0:
@@ -128,14 +137,7 @@ def _propagate(
     b2: np.ndarray, x1: np.ndarray, x2: np.ndarray, t: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Vectorized closed form x(t) (eq. 4-9), singular A through int e^{A tau} d tau."""
-    s = 0.5 * (a11 + a22)
-    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
-    det = a11 * a22 - a12 * a21
-    scale = np.maximum.reduce([np.ones_like(a11), abs(a11), abs(a12), abs(a21), abs(a22)]) ** 2
-    singular = np.abs(det) <= _SINGULAR_RTOL * scale
-    d = np.where(singular, 1.0, det)
-    c1 = (a22 * b1 - a12 * b2) / d
-    c2 = (a11 * b2 - a21 * b1) / d
+    s, p, singular, c1, c2 = _spectral_offsets(a11, a12, a21, a22, b1, b2)
     w1, w2 = x1 + c1, x2 + c2
     ec, es = _ecs(s, p, t)
     r1 = ec * w1 + es * ((a11 - s) * w1 + a12 * w2) - c1
@@ -220,8 +222,25 @@ def event_times_batch(sys: tuple[np.ndarray, ...], k: int, horizon: np.ndarray) 
     return t
 
 
+class LimbPhases:
+    """Cycle durations of a result with ``swing_left/right`` and ``stance_left/right``."""
+
+    swing_left: np.ndarray
+    stance_left: np.ndarray
+    swing_right: np.ndarray
+    stance_right: np.ndarray
+
+    @property
+    def cycle_left(self) -> np.ndarray:
+        return self.swing_left + self.stance_left
+
+    @property
+    def cycle_right(self) -> np.ndarray:
+        return self.swing_right + self.stance_right
+
+
 @dataclass
-class BatchStepCycle:
+class BatchStepCycle(LimbPhases):
     """First-cycle phases per row (seed's algorithm), as arrays of length N.
 
     ``status``: 0 = ok, 1 = no event ever, 2 = incomplete (not all four half-centers
@@ -235,14 +254,6 @@ class BatchStepCycle:
     flexor_overlap: np.ndarray
     status: np.ndarray
     n_events: np.ndarray
-
-    @property
-    def cycle_left(self) -> np.ndarray:
-        return self.swing_left + self.stance_left
-
-    @property
-    def cycle_right(self) -> np.ndarray:
-        return self.swing_right + self.stance_right
 
 
 def step_cycle_batch(

@@ -39,6 +39,7 @@ from ocp.cpg import (
     simulate,
     step_cycle,
 )
+from ocp.cpg_batch import LimbPhases
 from ocp.cpg_phenomenology import (
     FIT_INPUTS,
     goslow_speed,
@@ -78,7 +79,7 @@ class CostWeights:
 
 
 @dataclass
-class Gait:
+class Gait(LimbPhases):
     """Per-input phases of the steady walking cycle, arrays over ``inputs``."""
 
     inputs: np.ndarray
@@ -89,14 +90,6 @@ class Gait:
     flexor_overlap: np.ndarray
     walking: np.ndarray  # True where the periodic walking cycle exists
     ok: np.ndarray  # True where some steady cycle was found
-
-    @property
-    def cycle_left(self) -> np.ndarray:
-        return self.swing_left + self.stance_left
-
-    @property
-    def cycle_right(self) -> np.ndarray:
-        return self.swing_right + self.stance_right
 
     @property
     def speed_left(self) -> np.ndarray:
