@@ -135,7 +135,7 @@ def run(config: Config, ctx: RunContext) -> None:
     diagnostics = None
     if config.diagnostics:
         with ctx.stage("diagnose"):
-            diagnostics = _diagnose(config, model, params, trajectory)
+            diagnostics = _diagnose(config, model, params, trajectory, runs)
         ctx.write_table("diagnostics", diagnostics)
     with ctx.stage("report"):
         _figures(ctx, model, runs, cdofs)
@@ -233,41 +233,41 @@ def _mean_dev(model, problem, sim, exclude=()) -> float:
     return float(np.nanmean(dev[:, c]))
 
 
-def _diagnose(config: Config, model, params, trajectory) -> pd.DataFrame:
-    """Re-run with one suspected source of deviation removed or changed at a time."""
-    variants = {
-        "as configured": ({}, params),
-        "discrete inverse ECC": ({"inverse_ecc": "discrete"}, params),
-        "no ECC (activations applied directly)": ({"bypass_ecc": True}, params),
-        "non-controlled DOFs held": ({"uncontrolled": "held"}, params),
-        "non-controlled DOFs free": ({"uncontrolled": "free"}, params),
-        "no passive force (Fpass = 0)": ({}, replace(params, f_pass=np.zeros_like(params.f_pass))),
-    }
+def _diagnose(config: Config, model, params, trajectory, runs) -> pd.DataFrame:
+    """Re-run with one suspected source of deviation removed or changed at a time.
+
+    The row "as configured" reuses the main runs.
+    """
     low_damping = load_model(config.model, config.controlled_dofs)
     low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
-    rows = []
-    for variant, (overrides, variant_params) in [
-        *variants.items(),
-        ("joint damping x 0.1", ({}, params)),
-    ]:
-        variant_model = low_damping if variant.startswith("joint damping") else model
+    no_passive = replace(params, f_pass=np.zeros_like(params.f_pass))
+    variants = [
+        ("discrete inverse ECC", {"inverse_ecc": "discrete"}, params, model),
+        ("no ECC (activations applied directly)", {"bypass_ecc": True}, params, model),
+        ("non-controlled DOFs held", {"uncontrolled": "held"}, params, model),
+        ("non-controlled DOFs free", {"uncontrolled": "free"}, params, model),
+        ("no passive force (Fpass = 0)", {}, no_passive, model),
+        ("joint damping x 0.1", {}, params, low_damping),
+    ]
+    rows = [_diagnostic_row("as configured", model, *run) for run in runs.values()]
+    for variant, overrides, variant_params, variant_model in variants:
         for level in _levels(config):
-            problem, solution, sim = _run_one(
-                config, variant_model, variant_params, trajectory, level, **overrides
-            )
-            rows.append(
-                {
-                    "variant": variant,
-                    "stiffness": stiffness_label(level),
-                    "mean_abs_dev_pct_rom": _mean_dev(model, problem, sim),
-                    "mean_abs_dev_pct_rom_without_thumb": _mean_dev(model, problem, sim, THUMB),
-                    "clipping_fraction": solution.clipping_fraction,
-                    "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
-                    "failed_solves": solution.failed_solves,
-                    "unstable": sim.unstable,
-                }
-            )
+            run = _run_one(config, variant_model, variant_params, trajectory, level, **overrides)
+            rows.append(_diagnostic_row(variant, model, *run))
     return pd.DataFrame(rows)
+
+
+def _diagnostic_row(variant: str, model, problem, solution, sim) -> dict:
+    return {
+        "variant": variant,
+        "stiffness": problem.label,
+        "mean_abs_dev_pct_rom": _mean_dev(model, problem, sim),
+        "mean_abs_dev_pct_rom_without_thumb": _mean_dev(model, problem, sim, THUMB),
+        "clipping_fraction": solution.clipping_fraction,
+        "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
+        "failed_solves": solution.failed_solves,
+        "unstable": sim.unstable,
+    }
 
 
 def _summary(tracking: pd.DataFrame, runs) -> str:
@@ -321,19 +321,9 @@ def _findings(config, model, tracking, runs, diagnostics) -> str:
             "",
             "Each row re-runs the method with one suspected source removed or changed.",
             "",
-            diagnostics.to_markdown(index=False, floatfmt=".3f")
-            if _has_tabulate()
-            else "```\n" + diagnostics.to_string(index=False) + "\n```",
+            "```\n" + diagnostics.to_string(index=False, float_format="{:.3f}".format) + "\n```",
         ]
     return "\n".join(lines)
-
-
-def _has_tabulate() -> bool:
-    try:
-        import tabulate  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _figures(ctx: RunContext, model, runs, cdofs) -> None:
@@ -343,12 +333,15 @@ def _figures(ctx: RunContext, model, runs, cdofs) -> None:
     import matplotlib.pyplot as plt
 
     c = model.controlled_index
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
+    rows = -(-len(c) // 4)
+    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
+    desired = next(iter(runs.values()))[0].desired
+    for ax in axes.ravel()[len(c) :]:
+        ax.set_visible(False)
     for ax, i, name in zip(axes.ravel(), c, cdofs, strict=False):
-        first = next(iter(runs.values()))[0]
-        ax.plot(first.desired.time, first.desired.q[:, i], "k--", lw=2, label="desired")
+        ax.plot(desired.time, desired.q[:, i], "k--", lw=2, label="desired")
         for label, (_, _, sim) in runs.items():
-            ax.plot(first.desired.time, sim.q[:, i], lw=1.2, label=f"K = {label}")
+            ax.plot(desired.time, sim.q[:, i], lw=1.2, label=f"K = {label}")
         ax.set_title(name, fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.supxlabel("time (s)")

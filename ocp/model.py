@@ -43,7 +43,7 @@ def _captured_mujoco_warnings(sink: list[str]) -> Iterator[None]:
 def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
     messages: list[str] = []
     path = Path(source)
-    if source.endswith(".xml") or path.suffix == ".xml":
+    if path.suffix == ".xml":
         if not path.is_file():
             raise ModelError(f"model: MJCF file {source!r} does not exist")
         with _captured_mujoco_warnings(messages):

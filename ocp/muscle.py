@@ -143,6 +143,14 @@ def integrate_activation(activation, excitation, dt: float):
     return excitation + (activation - excitation) * ops.exp(-dt / tau)
 
 
+def integrate_frame(activation, excitation, frame_dt: float, substeps: int):
+    """``substeps`` exponential-Euler steps over one frame with the excitation held."""
+    h = frame_dt / substeps
+    for _ in range(substeps):
+        activation = integrate_activation(activation, excitation, h)
+    return activation
+
+
 def excitation_for_step(
     activation_start: np.ndarray,
     activation_end: np.ndarray,
@@ -161,13 +169,9 @@ def excitation_for_step(
     a0 = np.asarray(activation_start, dtype=float)
     target = np.asarray(activation_end, dtype=float)
     lo, hi = np.zeros_like(a0), np.ones_like(a0)
-    h = frame_dt / substeps
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        a = a0.copy()
-        for _ in range(substeps):
-            a = integrate_activation(a, mid, h)
-        too_low = a < target
+        too_low = integrate_frame(a0, mid, frame_dt, substeps) < target
         lo = np.where(too_low, mid, lo)
         hi = np.where(too_low, hi, mid)
     return 0.5 * (lo + hi)

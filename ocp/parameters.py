@@ -61,10 +61,10 @@ def _seed_name_map() -> dict[str, str]:
     return out
 
 
-def seed_muscle_name(muscle: str) -> str:
+def seed_muscle_name(muscle: str, name_map: dict[str, str] | None = None) -> str:
     """The seed's name for a model muscle ('' when there is none), e.g. ECRL_r -> ECR_LO."""
     base = muscle[:-2] if muscle.endswith(("_r", "_l")) else muscle
-    return _seed_name_map().get(base, "")
+    return (name_map if name_map is not None else _seed_name_map()).get(base, "")
 
 
 def spanned_dofs(moment_arms: np.ndarray) -> np.ndarray:
@@ -95,9 +95,10 @@ def derive_muscle_table(
     seed = pd.read_csv(SEED_MUSCLES).set_index("name")
     pass_fraction = (seed.l_pass_m - seed.l_min_m) / (seed.l_max_m - seed.l_min_m)
     pass_ratio = seed.f_pass_n / seed.f_max_n
+    name_map = _seed_name_map()
     rows = []
     for j, name in enumerate(model.muscle_names):
-        seed_name = seed_muscle_name(name)
+        seed_name = seed_muscle_name(name, name_map)
         matched = seed_name in seed.index
         frac = float(pass_fraction[seed_name]) if matched else float(pass_fraction.median())
         ratio = float(pass_ratio[seed_name]) if matched else float(pass_ratio.median())

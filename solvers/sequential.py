@@ -21,7 +21,7 @@ from ocp.muscle import (
     clip_excitation,
     excitation_for_step,
     excitation_from_activation,
-    integrate_activation,
+    integrate_frame,
 )
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import StaticCMEProblem, static_rows
@@ -65,6 +65,10 @@ def solve_sequential(
     substeps: int | None = None,
 ) -> SequentialSolution:
     """Run the sequential method on ``problem``; failed QPs are kept and counted."""
+    if activation_rate not in ("central", "forward"):
+        raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
+    if inverse_ecc not in ("analytic", "discrete"):
+        raise ValueError(f"inverse_ecc: {inverse_ecc!r}; allowed: analytic, discrete")
     model, params, desired = problem.model, problem.params, problem.desired
     c = model.controlled_index
     qp = StaticCMEProblem(
@@ -117,27 +121,19 @@ def _excitation(
     inverse_ecc: InverseECC,
     substeps: int,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Excitations and the clipped mask, by the seed's analytic or the discrete inverse."""
     if inverse_ecc == "analytic":
         if activation_rate == "central":
             rate = np.gradient(activation, frame_dt, axis=0)
-        elif activation_rate == "forward":
-            rate = np.vstack(
-                [np.diff(activation, axis=0) / frame_dt, np.zeros((1, activation.shape[1]))]
-            )
         else:
-            raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
+            rate = np.zeros_like(activation)
+            rate[:-1] = np.diff(activation, axis=0) / frame_dt
         return clip_excitation(excitation_from_activation(activation, rate))
-    if inverse_ecc != "discrete":
-        raise ValueError(f"inverse_ecc: {inverse_ecc!r}; allowed: analytic, discrete")
-    excitation = np.empty_like(activation)
+    excitation = activation.copy()  # the last frame holds its activation
     clipped = np.zeros(activation.shape, dtype=bool)
-    h = frame_dt / substeps
     for k in range(activation.shape[0] - 1):
         u = excitation_for_step(activation[k], activation[k + 1], frame_dt, substeps)
-        reached = activation[k].copy()
-        for _ in range(substeps):
-            reached = integrate_activation(reached, u, h)
+        reached = integrate_frame(activation[k], u, frame_dt, substeps)
         clipped[k] = np.abs(reached - activation[k + 1]) > 1e-6
         excitation[k] = u
-    excitation[-1] = activation[-1]
     return excitation, clipped
