@@ -23,8 +23,9 @@ from ocp.movements import build_movement
 from ocp.parameters import load_muscle_parameters
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
+from solvers.movement_solution import MovementSolution
 from solvers.result import SolveError
-from solvers.sequential import SequentialSolution, solve_sequential
+from solvers.sequential import solve_sequential
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
 
@@ -143,7 +144,7 @@ def run(config: Config, ctx: RunContext) -> None:
         ctx.report(_findings(config, model, tracking, runs, diagnostics))
 
 
-def _collect(tables, model, config, problem, solution: SequentialSolution, sim, label) -> None:
+def _collect(tables, model, config, problem, solution: MovementSolution, sim, label) -> None:
     desired = problem.desired
     c = model.controlled_index
     time = desired.time

@@ -131,15 +131,22 @@ def clip_excitation(excitation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(excitation, 0.0, 1.0), clipped
 
 
-def integrate_activation(activation, excitation, dt: float):
+def integrate_activation(activation, excitation, dt: float, smoothing: float | None = None):
     """One exponential-Euler step of eq. 3-1 with the time constant frozen at a_k.
 
     a_{k+1} = u + (a_k - u) exp(-dt/tau(a_k, u)); it never overshoots u and is stable for
-    any dt, so the forward simulation can run at the model's timestep.
+    any dt, so the forward simulation can run at the model's timestep. With
+    ``smoothing = b`` the two time constants are blended by w = (1 + tanh(b (u - a)))/2,
+    the differentiable form the trajectory optimisation uses.
     """
     ops = _ops(activation, excitation)
     scale = _ecc_time_scale(activation)
-    tau = ops.where(excitation > activation, ACTIVATION_TIME * scale, DEACTIVATION_TIME / scale)
+    rising, falling = ACTIVATION_TIME * scale, DEACTIVATION_TIME / scale
+    if smoothing is None:
+        tau = ops.where(excitation > activation, rising, falling)
+    else:
+        w = 0.5 * (1.0 + ops.tanh(smoothing * (excitation - activation)))
+        tau = w * rising + (1.0 - w) * falling
     return excitation + (activation - excitation) * ops.exp(-dt / tau)
 
 

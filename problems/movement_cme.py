@@ -16,7 +16,7 @@ from ocp.kinematics import ExactKinematics, KinematicsProvider
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
 from ocp.parameters import MuscleParameters, k_star
-from problems.static_cme import CMEWeights, max_static_torque
+from problems.static_cme import CMEWeights, StaticRows, max_static_torque, static_rows
 
 
 def stiffness_label(level: float | None) -> str:
@@ -99,3 +99,26 @@ class MovementCMEProblem:
     def k_star_target(self) -> np.ndarray:
         """Desired stiffness per cDOF (zeros for "any", where it only serves measurement)."""
         return self.k_star_reference * (0.0 if self.stiffness is None else self.stiffness)
+
+    def frame_rows(self) -> list[StaticRows]:
+        """The static CME rows of every frame at the desired posture and velocity, with
+        stiffness rows always built (they measure stiffness even at the level "any")."""
+        c = self.model.controlled_index
+        return [
+            static_rows(
+                self.kinematics,
+                self.params,
+                self.desired.q[k],
+                self.desired.qdot[k],
+                self.tau_inverse[k],
+                c,
+                self.model.range_of_motion,
+                self.k_star_target,
+            )
+            for k in range(self.desired.q.shape[0])
+        ]
+
+    @property
+    def stiffness_scale(self) -> np.ndarray | None:
+        """Normalization of the stiffness rows, or None when the level is "any"."""
+        return None if self.stiffness is None else self.k_star_reference

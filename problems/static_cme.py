@@ -126,6 +126,30 @@ def max_static_torque(
     return np.maximum(np.clip(rows, 0, None).sum(axis=1), np.clip(-rows, 0, None).sum(axis=1))
 
 
+def metabolic_row_weights(params: MuscleParameters, weights: CMEWeights) -> np.ndarray:
+    """Diagonal of the metabolic rows diag(Fmax) a = 0, normalized by ||Fmax|| and weighted."""
+    return weights.metabolic * params.f_max / np.linalg.norm(params.f_max)
+
+
+def weighted_rows(
+    rows: StaticRows,
+    weights: CMEWeights,
+    torque_scale: np.ndarray,
+    stiffness_scale: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The torque rows (and, with ``stiffness_scale``, the stiffness rows) normalized and
+    weighted, stacked as one least-squares system M a ~ b."""
+    scale = weights.torque / np.asarray(torque_scale, dtype=float)
+    matrix, target = [rows.torque_matrix * scale[:, None]], [rows.torque_target * scale]
+    if stiffness_scale is not None:
+        if rows.stiffness_matrix is None:
+            raise ValueError("rows: stiffness rows were asked for but none were built")
+        k_scale = weights.stiffness / np.asarray(stiffness_scale, dtype=float)
+        matrix.append(rows.stiffness_matrix * k_scale[:, None])
+        target.append(rows.stiffness_target * k_scale)
+    return np.vstack(matrix), np.concatenate(target)
+
+
 class StaticCMEProblem:
     """The DPP-parametrized CVXPY problem for one posture; re-solved with new rows.
 
@@ -151,7 +175,7 @@ class StaticCMEProblem:
         self.activation = cp.Variable(n_muscles, name="activation")
         self.torque_matrix = cp.Parameter((n_rows, n_muscles), name="torque_matrix")
         self.torque_target = cp.Parameter(n_rows, name="torque_target")
-        metabolic = weights.metabolic * params.f_max / np.linalg.norm(params.f_max)
+        metabolic = metabolic_row_weights(params, weights)
         cost = cp.sum_squares(self.torque_matrix @ self.activation - self.torque_target)
         cost = cost + cp.sum_squares(cp.multiply(metabolic, self.activation))
         if self.stiffness_scale is not None:
@@ -178,13 +202,8 @@ class StaticCMEProblem:
 
     def set_rows(self, rows: StaticRows) -> None:
         """Assign one posture's rows (normalized and weighted) to the parameters."""
-        w = self.weights
-        scale = w.torque / self.torque_scale
-        self.torque_matrix.value = rows.torque_matrix * scale[:, None]
-        self.torque_target.value = rows.torque_target * scale
+        matrix, target = weighted_rows(rows, self.weights, self.torque_scale, self.stiffness_scale)
+        n = len(self.torque_scale)
+        self.torque_matrix.value, self.torque_target.value = matrix[:n], target[:n]
         if self.with_stiffness:
-            if rows.stiffness_matrix is None:
-                raise ValueError("rows: this problem has stiffness rows but none were given")
-            k_scale = w.stiffness / self.stiffness_scale
-            self.stiffness_matrix.value = rows.stiffness_matrix * k_scale[:, None]
-            self.stiffness_target.value = rows.stiffness_target * k_scale
+            self.stiffness_matrix.value, self.stiffness_target.value = matrix[n:], target[n:]

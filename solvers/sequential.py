@@ -12,7 +12,7 @@ discretisation mismatch between the inverse and the forward simulation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
 from typing import Literal
 
 import numpy as np
@@ -24,36 +24,12 @@ from ocp.muscle import (
     integrate_frame,
 )
 from problems.movement_cme import MovementCMEProblem
-from problems.static_cme import StaticCMEProblem, static_rows
+from problems.static_cme import StaticCMEProblem
+from solvers.movement_solution import MovementSolution, measure
 from solvers.qp import solve_qp
-from solvers.result import SolveResult
 
 InverseECC = Literal["analytic", "discrete"]
 ActivationRate = Literal["central", "forward"]
-
-
-@dataclass
-class SequentialSolution:
-    """CMEs of a movement and everything measured on the way.
-
-    Arrays are (T, n_muscles) or (T, n_cdofs). ``clipped`` marks excitations outside [0, 1]
-    before clipping. ``stiffness_measured`` is K_i = -d tau_i/d q_i at the solution.
-    """
-
-    activation: np.ndarray
-    excitation: np.ndarray
-    clipped: np.ndarray
-    torque_error_pct: np.ndarray
-    stiffness_measured: np.ndarray
-    solves: list[SolveResult] = field(default_factory=list)
-
-    @property
-    def failed_solves(self) -> int:
-        return sum(not r.success for r in self.solves)
-
-    @property
-    def clipping_fraction(self) -> float:
-        return float(self.clipped.mean())
 
 
 def solve_sequential(
@@ -63,51 +39,38 @@ def solve_sequential(
     activation_rate: ActivationRate = "central",
     inverse_ecc: InverseECC = "analytic",
     substeps: int | None = None,
-) -> SequentialSolution:
+) -> MovementSolution:
     """Run the sequential method on ``problem``; failed QPs are kept and counted."""
     if activation_rate not in ("central", "forward"):
         raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
     if inverse_ecc not in ("analytic", "discrete"):
         raise ValueError(f"inverse_ecc: {inverse_ecc!r}; allowed: analytic, discrete")
+    t0 = time.perf_counter()
     model, params, desired = problem.model, problem.params, problem.desired
-    c = model.controlled_index
     qp = StaticCMEProblem(
-        params,
-        problem.max_static_torque,
-        None if problem.stiffness is None else problem.k_star_reference,
-        problem.weights,
+        params, problem.max_static_torque, problem.stiffness_scale, problem.weights
     )
     if problem.excluded_muscles:
         qp.exclude_muscles(model.muscle_index(problem.excluded_muscles))
-    n_frames = desired.q.shape[0]
-    activation = np.empty((n_frames, model.n_muscles))
-    torque_error = np.empty((n_frames, len(c)))
-    stiffness = np.empty((n_frames, len(c)))
+    rows = problem.frame_rows()
     solves = []
-    for k in range(n_frames):
-        rows = static_rows(
-            problem.kinematics,
-            params,
-            desired.q[k],
-            desired.qdot[k],
-            problem.tau_inverse[k],
-            c,
-            model.range_of_motion,
-            problem.k_star_target,
-        )
-        qp.set_rows(rows)
-        result = solve_qp(qp, qp_solver, qp_options)
-        solves.append(result)
-        a = np.clip(result.x, 0.0, 1.0)
-        activation[k] = a
-        torque_error[k] = (
-            100 * np.abs(rows.torque_matrix @ a - rows.torque_target) / problem.max_static_torque
-        )
-        stiffness[k] = -(rows.stiffness_matrix @ a + rows.passive_stiffness)
+    for frame in rows:
+        qp.set_rows(frame)
+        solves.append(solve_qp(qp, qp_solver, qp_options))
+    activation = np.clip(np.array([r.x for r in solves]), 0.0, 1.0)
     excitation, clipped = _excitation(
         activation, desired.frame_dt, activation_rate, inverse_ecc, substeps or _substeps(problem)
     )
-    return SequentialSolution(activation, excitation, clipped, torque_error, stiffness, solves)
+    return measure(
+        problem,
+        rows,
+        activation,
+        method="sequential",
+        excitation=excitation,
+        clipped=clipped,
+        solves=solves,
+        wall_seconds=time.perf_counter() - t0,
+    )
 
 
 def _substeps(problem: MovementCMEProblem) -> int:
