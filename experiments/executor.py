@@ -1,0 +1,217 @@
+"""Chunked, resumable sweeps: one small executor interface, one chunk store.
+
+A sweep is a ``ChunkTask`` (picklable; ``setup()`` builds its heavy state once per
+worker process, ``run_chunk(chunk)`` returns one tidy ``pandas.DataFrame`` that depends on
+the chunk number only) run over a list of chunk numbers by an executor:
+
+- ``kind: local`` (here): ``workers`` processes of a ``concurrent.futures`` process pool
+  (``workers: 1`` runs in-process). Each chunk runs with one OpenBLAS thread, so results
+  do not depend on the number of workers or on how the sweep was split.
+- ``kind: dask`` is left to the scale-out issue: ``make_executor`` is the one place that
+  maps ``kind`` to an executor, and an executor needs only ``map_chunks(task, chunks)``,
+  which ``dask.distributed.Client.map`` + ``as_completed`` provides directly.
+
+The parent process writes every finished chunk through ``ChunkStore``: Parquet, written to
+a temporary file and moved into place with ``os.replace``, with the chunk number, row count
+and the sweep's fingerprint (a hash of everything that determines the results) in the
+Parquet metadata. With ``resume`` a chunk file is reused only when it reads back with that
+chunk number, row count and fingerprint; a corrupt or stale file is recomputed and
+reported.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, Field
+
+from ocp.polynomial_blas import blas_threads
+
+_META_KEY = b"imc_chunk"
+
+
+class ChunkTask(Protocol):
+    """A sweep: build state once per process, then compute chunks by number."""
+
+    def setup(self) -> None: ...
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame: ...
+
+
+class ExecutorConfig(BaseModel):
+    """How a sweep runs. ``kind: dask`` is reserved for the scale-out issue."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["local"] = "local"
+    workers: int = Field(2, ge=1, le=256, description="processes of the local pool")
+    start_method: Literal["spawn", "forkserver", "fork"] = "spawn"
+
+
+class LocalExecutor:
+    """A process pool of ``workers`` processes (in-process when ``workers == 1``)."""
+
+    def __init__(self, workers: int = 2, start_method: str = "spawn") -> None:
+        if workers < 1:
+            raise ValueError(f"workers: must be >= 1, got {workers}")
+        self.workers, self.start_method = workers, start_method
+
+    def map_chunks(self, task: ChunkTask, chunks: Iterable[int]) -> Iterator[tuple[int, Any]]:
+        """Yield (chunk, DataFrame) as chunks finish (in any order)."""
+        chunks = list(chunks)
+        if not chunks:
+            return
+        if self.workers == 1 or len(chunks) == 1:
+            task.setup()
+            for c in chunks:
+                yield c, _run_in_process(task, c)
+            return
+        ctx = multiprocessing.get_context(self.start_method)
+        with cf.ProcessPoolExecutor(
+            max_workers=min(self.workers, len(chunks)),
+            mp_context=ctx,
+            initializer=_worker_init,
+            initargs=(task,),
+        ) as pool:
+            futures = {pool.submit(_worker_run, c): c for c in chunks}
+            for fut in cf.as_completed(futures):
+                yield futures[fut], fut.result()
+
+
+def make_executor(config: ExecutorConfig) -> LocalExecutor:
+    """The executor of a config (the one place a new ``kind`` is added)."""
+    if config.kind == "local":
+        return LocalExecutor(config.workers, config.start_method)
+    raise ValueError(f"executor.kind: unknown executor {config.kind!r}; allowed: local")
+
+
+# Process-local state of a pool worker: the task, set up once by the pool initializer.
+_WORKER_TASK: dict[str, ChunkTask] = {}
+
+
+def _worker_init(task: ChunkTask) -> None:
+    with blas_threads(1):
+        task.setup()
+    _WORKER_TASK["task"] = task
+
+
+def _worker_run(chunk: int) -> pd.DataFrame:
+    return _run_in_process(_WORKER_TASK["task"], chunk)
+
+
+def _run_in_process(task: ChunkTask, chunk: int) -> pd.DataFrame:
+    with blas_threads(1):
+        return task.run_chunk(chunk)
+
+
+@dataclass
+class ChunkStore:
+    """Chunk files ``chunk_<n>.parquet`` in ``folder``, stamped with ``fingerprint``."""
+
+    folder: Path
+    fingerprint: str
+
+    def __post_init__(self) -> None:
+        self.folder = Path(self.folder)
+
+    def path(self, chunk: int) -> Path:
+        return self.folder / f"chunk_{chunk:06d}.parquet"
+
+    def write(self, chunk: int, table: pd.DataFrame) -> None:
+        """Write atomically: temporary file in the same folder, then ``os.replace``."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        arrow = pa.Table.from_pandas(table.reset_index(drop=True), preserve_index=False)
+        meta = dict(arrow.schema.metadata or {})
+        meta[_META_KEY] = json.dumps(
+            {"chunk": chunk, "rows": len(table), "fingerprint": self.fingerprint}
+        ).encode()
+        arrow = arrow.replace_schema_metadata(meta)
+        final = self.path(chunk)
+        tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+        try:
+            pq.write_table(arrow, tmp)
+            os.replace(tmp, final)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def check(self, chunk: int) -> str:
+        """ "ok", "missing", or why the file cannot be reused."""
+        path = self.path(chunk)
+        if not path.is_file():
+            return "missing"
+        try:
+            meta = json.loads(pq.read_schema(path).metadata[_META_KEY])
+            rows = pq.read_metadata(path).num_rows
+            pq.read_table(path)  # reads every page: catches truncation and bad pages
+        except Exception as exc:  # noqa: BLE001 - any read failure means corrupt
+            return f"corrupt ({type(exc).__name__})"
+        if meta.get("chunk") != chunk or meta.get("rows") != rows:
+            return "corrupt (chunk number or row count does not match)"
+        if meta.get("fingerprint") != self.fingerprint:
+            return "stale (written by another configuration)"
+        return "ok"
+
+    def read(self, chunk: int) -> pd.DataFrame:
+        return pq.read_table(self.path(chunk)).to_pandas()
+
+
+@dataclass
+class SweepLog:
+    """What a sweep did: chunks computed, reused (resume) and recomputed with the reason."""
+
+    computed: list[int] = field(default_factory=list)
+    reused: list[int] = field(default_factory=list)
+    recomputed: dict[int, str] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def run_sweep(
+    task: ChunkTask,
+    chunks: Iterable[int],
+    store: ChunkStore,
+    executor: LocalExecutor,
+    resume: bool = True,
+    on_chunk: Callable[[int, int, int], None] | None = None,
+) -> SweepLog:
+    """Compute every chunk not already finished in ``store`` (when ``resume``) and write it.
+
+    ``on_chunk(chunk, done, total)`` is called after each chunk is written.
+    """
+    t0 = time.perf_counter()
+    chunks = list(chunks)
+    log = SweepLog()
+    todo = []
+    for c in chunks:
+        state = store.check(c) if resume else "missing"
+        if state == "ok":
+            log.reused.append(c)
+        else:
+            if state != "missing":
+                log.recomputed[c] = state
+            todo.append(c)
+    done = len(log.reused)
+    for chunk, table in executor.map_chunks(task, todo):
+        store.write(chunk, table)
+        log.computed.append(chunk)
+        done += 1
+        if on_chunk is not None:
+            on_chunk(chunk, done, len(chunks))
+    log.computed.sort()
+    log.seconds = time.perf_counter() - t0
+    return log
+
+
+def read_sweep(store: ChunkStore, chunks: Iterable[int]) -> pd.DataFrame:
+    """All chunks, concatenated in chunk order."""
+    return pd.concat([store.read(c) for c in chunks], ignore_index=True)

@@ -1,0 +1,91 @@
+"""A cached whole-model polynomial set (SPEC section 1), built on first use.
+
+``cached_polynomial_set(model, mode)`` fits every muscle with ``ocp.polynomials.fit_muscle``
+on the default sampling of the ``polynomials`` experiment (``experiments/polynomials.yaml``)
+and stores the resulting ``PolynomialSet`` as JSON under
+``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or ``~/.cache``). The key hashes
+the model name, mode, powers, sampling and the source of the fitting modules, so a change
+of any of them refits. Files are written atomically; a corrupt file is refitted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from ocp.kinematics import ExactKinematics
+from ocp.kinematics_sampling import KinematicsSampler, SamplingConfig, default_cache_dir
+from ocp.model import MusculoskeletalModel
+from ocp.polynomial_set import PolynomialSet
+from ocp.polynomials import MODES, fit_muscle
+
+# The default sampling of experiments/polynomials.yaml (50,587 fitting postures on MyoHand).
+DEFAULT_SAMPLING = SamplingConfig(
+    grid_points=9, min_grid_points=5, max_grid_size=5000, n_samples=2048, n_test_samples=1024
+)
+
+
+def polynomial_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or under ``~/.cache``)."""
+    return default_cache_dir().parent / "polynomial_sets"
+
+
+def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, powers: tuple) -> str:
+    here = Path(__file__).parent
+    sources = b"".join(
+        (here / f).read_bytes()
+        for f in ("polynomials.py", "polynomial_set.py", "polynomial_selection.py")
+    )
+    spec = json.dumps(
+        [model.name, mode, dataclasses.asdict(sampling), list(powers)], sort_keys=True
+    ).encode()
+    return hashlib.sha256(spec + sources).hexdigest()[:16]
+
+
+def cached_polynomial_set(
+    model: MusculoskeletalModel,
+    mode: str = "exact",
+    sampling: SamplingConfig = DEFAULT_SAMPLING,
+    max_power_length: int = 5,
+    max_power_moment_arm: int = 4,
+    cache_dir: Path | None = None,
+) -> PolynomialSet:
+    """The model's polynomial set in ``mode`` ("exact" keeps M = dL/dq term by term)."""
+    if mode not in MODES:
+        raise ValueError(f"mode: unknown polynomial mode {mode!r}; allowed: {', '.join(MODES)}")
+    folder = Path(cache_dir) if cache_dir is not None else polynomial_cache_dir()
+    powers = (max_power_length, max_power_moment_arm)
+    path = folder / f"{Path(model.name).stem}_{mode}_{_key(model, mode, sampling, powers)}.json"
+    if path.is_file():
+        try:
+            return PolynomialSet.from_json(path.read_text())
+        except (ValueError, KeyError, TypeError):
+            path.unlink(missing_ok=True)  # corrupt: refit below
+    exact = ExactKinematics(model)
+    sampler = KinematicsSampler(model, exact.evaluate, sampling, cache_dir=default_cache_dir())
+    fits = [
+        fit_muscle(
+            ds.q_fit,
+            ds.length_fit,
+            ds.moment_arms_fit,
+            ds.q_min,
+            ds.q_max,
+            mode=mode,
+            max_power_length=max_power_length,
+            max_power_moment_arm=max_power_moment_arm,
+            name=ds.muscle,
+            dof_names=ds.dof_names,
+        )
+        for ds in sampler.datasets()
+    ]
+    pset = PolynomialSet.from_muscles(
+        fits, model.dof_names, model.dof_range[:, 0], model.dof_range[:, 1]
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(pset.to_json())
+    os.replace(tmp, path)
+    return pset

@@ -1,0 +1,263 @@
+"""Static CME rows for batches of postures, with exact or central-difference stiffness rows.
+
+SPEC section 2, eq. 3-9/3-10: the stiffness of cDOF i is K_i = -d tau_i/d q_i of the net
+muscle torque (active plus passive). At a static posture (qdot = 0, so FV = 1 and
+dFV/dq = 0) with tau = -M^T F:
+
+    A_ij        = -M_ji Fmax_j FL(L_j)                               (torque rows)
+    dA_ij/dq_i  = -Fmax_j (dM_ji/dq_i FL_j + M_ji^2 FL'(L_j))          (stiffness rows)
+    dtau_pass_i/dq_i = -sum_j Fpass_j (dM_ji/dq_i FP_j + M_ji^2 FP'(L_j))
+
+and the stiffness row is sum_j (dA_ij/dq_i) a_j + dtau_pass_i/dq_i = -K*_i, i.e.
+``stiffness_matrix @ a = stiffness_target`` with target -K*_i - dtau_pass_i/dq_i.
+
+- ``exact_rows``: dM_ji/dq_i analytic from the polynomial set (derivatives of its
+  monomials; in ``exact`` mode M = dL/dq term by term, so this is d^2 L/dq_i^2 exactly).
+  ``casadi_stiffness_function`` builds the same quantity by CasADi AD through
+  ``PolynomialSet.casadi_expressions`` and the Hill formulas of ``ocp.muscle``; the tests
+  check both against each other and against central differences.
+- ``central_difference_rows``: the seed's method (dq_i = 1% of ROM, d tau_inv/dq = 0), for
+  any kinematics provider, vectorised over the batch; per posture it equals
+  ``problems.static_cme.static_rows``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ocp.kinematics import KinematicsProvider
+from ocp.muscle import force_length, force_passive
+from ocp.parameters import MuscleParameters
+from ocp.polynomial_set import PolynomialSet
+from ocp.polynomials import normalise_postures
+from problems.static_cme import STIFFNESS_FD_FRACTION
+
+
+@dataclass(frozen=True)
+class BatchRows:
+    """Rows of N postures in physical units (N m, N m/rad); shapes (N, n_c, n_muscles)
+    for the matrices and (N, n_c) for the vectors. ``stiffness_matrix`` and
+    ``passive_stiffness`` are dA/dq and dtau_pass/dq at the cDOFs (no K* in them)."""
+
+    torque_matrix: np.ndarray
+    torque_target: np.ndarray
+    passive_torque: np.ndarray
+    stiffness_matrix: np.ndarray
+    passive_stiffness: np.ndarray
+    moment_arms: np.ndarray  # (N, n_muscles, n_c): dL/dq at the cDOFs
+
+    def stiffness_target(self, k_target: np.ndarray) -> np.ndarray:
+        """-K* - dtau_pass/dq (N, n_c) for a desired stiffness K* (n_c,) (eq. 3-10)."""
+        return -np.asarray(k_target)[None, :] - self.passive_stiffness
+
+    def measured_stiffness(self, activation: np.ndarray) -> np.ndarray:
+        """K_i = -dtau_i/dq_i at the activations (N, n_muscles) -> (N, n_c)."""
+        return -(
+            np.einsum("nim,nm->ni", self.stiffness_matrix, activation) + self.passive_stiffness
+        )
+
+
+def _check_batch(name: str, x: np.ndarray) -> None:
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name}: contains NaN or inf")
+
+
+class PolynomialDerivatives:
+    """Lengths, moment arms and dM_ji/dq_i at the cDOFs, analytic from a polynomial set.
+
+    d/dx_i of a monomial with factor x_i^e is e x_i^(e-1) times the rest, itself a
+    monomial: one extended monomial table and one sparse matrix (monomials -> the
+    n_muscles x n_c derivatives) are built once, so a batch costs about one extra
+    polynomial evaluation. In ``exact`` mode (M = dL/dq term by term) this is d^2L/dq_i^2.
+    """
+
+    def __init__(self, pset: PolynomialSet, dofs: np.ndarray) -> None:
+        import scipy.sparse as sp
+
+        self.pset, self.dofs = pset, np.asarray(dofs, dtype=int)
+        t = pset.evaluation_table()
+        n_m = pset.n_muscles
+        chain = 2.0 / (pset.q_max - pset.q_min)
+        position = {int(d): k for k, d in enumerate(self.dofs)}
+        index: dict[tuple, int] = {}
+        rows, cols, vals = [], [], []
+        a = t["a"]
+        for e, (muscle, dof) in enumerate(t["entries"]):
+            if int(dof) not in position:
+                continue
+            k = position[int(dof)]
+            r = n_m + e
+            for c, v in zip(
+                a.indices[a.indptr[r] : a.indptr[r + 1]],
+                a.data[a.indptr[r] : a.indptr[r + 1]],
+                strict=True,
+            ):
+                f = dict(t["factors"][c])
+                power = f.get(int(dof), 0)
+                if power == 0:
+                    continue
+                if power == 1:
+                    del f[int(dof)]
+                else:
+                    f[int(dof)] = power - 1
+                key = tuple(sorted(f.items()))
+                col = index.setdefault(key, len(index))
+                rows.append(col)
+                cols.append(int(muscle) * len(self.dofs) + k)
+                vals.append(float(v) * power * chain[int(dof)])
+        factors = list(index)
+        width = max((len(f) for f in factors), default=1) or 1
+        self._f_dof = np.zeros((len(factors), width), dtype=int)
+        self._f_pow = np.zeros((len(factors), width), dtype=int)
+        for m, f in enumerate(factors):
+            for s, (j, e) in enumerate(f):
+                self._f_dof[m, s], self._f_pow[m, s] = j, e
+        self._max_power = int(self._f_pow.max(initial=0))
+        self._d = sp.csr_matrix((vals, (rows, cols)), shape=(len(factors), n_m * len(self.dofs)))
+        self._d.sum_duplicates()
+
+    def evaluate(
+        self, q: np.ndarray, chunk: int = 4096
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q (N, n_dofs) -> lengths (N, n_m), moment_arms (N, n_m, n_dofs),
+        dmoment (N, n_m, n_c) with dmoment[:, j, k] = dM_{j, dofs[k]}/dq_{dofs[k]}."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        _check_batch("q", q)
+        lengths, moment_arms = self.pset.evaluate(q, chunk=chunk)
+        x = normalise_postures(q, self.pset.q_min, self.pset.q_max, self.pset.out_of_range)
+        n_m, n_c = self.pset.n_muscles, len(self.dofs)
+        out = np.empty((q.shape[0], n_m * n_c))
+        for s in range(0, q.shape[0], chunk):
+            xs = x[s : s + chunk]
+            pw = np.ones((xs.shape[0], self.pset.n_dofs, self._max_power + 1))
+            for p in range(1, self._max_power + 1):
+                pw[:, :, p] = pw[:, :, p - 1] * xs
+            mono = pw[:, self._f_dof, self._f_pow].prod(axis=2)
+            out[s : s + chunk] = np.asarray(self._d.T @ mono.T).T
+        return lengths, moment_arms, out.reshape(q.shape[0], n_m, n_c)
+
+
+def polynomial_derivatives(
+    pset: PolynomialSet, q: np.ndarray, dofs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One-shot ``PolynomialDerivatives(pset, dofs).evaluate(q)``."""
+    return PolynomialDerivatives(pset, dofs).evaluate(q)
+
+
+def _fl_slope(params: MuscleParameters, lengths: np.ndarray) -> np.ndarray:
+    span = params.l_max - params.l_min
+    ln = (lengths - params.l_min) / span
+    raw = 2.5 * ln - 1.25 * ln * ln
+    return np.where(raw > 0, (2.5 - 2.5 * ln) / span, 0.0)
+
+
+def _fp_slope(params: MuscleParameters, lengths: np.ndarray) -> np.ndarray:
+    span = params.l_max - params.l_min
+    stretch = lengths - params.l_pass
+    return np.where(
+        stretch > 0, 2.0 / span * np.exp(2.0 * np.maximum(stretch, 0) / span) / (math.e - 1.0), 0.0
+    )
+
+
+def exact_rows(
+    params: MuscleParameters,
+    lengths: np.ndarray,
+    moment_arms: np.ndarray,
+    dmoment: np.ndarray,
+    tau_inverse: np.ndarray,
+    dofs: np.ndarray,
+) -> BatchRows:
+    """Static rows with the exact stiffness derivative (module docstring).
+
+    lengths (N, n_m), moment_arms (N, n_m, n_dofs), dmoment (N, n_m, n_c) as from
+    ``polynomial_derivatives``, tau_inverse (N, n_c) the inverse-dynamics torque at ``dofs``.
+    """
+    for name, arr in (("lengths", lengths), ("moment_arms", moment_arms), ("dmoment", dmoment)):
+        _check_batch(name, arr)
+    _check_batch("tau_inverse", tau_inverse)
+    m = moment_arms[:, :, dofs]  # (N, n_m, n_c)
+    fl = force_length(lengths, params.l_min, params.l_max)
+    fp = force_passive(lengths, params.l_pass, params.l_min, params.l_max)
+    gain = params.f_max * fl  # FV = 1 at qdot = 0
+    a_mat = -np.transpose(m, (0, 2, 1)) * gain[:, None, :]
+    tau_pass = -np.einsum("nmi,nm->ni", m, params.f_pass * fp)
+    dgain = (
+        dmoment * (params.f_max * fl)[:, :, None]
+        + m * m * (params.f_max * _fl_slope(params, lengths))[:, :, None]
+    )
+    s_mat = -np.transpose(dgain, (0, 2, 1))
+    dpass = -(
+        dmoment * (params.f_pass * fp)[:, :, None]
+        + m * m * (params.f_pass * _fp_slope(params, lengths))[:, :, None]
+    ).sum(axis=1)
+    return BatchRows(a_mat, tau_inverse - tau_pass, tau_pass, s_mat, dpass, m)
+
+
+def _static_torque(params: MuscleParameters, lengths: np.ndarray, m: np.ndarray):
+    fl = force_length(lengths, params.l_min, params.l_max)
+    fp = force_passive(lengths, params.l_pass, params.l_min, params.l_max)
+    a_mat = -np.transpose(m, (0, 2, 1)) * (params.f_max * fl)[:, None, :]
+    return a_mat, -np.einsum("nmi,nm->ni", m, params.f_pass * fp)
+
+
+def central_difference_rows(
+    kinematics: KinematicsProvider,
+    params: MuscleParameters,
+    q: np.ndarray,
+    tau_inverse: np.ndarray,
+    dofs: np.ndarray,
+    range_of_motion: np.ndarray,
+    fraction: float = STIFFNESS_FD_FRACTION,
+) -> BatchRows:
+    """The seed's rows: stiffness by central differences, dq_i = ``fraction`` x ROM_i."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    _check_batch("q", q)
+    _check_batch("tau_inverse", tau_inverse)
+    dofs = np.asarray(dofs)
+    n, n_c = q.shape[0], len(dofs)
+    steps = fraction * np.asarray(range_of_motion)[dofs]
+    shifted = np.repeat(q[:, None, :], 1 + 2 * n_c, axis=1)
+    for i, dof in enumerate(dofs):
+        shifted[:, 1 + 2 * i, dof] += steps[i]
+        shifted[:, 2 + 2 * i, dof] -= steps[i]
+    lengths, moments = kinematics.evaluate(shifted.reshape(-1, q.shape[1]))
+    lengths = lengths.reshape(n, 1 + 2 * n_c, -1)
+    moments = moments.reshape(n, 1 + 2 * n_c, moments.shape[1], moments.shape[2])
+    a_mat, tau_pass = _static_torque(params, lengths[:, 0], moments[:, 0][:, :, dofs])
+    s_mat = np.empty_like(a_mat)
+    dpass = np.empty((n, n_c))
+    for i in range(n_c):
+        a_p, p_p = _static_torque(params, lengths[:, 1 + 2 * i], moments[:, 1 + 2 * i][:, :, dofs])
+        a_m, p_m = _static_torque(params, lengths[:, 2 + 2 * i], moments[:, 2 + 2 * i][:, :, dofs])
+        s_mat[:, i] = (a_p[:, i] - a_m[:, i]) / (2 * steps[i])
+        dpass[:, i] = (p_p[:, i] - p_m[:, i]) / (2 * steps[i])
+    return BatchRows(
+        a_mat, tau_inverse - tau_pass, tau_pass, s_mat, dpass, moments[:, 0][:, :, dofs]
+    )
+
+
+def casadi_stiffness_function(pset: PolynomialSet, params: MuscleParameters, dofs: np.ndarray):
+    """CasADi AD of the net static torque: q -> (dA/dq rows (n_c, n_m), dtau_pass/dq (n_c,)).
+
+    Built from ``pset.casadi_expressions`` and the Hill formulas of ``ocp.muscle`` (FV = 1);
+    slow (SX, one posture per call) and used to check ``exact_rows``.
+    """
+    import casadi as ca
+
+    q = ca.SX.sym("q", pset.n_dofs)
+    a = ca.SX.sym("a", pset.n_muscles)
+    lengths, moments = pset.casadi_expressions(q)
+    fl = force_length(lengths, ca.DM(params.l_min), ca.DM(params.l_max))
+    fp = force_passive(lengths, ca.DM(params.l_pass), ca.DM(params.l_min), ca.DM(params.l_max))
+    active = ca.DM(params.f_max) * fl * a
+    passive = ca.DM(params.f_pass) * fp
+    s_rows, d_pass = [], []
+    for dof in np.asarray(dofs):
+        tau_a = -ca.dot(moments[:, int(dof)], active)
+        tau_p = -ca.dot(moments[:, int(dof)], passive)
+        s_rows.append(ca.jacobian(ca.jacobian(tau_a, q[int(dof)]), a))
+        d_pass.append(ca.jacobian(tau_p, q[int(dof)]))
+    return ca.Function("static_stiffness", [q, a], [ca.vertcat(*s_rows), ca.vertcat(*d_pass)])

@@ -1,0 +1,218 @@
+"""The fast path for batches of static CME problems (SPEC section 2): box-bounded least squares
+
+    minimize ||C a - d||^2   subject to 0 <= a <= upper,
+
+the same problem as ``problems.static_cme.StaticCMEProblem`` (``stack_problems`` builds C
+and d with the same normalization and weights), solved for many postures at once.
+
+Backends (chosen by measurement, see docs/static_postures.md):
+
+- ``daqp`` (default when the ``daqp`` wheel is installed): DAQP's dual active-set method
+  on H = 2 C^T C, f = -2 C^T d, one call per problem, cold-started (a warm start would make
+  a result depend on its neighbour in the chunk), then a **polish**: the least-squares
+  problem restricted to DAQP's free set is refined by iterative refinement of the
+  semi-normal equations with residuals from C (cond(C) ~ 1e5 here, H has cond ~1e11, so
+  plain Cholesky of H leaves errors ~1e-6 in a), and the KKT conditions are checked. A problem whose polished point fails the KKT check falls back to BVLS.
+- ``bvls``: SciPy ``lsq_linear(method="bvls")`` per problem, then the same polish.
+
+Every problem gets a status ("optimal", "optimal_fallback", or "failed"); failures are
+counted by the caller, never dropped.
+"""
+
+from __future__ import annotations
+
+import time
+from ctypes import c_int
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from problems.static_cme import CMEWeights
+
+BATCH_SOLVERS = ("daqp", "bvls")
+ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
+
+
+def check_batch_solver(solver: str) -> str:
+    """Return the backend name ("auto" -> daqp if installed, else bvls) or raise."""
+    if solver == "auto":
+        try:
+            import daqp  # noqa: F401
+
+            return "daqp"
+        except ImportError:
+            return "bvls"
+    if solver not in BATCH_SOLVERS:
+        raise ValueError(
+            f"solver: unknown batch solver {solver!r}; allowed: auto, {', '.join(BATCH_SOLVERS)}"
+        )
+    if solver == "daqp":
+        try:
+            import daqp  # noqa: F401
+        except ImportError:
+            raise ValueError("solver: 'daqp' needs the daqp package (pip install daqp)") from None
+    return solver
+
+
+@dataclass(frozen=True)
+class BatchSolution:
+    """Solutions of B problems: x (B, n), objective ||C x - d||^2 (B,), status (B,) strings,
+    success (B,), iterations (B,) of the first backend, kkt_residual (B,) (max violation of
+    the sign conditions on the bound multipliers, scaled), seconds (wall time, whole batch)."""
+
+    x: np.ndarray
+    objective: np.ndarray
+    status: np.ndarray
+    success: np.ndarray
+    iterations: np.ndarray
+    kkt_residual: np.ndarray
+    seconds: float
+
+
+def stack_problems(
+    torque_matrix: np.ndarray,
+    torque_target: np.ndarray,
+    torque_scale: np.ndarray,
+    f_max: np.ndarray,
+    weights: CMEWeights = CMEWeights(),
+    stiffness_matrix: np.ndarray | None = None,
+    stiffness_target: np.ndarray | None = None,
+    stiffness_scale: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """C (B, m, n) and d (B, m): torque rows, metabolic rows, optional stiffness rows,
+    normalized and weighted exactly as ``StaticCMEProblem.set_rows`` does."""
+    b, n_c, n = torque_matrix.shape
+    scale = weights.torque / np.asarray(torque_scale)
+    blocks = [torque_matrix * scale[None, :, None]]
+    targets = [torque_target * scale[None, :]]
+    metabolic = weights.metabolic * np.asarray(f_max) / np.linalg.norm(f_max)
+    blocks.append(np.broadcast_to(np.diag(metabolic), (b, n, n)))
+    targets.append(np.zeros((b, n)))
+    if stiffness_matrix is not None:
+        if stiffness_target is None or stiffness_scale is None:
+            raise ValueError("stiffness_target: needed with stiffness_matrix (and its scale)")
+        k_scale = weights.stiffness / np.asarray(stiffness_scale)
+        blocks.append(stiffness_matrix * k_scale[None, :, None])
+        targets.append(stiffness_target * k_scale[None, :])
+    matrix, target = np.concatenate(blocks, axis=1), np.concatenate(targets, axis=1)
+    if not np.all(np.isfinite(matrix)):
+        raise ValueError("matrix: contains NaN or inf")
+    if not np.all(np.isfinite(target)):
+        raise ValueError("target: contains NaN or inf")
+    return matrix, target
+
+
+def _polish(
+    matrix: np.ndarray, target: np.ndarray, upper: np.ndarray, x: np.ndarray, steps: int = 3
+):
+    """Refine x on its free set; return (x, kkt_residual).
+
+    The bound-fixed entries are set exactly to their bound, then ``steps`` rounds of
+    iterative refinement of the semi-normal equations H_FF dx = -g_F, with the gradient
+    g = 2 C^T (C x - d) computed from C (not from H). As cond(H) eps ~ 1e-5 < 1 here, each
+    round gains about five digits; three rounds reach round-off (tests compare with QR).
+    """
+    b, m, n = matrix.shape
+    low = x <= ACTIVE_TOLERANCE
+    high = (x >= upper - ACTIVE_TOLERANCE) & ~low
+    fixed = low | high
+    free = ~fixed
+    sol = np.where(low, 0.0, np.where(high, upper[None, :], x))
+    c_t = matrix.transpose(0, 2, 1)
+    hess = 2.0 * np.matmul(c_t, matrix)
+    mask = free[:, :, None] & free[:, None, :]
+    hess_ff = np.where(mask, hess, 0.0) + fixed[:, :, None] * np.eye(n)[None]
+    hess_inv = np.linalg.inv(hess_ff)
+    for _ in range(steps):
+        grad = 2.0 * np.matmul(c_t, (np.matmul(matrix, sol[..., None])[..., 0] - target)[..., None])
+        rhs = np.where(free, -grad[..., 0], 0.0)
+        sol = sol + np.matmul(hess_inv, rhs[..., None])[..., 0]
+    residual = np.matmul(matrix, sol[..., None])[..., 0] - target
+    grad = 2.0 * np.matmul(c_t, residual[..., None])[..., 0]
+    scale = 1e-9 * (1.0 + 2.0 * np.abs(np.matmul(c_t, target[..., None])[..., 0]).max(axis=1))
+    viol = np.maximum.reduce(
+        [
+            np.where(low, -grad, 0.0).max(axis=1) / scale,
+            np.where(high, grad, 0.0).max(axis=1) / scale,
+            np.where(free, -sol, 0.0).max(axis=1) / 1e-12,
+            np.where(free, sol - upper[None, :], 0.0).max(axis=1) / 1e-12,
+        ]
+    )
+    return sol, viol
+
+
+def _daqp(matrix: np.ndarray, target: np.ndarray, upper: np.ndarray):
+    import daqp
+
+    c_t = matrix.transpose(0, 2, 1)
+    hess = 2.0 * np.matmul(c_t, matrix)
+    lin = -2.0 * np.matmul(c_t, target[..., None])[..., 0]
+    b, n = lin.shape
+    x = np.empty((b, n))
+    iters = np.empty(b, dtype=int)
+    flags = np.empty(b, dtype=int)
+    empty, lower, sense = np.zeros((0, n)), np.zeros(n), np.zeros(n, dtype=c_int)
+    up = np.ascontiguousarray(upper, dtype=float)
+    for k in range(b):
+        xk, _, flag, info = daqp.solve(hess[k], lin[k], empty, up, lower, sense)
+        x[k], flags[k], iters[k] = xk, flag, int(info.get("iterations", -1))
+    return x, iters, flags > 0
+
+
+def _bvls(matrix: np.ndarray, target: np.ndarray, upper: np.ndarray, rows=None):
+    b, _, n = matrix.shape
+    rows = range(b) if rows is None else rows
+    x = np.zeros((b, n))
+    iters = np.full(b, -1)
+    ok = np.zeros(b, dtype=bool)
+    for k in rows:
+        res = lsq_linear(
+            matrix[k], target[k], bounds=(np.zeros(n), upper), method="bvls", tol=1e-14
+        )
+        x[k], iters[k], ok[k] = np.clip(res.x, 0.0, upper), res.nit, res.status >= 0
+    return x, iters, ok
+
+
+def solve_box_lsq_batch(
+    matrix: np.ndarray,
+    target: np.ndarray,
+    upper: np.ndarray | None = None,
+    solver: str = "auto",
+    polish: bool = True,
+) -> BatchSolution:
+    """Solve min ||C a - d||^2, 0 <= a <= upper for every problem of the batch.
+
+    matrix (B, m, n), target (B, m), upper (n,) (default ones). With ``polish`` (default)
+    the backend's active set is refined to QR accuracy and KKT-checked (module docstring).
+    """
+    solver = check_batch_solver(solver)
+    matrix = np.asarray(matrix, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if matrix.ndim != 3 or target.shape != matrix.shape[:2]:
+        raise ValueError(f"matrix: expected (B, m, n) with target (B, m), got {matrix.shape}")
+    if not np.all(np.isfinite(matrix)):
+        raise ValueError("matrix: contains NaN or inf")
+    if not np.all(np.isfinite(target)):
+        raise ValueError("target: contains NaN or inf")
+    n = matrix.shape[2]
+    upper = np.ones(n) if upper is None else np.asarray(upper, dtype=float)
+    t0 = time.perf_counter()
+    x, iters, ok = (_daqp if solver == "daqp" else _bvls)(matrix, target, upper)
+    status = np.where(ok, "optimal", "failed").astype(object)
+    kkt = np.zeros(len(x))
+    if polish:
+        x, kkt = _polish(matrix, target, upper, x)
+        bad = np.nonzero(~ok | (kkt > 1.0))[0]
+        if bad.size:
+            xb, _, okb = _bvls(matrix[bad], target[bad], upper)
+            xb, kb = _polish(matrix[bad], target[bad], upper, xb)
+            good = okb & (kb <= 1.0)
+            x[bad], kkt[bad] = xb, kb
+            status[bad] = np.where(good, "optimal_fallback", "failed")
+    residual = np.matmul(matrix, x[..., None])[..., 0] - target
+    objective = np.einsum("bm,bm->b", residual, residual)
+    success = status != "failed"
+    return BatchSolution(
+        x, objective, status.astype(str), success, iters, kkt, time.perf_counter() - t0
+    )
