@@ -12,6 +12,7 @@ KINDS: dict[str, str] = {
     "cpg": "experiments.cpg",
     "movement_cmes": "experiments.movement_cmes",
     "polynomials": "experiments.polynomials",
+    "static_postures": "experiments.static_postures",
 }
 
 

@@ -1,0 +1,902 @@
+"""Experiment kind ``static_postures``: static CMEs over the posture dataset (SPEC section 2).
+
+Every posture of the 5^8 grid (``problems.static_dataset``), or a seeded random subset of
+it, is solved at every stiffness level ("any", 0, 0.5, 1, 1.5, 2 x K*). Inverse dynamics
+(``mj_inverse``, gravity on, forearm fixed as MyoHand is compiled) run once per posture
+for all levels. The rows come from the polynomial kinematics with the exact stiffness
+derivative (``problems.static_stiffness``), or from MuJoCo with the seed's central
+differences. The QPs go through the fast path (``solvers.batch_qp``). Chunks run on a
+process pool (``experiments.executor``), are written atomically and resumed.
+
+Stages: setup, sweep (chunks), reference (fast path vs the CVXPY reference, solver
+timings), derivative (exact vs central-difference stiffness rows), analysis, figures.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator
+
+from experiments.config import ExperimentConfig
+from experiments.executor import ChunkStore, ExecutorConfig, make_executor, read_sweep, run_sweep
+from experiments.runner import RunContext
+from problems.static_dataset import (
+    STIFFNESS_LEVELS,
+    PostureGrid,
+    chunk_bounds,
+    level_label,
+    parse_stiffness_level,
+)
+
+SEED = {  # the seed's published values (chapter 3, static part)
+    "torque_error_pct": 0.15,
+    "cme_max_unloaded_pct": 50.0,
+    "cme_median_2k_pct": 20.0,
+    "coactivation_stiffness_r": 0.60,
+}
+PRONATORS = ("PT_r", "PQ_r")
+SUPINATION_DOF = "pro_sup_r"
+
+
+class Weights(BaseModel):
+    """Block weights after normalization (``problems.static_cme.CMEWeights``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    torque: PositiveFloat = 1.0
+    metabolic: NonNegativeFloat = 1e-4
+    stiffness: NonNegativeFloat = 1e-3
+
+
+class Config(ExperimentConfig):
+    kind: Literal["static_postures"]
+    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
+    kinematics: Literal["polynomial", "mujoco"] = "polynomial"
+    polynomial_mode: Literal["exact", "constrained", "unconstrained"] = "exact"
+    stiffness_derivative: Literal["exact", "central_difference"] = "exact"
+    n_levels: int = Field(5, ge=1, le=9, description="levels per cDOF")
+    level_fraction: float = Field(0.9, ge=0.0, le=1.0, description="levels span this of the ROM")
+    levels: dict[str, list[float]] | None = Field(None, description="explicit levels per cDOF")
+    stiffness_levels: list[str | float] = Field(default_factory=lambda: list(STIFFNESS_LEVELS))
+    gravity: bool = Field(True, description="False: unloaded postures (gravity off)")
+    full: bool = Field(False, description="all n_levels^8 postures (overrides n_postures)")
+    n_postures: int = Field(20_000, ge=1, description="seeded random subset when not full")
+    chunk_size: int = Field(2_500, ge=1, description="postures per chunk")
+    executor: ExecutorConfig = ExecutorConfig()
+    solver: Literal["auto", "daqp", "bvls"] = "auto"
+    weights: Weights = Weights()
+    resume: bool = True
+    chunk_dir: str | None = Field(None, description="chunk folder (default: user cache)")
+    reference_postures: int = Field(60, ge=0, description="postures checked against CVXPY")
+    derivative_postures: int = Field(2_000, ge=0, description="exact vs central differences")
+    figure_sample: int = Field(20_000, ge=100, description="points per scatter plot")
+
+    @field_validator("stiffness_levels")
+    @classmethod
+    def _levels_ok(cls, value: list[str | float]) -> list[str | float]:
+        if not value:
+            raise ValueError("at least one stiffness level is needed")
+        labels = [level_label(parse_stiffness_level(v)) for v in value]
+        if len(set(labels)) != len(labels):
+            raise ValueError("stiffness levels must be distinct")
+        return value
+
+    def multiples(self) -> list[float | None]:
+        return [parse_stiffness_level(v) for v in self.stiffness_levels]
+
+    def fingerprint(self) -> str:
+        """Hash of everything that determines the chunk contents."""
+        keep = self.model_dump(
+            mode="json",
+            exclude={
+                "name",
+                "description",
+                "executor",
+                "resume",
+                "chunk_dir",
+                "reference_postures",
+                "derivative_postures",
+                "figure_sample",
+            },
+        )
+        return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class Setup:
+    """What every worker builds once: model, parameters, kinematics, grid, scales."""
+
+    model: Any
+    params: Any
+    grid: PostureGrid
+    indices: np.ndarray
+    k_star: np.ndarray
+    torque_scale: np.ndarray
+    derivatives: Any = None  # PolynomialDerivatives
+    kinematics: Any = None  # a KinematicsProvider for central differences
+
+
+def build_setup(config: Config) -> Setup:
+    """Load the model and everything the chunks need (deterministic from the config)."""
+    from ocp.kinematics import ExactKinematics
+    from ocp.model import load_model
+    from ocp.parameters import k_star, load_muscle_parameters
+    from problems.static_cme import max_static_torque
+
+    model = load_model(config.model)
+    if not config.gravity:
+        model.mj_model.opt.gravity[:] = 0.0
+    params = load_muscle_parameters(model)
+    grid = PostureGrid.from_model(model, config.n_levels, config.level_fraction, config.levels)
+    indices = grid.subset(None if config.full else config.n_postures, config.seed)
+    c = model.controlled_index
+    exact = ExactKinematics(model)
+    scale = max_static_torque(params, exact.at(model.neutral_posture)[1], c)
+    setup = Setup(model, params, grid, indices, k_star(model), scale)
+    if config.kinematics == "polynomial":
+        from ocp.polynomial_cache import cached_polynomial_set
+        from problems.static_stiffness import PolynomialDerivatives
+
+        pset = cached_polynomial_set(model, config.polynomial_mode)
+        setup.derivatives = PolynomialDerivatives(pset, c)
+        setup.kinematics = pset
+    else:
+        setup.kinematics = exact
+    return setup
+
+
+def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, float]):
+    """Inverse dynamics and the static rows of a batch of postures (BatchRows)."""
+    from ocp.dynamics import inverse_dynamics
+    from problems.static_stiffness import central_difference_rows, exact_rows
+
+    c = setup.model.controlled_index
+    t0 = time.perf_counter()
+    zero = np.zeros_like(q)
+    tau = inverse_dynamics(setup.model, q, zero, zero)[:, c]
+    t1 = time.perf_counter()
+    if config.stiffness_derivative == "exact":
+        lengths, moments, dmom = setup.derivatives.evaluate(q)
+        rows = exact_rows(setup.params, lengths, moments, dmom, tau, c)
+    else:
+        rows = central_difference_rows(
+            setup.kinematics, setup.params, q, tau, c, setup.model.range_of_motion
+        )
+        _, moments = setup.kinematics.evaluate(q)
+    t2 = time.perf_counter()
+    timing["inverse_dynamics"] = timing.get("inverse_dynamics", 0.0) + t1 - t0
+    timing["rows"] = timing.get("rows", 0.0) + t2 - t1
+    return rows, moments
+
+
+def level_problem(config: Config, setup: Setup, rows, multiple: float | None):
+    """C, d of one stiffness level for the batch (``solvers.batch_qp.stack_problems``)."""
+    from problems.static_cme import CMEWeights
+    from solvers.batch_qp import stack_problems
+
+    w = CMEWeights(**config.weights.model_dump())
+    if multiple is None:
+        return stack_problems(
+            rows.torque_matrix, rows.torque_target, setup.torque_scale, setup.params.f_max, w
+        )
+    return stack_problems(
+        rows.torque_matrix,
+        rows.torque_target,
+        setup.torque_scale,
+        setup.params.f_max,
+        w,
+        rows.stiffness_matrix,
+        rows.stiffness_target(multiple * setup.k_star),
+        setup.k_star,
+    )
+
+
+@dataclass
+class StaticSweepTask:
+    """One chunk = ``chunk_size`` consecutive entries of the (sorted) posture index list."""
+
+    config: Config
+    _setup: Setup | None = field(default=None, repr=False)
+
+    def setup(self) -> None:
+        if self._setup is None:
+            self._setup = build_setup(self.config)
+
+    def __getstate__(self) -> dict:  # the heavy state is rebuilt in each worker
+        return {"config": self.config, "_setup": None}
+
+    def n_chunks(self) -> int:
+        self.setup()
+        return len(chunk_bounds(len(self._setup.indices), self.config.chunk_size))
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame:
+        from ocp.measures import coactivation
+        from solvers.batch_qp import solve_box_lsq_batch
+
+        self.setup()
+        s, cfg = self._setup, self.config
+        start, stop = chunk_bounds(len(s.indices), cfg.chunk_size)[chunk]
+        index = s.indices[start:stop]
+        q = s.grid.postures(index)
+        timing: dict[str, float] = {}
+        rows, moments = posture_rows(cfg, s, q, timing)
+        c = s.model.controlled_index
+        names = s.model.controlled_dofs
+        tables = []
+        for multiple in cfg.multiples():
+            t0 = time.perf_counter()
+            matrix, target = level_problem(cfg, s, rows, multiple)
+            sol = solve_box_lsq_batch(matrix, target, solver=cfg.solver)
+            t1 = time.perf_counter()
+            a = sol.x
+            err = np.abs(np.einsum("nim,nm->ni", rows.torque_matrix, a) - rows.torque_target)
+            err_pct = 100.0 * err / s.torque_scale[None, :]
+            k_meas = rows.measured_stiffness(a)
+            omega = coactivation(a, moments, c)
+            table = {
+                "posture": index,
+                "stiffness": level_label(multiple),
+                "multiple": np.nan if multiple is None else multiple,
+                "status": sol.status,
+                "success": sol.success,
+                "objective": sol.objective,
+                "iterations": sol.iterations,
+                "torque_error_max_pct": err_pct.max(axis=1),
+                "cme_mean": a.mean(axis=1),
+                "cme_max": a.max(axis=1),
+                "cme_median": np.median(a, axis=1),
+            }
+            for k, dof in enumerate(names):
+                table[f"q_{dof}"] = q[:, c[k]]
+            for k, dof in enumerate(names):
+                table[f"torque_error_pct_{dof}"] = err_pct[:, k]
+                table[f"k_measured_{dof}"] = k_meas[:, k]
+                table[f"k_desired_{dof}"] = (
+                    np.nan if multiple is None else multiple * s.k_star[k]
+                ) * np.ones(len(index))
+                table[f"coactivation_{dof}"] = omega[:, k]
+            for j, muscle in enumerate(s.model.muscle_names):
+                table[f"u_{muscle}"] = a[:, j].astype(np.float32)
+            t2 = time.perf_counter()
+            df = pd.DataFrame(table)
+            df["seconds_qp"] = (t1 - t0) / len(index)
+            df["seconds_measures"] = (t2 - t1) / len(index)
+            tables.append(df)
+        out = pd.concat(tables, ignore_index=True)
+        n_levels = len(tables)
+        out["seconds_inverse_dynamics"] = timing["inverse_dynamics"] / (len(index) * n_levels)
+        out["seconds_rows"] = timing["rows"] / (len(index) * n_levels)
+        return out
+
+
+def default_chunk_dir(config: Config) -> Path:
+    from ocp.kinematics_sampling import default_cache_dir
+
+    return default_cache_dir().parent / "static_postures" / config.fingerprint()
+
+
+def sweep(
+    config: Config, ctx: RunContext | None = None
+) -> tuple[pd.DataFrame, Any, StaticSweepTask]:
+    """Run (or resume) the chunked sweep; return the concatenated table and the sweep log."""
+    task = StaticSweepTask(config)
+    n = task.n_chunks()
+    folder = Path(config.chunk_dir) if config.chunk_dir else default_chunk_dir(config)
+    store = ChunkStore(folder, config.fingerprint())
+    executor = make_executor(config.executor)
+
+    def progress(chunk: int, done: int, total: int) -> None:
+        if ctx is not None and (done == total or done % max(1, total // 10) == 0):
+            ctx.log(f"  chunk {chunk} written ({done}/{total})")
+
+    log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
+    return read_sweep(store, range(n)), log, task
+
+
+# ----------------------------------------------------------------------------- analysis
+
+
+def _regress(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) < 3 or np.std(x) == 0 or np.std(y) == 0:
+        return float("nan"), float("nan"), float("nan")
+    slope, intercept = np.polyfit(x, y, 1)
+    return float(slope), float(intercept), float(np.corrcoef(x, y)[0, 1])
+
+
+def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
+    """``static_summary``: one row per stiffness level."""
+    rows = []
+    for level, g in table.groupby("stiffness", sort=False):
+        ok = g[g["success"]]
+        err = ok["torque_error_max_pct"].to_numpy()
+        u = ok[[c for c in ok.columns if c.startswith("u_")]].to_numpy(dtype=float)
+        neg = (ok[[f"k_measured_{d}" for d in dofs]] < 0).to_numpy()
+        rows.append(
+            {
+                "stiffness": level,
+                "solutions": len(g),
+                "failures": int((~g["success"]).sum()),
+                "fallbacks": int((g["status"] == "optimal_fallback").sum()),
+                "torque_error_p50_pct": float(np.percentile(err, 50)) if len(err) else np.nan,
+                "torque_error_p99_pct": float(np.percentile(err, 99)) if len(err) else np.nan,
+                "torque_error_max_pct": float(err.max()) if len(err) else np.nan,
+                "unreachable_postures": int((err >= SEED["torque_error_pct"]).sum()),
+                "cme_mean_pct": 100.0 * float(u.mean()) if u.size else np.nan,
+                "cme_median_pct": 100.0 * float(np.median(u)) if u.size else np.nan,
+                "cme_p95_pct": 100.0 * float(np.percentile(u, 95)) if u.size else np.nan,
+                "cme_max_pct": 100.0 * float(u.max()) if u.size else np.nan,
+                "posture_mean_cme_median_pct": 100.0 * float(ok["cme_mean"].median()),
+                "negative_stiffness_fraction": float(neg.any(axis=1).mean()) if len(neg) else 0.0,
+                "iterations_median": float(ok["iterations"].median()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def stiffness_regressions(table: pd.DataFrame, dofs: list[str], k_star: np.ndarray):
+    """Fig. 3-6 and 3-7: measured vs desired stiffness, coactivation vs measured stiffness."""
+    rows = []
+    with_k = table[table["success"] & table["multiple"].notna()]
+    for k, d in enumerate(dofs):
+        slope, intercept, r = _regress(
+            with_k[f"k_desired_{d}"].to_numpy(), with_k[f"k_measured_{d}"].to_numpy()
+        )
+        c_slope, c_int, c_r = _regress(
+            with_k[f"k_measured_{d}"].to_numpy(), with_k[f"coactivation_{d}"].to_numpy()
+        )
+        rows.append(
+            {
+                "dof": d,
+                "k_star_nm_per_rad": float(k_star[k]),
+                "slope": slope,
+                "intercept_nm_per_rad": intercept,
+                "r": r,
+                "slope_normalized": slope,  # measured/desired is already unitless
+                "coactivation_vs_stiffness_r": c_r,
+                "coactivation_vs_stiffness_slope": c_slope,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def coactivation_by_level(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
+    rows = []
+    for level, g in table[table["success"]].groupby("stiffness", sort=False):
+        for d in dofs:
+            v = g[f"coactivation_{d}"].to_numpy()
+            rows.append(
+                {
+                    "stiffness": level,
+                    "dof": d,
+                    "coactivation_mean": float(np.nanmean(v)),
+                    "coactivation_median": float(np.nanmedian(v)),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------- reference and FD
+
+
+def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
+    """Fast path vs the CVXPY reference (DPP ``StaticCMEProblem``) and other backends.
+
+    The reference is solved with the objective scaled by alpha^2 (all block weights x
+    alpha; the minimizer is unchanged) and Clarabel tolerances 1e-12: at the default
+    scale the optimal objective is ~1e-13 ("any") to ~1e-5 and Clarabel's absolute gap
+    tolerance would dominate it. Returns (per-problem table, per-solver timing table).
+    """
+    from problems.static_cme import CMEWeights, StaticCMEProblem, StaticRows
+    from solvers.batch_qp import solve_box_lsq_batch
+    from solvers.qp import solve_qp
+
+    n = min(config.reference_postures, len(setup.indices))
+    idx = np.sort(rng.choice(setup.indices, size=n, replace=False))
+    q = setup.grid.postures(idx)
+    rows, _ = posture_rows(config, setup, q, {})
+    out, timing = [], []
+    w = config.weights
+    tight = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    for multiple in config.multiples():
+        matrix, target = level_problem(config, setup, rows, multiple)
+        solutions = {}
+        for solver in ("daqp", "bvls"):
+            try:
+                t0 = time.perf_counter()
+                sol = solve_box_lsq_batch(matrix, target, solver=solver, polish=solver == "daqp")
+                solutions[solver] = sol
+                per = (time.perf_counter() - t0) / n
+                timing.append(
+                    {
+                        "solver": f"{solver}{'+polish' if solver == 'daqp' else ''}",
+                        "stiffness": level_label(multiple),
+                        "us_per_qp": 1e6 * per,
+                    }
+                )
+            except ValueError:
+                continue
+        fast = solutions.get("daqp", solutions["bvls"])
+        alpha = 1e6 if multiple is None else 1e4
+        ks = None if multiple is None else setup.k_star
+        for label, solver, opts, scale in (
+            ("cvxpy+clarabel (reference)", "clarabel", tight, alpha),
+            ("cvxpy+clarabel (default)", "clarabel", {}, 1.0),
+            ("cvxpy+osqp (default)", "osqp", {}, 1.0),
+        ):
+            prob = StaticCMEProblem(
+                setup.params,
+                setup.torque_scale,
+                ks,
+                CMEWeights(scale * w.torque, scale * w.metabolic, scale * w.stiffness),
+            )
+            times = []
+            for k in range(n):
+                st = rows.stiffness_target(multiple * setup.k_star)[k] if ks is not None else None
+                prob.set_rows(
+                    StaticRows(
+                        rows.torque_matrix[k],
+                        rows.torque_target[k],
+                        rows.passive_torque[k],
+                        rows.stiffness_matrix[k] if ks is not None else None,
+                        st,
+                    )
+                )
+                t0 = time.perf_counter()
+                res = solve_qp(prob, solver=solver, options=opts)
+                times.append(time.perf_counter() - t0)
+                x = np.clip(np.nan_to_num(res.x), 0.0, 1.0)
+                obj = float(np.sum((matrix[k] @ x - target[k]) ** 2))
+                act_ref = (x <= 1e-6).astype(int) + 2 * (x >= 1 - 1e-6)
+                act_fast = (fast.x[k] <= 1e-6).astype(int) + 2 * (fast.x[k] >= 1 - 1e-6)
+                out.append(
+                    {
+                        "solver": label,
+                        "stiffness": level_label(multiple),
+                        "posture": int(idx[k]),
+                        "status": res.status,
+                        "objective_fast": float(fast.objective[k]),
+                        "objective_solver": obj,
+                        "objective_rel_gap": (obj - fast.objective[k]) / fast.objective[k],
+                        "max_abs_activation_diff": float(np.abs(x - fast.x[k]).max()),
+                        "active_set_equal": bool(np.array_equal(act_ref, act_fast)),
+                        "max_bound_violation": float(
+                            np.max(np.maximum(0, np.maximum(-res.x, res.x - 1)))
+                        )
+                        if np.all(np.isfinite(res.x))
+                        else np.nan,
+                    }
+                )
+            timing.append(
+                {
+                    "solver": label,
+                    "stiffness": level_label(multiple),
+                    "us_per_qp": 1e6 * float(np.median(times)),
+                }
+            )
+        if "bvls" in solutions and "daqp" in solutions:
+            b = solutions["bvls"]
+            for k in range(n):
+                out.append(
+                    {
+                        "solver": "scipy bvls (no polish)",
+                        "stiffness": level_label(multiple),
+                        "posture": int(idx[k]),
+                        "status": str(b.status[k]),
+                        "objective_fast": float(fast.objective[k]),
+                        "objective_solver": float(b.objective[k]),
+                        "objective_rel_gap": (b.objective[k] - fast.objective[k])
+                        / fast.objective[k],
+                        "max_abs_activation_diff": float(np.abs(b.x[k] - fast.x[k]).max()),
+                        "active_set_equal": bool(
+                            np.array_equal(b.x[k] <= 1e-6, fast.x[k] <= 1e-6)
+                            and np.array_equal(b.x[k] >= 1 - 1e-6, fast.x[k] >= 1 - 1e-6)
+                        ),
+                        "max_bound_violation": 0.0,
+                    }
+                )
+    return pd.DataFrame(out), pd.DataFrame(timing)
+
+
+def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng) -> pd.DataFrame:
+    """Exact vs central-difference stiffness rows on the same kinematics, per cDOF."""
+    from problems.static_stiffness import central_difference_rows, exact_rows
+
+    if setup.derivatives is None:
+        return pd.DataFrame()
+    n = min(config.derivative_postures, len(setup.indices))
+    idx = np.sort(rng.choice(setup.indices, size=n, replace=False))
+    q = setup.grid.postures(idx)
+    c = setup.model.controlled_index
+    tau = np.zeros((n, len(c)))
+    lengths, moments, dmom = setup.derivatives.evaluate(q)
+    ex = exact_rows(setup.params, lengths, moments, dmom, tau, c)
+    fd = central_difference_rows(
+        setup.kinematics, setup.params, q, tau, c, setup.model.range_of_motion
+    )
+    sol = table[(table["stiffness"] == "1") & table["posture"].isin(idx)].set_index("posture")
+    u_cols = [f"u_{m}" for m in setup.model.muscle_names]
+    a = sol.loc[idx, u_cols].to_numpy(dtype=float) if len(sol) == n else None
+    rows = []
+    for k, d in enumerate(setup.model.controlled_dofs):
+        diff = np.abs(ex.stiffness_matrix[:, k] - fd.stiffness_matrix[:, k])
+        ref = np.abs(ex.stiffness_matrix[:, k]).max(axis=1)
+        pdiff = np.abs(ex.passive_stiffness[:, k] - fd.passive_stiffness[:, k])
+        row = {
+            "dof": d,
+            "postures": n,
+            "row_rel_diff_median": float(np.median(diff.max(axis=1) / ref)),
+            "row_rel_diff_max": float((diff.max(axis=1) / ref).max()),
+            "passive_diff_median_nm_per_rad": float(np.median(pdiff)),
+            "passive_diff_max_nm_per_rad": float(pdiff.max()),
+        }
+        if a is not None:
+            ke, kf = ex.measured_stiffness(a)[:, k], fd.measured_stiffness(a)[:, k]
+            rel = np.abs(ke - kf) / setup.k_star[k]
+            row["k_measured_diff_median_pct_kstar"] = 100.0 * float(np.median(rel))
+            row["k_measured_diff_max_pct_kstar"] = 100.0 * float(rel.max())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    found: dict[str, Any] = {}
+    dofs = setup.model.controlled_dofs
+    ok = table[table["success"]]
+    levels = list(summary["stiffness"])
+    rng = np.random.default_rng(config.seed)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for level in levels:
+        e = ok.loc[ok["stiffness"] == level, "torque_error_max_pct"].to_numpy()
+        ax.hist(np.log10(np.maximum(e, 1e-12)), bins=60, histtype="step", label=f"{level}")
+    ax.axvline(np.log10(SEED["torque_error_pct"]), color="k", ls="--", label="seed bound 0.15%")
+    ax.set_xlabel("log10 torque error (% of max static torque, worst cDOF)")
+    ax.set_ylabel("postures")
+    ax.set_title("Fig. 3-3: torque error")
+    ax.legend(fontsize=7, title="x K*")
+    fig.tight_layout()
+    ctx.add_figure("fig3_3_torque_error", fig)
+
+    with_k = ok[ok["multiple"].notna()]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    data = [100 * ok.loc[ok["stiffness"] == lv, "cme_mean"].to_numpy() for lv in levels]
+    ax.boxplot(data, tick_labels=levels, showfliers=False)
+    x = with_k["multiple"].to_numpy()
+    y = 100 * with_k["cme_mean"].to_numpy()
+    slope, intercept, r = _regress(x, y)
+    pos = {lv: i + 1 for i, lv in enumerate(levels)}
+    k_levels = [lv for lv in levels if lv != "any"]
+    xs = np.array([float(lv) for lv in k_levels])
+    ax.plot(
+        [pos[lv] for lv in k_levels],
+        intercept + slope * xs,
+        "r-",
+        label=f"regression: {slope:.2f}%/K*, r = {r:.2f}",
+    )
+    ax.set_xlabel("stiffness level (x K*)")
+    ax.set_ylabel("mean CME per posture (%)")
+    ax.set_title("Fig. 3-4: CME level vs K* (seed: < 50% unloaded, median ~20% at 2K*)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    ctx.add_figure("fig3_4_cme_vs_kstar", fig)
+    found["cme_regression"] = (slope, intercept, r)
+
+    names = setup.model.muscle_names
+    j_ps = setup.model.dof_names.index(SUPINATION_DOF)
+    from ocp.kinematics import ExactKinematics
+
+    _, m0 = ExactKinematics(setup.model).at(setup.model.neutral_posture)
+    supinators = [n for n, v in zip(names, m0[:, j_ps], strict=True) if v > 1e-4]
+    found["supinators"] = supinators
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    qcol = f"q_{SUPINATION_DOF}"
+    for level in levels:
+        g = ok[ok["stiffness"] == level].groupby(qcol)
+        pro = g[[f"u_{m}" for m in PRONATORS]].mean().mean(axis=1) * 100
+        sup = g[[f"u_{m}" for m in supinators]].mean().mean(axis=1) * 100
+        (line,) = axes[0].plot(pro.index, pro.values, "-o", label=f"pronators {level}")
+        axes[0].plot(
+            sup.index, sup.values, "--s", color=line.get_color(), label=f"supinating group {level}"
+        )
+    axes[0].set_xlabel(f"{SUPINATION_DOF} (rad; pronators pull toward +)")
+    axes[0].set_ylabel("mean CME (%)")
+    axes[0].set_title("pronator (PT, PQ) vs supinating-group CMEs")
+    axes[0].legend(fontsize=6, ncol=2)
+    for d in dofs:
+        sub = coact[coact["dof"] == d]
+        axes[1].plot(sub["stiffness"], sub["coactivation_mean"], "-o", label=d)
+    axes[1].set_xlabel("stiffness level (x K*)")
+    axes[1].set_ylabel("mean coactivation (eq. 3-11)")
+    axes[1].set_title("coactivation vs K*")
+    axes[1].legend(fontsize=6)
+    fig.suptitle("Fig. 3-5")
+    fig.tight_layout()
+    ctx.add_figure("fig3_5_pronation_coactivation", fig)
+
+    sample = with_k.iloc[rng.permutation(len(with_k))[: config.figure_sample]]
+    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
+    for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
+        ax.scatter(sample[f"k_desired_{d}"], sample[f"k_measured_{d}"], s=2, alpha=0.3)
+        kd = np.array([0, sample[f"k_desired_{d}"].max()])
+        ax.plot(kd, kd, "k:", lw=1)
+        ax.plot(kd, reg["intercept_nm_per_rad"] + reg["slope"] * kd, "r-")
+        ax.set_title(
+            f"{d}\nslope {reg['slope']:.2f}, b {reg['intercept_nm_per_rad']:.3f}, r {reg['r']:.2f}",
+            fontsize=8,
+        )
+        ax.set_xlabel("desired K (N m/rad)", fontsize=7)
+        ax.set_ylabel("measured K", fontsize=7)
+    fig.suptitle("Fig. 3-6: measured vs desired stiffness (seed: wrist and thumb steeper)")
+    fig.tight_layout()
+    ctx.add_figure("fig3_6_stiffness", fig)
+
+    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
+    for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
+        ax.scatter(sample[f"k_measured_{d}"], sample[f"coactivation_{d}"], s=2, alpha=0.3)
+        ax.set_title(f"{d}\nr = {reg['coactivation_vs_stiffness_r']:.2f}", fontsize=8)
+        ax.set_xlabel("measured K (N m/rad)", fontsize=7)
+        ax.set_ylabel("coactivation", fontsize=7)
+    fig.suptitle("Fig. 3-7: coactivation vs stiffness (seed: mean r ~ 0.60)")
+    fig.tight_layout()
+    ctx.add_figure("fig3_7_coactivation_stiffness", fig)
+    return found
+
+
+def _first(df: pd.DataFrame, column: str) -> float:
+    return float(df[column].iloc[0]) if len(df) else float("nan")
+
+
+def _md(df: pd.DataFrame, fmt: str = ".4g") -> str:
+    cols = list(df.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        cells = [format(v, fmt) if isinstance(v, (float, np.floating)) else str(v) for v in r]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- run
+
+
+def run(config: Config, ctx: RunContext) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from solvers.batch_qp import check_batch_solver
+
+    if config.kinematics == "mujoco" and config.stiffness_derivative == "exact":
+        raise ValueError(
+            "stiffness_derivative: 'exact' needs kinematics 'polynomial' (MuJoCo gives no "
+            "second derivative); use 'central_difference'"
+        )
+    backend = check_batch_solver(config.solver)
+    with ctx.stage("setup"):
+        setup = build_setup(config)
+    n_post = len(setup.indices)
+    ctx.log(f"{n_post} postures x {len(config.stiffness_levels)} levels, backend {backend}")
+    with ctx.stage("sweep"):
+        t0 = time.perf_counter()
+        table, log, _ = sweep(config, ctx)
+        sweep_s = time.perf_counter() - t0
+    dofs = setup.model.controlled_dofs
+    with ctx.stage("write"):
+        tmp = ctx.folder / ".static_cmes.parquet.tmp"
+        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
+        tmp.replace(ctx.folder / "static_cmes.parquet")
+    with ctx.stage("analysis"):
+        summary = summarize(table, dofs)
+        regress = stiffness_regressions(table, dofs, setup.k_star)
+        coact = coactivation_by_level(table, dofs)
+        ctx.write_table("static_summary", summary)
+        ctx.write_table("stiffness_regression", regress)
+        ctx.write_table("coactivation", coact)
+        unreachable = table[table["success"] & (table["torque_error_max_pct"] >= 0.15)]
+        ctx.write_table(
+            "unreachable",
+            unreachable[
+                ["posture", "stiffness", "torque_error_max_pct"] + [f"q_{d}" for d in dofs]
+            ],
+        )
+    rng = np.random.default_rng(config.seed + 1)
+    with ctx.stage("reference"):
+        ref, timing = (
+            reference_check(config, setup, rng)
+            if config.reference_postures
+            else (pd.DataFrame(), pd.DataFrame())
+        )
+        if len(ref):
+            ctx.write_table("reference_check", ref)
+            ctx.write_table("solver_timing", timing)
+    with ctx.stage("derivative"):
+        deriv = derivative_comparison(config, setup, table, rng)
+        if len(deriv):
+            ctx.write_table("stiffness_derivative", deriv)
+    with ctx.stage("figures"):
+        found = _figures(table, summary, regress, coact, setup, config, ctx)
+    stage_cols = [c for c in table.columns if c.startswith("seconds_")]
+    cpu = {c.removeprefix("seconds_"): float(table[c].sum()) for c in stage_cols}
+    n_qp = len(table)
+    throughput = n_post / sweep_s if log.computed else float("nan")
+    full_postures = setup.grid.n_postures
+    projected = full_postures / throughput if log.computed else float("nan")
+    timing_rows = pd.DataFrame(
+        [
+            {"quantity": "postures", "value": n_post},
+            {"quantity": "qps", "value": n_qp},
+            {"quantity": "chunks_computed", "value": len(log.computed)},
+            {"quantity": "chunks_reused", "value": len(log.reused)},
+            {"quantity": "chunks_recomputed_corrupt", "value": len(log.recomputed)},
+            {"quantity": "workers", "value": config.executor.workers},
+            {"quantity": "sweep_wall_s", "value": sweep_s},
+            {"quantity": "postures_per_s", "value": throughput},
+            {"quantity": "qps_per_s", "value": n_qp / sweep_s},
+            {"quantity": "projected_full_sweep_s", "value": projected},
+            *({"quantity": f"cpu_s_{k}", "value": v} for k, v in cpu.items()),
+        ]
+    )
+    ctx.write_table("timing", timing_rows)
+    _report(
+        config, setup, summary, regress, coact, ref, timing, deriv, found, timing_rows, log, ctx
+    )
+
+
+def _report(
+    config, setup, summary, regress, coact, ref, timing, deriv, found, timing_rows, log, ctx
+) -> None:
+    t = dict(zip(timing_rows["quantity"], timing_rows["value"], strict=True))
+    any_row = summary[summary["stiffness"] == "any"]
+    two = summary[summary["stiffness"] == "2"]
+    wrist = regress[regress["dof"].isin(["flexion_r", "pro_sup_r"])]["slope"].mean()
+    thumb = regress[regress["dof"].str.startswith("cmc")]["slope"].mean()
+    fingers = regress[regress["dof"].str.startswith("mcp")]["slope"].mean()
+    r_mean = float(regress["coactivation_vs_stiffness_r"].mean())
+    p99 = float(summary["torque_error_p99_pct"].max())
+    lines = [
+        "## Setup",
+        "",
+        f"- {t['postures']:.0f} postures ("
+        + ("all" if config.full else f"seeded random subset, seed {config.seed}")
+        + f" of {setup.grid.n_postures} = {config.n_levels}^8; levels evenly over "
+        f"{100 * config.level_fraction:.0f}% of each cDOF's ROM, other DOFs at neutral), "
+        f"{len(config.stiffness_levels)} stiffness levels, {t['qps']:.0f} QPs.",
+        f"- Kinematics `{config.kinematics}`"
+        + (f" ({config.polynomial_mode} polynomials)" if config.kinematics == "polynomial" else "")
+        + f", stiffness derivative `{config.stiffness_derivative}`, gravity "
+        + (
+            "on: (0, 0, -9.81) m/s^2 in the world frame, forearm fixed in MyoHand's compiled "
+            "orientation"
+            if config.gravity
+            else "off (unloaded)"
+        )
+        + ", inverse dynamics by `mj_inverse` once per posture.",
+        f"- Executor `{config.executor.kind}`, {config.executor.workers} workers, "
+        f"chunks of {config.chunk_size} postures: {t['chunks_computed']:.0f} computed, "
+        f"{t['chunks_reused']:.0f} reused, {t['chunks_recomputed_corrupt']:.0f} recomputed "
+        "(corrupt or stale)" + (f": {log.recomputed}" if log.recomputed else "") + ".",
+        "",
+        "## Throughput",
+        "",
+        f"Sweep wall time {t['sweep_wall_s']:.1f} s: {t['postures_per_s']:.0f} postures/s, "
+        f"{t['qps_per_s']:.0f} QPs/s. Projected full sweep ({setup.grid.n_postures} x "
+        f"{len(config.stiffness_levels)}): {t['projected_full_sweep_s']:.0f} s "
+        f"({t['projected_full_sweep_s'] / 60:.1f} min) on {config.executor.workers} workers. "
+        "CPU seconds by stage (summed over workers): "
+        + ", ".join(
+            f"{k.removeprefix('cpu_s_')} {v:.1f}" for k, v in t.items() if k.startswith("cpu_s_")
+        )
+        + ".",
+        "",
+        "## Seed vs ours",
+        "",
+        "| finding | seed | ours |",
+        "|---|---|---|",
+        f"| torque error (Fig. 3-3) | < 0.15% | p99 over levels <= {p99:.3g}% (worst level), "
+        f"{int(summary['unreachable_postures'].sum())} solutions >= 0.15% (table "
+        "`unreachable`) |",
+        f"| CMEs, no stiffness rows | < 50% unloaded | max {_first(any_row, 'cme_max_pct'):.1f}%, "
+        f"p95 {float(any_row['cme_p95_pct'].iloc[0]):.1f}% (gravity "
+        f"{'on' if config.gravity else 'off'}) |"
+        if len(any_row)
+        else "| CMEs | < 50% | n/a |",
+        f"| CMEs at 2K* (Fig. 3-4) | median ~20% | median {_first(two, 'cme_median_pct'):.1f}%, "
+        f"median of posture means {float(two['posture_mean_cme_median_pct'].iloc[0]):.1f}% |"
+        if len(two)
+        else "| CMEs at 2K* | ~20% | n/a |",
+        f"| CME vs K* regression | rises with K* | slope {found['cme_regression'][0]:.2f} "
+        f"%/K*, r = {found['cme_regression'][2]:.2f} |",
+        f"| measured vs desired slope (Fig. 3-6) | wrist, thumb steeper than fingers | wrist "
+        f"{wrist:.2f}, thumb {thumb:.2f}, fingers {fingers:.2f} |",
+        f"| coactivation vs stiffness (Fig. 3-7) | mean r ~ 0.60 | mean r = {r_mean:.2f} |",
+        f"| negative stiffness ('any') | reported | "
+        f"{100 * float(any_row['negative_stiffness_fraction'].iloc[0]):.1f}% of postures |"
+        if len(any_row)
+        else "",
+        "",
+        "MyoHand has no supinator (SUP and the biceps are in myoarm only). Fig. 3-5 uses "
+        "instead the *supinating group*: every muscle whose torque on `pro_sup_r` opposes "
+        f"PT/PQ at the neutral posture ({', '.join(found['supinators'])}). The pronators "
+        "pull `pro_sup_r` toward +.",
+        "",
+        "## static_summary",
+        "",
+        _md(summary),
+        "",
+        "## Stiffness regressions (Fig. 3-6, 3-7)",
+        "",
+        _md(regress.drop(columns=["slope_normalized"])),
+        "",
+    ]
+    if len(ref):
+        agg = (
+            ref.groupby(["solver", "stiffness"], sort=False)
+            .agg(
+                problems=("posture", "size"),
+                optimal=("status", lambda s: int(s.isin(["optimal"]).sum())),
+                max_rel_gap=("objective_rel_gap", "max"),
+                min_rel_gap=("objective_rel_gap", "min"),
+                max_activation_diff=("max_abs_activation_diff", "max"),
+                active_set_equal=("active_set_equal", "mean"),
+            )
+            .reset_index()
+        )
+        okref = ref[(ref["solver"] == "cvxpy+clarabel (reference)") & (ref["status"] == "optimal")]
+        passed = (
+            (okref["objective_rel_gap"].abs() <= 1e-6)
+            & okref["active_set_equal"]
+            & (okref["max_abs_activation_diff"] <= 1e-5)
+        )
+        tim = timing.groupby("solver", sort=False)["us_per_qp"].median().reset_index()
+        clar = tim.loc[tim["solver"] == "cvxpy+clarabel (default)", "us_per_qp"]
+        if len(clar):
+            tim["speedup_vs_cvxpy_clarabel"] = float(clar.iloc[0]) / tim["us_per_qp"]
+        lines += [
+            "## Fast path vs the CVXPY reference",
+            "",
+            f"{len(ref['posture'].unique())} random postures x {len(config.stiffness_levels)} "
+            "levels. Gap = (objective of the solver - objective of the fast path)/fast; a "
+            "negative gap would mean the fast path missed the optimum. Where the reference "
+            f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
+            "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5).",
+            "",
+            _md(agg),
+            "",
+            "Median µs per QP (one run, same problems; fast path includes building H and the "
+            "polish; CVXPY rows include its parameter update):",
+            "",
+            _md(tim),
+            "",
+        ]
+    if len(deriv):
+        lines += [
+            "## Exact vs central-difference stiffness rows",
+            "",
+            "Same polynomial kinematics; rows dA_i/dq_i (relative to the row's largest "
+            "entry) and dtau_pass/dq; measured stiffness of the 1 x K* solutions with each "
+            "row set (% of K*).",
+            "",
+            _md(deriv),
+            "",
+        ]
+    ctx.report("\n".join(line for line in lines if line is not None))
+    ctx.summary(
+        f"static_postures: {t['postures']:.0f} postures, {t['qps']:.0f} QPs in "
+        f"{t['sweep_wall_s']:.1f} s ({t['postures_per_s']:.0f} postures/s); torque error p99 "
+        f"<= {p99:.3g}%; failures {int(summary['failures'].sum())}"
+    )
