@@ -60,6 +60,9 @@ class Config(ExperimentConfig):
     model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     kinematics: Literal["polynomial", "mujoco"] = "polynomial"
     polynomial_mode: Literal["exact", "constrained", "unconstrained"] = "exact"
+    polynomial_file: str | None = Field(
+        None, description="PolynomialSet JSON (e.g. polynomials_exact.json); default: cached fit"
+    )
     stiffness_derivative: Literal["exact", "central_difference"] = "exact"
     n_levels: int = Field(5, ge=1, le=9, description="levels per cDOF")
     level_fraction: float = Field(0.9, ge=0.0, le=1.0, description="levels span this of the ROM")
@@ -106,6 +109,9 @@ class Config(ExperimentConfig):
                 "figure_sample",
             },
         )
+        if self.polynomial_file:
+            content = Path(self.polynomial_file).read_bytes()
+            keep["polynomial_file"] = hashlib.sha256(content).hexdigest()
         return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -144,7 +150,12 @@ def build_setup(config: Config) -> Setup:
         from ocp.polynomial_cache import cached_polynomial_set
         from problems.static_stiffness import PolynomialDerivatives
 
-        pset = cached_polynomial_set(model, config.polynomial_mode)
+        if config.polynomial_file:
+            from ocp.polynomial_set import PolynomialSet
+
+            pset = PolynomialSet.from_json(Path(config.polynomial_file).read_text())
+        else:
+            pset = cached_polynomial_set(model, config.polynomial_mode)
         setup.derivatives = PolynomialDerivatives(pset, c)
         setup.kinematics = pset
     else:
@@ -391,12 +402,13 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
     """Fast path vs the CVXPY reference (DPP ``StaticCMEProblem``) and other backends.
 
     The reference is solved with the objective scaled by alpha^2 (all block weights x
-    alpha; the minimizer is unchanged) and Clarabel tolerances 1e-12: at the default
-    scale the optimal objective is ~1e-13 ("any") to ~1e-5 and Clarabel's absolute gap
-    tolerance would dominate it. Returns (per-problem table, per-solver timing table).
+    alpha; the minimizer is unchanged) and tight Clarabel tolerances
+    (``solvers.batch_qp.reference_settings``): at the default scale the optimal objective
+    is ~1e-13 ("any") to ~1e-5 and Clarabel's absolute gap tolerance would dominate it.
+    Returns (per-problem table, per-solver timing table).
     """
     from problems.static_cme import CMEWeights, StaticCMEProblem, StaticRows
-    from solvers.batch_qp import solve_box_lsq_batch
+    from solvers.batch_qp import reference_settings, solve_box_lsq_batch
     from solvers.qp import solve_qp
 
     n = min(config.reference_postures, len(setup.indices))
@@ -405,7 +417,6 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
     rows, _ = posture_rows(config, setup, q, {})
     out, timing = [], []
     w = config.weights
-    tight = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
     for multiple in config.multiples():
         matrix, target = level_problem(config, setup, rows, multiple)
         solutions = {}
@@ -425,7 +436,7 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
             except ValueError:
                 continue
         fast = solutions.get("daqp", solutions["bvls"])
-        alpha = 1e6 if multiple is None else 1e4
+        alpha, tight = reference_settings(multiple is not None)
         ks = None if multiple is None else setup.k_star
         for label, solver, opts, scale in (
             ("cvxpy+clarabel (reference)", "clarabel", tight, alpha),

@@ -12,7 +12,8 @@ Backends (chosen by measurement, see docs/static_postures.md):
   a result depend on its neighbour in the chunk), then a **polish**: the least-squares
   problem restricted to DAQP's free set is refined by iterative refinement of the
   semi-normal equations with residuals from C (cond(C) ~ 1e5 here, H has cond ~1e11, so
-  plain Cholesky of H leaves errors ~1e-6 in a), and the KKT conditions are checked. A problem whose polished point fails the KKT check falls back to BVLS.
+  plain Cholesky of H leaves errors ~1e-6 in a), and the KKT conditions are checked.
+  A problem whose polished point fails the KKT check falls back to BVLS.
 - ``bvls``: SciPy ``lsq_linear(method="bvls")`` per problem, then the same polish.
 
 Every problem gets a status ("optimal", "optimal_fallback", or "failed"); failures are
@@ -32,6 +33,20 @@ from problems.static_cme import CMEWeights
 
 BATCH_SOLVERS = ("daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
+
+
+def reference_settings(with_stiffness: bool) -> tuple[float, dict[str, float]]:
+    """(alpha, Clarabel options) of the CVXPY reference the fast path is checked against.
+
+    At the default weights the optimal objective is ~1e-13 without stiffness rows and
+    ~1e-7..1e-5 with them, far below Clarabel's absolute gap tolerance, so the default
+    solve stops up to 2x above the optimum. The reference multiplies every block weight
+    by alpha (same minimizer, objective x alpha^2 ~ O(1)) and tightens the tolerances;
+    these pairs were measured to reach 1e-5 in activations (docs/static_postures.md).
+    """
+    if with_stiffness:
+        return 1e4, {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    return 1e6, {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 
 def check_batch_solver(solver: str) -> str:

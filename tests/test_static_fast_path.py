@@ -1,0 +1,131 @@
+"""The fast batch QP path (solvers/batch_qp.py) against the CVXPY reference (StaticCMEProblem)."""
+
+import numpy as np
+import pytest
+
+from ocp.dynamics import inverse_dynamics
+from ocp.parameters import k_star
+from problems.static_cme import CMEWeights, StaticCMEProblem, max_static_torque, static_rows
+from problems.static_dataset import PostureGrid
+from solvers.batch_qp import (
+    check_batch_solver,
+    reference_settings,
+    solve_box_lsq_batch,
+    stack_problems,
+)
+from solvers.qp import solve_qp
+
+
+@pytest.fixture(scope="module")
+def batch(model, params, kinematics):
+    """Seed rows (central differences, exact MuJoCo kinematics) of 8 random grid postures."""
+    grid = PostureGrid.from_model(model)
+    q = grid.postures(grid.subset(8, seed=11))
+    c, zero = model.controlled_index, np.zeros_like(q)
+    tau = inverse_dynamics(model, q, zero, zero)[:, c]
+    ks = k_star(model)
+    rows = [
+        static_rows(kinematics, params, q[k], zero[k], tau[k], c, model.range_of_motion, ks)
+        for k in range(len(q))
+    ]
+    scale = max_static_torque(params, kinematics.at(model.neutral_posture)[1], c)
+    return rows, scale, ks
+
+
+def _stack(rows, scale, ks, params, stiffness):
+    get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
+    if not stiffness:
+        return stack_problems(get("torque_matrix"), get("torque_target"), scale, params.f_max)
+    return stack_problems(
+        get("torque_matrix"),
+        get("torque_target"),
+        scale,
+        params.f_max,
+        CMEWeights(),
+        get("stiffness_matrix"),
+        get("stiffness_target"),
+        ks,
+    )
+
+
+def test_stacked_rows_equal_the_cvxpy_parameters(batch, params):
+    rows, scale, ks = batch
+    matrix, target = _stack(rows, scale, ks, params, True)
+    prob = StaticCMEProblem(params, scale, ks)
+    prob.set_rows(rows[0])
+    np.testing.assert_allclose(matrix[0, :8], prob.torque_matrix.value, rtol=1e-14)
+    np.testing.assert_allclose(matrix[0, -8:], prob.stiffness_matrix.value, rtol=1e-14)
+    np.testing.assert_allclose(target[0, -8:], prob.stiffness_target.value, rtol=1e-14)
+    a = np.random.default_rng(0).random(params.f_max.size)
+    prob.activation.value = a
+    np.testing.assert_allclose(
+        np.sum((matrix[0] @ a - target[0]) ** 2), prob.problem.objective.value
+    )
+
+
+@pytest.mark.parametrize("stiffness", [False, True])
+def test_fast_path_equals_reference(batch, params, stiffness):
+    """Same objective (1e-6 rel), active set and activations (1e-5) as CVXPY + Clarabel.
+
+    The reference scales every weight by alpha (the minimizer is unchanged) and runs at
+    tight tolerances (``reference_settings``); problems it does not report optimal are
+    not compared, and at least 3 of 4 must be.
+    """
+    rows, scale, ks = batch
+    matrix, target = _stack(rows, scale, ks, params, stiffness)
+    fast = solve_box_lsq_batch(matrix, target, solver="auto")
+    assert fast.success.all()
+    alpha, options = reference_settings(stiffness)
+    w = CMEWeights()
+    prob = StaticCMEProblem(
+        params,
+        scale,
+        ks if stiffness else None,
+        CMEWeights(alpha * w.torque, alpha * w.metabolic, alpha * w.stiffness),
+    )
+    compared = 0
+    for k, r in enumerate(rows):
+        prob.set_rows(r)
+        ref = solve_qp(prob, "clarabel", options)
+        if ref.status != "optimal":
+            continue
+        compared += 1
+        obj = np.sum((matrix[k] @ ref.x - target[k]) ** 2)
+        assert abs(obj - fast.objective[k]) <= 1e-6 * fast.objective[k]
+        assert fast.objective[k] <= obj * (1 + 1e-9)  # never worse than the reference
+        for bound in (0.0, 1.0):
+            np.testing.assert_array_equal(
+                np.abs(ref.x - bound) <= 1e-6, np.abs(fast.x[k] - bound) <= 1e-6
+            )
+        np.testing.assert_allclose(fast.x[k], ref.x, rtol=0, atol=1e-5)
+    assert 4 * compared >= 3 * len(rows)
+
+
+def test_backends_agree_after_polish(batch, params):
+    rows, scale, ks = batch
+    matrix, target = _stack(rows, scale, ks, params, True)
+    a = solve_box_lsq_batch(matrix, target, solver="bvls")
+    b = solve_box_lsq_batch(matrix, target, solver="auto")
+    np.testing.assert_allclose(a.objective, b.objective, rtol=1e-9)
+    assert np.all(a.x >= 0) and np.all(a.x <= 1)
+    assert np.all(a.kkt_residual <= 1.0) and np.all(b.kkt_residual <= 1.0)
+
+
+def test_result_does_not_depend_on_the_batch(batch, params):
+    rows, scale, ks = batch
+    matrix, target = _stack(rows, scale, ks, params, True)
+    whole = solve_box_lsq_batch(matrix, target)
+    parts = [solve_box_lsq_batch(matrix[k : k + 3], target[k : k + 3]) for k in range(0, 8, 3)]
+    np.testing.assert_array_equal(whole.x, np.concatenate([p.x for p in parts]))
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="solver: unknown batch solver 'gurobi'"):
+        check_batch_solver("gurobi")
+    m = np.ones((2, 3, 2))
+    t = np.zeros((2, 3))
+    t[1, 1] = np.nan
+    with pytest.raises(ValueError, match="target: contains NaN"):
+        solve_box_lsq_batch(m, t)
+    with pytest.raises(ValueError, match="matrix: expected"):
+        solve_box_lsq_batch(m, np.zeros((2, 2)))
