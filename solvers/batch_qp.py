@@ -119,14 +119,19 @@ def stack_problems(
 
 
 def _polish(
-    matrix: np.ndarray, target: np.ndarray, upper: np.ndarray, x: np.ndarray, steps: int = 3
+    matrix: np.ndarray,
+    target: np.ndarray,
+    upper: np.ndarray,
+    x: np.ndarray,
+    steps: int = 2,
+    hess: np.ndarray | None = None,
 ):
     """Refine x on its free set; return (x, kkt_residual).
 
     The bound-fixed entries are set exactly to their bound, then ``steps`` rounds of
     iterative refinement of the semi-normal equations H_FF dx = -g_F, with the gradient
     g = 2 C^T (C x - d) computed from C (not from H). As cond(H) eps ~ 1e-5 < 1 here, each
-    round gains about five digits; three rounds reach round-off (tests compare with QR).
+    round gains about five digits; two rounds from DAQP's point (~1e-6) reach round-off.
     """
     b, m, n = matrix.shape
     low = x <= ACTIVE_TOLERANCE
@@ -135,14 +140,13 @@ def _polish(
     free = ~fixed
     sol = np.where(low, 0.0, np.where(high, upper[None, :], x))
     c_t = matrix.transpose(0, 2, 1)
-    hess = 2.0 * np.matmul(c_t, matrix)
+    hess = 2.0 * np.matmul(c_t, matrix) if hess is None else hess
     mask = free[:, :, None] & free[:, None, :]
     hess_ff = np.where(mask, hess, 0.0) + fixed[:, :, None] * np.eye(n)[None]
-    hess_inv = np.linalg.inv(hess_ff)
     for _ in range(steps):
         grad = 2.0 * np.matmul(c_t, (np.matmul(matrix, sol[..., None])[..., 0] - target)[..., None])
         rhs = np.where(free, -grad[..., 0], 0.0)
-        sol = sol + np.matmul(hess_inv, rhs[..., None])[..., 0]
+        sol = sol + np.linalg.solve(hess_ff, rhs[..., None])[..., 0]
     residual = np.matmul(matrix, sol[..., None])[..., 0] - target
     grad = 2.0 * np.matmul(c_t, residual[..., None])[..., 0]
     scale = 1e-9 * (1.0 + 2.0 * np.abs(np.matmul(c_t, target[..., None])[..., 0]).max(axis=1))
@@ -172,7 +176,7 @@ def _daqp(matrix: np.ndarray, target: np.ndarray, upper: np.ndarray):
     for k in range(b):
         xk, _, flag, info = daqp.solve(hess[k], lin[k], empty, up, lower, sense)
         x[k], flags[k], iters[k] = xk, flag, int(info.get("iterations", -1))
-    return x, iters, flags > 0
+    return x, iters, flags > 0, hess
 
 
 def _bvls(matrix: np.ndarray, target: np.ndarray, upper: np.ndarray, rows=None):
@@ -186,7 +190,7 @@ def _bvls(matrix: np.ndarray, target: np.ndarray, upper: np.ndarray, rows=None):
             matrix[k], target[k], bounds=(np.zeros(n), upper), method="bvls", tol=1e-14
         )
         x[k], iters[k], ok[k] = np.clip(res.x, 0.0, upper), res.nit, res.status >= 0
-    return x, iters, ok
+    return x, iters, ok, None
 
 
 def solve_box_lsq_batch(
@@ -213,15 +217,15 @@ def solve_box_lsq_batch(
     n = matrix.shape[2]
     upper = np.ones(n) if upper is None else np.asarray(upper, dtype=float)
     t0 = time.perf_counter()
-    x, iters, ok = (_daqp if solver == "daqp" else _bvls)(matrix, target, upper)
+    x, iters, ok, hess = (_daqp if solver == "daqp" else _bvls)(matrix, target, upper)
     status = np.where(ok, "optimal", "failed").astype(object)
     kkt = np.zeros(len(x))
     if polish:
-        x, kkt = _polish(matrix, target, upper, x)
+        x, kkt = _polish(matrix, target, upper, x, hess=hess)
         bad = np.nonzero(~ok | (kkt > 1.0))[0]
         if bad.size:
-            xb, _, okb = _bvls(matrix[bad], target[bad], upper)
-            xb, kb = _polish(matrix[bad], target[bad], upper, xb)
+            xb, _, okb, _ = _bvls(matrix[bad], target[bad], upper)
+            xb, kb = _polish(matrix[bad], target[bad], upper, xb, steps=4)
             good = okb & (kb <= 1.0)
             x[bad], kkt[bad] = xb, kb
             status[bad] = np.where(good, "optimal_fallback", "failed")

@@ -1,0 +1,127 @@
+"""Chunked sweeps (experiments/executor.py): atomic chunks, resume, worker/chunk invariance."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import pytest
+from pydantic import ValidationError
+
+from experiments.executor import (
+    ChunkStore,
+    ExecutorConfig,
+    LocalExecutor,
+    make_executor,
+    read_sweep,
+    run_sweep,
+)
+from ocp.kinematics_sampling import SamplingConfig
+
+SMALL = SamplingConfig(
+    grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
+)
+
+
+@dataclass
+class ToyTask:
+    """Deterministic chunks; ``fail_at`` simulates a kill while that chunk runs."""
+
+    fail_at: int | None = None
+
+    def setup(self) -> None:
+        pass
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame:
+        if chunk == self.fail_at:
+            raise KeyboardInterrupt("simulated kill")
+        rng = np.random.default_rng(chunk)
+        return pd.DataFrame({"chunk": chunk, "value": rng.random(5)})
+
+
+def test_resume_after_kill_and_corrupt_chunk(tmp_path):
+    store = ChunkStore(tmp_path / "chunks", "fp1")
+    ex = LocalExecutor(workers=1)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(ToyTask(fail_at=2), range(4), store, ex)
+    assert [store.check(c) for c in range(4)] == ["ok", "ok", "missing", "missing"]
+    assert not list((tmp_path / "chunks").glob(".*tmp*"))  # no half-written file left
+    store.path(1).write_bytes(store.path(1).read_bytes()[:50])  # truncated by the kill
+    log = run_sweep(ToyTask(), range(4), store, ex)
+    assert log.reused == [0] and log.computed == [1, 2, 3]
+    assert log.recomputed[1].startswith("corrupt")
+    fresh = ChunkStore(tmp_path / "fresh", "fp1")
+    run_sweep(ToyTask(), range(4), fresh, ex, resume=False)
+    pd.testing.assert_frame_equal(read_sweep(store, range(4)), read_sweep(fresh, range(4)))
+
+
+def test_stale_fingerprint_is_recomputed(tmp_path):
+    run_sweep(ToyTask(), range(2), ChunkStore(tmp_path, "old"), LocalExecutor(1))
+    log = run_sweep(ToyTask(), range(2), ChunkStore(tmp_path, "new"), LocalExecutor(1))
+    assert log.computed == [0, 1] and all(v.startswith("stale") for v in log.recomputed.values())
+    again = run_sweep(ToyTask(), range(2), ChunkStore(tmp_path, "new"), LocalExecutor(1))
+    assert again.reused == [0, 1] and again.computed == []
+
+
+def test_executor_config():
+    assert isinstance(make_executor(ExecutorConfig()), LocalExecutor)
+    with pytest.raises(ValidationError):
+        ExecutorConfig(kind="dask")
+    with pytest.raises(ValidationError):
+        ExecutorConfig(workers=0)
+    with pytest.raises(ValidationError):
+        ExecutorConfig(threads=2)
+
+
+@pytest.fixture(scope="module")
+def polynomial_file(model, tmp_path_factory):
+    from ocp.polynomial_cache import cached_polynomial_set
+
+    folder = tmp_path_factory.getbasetemp() / "static_pset"
+    pset = cached_polynomial_set(model, "exact", SMALL, 3, 2, cache_dir=folder)
+    path = folder / "small_exact.json"
+    path.write_text(pset.to_json())
+    return str(path)
+
+
+def _config(polynomial_file, chunk_dir, chunk_size, workers):
+    from experiments.static_postures import Config
+
+    return Config(
+        name="t",
+        kind="static_postures",
+        polynomial_file=polynomial_file,
+        n_postures=120,
+        chunk_size=chunk_size,
+        stiffness_levels=["any", 1],
+        executor={"workers": workers},
+        chunk_dir=str(chunk_dir),
+    )
+
+
+def _results(table: pd.DataFrame) -> pd.DataFrame:
+    keep = [c for c in table.columns if not c.startswith("seconds_")]
+    return table[keep].sort_values(["posture", "stiffness"]).reset_index(drop=True)
+
+
+def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
+    from experiments.static_postures import sweep
+
+    one, log1, _ = sweep(_config(polynomial_file, tmp_path / "a", 120, 1))
+    many, log2, _ = sweep(_config(polynomial_file, tmp_path / "b", 25, 2))
+    assert len(log1.computed) == 1 and len(log2.computed) == 5
+    assert len(one) == 240 and one["success"].all()
+    pd.testing.assert_frame_equal(_results(one), _results(many), check_exact=True)
+
+
+def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
+    from experiments.executor import ChunkStore as Store
+    from experiments.static_postures import StaticSweepTask, sweep
+
+    cfg = _config(polynomial_file, tmp_path / "c", 40, 1)
+    store = Store(tmp_path / "c", cfg.fingerprint())
+    run_sweep(StaticSweepTask(cfg), [0], store, LocalExecutor(1))  # killed after chunk 0
+    store.path(2).write_bytes(b"PAR1 not a parquet file")  # a chunk torn by the kill
+    resumed, log, _ = sweep(cfg)
+    assert log.reused == [0] and log.computed == [1, 2] and 2 in log.recomputed
+    fresh, _, _ = sweep(_config(polynomial_file, tmp_path / "d", 40, 1))
+    pd.testing.assert_frame_equal(_results(resumed), _results(fresh), check_exact=True)
