@@ -23,7 +23,15 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    field_validator,
+    model_validator,
+)
 
 from experiments.config import ExperimentConfig
 from experiments.executor import ChunkStore, ExecutorConfig, make_executor, read_sweep, run_sweep
@@ -90,6 +98,15 @@ class Config(ExperimentConfig):
         if len(set(labels)) != len(labels):
             raise ValueError("stiffness levels must be distinct")
         return value
+
+    @model_validator(mode="after")
+    def _derivative_ok(self) -> Config:
+        if self.kinematics == "mujoco" and self.stiffness_derivative == "exact":
+            raise ValueError(
+                "stiffness_derivative: 'exact' needs kinematics 'polynomial' (MuJoCo gives no "
+                "second derivative); use 'central_difference'"
+            )
+        return self
 
     def multiples(self) -> list[float | None]:
         return [parse_stiffness_level(v) for v in self.stiffness_levels]
@@ -692,11 +709,6 @@ def run(config: Config, ctx: RunContext) -> None:
 
     from solvers.batch_qp import check_batch_solver
 
-    if config.kinematics == "mujoco" and config.stiffness_derivative == "exact":
-        raise ValueError(
-            "stiffness_derivative: 'exact' needs kinematics 'polynomial' (MuJoCo gives no "
-            "second derivative); use 'central_difference'"
-        )
     backend = check_batch_solver(config.solver)
     with ctx.stage("setup"):
         setup = build_setup(config)

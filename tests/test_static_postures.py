@@ -1,0 +1,97 @@
+"""The static_postures experiment kind end to end, and its config validation."""
+
+import pandas as pd
+import pytest
+
+from experiments.config import ConfigError, validate
+from experiments.runner import run_experiment
+from ocp.kinematics_sampling import SamplingConfig
+
+SMALL = SamplingConfig(
+    grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
+)
+
+
+@pytest.fixture(scope="module")
+def polynomial_file(model, tmp_path_factory):
+    from ocp.polynomial_cache import cached_polynomial_set
+
+    folder = tmp_path_factory.getbasetemp() / "static_pset"
+    pset = cached_polynomial_set(model, "exact", SMALL, 3, 2, cache_dir=folder)
+    path = folder / "small_exact.json"
+    path.write_text(pset.to_json())
+    return str(path)
+
+
+def _config(**overrides):
+    from experiments.static_postures import Config
+
+    return validate(Config, {"name": "sp", "kind": "static_postures", **overrides}, "sp.yaml")
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("stiffness_levels", ["any", -1], "stiffness_levels"),
+        ("stiffness_levels", ["any", "nan"], "stiffness_levels"),
+        ("stiffness_levels", ["any", "stiff"], "stiffness_levels"),
+        ("solver", "gurobi", "solver"),
+        ("executor", {"kind": "slurm"}, "executor.kind"),
+        ("n_postures", 0, "n_postures"),
+        ("chunk_sizes", 3, "unknown field 'chunk_sizes'"),
+    ],
+)
+def test_bad_config(field, value, match):
+    with pytest.raises(ConfigError, match=match):
+        _config(**{field: value})
+
+
+def test_unknown_dof_in_levels(tmp_path, polynomial_file):
+    path = tmp_path / "bad.yaml"
+    path.write_text(
+        "name: bad\nkind: static_postures\nlevels: {wrist_twist: [0, 0, 0, 0, 0]}\n"
+        f"polynomial_file: {polynomial_file}\n"
+    )
+    with pytest.raises(ValueError, match="levels: unknown DOF 'wrist_twist'"):
+        run_experiment(str(path), tmp_path / "out", quiet=True)
+    assert not (tmp_path / "out" / "bad").exists()
+
+
+def test_mujoco_needs_central_differences(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: bad\nkind: static_postures\nkinematics: mujoco\n")
+    with pytest.raises(ValueError, match="stiffness_derivative"):
+        run_experiment(str(path), tmp_path / "out", quiet=True)
+
+
+def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(
+        "name: tiny\nkind: static_postures\nn_postures: 60\nchunk_size: 30\n"
+        "reference_postures: 3\nderivative_postures: 20\nfigure_sample: 100\n"
+        f"executor: {{workers: 1}}\npolynomial_file: {polynomial_file}\n"
+        f"chunk_dir: {tmp_path / 'chunks'}\n"
+    )
+    folder = run_experiment(str(path), tmp_path / "out", quiet=True)
+    table = pd.read_parquet(folder / "static_cmes.parquet")
+    assert len(table) == 60 * 6
+    assert set(table["stiffness"]) == {"any", "0", "0.5", "1", "1.5", "2"}
+    summary = pd.read_parquet(folder / "static_summary.parquet")
+    assert summary["solutions"].sum() == 360 and "failures" in summary
+    assert (summary["torque_error_p99_pct"] < 1.0).all()
+    # measured stiffness is -dtau/dq: near K* where the torque allows it (MCP2 at 1 x K*)
+    one = table[table["stiffness"] == "1"]
+    ratio = (one["k_measured_mcp2_flexion_r"] / one["k_desired_mcp2_flexion_r"]).median()
+    assert 0.5 < ratio < 1.5
+    ref = pd.read_parquet(folder / "reference_check.parquet")
+    assert {"cvxpy+clarabel (reference)", "cvxpy+osqp (default)"} <= set(ref["solver"])
+    for name in (
+        "fig3_3_torque_error",
+        "fig3_4_cme_vs_kstar",
+        "fig3_5_pronation_coactivation",
+        "fig3_6_stiffness",
+        "fig3_7_coactivation_stiffness",
+    ):
+        assert (folder / f"{name}.png").stat().st_size > 1000
+    report = (folder / "report.md").read_text()
+    assert "Seed vs ours" in report and "supinating group" in report
