@@ -51,6 +51,14 @@ SEED = {  # the seed's published values (chapter 3, static part)
     "coactivation_stiffness_r": 0.60,
 }
 PRONATORS = ("PT_r", "PQ_r")
+SOURCES = (  # code whose change invalidates finished chunks (part of the fingerprint)
+    "experiments/static_postures.py",
+    "problems/static_dataset.py",
+    "problems/static_stiffness.py",
+    "problems/static_cme.py",
+    "solvers/batch_qp.py",
+    "ocp/muscle.py",
+)
 SUPINATION_DOF = "pro_sup_r"
 
 
@@ -112,7 +120,9 @@ class Config(ExperimentConfig):
         return [parse_stiffness_level(v) for v in self.stiffness_levels]
 
     def fingerprint(self) -> str:
-        """Hash of everything that determines the chunk contents."""
+        """Hash of everything that determines the chunk contents: the config (less the
+        fields that only say how or where to run), the polynomial file, and the source of
+        the modules in ``SOURCES``."""
         keep = self.model_dump(
             mode="json",
             exclude={
@@ -129,6 +139,9 @@ class Config(ExperimentConfig):
         if self.polynomial_file:
             content = Path(self.polynomial_file).read_bytes()
             keep["polynomial_file"] = hashlib.sha256(content).hexdigest()
+        root = Path(__file__).resolve().parent.parent
+        code = b"".join((root / f).read_bytes() for f in SOURCES)
+        keep["code"] = hashlib.sha256(code).hexdigest()
         return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
