@@ -401,7 +401,6 @@ def stiffness_regressions(table: pd.DataFrame, dofs: list[str], k_star: np.ndarr
                 "slope": slope,
                 "intercept_nm_per_rad": intercept,
                 "r": r,
-                "slope_normalized": slope,  # measured/desired is already unitless
                 "coactivation_vs_stiffness_r": c_r,
                 "coactivation_vs_stiffness_slope": c_slope,
             }
@@ -876,7 +875,7 @@ def _report(
         "",
         "## Stiffness regressions (Fig. 3-6, 3-7)",
         "",
-        _md(regress.drop(columns=["slope_normalized"])),
+        _md(regress),
         "",
     ]
     if len(ref):
