@@ -89,7 +89,7 @@ class Config(ExperimentConfig):
     n_postures: int = Field(20_000, ge=1, description="seeded random subset when not full")
     chunk_size: int = Field(2_500, ge=1, description="postures per chunk")
     executor: ExecutorConfig = ExecutorConfig()
-    solver: Literal["auto", "daqp", "bvls"] = "auto"
+    solver: Literal["auto", "native", "daqp", "bvls"] = "auto"
     weights: Weights = Weights()
     resume: bool = True
     chunk_dir: str | None = Field(None, description="chunk folder (default: user cache)")
@@ -271,10 +271,12 @@ class StaticSweepTask:
         c = s.model.controlled_index
         names = s.model.controlled_dofs
         tables = []
+        state = None  # warm start: the previous level of the same posture
         for multiple in cfg.multiples():
             t0 = time.perf_counter()
             matrix, target = level_problem(cfg, s, rows, multiple)
-            sol = solve_box_lsq_batch(matrix, target, solver=cfg.solver)
+            sol = solve_box_lsq_batch(matrix, target, solver=cfg.solver, state=state)
+            state = sol.state
             t1 = time.perf_counter()
             a = sol.x
             err = np.abs(np.einsum("nim,nm->ni", rows.torque_matrix, a) - rows.torque_target)
@@ -427,7 +429,7 @@ def coactivation_by_level(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
 # ------------------------------------------------------------------- reference and FD
 
 
-def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
+def reference_check(config: Config, setup: Setup, rng: np.random.Generator, backend: str):
     """Fast path vs the CVXPY reference (DPP ``StaticCMEProblem``) and other backends.
 
     The reference is solved with the objective scaled by alpha^2 (all block weights x
@@ -449,22 +451,27 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
     for multiple in config.multiples():
         matrix, target = level_problem(config, setup, rows, multiple)
         solutions = {}
-        for solver in ("daqp", "bvls"):
+        for solver in ("native", "daqp", "bvls"):
             try:
                 t0 = time.perf_counter()
-                sol = solve_box_lsq_batch(matrix, target, solver=solver, polish=solver == "daqp")
+                sol = solve_box_lsq_batch(matrix, target, solver=solver, polish=solver != "bvls")
                 solutions[solver] = sol
                 per = (time.perf_counter() - t0) / n
                 timing.append(
                     {
-                        "solver": f"{solver}{'+polish' if solver == 'daqp' else ''}",
+                        "solver": {
+                            "native": "native (C active set)",
+                            "daqp": "daqp+polish",
+                            "bvls": "scipy bvls",
+                        }[solver],
                         "stiffness": level_label(multiple),
                         "us_per_qp": 1e6 * per,
                     }
                 )
             except ValueError:
                 continue
-        fast = solutions.get("daqp", solutions["bvls"])
+        fast_name = backend
+        fast = solutions[fast_name]
         alpha, tight = reference_settings(multiple is not None)
         ks = None if multiple is None else setup.k_star
         for label, solver, opts, scale in (
@@ -522,12 +529,14 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator):
                     "us_per_qp": 1e6 * float(np.median(times)),
                 }
             )
-        if "bvls" in solutions and "daqp" in solutions:
-            b = solutions["bvls"]
+        labels = {"native": "native", "daqp": "daqp+polish", "bvls": "scipy bvls (no polish)"}
+        for name, b in solutions.items():
+            if name == fast_name:
+                continue
             for k in range(n):
                 out.append(
                     {
-                        "solver": "scipy bvls (no polish)",
+                        "solver": labels[name],
                         "stiffness": level_label(multiple),
                         "posture": int(idx[k]),
                         "status": str(b.status[k]),
@@ -752,7 +761,7 @@ def run(config: Config, ctx: RunContext) -> None:
     rng = np.random.default_rng(config.seed + 1)
     with ctx.stage("reference"):
         ref, timing = (
-            reference_check(config, setup, rng)
+            reference_check(config, setup, rng, backend)
             if config.reference_postures
             else (pd.DataFrame(), pd.DataFrame())
         )

@@ -31,7 +31,7 @@ from scipy.optimize import lsq_linear
 
 from problems.static_cme import CMEWeights
 
-BATCH_SOLVERS = ("daqp", "bvls")
+BATCH_SOLVERS = ("native", "daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
 
 
@@ -50,8 +50,13 @@ def reference_settings(with_stiffness: bool) -> tuple[float, dict[str, float]]:
 
 
 def check_batch_solver(solver: str) -> str:
-    """Return the backend name ("auto" -> daqp if installed, else bvls) or raise."""
+    """Return the backend name or raise; "auto" -> native when a C compiler works, else
+    daqp when installed, else bvls."""
     if solver == "auto":
+        from solvers.box_lsq_native import load_native
+
+        if load_native() is not None:
+            return "native"
         try:
             import daqp  # noqa: F401
 
@@ -67,6 +72,11 @@ def check_batch_solver(solver: str) -> str:
             import daqp  # noqa: F401
         except ImportError:
             raise ValueError("solver: 'daqp' needs the daqp package (pip install daqp)") from None
+    if solver == "native":
+        from solvers.box_lsq_native import load_native
+
+        if load_native() is None:
+            raise ValueError("solver: 'native' needs a working C compiler ($CC, gcc or cc)")
     return solver
 
 
@@ -74,7 +84,8 @@ def check_batch_solver(solver: str) -> str:
 class BatchSolution:
     """Solutions of B problems: x (B, n), objective ||C x - d||^2 (B,), status (B,) strings,
     success (B,), iterations (B,) of the first backend, kkt_residual (B,) (max violation of
-    the sign conditions on the bound multipliers, scaled), seconds (wall time, whole batch)."""
+    the sign conditions on the bound multipliers, scaled), seconds (wall time, whole batch),
+    state (B, n): 0 at 0, 1 at the upper bound, 2 free (a warm start for a similar batch)."""
 
     x: np.ndarray
     objective: np.ndarray
@@ -83,6 +94,7 @@ class BatchSolution:
     iterations: np.ndarray
     kkt_residual: np.ndarray
     seconds: float
+    state: np.ndarray | None = None
 
 
 def stack_problems(
@@ -199,11 +211,16 @@ def solve_box_lsq_batch(
     upper: np.ndarray | None = None,
     solver: str = "auto",
     polish: bool = True,
+    state: np.ndarray | None = None,
 ) -> BatchSolution:
     """Solve min ||C a - d||^2, 0 <= a <= upper for every problem of the batch.
 
-    matrix (B, m, n), target (B, m), upper (n,) (default ones). With ``polish`` (default)
-    the backend's active set is refined to QR accuracy and KKT-checked (module docstring).
+    matrix (B, m, n), target (B, m), upper (n,) (default ones). ``native``
+    (``solvers.box_lsq_native``) ends with its own refinement and KKT check; ``daqp``
+    and ``bvls`` are refined to the same accuracy and KKT-checked when ``polish``
+    (module docstring). ``state`` (B, n) warm-starts ``native`` (e.g. from the previous
+    stiffness level of the same posture). Problems failing the KKT check are re-solved by
+    BVLS + polish (status "optimal_fallback") or reported "failed".
     """
     solver = check_batch_solver(solver)
     matrix = np.asarray(matrix, dtype=float)
@@ -217,21 +234,40 @@ def solve_box_lsq_batch(
     n = matrix.shape[2]
     upper = np.ones(n) if upper is None else np.asarray(upper, dtype=float)
     t0 = time.perf_counter()
-    x, iters, ok, hess = (_daqp if solver == "daqp" else _bvls)(matrix, target, upper)
-    status = np.where(ok, "optimal", "failed").astype(object)
-    kkt = np.zeros(len(x))
-    if polish:
-        x, kkt = _polish(matrix, target, upper, x, hess=hess)
-        bad = np.nonzero(~ok | (kkt > 1.0))[0]
-        if bad.size:
-            xb, _, okb, _ = _bvls(matrix[bad], target[bad], upper)
-            xb, kb = _polish(matrix[bad], target[bad], upper, xb, steps=4)
-            good = okb & (kb <= 1.0)
-            x[bad], kkt[bad] = xb, kb
-            status[bad] = np.where(good, "optimal_fallback", "failed")
+    out_state = None
+    if solver == "native":
+        from solvers.box_lsq_native import solve_native
+
+        c_t = matrix.transpose(0, 2, 1)
+        hess = 2.0 * np.matmul(c_t, matrix)
+        x, iters, kkt, out_state = solve_native(matrix, target, upper, hess, state)
+        ok = (iters > 0) & (kkt <= 1.0)
+        status = np.where(ok, "optimal", "failed").astype(object)
+        bad = np.nonzero(~ok)[0]
+    else:
+        x, iters, ok, hess = (_daqp if solver == "daqp" else _bvls)(matrix, target, upper)
+        status = np.where(ok, "optimal", "failed").astype(object)
+        kkt = np.zeros(len(x))
+        bad = np.zeros(0, dtype=int)
+        if polish:
+            x, kkt = _polish(matrix, target, upper, x, hess=hess)
+            bad = np.nonzero(~ok | (kkt > 1.0))[0]
+    if bad.size:
+        xb, _, okb, _ = _bvls(matrix[bad], target[bad], upper)
+        xb, kb = _polish(matrix[bad], target[bad], upper, xb, steps=4)
+        good = okb & (kb <= 1.0)
+        x[bad], kkt[bad] = xb, kb
+        status[bad] = np.where(good, "optimal_fallback", "failed")
     residual = np.matmul(matrix, x[..., None])[..., 0] - target
     objective = np.einsum("bm,bm->b", residual, residual)
     success = status != "failed"
     return BatchSolution(
-        x, objective, status.astype(str), success, iters, kkt, time.perf_counter() - t0
+        x,
+        objective,
+        status.astype(str),
+        success,
+        iters,
+        kkt,
+        time.perf_counter() - t0,
+        out_state,
     )

@@ -63,8 +63,9 @@ def test_stacked_rows_equal_the_cvxpy_parameters(batch, params):
     )
 
 
+@pytest.mark.parametrize("solver", ["native", "daqp"])
 @pytest.mark.parametrize("stiffness", [False, True])
-def test_fast_path_equals_reference(batch, params, stiffness):
+def test_fast_path_equals_reference(batch, params, stiffness, solver):
     """Same objective (1e-6 rel), active set and activations (1e-5) as CVXPY + Clarabel.
 
     The reference scales every weight by alpha (the minimizer is unchanged) and runs at
@@ -73,7 +74,9 @@ def test_fast_path_equals_reference(batch, params, stiffness):
     """
     rows, scale, ks = batch
     matrix, target = _stack(rows, scale, ks, params, stiffness)
-    fast = solve_box_lsq_batch(matrix, target, solver="auto")
+    if solver == "daqp":
+        pytest.importorskip("daqp")
+    fast = solve_box_lsq_batch(matrix, target, solver=solver)
     assert fast.success.all()
     alpha, options = reference_settings(stiffness)
     w = CMEWeights()
@@ -101,14 +104,26 @@ def test_fast_path_equals_reference(batch, params, stiffness):
     assert 4 * compared >= 3 * len(rows)
 
 
-def test_backends_agree_after_polish(batch, params):
+def test_backends_agree(batch, params):
     rows, scale, ks = batch
     matrix, target = _stack(rows, scale, ks, params, True)
     a = solve_box_lsq_batch(matrix, target, solver="bvls")
-    b = solve_box_lsq_batch(matrix, target, solver="auto")
+    b = solve_box_lsq_batch(matrix, target, solver="native")
     np.testing.assert_allclose(a.objective, b.objective, rtol=1e-9)
+    np.testing.assert_allclose(a.x, b.x, atol=1e-6)
     assert np.all(a.x >= 0) and np.all(a.x <= 1)
     assert np.all(a.kkt_residual <= 1.0) and np.all(b.kkt_residual <= 1.0)
+
+
+def test_native_warm_start_reaches_the_same_optimum(batch, params):
+    rows, scale, ks = batch
+    any_m, any_t = _stack(rows, scale, ks, params, False)
+    k_m, k_t = _stack(rows, scale, ks, params, True)
+    first = solve_box_lsq_batch(any_m, any_t, solver="native")
+    cold = solve_box_lsq_batch(k_m, k_t, solver="native")
+    warm = solve_box_lsq_batch(k_m, k_t, solver="native", state=first.state)
+    np.testing.assert_allclose(warm.x, cold.x, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(warm.state, cold.state)
 
 
 def test_result_does_not_depend_on_the_batch(batch, params):
