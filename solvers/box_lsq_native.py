@@ -14,9 +14,10 @@ the solve, and the KKT residual is computed in C with the same scaling as
 ``solvers.batch_qp`` (accepted when <= 1).
 
 The whole batch is one ctypes call, so there is no per-problem Python overhead. The C
-source is compiled once with the compiler ``ocp.polynomial_codegen`` uses and cached
-under the user cache (``box_lsq/``), keyed by a hash of source and flags; a corrupt file
-is rebuilt. ``load_native`` returns None when no compiler is available, and callers fall
+source is compiled once (``-O3 -march=native`` with reassociation) with the compiler
+``ocp.polynomial_codegen`` uses and cached under the user cache (``box_lsq/``), keyed by
+a hash of source, flags, compiler and CPU; a corrupt file is rebuilt.
+``load_native`` returns None when no compiler is available, and callers fall
 back to DAQP or BVLS.
 """
 
@@ -32,7 +33,31 @@ from pathlib import Path
 
 import numpy as np
 
-from ocp.polynomial_codegen import CFLAGS, cache_dir, find_compiler
+from ocp.polynomial_codegen import CFLAGS as _BASE_CFLAGS
+from ocp.polynomial_codegen import cache_dir, find_compiler
+
+# Reassociation and -march=native let gcc vectorise the dot products (2x measured); no
+# -ffinite-math-only, so the NaN tests stay. The cache key includes the CPU (below).
+CFLAGS = (
+    *_BASE_CFLAGS,
+    "-march=native",
+    "-fassociative-math",
+    "-fno-signed-zeros",
+    "-fno-trapping-math",
+)
+
+
+def _cpu_signature() -> str:
+    """Model name and flags of this CPU, so a -march=native library never moves machines."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        import platform
+
+        return platform.machine() + platform.processor()
+    keep = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags"))][:2]
+    return "\n".join(keep)
+
 
 NMAX = 64
 MMAX = 512
@@ -244,7 +269,8 @@ def load_native(directory: str | None = None) -> ctypes.CDLL | None:
     cc = find_compiler()
     if cc is None:
         return None
-    key = hashlib.sha256((C_SOURCE + " ".join(CFLAGS) + cc).encode()).hexdigest()[:20]
+    spec = C_SOURCE + " ".join(CFLAGS) + cc + _cpu_signature()
+    key = hashlib.sha256(spec.encode()).hexdigest()[:20]
     out_dir = Path(directory) if directory else cache_dir() / "box_lsq"
     out_dir.mkdir(parents=True, exist_ok=True)
     lib_path = out_dir / f"imc_box_lsq_{key}.so"
