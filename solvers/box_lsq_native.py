@@ -3,15 +3,19 @@
     minimize ||C a - d||^2   subject to 0 <= a <= upper          (SPEC section 2)
 
 Why: on the static CME problems (39 activations, 16 data rows plus 39 tiny metabolic
-rows) most muscles sit at a = 0, so a primal active-set method started at a = 0 works on
-free sets of ~5-15 variables. Each iteration factors H_FF from scratch (Cholesky, a few
-hundred flops) and takes the Newton step z_F = -H_FF^-1 g_F with the gradient
-g = 2 C^T (C a - d) computed from C, not from H, so every step is also a step of
-iterative refinement (cond(H) ~ 1e11 here, cond(C) ~ 4e5). A blocked step fixes the
+rows) many muscles sit at a = 0, so a primal active-set method started at a = 0 (or
+warm-started from the previous stiffness level of the same posture) needs one iteration
+per free variable or blocking bound, ~25-40 from cold and ~5 warm at 2 x K*. Each
+iteration takes the Newton step z_F = -H_FF^-1 g_F with g = H a + f. The Cholesky
+factor of H_FF grows by one row when a variable is freed and is rebuilt when one is
+fixed. cond(H) ~ 1e11 here (cond(C) ~ 4e5), so the accuracy comes from refinement with
+residuals computed from C (below). A blocked step fixes the
 blocking variable at its bound; at a stationary point the most violated bound multiplier
-(beyond 1e-11 of the scale used by the KKT check) is freed. Two refinement rounds end
-the solve, and the KKT residual is computed in C with the same scaling as
-``solvers.batch_qp`` (accepted when <= 1).
+is freed when it exceeds 1e-16 (1 + max|2 C^T d|). Two refinement rounds with the
+gradient from C end the solve, and the multipliers are tested again. The KKT residual is
+the largest multiplier violation over 1e-14 (1 + max|2 C^T d|), or bound violation over
+1e-12, and is accepted when <= 1. This is stricter than the 1e-9 of the DAQP/BVLS polish
+in ``solvers.batch_qp``, because the optimal multipliers here are ~1e-11.
 
 The whole batch is one ctypes call, so there is no per-problem Python overhead. The C
 source is compiled once (``-O3 -march=native`` with reassociation) with the compiler
