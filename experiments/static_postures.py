@@ -57,6 +57,7 @@ SOURCES = (  # code whose change invalidates finished chunks (part of the finger
     "problems/static_stiffness.py",
     "problems/static_cme.py",
     "solvers/batch_qp.py",
+    "solvers/box_lsq_native.py",
     "ocp/muscle.py",
 )
 SUPINATION_DOF = "pro_sup_r"
