@@ -5,7 +5,8 @@ it, is solved at every stiffness level ("any", 0, 0.5, 1, 1.5, 2 x K*). Inverse 
 (``mj_inverse``, gravity on, forearm fixed as MyoHand is compiled) run once per posture
 for all levels. The rows come from the polynomial kinematics with the exact stiffness
 derivative (``problems.static_stiffness``), or from MuJoCo with the seed's central
-differences. The QPs go through the fast path (``solvers.batch_qp``). Chunks run on a
+differences. The QPs go through the fast path (``solvers.batch_qp``, native C active set
+warm-started along the levels of each posture). Chunks run on a
 process pool (``experiments.executor``), are written atomically and resumed.
 
 Stages: setup, sweep (chunks), reference (fast path vs the CVXPY reference, solver

@@ -4,9 +4,9 @@ description: |
   Seed chapter 3, static part, on MyoHand: static CMEs over the 5^8 posture dataset
   (levels evenly over 90% of each cDOF's ROM, other DOFs at neutral, gravity on, forearm
   fixed as MyoHand is compiled) at the stiffness levels any, 0, 0.5, 1, 1.5, 2 x K*.
-  Exact stiffness rows from the polynomial kinematics, the DAQP + polish fast path checked
-  against the CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves a seeded
-  random subset of 20,000 postures; set `full: true` for all 390,625.
+  Exact stiffness rows from the polynomial kinematics, the native (C active-set) fast path
+  checked against the CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves
+  a seeded random subset of 20,000 postures (~40 s); set `full: true` for all 390,625.
 seed: 0
 model: myohand_r
 kinematics: polynomial        # or mujoco (then stiffness_derivative: central_difference)
@@ -22,7 +22,7 @@ chunk_size: 2500
 executor:
   kind: local
   workers: 2
-solver: auto                  # daqp (+ polish) when installed, else bvls
+solver: auto                  # native (needs gcc), else daqp + polish, else bvls + polish
 resume: true
 reference_postures: 60
 derivative_postures: 2000
