@@ -13,7 +13,10 @@ from solvers.batch_qp import (
     solve_box_lsq_batch,
     stack_problems,
 )
+from solvers.box_lsq_native import load_native
 from solvers.qp import solve_qp
+
+needs_compiler = pytest.mark.skipif(load_native() is None, reason="no C compiler")
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +79,8 @@ def test_fast_path_equals_reference(batch, params, stiffness, solver):
     matrix, target = _stack(rows, scale, ks, params, stiffness)
     if solver == "daqp":
         pytest.importorskip("daqp")
+    if solver == "native" and load_native() is None:
+        pytest.skip("no C compiler")
     fast = solve_box_lsq_batch(matrix, target, solver=solver)
     assert fast.success.all()
     alpha, options = reference_settings(stiffness)
@@ -104,6 +109,7 @@ def test_fast_path_equals_reference(batch, params, stiffness, solver):
     assert 4 * compared >= 3 * len(rows)
 
 
+@needs_compiler
 def test_backends_agree(batch, params):
     rows, scale, ks = batch
     matrix, target = _stack(rows, scale, ks, params, True)
@@ -115,6 +121,7 @@ def test_backends_agree(batch, params):
     assert np.all(a.kkt_residual <= 1.0) and np.all(b.kkt_residual <= 1.0)
 
 
+@needs_compiler
 def test_native_warm_start_reaches_the_same_optimum(batch, params):
     rows, scale, ks = batch
     any_m, any_t = _stack(rows, scale, ks, params, False)
