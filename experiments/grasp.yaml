@@ -6,8 +6,8 @@ description: |
   with FV, finite-difference adot, analytic inverse ECC) and forward-simulated in MuJoCo.
 seed: 0
 model: myohand_r
-movement: grasp
-variant: neutral
+movements: [grasp/neutral]
+methods: [sequential]        # add ocp for the trajectory optimisation (movements.yaml)
 stiffness: [any, 0, 1]        # multiples of K* (Table 3-2); "any" = no stiffness rows
 uncontrolled_dofs: prescribed # non-controlled DOFs follow the desired trajectory
 solver: clarabel

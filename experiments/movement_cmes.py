@@ -1,8 +1,11 @@
-"""Experiment kind ``movement_cmes``: the seed's sequential CMEs for one movement, forward
-simulated in MuJoCo and compared with the desired trajectory (``grasp.yaml``).
+"""Experiment kind ``movement_cmes``: CMEs for library movements by the seed's sequential
+method and/or the trajectory optimisation, forward simulated in MuJoCo and compared with
+the desired trajectory (``grasp.yaml``, ``movements.yaml``).
 
-Stages: declare (inverse dynamics), solve (per-frame QP, inverse ECC), simulate (forward
-check), diagnose (re-runs with one source of deviation removed at a time), report.
+Stages: declare (inverse dynamics), sequential (per-frame QP, inverse ECC), ocp (CasADi
+trajectory optimisation warm-started from the sequential solution), simulate (forward
+check), diagnose (sequential re-runs with one source of deviation removed at a time),
+report.
 """
 
 from __future__ import annotations
@@ -19,13 +22,15 @@ from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import load_model
-from ocp.movements import build_movement
+from ocp.movements import build_movement, library_movements
 from ocp.parameters import load_muscle_parameters
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
+from solvers.dynamic import solve_dynamic
 from solvers.movement_solution import MovementSolution
 from solvers.result import SolveError
 from solvers.sequential import solve_sequential
+from solvers.transcription import Transcription
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
 
@@ -37,6 +42,19 @@ class Weights(BaseModel):
     torque: PositiveFloat = 1.0
     metabolic: NonNegativeFloat = 1e-4
     stiffness: NonNegativeFloat = 1e-3
+
+
+class OCPOptions(BaseModel):
+    """The trajectory optimisation of dynamic CMEs (solvers/dynamic.py)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    solver: Literal["ipopt", "fatrop"] = "ipopt"
+    method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
+    integrator: Literal["model", "rk4"] = "model"
+    substeps: int = Field(5, ge=1)
+    smoothing: PositiveFloat = 100.0
+    excitation_weight: NonNegativeFloat = 0.0
+    max_iter: int = Field(1000, ge=1)
 
 
 def _stiffness_level(value: object) -> str | float:
@@ -57,8 +75,18 @@ class Config(ExperimentConfig):
     joint_damping_scale: NonNegativeFloat = Field(1.0, description="scales the model's dof_damping")
     controlled_dofs: list[str] | None = Field(None, min_length=1)
     exclude_muscles: list[str] = Field(default_factory=list)
-    movement: str = "grasp"
-    variant: str = "neutral"
+    movements: list[str] = Field(
+        default_factory=lambda: ["grasp/neutral"],
+        min_length=1,
+        description="'name' or 'name/variant' from the movement library, or 'all' (17)",
+    )
+    methods: list[Literal["sequential", "ocp"]] = Field(
+        default_factory=lambda: ["sequential"], min_length=1
+    )
+    ocp: OCPOptions = OCPOptions()
+    detail_movements: list[str] | None = Field(
+        None, description="movements whose per-frame tables are written (default: the first)"
+    )
     stiffness: list[StiffnessLevel] = Field(
         default_factory=lambda: ["any", 0.0, 1.0],
         min_length=1,
@@ -105,101 +133,124 @@ def _run_one(config, model, params, trajectory, level, **overrides):
     return problem, solution, sim
 
 
+def _movement_keys(config: Config) -> list[str]:
+    keys = library_movements() if config.movements == ["all"] else list(config.movements)
+    return [k if "/" in k else f"{k}/neutral" for k in keys]
+
+
+def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSolution):
+    """Solve the OCP and simulate it; a failed solve comes back with ``sim = None``."""
+    o = config.ocp
+    solution = solve_dynamic(
+        problem,
+        o.solver,
+        Transcription(o.method, o.integrator, o.substeps),
+        o.smoothing,
+        o.excitation_weight,
+        warm_start=warm_start,
+        options={o.solver: {"max_iter": o.max_iter}},
+    )
+    if solution.failed_solves:
+        return solution, None
+    simulator = MuscleDrivenSimulator(problem.model, problem.params, problem.uncontrolled)
+    return solution, simulator.simulate(
+        solution.excitation, problem.desired, solution.activation[0]
+    )
+
+
+def _check(config: Config, solution: MovementSolution, context: str) -> None:
+    failed = solution.failed_solves
+    if failed and config.on_failed_solve == "error":
+        bad = next(r for r in solution.solves if not r.success)
+        unit = "frames" if solution.method == "sequential" else "solves"
+        raise SolveError(bad, f"{context}: {failed} of {len(solution.solves)} {unit} failed")
+
+
 def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("load"):
         model = load_model(config.model, config.controlled_dofs)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
         params = load_muscle_parameters(model, config.muscle_table)
-        trajectory = build_movement(model, config.movement, config.variant)
-    c = model.controlled_index
-    cdofs = [model.dof_names[i] for i in c]
+        keys = _movement_keys(config)
+        trajectories = {k: build_movement(model, *k.split("/", 1)) for k in keys}
+    detail = set(
+        _movement_keys(config.model_copy(update={"movements": config.detail_movements}))
+        if config.detail_movements
+        else keys[:1]
+    )
     tables: dict[str, list[pd.DataFrame]] = {
         k: [] for k in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
     }
-    runs = {}
-    for level in _levels(config):
-        label = stiffness_label(level)
-        with ctx.stage("solve and simulate"):
-            problem, solution, sim = _run_one(config, model, params, trajectory, level)
-        runs[label] = (problem, solution, sim)
-        failed = solution.failed_solves
-        if failed and config.on_failed_solve == "error":
-            bad = next(r for r in solution.solves if not r.success)
-            raise SolveError(
-                bad, f"stiffness {label}: {failed} of {len(solution.solves)} frames failed"
-            )
-        _collect(tables, model, config, problem, solution, sim, label)
+    cases = []  # (problem, solution, sim) per movement, level and method
+    for key, trajectory in trajectories.items():
+        for level in _levels(config):
+            context = f"{key} stiffness {stiffness_label(level)}"
+            with ctx.stage("sequential"):
+                problem, sequential, sim = _run_one(config, model, params, trajectory, level)
+            _check(config, sequential, f"{context} sequential")
+            if "sequential" in config.methods:
+                cases.append((problem, sequential, sim))
+            if "ocp" in config.methods:
+                with ctx.stage("ocp"):
+                    dynamic, sim = _run_ocp(config, problem, sequential)
+                _check(config, dynamic, f"{context} ocp")
+                cases.append((problem, dynamic, sim))
+            ctx.log(f"[{config.name}] {context} done")
+    for problem, solution, sim in cases:
+        if sim is not None:
+            _collect(tables, model, problem, solution, sim, problem.desired.name in detail)
+    stats = pd.DataFrame([_stats_row(*case) for case in cases])
     with ctx.stage("write tables"):
         for name, parts in tables.items():
             ctx.write_table(name, pd.concat(parts, ignore_index=True))
+        ctx.write_table("ocp_stats", stats)
     tracking = pd.concat(tables["tracking"], ignore_index=True)
+    first = [c for c in cases if c[0].desired.name == keys[0]]
+    runs = {(c[1].method, c[0].label): c for c in first if c[2] is not None}
     diagnostics = None
-    if config.diagnostics:
+    if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):
-            diagnostics = _diagnose(config, model, params, trajectory, runs)
+            sequential_runs = {k: v for k, v in runs.items() if k[0] == "sequential"}
+            diagnostics = _diagnose(config, model, params, trajectories[keys[0]], sequential_runs)
         ctx.write_table("diagnostics", diagnostics)
     with ctx.stage("report"):
-        _figures(ctx, model, runs, cdofs)
-        ctx.summary(_summary(tracking, runs))
-        ctx.report(_findings(config, model, tracking, runs, diagnostics))
+        _figures(ctx, model, runs, tracking)
+        ctx.summary(_summary(tracking, stats))
+        ctx.report(_findings(model, tracking, stats, runs, diagnostics))
 
 
-def _collect(tables, model, config, problem, solution: MovementSolution, sim, label) -> None:
-    desired = problem.desired
-    c = model.controlled_index
-    time = desired.time
-    names = model.muscle_names
-    n_t, n_m = solution.activation.shape
-    tables["cmes"].append(
-        pd.DataFrame(
-            {
-                "time": np.repeat(time, n_m),
-                "stiffness": label,
-                "muscle": np.tile(names, n_t),
-                "excitation": solution.excitation.ravel(),
-                "activation": solution.activation.ravel(),
-                "simulated_activation": sim.activation.ravel(),
-                "clipped": solution.clipped.ravel(),
-            }
-        )
-    )
+def _stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> dict:
+    solves = solution.solves
+    ocp = solution.method == "ocp"
+    return {
+        "movement": problem.desired.name,
+        "stiffness": problem.label,
+        "method": solution.method,
+        "status": solves[0].status if ocp else f"{len(solves) - solution.failed_solves} optimal",
+        "success": solution.failed_solves == 0,
+        "iterations": int(sum(r.iterations for r in solves)),
+        "wall_seconds": solution.wall_seconds,
+        "build_seconds": float(sum(r.setup_seconds for r in solves)),
+        "solve_seconds": float(sum(r.solve_seconds for r in solves)),
+        "primal_residual": float(max(r.primal_residual for r in solves)),
+        "objective": float(sum(r.objective for r in solves)),
+        "clipped_fraction": solution.clipping_fraction,
+        "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
+        "simulated": sim is not None and not sim.unstable,
+    }
+
+
+def _collect(tables, model, problem, solution: MovementSolution, sim, detail: bool) -> None:
+    """Append one case's rows; per-frame tables only for the detail movements."""
+    desired, c = problem.desired, model.controlled_index
     cdofs = [model.dof_names[i] for i in c]
-    tables["torque_error"].append(
-        pd.DataFrame(
-            {
-                "time": np.repeat(time, len(c)),
-                "stiffness": label,
-                "dof": np.tile(cdofs, n_t),
-                "error_pct_max_static_torque": solution.torque_error_pct.ravel(),
-            }
-        )
-    )
-    _, moment_arms = problem.kinematics.evaluate(desired.q)
-    omega = coactivation(solution.excitation, moment_arms, c)
-    tables["stiffness"].append(
-        pd.DataFrame(
-            {
-                "time": np.repeat(time, len(c)),
-                "stiffness": label,
-                "dof": np.tile(cdofs, n_t),
-                "k_desired": np.tile(
-                    problem.k_star_target
-                    if problem.stiffness is not None
-                    else np.full(len(c), np.nan),
-                    n_t,
-                ),
-                "k_measured": solution.stiffness_measured.ravel(),
-                "coactivation": omega.ravel(),
-            }
-        )
-    )
+    key = {"movement": desired.name, "stiffness": problem.label, "method": solution.method}
     deviation = deviation_pct_rom(sim.q, desired.q, model.range_of_motion)
     tracked = np.arange(model.n_dofs) if problem.uncontrolled == "free" else c
     tables["tracking"].append(
         pd.DataFrame(
             {
-                "movement": desired.name,
-                "stiffness": label,
+                **key,
                 "dof": [model.dof_names[i] for i in tracked],
                 "controlled": [i in set(c) for i in tracked],
                 "mean_abs_dev_pct_rom": np.nanmean(deviation[:, tracked], axis=0),
@@ -207,23 +258,54 @@ def _collect(tables, model, config, problem, solution: MovementSolution, sim, la
             }
         )
     )
+    _, moment_arms = problem.kinematics.evaluate(desired.q)
+    omega = coactivation(solution.excitation, moment_arms, c)
+    k_desired = problem.k_star_target if problem.stiffness is not None else np.full(len(c), np.nan)
+    n_t, n_m = solution.activation.shape
+    per_dof = {"time": np.repeat(desired.time, len(c)), **key, "dof": np.tile(cdofs, n_t)}
+    tables["stiffness"].append(
+        pd.DataFrame(
+            {
+                **per_dof,
+                "k_desired": np.tile(k_desired, n_t),
+                "k_measured": solution.stiffness_measured.ravel(),
+                "coactivation": omega.ravel(),
+            }
+        )
+    )
+    if not detail:
+        return
+    tables["cmes"].append(
+        pd.DataFrame(
+            {
+                "time": np.repeat(desired.time, n_m),
+                **key,
+                "muscle": np.tile(model.muscle_names, n_t),
+                "excitation": solution.excitation.ravel(),
+                "activation": solution.activation.ravel(),
+                "simulated_activation": sim.activation.ravel(),
+                "clipped": solution.clipped.ravel(),
+            }
+        )
+    )
+    tables["torque_error"].append(
+        pd.DataFrame({**per_dof, "error_pct_max_static_torque": solution.torque_error_pct.ravel()})
+    )
     tables["trajectories"].append(
         pd.DataFrame(
             {
-                "time": np.repeat(time, model.n_dofs),
-                "stiffness": label,
+                "time": np.repeat(desired.time, model.n_dofs),
+                **key,
                 "dof": np.tile(model.dof_names, n_t),
                 "q_desired": desired.q.ravel(),
                 "q_simulated": sim.q.ravel(),
             }
         )
     )
+    times = desired.time if len(solution.solves) == n_t else [np.nan] * len(solution.solves)
     tables["solves"].append(
         pd.DataFrame(
-            [
-                {"time": t, "stiffness": label, **r.summary()}
-                for t, r in zip(time, solution.solves, strict=True)
-            ]
+            [{"time": t, **key, **r.summary()} for t, r in zip(times, solution.solves, strict=True)]
         )
     )
 
@@ -271,54 +353,78 @@ def _diagnostic_row(variant: str, model, problem, solution, sim) -> dict:
     }
 
 
-def _summary(tracking: pd.DataFrame, runs) -> str:
+def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
     controlled = tracking[tracking.controlled]
-    table = controlled.pivot_table(
-        index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
-    )
-    table.loc["MEAN"] = table.mean()
-    lines = [
-        "Tracking: mean |deviation| per controlled DOF, % of ROM (columns: stiffness x K*)",
-        table.to_string(float_format=lambda v: f"{v:7.2f}"),
+    first = controlled[controlled.movement == controlled.movement.iloc[0]]
+    lines = []
+    for method, part in first.groupby("method", sort=False):
+        table = part.pivot_table(
+            index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
+        )
+        table.loc["MEAN"] = table.mean()
+        lines += [
+            f"Tracking of {part.movement.iloc[0]} by the {method} method: mean |deviation| per "
+            "controlled DOF, % of ROM (columns: stiffness x K*)",
+            table.to_string(float_format=lambda v: f"{v:7.2f}"),
+            "",
+        ]
+    if controlled.movement.nunique() > 1:
+        means = controlled.pivot_table(
+            index="movement",
+            columns=["method", "stiffness"],
+            values="mean_abs_dev_pct_rom",
+            sort=False,
+        )
+        lines += [
+            "Mean over the cDOFs per movement, % of ROM",
+            means.to_string(float_format=lambda v: f"{v:6.2f}"),
+            "",
+        ]
+    columns = [
+        "movement",
+        "stiffness",
+        "method",
+        "status",
+        "iterations",
+        "wall_seconds",
+        "clipped_fraction",
+        "torque_error_p99_pct",
     ]
-    stats = ["", "stiffness  clipped%  torque-err p99%  failed-solves"]
-    for label, (_, sol, _) in runs.items():
-        stats.append(
-            f"{label:>9}  {100 * sol.clipping_fraction:8.1f}  "
-            f"{np.percentile(sol.torque_error_pct, 99):15.3f}  {sol.failed_solves:13d}"
-        )
-    return "\n".join(lines + stats)
+    lines.append(stats[columns].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    return "\n".join(lines)
 
 
-def _findings(config, model, tracking, runs, diagnostics) -> str:
+def _findings(model, tracking, stats, runs, diagnostics) -> str:
     c = [model.dof_names[i] for i in model.controlled_index]
-    lines = ["## Findings", ""]
-    means = (
-        tracking[tracking.controlled].groupby("stiffness", sort=False).mean_abs_dev_pct_rom.mean()
-    )
-    lines.append("Mean deviation over the controlled DOFs (% of ROM; seed: < 5% on most DOFs):")
-    lines += [f"- stiffness {k}: {v:.2f}%" for k, v in means.items()]
-    lines.append("")
     non_thumb = [i for i, d in enumerate(c) if d not in THUMB]
-    lines.append(
-        "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
-        "torque; seed: < 0.15%):"
-    )
-    for label, (_, sol, _) in runs.items():
-        err = sol.torque_error_pct
-        lines.append(
-            f"- stiffness {label}: all cDOFs {np.percentile(err, 99):.3f}%, without the "
-            f"thumb CMC {np.percentile(err[:, non_thumb], 99):.4f}%"
-        )
+    controlled = tracking[tracking.controlled]
+    means = controlled.groupby(["method", "stiffness"], sort=False).mean_abs_dev_pct_rom.mean()
+    lines = [
+        "## Findings",
+        "",
+        "Mean deviation over the controlled DOFs and movements (% of ROM; seed: < 5% on "
+        "most DOFs):",
+    ]
+    lines += [f"- {m}, stiffness {k}: {v:.2f}%" for (m, k), v in means.items()]
+    failed = stats[~stats.success]
+    lines += ["", f"Failed solves: {len(failed)} of {len(stats)} cases."]
+    lines += [f"- {r.movement} {r.stiffness} {r.method}: {r.status}" for r in failed.itertuples()]
     lines += [
         "",
-        "Clipping of the analytic inverse ECC (fraction of muscle-frames outside [0, 1]):",
+        "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
+        "torque; seed: < 0.15%), first movement:",
     ]
-    lines += [f"- stiffness {k}: {100 * s.clipping_fraction:.1f}%" for k, (_, s, _) in runs.items()]
+    for (method, label), (_, sol, _) in runs.items():
+        err = sol.torque_error_pct
+        lines.append(
+            f"- {method}, stiffness {label}: all cDOFs {np.percentile(err, 99):.3f}%, without "
+            f"the thumb CMC {np.percentile(err[:, non_thumb], 99):.4f}%; clipped excitations "
+            f"{100 * sol.clipping_fraction:.1f}%"
+        )
     if diagnostics is not None:
         lines += [
             "",
-            "### Where the deviation comes from",
+            "### Where the deviation of the sequential method comes from",
             "",
             "Each row re-runs the method with one suspected source removed or changed.",
             "",
@@ -327,41 +433,52 @@ def _findings(config, model, tracking, runs, diagnostics) -> str:
     return "\n".join(lines)
 
 
-def _figures(ctx: RunContext, model, runs, cdofs) -> None:
+def _figures(ctx: RunContext, model, runs, tracking: pd.DataFrame) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     c = model.controlled_index
-    rows = -(-len(c) // 4)
-    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
-    desired = next(iter(runs.values()))[0].desired
-    for ax in axes.ravel()[len(c) :]:
-        ax.set_visible(False)
-    for ax, i, name in zip(axes.ravel(), c, cdofs, strict=False):
-        ax.plot(desired.time, desired.q[:, i], "k--", lw=2, label="desired")
-        for label, (_, _, sim) in runs.items():
-            ax.plot(desired.time, sim.q[:, i], lw=1.2, label=f"K = {label}")
-        ax.set_title(name, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
-    fig.supxlabel("time (s)")
-    fig.supylabel("angle (rad)")
+    cdofs = [model.dof_names[i] for i in c]
+    for method in dict.fromkeys(m for m, _ in runs):
+        cases = {label: case for (m, label), case in runs.items() if m == method}
+        desired = next(iter(cases.values()))[0].desired
+        rows = -(-len(c) // 4)
+        fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
+        for ax in axes.ravel()[len(c) :]:
+            ax.set_visible(False)
+        for ax, i, name in zip(axes.ravel(), c, cdofs, strict=False):
+            ax.plot(desired.time, desired.q[:, i], "k--", lw=2, label="desired")
+            for label, (_, _, sim) in cases.items():
+                ax.plot(desired.time, sim.q[:, i], lw=1.2, label=f"K = {label}")
+            ax.set_title(name, fontsize=9)
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"{desired.name}, {method}")
+        fig.supxlabel("time (s)")
+        fig.supylabel("angle (rad)")
+        fig.tight_layout()
+        ctx.add_figure(f"kinematic_traces_{method}", fig)
+        label, (problem, sol, _) = list(cases.items())[-1]
+        fig, ax = plt.subplots(figsize=(8, 8))
+        extent = [problem.desired.time[0], problem.desired.time[-1], model.n_muscles, 0]
+        im = ax.imshow(
+            sol.excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1, extent=extent
+        )
+        ax.set_yticks(np.arange(model.n_muscles) + 0.5, model.muscle_names, fontsize=6)
+        ax.set_xlabel("time (s)")
+        ax.set_title(f"CMEs of {problem.desired.name}, {method}, stiffness {label} x K*")
+        fig.colorbar(im, ax=ax, label="excitation")
+        fig.tight_layout()
+        ctx.add_figure(f"cme_heatmap_{method}", fig)
+    controlled = tracking[tracking.controlled]
+    groups = list(controlled.groupby(["stiffness", "method"], sort=False))
+    fig, ax = plt.subplots(figsize=(max(6, len(groups)), 4))
+    ax.boxplot([g.mean_abs_dev_pct_rom.to_numpy() for _, g in groups])
+    ax.set_xticks(range(1, len(groups) + 1), [f"{k}\n{m}" for (k, m), _ in groups], fontsize=8)
+    ax.axhline(5.0, color="grey", ls=":", label="seed: < 5%")
+    ax.set_ylabel("mean |deviation| per cDOF and movement (% ROM)")
+    ax.set_xlabel("stiffness (x K*) and method")
+    ax.legend()
     fig.tight_layout()
-    ctx.add_figure("kinematic_traces", fig)
-    label, (problem, sol, _) = list(runs.items())[-1]
-    fig, ax = plt.subplots(figsize=(8, 8))
-    im = ax.imshow(
-        sol.excitation.T,
-        aspect="auto",
-        cmap="viridis",
-        vmin=0,
-        vmax=1,
-        extent=[problem.desired.time[0], problem.desired.time[-1], model.n_muscles, 0],
-    )
-    ax.set_yticks(np.arange(model.n_muscles) + 0.5, model.muscle_names, fontsize=6)
-    ax.set_xlabel("time (s)")
-    ax.set_title(f"CMEs at stiffness {label} x K*")
-    fig.colorbar(im, ax=ax, label="excitation")
-    fig.tight_layout()
-    ctx.add_figure("cme_heatmap", fig)
+    ctx.add_figure("deviation_boxplots", fig)

@@ -88,6 +88,14 @@ def _segments(pattern: str, duration: float, mid_hold: float, end_hold: float):
     raise ModelError(f"movement pattern: {pattern!r}; allowed: out_and_back, two_sided")
 
 
+def library_movements() -> list[str]:
+    """The 17 movements of seed Table 3-1 as 'name/variant' keys."""
+    import pandas as pd
+
+    table = pd.read_csv(DATA_DIR / "seed_movements_ch3.csv")
+    return [f"{r.movement}/{r.wrist_ps_start}" for r in table.itertuples()]
+
+
 def movement_names(path: Path = MOVEMENTS_FILE) -> list[str]:
     return list(yaml.safe_load(path.read_text())["movements"])
 

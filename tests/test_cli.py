@@ -9,7 +9,7 @@ from experiments.cli import main
 
 BASE = """name: tiny
 kind: movement_cmes
-movement: grasp
+movements: [grasp]
 stiffness: [1]
 diagnostics: false
 """
@@ -26,7 +26,8 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
     code, out = _run(tmp_path, BASE, capsys)
     assert code == 0, out.err
     folder = tmp_path / "out" / "tiny"
-    for name in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves"):
+    for name in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves",
+                 "ocp_stats"):
         assert (folder / f"{name}.parquet").is_file() and (folder / f"{name}.csv").is_file()
     manifest = json.loads((folder / "manifest.json").read_text())
     assert {"git_revision", "versions", "stage_seconds", "started_utc"} <= set(manifest)
@@ -35,6 +36,7 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
     assert list(tracking.columns) == [
         "movement",
         "stiffness",
+        "method",
         "dof",
         "controlled",
         "mean_abs_dev_pct_rom",

@@ -1,0 +1,18 @@
+name: movements
+kind: movement_cmes
+description: |
+  Seed Fig. 3-8/3-9: all 17 movements of Table 3-1 x 6 stiffness levels x both methods
+  (the seed's sequential method and the CasADi trajectory optimisation through the ECC
+  ODE), each forward-simulated in MuJoCo. Long: about 1 min per OCP on this machine.
+seed: 0
+model: myohand_r
+movements: [all]
+methods: [sequential, ocp]
+stiffness: [any, 0, 0.5, 1, 1.5, 2]
+uncontrolled_dofs: prescribed
+solver: clarabel
+weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
+ocp: {solver: ipopt, method: multiple_shooting, integrator: model, substeps: 5, smoothing: 100}
+diagnostics: false
+on_failed_solve: count       # a failed OCP is listed in ocp_stats, never used as a result
+detail_movements: [grasp/neutral]

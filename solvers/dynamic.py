@@ -1,0 +1,51 @@
+"""Solve the dynamic CME problem: declare the OCP, transcribe it, solve it with IPOPT or
+fatrop, warm-started from the seed's sequential solution."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from problems.dynamic_cme import DEFAULT_SMOOTHING, dynamic_cme_ocp
+from problems.movement_cme import MovementCMEProblem
+from solvers.movement_solution import MovementSolution, measure
+from solvers.nlp import solve_nlp
+from solvers.sequential import solve_sequential
+from solvers.transcription import Transcription, split_solution, transcribe
+
+
+def solve_dynamic(
+    problem: MovementCMEProblem,
+    solver: str = "ipopt",
+    transcription: Transcription = Transcription(),
+    smoothing: float = DEFAULT_SMOOTHING,
+    excitation_weight: float = 0.0,
+    warm_start: MovementSolution | None = None,
+    options: dict[str, Any] | None = None,
+) -> MovementSolution:
+    """The CMEs of ``problem`` by trajectory optimisation.
+
+    ``warm_start`` defaults to the seed's sequential solution (computed here if absent).
+    The last frame's excitation repeats the last interval's. A failed solve is returned
+    with its status in ``solves[0]``; callers count it and never treat it as a result.
+    """
+    t0 = time.perf_counter()
+    rows = problem.frame_rows()
+    if warm_start is None:
+        warm_start = solve_sequential(problem)
+    ocp = dynamic_cme_ocp(
+        problem, rows, warm_start.activation, warm_start.excitation, smoothing, excitation_weight
+    )
+    program = transcribe(ocp, transcription)
+    result = solve_nlp(program, solver, options)
+    activation, excitation = split_solution(ocp, result.x)
+    activation = np.clip(activation, 0.0, 1.0)
+    excitation = np.clip(np.vstack([excitation, excitation[-1:]]), 0.0, 1.0)
+    result.extra["build_seconds"] = result.setup_seconds
+    return measure(
+        problem, rows, activation, method="ocp", excitation=excitation,
+        clipped=np.zeros(activation.shape, dtype=bool), solves=[result],
+        wall_seconds=time.perf_counter() - t0,
+    )

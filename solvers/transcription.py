@@ -1,0 +1,110 @@
+"""Transcribe an ``OptimalControlProblem`` into a ``NonlinearProgram``.
+
+Variables are ordered stage-wise, [x_0, u_0, x_1, u_1, ..., x_N], and the constraints are
+the gap-closing conditions x_{k+1} - F(x_k, u_k) = 0 of each interval in order, which is
+the OCP structure fatrop detects. Expressions are SX, built once per interval type with ``Function.map``.
+
+Methods:
+- ``multiple_shooting`` with ``integrator="rk4"`` (on ``dynamics``) or ``"model"`` (the
+  problem's own ``step``), ``substeps`` steps per interval;
+- ``trapezoidal`` collocation: x_{k+1} - x_k = dt/2 (f(x_k, u_k) + f(x_{k+1}, u_k)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from problems.nlp import NonlinearProgram
+from problems.ocp import OptimalControlProblem
+
+Method = Literal["multiple_shooting", "trapezoidal"]
+Integrator = Literal["rk4", "model"]
+METHODS = ("multiple_shooting", "trapezoidal")
+INTEGRATORS = ("rk4", "model")
+
+
+@dataclass(frozen=True)
+class Transcription:
+    method: Method = "multiple_shooting"
+    integrator: Integrator = "model"
+    substeps: int = 5
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method: {self.method!r}; allowed: {', '.join(METHODS)}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator: {self.integrator!r}; allowed: {', '.join(INTEGRATORS)}")
+        if self.substeps < 1:
+            raise ValueError(f"substeps: {self.substeps}; allowed: an integer >= 1")
+
+
+def _interval_map(ocp: OptimalControlProblem, spec: Transcription) -> ca.Function:
+    """(x, u) -> x at the end of one interval."""
+    x = ca.SX.sym("x", ocp.n_states)
+    u = ca.SX.sym("u", ocp.n_controls)
+    h = ocp.dt / spec.substeps
+    xe = x
+    for _ in range(spec.substeps):
+        if spec.integrator == "model":
+            if ocp.step is None:
+                raise ValueError("integrator: 'model' needs the problem's step function")
+            xe = ocp.step(xe, u, h)
+        else:
+            k1 = ocp.dynamics(xe, u)
+            k2 = ocp.dynamics(xe + h / 2 * k1, u)
+            k3 = ocp.dynamics(xe + h / 2 * k2, u)
+            k4 = ocp.dynamics(xe + h * k3, u)
+            xe = xe + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("interval", [x, u], [xe])
+
+
+def transcribe(
+    ocp: OptimalControlProblem, spec: Transcription = Transcription()
+) -> NonlinearProgram:
+    """The NLP of ``ocp``, variables stage-wise; :func:`split_solution` unpacks them.
+
+    The graph is MX over SX building blocks: the interval map and the node cost are SX
+    Functions evaluated with ``map``, and the node data enter as the NLP parameter p, so
+    building is cheap and derivatives are maps of per-node SX derivatives.
+    """
+    n, nx, nu = ocp.n_intervals, ocp.n_states, ocp.n_controls
+    v = ca.SX.sym("v", n * (nx + nu) + nx)
+    stages = ca.reshape(v[: n * (nx + nu)], nx + nu, n)
+    x_mat = ca.horzcat(stages[:nx, :], v[n * (nx + nu) :])
+    u_mat = stages[nx:, :]
+    if spec.method == "multiple_shooting":
+        gaps = x_mat[:, 1:] - _interval_map(ocp, spec).map(n)(x_mat[:, :n], u_mat)
+    else:
+        f = ocp.dynamics.map(n)
+        gaps = x_mat[:, 1:] - x_mat[:, :n]
+        gaps = gaps - ocp.dt / 2 * (f(x_mat[:, :n], u_mat) + f(x_mat[:, 1:], u_mat))
+    n_p = ocp.node_parameters.shape[1]
+    p = ca.SX.sym("p", n_p, n + 1)
+    cost = ca.sum2(ocp.node_cost.map(n + 1)(x_mat, p))
+    if ocp.control_cost is not None:
+        cost = cost + ca.sum2(ocp.control_cost.map(n)(u_mat, x_mat[:, :n]))
+    x_lo, x_hi = (np.asarray(b, dtype=float) for b in ocp.x_bounds)
+    u_lo, u_hi = (np.asarray(b, dtype=float) for b in ocp.u_bounds)
+    lbx = np.concatenate([np.concatenate([x_lo, u_lo])] * n + [x_lo])
+    ubx = np.concatenate([np.concatenate([x_hi, u_hi])] * n + [x_hi])
+    guess = np.concatenate(
+        [np.concatenate([ocp.x_guess[k], ocp.u_guess[k]]) for k in range(n)] + [ocp.x_guess[n]]
+    )
+    g = ca.reshape(gaps, -1, 1)
+    return NonlinearProgram(
+        x=v, f=cost, g=g, lbx=lbx, ubx=ubx,
+        lbg=np.zeros(g.numel()), ubg=np.zeros(g.numel()), x0=np.clip(guess, lbx, ubx),
+        p=ca.reshape(p, -1, 1), p_value=ocp.node_parameters.T.ravel(order="F"),
+    )
+
+
+def split_solution(ocp: OptimalControlProblem, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stage-wise flat vector -> states (N+1, n_x) and controls (N, n_u)."""
+    n, nx, nu = ocp.n_intervals, ocp.n_states, ocp.n_controls
+    stages = np.asarray(v).ravel()[: n * (nx + nu)].reshape(n, nx + nu)
+    x = np.vstack([stages[:, :nx], np.asarray(v).ravel()[n * (nx + nu) :][None]])
+    return x, stages[:, nx:]
