@@ -44,7 +44,9 @@ def dynamic_cme_ocp(
     metabolic = metabolic_row_weights(problem.params, problem.weights)
     parameters = []
     for r in rows:
-        m_mat, b = weighted_rows(r, problem.weights, problem.max_static_torque, problem.stiffness_scale)
+        m_mat, b = weighted_rows(
+            r, problem.weights, problem.max_static_torque, problem.stiffness_scale
+        )
         gram = m_mat.T @ m_mat + np.diag(metabolic**2)
         parameters.append(np.concatenate([gram.ravel(), m_mat.T @ b, [b @ b]]))
     parameters = np.array(parameters)
@@ -55,7 +57,8 @@ def dynamic_cme_ocp(
     node_cost = ca.Function("node_cost", [a, p], [cost])
     control_cost = None
     if excitation_weight > 0:
-        control_cost = ca.Function("control_cost", [u, a], [excitation_weight**2 * ca.sumsqr(u - a)])
+        regulariser = excitation_weight**2 * ca.sumsqr(u - a)
+        control_cost = ca.Function("control_cost", [u, a], [regulariser])
     upper = np.ones(n_m)
     if problem.excluded_muscles:
         upper[problem.model.muscle_index(problem.excluded_muscles)] = 0.0

@@ -29,6 +29,8 @@ class NonlinearProgram:
         x0: initial guess.
         p: optional parameter symbol with its value ``p_value``.
         variable_names: optional block names for unpacking, ``{name: slice}``.
+        ocp_structure: True when variables are stage-wise and every constraint is a
+            gap-closing condition x_{k+1} - F(x_k, u_k) (fatrop then exploits it).
     """
 
     x: ca.SX | ca.MX
@@ -42,6 +44,7 @@ class NonlinearProgram:
     p: ca.SX | ca.MX | None = None
     p_value: np.ndarray | None = None
     variable_names: dict[str, slice] = field(default_factory=dict)
+    ocp_structure: bool = False
 
     def __post_init__(self) -> None:
         n, m = self.x.numel(), self.g.numel()

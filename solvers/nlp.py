@@ -34,7 +34,7 @@ def solve_nlp(
         opts["ipopt"] = {"print_level": 5 if verbose else 0, "sb": "yes"}
         opts["print_time"] = verbose
     else:
-        opts["structure_detection"] = "none"
+        opts["structure_detection"] = "auto" if program.ocp_structure else "none"
         opts["equality"] = [bool(v) for v in (program.lbg == program.ubg)]
         opts["fatrop"] = {"print_level": 5 if verbose else 0}
         opts["print_time"] = verbose

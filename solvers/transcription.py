@@ -2,7 +2,8 @@
 
 Variables are ordered stage-wise, [x_0, u_0, x_1, u_1, ..., x_N], and the constraints are
 the gap-closing conditions x_{k+1} - F(x_k, u_k) = 0 of each interval in order, which is
-the OCP structure fatrop detects. Expressions are SX, built once per interval type with ``Function.map``.
+the OCP structure fatrop detects. Expressions are SX, built once per interval type with
+``Function.map``.
 
 Methods:
 - ``multiple_shooting`` with ``integrator="rk4"`` (on ``dynamics``) or ``"model"`` (the
@@ -67,9 +68,10 @@ def transcribe(
 ) -> NonlinearProgram:
     """The NLP of ``ocp``, variables stage-wise; :func:`split_solution` unpacks them.
 
-    The graph is MX over SX building blocks: the interval map and the node cost are SX
-    Functions evaluated with ``map``, and the node data enter as the NLP parameter p, so
-    building is cheap and derivatives are maps of per-node SX derivatives.
+    The interval map and the node cost are SX Functions evaluated with ``map``; the node
+    data enter as the NLP parameter p. Measured on grasp (151 nodes, 39 muscles): building
+    the solver (its SX Hessian) takes 25-35 s, which the same graph in MX with
+    ``expand`` did not improve, and MX without ``expand`` made each Hessian call 0.5-0.9 s.
     """
     n, nx, nu = ocp.n_intervals, ocp.n_states, ocp.n_controls
     v = ca.SX.sym("v", n * (nx + nu) + nx)
@@ -99,6 +101,7 @@ def transcribe(
         x=v, f=cost, g=g, lbx=lbx, ubx=ubx,
         lbg=np.zeros(g.numel()), ubg=np.zeros(g.numel()), x0=np.clip(guess, lbx, ubx),
         p=ca.reshape(p, -1, 1), p_value=ocp.node_parameters.T.ravel(order="F"),
+        ocp_structure=True,
     )
 
 
