@@ -103,3 +103,14 @@ def test_shipped_muscle_table_follows_the_documented_rule(model, params):
     assert np.all(derived.l_max_m <= shipped.l_max_m + 1e-6)
     assert np.all((params.l_pass >= params.l_min) & (params.l_pass <= params.l_max))
     assert np.all(params.f_pass < params.f_max)
+
+
+def test_pronated_variant_starts_where_the_pronators_pull(model, kinematics):
+    from ocp.movements import build_movement
+
+    _, moment_arms = kinematics.at(model.neutral_posture)
+    rotation = model.dof_index(["pro_sup_r"])[0]
+    pronators = model.muscle_index(["PT_r", "PQ_r"])
+    assert np.all(moment_arms[pronators, rotation] < 0)  # tau = -M F > 0: towards +
+    start = build_movement(model, "grasp", "pronated").q[0, rotation]
+    assert start > 0.8 * model.dof_range[rotation, 1]

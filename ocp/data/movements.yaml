@@ -7,15 +7,15 @@
 #   out_and_back: `from` -> `to` in duration/2, then back in duration/2.
 #   two_sided:    neutral -> `to` -> neutral, hold `mid_hold_s`, -> `from` -> neutral;
 #                 four equal segments over duration - mid_hold_s.
-# Variants set the wrist pronation-supination start: pronated = low, supinated = high end
-# of pro_sup_r (this sign reading of MyoHand's pro_sup_r is an assumption, see docs/model.md).
+# Variants set the wrist pronation-supination start: pronated = high, supinated = low end
+# of pro_sup_r (PT and PQ, the pronators, drive pro_sup_r towards +; docs/model.md).
 defaults:
   end_hold_s: 0.25
   rate_hz: 100
 variants:
   neutral: {pro_sup_r: neutral}
-  pronated: {pro_sup_r: low}
-  supinated: {pro_sup_r: high}
+  pronated: {pro_sup_r: high}
+  supinated: {pro_sup_r: low}
 movements:
   grasp:
     description: All fingers from fully extended to fully flexed and back; the thumb from extended adducted to flexed abducted and back.
@@ -70,7 +70,7 @@ movements:
     mid_hold_s: 0.5
     pattern: two_sided
     moving:
-      pro_sup_r: [high, low]
+      pro_sup_r: [low, high]
   fist_fe:
     description: Same as wrist_fe while holding all fingers and thumb in a fist.
     duration_s: 2.0
