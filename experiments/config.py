@@ -11,7 +11,14 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    ValidationError,
+)
 
 
 class ConfigError(ValueError):
@@ -27,6 +34,16 @@ class ExperimentConfig(BaseModel):
     kind: str = Field(description="experiment kind, see `experiments list`")
     seed: int = Field(0, ge=0, description="random seed for everything stochastic")
     description: str = ""
+
+
+class Weights(BaseModel):
+    """Block weights of the static CME rows after normalization
+    (``problems.static_cme.CMEWeights``), shared by every CME experiment kind."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    torque: PositiveFloat = 1.0
+    metabolic: NonNegativeFloat = 1e-4
+    stiffness: NonNegativeFloat = 1e-3
 
 
 def read_yaml(path: Path) -> dict[str, Any]:

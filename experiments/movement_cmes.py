@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeFloat, PositiveFloat
 
-from experiments.config import ExperimentConfig
+from experiments.config import ExperimentConfig, Weights
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.measures import coactivation, deviation_pct_rom
@@ -33,15 +33,6 @@ from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
-
-
-class Weights(BaseModel):
-    """Block weights of the static CME rows after normalization."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    torque: PositiveFloat = 1.0
-    metabolic: NonNegativeFloat = 1e-4
-    stiffness: NonNegativeFloat = 1e-3
 
 
 class OCPOptions(BaseModel):

@@ -25,16 +25,12 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
-    NonNegativeFloat,
-    PositiveFloat,
     field_validator,
     model_validator,
 )
 
-from experiments.config import ExperimentConfig
+from experiments.config import ExperimentConfig, Weights
 from experiments.executor import ChunkStore, ExecutorConfig, make_executor, read_sweep, run_sweep
 from experiments.runner import RunContext
 from problems.static_dataset import (
@@ -62,15 +58,6 @@ SOURCES = (  # code whose change invalidates finished chunks (part of the finger
     "ocp/muscle.py",
 )
 SUPINATION_DOF = "pro_sup_r"
-
-
-class Weights(BaseModel):
-    """Block weights after normalization (``problems.static_cme.CMEWeights``)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    torque: PositiveFloat = 1.0
-    metabolic: NonNegativeFloat = 1e-4
-    stiffness: NonNegativeFloat = 1e-3
 
 
 class Config(ExperimentConfig):
