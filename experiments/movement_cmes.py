@@ -20,6 +20,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeF
 from experiments.config import ExperimentConfig, Weights
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
+from ocp.kinematics import kinematics_provider
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import load_model
 from ocp.movements import build_movement, library_movements
@@ -63,6 +64,9 @@ class Config(ExperimentConfig):
     kind: Literal["movement_cmes"]
     model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     muscle_table: str | None = Field(None, description="muscle-parameter CSV (default: shipped)")
+    kinematics: Literal["exact", "polynomial"] = Field(
+        "exact", description="MuJoCo geometry, or the cached exact-mode polynomial set"
+    )
     joint_damping_scale: NonNegativeFloat = Field(1.0, description="scales the model's dof_damping")
     controlled_dofs: list[str] | None = Field(None, min_length=1)
     exclude_muscles: list[str] = Field(default_factory=list)
@@ -97,7 +101,7 @@ def _levels(config: Config) -> list[float | None]:
     return [None if s == "any" else float(s) for s in config.stiffness]
 
 
-def _run_one(config, model, params, trajectory, level, **overrides):
+def _run_one(config, model, params, kinematics, trajectory, level, **overrides):
     """Declare, solve and forward-simulate one stiffness level (with optional overrides)."""
     uncontrolled = overrides.get("uncontrolled", config.uncontrolled_dofs)
     problem = MovementCMEProblem.declare(
@@ -107,6 +111,7 @@ def _run_one(config, model, params, trajectory, level, **overrides):
         level,
         CMEWeights(**config.weights.model_dump()),
         uncontrolled=uncontrolled,
+        kinematics=kinematics,
         excluded_muscles=tuple(config.exclude_muscles),
     )
     solution = solve_sequential(
@@ -164,6 +169,8 @@ def run(config: Config, ctx: RunContext) -> None:
         params = load_muscle_parameters(model, config.muscle_table)
         keys = _movement_keys(config)
         trajectories = {k: build_movement(model, *k.split("/", 1)) for k in keys}
+    with ctx.stage("kinematics"):
+        kinematics = kinematics_provider(model, config.kinematics)
     detail = set(
         _movement_keys(config.model_copy(update={"movements": config.detail_movements}))
         if config.detail_movements
@@ -177,7 +184,9 @@ def run(config: Config, ctx: RunContext) -> None:
         for level in _levels(config):
             context = f"{key} stiffness {stiffness_label(level)}"
             with ctx.stage("sequential"):
-                problem, sequential, sim = _run_one(config, model, params, trajectory, level)
+                problem, sequential, sim = _run_one(
+                    config, model, params, kinematics, trajectory, level
+                )
             _check(config, sequential, f"{context} sequential")
             if "sequential" in config.methods:
                 cases.append((problem, sequential, sim))
@@ -202,7 +211,9 @@ def run(config: Config, ctx: RunContext) -> None:
     if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):
             sequential_runs = {k: v for k, v in runs.items() if k[0] == "sequential"}
-            diagnostics = _diagnose(config, model, params, trajectories[keys[0]], sequential_runs)
+            diagnostics = _diagnose(
+                config, model, params, kinematics, trajectories[keys[0]], sequential_runs
+            )
         ctx.write_table("diagnostics", diagnostics)
     with ctx.stage("report"):
         _figures(ctx, model, runs, tracking)
@@ -307,7 +318,7 @@ def _mean_dev(model, problem, sim, exclude=()) -> float:
     return float(np.nanmean(dev[:, c]))
 
 
-def _diagnose(config: Config, model, params, trajectory, runs) -> pd.DataFrame:
+def _diagnose(config: Config, model, params, kinematics, trajectory, runs) -> pd.DataFrame:
     """Re-run with one suspected source of deviation removed or changed at a time.
 
     The row "as configured" reuses the main runs.
@@ -326,7 +337,9 @@ def _diagnose(config: Config, model, params, trajectory, runs) -> pd.DataFrame:
     rows = [_diagnostic_row("as configured", model, *run) for run in runs.values()]
     for variant, overrides, variant_params, variant_model in variants:
         for level in _levels(config):
-            run = _run_one(config, variant_model, variant_params, trajectory, level, **overrides)
+            run = _run_one(
+                config, variant_model, variant_params, kinematics, trajectory, level, **overrides
+            )
             rows.append(_diagnostic_row(variant, model, *run))
     return pd.DataFrame(rows)
 

@@ -65,3 +65,18 @@ class ExactKinematics:
         for k in range(q.shape[0]):
             lengths[k], moment_arms[k] = self.at(q[k])
         return lengths, moment_arms
+
+
+KINEMATICS_KINDS = ("exact", "polynomial")
+
+
+def kinematics_provider(model: MusculoskeletalModel, kind: str = "exact") -> KinematicsProvider:
+    """``exact`` (MuJoCo) or ``polynomial`` (the model's cached exact-mode polynomial set,
+    fitted on first use, see ``ocp/polynomial_cache.py``)."""
+    if kind == "exact":
+        return ExactKinematics(model)
+    if kind == "polynomial":
+        from ocp.polynomial_cache import cached_polynomial_set  # fitting imports this module
+
+        return cached_polynomial_set(model, "exact")
+    raise ValueError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")

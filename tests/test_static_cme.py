@@ -95,3 +95,27 @@ def test_unknown_qp_solver_is_a_one_line_error(model, params):
     problem = StaticCMEProblem(params, np.ones(len(model.controlled_dofs)))
     with pytest.raises(ValueError, match="^solver: unknown QP solver 'gurobi'"):
         solve_qp(problem, "gurobi")
+
+
+def test_polynomial_kinematics_give_the_same_rows_as_mujoco(model, params, kinematics, tmp_path):
+    """The ``polynomial`` provider option: rows from a (coarse) exact-mode polynomial set
+    agree with MuJoCo's within the fit's accuracy."""
+    from ocp.kinematics import kinematics_provider
+    from ocp.kinematics_sampling import SamplingConfig
+    from ocp.polynomial_cache import cached_polynomial_set
+
+    with pytest.raises(ValueError, match="^kinematics: 'spline'"):
+        kinematics_provider(model, "spline")
+    assert kinematics_provider(model, "exact").evaluate(model.neutral_posture[None])[0].shape == (
+        1,
+        model.n_muscles,
+    )
+    coarse = SamplingConfig(
+        grid_points=5, min_grid_points=3, max_grid_size=400, n_samples=300, n_test_samples=30
+    )
+    polynomial = cached_polynomial_set(model, "exact", coarse, 4, 3, cache_dir=tmp_path)
+    c = model.controlled_index
+    q, qdot, exact_rows = _rows(model, params, kinematics)
+    rows = static_rows(polynomial, params, q, qdot, np.zeros(len(c)), c, model.range_of_motion)
+    scale = np.abs(exact_rows.torque_matrix).max()
+    assert np.abs(rows.torque_matrix - exact_rows.torque_matrix).max() < 0.1 * scale
