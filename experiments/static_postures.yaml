@@ -6,7 +6,8 @@ description: |
   fixed as MyoHand is compiled) at the stiffness levels any, 0, 0.5, 1, 1.5, 2 x K*.
   Exact stiffness rows from the polynomial kinematics, the native (C active-set) fast path
   checked against the CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves
-  a seeded random subset of 20,000 postures (~40 s); set `full: true` for all 390,625.
+  all 390,625 postures (about 3 min on 2 cores, plus a one-off ~50 s polynomial fit);
+  set `full: false` and `n_postures` for a seeded random subset.
 seed: 0
 model: myohand_r
 kinematics: polynomial        # or mujoco (then stiffness_derivative: central_difference)
@@ -16,9 +17,9 @@ n_levels: 5
 level_fraction: 0.9
 stiffness_levels: [any, 0, 0.5, 1, 1.5, 2]
 gravity: true
-full: false                   # true: all 390,625 postures
+full: true                    # false: a seeded random subset of n_postures
 n_postures: 20000
-chunk_size: 2500
+chunk_size: 20000
 executor:
   kind: local
   workers: 2
