@@ -43,7 +43,6 @@ def solve_dynamic(
     activation, excitation = split_solution(ocp, result.x)
     activation = np.clip(activation, 0.0, 1.0)
     excitation = np.clip(np.vstack([excitation, excitation[-1:]]), 0.0, 1.0)
-    result.extra["build_seconds"] = result.setup_seconds
     return measure(
         problem, rows, activation, method="ocp", excitation=excitation,
         clipped=np.zeros(activation.shape, dtype=bool), solves=[result],
