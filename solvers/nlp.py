@@ -32,12 +32,16 @@ def solve_nlp(
     opts: dict[str, Any] = {"error_on_fail": False}
     if solver == "ipopt":
         opts["ipopt"] = {"print_level": 5 if verbose else 0, "sb": "yes"}
+        if program.ocp_structure:  # PORD: 2x faster than MUMPS' default order on the CME OCP
+            opts["ipopt"]["mumps_pivot_order"] = 4
         opts["print_time"] = verbose
     else:
         opts["structure_detection"] = "auto" if program.ocp_structure else "none"
         opts["equality"] = [bool(v) for v in (program.lbg == program.ubg)]
         opts["fatrop"] = {"print_level": 5 if verbose else 0}
         opts["print_time"] = verbose
+    if program.hessian is not None and solver == "ipopt":  # fatrop builds its own
+        opts["hess_lag"] = program.hessian
     for key, value in (options or {}).items():
         if isinstance(value, dict) and isinstance(opts.get(key), dict):
             opts[key].update(value)

@@ -63,6 +63,43 @@ def _interval_map(ocp: OptimalControlProblem, spec: Transcription) -> ca.Functio
     return ca.Function("interval", [x, u], [xe])
 
 
+def _lagrangian_hessian(ocp: OptimalControlProblem, interval: ca.Function) -> ca.Function:
+    """The Hessian of sigma f + lam' g, assembled stage by stage.
+
+    Gaps are x_{k+1} - F(x_k, u_k): x_{k+1} enters linearly, so the Hessian is block
+    diagonal over the stages [x_k, u_k] and x_N. Differentiating each small stage
+    Lagrangian is cheap, where differentiating the whole SX graph took 12-13 s on grasp.
+    """
+    n, nx, nu = ocp.n_intervals, ocp.n_states, ocp.n_controls
+    n_p = ocp.node_parameters.shape[1]
+    x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+    pk, lam, sigma = ca.SX.sym("p", n_p), ca.SX.sym("lam", nx), ca.SX.sym("sigma")
+    z = ca.vertcat(x, u)
+    lag = sigma * ocp.node_cost(x, pk) - ca.dot(lam, interval(x, u))
+    if ocp.control_cost is not None:
+        lag = lag + sigma * ocp.control_cost(u, x)
+    stage = ca.Function("stage_hessian", [z, pk, lam, sigma], [ca.triu(ca.hessian(lag, z)[0])])
+    final = ca.Function(
+        "final_hessian", [x, pk, sigma], [ca.triu(ca.hessian(sigma * ocp.node_cost(x, pk), x)[0])]
+    )
+    v = ca.MX.sym("x", n * (nx + nu) + nx)
+    p = ca.MX.sym("p", n_p * (n + 1))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nx * n)
+    p_mat = ca.reshape(p, n_p, n + 1)
+    blocks = stage.map(n)(
+        ca.reshape(v[: n * (nx + nu)], nx + nu, n),
+        p_mat[:, :n],
+        ca.reshape(lam_g, nx, n),
+        ca.repmat(lam_f, 1, n),
+    )
+    parts = ca.horzsplit(blocks, list(range(0, (nx + nu) * n + 1, nx + nu)))
+    hessian = ca.diagcat(*parts, final(v[n * (nx + nu) :], p_mat[:, n], lam_f))
+    return ca.Function(
+        "lagrangian_hessian", [v, p, lam_f, lam_g], [hessian],
+        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"],
+    )
+
+
 def transcribe(
     ocp: OptimalControlProblem, spec: Transcription = Transcription()
 ) -> NonlinearProgram:
@@ -78,8 +115,11 @@ def transcribe(
     stages = ca.reshape(v[: n * (nx + nu)], nx + nu, n)
     x_mat = ca.horzcat(stages[:nx, :], v[n * (nx + nu) :])
     u_mat = stages[nx:, :]
+    hessian = None
     if spec.method == "multiple_shooting":
-        gaps = x_mat[:, 1:] - _interval_map(ocp, spec).map(n)(x_mat[:, :n], u_mat)
+        interval = _interval_map(ocp, spec)
+        gaps = x_mat[:, 1:] - interval.map(n)(x_mat[:, :n], u_mat)
+        hessian = _lagrangian_hessian(ocp, interval)
     else:
         f = ocp.dynamics.map(n)
         gaps = x_mat[:, 1:] - x_mat[:, :n]
@@ -102,6 +142,7 @@ def transcribe(
         lbg=np.zeros(g.numel()), ubg=np.zeros(g.numel()), x0=np.clip(guess, lbx, ubx),
         p=ca.reshape(p, -1, 1), p_value=ocp.node_parameters.T.ravel(order="F"),
         ocp_structure=True,
+        hessian=hessian,
     )
 
 
