@@ -3,7 +3,7 @@ kind: movement_cmes
 description: |
   Seed Fig. 3-8/3-9: all 17 movements of Table 3-1 x 6 stiffness levels x both methods
   (the seed's sequential method and the CasADi trajectory optimisation through the ECC
-  ODE), each forward-simulated in MuJoCo. Long: about 1 min per OCP on this machine.
+  ODE), each forward-simulated in MuJoCo. Long: about 30 s per OCP on this machine.
 seed: 0
 model: myohand_r
 movements: [all]
