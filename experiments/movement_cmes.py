@@ -200,9 +200,12 @@ def run(config: Config, ctx: RunContext) -> None:
         if sim is not None:
             _collect(tables, model, problem, solution, sim, problem.desired.name in detail)
     stats = pd.DataFrame([_stats_row(*case) for case in cases])
+    if not tables["tracking"]:
+        raise ValueError("methods: no case could be simulated, every solve failed")
     with ctx.stage("write tables"):
         for name, parts in tables.items():
-            ctx.write_table(name, pd.concat(parts, ignore_index=True))
+            if parts:  # per-frame tables exist only where a detail movement was simulated
+                ctx.write_table(name, pd.concat(parts, ignore_index=True))
         ctx.write_table("ocp_stats", stats)
     tracking = pd.concat(tables["tracking"], ignore_index=True)
     first = [c for c in cases if c[0].desired.name == keys[0]]
