@@ -26,8 +26,15 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
     code, out = _run(tmp_path, BASE, capsys)
     assert code == 0, out.err
     folder = tmp_path / "out" / "tiny"
-    for name in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves",
-                 "ocp_stats"):
+    for name in (
+        "cmes",
+        "torque_error",
+        "tracking",
+        "trajectories",
+        "stiffness",
+        "solves",
+        "ocp_stats",
+    ):
         assert (folder / f"{name}.parquet").is_file() and (folder / f"{name}.csv").is_file()
     manifest = json.loads((folder / "manifest.json").read_text())
     assert {"git_revision", "versions", "stage_seconds", "started_utc"} <= set(manifest)
@@ -61,6 +68,7 @@ BAD = {
     "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
     "unknown movement": (BASE.replace("grasp", "juggle"), "movement: unknown movement 'juggle'"),
     "failed solve": (BASE + "solver: osqp\nsolver_options: {max_iter: 1}\n", "frames failed"),
+    "ipopt failure": (BASE + "methods: [ocp]\nocp: {max_iter: 2}\n", "ocp: 1 of 1 solves failed"),
 }
 
 
@@ -102,3 +110,14 @@ def test_posture_outside_range_is_rejected(model, params):
     traj.q[10, 0] = float("nan")
     with pytest.raises(ValueError, match="desired.q: contains NaN"):
         MovementCMEProblem.declare(model, params, traj, 1.0)
+
+
+def test_failed_ocp_is_counted_not_used(tmp_path, capsys):
+    text = BASE + "methods: [sequential, ocp]\nocp: {max_iter: 2}\non_failed_solve: count\n"
+    code, out = _run(tmp_path, text, capsys)
+    assert code == 0, out.err
+    folder = tmp_path / "out" / "tiny"
+    stats = pd.read_parquet(folder / "ocp_stats.parquet")
+    ocp = stats[stats.method == "ocp"].iloc[0]
+    assert not ocp.success and ocp.status == "Maximum_Iterations_Exceeded"
+    assert set(pd.read_parquet(folder / "tracking.parquet").method) == {"sequential"}
