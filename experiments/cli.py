@@ -1,4 +1,5 @@
-"""The ``experiments`` command: ``experiments list`` and ``experiments run FILE [--out DIR]``.
+"""The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]``,
+``validate FILE``, ``schema KIND``.
 
 Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback).
 """
@@ -9,8 +10,9 @@ import argparse
 import sys
 import traceback
 
-from experiments.config import ConfigError
-from experiments.runner import bundled_experiments, load_config, run_experiment
+from experiments.config import ConfigError, describe
+from experiments.registry import kind_module
+from experiments.runner import bundled_experiments, load_config, resolve_experiment, run_experiment
 from ocp.model import ModelError
 from solvers.result import SolveError
 
@@ -26,6 +28,18 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
     run.add_argument("--out", default="results", help="parent folder of result folders")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    check = sub.add_parser("validate", help="check an experiment file without running it")
+    check.add_argument("file")
+    for command in (run, check):
+        command.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="PATH=VALUE",
+            help="override a field, e.g. --set ocp.solver=fatrop (repeatable)",
+        )
+    schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
+    schema.add_argument("kind")
     args = parser.parse_args(argv)
     try:
         if args.command == "list":
@@ -38,7 +52,14 @@ def main(argv: list[str] | None = None) -> int:
                 first = config.description.strip().splitlines()[0] if config.description else ""
                 print(f"{path.name:24s} {config.kind:16s} {first}")
             return 0
-        folder = run_experiment(args.file, args.out, quiet=args.quiet)
+        if args.command == "validate":
+            config = load_config(resolve_experiment(args.file), args.set)
+            print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
+            return 0
+        if args.command == "schema":
+            print("\n".join(describe(kind_module(args.kind).Config)))
+            return 0
+        folder = run_experiment(args.file, args.out, quiet=args.quiet, overrides=args.set)
         print(f"results: {folder}")
         return 0
     except USER_ERRORS as exc:

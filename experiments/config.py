@@ -64,6 +64,49 @@ def read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``--set path.to.key=value`` overrides; the value is read as YAML (``1e-3``,
+    ``[0, 1]``, ``{solver: fatrop}``). Unknown keys are caught by validation afterwards."""
+    data = dict(data)
+    for item in overrides:
+        path, sep, text = item.partition("=")
+        if not sep or not path:
+            raise ConfigError(f"--set {item!r}: expected path.to.key=value")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item!r}: the value is not valid YAML") from None
+        node = data
+        keys = path.split(".")
+        for key in keys[:-1]:
+            child = node.get(key)
+            child = dict(child) if isinstance(child, dict) else {}
+            node[key] = child
+            node = child
+        node[keys[-1]] = value
+    return data
+
+
+def describe(config_type: type[BaseModel], prefix: str = "") -> list[str]:
+    """One line per field: dotted name, type, default and description (``schema KIND``)."""
+    lines = []
+    for name, field in config_type.model_fields.items():
+        annotation = field.annotation
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            lines += describe(annotation, f"{prefix}{name}.")
+            continue
+        plain = isinstance(annotation, type)
+        kind = annotation.__name__ if plain else str(annotation).replace("typing.", "")
+        default = (
+            "required"
+            if field.is_required()
+            else repr(field.get_default(call_default_factory=True))
+        )
+        text = f"{prefix}{name}: {kind} = {default}"
+        lines.append(text + (f"  # {field.description}" if field.description else ""))
+    return lines
+
+
 def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: str) -> Any:
     """Build ``config_type`` from ``data``; the first error becomes a one-line ConfigError."""
     try:

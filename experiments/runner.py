@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
+from experiments.config import ConfigError, ExperimentConfig, apply_overrides, read_yaml, validate
 from experiments.registry import kind_module
 
 BUNDLED_DIR = Path(__file__).parent
@@ -66,9 +66,9 @@ def resolve_experiment(file: str) -> Path:
     )
 
 
-def load_config(path: Path) -> ExperimentConfig:
-    """Read and validate an experiment file against the schema of its kind."""
-    data = read_yaml(path)
+def load_config(path: Path, overrides: list[str] | None = None) -> ExperimentConfig:
+    """Read an experiment file, apply ``--set`` overrides, validate against its kind."""
+    data = apply_overrides(read_yaml(path), overrides or [])
     if "kind" not in data:
         raise ConfigError(f"{path}: missing field 'kind'")
     module = kind_module(str(data["kind"]))
@@ -168,10 +168,12 @@ class RunContext:
         self.summary_parts.append(text.rstrip())
 
 
-def run_experiment(file: str, out: str | Path = "results", quiet: bool = False) -> Path:
+def run_experiment(
+    file: str, out: str | Path = "results", quiet: bool = False, overrides: list[str] | None = None
+) -> Path:
     """Validate, run and write one experiment; return its result folder."""
     path = resolve_experiment(file)
-    config = load_config(path)
+    config = load_config(path, overrides)
     module = kind_module(config.kind)
     out = Path(out)
     try:

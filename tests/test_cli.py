@@ -121,3 +121,28 @@ def test_failed_ocp_is_counted_not_used(tmp_path, capsys):
     ocp = stats[stats.method == "ocp"].iloc[0]
     assert not ocp.success and ocp.status == "Maximum_Iterations_Exceeded"
     assert set(pd.read_parquet(folder / "tracking.parquet").method) == {"sequential"}
+
+
+@pytest.mark.parametrize("name", ["grasp.yaml", "grasp_ocp.yaml", "movements.yaml"])
+def test_validate_and_set_work_on_bundled_files(name, capsys):
+    assert main(["validate", name, "--set", "seed=7", "--set", "ocp.solver=fatrop"]) == 0
+    assert "valid movement_cmes" in capsys.readouterr().out
+
+
+def test_set_overrides_a_field_and_bad_overrides_name_it(tmp_path, capsys):
+    from experiments.runner import load_config, resolve_experiment
+
+    config = load_config(resolve_experiment("grasp.yaml"), ["stiffness=[0.5]", "ocp.max_iter=9"])
+    assert config.stiffness == [0.5] and config.ocp.max_iter == 9
+    assert main(["validate", "grasp.yaml", "--set", "weights.stifness=1"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown field 'weights.stifness'; did you mean 'stiffness'" in err
+    assert main(["validate", "grasp.yaml", "--set", "stiffness"]) == 2
+    assert "expected path.to.key=value" in capsys.readouterr().err
+
+
+def test_schema_lists_documented_fields(capsys):
+    assert main(["schema", "movement_cmes"]) == 0
+    out = capsys.readouterr().out
+    assert "ocp.solver: Literal['ipopt', 'fatrop'] = 'ipopt'" in out
+    assert main(["schema", "dance"]) == 2
