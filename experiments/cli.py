@@ -1,5 +1,5 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]``,
-``validate FILE``, ``schema KIND``.
+``validate FILE``, ``schema KIND``, ``compare DIR1 DIR2`` (exit 1 when they differ).
 
 Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback).
 """
@@ -9,7 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 import traceback
+from pathlib import Path
 
+import pandas as pd
+
+from experiments.compare import compare_folders
 from experiments.config import ConfigError, describe
 from experiments.registry import kind_module
 from experiments.runner import bundled_experiments, load_config, resolve_experiment, run_experiment
@@ -38,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
             metavar="PATH=VALUE",
             help="override a field, e.g. --set ocp.solver=fatrop (repeatable)",
         )
+    compare = sub.add_parser("compare", help="diff two result folders table by table")
+    compare.add_argument("first")
+    compare.add_argument("second")
     schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")
     args = parser.parse_args(argv)
@@ -56,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
             config = load_config(resolve_experiment(args.file), args.set)
             print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
             return 0
+        if args.command == "compare":
+            table = compare_folders(Path(args.first), Path(args.second))
+            print(table.to_string(index=False))
+            return 0 if table.get("identical", pd.Series(dtype=bool)).fillna(False).all() else 1
         if args.command == "schema":
             print("\n".join(describe(kind_module(args.kind).Config)))
             return 0

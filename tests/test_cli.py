@@ -146,3 +146,13 @@ def test_schema_lists_documented_fields(capsys):
     out = capsys.readouterr().out
     assert "ocp.solver: Literal['ipopt', 'fatrop'] = 'ipopt'" in out
     assert main(["schema", "dance"]) == 2
+
+
+def test_compare_reports_identical_and_differing_tables(tmp_path, capsys):
+    for name, value in (("a", 1.0), ("b", 1.0), ("c", 2.5)):
+        (tmp_path / name).mkdir()
+        pd.DataFrame({"x": [value, 2.0]}).to_parquet(tmp_path / name / "t.parquet")
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c")]) == 1
+    assert "1.5" in capsys.readouterr().out
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
