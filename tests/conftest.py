@@ -35,3 +35,24 @@ def _clean_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     yield
     assert not os.path.exists(tmp_path / "MUJOCO_LOG.TXT")
+
+
+@pytest.fixture(scope="session")
+def small_polynomial_set(model, tmp_path_factory):
+    """Exact-mode polynomials of power 3 on a coarse sampling (seconds), shared by tests."""
+    from ocp.kinematics_sampling import SamplingConfig
+    from ocp.polynomial_cache import cached_polynomial_set
+
+    small = SamplingConfig(
+        grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
+    )
+    folder = tmp_path_factory.getbasetemp() / "static_pset"
+    return cached_polynomial_set(model, "exact", small, 3, 2, cache_dir=folder)
+
+
+@pytest.fixture(scope="session")
+def polynomial_file(small_polynomial_set, tmp_path_factory):
+    """``small_polynomial_set`` saved as JSON, for configs that take a polynomial file."""
+    path = tmp_path_factory.getbasetemp() / "static_pset" / "small_exact.json"
+    path.write_text(small_polynomial_set.to_json())
+    return str(path)

@@ -15,11 +15,6 @@ from experiments.executor import (
     read_sweep,
     run_sweep,
 )
-from ocp.kinematics_sampling import SamplingConfig
-
-SMALL = SamplingConfig(
-    grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
-)
 
 
 @dataclass
@@ -70,17 +65,6 @@ def test_executor_config():
         ExecutorConfig(workers=0)
     with pytest.raises(ValidationError):
         ExecutorConfig(threads=2)
-
-
-@pytest.fixture(scope="module")
-def polynomial_file(model, tmp_path_factory):
-    from ocp.polynomial_cache import cached_polynomial_set
-
-    folder = tmp_path_factory.getbasetemp() / "static_pset"
-    pset = cached_polynomial_set(model, "exact", SMALL, 3, 2, cache_dir=folder)
-    path = folder / "small_exact.json"
-    path.write_text(pset.to_json())
-    return str(path)
 
 
 def _config(polynomial_file, chunk_dir, chunk_size, workers):

@@ -5,22 +5,6 @@ import pytest
 
 from experiments.config import ConfigError, validate
 from experiments.runner import run_experiment
-from ocp.kinematics_sampling import SamplingConfig
-
-SMALL = SamplingConfig(
-    grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
-)
-
-
-@pytest.fixture(scope="module")
-def polynomial_file(model, tmp_path_factory):
-    from ocp.polynomial_cache import cached_polynomial_set
-
-    folder = tmp_path_factory.getbasetemp() / "static_pset"
-    pset = cached_polynomial_set(model, "exact", SMALL, 3, 2, cache_dir=folder)
-    path = folder / "small_exact.json"
-    path.write_text(pset.to_json())
-    return str(path)
 
 
 def _config(**overrides):

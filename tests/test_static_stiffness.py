@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from ocp.kinematics_sampling import SamplingConfig
 from problems.static_cme import static_rows
 from problems.static_dataset import PostureGrid
 from problems.static_stiffness import (
@@ -13,18 +12,10 @@ from problems.static_stiffness import (
     exact_rows,
 )
 
-SMALL = SamplingConfig(
-    grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
-)
-
 
 @pytest.fixture(scope="module")
-def pset(model, tmp_path_factory):
-    """Exact-mode polynomials of power 3 on a coarse sampling (seconds; shared cache)."""
-    from ocp.polynomial_cache import cached_polynomial_set
-
-    folder = tmp_path_factory.getbasetemp() / "static_pset"
-    return cached_polynomial_set(model, "exact", SMALL, 3, 2, cache_dir=folder)
+def pset(small_polynomial_set):
+    return small_polynomial_set
 
 
 @pytest.fixture(scope="module")
