@@ -3,7 +3,8 @@
 The folder is built as a hidden temporary sibling (``.<name>.partial-<pid>``) and renamed
 to ``<out>/<name>/`` only after the run succeeded; a failed run removes it, so no
 half-written result folder is ever left behind. Each folder holds ``config.yaml``,
-``manifest.json``, every table as Parquet and CSV, figures as PNG, and ``report.md``.
+``manifest.json``, every table as Parquet and CSV, figures as PNG, ``report.md``, a
+self-contained ``report.html`` (figures embedded) and ``log.txt``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import pandas as pd
 import yaml
 
 from experiments.config import ConfigError, ExperimentConfig, apply_overrides, read_yaml, validate
+from experiments.html_report import markdown_to_html
 from experiments.registry import kind_module
 
 BUNDLED_DIR = Path(__file__).parent
@@ -139,6 +141,10 @@ class RunContext:
             self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
 
     def log(self, message: str) -> None:
+        """A progress line on the console (unless quiet) and in ``log.txt`` of the folder."""
+        stamp = dt.datetime.now(dt.timezone.utc).strftime("%H:%M:%S")
+        with open(self.folder / "log.txt", "a") as log_file:
+            log_file.write(f"{stamp} {message}\n")
         if not self.quiet:
             print(message, flush=True)
 
@@ -214,6 +220,8 @@ def run_experiment(
         )
         report = _report_text(config, ctx, manifest)
         _write_atomic(partial / "report.md", lambda p: p.write_text(report))
+        page = markdown_to_html(report, partial, config.name)
+        _write_atomic(partial / "report.html", lambda p: p.write_text(page))
         if final.exists():
             stale = out / f".{config.name}.old-{os.getpid()}"
             os.replace(final, stale)

@@ -51,6 +51,9 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
     ]
     assert set(tracking.stiffness) == {"1"} and tracking.controlled.sum() == 8
     assert (folder / "report.md").read_text().startswith("# tiny")
+    page = (folder / "report.html").read_text()
+    assert "<h1>tiny</h1>" in page and page.count("data:image/png;base64,") >= 2
+    assert "stiffness" in (folder / "log.txt").read_text()
     assert "Tracking" in out.out
     assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
 
