@@ -28,7 +28,8 @@ from ocp.kinematics_sampling import (
     SamplingConfig,
     default_cache_dir,
 )
-from ocp.polynomials import MODES, MusclePolynomial, fit_muscle, normalised_errors
+from ocp.polynomial_cache import fit_dataset
+from ocp.polynomials import MODES, MusclePolynomial, normalised_errors
 
 # The seed's Tables 2-2/2-3 (data/seed_tables/performance_ch2.csv), by our mode names.
 SEED = {
@@ -525,18 +526,7 @@ def run(config: Config, ctx) -> None:
         for mode in config.modes:
             t0 = time.perf_counter()
             for ds in datasets:
-                poly = fit_muscle(
-                    ds.q_fit,
-                    ds.length_fit,
-                    ds.moment_arms_fit,
-                    ds.q_min,
-                    ds.q_max,
-                    mode=mode,
-                    max_power_length=config.max_power_length,
-                    max_power_moment_arm=config.max_power_moment_arm,
-                    name=ds.muscle,
-                    dof_names=ds.dof_names,
-                )
+                poly = fit_dataset(ds, mode, config.max_power_length, config.max_power_moment_arm)
                 fits[mode].append(poly)
                 rows.append(_fit_rows(ds, poly, mode))
             generation_s[mode] = time.perf_counter() - t0

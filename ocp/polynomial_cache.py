@@ -17,10 +17,15 @@ import os
 from pathlib import Path
 
 from ocp.kinematics import ExactKinematics
-from ocp.kinematics_sampling import KinematicsSampler, SamplingConfig, default_cache_dir
+from ocp.kinematics_sampling import (
+    KinematicsSampler,
+    MuscleDataset,
+    SamplingConfig,
+    default_cache_dir,
+)
 from ocp.model import MusculoskeletalModel
 from ocp.polynomial_set import PolynomialSet
-from ocp.polynomials import MODES, fit_muscle
+from ocp.polynomials import MODES, MusclePolynomial, fit_muscle
 
 # The default sampling of experiments/polynomials.yaml (50,587 fitting postures on MyoHand).
 DEFAULT_SAMPLING = SamplingConfig(
@@ -45,6 +50,24 @@ def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, power
     return hashlib.sha256(spec + sources).hexdigest()[:16]
 
 
+def fit_dataset(
+    dataset: MuscleDataset, mode: str, max_power_length: int = 5, max_power_moment_arm: int = 4
+) -> MusclePolynomial:
+    """``fit_muscle`` on one sampled muscle dataset (its fitting postures)."""
+    return fit_muscle(
+        dataset.q_fit,
+        dataset.length_fit,
+        dataset.moment_arms_fit,
+        dataset.q_min,
+        dataset.q_max,
+        mode=mode,
+        max_power_length=max_power_length,
+        max_power_moment_arm=max_power_moment_arm,
+        name=dataset.muscle,
+        dof_names=dataset.dof_names,
+    )
+
+
 def cached_polynomial_set(
     model: MusculoskeletalModel,
     mode: str = "exact",
@@ -67,19 +90,7 @@ def cached_polynomial_set(
     exact = ExactKinematics(model)
     sampler = KinematicsSampler(model, exact.evaluate, sampling, cache_dir=default_cache_dir())
     fits = [
-        fit_muscle(
-            ds.q_fit,
-            ds.length_fit,
-            ds.moment_arms_fit,
-            ds.q_min,
-            ds.q_max,
-            mode=mode,
-            max_power_length=max_power_length,
-            max_power_moment_arm=max_power_moment_arm,
-            name=ds.muscle,
-            dof_names=ds.dof_names,
-        )
-        for ds in sampler.datasets()
+        fit_dataset(ds, mode, max_power_length, max_power_moment_arm) for ds in sampler.datasets()
     ]
     pset = PolynomialSet.from_muscles(
         fits, model.dof_names, model.dof_range[:, 0], model.dof_range[:, 1]
