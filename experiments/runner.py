@@ -17,11 +17,12 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pandas as pd
@@ -29,7 +30,10 @@ import yaml
 
 from experiments.config import ConfigError, ExperimentConfig, apply_overrides, read_yaml, validate
 from experiments.html_report import markdown_to_html
+from experiments.progress import Progress, track
 from experiments.registry import kind_module
+
+T = TypeVar("T")
 
 BUNDLED_DIR = Path(__file__).parent
 PACKAGES = (
@@ -142,11 +146,30 @@ class RunContext:
 
     def log(self, message: str) -> None:
         """A progress line on the console (unless quiet) and in ``log.txt`` of the folder."""
+        self._log_file(message)
+        if not self.quiet:
+            print(message, flush=True)
+
+    def _log_file(self, message: str) -> None:
         stamp = dt.datetime.now(dt.timezone.utc).strftime("%H:%M:%S")
         with open(self.folder / "log.txt", "a") as log_file:
             log_file.write(f"{stamp} {message}\n")
-        if not self.quiet:
-            print(message, flush=True)
+
+    @contextlib.contextmanager
+    def progress_bar(self, label: str, total: int | None) -> Iterator[Progress]:
+        """A progress bar with ETA for ``total`` units; call ``.advance()`` per finished unit."""
+        bar = Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
+        try:
+            yield bar
+        finally:
+            bar.close()
+
+    def progress(self, items: Iterable[T], label: str, total: int | None = None) -> Iterator[T]:
+        """Iterate ``items`` under a progress bar (``total`` defaults to ``len(items)``)."""
+        if total is None and hasattr(items, "__len__"):
+            total = len(items)  # type: ignore[arg-type]
+        bar = Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
+        return track(items, bar)
 
     def write_table(self, name: str, table: pd.DataFrame) -> None:
         """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically."""

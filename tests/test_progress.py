@@ -1,0 +1,41 @@
+"""Progress bars: lines at each tenth, an ETA from the mean rate, a final line, quiet mode."""
+
+from __future__ import annotations
+
+import io
+
+from experiments.progress import Progress, format_seconds, track
+
+
+def test_format_seconds():
+    assert format_seconds(3.14) == "3.1 s"
+    assert format_seconds(75.2) == "1 min 15 s"
+    assert format_seconds(3 * 3600 + 120) == "3 h 02 min"
+
+
+def test_progress_logs_every_tenth_and_the_end():
+    lines: list[str] = []
+    console = io.StringIO()  # not a TTY: plain lines
+    items = list(track(range(20), Progress("sweep", 20, lines.append, console=console)))
+    assert items == list(range(20))
+    assert lines[0] == "sweep: started (20 units)"
+    bars = [line for line in lines if "[" in line]
+    assert len(bars) == 9  # 2/20, 4/20, ..., 18/20; the end is the closing line
+    assert bars[0].startswith("sweep [##") and "2/20" in bars[0] and "ETA" in bars[0]
+    assert lines[-1].startswith("sweep: 20 units in")
+    assert console.getvalue().count("\n") == 9
+
+
+def test_progress_eta_uses_the_mean_rate():
+    bar = Progress("fit", 10, lambda _: None, console=None)
+    assert bar.eta() is None
+    bar.started -= 4.0  # pretend 4 s went by
+    bar.advance(2)
+    assert 15.5 < bar.eta() < 16.5  # 2 s per unit, 8 left
+
+
+def test_quiet_progress_writes_nothing_to_the_console(capsys):
+    lines: list[str] = []
+    list(track(range(5), Progress("quiet", 5, lines.append, console=None)))
+    assert capsys.readouterr().err == ""
+    assert lines[-1].startswith("quiet: 5 units")
