@@ -4,12 +4,19 @@ A sweep is a ``ChunkTask`` (picklable; ``setup()`` builds its heavy state once p
 worker process, ``run_chunk(chunk)`` returns one tidy ``pandas.DataFrame`` that depends on
 the chunk number only) run over a list of chunk numbers by an executor:
 
-- ``kind: local`` (here): ``workers`` processes of a ``concurrent.futures`` process pool
-  (``workers: 1`` runs in-process). Each chunk runs with one OpenBLAS thread, so results
-  do not depend on the number of workers or on how the sweep was split.
-- ``kind: dask`` is left to the scale-out issue: ``make_executor`` is the one place that
-  maps ``kind`` to an executor, and an executor needs only ``map_chunks(task, chunks)``,
-  which ``dask.distributed.Client.map`` + ``as_completed`` provides directly.
+- ``kind: local`` (the default): ``workers`` processes of a ``concurrent.futures`` process
+  pool (``workers: 1`` runs in-process).
+- ``kind: dask``: a ``dask.distributed`` cluster. With ``address: tcp://host:8786`` it
+  connects to a running scheduler; without one it starts a ``LocalCluster`` of ``workers``
+  single-threaded worker processes. The task is scattered once to every worker, and each
+  worker sets it up once (the task caches its own heavy state).
+
+Each chunk runs with one OpenBLAS thread, so results do not depend on the executor, on the
+number of workers or on how the sweep was split. ``make_executor`` is the one place that
+maps ``kind`` to an executor; an executor needs only ``map_chunks(task, chunks)``, which
+yields ``(chunk, ChunkResult)`` as chunks finish. A ``ChunkResult`` carries the worker-side
+seconds, so ``SweepLog.overhead_fraction`` can say how much of the wall time went to
+scheduling, process start-up, transfer and idle workers rather than to chunks.
 
 The parent process writes every finished chunk through ``ChunkStore``: Parquet, written to
 a temporary file and moved into place with ``os.replace``, with the chunk number, row count
@@ -22,9 +29,11 @@ reported.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import multiprocessing
 import os
+import socket
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -34,7 +43,7 @@ from typing import Any, Literal, Protocol
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ocp.polynomial_blas import blas_threads
 
@@ -50,30 +59,57 @@ class ChunkTask(Protocol):
 
 
 class ExecutorConfig(BaseModel):
-    """How a sweep runs. ``kind: dask`` is reserved for the scale-out issue."""
+    """How a sweep runs: ``{kind: local, workers: N}`` or ``{kind: dask, address: ...}``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["local"] = "local"
-    workers: int = Field(2, ge=1, le=256, description="processes of the local pool")
-    start_method: Literal["spawn", "forkserver", "fork"] = "spawn"
+    kind: Literal["local", "dask"] = "local"
+    workers: int = Field(
+        2, ge=1, le=256, description="processes of the local pool, or of the Dask LocalCluster"
+    )
+    start_method: Literal["spawn", "forkserver", "fork"] = Field(
+        "spawn", description="local pool only"
+    )
+    address: str | None = Field(
+        None,
+        description="kind dask: scheduler address (tcp://host:8786); none starts a LocalCluster",
+    )
+
+    @model_validator(mode="after")
+    def _address_only_for_dask(self) -> ExecutorConfig:
+        if self.address is not None and self.kind != "dask":
+            raise ValueError("executor.address: only allowed with kind 'dask'")
+        return self
+
+
+@dataclass
+class ChunkResult:
+    """One finished chunk: its table and the seconds the worker spent on it (set-up included
+    for the first chunk a worker runs)."""
+
+    table: pd.DataFrame
+    seconds: float
+    worker: str
 
 
 class LocalExecutor:
     """A process pool of ``workers`` processes (in-process when ``workers == 1``)."""
+
+    kind = "local"
 
     def __init__(self, workers: int = 2, start_method: str = "spawn") -> None:
         if workers < 1:
             raise ValueError(f"workers: must be >= 1, got {workers}")
         self.workers, self.start_method = workers, start_method
 
-    def map_chunks(self, task: ChunkTask, chunks: Iterable[int]) -> Iterator[tuple[int, Any]]:
-        """Yield (chunk, DataFrame) as chunks finish (in any order)."""
+    def map_chunks(
+        self, task: ChunkTask, chunks: Iterable[int]
+    ) -> Iterator[tuple[int, ChunkResult]]:
+        """Yield (chunk, ChunkResult) as chunks finish (in any order)."""
         chunks = list(chunks)
         if not chunks:
             return
         if self.workers == 1 or len(chunks) == 1:
-            task.setup()
             for c in chunks:
                 yield c, _run_in_process(task, c)
             return
@@ -89,30 +125,78 @@ class LocalExecutor:
                 yield futures[fut], fut.result()
 
 
-def make_executor(config: ExecutorConfig) -> LocalExecutor:
+class DaskExecutor:
+    """Chunks on a ``dask.distributed`` cluster: the one at ``address``, or a LocalCluster."""
+
+    kind = "dask"
+
+    def __init__(self, workers: int = 2, address: str | None = None) -> None:
+        self.workers, self.address = workers, address
+
+    def map_chunks(
+        self, task: ChunkTask, chunks: Iterable[int]
+    ) -> Iterator[tuple[int, ChunkResult]]:
+        """Yield (chunk, ChunkResult) as chunks finish (in any order)."""
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        chunks = list(chunks)
+        if not chunks:
+            return
+        with contextlib.ExitStack() as stack:
+            if self.address is None:
+                cluster = stack.enter_context(
+                    LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                    )
+                )
+                client = stack.enter_context(Client(cluster))
+            else:
+                try:
+                    client = stack.enter_context(Client(self.address, timeout=30))
+                except OSError as exc:
+                    raise ValueError(
+                        f"executor.address: cannot reach Dask scheduler {self.address} ({exc})"
+                    ) from None
+                self.workers = max(1, len(client.scheduler_info()["workers"]))
+            shared = client.scatter(task, broadcast=True)
+            futures = client.map(_run_in_process, [shared] * len(chunks), chunks, pure=False)
+            chunk_of = {f.key: c for f, c in zip(futures, chunks, strict=True)}
+            for future in as_completed(futures):
+                yield chunk_of[future.key], future.result()
+
+
+def make_executor(config: ExecutorConfig) -> LocalExecutor | DaskExecutor:
     """The executor of a config (the one place a new ``kind`` is added)."""
     if config.kind == "local":
         return LocalExecutor(config.workers, config.start_method)
-    raise ValueError(f"executor.kind: unknown executor {config.kind!r}; allowed: local")
+    if config.kind == "dask":
+        return DaskExecutor(config.workers, config.address)
+    raise ValueError(f"executor.kind: unknown executor {config.kind!r}; allowed: local, dask")
 
 
-# Process-local state of a pool worker: the task, set up once by the pool initializer.
+# Process-local state of a pool worker: the task handed over by the pool initializer; it is
+# set up by the first chunk the worker runs.
 _WORKER_TASK: dict[str, ChunkTask] = {}
 
 
 def _worker_init(task: ChunkTask) -> None:
-    with blas_threads(1):
-        task.setup()
     _WORKER_TASK["task"] = task
 
 
-def _worker_run(chunk: int) -> pd.DataFrame:
+def _worker_run(chunk: int) -> ChunkResult:
     return _run_in_process(_WORKER_TASK["task"], chunk)
 
 
-def _run_in_process(task: ChunkTask, chunk: int) -> pd.DataFrame:
+def _run_in_process(task: ChunkTask, chunk: int) -> ChunkResult:
+    """Set the task up (a no-op after the first call) and run one chunk, timed."""
+    t0 = time.perf_counter()
     with blas_threads(1):
-        return task.run_chunk(chunk)
+        task.setup()
+        table = task.run_chunk(chunk)
+    return ChunkResult(table, time.perf_counter() - t0, f"{socket.gethostname()}:{os.getpid()}")
 
 
 @dataclass
@@ -168,19 +252,45 @@ class ChunkStore:
 
 @dataclass
 class SweepLog:
-    """What a sweep did: chunks computed, reused (resume) and recomputed with the reason."""
+    """What a sweep did: chunks computed, reused (resume) and recomputed with the reason,
+    and where the wall time went."""
 
     computed: list[int] = field(default_factory=list)
     reused: list[int] = field(default_factory=list)
     recomputed: dict[int, str] = field(default_factory=dict)
     seconds: float = 0.0
+    chunk_seconds: float = 0.0
+    executor: str = "local"
+    workers: int = 1
+
+    @property
+    def overhead_fraction(self) -> float:
+        """Share of ``workers x wall`` not spent inside chunks: scheduling, process start-up,
+        transfer, writing and idle workers at the tail. 0 when nothing was computed."""
+        if not self.computed or self.seconds <= 0:
+            return 0.0
+        busy = min(self.workers, len(self.computed))
+        return max(0.0, 1.0 - self.chunk_seconds / (busy * self.seconds))
+
+    def as_dict(self) -> dict[str, Any]:
+        """The manifest entry of the sweep."""
+        return {
+            "executor": self.executor,
+            "workers": self.workers,
+            "chunks_computed": len(self.computed),
+            "chunks_reused": len(self.reused),
+            "chunks_recomputed": {str(k): v for k, v in self.recomputed.items()},
+            "wall_seconds": round(self.seconds, 3),
+            "chunk_seconds": round(self.chunk_seconds, 3),
+            "scheduling_overhead_fraction": round(self.overhead_fraction, 4),
+        }
 
 
 def run_sweep(
     task: ChunkTask,
     chunks: Iterable[int],
     store: ChunkStore,
-    executor: LocalExecutor,
+    executor: LocalExecutor | DaskExecutor,
     resume: bool = True,
     on_chunk: Callable[[int, int, int], None] | None = None,
 ) -> SweepLog:
@@ -201,14 +311,16 @@ def run_sweep(
                 log.recomputed[c] = state
             todo.append(c)
     done = len(log.reused)
-    for chunk, table in executor.map_chunks(task, todo):
-        store.write(chunk, table)
+    for chunk, result in executor.map_chunks(task, todo):
+        store.write(chunk, result.table)
         log.computed.append(chunk)
+        log.chunk_seconds += result.seconds
         done += 1
         if on_chunk is not None:
             on_chunk(chunk, done, len(chunks))
     log.computed.sort()
     log.seconds = time.perf_counter() - t0
+    log.executor, log.workers = executor.kind, executor.workers
     return log
 
 

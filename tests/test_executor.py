@@ -60,7 +60,7 @@ def test_stale_fingerprint_is_recomputed(tmp_path):
 def test_executor_config():
     assert isinstance(make_executor(ExecutorConfig()), LocalExecutor)
     with pytest.raises(ValidationError):
-        ExecutorConfig(kind="dask")
+        ExecutorConfig(kind="spark")
     with pytest.raises(ValidationError):
         ExecutorConfig(workers=0)
     with pytest.raises(ValidationError):
@@ -109,3 +109,33 @@ def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
     assert log.reused == [0] and log.computed == [1, 2] and 2 in log.recomputed
     fresh, _, _ = sweep(_config(polynomial_file, tmp_path / "d", 40, 1))
     pd.testing.assert_frame_equal(_results(resumed), _results(fresh), check_exact=True)
+
+
+def test_dask_local_cluster_equals_the_local_pool(tmp_path):
+    pytest.importorskip("dask.distributed")
+    from experiments.executor import DaskExecutor
+
+    local = ChunkStore(tmp_path / "local", "fp")
+    dask = ChunkStore(tmp_path / "dask", "fp")
+    run_sweep(ToyTask(), range(6), local, LocalExecutor(workers=2))
+    log = run_sweep(ToyTask(), range(6), dask, make_executor(ExecutorConfig(kind="dask")))
+    assert isinstance(make_executor(ExecutorConfig(kind="dask")), DaskExecutor)
+    assert log.executor == "dask" and log.workers == 2 and log.computed == list(range(6))
+    assert 0.0 <= log.overhead_fraction <= 1.0
+    pd.testing.assert_frame_equal(read_sweep(local, range(6)), read_sweep(dask, range(6)))
+    for c in range(6):  # the chunk files themselves are byte-identical
+        assert local.path(c).read_bytes() == dask.path(c).read_bytes()
+
+
+def test_sweep_log_overhead():
+    from experiments.executor import SweepLog
+
+    log = SweepLog(computed=[0, 1, 2, 3], seconds=10.0, chunk_seconds=18.0, workers=2)
+    assert log.overhead_fraction == pytest.approx(0.1)
+    assert log.as_dict()["scheduling_overhead_fraction"] == pytest.approx(0.1)
+    assert SweepLog().overhead_fraction == 0.0
+
+
+def test_executor_address_needs_dask():
+    with pytest.raises(ValidationError, match="only allowed with kind 'dask'"):
+        ExecutorConfig(address="tcp://localhost:8786")
