@@ -1,5 +1,6 @@
-"""The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]``,
-``validate FILE``, ``schema KIND``, ``compare DIR1 DIR2`` (exit 1 when they differ).
+"""The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
+[--resume] [--quiet]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
+report from saved tables) and ``compare DIR1 DIR2`` (exit 1 when they differ).
 
 Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback).
 """
@@ -16,7 +17,13 @@ import pandas as pd
 from experiments.compare import compare_folders
 from experiments.config import ConfigError, describe
 from experiments.registry import kind_module
-from experiments.runner import bundled_experiments, load_config, resolve_experiment, run_experiment
+from experiments.runner import (
+    bundled_experiments,
+    load_config,
+    rebuild_report,
+    resolve_experiment,
+    run_experiment,
+)
 from ocp.model import ModelError
 from solvers.result import SolveError
 
@@ -31,7 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("run", help="run an experiment file")
     run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
     run.add_argument("--out", default="results", help="parent folder of result folders")
-    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--quiet", action="store_true", help="no progress lines or bars")
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the finished, intact chunks of an interrupted sweep",
+    )
     check = sub.add_parser("validate", help="check an experiment file without running it")
     check.add_argument("file")
     for command in (run, check):
@@ -47,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     compare.add_argument("second")
     schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")
+    report = sub.add_parser("report", help="rebuild a result folder's report from its tables")
+    report.add_argument("folder")
     args = parser.parse_args(argv)
     try:
         if args.command == "list":
@@ -70,7 +84,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "schema":
             print("\n".join(describe(kind_module(args.kind).Config)))
             return 0
-        folder = run_experiment(args.file, args.out, quiet=args.quiet, overrides=args.set)
+        if args.command == "report":
+            folder = rebuild_report(args.folder)
+            print(f"report: {folder / 'report.html'}")
+            return 0
+        folder = run_experiment(
+            args.file, args.out, quiet=args.quiet, overrides=args.set, resume=args.resume
+        )
         print(f"results: {folder}")
         return 0
     except USER_ERRORS as exc:

@@ -82,10 +82,15 @@ def load_config(path: Path, overrides: list[str] | None = None) -> ExperimentCon
 
 
 def _write_atomic(path: Path, write) -> None:
+    """``write(tmp)`` then rename to ``path``; a failed write (disk full, no permission)
+    leaves no file and raises one ``OSError`` line naming the file."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         write(tmp)
         os.replace(tmp, path)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise OSError(exc.errno, f"cannot write {path.name} in {path.parent}: {reason}") from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -133,6 +138,7 @@ class RunContext:
     figures: list[str] = field(default_factory=list)
     report_parts: list[str] = field(default_factory=list)
     summary_parts: list[str] = field(default_factory=list)
+    records: dict[str, Any] = field(default_factory=dict)
 
     @contextlib.contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -196,14 +202,32 @@ class RunContext:
         """Text printed on the console at the end of the run (and kept in the report)."""
         self.summary_parts.append(text.rstrip())
 
+    def record(self, key: str, value: Any) -> None:
+        """A JSON-serialisable fact about the run kept in ``manifest.json`` (e.g. a sweep's
+        executor, chunk counts and scheduling overhead)."""
+        self.records[key] = value
+
 
 def run_experiment(
-    file: str, out: str | Path = "results", quiet: bool = False, overrides: list[str] | None = None
+    file: str,
+    out: str | Path = "results",
+    quiet: bool = False,
+    overrides: list[str] | None = None,
+    resume: bool = False,
 ) -> Path:
-    """Validate, run and write one experiment; return its result folder."""
+    """Validate, run and write one experiment; return its result folder.
+
+    ``resume`` (``--resume``) reuses the finished, intact chunks of a killed sweep; it is
+    allowed for kinds with a ``resume`` field only.
+    """
     path = resolve_experiment(file)
+    overrides = list(overrides or [])
     config = load_config(path, overrides)
     module = kind_module(config.kind)
+    if resume:
+        if "resume" not in type(config).model_fields:
+            raise ConfigError(f"--resume: kind {config.kind!r} has no chunked sweep to resume")
+        config = load_config(path, [*overrides, "resume=true"])
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -211,7 +235,7 @@ def run_experiment(
         raise ConfigError(f"--out: cannot create {out} ({exc.strerror})") from None
     if not os.access(out, os.W_OK):
         raise ConfigError(f"--out: {out} is not writable")
-    final = out / config.name
+    _remove_dead_partials(out, config.name)
     partial = out / f".{config.name}.partial-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir()
@@ -237,27 +261,119 @@ def run_experiment(
             "stage_seconds": ctx.stages,
             "tables": ctx.tables,
             "figures": ctx.figures,
+            **ctx.records,
         }
-        _write_atomic(
-            partial / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2))
-        )
-        report = _report_text(config, ctx, manifest)
-        _write_atomic(partial / "report.md", lambda p: p.write_text(report))
-        page = markdown_to_html(report, partial, config.name)
-        _write_atomic(partial / "report.html", lambda p: p.write_text(page))
-        if final.exists():
-            stale = out / f".{config.name}.old-{os.getpid()}"
-            os.replace(final, stale)
-            os.replace(partial, final)
-            shutil.rmtree(stale, ignore_errors=True)
-        else:
-            os.replace(partial, final)
+        _write_report_files(partial, config, ctx, manifest)
+        _swap_into_place(partial, out / config.name)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     for text in ctx.summary_parts:
         print(text)
-    return final
+    return out / config.name
+
+
+def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
+    """``experiments report DIR``: redraw the figures and rewrite ``report.md`` and
+    ``report.html`` of a result folder from its saved config and tables, without
+    recomputing. Needs the kind's ``report(config, tables, ctx)``."""
+    folder = Path(folder)
+    manifest_file, config_file = folder / "manifest.json", folder / "config.yaml"
+    if not manifest_file.is_file() or not config_file.is_file():
+        raise ConfigError(f"{folder}: not a result folder (needs manifest.json and config.yaml)")
+    try:
+        manifest = json.loads(manifest_file.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{manifest_file}: not valid JSON ({exc.msg})") from None
+    data = read_yaml(config_file)
+    module = kind_module(str(data.get("kind")))
+    if not hasattr(module, "report"):
+        raise ConfigError(f"kind {data.get('kind')!r}: no report(config, tables, ctx) to rebuild")
+    config = validate(module.Config, data, str(config_file))
+    tables = SavedTables(folder, manifest.get("tables", []))
+    partial = folder.parent / f".{folder.name}.report-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    shutil.copytree(folder, partial)
+    try:
+        for name in manifest.get("figures", []):
+            (partial / f"{name}.png").unlink(missing_ok=True)
+        for name in ("report.md", "report.html"):
+            (partial / name).unlink(missing_ok=True)
+        ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
+        ctx.tables = list(tables.names)
+        ctx.log(f"[{config.name}] report rebuilt from saved tables")
+        module.report(config, tables, ctx)
+        manifest["figures"] = ctx.figures
+        manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
+        _write_report_files(partial, config, ctx, manifest)
+        _swap_into_place(partial, folder)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    return folder
+
+
+@dataclass
+class SavedTables:
+    """The tables of a result folder by name, read from Parquet on first use."""
+
+    folder: Path
+    names: list[str]
+    _cache: dict[str, pd.DataFrame] = field(default_factory=dict, repr=False)
+
+    def __getitem__(self, name: str) -> pd.DataFrame:
+        if name not in self.names:
+            raise ConfigError(f"{self.folder}: no table {name!r}; saved: {', '.join(self.names)}")
+        if name not in self._cache:
+            self._cache[name] = pd.read_parquet(self.folder / f"{name}.parquet")
+        return self._cache[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def get(self, name: str) -> pd.DataFrame | None:
+        return self[name] if name in self.names else None
+
+
+def _write_report_files(
+    folder: Path, config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]
+) -> None:
+    """``manifest.json``, ``report.md`` and the self-contained ``report.html``, atomically."""
+    _write_atomic(folder / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
+    report = _report_text(config, ctx, manifest)
+    _write_atomic(folder / "report.md", lambda p: p.write_text(report))
+    page = markdown_to_html(report, folder, config.name)
+    _write_atomic(folder / "report.html", lambda p: p.write_text(page))
+
+
+def _swap_into_place(partial: Path, final: Path) -> None:
+    """Rename a finished folder to ``final``, replacing an older one (two renames)."""
+    if final.exists():
+        stale = final.parent / f".{final.name}.old-{os.getpid()}"
+        os.replace(final, stale)
+        os.replace(partial, final)
+        shutil.rmtree(stale, ignore_errors=True)
+    else:
+        os.replace(partial, final)
+
+
+def _remove_dead_partials(out: Path, name: str) -> None:
+    """Remove ``.<name>.partial-<pid>`` folders of runs that were killed (their process is
+    gone), so an interrupted run leaves nothing behind once the next run starts."""
+    for folder in out.glob(f".{name}.partial-*"):
+        pid = folder.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]) -> str:

@@ -138,7 +138,11 @@ def load_muscle_parameters(
     table = table.loc[model.muscle_names]
     values = table[MUSCLE_COLUMNS].to_numpy(dtype=float)
     if not np.all(np.isfinite(values)):
-        raise ModelError(f"muscle table {path}: NaN in {', '.join(MUSCLE_COLUMNS)}")
+        row, col = np.argwhere(~np.isfinite(values))[0]
+        raise ModelError(
+            f"muscle table {path}: {MUSCLE_COLUMNS[col]} of muscle {table.index[row]!r} is "
+            f"{values[row, col]} (allowed: a finite number)"
+        )
     if np.any(values[:, 2] <= values[:, 0]):
         bad = table.index[values[:, 2] <= values[:, 0]][0]
         raise ModelError(f"muscle table {path}: l_max_m <= l_min_m for muscle {bad!r}")

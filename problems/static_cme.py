@@ -150,6 +150,9 @@ def weighted_rows(
     return np.vstack(matrix), np.concatenate(target)
 
 
+TORQUE_TRACKING = ("least_squares", "equality")
+
+
 class StaticCMEProblem:
     """The DPP-parametrized CVXPY problem for one posture; re-solved with new rows.
 
@@ -159,6 +162,10 @@ class StaticCMEProblem:
         stiffness_scale: per-row normalization of the stiffness block (reference K*,
             N m/rad), or None for a problem without stiffness rows (the level "any").
         weights: block weights.
+        torque_tracking: ``"least_squares"`` (the seed's: torque rows are a cost, so an
+            unreachable torque gives the nearest one) or ``"equality"`` (OpenSim Static
+            Optimization's: A a = T1 is a hard constraint, so an unreachable torque makes
+            the QP infeasible and the solve fails with that status).
     """
 
     def __init__(
@@ -167,17 +174,26 @@ class StaticCMEProblem:
         torque_scale: np.ndarray,
         stiffness_scale: np.ndarray | None = None,
         weights: CMEWeights = CMEWeights(),
+        torque_tracking: str = "least_squares",
     ) -> None:
+        if torque_tracking not in TORQUE_TRACKING:
+            raise ValueError(
+                f"torque_tracking: unknown {torque_tracking!r}; allowed: "
+                f"{', '.join(TORQUE_TRACKING)}"
+            )
         n_muscles, n_rows = len(params.f_max), len(torque_scale)
         self.params, self.weights = params, weights
+        self.torque_tracking = torque_tracking
         self.torque_scale = np.asarray(torque_scale, dtype=float)
         self.stiffness_scale = None if stiffness_scale is None else np.asarray(stiffness_scale)
         self.activation = cp.Variable(n_muscles, name="activation")
         self.torque_matrix = cp.Parameter((n_rows, n_muscles), name="torque_matrix")
         self.torque_target = cp.Parameter(n_rows, name="torque_target")
         metabolic = metabolic_row_weights(params, weights)
-        cost = cp.sum_squares(self.torque_matrix @ self.activation - self.torque_target)
-        cost = cost + cp.sum_squares(cp.multiply(metabolic, self.activation))
+        torque_residual = self.torque_matrix @ self.activation - self.torque_target
+        cost = cp.sum_squares(cp.multiply(metabolic, self.activation))
+        if torque_tracking == "least_squares":
+            cost = cost + cp.sum_squares(torque_residual)
         if self.stiffness_scale is not None:
             self.stiffness_matrix = cp.Parameter((n_rows, n_muscles), name="stiffness_matrix")
             self.stiffness_target = cp.Parameter(n_rows, name="stiffness_target")
@@ -187,6 +203,8 @@ class StaticCMEProblem:
         self.max_activation = cp.Parameter(n_muscles, name="max_activation", nonneg=True)
         self.max_activation.value = np.ones(n_muscles)
         constraints = [self.activation >= 0, self.activation <= self.max_activation]
+        if torque_tracking == "equality":
+            constraints.append(torque_residual == 0)
         self.problem = cp.Problem(cp.Minimize(cost), constraints)
         assert self.problem.is_dpp()
 

@@ -49,9 +49,7 @@ def solve_qp(
     n = problem.activation.size
     x = np.full(n, np.nan) if x is None else np.asarray(x, dtype=float).copy()
     stats = problem.problem.solver_stats
-    upper = problem.max_activation.value
-    finite = np.all(np.isfinite(x))
-    residual = float(np.max(np.maximum(0.0, np.maximum(-x, x - upper)))) if finite else float("nan")
+    residual = _primal_residual(problem, x)
     solve_seconds = stats.solve_time if stats is not None and stats.solve_time else wall
     return SolveResult(
         x=x,
@@ -69,3 +67,16 @@ def solve_qp(
         setup_seconds=max(0.0, wall - float(solve_seconds)),
         message=message,
     )
+
+
+def _primal_residual(problem: StaticCMEProblem, x: np.ndarray) -> float:
+    """Largest violation of the bounds (and, for hard torque tracking, of A a = T1 in the
+    normalized units of the rows); NaN when the solver returned no point."""
+    if not np.all(np.isfinite(x)):
+        return float("nan")
+    upper = problem.max_activation.value
+    residual = float(np.max(np.maximum(0.0, np.maximum(-x, x - upper))))
+    if problem.torque_tracking == "equality":
+        torque = problem.torque_matrix.value @ x - problem.torque_target.value
+        residual = max(residual, float(np.max(np.abs(torque))))
+    return residual

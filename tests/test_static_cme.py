@@ -119,3 +119,28 @@ def test_polynomial_kinematics_give_the_same_rows_as_mujoco(model, params, kinem
     rows = static_rows(polynomial, params, q, qdot, np.zeros(len(c)), c, model.range_of_motion)
     scale = np.abs(exact_rows.torque_matrix).max()
     assert np.abs(rows.torque_matrix - exact_rows.torque_matrix).max() < 0.1 * scale
+
+
+def test_hard_torque_tracking_meets_a_reachable_torque_and_reports_an_unreachable_one(
+    model, params, kinematics
+):
+    """torque_tracking='equality' (OpenSim Static Optimization's form): exact where the
+    torque is reachable, status 'infeasible' (never a silent result) where it is not."""
+    c = model.controlled_index
+    _, moment_arms = kinematics.at(model.neutral_posture)
+    scale = max_static_torque(params, moment_arms, c)
+    _, _, rows = _rows(model, params, kinematics)
+    a_true = np.random.default_rng(4).uniform(0.2, 0.6, model.n_muscles)
+    reachable = type(rows)(rows.torque_matrix, rows.torque_matrix @ a_true, rows.passive_torque)
+    problem = StaticCMEProblem(params, scale, torque_tracking="equality")
+    problem.set_rows(reachable)
+    result = solve_qp(problem)
+    assert result.success and result.primal_residual < 1e-7
+    assert np.abs(rows.torque_matrix @ result.x - reachable.torque_target).max() < 1e-6
+    # 3x the maximum static torque at every cDOF cannot be made by activations in [0, 1]
+    unreachable = type(rows)(rows.torque_matrix, 3.0 * scale, rows.passive_torque)
+    problem.set_rows(unreachable)
+    failed = solve_qp(problem)
+    assert not failed.success and "infeasible" in failed.status
+    with pytest.raises(ValueError, match="torque_tracking: unknown 'hard'"):
+        StaticCMEProblem(params, scale, torque_tracking="hard")
