@@ -49,6 +49,8 @@ INTERPOLATIONS = ("hermite", "linear")
 SEED_TABLE = Path(__file__).parent / "data" / "cpg_params.csv"
 _SINGULAR_RTOL = 1e-10
 _SIMULTANEOUS = 1e-12
+_EPS = float(np.finfo(float).eps)
+ROOTS = ("newton", "brent")
 
 
 # ---------------------------------------------------------------------------- parameters
@@ -309,23 +311,31 @@ class EventEquation:
 
     def critical_times(self, horizon: float) -> list[float]:
         """Times in (0, horizon) where dx_k/dt = 0: x_k is monotone between them."""
-        s, p, w1, w2 = self.s, self.p, self.w1, self.w2
-        out: list[float] = []
-        if p > 0.0:
-            q = math.sqrt(p)
-            if w2 != 0.0:
-                r = -w1 * q / w2
-                if abs(r) < 1.0:
-                    out.append(math.atanh(r) / q)
-        elif p < 0.0:
-            w = math.sqrt(-p)
-            theta = math.atan2(-w1 * w, w2) % math.pi  # tan(wt) = -w1 w / w2
-            n_max = int((horizon * w - theta) / math.pi) + 1
-            out.extend((theta + n * math.pi) / w for n in range(max(0, min(n_max, 10000))))
-        elif w2 != 0.0:
-            out.append(-w1 / w2)
-        del s
-        return sorted(t for t in out if 0.0 < t < horizon)
+        return _critical_times(self.p, self.w1, self.w2, horizon)
+
+    def derivative(self, t: float) -> float:
+        """dx_k/dt = e^{st} [w1 C(t) + w2 S(t)] (regular and singular A alike)."""
+        ec, es = _ecs(self.s, self.p, t)
+        return self.w1 * ec + self.w2 * es
+
+
+def _critical_times(p: float, w1: float, w2: float, horizon: float) -> list[float]:
+    """Zeros in (0, horizon) of w1 C(t) + w2 S(t), sorted (q real, zero or imaginary)."""
+    out: list[float] = []
+    if p > 0.0:
+        q = math.sqrt(p)
+        if w2 != 0.0:
+            r = -w1 * q / w2
+            if abs(r) < 1.0:
+                out.append(math.atanh(r) / q)
+    elif p < 0.0:
+        w = math.sqrt(-p)
+        theta = math.atan2(-w1 * w, w2) % math.pi  # tan(wt) = -w1 w / w2
+        n_max = int((horizon * w - theta) / math.pi) + 1
+        out.extend((theta + n * math.pi) / w for n in range(max(0, min(n_max, 10000))))
+    elif w2 != 0.0:
+        out.append(-w1 / w2)
+    return sorted(t for t in out if 0.0 < t < horizon)
 
 
 def event_equation(a: np.ndarray, b: np.ndarray, x0: np.ndarray, k: int) -> EventEquation:
@@ -377,6 +387,86 @@ def event_time_brent(eq: EventEquation, horizon: float) -> float:
             return float(brentq(eq.residual, ta, tb, xtol=1e-15, rtol=4 * np.finfo(float).eps))
         fa = fb
     return math.inf
+
+
+def event_time_newton(eq: EventEquation, horizon: float) -> float:
+    """As :func:`event_time_brent`, with a safeguarded Newton iteration inside the bracket.
+
+    The bracket is the same exact one (the first monotone piece between analytic extrema
+    with f(a) < 0 <= f(b)); Newton uses dx_k/dt = e^{st} [w1 C + w2 S] and falls back to
+    bisection whenever a step would leave the (shrinking) bracket.
+    """
+    if eq.singular:
+        return event_time_brent(eq, horizon)
+    return _newton_crossing(eq.s, eq.p, eq.z1, eq.z2, eq.z3, eq.w1, eq.w2, horizon)
+
+
+def _newton_crossing(
+    s: float, p: float, z1: float, z2: float, z3: float, w1: float, w2: float, horizon: float,
+) -> float:
+    """Plain-float core of :func:`event_time_newton`: f(t) = x_k(t) - 1 (eq. 4-11)."""
+    nodes = [0.0, *_critical_times(p, w1, w2, horizon), horizon]
+    fa = z1 - z3  # f(0): e^0 C(0) = 1, S(0) = 0
+    for ta, tb in zip(nodes[:-1], nodes[1:], strict=True):
+        ec, es = _ecs(s, p, tb)
+        fb = z1 * ec + z2 * es - z3
+        if fa < 0.0 <= fb:
+            return _newton_in_bracket(s, p, z1, z2, z3, w1, w2, ta, tb, fa, fb)
+        fa = fb
+    return math.inf
+
+
+def _newton_in_bracket(
+    s: float, p: float, z1: float, z2: float, z3: float, w1: float, w2: float,
+    lo: float, hi: float, flo: float, fhi: float,
+) -> float:
+    """Root of the monotone f on [lo, hi] with f(lo) < 0 <= f(hi), to rounding level.
+
+    f = z1 E C + z2 E S - z3, f' = w1 E C + w2 E S and f'' = (s w1 + w2) E C +
+    (p w1 + s w2) E S (E = e^{st}; d(EC)/dt = s EC + p ES, d(ES)/dt = s ES + EC), so one
+    evaluation of (EC, ES) gives all three. The start is the root of the second-order
+    Taylor polynomial at ``lo``; Halley steps follow, bisection whenever a step would leave
+    the shrinking bracket. It stops when |f| is at the rounding level of its terms (then
+    one last Newton correction, no further evaluation).
+    """
+    if fhi == 0.0:
+        return hi
+    ec, es = _ecs(s, p, lo) if lo > 0.0 else (1.0, 0.0)
+    d1, d2 = s * w1 + w2, p * w1 + s * w2
+    d = w1 * ec + w2 * es
+    dd = d1 * ec + d2 * es
+    disc = d * d - 2.0 * dd * flo
+    if disc >= 0.0 and d + math.sqrt(disc) > 0.0:
+        t = lo - 2.0 * flo / (d + math.sqrt(disc))
+    elif d > 0.0:
+        t = lo - flo / d
+    else:
+        t = math.nan
+    if not lo < t < hi:
+        t = lo - flo * (hi - lo) / (fhi - flo)  # regula falsi
+        if not lo < t < hi:
+            t = 0.5 * (lo + hi)
+    for _ in range(200):
+        ec, es = _ecs(s, p, t)
+        f = z1 * ec + z2 * es - z3
+        d = w1 * ec + w2 * es
+        noise = 4.0 * _EPS * (abs(z1 * ec) + abs(z2 * es) + abs(z3))
+        if abs(f) <= noise and d > 0.0:
+            tn = t - f / d
+            return tn if lo <= tn <= hi else t
+        if f < 0.0:
+            lo = t
+        else:
+            hi = t
+        dd = d1 * ec + d2 * es
+        den = 2.0 * d * d - f * dd
+        tn = t - 2.0 * f * d / den if den != 0.0 else math.nan
+        if not lo < tn < hi:
+            tn = 0.5 * (lo + hi)
+        if hi - lo <= 4.0 * _EPS * hi:
+            return tn
+        t = tn
+    return t
 
 
 def maclaurin_coefficients(eq: EventEquation, order: int) -> np.ndarray:
@@ -447,7 +537,11 @@ class Simulation:
                          if half_center is None or e.half_center == half_center])
 
 
-def _check_method(method: str, order: int, dt: float, interpolation: str) -> None:
+def _check_method(
+    method: str, order: int, dt: float, interpolation: str, root: str = "newton"
+) -> None:
+    if root not in ROOTS:
+        raise ValueError(f"root: unknown root finder {root!r}; allowed: {', '.join(ROOTS)}")
     if method not in METHODS:
         raise ValueError(f"method: unknown method {method!r}; allowed: {', '.join(METHODS)}")
     if method == "maclaurin" and (int(order) != order or not 2 <= order <= 9):
@@ -535,29 +629,34 @@ def _event_stream(
     dt: float,
     initial: CPGState | None,
     interpolation: str = "hermite",
-) -> Iterator[tuple[float, list[int], tuple[int, int], np.ndarray]]:
+    root: str = "newton",
+) -> Iterator[tuple[float, list[int], tuple[int, int], tuple[float, ...]]]:
     """Yield (time, fired half-centers, active pair before the event, state before reset).
 
     The generator returns (via StopIteration) nothing; callers stop consuming when done.
-    The last item has an empty ``fired`` list and the state at ``t_end``.
+    The last item has an empty ``fired`` list and the state at ``t_end``. Plain floats
+    throughout: the loop runs once per event.
     """
     a4m, b4m = system_matrices(params, u)
     a4, b4 = a4m.tolist(), b4m.tolist()
     state = initial or default_initial_state(params)
-    x = np.array(state.x, dtype=float)
+    x = [float(v) for v in state.x]
     i, j = state.indices
     t = 0.0
+    lean = method == "analytic" and root == "newton"
     while True:
-        idx = [i, j]
-        sys2 = (a4[i][i], a4[i][j], a4[j][i], a4[j][j], b4[i], b4[j], float(x[i]), float(x[j]))
+        sys2 = (a4[i][i], a4[i][j], a4[j][i], a4[j][j], b4[i], b4[j], x[i], x[j])
         horizon = t_end - t
         if method == "rk4":
             tau, y, fired2 = _rk4_segment(sys2, horizon, dt, interpolation)
         else:
-            taus = []
+            taus: list[float] = []
             for k in (0, 1):  # the second state only matters up to the first one's event
-                eq = _event_equation(*sys2, k)
                 h = min(horizon, taus[0] + _SIMULTANEOUS) if taus else horizon
+                if lean:
+                    taus.append(_newton_event(*sys2, k, h))
+                    continue
+                eq = _event_equation(*sys2, k)
                 if method == "analytic":
                     taus.append(event_time_brent(eq, h))
                 else:
@@ -565,14 +664,13 @@ def _event_stream(
             tau = min(taus)
             fired2 = (taus[0] <= tau + _SIMULTANEOUS, taus[1] <= tau + _SIMULTANEOUS)
             y = _propagate(*sys2, tau if math.isfinite(tau) else horizon)
+        x[i], x[j] = y
         if not math.isfinite(tau):
-            x[idx] = y
-            yield t_end, [], (i, j), x.copy()
+            yield t_end, [], (i, j), tuple(x)
             return
         t += tau
-        x[idx] = y
-        fired = [h for h, f in zip(idx, fired2, strict=True) if f]
-        yield t, fired, (i, j), x.copy()
+        fired = [h for h, f in zip((i, j), fired2, strict=True) if f]
+        yield t, fired, (i, j), tuple(x)
         for h in fired:
             x[h] = 0.0
             x[ANTAGONIST[h]] = 0.0
@@ -580,6 +678,28 @@ def _event_stream(
             i = ANTAGONIST[i]
         if j in fired:
             j = ANTAGONIST[j]
+
+
+def _newton_event(
+    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
+    x1: float, x2: float, k: int, horizon: float,
+) -> float:
+    """Event time of state k by :func:`event_time_newton`, without building the equation."""
+    s = 0.5 * (a11 + a22)
+    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
+    det = a11 * a22 - a12 * a21
+    if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
+        return event_time_brent(_event_equation(a11, a12, a21, a22, b1, b2, x1, x2, k), horizon)
+    v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2  # dx/dt at 0
+    if k == 0:
+        c = (a22 * b1 - a12 * b2) / det  # A^{-1} B, component k
+        y1, y2 = x1 + c, x2 + (a11 * b2 - a21 * b1) / det
+        z1, z2, w1, w2 = y1, (a11 - s) * y1 + a12 * y2, v1, (a11 - s) * v1 + a12 * v2
+    else:
+        c = (a11 * b2 - a21 * b1) / det
+        y1, y2 = x1 + (a22 * b1 - a12 * b2) / det, x2 + c
+        z1, z2, w1, w2 = y2, a21 * y1 + (a22 - s) * y2, v2, a21 * v1 + (a22 - s) * v2
+    return _newton_crossing(s, p, z1, z2, 1.0 + c, w1, w2, horizon)
 
 
 def simulate(
@@ -592,18 +712,23 @@ def simulate(
     initial: CPGState | None = None,
     interpolation: str = "hermite",
     max_events: int = 100_000,
+    root: str = "newton",
 ) -> Simulation:
-    """Reset events (time, half-center) of the CPG driven by u = (u_left, u_right)."""
-    _check_method(method, order, dt, interpolation)
+    """Reset events (time, half-center) of the CPG driven by u = (u_left, u_right).
+
+    ``root`` selects the analytic method's root finder inside the exact bracket:
+    ``"newton"`` (safeguarded, the default) or ``"brent"``.
+    """
+    _check_method(method, order, dt, interpolation, root)
     if not (t_end > 0.0 and math.isfinite(t_end)):
         raise ValueError(f"t_end: must be a positive finite time in s, got {t_end}")
     events: list[Event] = []
     overlap = 0.0
     t_prev = 0.0
-    x_last = np.zeros(4)
+    x_last: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     pair = (initial or default_initial_state(params)).indices
     for t, fired, pair, x_before in _event_stream(
-        params, u, t_end, method, order, dt, initial, interpolation
+        params, u, t_end, method, order, dt, initial, interpolation, root
     ):
         if pair == (LF, RF):
             overlap += t - t_prev
@@ -615,9 +740,10 @@ def simulate(
     i, j = pair
     if events:  # apply the resets of the last event to the reported final state
         last = [HALF_CENTERS.index(e.half_center) for e in events if e.time == events[-1].time]
-        x_last = x_last.copy()
+        x_list = list(x_last)
         for h in last:
-            x_last[h] = 0.0
+            x_list[h] = 0.0
+        x_last = tuple(x_list)
         i = ANTAGONIST[i] if i in last else i
         j = ANTAGONIST[j] if j in last else j
     final = CPGState(
@@ -691,13 +817,15 @@ def step_cycle(
     steady: bool = True,
     interpolation: str = "hermite",
     max_events: int = 2000,
+    root: str = "newton",
 ) -> StepCycle:
     """Swing, stance and cycle per limb: first full cycle (seed) and steady state (SPEC 3).
 
     Stops after ``max_time`` s or ``max_events`` resets, whichever comes first (a limb
     that resets very fast while the other never does would otherwise run for long).
+    ``root``: the analytic root finder, as in :func:`simulate`.
     """
-    _check_method(method, order, dt, interpolation)
+    _check_method(method, order, dt, interpolation, root)
     if not (max_time > 0.0 and math.isfinite(max_time)):
         raise ValueError(f"max_time: must be a positive finite time in s, got {max_time}")
     if not tol > 0.0:
@@ -715,7 +843,7 @@ def step_cycle(
     steady_l = steady_r = LimbCycle()
     steady_overlap = math.nan
     for t, fired, pair, _ in _event_stream(
-        params, u, max_time, method, order, dt, state, interpolation
+        params, u, max_time, method, order, dt, state, interpolation, root
     ):
         segments.append((t_prev, t, pair == (LF, RF)))
         t_prev = t_final = t

@@ -18,6 +18,7 @@ from ocp.cpg import (
     UncoupledCPGParams,
     event_equation,
     event_time_brent,
+    event_time_newton,
     expm2,
     periodic_cycle,
     propagate2,
@@ -115,8 +116,11 @@ def test_eq_4_11_residual_is_x_minus_one(a11, a12, a21, a22, b1, b2, x1, x2, t):
 
 
 @settings(max_examples=40, deadline=None)
-@given(finite, finite, finite, finite, finite, finite, st.floats(0.0, 0.9), st.floats(0.0, 0.9))
-def test_brent_event_is_the_first_upward_crossing(a11, a12, a21, a22, b1, b2, x1, x2):
+@given(finite, finite, finite, finite, finite, finite, st.floats(0.0, 0.9), st.floats(0.0, 0.9),
+       st.sampled_from([event_time_brent, event_time_newton]))
+def test_event_is_the_first_upward_crossing(a11, a12, a21, a22, b1, b2, x1, x2, solver):
+    det = a11 * a22 - a12 * a21  # near-singular A: documented conditioning (docs/cpg.md)
+    assume(abs(det) > 1e-3 or det == 0.0)
     a = np.array([[a11, a12], [a21, a22]])
     b = np.array([b1, b2])
     x0 = np.array([x1, x2])
@@ -143,6 +147,20 @@ def test_analytic_events_match_independent_dop853(u):
     ref = reference_events(SEED, u, 3.0)
     assert [e.half_center for e in got.events] == [n for _, n in ref]
     np.testing.assert_allclose(got.times(), [t for t, _ in ref], atol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.01, 0.1, 0.3]), st.floats(0.1, 1.5))
+def test_newton_and_brent_step_cycles_agree(seed, scale, u):
+    """The lean Halley/Newton root finder and Brent share the bracket: same cycle."""
+    z = SEED.to_vector() * (1.0 + scale * np.random.default_rng(seed).standard_normal(11))
+    p = CPGParams.from_vector(z)
+    a = step_cycle(p, u, steady=False)
+    b = step_cycle(p, u, steady=False, root="brent")
+    assert a.status == b.status and a.n_events == b.n_events
+    for ca_, cb in ((a.left, b.left), (a.right, b.right)):
+        assert ca_.swing == pytest.approx(cb.swing, abs=1e-12, nan_ok=True)
+        assert ca_.stance == pytest.approx(cb.stance, abs=1e-12, nan_ok=True)
 
 
 @pytest.mark.parametrize("u", [0.1, 1.0])
@@ -294,6 +312,7 @@ def test_no_event_ever_terminates_with_clear_status():
         (dict(method="maclaurin", order=10), "order"),
         (dict(method="rk4", dt=0.0), "dt"),
         (dict(interpolation="spline"), "interpolation"),
+        (dict(root="secant"), "root"),
     ],
 )
 def test_bad_input_raises_value_error_naming_the_field(kwargs, field):
