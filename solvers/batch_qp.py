@@ -238,9 +238,8 @@ def solve_box_lsq_batch(
     if solver == "native":
         from solvers.box_lsq_native import solve_native
 
-        c_t = matrix.transpose(0, 2, 1)
-        hess = 2.0 * np.matmul(c_t, matrix)
-        x, iters, kkt, out_state = solve_native(matrix, target, upper, hess, state)
+        res = solve_native(matrix, target, upper, state=state)
+        x, iters, kkt, out_state = res.x, res.iterations, res.kkt, res.state
         ok = (iters > 0) & (kkt <= 1.0)
         status = np.where(ok, "optimal", "failed").astype(object)
         bad = np.nonzero(~ok)[0]
