@@ -114,15 +114,43 @@ def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: 
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        line = field_line(source, err["loc"])
+        where = f"{source}, line {line}" if line else source
         if err["type"] == "extra_forbidden":
             allowed = _allowed_fields(config_type, err["loc"][:-1])
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ConfigError(
-                f"{source}: unknown field '{field}'{hint} allowed: {', '.join(allowed)}"
+                f"{where}: unknown field '{field}'{hint} allowed: {', '.join(allowed)}"
             ) from None
         message = str(err["msg"]).removeprefix("Value error, ")
-        raise ConfigError(f"{source}: field '{field}': {message}") from None
+        raise ConfigError(f"{where}: field '{field}': {message}") from None
+
+
+def field_line(source: str, loc: tuple) -> int | None:
+    """The 1-based line of the YAML node at ``loc`` (keys and list indices) in the file
+    ``source``; the deepest existing ancestor's line when a part is missing (an override
+    or a default), None when ``source`` is not a readable YAML file."""
+    try:
+        node = yaml.compose(Path(source).read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+    line = None
+    for part in loc:
+        if isinstance(node, yaml.MappingNode):
+            match = [(k, v) for k, v in node.value if k.value == str(part)]
+            if not match:
+                break
+            key, node = match[0]
+            line = key.start_mark.line + 1
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            if part >= len(node.value):
+                break
+            node = node.value[part]
+            line = node.start_mark.line + 1
+        else:
+            break
+    return line
 
 
 def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:

@@ -132,6 +132,18 @@ def test_validate_and_set_work_on_bundled_files(name, capsys):
     assert "valid movement_cmes" in capsys.readouterr().out
 
 
+def test_every_bundled_file_validates_with_an_override(capsys):
+    from experiments.runner import bundled_experiments, load_config
+
+    files = bundled_experiments()
+    assert len(files) >= 7
+    for path in files:
+        assert main(["validate", path.name, "--set", "seed=11"]) == 0, path.name
+        assert load_config(path, ["seed=11"]).seed == 11
+        assert main(["validate", path.name, "--set", "no_such_field=1"]) == 2, path.name
+    assert "unknown field 'no_such_field'" in capsys.readouterr().err
+
+
 def test_set_overrides_a_field_and_bad_overrides_name_it(tmp_path, capsys):
     from experiments.runner import load_config, resolve_experiment
 
@@ -159,3 +171,14 @@ def test_compare_reports_identical_and_differing_tables(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c")]) == 1
     assert "1.5" in capsys.readouterr().out
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
+
+
+def test_errors_give_the_file_line_and_field_path(tmp_path, capsys):
+    path = tmp_path / "exp.yaml"
+    path.write_text("name: t\nkind: movement_cmes\nocp:\n  solver: ipopt\n  max_iter: abc\n")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}, line 5: field 'ocp.max_iter'" in err
+    path.write_text("name: t\nkind: movement_cmes\nstiffness:\n  - 1\n  - -2\n")
+    assert main(["validate", str(path)]) == 2
+    assert f"{path}, line 5: field 'stiffness.1'" in capsys.readouterr().err
