@@ -10,6 +10,7 @@ from types import ModuleType
 
 KINDS: dict[str, str] = {
     "cpg": "experiments.cpg",
+    "emg_control": "experiments.emg_control",
     "movement_cmes": "experiments.movement_cmes",
     "polynomials": "experiments.polynomials",
     "static_postures": "experiments.static_postures",

@@ -1,0 +1,870 @@
+"""Experiment kind ``emg_control``: EMG-driven offline control through CMEs (seed Fig. 3-10).
+
+CMEs of the movement set at K* = 1 (the seed's sequential method, through
+``experiments.movement_cmes``), a SYNTHETIC subject made from them (``ocp/synthetic_emg.py``;
+the seed's recordings are not public), the seed's processing (``ocp/emg.py``), PCA + linear
+regression (``problems/emg_decoder.py``, ``solvers/emg_regression.py``), decoded CMEs
+forward-simulated in MuJoCo, deviation in % of ROM for static and dynamic DOFs.
+
+Stages: cmes, synthetic subject, fit, simulate (all data, then the seed's selection: the
+worst movements and repetitions dropped, PCA and regression redone), timing (decoder plus
+forward step per 10 ms frame), sweep (motor noise and crosstalk), report.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+import pandas as pd
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+    model_validator,
+)
+
+from experiments import movement_cmes
+from experiments.config import ExperimentConfig, Weights
+from experiments.runner import RunContext
+from ocp.dynamics import MuscleDrivenSimulator
+from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process
+from ocp.kinematics import kinematics_provider
+from ocp.measures import deviation_pct_rom
+from ocp.model import load_model
+from ocp.movements import Trajectory, build_movement
+from ocp.parameters import load_muscle_parameters
+from ocp.synthetic_emg import SYNTHETIC_LABEL, SubjectConfig, VirtualSubject
+from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
+from solvers.emg_regression import solve_regression
+
+SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
+    "static_median_pct_rom": 9.77,
+    "dynamic_median_pct_rom": 18.99,
+    "reconstruction_mean_pct": 13.0,
+    "reconstruction_sd_pct": 15.0,
+    "loop_ms": 2.0,
+    "emg_pcs": 12,
+    "cme_pcs": 22,
+}
+TARGET_LOOP_MS = 0.2
+RECRUITED = 1e-3  # muscles whose peak CME stays below this are not scored in reconstruction
+
+
+class RegressionOptions(BaseModel):
+    """PCA and the regression R (seed eq. 3-12)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    variance: float = Field(0.99, gt=0.0, le=1.0, description="PCA variance kept")
+    method: Literal["lstsq", "bounded"] = "lstsq"
+    bound: PositiveFloat = Field(1.0, description="|R_ij| <= bound for the bounded variant")
+    solver: Literal["clarabel", "osqp"] = "clarabel"
+
+
+class SelectionOptions(BaseModel):
+    """The seed's selection: drop the worst movements, then the worst repetitions of each."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    enabled: bool = True
+    drop_worst_movements: NonNegativeInt = 5
+    drop_worst_repetitions: NonNegativeInt = 2
+    drop_movements: list[str] | None = Field(
+        None, description="explicit 'name/variant' keys instead of the worst by deviation"
+    )
+
+
+class SweepOptions(BaseModel):
+    """Deviation against motor noise and crosstalk (subject regenerated, decoder refitted)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    enabled: bool = True
+    movements: list[str] = Field(
+        default_factory=lambda: [
+            "grasp/neutral",
+            "thumb_opposition/neutral",
+            "wrist_fe/neutral",
+            "fist_fe/neutral",
+        ],
+        min_length=1,
+    )
+    motor_noise: list[NonNegativeFloat] = Field(default_factory=lambda: [0.0, 0.2, 0.5, 1.0])
+    crosstalk: list[NonNegativeFloat] = Field(default_factory=lambda: [0.0, 0.15, 0.3, 0.5])
+
+
+class TimingOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    decoder_frames: PositiveInt = 5000
+    repeats: PositiveInt = 5
+
+
+class Config(ExperimentConfig):
+    kind: Literal["emg_control"]
+    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
+    movements: list[str] = Field(
+        default_factory=lambda: ["all"],
+        min_length=1,
+        description="'name' or 'name/variant' from the movement library, or 'all' (17)",
+    )
+    stiffness: NonNegativeFloat = Field(1.0, description="CMEs at this multiple of K*")
+    weights: Weights = Weights()
+    solver: Literal["clarabel", "osqp"] = "clarabel"
+    uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
+    on_failed_solve: Literal["error", "count"] = "error"
+    subject: SubjectConfig = SubjectConfig()
+    processing: ProcessingConfig = ProcessingConfig()
+    test_repetitions: list[PositiveInt] = Field(
+        default_factory=lambda: [9, 10], description="1-based repetitions held out for testing"
+    )
+    regression: RegressionOptions = RegressionOptions()
+    selection: SelectionOptions = SelectionOptions()
+    sweep: SweepOptions = SweepOptions()
+    timing: TimingOptions = TimingOptions()
+    trace_movement: str = Field("grasp/neutral", description="movement of the Fig. 3-10A trace")
+
+    @model_validator(mode="after")
+    def _check(self) -> Config:
+        n = self.subject.repetitions
+        bad = [r for r in self.test_repetitions if r > n]
+        if bad:
+            raise ValueError(f"test_repetitions: {bad} exceed subject.repetitions = {n}")
+        if len(set(self.test_repetitions)) >= n:
+            raise ValueError("test_repetitions: at least one repetition must be left to train")
+        return self
+
+
+# ---------------------------------------------------------------- building blocks
+
+
+@dataclass
+class MovementCase:
+    """One movement: the desired trajectory, its CMEs and their own forward check."""
+
+    key: str
+    desired: Trajectory
+    excitation: np.ndarray
+    initial_activation: np.ndarray
+    q_cme: np.ndarray  # forward simulation of the CMEs themselves (the floor of decoding)
+
+
+def movement_config(config: Config) -> movement_cmes.Config:
+    """The ``movement_cmes`` settings that produce this experiment's CMEs."""
+    return movement_cmes.Config(
+        name=config.name,
+        kind="movement_cmes",
+        model=config.model,
+        movements=config.movements,
+        stiffness=[config.stiffness],
+        weights=config.weights,
+        solver=config.solver,
+        uncontrolled_dofs=config.uncontrolled_dofs,
+        diagnostics=False,
+        on_failed_solve=config.on_failed_solve,
+    )
+
+
+def solve_movement(mc: movement_cmes.Config, model, params, kinematics, desired, level: float):
+    """CMEs of one movement by the seed's sequential method and their forward check, as
+    ``experiments.movement_cmes`` computes them; returns (problem, solution, simulation).
+    A failed frame raises or, with ``on_failed_solve: count``, is counted."""
+    problem, solution, sim = movement_cmes._run_one(mc, model, params, kinematics, desired, level)
+    movement_cmes._check(mc, solution, f"{desired.name} stiffness {problem.label} sequential")
+    return problem, solution, sim
+
+
+def movement_keys(mc: movement_cmes.Config) -> list[str]:
+    return movement_cmes._movement_keys(mc)
+
+
+def _dof_kinds(model, desired: Trajectory) -> tuple[list[str], list[str]]:
+    names = [model.dof_names[i] for i in model.controlled_index]
+    return names, ["dynamic" if d in desired.moving_dofs else "static" for d in names]
+
+
+@dataclass
+class Dataset:
+    """Processed EMG per (movement, repetition) at the frames; rejected ones are absent."""
+
+    emg: dict[tuple[str, int], np.ndarray]
+    nan_rows: list[dict]
+    example: tuple | None = None  # (raw recording, processed recording) of one repetition
+
+
+def make_dataset(
+    subject: VirtualSubject, cases: dict[str, MovementCase], processing: ProcessingConfig, bar=None
+) -> Dataset:
+    """Record, process and align every repetition of every movement."""
+    emg, nan_rows, example = {}, [], None
+    for key, case in cases.items():
+        for rep in range(subject.config.repetitions):
+            raw = subject.record(key, rep, case.desired.time, case.excitation)
+            try:
+                processed = process(raw, processing)
+                outcome = "interpolated"
+            except EMGNaNError as exc:
+                processed, outcome = None, "rejected"
+                segments = exc.segments
+            else:
+                segments = processed.nan_segments
+            nan_rows += [
+                {
+                    "movement": key,
+                    "repetition": rep + 1,
+                    "channel": s.channel,
+                    "start_s": s.start_s,
+                    "end_s": s.end_s,
+                    "samples": s.samples,
+                    "outcome": outcome,
+                }
+                for s in segments
+            ]
+            if processed is not None:
+                emg[key, rep + 1] = at_times(processed, case.desired.time)
+                if example is None:
+                    example = (raw, processed)
+            if bar is not None:
+                bar.advance()
+    return Dataset(emg, nan_rows, example)
+
+
+def fit_decoder(
+    config: Config, cases: dict[str, MovementCase], data: Dataset, pairs: list[tuple[str, int]]
+):
+    """PCA + regression on the training pairs; returns (problem, decoder, SolveResult)."""
+    if not pairs:
+        raise ValueError("test_repetitions: no training repetition is left after selection")
+    emg = np.vstack([data.emg[p] for p in pairs])
+    cme = np.vstack([cases[p[0]].excitation for p in pairs])
+    r = config.regression
+    problem = EMGDecoderProblem.declare(emg, cme, r.variance, r.bound)
+    decoder, result = solve_regression(problem, r.method, r.solver)
+    return problem, decoder, result
+
+
+def evaluate(
+    model, simulator, decoder: EMGDecoder, cases, data, pairs, peak, labels: dict, bar=None
+):
+    """Decode and forward-simulate each pair; (tracking rows, reconstruction rows, sims)."""
+    tracking, reconstruction, sims = [], [], {}
+    c = model.controlled_index
+    for key, rep in pairs:
+        case = cases[key]
+        u = decoder.decode(data.emg[key, rep])
+        sim = simulator.simulate(u, case.desired, u[0])
+        sims[key, rep] = (u, sim)
+        dev = deviation_pct_rom(sim.q, case.desired.q, model.range_of_motion)[:, c]
+        names, kinds = _dof_kinds(model, case.desired)
+        base = {"movement": key, "repetition": rep, **labels(key, rep)}
+        tracking.append(
+            pd.DataFrame(
+                {
+                    **base,
+                    "dof": names,
+                    "dof_kind": kinds,
+                    "deviation_pct_rom": np.nanmean(dev, axis=0),
+                    "max_deviation_pct_rom": np.nanmax(dev, axis=0),
+                    "unstable": sim.unstable,
+                }
+            )
+        )
+        error = np.abs(u - case.excitation)
+        reconstruction.append(
+            pd.DataFrame(
+                {
+                    **base,
+                    "muscle": model.muscle_names,
+                    "recruited": peak >= RECRUITED,
+                    "error_pct_peak": 100 * error.mean(axis=0) / np.maximum(peak, RECRUITED),
+                    "rmse": np.sqrt((error**2).mean(axis=0)),
+                }
+            )
+        )
+        if bar is not None:
+            bar.advance()
+    return tracking, reconstruction, sims
+
+
+def select(tracking: pd.DataFrame, options: SelectionOptions, keys: list[str]):
+    """The seed's selection from a first evaluation: (kept movements, kept pairs, dropped)."""
+    per_rep = tracking.groupby(["movement", "repetition"], sort=False).deviation_pct_rom.mean()
+    per_movement = per_rep.groupby(level=0, sort=False).mean()
+    if options.drop_movements is not None:
+        unknown = sorted(set(options.drop_movements) - set(keys))
+        if unknown:
+            raise ValueError(f"selection.drop_movements: {unknown} are not in movements {keys}")
+        dropped = list(options.drop_movements)
+    else:
+        dropped = list(
+            per_movement.sort_values(ascending=False).index[: options.drop_worst_movements]
+        )
+    kept = [k for k in keys if k not in dropped]
+    if not kept:
+        raise ValueError("selection: every movement would be dropped")
+    pairs, rows = (
+        [],
+        [
+            {
+                "movement": k,
+                "repetition": 0,
+                "dropped": "movement",
+                "mean_deviation_pct_rom": per_movement.get(k, np.nan),
+            }
+            for k in dropped
+        ],
+    )
+    for key in kept:
+        reps = per_rep.loc[key].sort_values(ascending=False)
+        worst = set(reps.index[: options.drop_worst_repetitions])
+        rows += [
+            {
+                "movement": key,
+                "repetition": int(r),
+                "dropped": "repetition",
+                "mean_deviation_pct_rom": float(reps[r]),
+            }
+            for r in sorted(worst)
+        ]
+        pairs += [(key, int(r)) for r in sorted(reps.index) if r not in worst]
+    return kept, pairs, pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------- run
+
+
+def run(config: Config, ctx: RunContext) -> None:
+    mc = movement_config(config)
+    with ctx.stage("load"):
+        model = load_model(config.model)
+        params = load_muscle_parameters(model)
+        keys = movement_keys(mc)
+        if config.trace_movement not in keys:
+            raise ValueError(f"trace_movement: {config.trace_movement!r} is not in movements")
+        kinematics = kinematics_provider(model, "exact")
+    cases: dict[str, MovementCase] = {}
+    failed = []
+    with ctx.stage("cmes"):
+        for key in ctx.progress(keys, "CMEs at K* (sequential)"):
+            desired = build_movement(model, *key.split("/", 1))
+            _, solution, sim = solve_movement(
+                mc, model, params, kinematics, desired, config.stiffness
+            )
+            if solution.failed_solves or not np.all(np.isfinite(solution.excitation)):
+                failed.append(key)  # counted and left out: NaN CMEs cannot be decoded
+                continue
+            cases[key] = MovementCase(
+                key, desired, solution.excitation, solution.activation[0], sim.q
+            )
+    if not cases:
+        raise ValueError("movements: every CME solve failed, nothing to decode")
+    keys = list(cases)
+    subject = VirtualSubject.create(config.subject, model.muscle_names)
+    reps = config.subject.repetitions
+    with ctx.stage("synthetic subject"):
+        with ctx.progress_bar("synthetic EMG", len(keys) * reps) as bar:
+            data = make_dataset(subject, cases, config.processing, bar)
+    test = set(config.test_repetitions)
+    peak = np.max(np.vstack([c.excitation for c in cases.values()]), axis=0)
+    simulator = MuscleDrivenSimulator(model, params, config.uncontrolled_dofs)
+
+    def labels(selection):
+        return lambda key, rep: {
+            "split": "test" if rep in test else "train",
+            "selection": selection,
+        }
+
+    passes = [("none", keys, sorted(data.emg))]
+    tables = {"emg_tracking": [], "emg_reconstruction": []}
+    decoders, fits, sims, selection_table = [], {}, {}, None
+    for label, _, pairs in passes:
+        with ctx.stage("fit"):
+            problem, decoder, result = fit_decoder(
+                config, cases, data, [p for p in pairs if p[1] not in test]
+            )
+        fits[label] = (problem, decoder, result)
+        decoders.append(_decoder_row(label, problem, result, pairs, test))
+        with ctx.stage("simulate"):
+            with ctx.progress_bar(f"decode + simulate ({label})", len(pairs)) as bar:
+                track, recon, sims[label] = evaluate(
+                    model, simulator, decoder, cases, data, pairs, peak, labels(label), bar
+                )
+        tables["emg_tracking"] += track
+        tables["emg_reconstruction"] += recon
+        if label == "none" and config.selection.enabled:
+            first = pd.concat(track, ignore_index=True)
+            kept, kept_pairs, selection_table = select(first, config.selection, keys)
+            passes.append(("seed", kept, kept_pairs))
+    tracking = pd.concat(tables["emg_tracking"], ignore_index=True)
+    reconstruction = pd.concat(tables["emg_reconstruction"], ignore_index=True)
+    with ctx.stage("regression variants"):
+        variants = _regression_variants(config, cases, data, test, peak)
+    with ctx.stage("timing"):
+        timing = _loop_timing(config, model, simulator, fits["none"][1], cases, data)
+    sweep = None
+    if config.sweep.enabled:
+        with ctx.stage("sweep"):
+            sweep = _sweep(config, ctx, model, simulator, cases, peak)
+    with ctx.stage("write tables"):
+        ctx.write_table("emg_tracking", tracking)
+        ctx.write_table("emg_reconstruction", reconstruction)
+        ctx.write_table("cme_tracking", _cme_tracking(model, cases))
+        ctx.write_table("decoder", pd.DataFrame(decoders))
+        ctx.write_table("regression_variants", variants)
+        ctx.write_table("loop_timing", timing)
+        if selection_table is not None:
+            ctx.write_table("selection", selection_table)
+        if data.nan_rows:
+            ctx.write_table("nan_segments", pd.DataFrame(data.nan_rows))
+        if sweep is not None:
+            ctx.write_table("noise_sweep", sweep)
+        if data.example is not None:
+            ctx.write_table("synthetic_emg_example", _example_table(data.example))
+    with ctx.stage("report"):
+        best = "seed" if "seed" in sims else "none"
+        _figures(ctx, model, cases, sims, tracking, sweep, data, config, best)
+        headline = _headline(tracking, reconstruction)
+        ctx.summary(_summary(headline, timing, pd.DataFrame(decoders), failed))
+        ctx.report(
+            _findings(
+                config,
+                headline,
+                timing,
+                pd.DataFrame(decoders),
+                variants,
+                sweep,
+                selection_table,
+                data,
+                failed,
+                len(keys),
+            )
+        )
+
+
+def _decoder_row(label, problem: EMGDecoderProblem, result, pairs, test) -> dict:
+    return {
+        "selection": label,
+        "movements": len({p[0] for p in pairs}),
+        "train_repetitions": sum(p[1] not in test for p in pairs),
+        "train_frames": problem.emg_scores.shape[0],
+        "n_emg_pcs": problem.emg.n_components,
+        "n_cme_pcs": problem.cme.n_components,
+        "emg_variance_kept": float(problem.emg.explained.sum()),
+        "cme_variance_kept": float(problem.cme.explained.sum()),
+        **result.summary(),
+        "max_abs_R": float(np.nanmax(np.abs(result.x))),
+    }
+
+
+def _cme_tracking(model, cases: dict[str, MovementCase]) -> pd.DataFrame:
+    """Deviation of the CMEs themselves in the forward check: what perfect decoding gives."""
+    rows = []
+    for key, case in cases.items():
+        dev = deviation_pct_rom(case.q_cme, case.desired.q, model.range_of_motion)
+        names, kinds = _dof_kinds(model, case.desired)
+        mean = np.nanmean(dev[:, model.controlled_index], axis=0)
+        rows.append(
+            pd.DataFrame(
+                {"movement": key, "dof": names, "dof_kind": kinds, "deviation_pct_rom": mean}
+            )
+        )
+    return pd.concat(rows, ignore_index=True)
+
+
+def _regression_variants(config, cases, data, test, peak) -> pd.DataFrame:
+    """lstsq against the bounded QP on all data: fit statistics and test reconstruction."""
+    pairs = sorted(data.emg)
+    train = [p for p in pairs if p[1] not in test]
+    held = [p for p in pairs if p[1] in test]
+    rows = []
+    for method in ("lstsq", "bounded"):
+        variant = config.model_copy(
+            update={"regression": config.regression.model_copy(update={"method": method})}
+        )
+        problem, decoder, result = fit_decoder(variant, cases, data, train)
+        errors = []
+        for p in held:
+            u = decoder.decode(data.emg[p])
+            e = 100 * np.abs(u - cases[p[0]].excitation).mean(0) / np.maximum(peak, RECRUITED)
+            errors.append(e[peak >= RECRUITED])
+        errors = np.concatenate(errors) if errors else np.array([np.nan])
+        rows.append(
+            {
+                "method": method,
+                "bound": config.regression.bound if method == "bounded" else np.nan,
+                **result.summary(),
+                "at_bound": result.extra.get("at_bound", 0),
+                "test_reconstruction_mean_pct": float(np.mean(errors)),
+                "test_reconstruction_sd_pct": float(np.std(errors)),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _per_frame(seconds: list[float], frames: int) -> tuple[float, float]:
+    per = np.array(seconds) / frames * 1e3
+    return float(np.median(per)), float(np.min(per))
+
+
+def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> pd.DataFrame:
+    """ms per 10 ms frame: the decoder called frame by frame, the forward step of the
+    existing simulator (``simulate`` over a movement / frames), and a bare ``mj_step`` x
+    substeps as the floor of any MuJoCo step driven from Python."""
+    t = config.timing
+    w, b = decoder.weights, decoder.offset
+    key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
+    case = cases[key]
+    emg = next(v for k, v in data.emg.items() if k[0] == key)
+    frames = np.resize(emg, (t.decoder_frames, emg.shape[1]))
+    out = np.empty(w.shape[0])
+    decode_s = []
+    for _ in range(t.repeats):
+        t0 = time.perf_counter()
+        for e in frames:
+            np.clip(w @ e + b, 0.0, 1.0, out=out)
+        decode_s.append(time.perf_counter() - t0)
+    u = decoder.decode(emg)
+    n = case.desired.q.shape[0] - 1
+    forward_s = []
+    for _ in range(t.repeats):
+        t0 = time.perf_counter()
+        simulator.simulate(u, case.desired, u[0])
+        forward_s.append(time.perf_counter() - t0)
+    m = model.mj_model
+    d = mujoco.MjData(m)
+    substeps = int(round(case.desired.frame_dt / m.opt.timestep))
+    bare_s = []
+    for _ in range(t.repeats):
+        mujoco.mj_resetData(m, d)
+        t0 = time.perf_counter()
+        for _ in range(n * substeps):
+            mujoco.mj_step(m, d)
+        bare_s.append(time.perf_counter() - t0)
+    load = os.getloadavg()[0]
+    rows = [
+        ("decoder (W e + b, clip), per frame", *_per_frame(decode_s, t.decoder_frames)),
+        (
+            f"forward step, MuscleDrivenSimulator ({substeps} x {m.opt.timestep * 1e3:g} ms)",
+            *_per_frame(forward_s, n),
+        ),
+        (f"bare mujoco.mj_step x {substeps} (floor)", *_per_frame(bare_s, n)),
+    ]
+    table = pd.DataFrame(rows, columns=["component", "ms_per_frame_median", "ms_per_frame_min"])
+    total = table.iloc[:2][["ms_per_frame_median", "ms_per_frame_min"]].sum()
+    table.loc[len(table)] = ["loop = decoder + forward step", *total]
+    table["frame_ms"] = case.desired.frame_dt * 1e3
+    table["target_ms"] = TARGET_LOOP_MS
+    table["seed_ms"] = SEED["loop_ms"]
+    table["ratio_to_seed"] = table.ms_per_frame_median / SEED["loop_ms"]
+    table["load_1min"] = load
+    table["movement"] = key
+    return table
+
+
+def _sweep(config: Config, ctx: RunContext, model, simulator, all_cases, peak) -> pd.DataFrame:
+    """Regenerate the subject at each level, refit on train repetitions, test on the rest."""
+    keys = [k for k in config.sweep.movements if k in all_cases]
+    if not keys:
+        raise ValueError("sweep.movements: none of them is among the solved movements")
+    cases = {k: all_cases[k] for k in keys}
+    test = set(config.test_repetitions)
+    points = [("motor_noise", v) for v in config.sweep.motor_noise]
+    points += [("crosstalk", v) for v in config.sweep.crosstalk]
+    rows = []
+    for parameter, value in ctx.progress(points, "noise sweep"):
+        subject_config = config.subject.model_copy(update={parameter: value})
+        subject = VirtualSubject.create(subject_config, model.muscle_names)
+        data = make_dataset(subject, cases, config.processing)
+        pairs = sorted(data.emg)
+        problem, decoder, result = fit_decoder(
+            config, cases, data, [p for p in pairs if p[1] not in test]
+        )
+        held = [p for p in pairs if p[1] in test]
+        track, recon, _ = evaluate(
+            model, simulator, decoder, cases, data, held, peak, lambda k, r: {}
+        )
+        track, recon = pd.concat(track), pd.concat(recon)
+        recruited = recon[recon.recruited].error_pct_peak
+        rows.append(
+            {
+                "parameter": parameter,
+                "value": value,
+                "static_median_pct_rom": track[
+                    track.dof_kind == "static"
+                ].deviation_pct_rom.median(),
+                "dynamic_median_pct_rom": track[
+                    track.dof_kind == "dynamic"
+                ].deviation_pct_rom.median(),
+                "reconstruction_mean_pct": recruited.mean(),
+                "n_emg_pcs": problem.emg.n_components,
+                "n_cme_pcs": problem.cme.n_components,
+                "status": result.status,
+                "test_repetitions": len(held),
+                "movements": len(keys),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _example_table(example) -> pd.DataFrame:
+    raw, _ = example
+    table = pd.DataFrame(raw.data, columns=list(raw.channels))
+    table.insert(0, "time", raw.time)
+    table.insert(0, "data", "synthetic")
+    return table
+
+
+# ---------------------------------------------------------------- report
+
+
+def _headline(tracking: pd.DataFrame, reconstruction: pd.DataFrame) -> pd.DataFrame:
+    """Per selection and split: static and dynamic median deviation, reconstruction error."""
+    rows = []
+    for (selection, split), part in tracking.groupby(["selection", "split"], sort=False):
+        rec = reconstruction[
+            (reconstruction.selection == selection)
+            & (reconstruction.split == split)
+            & reconstruction.recruited
+        ]
+        rows.append(
+            {
+                "selection": selection,
+                "split": split,
+                "movements": part.movement.nunique(),
+                "repetitions": len(part.groupby(["movement", "repetition"])),
+                "static_median_pct_rom": part[part.dof_kind == "static"].deviation_pct_rom.median(),
+                "dynamic_median_pct_rom": part[
+                    part.dof_kind == "dynamic"
+                ].deviation_pct_rom.median(),
+                "reconstruction_mean_pct": rec.error_pct_peak.mean(),
+                "reconstruction_sd_pct": rec.error_pct_peak.std(),
+                "unstable": int(part.groupby(["movement", "repetition"]).unstable.first().sum()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _summary(headline, timing, decoders, failed) -> str:
+    lines = [
+        "SYNTHETIC subject (not a recording). Median deviation, % of ROM; reconstruction, "
+        "% of each muscle's peak CME:",
+        headline.to_string(index=False, float_format=lambda v: f"{v:.2f}"),
+        "",
+        decoders[["selection", "n_emg_pcs", "n_cme_pcs", "status", "objective"]].to_string(
+            index=False
+        ),
+        "",
+        timing[["component", "ms_per_frame_median", "ratio_to_seed"]].to_string(
+            index=False, float_format=lambda v: f"{v:.4f}"
+        ),
+    ]
+    if failed:
+        lines.append(f"Movements left out (failed CME solves): {', '.join(failed)}")
+    return "\n".join(lines)
+
+
+def _findings(
+    config, headline, timing, decoders, variants, sweep, selection, data, failed, n_movements
+) -> str:
+    def value(selection_name, split, column):
+        part = headline[(headline.selection == selection_name) & (headline.split == split)]
+        return float(part[column].iloc[0]) if len(part) else float("nan")
+
+    best = "seed" if "seed" in set(headline.selection) else "none"
+    loop = timing.iloc[-1]
+    forward = timing.iloc[1]
+    decoder_ms = timing.iloc[0].ms_per_frame_median
+    lines = [
+        "## Findings",
+        "",
+        f"All EMG here is **synthetic**: {SYNTHETIC_LABEL}. {n_movements} movements x "
+        f"{config.subject.repetitions} repetitions, test repetitions {config.test_repetitions}.",
+        "",
+        "### Seed vs ours (Fig. 3-10)",
+        "",
+        "| measure | seed | ours, seed selection, test | ours, seed selection, train "
+        "| ours, all data, test |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for label, key, column in (
+        ("static DOFs, median deviation (% ROM)", "static_median_pct_rom", "static_median_pct_rom"),
+        (
+            "dynamic DOFs, median deviation (% ROM)",
+            "dynamic_median_pct_rom",
+            "dynamic_median_pct_rom",
+        ),
+        (
+            "CME reconstruction error, mean (%)",
+            "reconstruction_mean_pct",
+            "reconstruction_mean_pct",
+        ),
+        ("CME reconstruction error, SD (%)", "reconstruction_sd_pct", "reconstruction_sd_pct"),
+    ):
+        lines.append(
+            f"| {label} | {SEED[key]:g} | {value(best, 'test', column):.2f} | "
+            f"{value(best, 'train', column):.2f} | {value('none', 'test', column):.2f} |"
+        )
+    row = decoders.set_index("selection")
+    lines += [
+        f"| EMG PCs (99% variance) | {SEED['emg_pcs']} | {row.n_emg_pcs.get(best)} | | "
+        f"{row.n_emg_pcs.get('none')} |",
+        f"| CME PCs (99% variance) | {SEED['cme_pcs']} | {row.n_cme_pcs.get(best)} | | "
+        f"{row.n_cme_pcs.get('none')} |",
+        f"| loop time per 10 ms frame (ms) | < {SEED['loop_ms']:g} "
+        f"| {loop.ms_per_frame_median:.3f} | | |",
+        "",
+        "The seed fitted and evaluated on the same selected data (its Fig. 3-10 is the "
+        "'train' column's analogue); the test column holds repetitions the decoder never saw. "
+        "Reconstruction error: mean |decoded - CME| over a movement, in % of that muscle's "
+        f"peak CME over the movement set, per movement, repetition and recruited muscle "
+        f"(peak >= {RECRUITED:g}). The seed does not define its 13 +- 15%; this is our reading.",
+        "",
+        "### Loop time (target <= 0.2 ms per 10 ms frame on one core; seed < 2 ms)",
+        "",
+        f"- decoder alone: {decoder_ms * 1e3:.1f} us per frame (one 39 x 16 matrix-vector product "
+        "and a clip; PCA and R are folded into W).",
+        f"- forward step of the existing `MuscleDrivenSimulator`: "
+        f"{forward.ms_per_frame_median:.3f} ms per frame, "
+        f"{forward.ms_per_frame_median / max(loop.ms_per_frame_median, 1e-12):.0%} of the loop; "
+        f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms.",
+        f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
+        + (
+            "target met."
+            if loop.ms_per_frame_median <= TARGET_LOOP_MS
+            else "the 0.2 ms target is **missed**, and the forward step is the bottleneck."
+        ),
+        f"- 1-min load average during timing: {loop.load_1min:.2f} (shared 2-core machine).",
+    ]
+    if selection is not None and len(selection):
+        dropped = selection[selection.dropped == "movement"].movement.tolist()
+        lines += [
+            "",
+            f"Seed selection: dropped movements {', '.join(dropped) or 'none'} and "
+            f"{int((selection.dropped == 'repetition').sum())} repetitions (worst mean "
+            "deviation), then PCA and regression refitted. The seed dropped thumb_pinch "
+            "pronated/supinated and the three fist_fe.",
+        ]
+    lines += [
+        "",
+        "### Regression variants (all data, test repetitions)",
+        "",
+        "```\n" + variants.to_string(index=False, float_format=lambda v: f"{v:.4g}") + "\n```",
+    ]
+    if sweep is not None:
+        lines += [
+            "",
+            "### Noise and crosstalk sweep",
+            "",
+            f"Movements {', '.join(config.sweep.movements)}; the subject regenerated at each "
+            "level (the other parameters as configured), decoder refitted on the train "
+            "repetitions, medians over the test repetitions.",
+            "",
+            "```\n" + sweep.to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n```",
+        ]
+    if data.nan_rows:
+        nan = pd.DataFrame(data.nan_rows)
+        lines += [
+            "",
+            f"NaN segments: {len(nan)} ({config.processing.nan_policy}); see table `nan_segments`.",
+        ]
+    if failed:
+        lines += ["", f"Left out after failed CME solves: {', '.join(failed)}."]
+    return "\n".join(lines)
+
+
+def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = config.trace_movement
+    test = sorted(config.test_repetitions)
+    runs = sims[best] if any(k == key for k, _ in sims[best]) else sims["none"]
+    rep = next((r for k, r in runs if k == key and r in test), None) or next(
+        r for k, r in runs if k == key
+    )
+    u, sim = runs[key, rep]
+    case = cases[key]
+    c = model.controlled_index
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
+    for ax, i in zip(axes.ravel(), c, strict=True):
+        ax.plot(case.desired.time, case.desired.q[:, i], "k", lw=2, label="desired")
+        ax.plot(case.desired.time, case.q_cme[:, i], color="grey", ls="--", label="CMEs")
+        ax.plot(case.desired.time, sim.q[:, i], "r", label="synthetic EMG -> CMEs")
+        ax.set_title(model.dof_names[i], fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"Fig. 3-10A: {key}, repetition {rep}, driven by SYNTHETIC EMG")
+    fig.supxlabel("time (s)")
+    fig.supylabel("angle (rad)")
+    fig.tight_layout()
+    ctx.add_figure("fig3_10a_grasp_trace", fig)
+
+    top = np.argsort(case.excitation.max(axis=0))[::-1][:8]
+    fig, axes = plt.subplots(2, 4, figsize=(14, 5), sharex=True)
+    for ax, j in zip(axes.ravel(), top, strict=True):
+        ax.plot(case.desired.time, case.excitation[:, j], "k", label="CME")
+        ax.plot(case.desired.time, u[:, j], "r", label="decoded")
+        ax.set_title(model.muscle_names[j], fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"CME reconstruction from SYNTHETIC EMG: {key}, repetition {rep}")
+    fig.supxlabel("time (s)")
+    fig.tight_layout()
+    ctx.add_figure("cme_reconstruction_trace", fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for ax, kind, seed_key in zip(
+        axes,
+        ("static", "dynamic"),
+        ("static_median_pct_rom", "dynamic_median_pct_rom"),
+        strict=True,
+    ):
+        for selection, colour in (("none", "lightgrey"), (best, "tab:red")):
+            part = tracking[(tracking.selection == selection) & (tracking.dof_kind == kind)]
+            ax.hist(
+                part.deviation_pct_rom,
+                bins=30,
+                range=(0, 60),
+                color=colour,
+                alpha=0.7,
+                label=f"{selection} (median {part.deviation_pct_rom.median():.1f}%)",
+            )
+        ax.axvline(SEED[seed_key], color="k", ls="--", label=f"seed median {SEED[seed_key]}%")
+        ax.set_xlabel(f"mean |deviation| of a {kind} DOF in a movement (% ROM)")
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("DOF x movement x repetition")
+    fig.suptitle("Fig. 3-10B/C: static and dynamic DOFs, SYNTHETIC subject (train + test)")
+    fig.tight_layout()
+    ctx.add_figure("fig3_10bc_deviation_histograms", fig)
+
+    if sweep is not None:
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+        for ax, parameter in zip(axes, ("motor_noise", "crosstalk"), strict=True):
+            part = sweep[sweep.parameter == parameter]
+            ax.plot(part.value, part.static_median_pct_rom, "o-", label="static DOFs")
+            ax.plot(part.value, part.dynamic_median_pct_rom, "s-", label="dynamic DOFs")
+            ax.plot(part.value, part.reconstruction_mean_pct, "^:", label="CME reconstruction %")
+            ax.set_xlabel(parameter.replace("_", " "))
+            ax.legend(fontsize=8)
+        axes[0].set_ylabel("median deviation (% ROM) / error (%)")
+        fig.suptitle("Decoder limits on the SYNTHETIC subject (test repetitions)")
+        fig.tight_layout()
+        ctx.add_figure("noise_sweep", fig)
+
+    if data.example is not None:
+        raw, processed = data.example
+        fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
+        for j in range(min(4, len(raw.channels))):
+            axes[0].plot(raw.time, raw.data[:, j] + 2 * j, lw=0.4)
+            axes[1].plot(processed.time, processed.data[:, j], label=raw.channels[j])
+        axes[0].set_title(f"raw, offset per channel ({raw.label})", fontsize=8)
+        axes[1].set_title("processed (demean, rectify, threshold, 10 Hz, 100 Hz)", fontsize=9)
+        axes[1].legend(fontsize=7)
+        axes[1].set_xlabel("time (s)")
+        fig.tight_layout()
+        ctx.add_figure("synthetic_emg_example", fig)
