@@ -178,7 +178,7 @@ def nan_segments(x: np.ndarray, time: np.ndarray, channels: tuple[str, ...]) -> 
 
 
 def format_segments(segments: list[NaNSegment]) -> str:
-    return "; ".join(f"{s.channel} {s.start_s:.3f}-{s.end_s:.3f} s" for s in segments)
+    return "; ".join(f"{s.channel} {s.start_s:.4f}-{s.end_s:.4f} s" for s in segments)
 
 
 def fill_nan(x: np.ndarray, time: np.ndarray) -> np.ndarray:
