@@ -15,6 +15,7 @@ timings), derivative (exact vs central-difference stiffness rows), analysis, fig
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import time
@@ -58,6 +59,7 @@ SOURCES = (  # code whose change invalidates finished chunks (part of the finger
     "ocp/muscle.py",
 )
 SUPINATION_DOF = "pro_sup_r"
+WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
 
 
 class Config(ExperimentConfig):
@@ -248,26 +250,51 @@ class StaticSweepTask:
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
         from ocp.measures import coactivation
-        from solvers.batch_qp import solve_box_lsq_batch
+        from problems.static_cme import CMEWeights
+        from solvers.batch_qp import check_batch_solver, solve_static_levels
 
         self.setup()
         s, cfg = self._setup, self.config
         start, stop = chunk_bounds(len(s.indices), cfg.chunk_size)[chunk]
         index = s.indices[start:stop]
-        q = s.grid.postures(index)
+        multiples = cfg.multiples()
+        n_lev = len(multiples)
+        backend = check_batch_solver(cfg.solver)
+        if backend == "native":  # warm starts along the grid's fixed neighbour chain
+            postures, source = s.grid.warm_chain(index, s.indices)
+        else:
+            postures, source = index, np.full(len(index), -1)
+        keep = np.searchsorted(postures, index)
+        q_all = s.grid.postures(postures)
         timing: dict[str, float] = {}
-        rows, moments = posture_rows(cfg, s, q, timing)
+        rows, moments = posture_rows(cfg, s, q_all, timing)
+        t0 = time.perf_counter()
+        sol = solve_static_levels(
+            rows.torque_matrix,
+            rows.torque_target,
+            s.torque_scale,
+            s.params.f_max,
+            multiples,
+            CMEWeights(**cfg.weights.model_dump()),
+            rows.stiffness_matrix,
+            rows.passive_stiffness,
+            s.k_star,
+            problem_sources(source, multiples),
+            backend,
+        )
+        t_qp = time.perf_counter() - t0
+        rows, moments, q = rows.take(keep), moments[keep], q_all[keep]
+        shape = (len(postures), n_lev)
+        pick = {
+            name: getattr(sol, name).reshape(*shape, *getattr(sol, name).shape[1:])[keep]
+            for name in ("x", "objective", "status", "success", "iterations")
+        }
         c = s.model.controlled_index
         names = s.model.controlled_dofs
         tables = []
-        state = None  # warm start: the previous level of the same posture
-        for multiple in cfg.multiples():
-            t0 = time.perf_counter()
-            matrix, target = level_problem(cfg, s, rows, multiple)
-            sol = solve_box_lsq_batch(matrix, target, solver=cfg.solver, state=state)
-            state = sol.state
-            t1 = time.perf_counter()
-            a = sol.x
+        t1 = time.perf_counter()
+        for lev, multiple in enumerate(multiples):
+            a = pick["x"][:, lev]
             err = np.abs(np.einsum("nim,nm->ni", rows.torque_matrix, a) - rows.torque_target)
             err_pct = 100.0 * err / s.torque_scale[None, :]
             k_meas = rows.measured_stiffness(a)
@@ -276,10 +303,10 @@ class StaticSweepTask:
                 "posture": index,
                 "stiffness": level_label(multiple),
                 "multiple": np.nan if multiple is None else multiple,
-                "status": sol.status,
-                "success": sol.success,
-                "objective": sol.objective,
-                "iterations": sol.iterations,
+                "status": pick["status"][:, lev],
+                "success": pick["success"][:, lev],
+                "objective": pick["objective"][:, lev],
+                "iterations": pick["iterations"][:, lev],
                 "torque_error_max_pct": err_pct.max(axis=1),
                 "cme_mean": a.mean(axis=1),
                 "cme_max": a.max(axis=1),
@@ -296,16 +323,34 @@ class StaticSweepTask:
                 table[f"coactivation_{dof}"] = omega[:, k]
             for j, muscle in enumerate(s.model.muscle_names):
                 table[f"u_{muscle}"] = a[:, j].astype(np.float32)
-            t2 = time.perf_counter()
-            df = pd.DataFrame(table)
-            df["seconds_qp"] = (t1 - t0) / len(index)
-            df["seconds_measures"] = (t2 - t1) / len(index)
-            tables.append(df)
+            tables.append(pd.DataFrame(table))
         out = pd.concat(tables, ignore_index=True)
-        n_levels = len(tables)
-        out["seconds_inverse_dynamics"] = timing["inverse_dynamics"] / (len(index) * n_levels)
-        out["seconds_rows"] = timing["rows"] / (len(index) * n_levels)
+        per_row = 1.0 / (len(index) * n_lev)
+        out["seconds_qp"] = t_qp * per_row
+        out["seconds_measures"] = (time.perf_counter() - t1) * per_row
+        out["seconds_inverse_dynamics"] = timing["inverse_dynamics"] * per_row
+        out["seconds_rows"] = timing["rows"] * per_row
         return out
+
+
+def problem_sources(posture_source: np.ndarray, multiples: list[float | None]) -> np.ndarray:
+    """Warm-start sources of the posture-major problems (posture p at level l = p L + l).
+
+    Levels in ``WARM_FROM_POSTURE`` start from the same level of the posture's grid
+    neighbour when it is solved (its active set changes by ~0-4 muscles there), the others
+    from the previous level of the same posture (~0-2 changes from 1 x K* up), the first
+    level of a posture without a neighbour cold. Fixed by the grid, never by the chunking.
+    """
+    n_lev = len(multiples)
+    ids = np.arange(len(posture_source) * n_lev).reshape(-1, n_lev)
+    src = np.full(ids.shape, -1, dtype=np.int64)
+    has_nb = np.asarray(posture_source) >= 0
+    for lev, multiple in enumerate(multiples):
+        if lev > 0:
+            src[:, lev] = ids[:, lev - 1]
+        if level_label(multiple) in WARM_FROM_POSTURE or lev == 0:
+            src[has_nb, lev] = ids[posture_source[has_nb], lev]
+    return src.ravel()
 
 
 def default_chunk_dir(config: Config) -> Path:
@@ -324,11 +369,19 @@ def sweep(
     store = ChunkStore(folder, config.fingerprint())
     executor = make_executor(config.executor)
 
-    def progress(chunk: int, done: int, total: int) -> None:
-        if ctx is not None and (done == total or done % max(1, total // 10) == 0):
-            ctx.log(f"  chunk {chunk} written ({done}/{total})")
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(ctx.progress_bar("sweep chunks", n)) if ctx else None
 
-    log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
+        def progress(chunk: int, done: int, total: int) -> None:
+            if bar is not None:
+                bar.advance(done - bar.done)
+
+        log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
+        progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
+    if ctx is not None:
+        ctx.record("sweep", log.as_dict())
+        if log.recomputed:
+            ctx.log(f"  recomputed chunks: {log.recomputed}")
     return read_sweep(store, range(n)), log, task
 
 
