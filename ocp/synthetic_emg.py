@@ -30,7 +30,8 @@ abductor pollicis brevis: the biceps channel has no source (it carries crosstalk
 noise only, as the seed's biceps would on these hand movements with MyoHand's missing
 supinator), and the APB electrode over the thenar eminence records opponens pollicis
 (OP_r), as does the OP electrode. Three FDS heads record FDS2, FDS3 and FDS4/5, two ED
-heads EDC2/3 and EDC4/5, ECR both radial wrist extensors.
+heads EDC2/3 and EDC4/5, ECR both radial wrist extensors. The seed says "14 muscles", but
+its list names 13 distinct muscles on the 16 electrodes; the 16 channels here follow the list.
 """
 
 from __future__ import annotations
@@ -47,19 +48,20 @@ from ocp.movements import minimum_jerk
 
 SYNTHETIC_LABEL = "SYNTHETIC EMG (virtual subject, ocp/synthetic_emg.py), not a recording"
 
-# channel, seed muscle, MyoHand sources (muscle: weight)
+# channel, seed muscle, MyoHand sources (muscle: weight); FDS_1..3 = index, middle, ring/little
+# heads; ED_1, ED_2 = index/middle, ring/little
 CHANNELS: tuple[tuple[str, str, dict[str, float]], ...] = (
     ("BIC", "biceps brachii", {}),
     ("FCU", "flexor carpi ulnaris", {"FCU_r": 1.0}),
     ("FCR", "flexor carpi radialis", {"FCR_r": 1.0}),
-    ("FDS_1", "flexor digitorum superficialis (index head)", {"FDS2_r": 1.0}),
-    ("FDS_2", "flexor digitorum superficialis (middle head)", {"FDS3_r": 1.0}),
-    ("FDS_3", "flexor digitorum superficialis (ring/little heads)", {"FDS4_r": 0.7, "FDS5_r": 0.3}),
+    ("FDS_1", "flexor digitorum superficialis", {"FDS2_r": 1.0}),
+    ("FDS_2", "flexor digitorum superficialis", {"FDS3_r": 1.0}),
+    ("FDS_3", "flexor digitorum superficialis", {"FDS4_r": 0.7, "FDS5_r": 0.3}),
     ("PT", "pronator teres", {"PT_r": 1.0}),
     ("ECR", "extensor carpi radialis", {"ECRL_r": 0.5, "ECRB_r": 0.5}),
     ("ECU", "extensor carpi ulnaris", {"ECU_r": 1.0}),
-    ("ED_1", "extensor digitorum (index/middle)", {"EDC2_r": 0.5, "EDC3_r": 0.5}),
-    ("ED_2", "extensor digitorum (ring/little)", {"EDC4_r": 0.5, "EDC5_r": 0.5}),
+    ("ED_1", "extensor digitorum", {"EDC2_r": 0.5, "EDC3_r": 0.5}),
+    ("ED_2", "extensor digitorum", {"EDC4_r": 0.5, "EDC5_r": 0.5}),
     ("APL", "abductor pollicis longus", {"APL_r": 1.0}),
     ("APB", "abductor pollicis brevis", {"OP_r": 1.0}),
     ("FPL", "flexor pollicis longus", {"FPL_r": 1.0}),
