@@ -230,6 +230,18 @@ def _time_batch(fn, postures: np.ndarray, repeats: int) -> np.ndarray:
     return np.asarray(out)
 
 
+def _time_inside_c(comp, postures: np.ndarray, repeats: int, block: int = 50) -> np.ndarray:
+    """Microseconds per call of the C timing loop, one sample per block of postures.
+
+    Short blocks (about 0.1 ms) make the median robust to preemption on a loaded machine,
+    like the median of single calls timed from Python.
+    """
+    starts = range(0, len(postures), block)
+    return np.array(
+        [comp.bench_ns(postures[s : s + block], 2) / 1000.0 for _ in range(repeats) for s in starts]
+    )
+
+
 def _benchmark(config: Config, model, exact, sets: dict, ctx) -> pd.DataFrame:
     import mujoco
 
@@ -309,7 +321,7 @@ def _benchmark(config: Config, model, exact, sets: dict, ctx) -> pd.DataFrame:
             ),
             _timing_row(
                 f"polynomial_{mode}_compiled",
-                np.array([comp.bench_ns(postures, 20) / 1000.0 for _ in range(reps)]),
+                _time_inside_c(comp, postures, reps),
                 "inside_c",
                 kb,
             ),

@@ -1,86 +1,80 @@
-"""Compiled fast path for a ``PolynomialSet``: generated C + gcc + ctypes.
+"""Compiled fast path for a ``PolynomialSet``: generated C + gcc, loaded as a CPython
+extension (single postures) and through ctypes (batches, timing loop).
 
-The set's monomial table and sparse coefficient matrix are written as static C arrays with
-a small evaluator (monomials by one multiplication each, CSR row dot products with four
-independent accumulators), a batch loop with a range check, and a timing loop that
-measures the compiled call without Python. CasADi's own code generation of the SX
-function was measured first and was 3-4x slower: its straight-line code sums each output
-in one dependency chain. The library is compiled and cached on disk under the user cache
-directory
+Every output (a length, or one structural non-zero moment arm (muscle, DOF)) is emitted as
+one straight-line nested Horner expression over the DOFs its terms use (SPEC section 1:
+the polynomial is evaluated exactly as fitted, only the order of the floating-point
+operations differs, at round-off level). Each coefficient is one constant in the code and
+one multiply-add; there is no monomial table and no column-index load. Measured on MyoHand
+(docs/polynomials.md, Benchmark) against the former CSR table kernel (three loads per
+coefficient), per-muscle dense 4/8-wide vector kernels and straight-line monomial sums;
+Horner was the fastest of the four. The dense moment-arm matrix (n_muscles, n_dofs) is
+mostly structural zeros: the kernel writes only the non-zeros, and the caller zeroes the
+output once (a fresh ``np.zeros`` per batch, the single-posture buffers once at load).
+
+Single postures go through a ``METH_FASTCALL`` CPython entry point in the same library
+(about 0.1 µs of call overhead against 0.6-1 µs for ctypes plus a numpy copy); without
+``Python.h`` the library is built without it and ctypes is used. CasADi's own code
+generation of the SX function was measured first and was 3-4x slower than even the CSR
+kernel. The library is compiled and cached on disk under the user cache directory
 (``$XDG_CACHE_HOME/inverse-motor-control`` or ``~/.cache/inverse-motor-control``), keyed
-by a hash of the C source and compiler flags. It is written atomically (temp file, then
-``os.replace``). ``fast_evaluator`` falls back to the numpy evaluator when no C compiler
-is available.
+by a hash of the C source, compiler, flags and Python ABI. It is written atomically (temp
+file, then ``os.replace``), and a corrupt file is rebuilt. ``fast_evaluator`` falls back to
+the numpy evaluator when no C compiler is available.
 """
 
 from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.machinery
+import importlib.util
 import os
+import platform
 import shutil
 import subprocess
+import sysconfig
 import tempfile
+import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ocp.polynomial_set import PolynomialSet
+from ocp.polynomial_set import Factors, PolynomialSet
 
+# Base flags, also used by solvers/box_lsq_native.py.
 CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+# The polynomial kernel: -march=native measured 17% faster, -O3 no faster than -O2 and
+# slower to compile (docs/polynomials.md, Benchmark). The cache key includes the CPU.
+KERNEL_CFLAGS = ("-O2", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 
 _TEMPLATE = r"""
+#ifndef IMC_NO_PYTHON
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#endif
 #include <string.h>
 #include <time.h>
 
 #define NQ {nq}
 #define NM {nm}
-#define NMONO {nmono}
-#define NOUT {nout}
-#define NENT {nent}
 static const double q_lo[NQ] = {{ {lo} }};
 static const double q_hi[NQ] = {{ {hi} }};
-static const double q_min[NQ] = {{ {qmin} }};
-static const double q_span[NQ] = {{ {span} }};
-static const int mono_parent[NMONO] = {{ {parent} }};
-static const int mono_dof[NMONO] = {{ {dof} }};
-static const int row_ptr[NOUT + 1] = {{ {rowptr} }};
-static const int col[{nnz}] = {{ {col} }};
-static const double val[{nnz}] = {{ {val} }};
-static const double offset[NM] = {{ {offset} }};
-static const int entry[NENT + 1] = {{ {entry} }};
 
-/* One posture: x = 2 (q - q_min) / span - 1, monomials m[k] = m[parent[k]] * x[dof[k]],
-   then each output is a CSR row dot product with four independent accumulators. */
+/* One posture. Writes L[0..NM) and only the structural non-zeros of M (NM x NQ,
+   row-major); the caller zeroes M once. x_j = 2 (q_j - q_min_j) / span_j - 1, p<j>_<e> =
+   x_j^e, and each output is one nested Horner expression. */
 static void imc_eval(const double* q, double* L, double* M) {{
-  double x[NQ];
-  double m[NMONO];
-  for (int j = 0; j < NQ; ++j) x[j] = 2.0 * (q[j] - q_min[j]) / q_span[j] - 1.0;
-  m[0] = 1.0;
-  for (int k = 1; k < NMONO; ++k) m[k] = m[mono_parent[k]] * x[mono_dof[k]];
-  memset(M, 0, sizeof(double) * NM * NQ);
-  for (int r = 0; r < NOUT; ++r) {{
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-    int k = row_ptr[r];
-    const int e = row_ptr[r + 1];
-    for (; k + 3 < e; k += 4) {{
-      s0 += val[k] * m[col[k]];
-      s1 += val[k + 1] * m[col[k + 1]];
-      s2 += val[k + 2] * m[col[k + 2]];
-      s3 += val[k + 3] * m[col[k + 3]];
-    }}
-    for (; k < e; ++k) s0 += val[k] * m[col[k]];
-    const double s = (s0 + s1) + (s2 + s3);
-    if (r < NM) L[r] = offset[r] + s;
-    else M[entry[r - NM]] = s;
-  }}
+{body}
 }}
 
-/* n postures q (n, NQ) row-major -> L (n, NM), M (n, NM, NQ). Returns 0, or
-   -(1 + k * NQ + j) for the first posture k, DOF j out of range (when check != 0). */
+/* n postures q (n, NQ) row-major -> L (n, NM), M (n, NM, NQ) (zeroed by the caller).
+   Returns 0, or -(1 + k * NQ + j) for the first posture k, DOF j out of range (when
+   check != 0); postures after it are not evaluated. */
 long long imc_batch(const double* q, double* L, double* M, long long n, int check) {{
   for (long long k = 0; k < n; ++k) {{
     const double* qk = q + k * NQ;
@@ -97,6 +91,7 @@ long long imc_batch(const double* q, double* L, double* M, long long n, int chec
 /* Nanoseconds per single-posture call, cycling through n postures reps times. */
 double imc_bench(const double* q, double* L, double* M, long long n, long long reps) {{
   struct timespec t0, t1;
+  memset(M, 0, sizeof(double) * NM * NQ);
   clock_gettime(CLOCK_MONOTONIC, &t0);
   for (long long r = 0; r < reps; ++r) {{
     for (long long k = 0; k < n; ++k) imc_eval(q + k * NQ, L, M);
@@ -105,6 +100,56 @@ double imc_bench(const double* q, double* L, double* M, long long n, long long r
   double ns = (t1.tv_sec - t0.tv_sec) * 1e9 + (t1.tv_nsec - t0.tv_nsec);
   return ns / (double)(n * reps);
 }}
+
+#ifndef IMC_NO_PYTHON
+static int imc_buffer(PyObject* obj, Py_buffer* view, Py_ssize_t n, int flags) {{
+  if (PyObject_GetBuffer(obj, view, flags | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return -1;
+  if (view->len != n * (Py_ssize_t)sizeof(double) || view->format == NULL ||
+      strcmp(view->format, "d") != 0) {{
+    PyBuffer_Release(view);
+    PyErr_SetString(PyExc_TypeError, "expected a C-contiguous float64 buffer");
+    return -1;
+  }}
+  return 0;
+}}
+
+/* one(q, (L, M), check) -> 0 or the imc_batch code; q (NQ,) float64, L (NM,), M (NM, NQ). */
+static PyObject* imc_py_one(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {{
+  (void)self;
+  if (nargs != 3 || !PyTuple_Check(args[1]) || PyTuple_GET_SIZE(args[1]) != 2) {{
+    PyErr_SetString(PyExc_TypeError, "one(q, (L, M), check)");
+    return NULL;
+  }}
+  Py_buffer bq, bl, bm;
+  if (imc_buffer(args[0], &bq, NQ, PyBUF_SIMPLE) < 0) return NULL;
+  if (imc_buffer(PyTuple_GET_ITEM(args[1], 0), &bl, NM, PyBUF_WRITABLE) < 0) {{
+    PyBuffer_Release(&bq);
+    return NULL;
+  }}
+  if (imc_buffer(PyTuple_GET_ITEM(args[1], 1), &bm, NM * NQ, PyBUF_WRITABLE) < 0) {{
+    PyBuffer_Release(&bq);
+    PyBuffer_Release(&bl);
+    return NULL;
+  }}
+  long long code = imc_batch((const double*)bq.buf, (double*)bl.buf, (double*)bm.buf, 1,
+                             PyObject_IsTrue(args[2]));
+  PyBuffer_Release(&bq);
+  PyBuffer_Release(&bl);
+  PyBuffer_Release(&bm);
+  return PyLong_FromLongLong(code);
+}}
+
+static PyMethodDef imc_methods[] = {{
+    {{"one", (PyCFunction)(void (*)(void))imc_py_one, METH_FASTCALL, "one posture"}},
+    {{NULL, NULL, 0, NULL}}}};
+#define IMC_CAT2(a, b) a##b
+#define IMC_CAT(a, b) IMC_CAT2(a, b)
+#define IMC_STR2(a) #a
+#define IMC_STR(a) IMC_STR2(a)
+static struct PyModuleDef imc_module = {{PyModuleDef_HEAD_INIT, IMC_STR(IMC_MODULE), NULL, -1,
+                                         imc_methods}};
+PyMODINIT_FUNC IMC_CAT(PyInit_, IMC_MODULE)(void) {{ return PyModule_Create(&imc_module); }}
+#endif
 """
 
 
@@ -114,67 +159,79 @@ def cache_dir() -> Path:
     return Path(base) / "inverse-motor-control"
 
 
-def _closed_monomials(factors: list) -> tuple[list, dict]:
-    """Monomials plus every parent on the way down (a power of its last DOF lowered),
-    sorted by degree so that each parent precedes its children."""
-    seen = set(factors)
-    stack = list(factors)
-    while stack:
-        f = stack.pop()
-        if not f:
-            continue
-        j, e = f[-1]
-        parent = f[:-1] + (((j, e - 1),) if e > 1 else ())
-        if parent not in seen:
-            seen.add(parent)
-            stack.append(parent)
-    order = sorted(seen, key=lambda f: (sum(e for _, e in f), f))
-    return order, {f: k for k, f in enumerate(order)}
-
-
-def _join(values, fmt=repr) -> str:
+def _join(values: Sequence[Any], fmt=repr) -> str:
     return ", ".join(fmt(v) for v in values) or "0"
 
 
-def c_source(pset: PolynomialSet) -> str:
-    """Self-contained C source of the set: static coefficient tables and a CSR evaluator.
+def _power(j: int, e: int) -> str:
+    return f"x{j}" if e == 1 else f"p{j}_{e}"
 
-    The same monomial table and coefficient matrix as the numpy and CasADi evaluators;
-    only the order of the floating-point additions differs (round-off level).
+
+def horner(terms: Sequence[tuple[Factors, float]]) -> str:
+    """C expression of sum_t c_t prod_j x_j^e_tj as a nested Horner scheme.
+
+    At each level the DOF used by most remaining terms is factored out:
+    P = Q_a0 + x^(a1 - a0) (Q_a1 + x^(a2 - a1) (...)) times x^a0, each Q over the other
+    DOFs. Every coefficient appears once; x_j^e is written ``p<j>_<e>`` (``x<j>`` for e = 1).
+    """
+    const = sum(c for f, c in terms if not f)
+    rest = [(dict(f), c) for f, c in terms if f]
+    if not rest:
+        return repr(float(const))
+    count: dict[int, int] = {}
+    for f, _ in rest:
+        for j in f:
+            count[j] = count.get(j, 0) + 1
+    v = min(count, key=lambda j: (-count[j], j))
+    groups: dict[int, list[tuple[Factors, float]]] = {0: [((), const)]} if const else {}
+    for f, c in rest:
+        e = f.pop(v, 0)
+        groups.setdefault(e, []).append((tuple(sorted(f.items())), c))
+    exps = sorted(groups)
+    y = horner(groups[exps[-1]])
+    for k in range(len(exps) - 2, -1, -1):
+        y = f"({horner(groups[exps[k]])} + {_power(v, exps[k + 1] - exps[k])} * {y})"
+    return f"({_power(v, exps[0])} * {y})" if exps[0] else y
+
+
+def c_source(pset: PolynomialSet) -> str:
+    """Self-contained C source of the set: one Horner expression per non-zero output.
+
+    The same coefficients as the numpy and CasADi evaluators (``evaluation_table``).
     """
     t = pset.evaluation_table()
-    order, index = _closed_monomials(list(t["factors"]))
-    parent = [0] * len(order)
-    dof = [0] * len(order)
-    for k, f in enumerate(order):
-        if f:
-            j, e = f[-1]
-            parent[k] = index[f[:-1] + (((j, e - 1),) if e > 1 else ())]
-            dof[k] = j
-    a = t["a"]
-    remap = np.array([index[f] for f in t["factors"]], dtype=int)
-    entries = t["entries"]
-    flat = [int(m) * pset.n_dofs + int(j) for m, j in entries]
-    tol = 1e-9 * (pset.q_max - pset.q_min)
+    a, factors, nq = t["a"], t["factors"], pset.n_dofs
+    max_pow = np.zeros(nq, dtype=int)
+    for f in factors:
+        for j, e in f:
+            max_pow[j] = max(max_pow[j], e)
+    span = pset.q_max - pset.q_min
     fl = lambda v: repr(float(v))  # noqa: E731
+    lines = []
+    for j in np.nonzero(max_pow)[0]:
+        lines.append(
+            f"  const double x{j} = 2.0 * (q[{j}] - {fl(pset.q_min[j])}) / {fl(span[j])} - 1.0;"
+        )
+        for e in range(2, max_pow[j] + 1):
+            lines.append(f"  const double p{j}_{e} = {_power(j, e - 1)} * x{j};")
+    for r in range(a.shape[0]):
+        lo, hi = a.indptr[r], a.indptr[r + 1]
+        terms = [
+            (factors[c], float(v)) for c, v in zip(a.indices[lo:hi], a.data[lo:hi], strict=True)
+        ]
+        if r < pset.n_muscles:
+            terms.append(((), float(t["offsets"][r])))
+            lines.append(f"  L[{r}] = {horner(terms)};")
+        else:
+            m, j = t["entries"][r - pset.n_muscles]
+            lines.append(f"  M[{int(m) * nq + int(j)}] = {horner(terms)};")
+    tol = 1e-9 * span
     return _TEMPLATE.format(
-        nq=pset.n_dofs,
+        nq=nq,
         nm=pset.n_muscles,
-        nmono=len(order),
-        nout=a.shape[0],
-        nent=len(flat),
-        nnz=max(a.nnz, 1),
         lo=_join(pset.q_min - tol, fl),
         hi=_join(pset.q_max + tol, fl),
-        qmin=_join(pset.q_min, fl),
-        span=_join(pset.q_max - pset.q_min, fl),
-        parent=_join(parent, str),
-        dof=_join(dof, str),
-        rowptr=_join(a.indptr, str),
-        col=_join(remap[a.indices], str),
-        val=_join(a.data, fl),
-        offset=_join(t["offsets"], fl),
-        entry=_join(flat, str),
+        body="\n".join(lines) or "  (void)q; (void)L; (void)M;",
     )
 
 
@@ -186,21 +243,48 @@ def find_compiler() -> str | None:
     return None
 
 
+def cpu_signature() -> str:
+    """Model name and flags of this CPU, so that a -march=native library never moves machines."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.machine() + platform.processor()
+    keep = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags"))][:2]
+    return "\n".join(keep)
+
+
+def _python_include() -> str | None:
+    """Directory of ``Python.h``, or None (the library is then built for ctypes only)."""
+    inc = sysconfig.get_paths().get("include")
+    return inc if inc and (Path(inc) / "Python.h").is_file() else None
+
+
+def _load_extension(name: str, path: Path) -> Any:
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
 @dataclass
 class CompiledPolynomialSet:
-    """ctypes handle on a compiled set; same ``evaluate`` API as ``PolynomialSet``.
+    """Handle on a compiled set; same ``evaluate`` API as ``PolynomialSet``.
 
     Attributes:
         pset: the numpy set it was compiled from.
         library: path of the shared library.
         compile_seconds: seconds spent in the compiler (0 when loaded from the cache).
+        python_entry: True when single postures use the CPython entry point (else ctypes).
     """
 
     pset: PolynomialSet
     library: Path
     compile_seconds: float = 0.0
+    python_entry: bool = field(default=False, init=False)
     _lib: Any = field(default=None, repr=False)
-    _buf: dict[str, Any] = field(default_factory=dict, repr=False)
+    _one: Any = field(default=None, repr=False)
+    _out: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         self._lib = ctypes.CDLL(str(self.library))
@@ -210,15 +294,28 @@ class CompiledPolynomialSet:
         self._lib.imc_bench.argtypes = [vp, vp, vp, ll, ll]
         self._lib.imc_bench.restype = ctypes.c_double
         nq, nm = self.pset.n_dofs, self.pset.n_muscles
-        q1, l1, m1 = np.zeros(nq), np.zeros(nm), np.zeros((nm, nq))
-        self._call = self._lib.imc_batch
-        self._buf = {
-            "q": q1,
-            "L": l1,
-            "M": m1,
-            "ptr": (q1.ctypes.data, l1.ctypes.data, m1.ctypes.data),
-            "check": int(self.pset.out_of_range != "ignore"),
-        }
+        # Zeroed once: the kernel writes only the structural non-zeros of M.
+        self._out = (np.zeros(nm), np.zeros((nm, nq)))
+        self._check = int(self.pset.out_of_range != "ignore")
+        name = self.library.stem
+        if hasattr(self._lib, f"PyInit_{name}"):
+            try:
+                self._one = _load_extension(name, self.library).one
+                self.python_entry = True
+            except ImportError:
+                self._one = None
+        if self._one is None:
+            q1 = np.zeros(nq)
+            ptrs = (q1.ctypes.data, self._out[0].ctypes.data, self._out[1].ctypes.data)
+            call = self._lib.imc_batch
+
+            def one(q: Any, out: Any, check: int) -> int:
+                if getattr(q, "shape", None) != (nq,):
+                    raise TypeError("q: expected an array of shape (n_dofs,)")
+                q1[:] = q
+                return call(*ptrs, 1, check)
+
+            self._one = one
 
     @property
     def library_kilobytes(self) -> float:
@@ -235,18 +332,26 @@ class CompiledPolynomialSet:
             raise ValueError(msg)
         warnings.warn(msg, stacklevel=3)
 
-    def evaluate_one(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One posture (n_dofs,) -> (L (n_muscles,), M (n_muscles, n_dofs)); the returned
-        arrays are internal buffers, overwritten by the next call (copy to keep)."""
-        b = self._buf
-        b["q"][:] = q
-        code = self._call(*b["ptr"], 1, b["check"])
+    def evaluate_one(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """One posture (n_dofs,) -> (L (n_muscles,), M (n_muscles, n_dofs)).
+
+        The returned arrays are internal buffers, overwritten by the next call: copy them
+        to keep them, and do not write into them (M's structural zeros are never rewritten).
+        """
+        try:
+            code = self._one(q, self._out, self._check)
+        except TypeError:  # not a C-contiguous float64 array of n_dofs values
+            arr, _ = self.pset._check(q)
+            if arr.shape[0] != 1:
+                raise ValueError(f"q: expected one posture ({self.pset.n_dofs},)") from None
+            q = np.ascontiguousarray(arr[0])
+            code = self._one(q, self._out, self._check)
         if code:
             if code > 0:
                 raise RuntimeError("compiled polynomial evaluation failed")
-            self._raise(code, b["q"])
-            self._call(*b["ptr"], 1, 0)
-        return b["L"], b["M"]
+            self._raise(code, np.asarray(q, dtype=float))
+            self._one(q, self._out, 0)
+        return self._out
 
     def evaluate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """Batch q (N, n_dofs) -> lengths (N, n_muscles), moment_arms (N, n_muscles, n_dofs)."""
@@ -254,9 +359,9 @@ class CompiledPolynomialSet:
         arr = np.ascontiguousarray(arr)
         n = arr.shape[0]
         lengths = np.empty((n, self.pset.n_muscles))
-        moments = np.empty((n, self.pset.n_muscles, self.pset.n_dofs))
+        moments = np.zeros((n, self.pset.n_muscles, self.pset.n_dofs))
         ptrs = (arr.ctypes.data, lengths.ctypes.data, moments.ctypes.data)
-        code = self._lib.imc_batch(*ptrs, n, self.pset.out_of_range != "ignore")
+        code = self._lib.imc_batch(*ptrs, n, self._check)
         if code:
             if code > 0:
                 raise RuntimeError("compiled polynomial evaluation failed")
@@ -283,28 +388,31 @@ def compile_set(
 
     Raises RuntimeError when no compiler is found or compilation fails.
     """
-    import time
-
     cc = compiler or find_compiler()
     if cc is None:
         raise RuntimeError("compiler: no C compiler found ($CC, gcc or cc)")
     src = c_source(pset)
-    key = hashlib.sha256((src + " ".join(CFLAGS) + cc).encode()).hexdigest()[:20]
+    include = _python_include()
+    abi = f"{include} {sysconfig.get_config_var('EXT_SUFFIX')}" if include else "no-python"
+    spec = " ".join((src, *KERNEL_CFLAGS, cc, abi, cpu_signature()))
+    key = hashlib.sha256(spec.encode()).hexdigest()[:20]
     out_dir = Path(directory) if directory is not None else cache_dir() / "polynomials"
     out_dir.mkdir(parents=True, exist_ok=True)
-    lib = out_dir / f"imc_poly_{key}.so"
+    name = f"imc_poly_{key}"
+    lib = out_dir / f"{name}.so"
     if lib.is_file():
         try:
             return CompiledPolynomialSet(pset, lib, 0.0)
         except OSError:
             lib.unlink(missing_ok=True)  # corrupt cache entry: rebuild it
+    py = [f"-I{include}", f"-DIMC_MODULE={name}"] if include else ["-DIMC_NO_PYTHON"]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
-        c_file = Path(tmp) / f"imc_poly_{key}.c"
+        c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
         tmp_lib = Path(tmp) / lib.name
         proc = subprocess.run(
-            [cc, *CFLAGS, "-o", str(tmp_lib), str(c_file), "-lm"],
+            [cc, *KERNEL_CFLAGS, *py, "-o", str(tmp_lib), str(c_file)],
             capture_output=True,
             text=True,
         )

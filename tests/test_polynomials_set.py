@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ocp.polynomial_codegen import compile_set, fast_evaluator
 from ocp.polynomial_set import PolynomialSet
@@ -124,3 +126,65 @@ def test_set_json_round_trip_and_bad_input(pset):
     with pytest.raises(ValueError, match="^q_min, q_max: "):
         PolynomialSet(pset.muscles, pset.dof_index, pset.dof_names, LO - 0.1, HI)
     assert pset.coefficient_kilobytes > 0
+
+
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.tuples(st.integers(0, 3), st.integers(1, 5)), max_size=4),
+            st.floats(-10, 10, allow_nan=False),
+        ),
+        min_size=1,
+        max_size=25,
+    ),
+    st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4),
+)
+@settings(max_examples=200, deadline=None)
+def test_horner_expression_equals_the_monomial_sum(raw, x):
+    """The generated Horner C expression is also Python: it must equal sum c prod x^e."""
+    from ocp.polynomial_codegen import horner
+
+    terms = [(tuple(sorted(dict(f).items())), c) for f, c in raw]
+    direct = sum(c * np.prod([x[j] ** e for j, e in f]) for f, c in terms)
+    names = {f"x{j}": x[j] for j in range(4)}
+    names |= {f"p{j}_{e}": x[j] ** e for j in range(4) for e in range(2, 6)}
+    value = eval(horner(terms), {}, names)  # noqa: S307 - our own generated arithmetic
+    scale = sum(abs(c) for _, c in terms) or 1.0
+    assert abs(value - direct) <= 1e-12 * scale
+
+
+@pytest.mark.parametrize("python_entry", [True, False])
+def test_single_posture_entry_points(pset, tmp_path, monkeypatch, python_entry):
+    """CPython entry point and ctypes fallback: same values, input checks, range modes."""
+    import ocp.polynomial_codegen as cg
+
+    if not python_entry:
+        monkeypatch.setattr(cg, "_python_include", lambda: None)
+    comp = compile_set(pset, directory=tmp_path)
+    if python_entry and cg._python_include() is None:
+        pytest.skip("no Python.h")
+    assert comp.python_entry == python_entry
+    q = _postures(30, seed=4)
+    lengths, moments = pset.evaluate(q)
+    for k in range(30):
+        l1, m1 = comp.evaluate_one(q[k])
+        np.testing.assert_allclose(l1, lengths[k], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(m1, moments[k], rtol=1e-12, atol=1e-14)
+    l1, _ = comp.evaluate_one(list(q[3]))  # not an array: converted
+    np.testing.assert_allclose(l1, lengths[3], rtol=1e-12, atol=1e-14)
+    l1, _ = comp.evaluate_one(q[3:4].astype(np.float32))
+    np.testing.assert_allclose(l1, pset.evaluate(q[3].astype(np.float32))[0], rtol=1e-12)
+    with pytest.raises(ValueError, match="^q: "):
+        comp.evaluate_one(np.zeros(N_DOFS + 1))
+    with pytest.raises(ValueError, match="^q: "):
+        comp.evaluate_one(q[:2])
+    bad = np.where(np.arange(N_DOFS) == 3, 0.5, q[0])
+    with pytest.raises(ValueError, match="^q: posture 0 DOF 'dof3'"):
+        comp.evaluate_one(bad)
+    comp.pset.out_of_range = "warn"
+    try:
+        with pytest.warns(UserWarning, match="dof3"):
+            l_bad, _ = comp.evaluate_one(bad)
+    finally:
+        comp.pset.out_of_range = "error"
+    assert np.all(np.isfinite(l_bad))
