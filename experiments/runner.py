@@ -177,11 +177,13 @@ class RunContext:
         bar = Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
         return track(items, bar)
 
-    def write_table(self, name: str, table: pd.DataFrame) -> None:
-        """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically."""
+    def write_table(self, name: str, table: pd.DataFrame, csv: bool = True) -> None:
+        """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically
+        (``csv=False`` for tables of millions of rows: Parquet only)."""
         table = table.reset_index(drop=True)
         _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
-        _write_atomic(self.folder / f"{name}.csv", lambda p: table.to_csv(p, index=False))
+        if csv:
+            _write_atomic(self.folder / f"{name}.csv", lambda p: table.to_csv(p, index=False))
         self.tables.append(name)
 
     def add_figure(self, name: str, figure: Any) -> None:

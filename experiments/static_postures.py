@@ -190,10 +190,10 @@ def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, 
     from problems.static_stiffness import central_difference_rows, exact_rows
 
     c = setup.model.controlled_index
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     zero = np.zeros_like(q)
     tau = inverse_dynamics(setup.model, q, zero, zero)[:, c]
-    t1 = time.perf_counter()
+    t1 = time.process_time()
     if config.stiffness_derivative == "exact":
         lengths, moments, dmom = setup.derivatives.evaluate(q)
         rows = exact_rows(setup.params, lengths, moments, dmom, tau, c)
@@ -202,7 +202,7 @@ def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, 
             setup.kinematics, setup.params, q, tau, c, setup.model.range_of_motion
         )
         _, moments = setup.kinematics.evaluate(q)
-    t2 = time.perf_counter()
+    t2 = time.process_time()
     timing["inverse_dynamics"] = timing.get("inverse_dynamics", 0.0) + t1 - t0
     timing["rows"] = timing.get("rows", 0.0) + t2 - t1
     return rows, moments
@@ -268,7 +268,7 @@ class StaticSweepTask:
         q_all = s.grid.postures(postures)
         timing: dict[str, float] = {}
         rows, moments = posture_rows(cfg, s, q_all, timing)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         sol = solve_static_levels(
             rows.torque_matrix,
             rows.torque_target,
@@ -282,7 +282,7 @@ class StaticSweepTask:
             problem_sources(source, multiples),
             backend,
         )
-        t_qp = time.perf_counter() - t0
+        t_qp = time.process_time() - t0
         rows, moments, q = rows.take(keep), moments[keep], q_all[keep]
         shape = (len(postures), n_lev)
         pick = {
@@ -292,7 +292,7 @@ class StaticSweepTask:
         c = s.model.controlled_index
         names = s.model.controlled_dofs
         tables = []
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         for lev, multiple in enumerate(multiples):
             a = pick["x"][:, lev]
             err = np.abs(np.einsum("nim,nm->ni", rows.torque_matrix, a) - rows.torque_target)
@@ -327,7 +327,7 @@ class StaticSweepTask:
         out = pd.concat(tables, ignore_index=True)
         per_row = 1.0 / (len(index) * n_lev)
         out["seconds_qp"] = t_qp * per_row
-        out["seconds_measures"] = (time.perf_counter() - t1) * per_row
+        out["seconds_measures"] = (time.process_time() - t1) * per_row
         out["seconds_inverse_dynamics"] = timing["inverse_dynamics"] * per_row
         out["seconds_rows"] = timing["rows"] * per_row
         return out
@@ -767,9 +767,6 @@ def _md(df: pd.DataFrame, fmt: str = ".4g") -> str:
 
 
 def run(config: Config, ctx: RunContext) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     from solvers.batch_qp import check_batch_solver
 
     backend = check_batch_solver(config.solver)
@@ -782,10 +779,9 @@ def run(config: Config, ctx: RunContext) -> None:
         table, log, _ = sweep(config, ctx)
         sweep_s = time.perf_counter() - t0
     dofs = setup.model.controlled_dofs
-    with ctx.stage("write"):
-        tmp = ctx.folder / ".static_cmes.parquet.tmp"
-        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), tmp)
-        tmp.replace(ctx.folder / "static_cmes.parquet")
+    with ctx.stage("write"):  # wall times go to the `timing` table, so this one is reproducible
+        seconds = [c for c in table.columns if c.startswith("seconds_")]
+        ctx.write_table("static_cmes", table.drop(columns=seconds), csv=False)
     with ctx.stage("analysis"):
         summary = summarize(table, dofs)
         regress = stiffness_regressions(table, dofs, setup.k_star)

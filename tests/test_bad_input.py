@@ -150,12 +150,14 @@ def test_sweep_killed_mid_run_resumes_to_identical_tables(tmp_path, polynomial_f
     )
     assert main(["run", "fresh.yaml", "--out", "out", "--quiet"]) == 0
     capsys.readouterr()
-    for table in manifest["tables"]:
-        if table in TIMING_TABLES:
-            continue
-        resumed = (tmp_path / "out" / "kr" / f"{table}.parquet").read_bytes()
-        fresh = (tmp_path / "out" / "fresh" / f"{table}.parquet").read_bytes()
-        assert resumed == fresh, f"table {table} differs after kill and resume"
+    assert "static_cmes" in manifest["tables"]
+    for table in set(manifest["tables"]) - TIMING_TABLES:
+        for suffix in (".parquet", ".csv"):
+            resumed = tmp_path / "out" / "kr" / f"{table}{suffix}"
+            fresh = tmp_path / "out" / "fresh" / f"{table}{suffix}"
+            assert resumed.is_file() == fresh.is_file()
+            if resumed.is_file():
+                assert resumed.read_bytes() == fresh.read_bytes(), f"{table}{suffix} differs"
 
 
 TIMING_TABLES = {"timing", "solver_timing"}  # wall times: they differ between any two runs
