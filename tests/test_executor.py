@@ -139,3 +139,15 @@ def test_sweep_log_overhead():
 def test_executor_address_needs_dask():
     with pytest.raises(ValidationError, match="only allowed with kind 'dask'"):
         ExecutorConfig(address="tcp://localhost:8786")
+
+
+def test_static_sweep_on_dask_equals_the_local_run(polynomial_file, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from experiments.static_postures import sweep
+
+    local, _, _ = sweep(_config(polynomial_file, tmp_path / "local", 40, 1))
+    config = _config(polynomial_file, tmp_path / "dask", 40, 2)
+    config = config.model_copy(update={"executor": ExecutorConfig(kind="dask", workers=2)})
+    on_dask, log, _ = sweep(config)
+    assert log.executor == "dask" and log.computed == [0, 1, 2]
+    pd.testing.assert_frame_equal(_results(local), _results(on_dask), check_exact=True)
