@@ -9,7 +9,8 @@ import importlib
 from types import ModuleType
 
 KINDS: dict[str, str] = {
-    "cpg": "experiments.cpg",
+    "cpg_analysis": "experiments.cpg_analysis",
+    "cpg_fit": "experiments.cpg_fit",
     "emg_control": "experiments.emg_control",
     "movement_cmes": "experiments.movement_cmes",
     "polynomials": "experiments.polynomials",

@@ -204,23 +204,25 @@ def _cs(p: float, t: float) -> tuple[float, float]:
     return 1.0, t
 
 
-def _exp(x: float) -> float:
-    """exp that saturates at e^700 instead of raising OverflowError."""
-    return math.exp(min(x, 700.0))
-
-
 def _ecs(s: float, p: float, t: float) -> tuple[float, float]:
-    """(e^{st} C, e^{st} S) without overflow of cosh/sinh separately from e^{st}."""
+    """(e^{st} C, e^{st} S) without overflow of cosh/sinh separately from e^{st}.
+
+    Exponents saturate at 700 (no OverflowError); hot path of the analytic solver.
+    """
+    exp = math.exp
     if p > 0.0:
         q = math.sqrt(p)
-        if q * t < 1.0:
-            e = _exp(s * t)
-            return e * math.cosh(q * t), e * math.sinh(q * t) / q
-        e1, e2 = _exp((s + q) * t), _exp((s - q) * t)
+        qt = q * t
+        if qt < 1.0:
+            e = exp(min(s * t, 700.0))
+            return e * math.cosh(qt), e * math.sinh(qt) / q
+        e1, e2 = exp(min((s + q) * t, 700.0)), exp(min((s - q) * t, 700.0))
         return 0.5 * (e1 + e2), (e1 - e2) / (2.0 * q)
-    e = _exp(s * t)
-    c, sh = _cs(p, t)
-    return e * c, e * sh
+    e = exp(min(s * t, 700.0))
+    if p < 0.0:
+        w = math.sqrt(-p)
+        return e * math.cos(w * t), e * math.sin(w * t) / w
+    return e, e * t
 
 
 def _sp(a: np.ndarray) -> tuple[float, float]:
@@ -650,17 +652,16 @@ def _event_stream(
         if method == "rk4":
             tau, y, fired2 = _rk4_segment(sys2, horizon, dt, interpolation)
         else:
-            taus: list[float] = []
-            for k in (0, 1):  # the second state only matters up to the first one's event
-                h = min(horizon, taus[0] + _SIMULTANEOUS) if taus else horizon
-                if lean:
-                    taus.append(_newton_event(*sys2, k, h))
-                    continue
-                eq = _event_equation(*sys2, k)
-                if method == "analytic":
-                    taus.append(event_time_brent(eq, h))
-                else:
-                    taus.append(event_time_maclaurin(eq, h, order))
+            taus = _pair_events_newton(sys2, horizon) if lean else None
+            if taus is None:
+                taus = []
+                for k in (0, 1):  # the second state only matters up to the first's event
+                    h = min(horizon, taus[0] + _SIMULTANEOUS) if taus else horizon
+                    eq = _event_equation(*sys2, k)
+                    if method == "maclaurin":
+                        taus.append(event_time_maclaurin(eq, h, order))
+                    else:
+                        taus.append(event_time_brent(eq, h))
             tau = min(taus)
             fired2 = (taus[0] <= tau + _SIMULTANEOUS, taus[1] <= tau + _SIMULTANEOUS)
             y = _propagate(*sys2, tau if math.isfinite(tau) else horizon)
@@ -680,26 +681,50 @@ def _event_stream(
             j = ANTAGONIST[j]
 
 
-def _newton_event(
+def _event_coefficients(
     a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
-    x1: float, x2: float, k: int, horizon: float,
-) -> float:
-    """Event time of state k by :func:`event_time_newton`, without building the equation."""
+    x1: float, x2: float, k: int,
+) -> tuple[float, float, float, float, float, float, float] | None:
+    """(s, p, z1, z2, z3, w1, w2) of eq. 4-11 for state k; None for singular A."""
     s = 0.5 * (a11 + a22)
     p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
     det = a11 * a22 - a12 * a21
     if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
-        return event_time_brent(_event_equation(a11, a12, a21, a22, b1, b2, x1, x2, k), horizon)
+        return None
     v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2  # dx/dt at 0
+    c1 = (a22 * b1 - a12 * b2) / det  # A^{-1} B
+    c2 = (a11 * b2 - a21 * b1) / det
+    y1, y2 = x1 + c1, x2 + c2
     if k == 0:
-        c = (a22 * b1 - a12 * b2) / det  # A^{-1} B, component k
-        y1, y2 = x1 + c, x2 + (a11 * b2 - a21 * b1) / det
-        z1, z2, w1, w2 = y1, (a11 - s) * y1 + a12 * y2, v1, (a11 - s) * v1 + a12 * v2
-    else:
-        c = (a11 * b2 - a21 * b1) / det
-        y1, y2 = x1 + (a22 * b1 - a12 * b2) / det, x2 + c
-        z1, z2, w1, w2 = y2, a21 * y1 + (a22 - s) * y2, v2, a21 * v1 + (a22 - s) * v2
-    return _newton_crossing(s, p, z1, z2, 1.0 + c, w1, w2, horizon)
+        return s, p, y1, (a11 - s) * y1 + a12 * y2, 1.0 + c1, v1, (a11 - s) * v1 + a12 * v2
+    return s, p, y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2, v2, a21 * v1 + (a22 - s) * v2
+
+
+def _taylor_guess(s: float, p: float, z1: float, z2: float, z3: float, w1: float,
+                  w2: float) -> float:
+    """Root of the 2nd-order Taylor polynomial of x_k(t) - 1 at 0 (inf if none)."""
+    f0, d, dd = z1 - z3, w1, s * w1 + w2
+    disc = d * d - 2.0 * dd * f0
+    if disc >= 0.0 and d + math.sqrt(disc) > 0.0:
+        return -2.0 * f0 / (d + math.sqrt(disc))
+    return -f0 / d if d > 0.0 else math.inf
+
+
+def _pair_events_newton(sys2: tuple[float, ...], horizon: float) -> list[float] | None:
+    """Event times of both active states (the later one only up to the earlier's event).
+
+    The state whose Taylor guess is earlier is solved first, over the whole horizon, so
+    that usually only one root is refined per segment. None for singular A.
+    """
+    c = (_event_coefficients(*sys2, 0), _event_coefficients(*sys2, 1))
+    if c[0] is None or c[1] is None:
+        return None
+    first = 0 if _taylor_guess(*c[0]) <= _taylor_guess(*c[1]) else 1
+    taus = [0.0, 0.0]
+    taus[first] = _newton_crossing(*c[first], horizon)
+    taus[1 - first] = _newton_crossing(*c[1 - first],
+                                       min(horizon, taus[first] + _SIMULTANEOUS))
+    return taus
 
 
 def simulate(

@@ -48,10 +48,12 @@ from ocp.cpg_phenomenology import (
 )
 from problems.nlp import NonlinearProgram
 
-#: search box of the fit (and the "feasible range" of the sensitivity analysis)
+#: search box of the fit (and the "feasible range" of the precision study). Input gains
+#: are only required non-negative: with guf >= 0.2 the stable optimum sat on that bound
+#: and missed Halbertsma's swing (R^2 0.996 over the walking range); see docs/cpg.md.
 BOUNDS: dict[str, tuple[float, float]] = {
     "x0f": (0.0, 0.9), "x0e": (0.0, 0.9),
-    "guf": (0.2, 4.0), "gue": (0.2, 5.0),
+    "guf": (0.0, 4.0), "gue": (0.0, 5.0),
     "glf": (-3.0, 1.0), "gle": (-1.0, 3.0),
     "u0f": (0.0, 5.0), "u0e": (-2.0, 2.0),
     "rfe": (-2.0, 2.0), "ref": (-1.0, 5.0), "ree": (-2.0, 2.0),

@@ -1,4 +1,4 @@
-"""Experiment kind ``cpg``: config validation and a tiny end-to-end run."""
+"""Experiment kinds ``cpg_fit`` and ``cpg_analysis``: config validation, tiny end-to-end runs."""
 
 from __future__ import annotations
 
@@ -6,32 +6,62 @@ import pandas as pd
 import pytest
 from pydantic import ValidationError
 
-from experiments.cpg import Config
-from experiments.runner import run_experiment
+from experiments import cpg_analysis, cpg_fit
+from experiments.runner import bundled_experiments, load_config, run_experiment
 
 
-def test_config_rejects_unknown_fields_and_analyses():
+def test_configs_reject_unknown_fields_and_analyses():
     with pytest.raises(ValidationError):
-        Config(name="x", kind="cpg", nlp_start=3)
+        cpg_fit.Config(name="x", kind="cpg_fit", nlp_start=3)
     with pytest.raises(ValidationError):
-        Config(name="x", kind="cpg", analyses=["hopping"])
-    assert "fit" in Config(name="x", kind="cpg").analyses
+        cpg_fit.Config(name="x", kind="cpg_fit", phase_inputs=2)
+    with pytest.raises(ValidationError):
+        cpg_analysis.Config(name="x", kind="cpg_analysis", analyses=["hopping"])
+    with pytest.raises(ValidationError):
+        cpg_analysis.Config(name="x", kind="cpg_analysis", nlp_starts=3)  # a fit field
+    assert "precision" in cpg_analysis.Config(name="x", kind="cpg_analysis").analyses
 
 
-def test_tiny_run_writes_report_and_tables(tmp_path):
-    cfg = tmp_path / "tiny.yaml"
+def test_bundled_cpg_files_validate():
+    names = {p.name: p for p in bundled_experiments()}
+    assert "cpg.yaml" not in names
+    assert load_config(names["cpg_fit.yaml"]).kind == "cpg_fit"
+    assert load_config(names["cpg_analysis.yaml"]).kind == "cpg_analysis"
+
+
+def test_tiny_fit_run_writes_both_routes_and_targets(tmp_path):
+    cfg = tmp_path / "tiny_fit.yaml"
     cfg.write_text(
-        "name: tiny\nkind: cpg\nseed: 1\n"
-        "analyses: [phenomenology, throughput, sensitivity, fit]\n"
-        "velocity_inputs: 4\nthroughput_sets: 200\nsensitivity_sets: 50\nnlp_starts: 2\n"
-        "scipy: {n_seeds: 1, n_brute: 2, niter: 0, local_maxiter: 2}\n"
+        "name: tiny_fit\nkind: cpg_fit\nseed: 1\nnlp_starts: 2\nphase_inputs: 6\n"
+        "outtakes: false\nscipy: {n_seeds: 1, n_brute: 2, niter: 0, local_maxiter: 2}\n"
     )
     folder = run_experiment(str(cfg), out=tmp_path / "out", quiet=True)
     report = (folder / "report.md").read_text()
-    assert "Fit: CasADi NLP" in report and "velocity hypothesis" in report
+    assert "Fit: CasADi NLP" in report and "Targets" in report
     runs = pd.read_csv(folder / "fit_runs.csv")
     nlp = runs[runs.route == "nlp_ipopt"]
     assert len(nlp) == 2 and nlp.valid.any()
-    assert set(runs.route) >= {"basinhopping+COBYLA", "basinhopping+TNC"}
+    assert set(runs.method) >= {"IPOPT", "COBYLA", "L-BFGS-B", "Powell", "TNC"}
+    targets = pd.read_csv(folder / "fit_targets.csv")
+    assert len(targets) == 4 and set(targets.status) <= {"met", "**missed**"}
+    stats = pd.read_csv(folder / "fit_phase_statistics.csv")
+    assert {"table1", "nlp_ipopt", "scipy"} <= set(stats.parameters)
+
+
+def test_tiny_analysis_run_writes_precision_speedups(tmp_path):
+    cfg = tmp_path / "tiny_an.yaml"
+    cfg.write_text(
+        "name: tiny_an\nkind: cpg_analysis\nseed: 1\n"
+        "analyses: [phenomenology, precision, throughput]\n"
+        "velocity_inputs: 4\nprecision_sets: 1\nthroughput_sets: 200\nreference_digits: 25\n"
+    )
+    folder = run_experiment(str(cfg), out=tmp_path / "out", quiet=True)
+    report = (folder / "report.md").read_text()
+    assert "velocity hypothesis" in report and "Speed-up of the analytic" in report
+    speed = pd.read_csv(folder / "precision_speedup.csv")
+    assert {"seed_1ms_hermite", "equal_error"} <= set(speed.comparison)
+    summ = pd.read_csv(folder / "precision_summary.csv")
+    ana = summ[summ.variant == "analytic"].rms_error_s
+    assert (ana < 1e-13).all()  # the analytic solution is exact to rounding
     gait = pd.read_csv(folder / "gait_seed.csv")
     assert len(gait) == 4 and (gait.speed > 0).all()
