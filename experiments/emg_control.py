@@ -234,6 +234,17 @@ def make_dataset(
     return Dataset(emg, nan_rows, example)
 
 
+@dataclass
+class DecodePass:
+    """One fit-decode-simulate pass: its decoder table row, decoder, rows and simulations."""
+
+    row: dict
+    decoder: EMGDecoder
+    tracking: list[pd.DataFrame]
+    reconstruction: list[pd.DataFrame]
+    sims: dict
+
+
 def fit_decoder(
     config: Config, cases: dict[str, MovementCase], data: Dataset, pairs: list[tuple[str, int]]
 ):
@@ -373,39 +384,47 @@ def run(config: Config, ctx: RunContext) -> None:
     peak = np.max(np.vstack([c.excitation for c in cases.values()]), axis=0)
     simulator = MuscleDrivenSimulator(model, params, config.uncontrolled_dofs)
 
-    def labels(selection):
-        return lambda key, rep: {
-            "split": "test" if rep in test else "train",
-            "selection": selection,
-        }
-
-    passes = [("none", keys, sorted(data.emg))]
-    tables = {"emg_tracking": [], "emg_reconstruction": []}
-    decoders, fits, sims, selection_table = [], {}, {}, None
-    for label, _, pairs in passes:
+    def decode_pass(label: str, pairs: list[tuple[str, int]]) -> DecodePass:
         with ctx.stage("fit"):
-            problem, decoder, result = fit_decoder(
-                config, cases, data, [p for p in pairs if p[1] not in test]
-            )
-        fits[label] = (problem, decoder, result)
-        decoders.append(_decoder_row(label, problem, result, pairs, test))
+            train = [p for p in pairs if p[1] not in test]
+            problem, decoder, result = fit_decoder(config, cases, data, train)
         with ctx.stage("simulate"):
             with ctx.progress_bar(f"decode + simulate ({label})", len(pairs)) as bar:
-                track, recon, sims[label] = evaluate(
-                    model, simulator, decoder, cases, data, pairs, peak, labels(label), bar
+                track, recon, sims = evaluate(
+                    model,
+                    simulator,
+                    decoder,
+                    cases,
+                    data,
+                    pairs,
+                    peak,
+                    lambda key, rep: {
+                        "split": "test" if rep in test else "train",
+                        "selection": label,
+                    },
+                    bar,
                 )
-        tables["emg_tracking"] += track
-        tables["emg_reconstruction"] += recon
-        if label == "none" and config.selection.enabled:
-            first = pd.concat(track, ignore_index=True)
-            kept, kept_pairs, selection_table = select(first, config.selection, keys)
-            passes.append(("seed", kept, kept_pairs))
+        row = _decoder_row(label, problem, result, pairs, test)
+        return DecodePass(row, decoder, track, recon, sims)
+
+    passes = {"none": decode_pass("none", sorted(data.emg))}
+    selection_table = None
+    if config.selection.enabled:  # the seed's: ranked on the first pass, PCA and R refitted
+        first = pd.concat(passes["none"].tracking, ignore_index=True)
+        _, kept_pairs, selection_table = select(first, config.selection, keys)
+        passes["seed"] = decode_pass("seed", kept_pairs)
+    tables = {
+        "emg_tracking": [t for p in passes.values() for t in p.tracking],
+        "emg_reconstruction": [t for p in passes.values() for t in p.reconstruction],
+    }
+    decoders = [p.row for p in passes.values()]
+    sims = {label: p.sims for label, p in passes.items()}
     tracking = pd.concat(tables["emg_tracking"], ignore_index=True)
     reconstruction = pd.concat(tables["emg_reconstruction"], ignore_index=True)
     with ctx.stage("regression variants"):
         variants = _regression_variants(config, cases, data, test, peak)
     with ctx.stage("timing"):
-        timing = _loop_timing(config, model, simulator, fits["none"][1], cases, data)
+        timing = _loop_timing(config, model, simulator, passes["none"].decoder, cases, data)
     sweep = None
     if config.sweep.enabled:
         with ctx.stage("sweep"):
@@ -545,6 +564,18 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
         for _ in range(n * substeps):
             mujoco.mj_step(m, d)
         bare_s.append(time.perf_counter() - t0)
+    bare_free_s = []
+    saved = m.opt.disableflags
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    try:
+        for _ in range(t.repeats):
+            mujoco.mj_resetData(m, d)
+            t0 = time.perf_counter()
+            for _ in range(n * substeps):
+                mujoco.mj_step(m, d)
+            bare_free_s.append(time.perf_counter() - t0)
+    finally:
+        m.opt.disableflags = saved
     load = os.getloadavg()[0]
     rows = [
         ("decoder (W e + b, clip), per frame", *_per_frame(decode_s, t.decoder_frames)),
@@ -553,9 +584,10 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
             *_per_frame(forward_s, n),
         ),
         (f"bare mujoco.mj_step x {substeps} (floor)", *_per_frame(bare_s, n)),
+        (f"bare mujoco.mj_step x {substeps}, contacts off", *_per_frame(bare_free_s, n)),
     ]
     table = pd.DataFrame(rows, columns=["component", "ms_per_frame_median", "ms_per_frame_min"])
-    total = table.iloc[:2][["ms_per_frame_median", "ms_per_frame_min"]].sum()
+    total = table.iloc[:2][["ms_per_frame_median", "ms_per_frame_min"]].sum()  # decoder + forward
     table.loc[len(table)] = ["loop = decoder + forward step", *total]
     table["frame_ms"] = case.desired.frame_dt * 1e3
     table["target_ms"] = TARGET_LOOP_MS
@@ -588,19 +620,11 @@ def _sweep(config: Config, ctx: RunContext, model, simulator, all_cases, peak) -
         track, recon, _ = evaluate(
             model, simulator, decoder, cases, data, held, peak, lambda k, r: {}
         )
-        track, recon = pd.concat(track), pd.concat(recon)
-        recruited = recon[recon.recruited].error_pct_peak
         rows.append(
             {
                 "parameter": parameter,
                 "value": value,
-                "static_median_pct_rom": track[
-                    track.dof_kind == "static"
-                ].deviation_pct_rom.median(),
-                "dynamic_median_pct_rom": track[
-                    track.dof_kind == "dynamic"
-                ].deviation_pct_rom.median(),
-                "reconstruction_mean_pct": recruited.mean(),
+                **_medians(track, recon),
                 "n_emg_pcs": problem.emg.n_components,
                 "n_cme_pcs": problem.cme.n_components,
                 "status": result.status,
@@ -622,14 +646,34 @@ def _example_table(example) -> pd.DataFrame:
 # ---------------------------------------------------------------- report
 
 
+def _medians(tracking: list[pd.DataFrame], reconstruction: list[pd.DataFrame]) -> dict:
+    """Static and dynamic median deviation and the reconstruction error (NaN when empty)."""
+    if not tracking:
+        return dict.fromkeys(
+            [
+                "static_median_pct_rom",
+                "dynamic_median_pct_rom",
+                "reconstruction_mean_pct",
+                "reconstruction_sd_pct",
+            ],
+            np.nan,
+        )
+    track, recon = pd.concat(tracking), pd.concat(reconstruction)
+    error = recon[recon.recruited].error_pct_peak
+    return {
+        "static_median_pct_rom": track[track.dof_kind == "static"].deviation_pct_rom.median(),
+        "dynamic_median_pct_rom": track[track.dof_kind == "dynamic"].deviation_pct_rom.median(),
+        "reconstruction_mean_pct": error.mean(),
+        "reconstruction_sd_pct": error.std(),
+    }
+
+
 def _headline(tracking: pd.DataFrame, reconstruction: pd.DataFrame) -> pd.DataFrame:
     """Per selection and split: static and dynamic median deviation, reconstruction error."""
     rows = []
     for (selection, split), part in tracking.groupby(["selection", "split"], sort=False):
         rec = reconstruction[
-            (reconstruction.selection == selection)
-            & (reconstruction.split == split)
-            & reconstruction.recruited
+            (reconstruction.selection == selection) & (reconstruction.split == split)
         ]
         rows.append(
             {
@@ -637,12 +681,7 @@ def _headline(tracking: pd.DataFrame, reconstruction: pd.DataFrame) -> pd.DataFr
                 "split": split,
                 "movements": part.movement.nunique(),
                 "repetitions": len(part.groupby(["movement", "repetition"])),
-                "static_median_pct_rom": part[part.dof_kind == "static"].deviation_pct_rom.median(),
-                "dynamic_median_pct_rom": part[
-                    part.dof_kind == "dynamic"
-                ].deviation_pct_rom.median(),
-                "reconstruction_mean_pct": rec.error_pct_peak.mean(),
-                "reconstruction_sd_pct": rec.error_pct_peak.std(),
+                **_medians([part], [rec]),
                 "unstable": int(part.groupby(["movement", "repetition"]).unstable.first().sum()),
             }
         )
@@ -731,7 +770,8 @@ def _findings(
         f"- forward step of the existing `MuscleDrivenSimulator`: "
         f"{forward.ms_per_frame_median:.3f} ms per frame, "
         f"{forward.ms_per_frame_median / max(loop.ms_per_frame_median, 1e-12):.0%} of the loop; "
-        f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms.",
+        f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms "
+        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off).",
         f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
         + (
             "target met."
