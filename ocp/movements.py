@@ -121,12 +121,20 @@ def build_movement(
     moving.update(spec.get("moving", {}))
     hold = dict(variants[variant])
     hold.update(spec.get("hold", {}))
-    rate = float(rate_hz or library["defaults"]["rate_hz"])
+    rate = float(library["defaults"]["rate_hz"] if rate_hz is None else rate_hz)
     end_hold = float(spec.get("end_hold_s", library["defaults"]["end_hold_s"]))
     segments, total = _segments(
         spec["pattern"], float(spec["duration_s"]), float(spec.get("mid_hold_s", 0.0)), end_hold
     )
-    n_frames = int(round(total * rate)) + 1
+    if not rate > 0:
+        raise ModelError(f"rate_hz: {rate} is not allowed; use a positive sampling rate")
+    steps = total * rate
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise ModelError(
+            f"rate_hz: the timestep 1/{rate:g} s does not divide the duration {total:g} s of "
+            f"{movement!r}; use a rate that makes duration x rate an integer"
+        )
+    n_frames = int(round(steps)) + 1
     time = np.arange(n_frames) / rate
     rest = model.neutral_posture.copy()
     for name, where in hold.items():

@@ -39,6 +39,16 @@ def test_movement_derivatives_are_consistent(model, movement):
     assert np.all(traj.q[:, moving] >= lo[moving]) and np.all(traj.q[:, moving] <= hi[moving])
 
 
+def test_a_timestep_that_does_not_divide_the_duration_is_rejected(model):
+    from ocp.model import ModelError
+
+    assert len(build_movement(model, "grasp", rate_hz=200).time) == 2 * 150 + 1  # 1.5 s
+    with pytest.raises(ModelError, match="rate_hz: the timestep 1/7 s does not divide"):
+        build_movement(model, "grasp", rate_hz=7)
+    with pytest.raises(ModelError, match="rate_hz: 0.0 is not allowed"):
+        build_movement(model, "grasp", rate_hz=0.0)
+
+
 def test_grasp_spans_90_percent_of_rom(model):
     traj = build_movement(model, "grasp")
     j = model.dof_index(["mcp2_flexion_r"])[0]
