@@ -186,13 +186,12 @@ def build_setup(config: Config) -> Setup:
 
 def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, float]):
     """Inverse dynamics and the static rows of a batch of postures (BatchRows)."""
-    from ocp.dynamics import inverse_dynamics
+    from problems.static_dataset import static_inverse_dynamics
     from problems.static_stiffness import central_difference_rows, exact_rows
 
     c = setup.model.controlled_index
     t0 = time.process_time()
-    zero = np.zeros_like(q)
-    tau = inverse_dynamics(setup.model, q, zero, zero)[:, c]
+    tau = static_inverse_dynamics(setup.model, q)[:, c]
     t1 = time.process_time()
     if config.stiffness_derivative == "exact":
         lengths, moments, dmom = setup.derivatives.evaluate(q)
@@ -249,7 +248,6 @@ class StaticSweepTask:
         return len(chunk_bounds(len(self._setup.indices), self.config.chunk_size))
 
     def run_chunk(self, chunk: int) -> pd.DataFrame:
-        from ocp.measures import coactivation
         from problems.static_cme import CMEWeights
         from solvers.batch_qp import check_batch_solver, solve_static_levels
 
@@ -291,14 +289,18 @@ class StaticSweepTask:
         }
         c = s.model.controlled_index
         names = s.model.controlled_dofs
-        tables = []
         t1 = time.process_time()
+        x = pick["x"]  # (N, L, n)
+        torque = np.einsum("nim,nlm->nli", rows.torque_matrix, x)
+        err_pct = 100.0 * np.abs(torque - rows.torque_target[:, None]) / s.torque_scale
+        k_meas = -(
+            np.einsum("nim,nlm->nli", rows.stiffness_matrix, x) + rows.passive_stiffness[:, None]
+        )
+        omega = coactivation_levels(x, rows.moment_arms)
+        cme_median = np.median(x, axis=2)
+        tables = []
         for lev, multiple in enumerate(multiples):
-            a = pick["x"][:, lev]
-            err = np.abs(np.einsum("nim,nm->ni", rows.torque_matrix, a) - rows.torque_target)
-            err_pct = 100.0 * err / s.torque_scale[None, :]
-            k_meas = rows.measured_stiffness(a)
-            omega = coactivation(a, moments, c)
+            a = x[:, lev]
             table = {
                 "posture": index,
                 "stiffness": level_label(multiple),
@@ -307,20 +309,20 @@ class StaticSweepTask:
                 "success": pick["success"][:, lev],
                 "objective": pick["objective"][:, lev],
                 "iterations": pick["iterations"][:, lev],
-                "torque_error_max_pct": err_pct.max(axis=1),
+                "torque_error_max_pct": err_pct[:, lev].max(axis=1),
                 "cme_mean": a.mean(axis=1),
                 "cme_max": a.max(axis=1),
-                "cme_median": np.median(a, axis=1),
+                "cme_median": cme_median[:, lev],
             }
             for k, dof in enumerate(names):
                 table[f"q_{dof}"] = q[:, c[k]]
             for k, dof in enumerate(names):
-                table[f"torque_error_pct_{dof}"] = err_pct[:, k]
-                table[f"k_measured_{dof}"] = k_meas[:, k]
-                table[f"k_desired_{dof}"] = (
-                    np.nan if multiple is None else multiple * s.k_star[k]
-                ) * np.ones(len(index))
-                table[f"coactivation_{dof}"] = omega[:, k]
+                table[f"torque_error_pct_{dof}"] = err_pct[:, lev, k]
+                table[f"k_measured_{dof}"] = k_meas[:, lev, k]
+                table[f"k_desired_{dof}"] = np.full(
+                    len(index), np.nan if multiple is None else multiple * s.k_star[k]
+                )
+                table[f"coactivation_{dof}"] = omega[:, lev, k]
             for j, muscle in enumerate(s.model.muscle_names):
                 table[f"u_{muscle}"] = a[:, j].astype(np.float32)
             tables.append(pd.DataFrame(table))
@@ -331,6 +333,21 @@ class StaticSweepTask:
         out["seconds_inverse_dynamics"] = timing["inverse_dynamics"] * per_row
         out["seconds_rows"] = timing["rows"] * per_row
         return out
+
+
+def coactivation_levels(activation: np.ndarray, moment_arms: np.ndarray) -> np.ndarray:
+    """Eq. 3-11 (``ocp.measures.coactivation``) for all levels at once: activation
+    (N, L, n_muscles), moment_arms (N, n_muscles, n_c) at the cDOFs -> (N, L, n_c); the
+    masks of agonists and antagonists are built once per posture. NaN where a side is empty.
+    """
+    from ocp.parameters import SPAN_THRESHOLD_M
+
+    shortening = (moment_arms < -SPAN_THRESHOLD_M).astype(float)
+    lengthening = (moment_arms > SPAN_THRESHOLD_M).astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_neg = np.einsum("nlm,nmi->nli", activation, shortening) / shortening.sum(1)[:, None]
+        mean_pos = np.einsum("nlm,nmi->nli", activation, lengthening) / lengthening.sum(1)[:, None]
+    return np.minimum(mean_neg, mean_pos)
 
 
 def problem_sources(posture_source: np.ndarray, multiples: list[float | None]) -> np.ndarray:

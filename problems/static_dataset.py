@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -141,6 +142,46 @@ class PostureGrid:
         q[:, self.controlled] = self.levels[np.arange(self.n_cdofs)[None, :], digits]
         return q
 
+    def neighbour(self, index: np.ndarray) -> np.ndarray:
+        """The warm-start neighbour of each posture: p - n_levels^k, k the number of trailing
+        zero digits of p, i.e. the posture one level lower in the least significant cDOF
+        that is not at level 0 (every other cDOF equal); -1 for posture 0. Following it
+        from any posture reaches 0, so the chain is fixed by the grid alone."""
+        index = np.asarray(index, dtype=np.int64)
+        out = np.full(index.shape, -1, dtype=np.int64)
+        if self.n_levels == 1:
+            return out
+        step = np.ones_like(index)
+        rest = index.copy()
+        zero = (rest % self.n_levels == 0) & (rest > 0)
+        while zero.any():
+            step[zero] *= self.n_levels
+            rest[zero] //= self.n_levels
+            zero = (rest % self.n_levels == 0) & (rest > 0)
+        out[index > 0] = (index - step)[index > 0]
+        return out
+
+    def warm_chain(self, chunk: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The postures to solve for ``chunk`` so that every warm start is the same whatever
+        the chunking: (postures, source) with postures = ``chunk`` plus the chain of its
+        ``neighbour``s that are in ``indices`` (sorted, so a source comes first), and
+        source[i] the position of the neighbour of postures[i] (-1: none in ``indices``)."""
+        indices = np.asarray(indices, dtype=np.int64)
+
+        def member(x: np.ndarray) -> np.ndarray:
+            pos = np.minimum(np.searchsorted(indices, x), len(indices) - 1)
+            return (x >= 0) & (indices[pos] == x) if len(indices) else np.zeros(x.shape, bool)
+
+        have = np.unique(np.asarray(chunk, dtype=np.int64))
+        frontier = have
+        while frontier.size:
+            nb = self.neighbour(frontier)
+            frontier = np.setdiff1d(nb[member(nb)], have)
+            have = np.union1d(have, frontier)
+        nb = self.neighbour(have)
+        source = np.where(member(nb), np.searchsorted(have, nb), -1)
+        return have, source
+
     def subset(self, n: int | None, seed: int) -> np.ndarray:
         """All indices (n None or >= n_postures), or n of them drawn without replacement,
         sorted; the draw depends on ``seed`` only."""
@@ -150,6 +191,66 @@ class PostureGrid:
             raise ValueError(f"n_postures: must be >= 1, got {n}")
         rng = np.random.default_rng(seed)
         return np.sort(rng.choice(self.n_postures, size=n, replace=False)).astype(np.int64)
+
+
+def _static_shortcut_ok(mj_model: Any) -> bool:
+    """True when, at qvel = qacc = 0 and without constraints, qfrc_inverse = qfrc_bias:
+    no spring, gravity compensation, fluid, equality, friction-loss or tendon-limit term."""
+    m = mj_model
+    return bool(
+        not np.any(m.tendon_stiffness)
+        and not np.any(m.jnt_stiffness)
+        and not np.any(m.body_gravcomp)
+        and m.opt.viscosity == 0
+        and m.opt.density == 0
+        and m.neq == 0
+        and not np.any(m.dof_frictionloss)
+        and not np.any(m.tendon_limited)
+        and m.nplugin == 0
+    )
+
+
+def static_inverse_dynamics(model: MusculoskeletalModel, q: np.ndarray) -> np.ndarray:
+    """Generalized forces (N, n_dofs) that hold the postures q (N, n_dofs) still
+    (qdot = qddot = 0), equal to ``mj_inverse``'s ``qfrc_inverse`` (SPEC section 2).
+
+    At rest and without active constraints ``mj_inverse`` reduces to the bias force, i.e.
+    gravity: ``mj_kinematics`` + ``mj_comPos`` + ``mj_rne`` cost about a third of it (no
+    tendon wrapping, inertia or constraint assembly; joint damping is zero at rest). A
+    posture with a contact (``mj_collision``) or an active joint limit (distance to the
+    limit below its margin, as MuJoCo tests it) gets the full ``mj_inverse``, and so does
+    every posture of a model with any force term the shortcut omits.
+    """
+    import mujoco
+
+    m = model.mj_model
+    d = mujoco.MjData(m)
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    tau = np.empty((q.shape[0], m.nv))
+    limited = np.nonzero(
+        m.jnt_limited.astype(bool)
+        & np.isin(m.jnt_type, (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE))
+    )[0]
+    adr, lo, hi = m.jnt_qposadr[limited], m.jnt_range[limited, 0], m.jnt_range[limited, 1]
+    margin = m.jnt_margin[limited]
+    at_limit = ((q[:, adr] - lo) < margin) | ((hi - q[:, adr]) < margin)
+    shortcut = _static_shortcut_ok(m) and m.nq == m.nv
+    out = np.empty(m.nv)
+    d.qvel[:] = 0.0
+    for k in range(q.shape[0]):
+        d.qpos[:] = q[k]
+        if shortcut and not at_limit[k].any():
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_collision(m, d)
+            if d.ncon == 0:
+                mujoco.mj_rne(m, d, 0, out)
+                tau[k] = out
+                continue
+        d.qacc[:] = 0.0
+        mujoco.mj_inverse(m, d)
+        tau[k] = d.qfrc_inverse
+    return tau
 
 
 def chunk_bounds(n_items: int, chunk_size: int) -> list[tuple[int, int]]:

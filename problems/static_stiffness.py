@@ -24,7 +24,7 @@ and the stiffness row is sum_j (dA_ij/dq_i) a_j + dtau_pass_i/dq_i = -K*_i, i.e.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -48,6 +48,10 @@ class BatchRows:
     stiffness_matrix: np.ndarray
     passive_stiffness: np.ndarray
     moment_arms: np.ndarray  # (N, n_muscles, n_c): dL/dq at the cDOFs
+
+    def take(self, index: np.ndarray) -> BatchRows:
+        """The rows of the postures ``index``."""
+        return BatchRows(*(getattr(self, f.name)[index] for f in fields(self)))
 
     def stiffness_target(self, k_target: np.ndarray) -> np.ndarray:
         """-K* - dtau_pass/dq (N, n_c) for a desired stiffness K* (n_c,) (eq. 3-10)."""

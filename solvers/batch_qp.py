@@ -97,6 +97,32 @@ class BatchSolution:
     state: np.ndarray | None = None
 
 
+def scaled_rows(
+    torque_matrix: np.ndarray,
+    torque_target: np.ndarray,
+    torque_scale: np.ndarray,
+    f_max: np.ndarray,
+    weights: CMEWeights = CMEWeights(),
+    stiffness_matrix: np.ndarray | None = None,
+    stiffness_target: np.ndarray | None = None,
+    stiffness_scale: np.ndarray | None = None,
+):
+    """The weighted, normalized blocks of the static CME objective (SPEC eq. 3-8, 3-10):
+    torque rows and target, the metabolic diagonal w (n,), stiffness rows and target (or
+    None). The row index is the last-but-one axis of a matrix and the last of a target,
+    so targets may carry extra leading axes (e.g. one per stiffness level)."""
+    scale = weights.torque / np.asarray(torque_scale)
+    metabolic = weights.metabolic * np.asarray(f_max) / np.linalg.norm(f_max)
+    k_mat = k_tgt = None
+    if stiffness_matrix is not None:
+        if stiffness_target is None or stiffness_scale is None:
+            raise ValueError("stiffness_target: needed with stiffness_matrix (and its scale)")
+        k_scale = weights.stiffness / np.asarray(stiffness_scale)
+        k_mat = stiffness_matrix * k_scale[:, None]
+        k_tgt = stiffness_target * k_scale
+    return torque_matrix * scale[:, None], torque_target * scale, metabolic, k_mat, k_tgt
+
+
 def stack_problems(
     torque_matrix: np.ndarray,
     torque_target: np.ndarray,
@@ -110,18 +136,21 @@ def stack_problems(
     """C (B, m, n) and d (B, m): torque rows, metabolic rows, optional stiffness rows,
     normalized and weighted exactly as ``StaticCMEProblem.set_rows`` does."""
     b, n_c, n = torque_matrix.shape
-    scale = weights.torque / np.asarray(torque_scale)
-    blocks = [torque_matrix * scale[None, :, None]]
-    targets = [torque_target * scale[None, :]]
-    metabolic = weights.metabolic * np.asarray(f_max) / np.linalg.norm(f_max)
-    blocks.append(np.broadcast_to(np.diag(metabolic), (b, n, n)))
-    targets.append(np.zeros((b, n)))
-    if stiffness_matrix is not None:
-        if stiffness_target is None or stiffness_scale is None:
-            raise ValueError("stiffness_target: needed with stiffness_matrix (and its scale)")
-        k_scale = weights.stiffness / np.asarray(stiffness_scale)
-        blocks.append(stiffness_matrix * k_scale[None, :, None])
-        targets.append(stiffness_target * k_scale[None, :])
+    t_mat, t_tgt, metabolic, k_mat, k_tgt = scaled_rows(
+        torque_matrix,
+        torque_target,
+        torque_scale,
+        f_max,
+        weights,
+        stiffness_matrix,
+        stiffness_target,
+        stiffness_scale,
+    )
+    blocks = [t_mat, np.broadcast_to(np.diag(metabolic), (b, n, n))]
+    targets = [t_tgt, np.zeros((b, n))]
+    if k_mat is not None:
+        blocks.append(k_mat)
+        targets.append(k_tgt)
     matrix, target = np.concatenate(blocks, axis=1), np.concatenate(targets, axis=1)
     if not np.all(np.isfinite(matrix)):
         raise ValueError("matrix: contains NaN or inf")
@@ -269,4 +298,120 @@ def solve_box_lsq_batch(
         kkt,
         time.perf_counter() - t0,
         out_state,
+    )
+
+
+def solve_static_levels(
+    torque_matrix: np.ndarray,
+    torque_target: np.ndarray,
+    torque_scale: np.ndarray,
+    f_max: np.ndarray,
+    multiples: list[float | None],
+    weights: CMEWeights = CMEWeights(),
+    stiffness_matrix: np.ndarray | None = None,
+    passive_stiffness: np.ndarray | None = None,
+    k_star: np.ndarray | None = None,
+    source: np.ndarray | None = None,
+    solver: str = "auto",
+) -> BatchSolution:
+    """The static CME problems of N postures at L stiffness levels, posture-major (problem
+    p L + l is posture p at ``multiples[l]``; None = "any", no stiffness rows).
+
+    The rows and weights are those of ``stack_problems`` (SPEC eq. 3-8, 3-10: stiffness
+    target -multiple K* - dtau_pass/dq). ``native`` solves all N L problems in one C call
+    without stacking C, warm-starting problem i from problem ``source[i]`` (an earlier
+    one, or -1); the other backends solve each level with ``solve_box_lsq_batch`` and
+    ignore ``source``. Problems failing the KKT check are re-solved by BVLS + polish.
+    """
+    solver = check_batch_solver(solver)
+    n_post, _, n = torque_matrix.shape
+    rows = (torque_matrix, torque_target, torque_scale, f_max, weights)
+    rows += (stiffness_matrix, passive_stiffness, k_star)
+    has_k = np.array([m is not None for m in multiples], dtype=np.int32)
+    if has_k.any() and (stiffness_matrix is None or passive_stiffness is None or k_star is None):
+        raise ValueError("stiffness_matrix: needed (with passive_stiffness, k_star) for K* levels")
+    if solver != "native":
+        parts = []
+        for m in multiples:
+            matrix, target = _stack_level(rows, m, np.arange(n_post))
+            parts.append(solve_box_lsq_batch(matrix, target, solver=solver))
+        return _interleave(parts)
+    from solvers.box_lsq_native import solve_levels
+
+    t0 = time.perf_counter()
+    k_target = None
+    if has_k.any():
+        mult = np.array([0.0 if m is None else m for m in multiples])
+        k_target = -mult[:, None] * np.asarray(k_star)[None, :] - passive_stiffness[:, None, :]
+    t_mat, t_tgt, metabolic, k_mat, k_tgt = scaled_rows(
+        torque_matrix,
+        torque_target,
+        torque_scale,
+        f_max,
+        weights,
+        stiffness_matrix if has_k.any() else None,
+        k_target,
+        k_star,
+    )
+    for name, arr in (("torque_matrix", t_mat), ("torque_target", t_tgt), ("stiffness", k_mat)):
+        if arr is not None and not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: contains NaN or inf")
+    if k_tgt is not None and not np.all(np.isfinite(k_tgt)):
+        raise ValueError("stiffness_target: contains NaN or inf")
+    upper = np.ones(n)
+    res = solve_levels(t_mat, t_tgt, metabolic, upper, has_k, k_mat, k_tgt, source)
+    x, iters, kkt, objective = res.x, res.iterations, res.kkt, res.objective
+    ok = (iters > 0) & (kkt <= 1.0)
+    status = np.where(ok, "optimal", "failed").astype(object)
+    bad = np.nonzero(~ok)[0]
+    if bad.size:  # re-solve the failed problems on the stacked rows
+        post, lev = np.divmod(bad, len(multiples))
+        for level in np.unique(lev):
+            sel = bad[lev == level]
+            matrix, target = _stack_level(rows, multiples[level], post[lev == level])
+            xb, _, okb, _ = _bvls(matrix, target, upper)
+            xb, kb = _polish(matrix, target, upper, xb, steps=4)
+            x[sel], kkt[sel] = xb, kb
+            residual = np.matmul(matrix, xb[..., None])[..., 0] - target
+            objective[sel] = np.einsum("bm,bm->b", residual, residual)
+            status[sel] = np.where(okb & (kb <= 1.0), "optimal_fallback", "failed")
+    return BatchSolution(
+        x,
+        objective,
+        status.astype(str),
+        status != "failed",
+        iters,
+        kkt,
+        time.perf_counter() - t0,
+        res.state,
+    )
+
+
+def _stack_level(rows: tuple, multiple: float | None, posture: np.ndarray):
+    """``stack_problems`` for the postures ``posture`` at one stiffness level."""
+    t_mat, t_tgt, t_scale, f_max, weights, k_mat, k_pass, k_star = rows
+    if multiple is None:
+        return stack_problems(t_mat[posture], t_tgt[posture], t_scale, f_max, weights)
+    target = -multiple * np.asarray(k_star)[None, :] - k_pass[posture]
+    return stack_problems(
+        t_mat[posture], t_tgt[posture], t_scale, f_max, weights, k_mat[posture], target, k_star
+    )
+
+
+def _interleave(parts: list[BatchSolution]) -> BatchSolution:
+    """Level-major solutions (one BatchSolution per level) -> one posture-major solution."""
+
+    def weave(name: str) -> np.ndarray:
+        arr = np.stack([getattr(p, name) for p in parts], axis=1)
+        return arr.reshape(-1, *arr.shape[2:])
+
+    return BatchSolution(
+        weave("x"),
+        weave("objective"),
+        weave("status"),
+        weave("success"),
+        weave("iterations"),
+        weave("kkt_residual"),
+        sum(p.seconds for p in parts),
+        None,
     )
