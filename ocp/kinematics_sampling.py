@@ -6,7 +6,9 @@ points, every other DOF at its neutral value. Muscles that span many DOFs get a 
 grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
 held at neutral. Muscles spanning the same DOFs share one batch of postures. Datasets are
 cached on disk as ``.npz`` keyed by a hash of the model name and the configuration, written
-atomically; a corrupt cache file is regenerated with a warning.
+atomically; a corrupt cache file is regenerated with a warning. ``smooth_branches`` marks
+the postures that sit across a jump of the exact path (a wrap-side switch), so that the
+experiments can report errors with and without them.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import tempfile
 import warnings
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -89,6 +91,8 @@ class MuscleDataset:
         q_test, length_test, moment_arms_test: the test data.
         outliers_fit, outliers_test: postures removed as outliers.
         path_jumps: grid steps where the exact length jumps (``path_jumps``; -1: not a grid).
+        main_branch_fit, main_branch_test: masks of the postures on the main smooth branch
+            (``smooth_branches``); the others sit across a jump of the exact path.
         sample_seconds: seconds spent in exact kinematics for this muscle's group.
     """
 
@@ -110,6 +114,35 @@ class MuscleDataset:
     path_jumps: int = -1
     sample_seconds: float = 0.0
     from_cache: bool = False
+    main_branch_fit: np.ndarray | None = None
+    main_branch_test: np.ndarray | None = None
+
+    def main_branch(self) -> MuscleDataset:
+        """This dataset restricted to the postures on the main smooth branch."""
+        if self.main_branch_fit is None or self.main_branch_test is None:
+            return self
+        f, t = self.main_branch_fit, self.main_branch_test
+        return replace(
+            self,
+            q_fit=self.q_fit[f],
+            length_fit=self.length_fit[f],
+            moment_arms_fit=self.moment_arms_fit[f],
+            q_test=self.q_test[t],
+            length_test=self.length_test[t],
+            moment_arms_test=self.moment_arms_test[t],
+            main_branch_fit=np.ones(int(f.sum()), dtype=bool),
+            main_branch_test=np.ones(int(t.sum()), dtype=bool),
+        )
+
+    @property
+    def off_branch_fit(self) -> int:
+        """Fitting postures off the main smooth branch."""
+        return 0 if self.main_branch_fit is None else int(np.sum(~self.main_branch_fit))
+
+    @property
+    def off_branch_test(self) -> int:
+        """Test postures off the main smooth branch."""
+        return 0 if self.main_branch_test is None else int(np.sum(~self.main_branch_test))
 
     @property
     def d(self) -> int:
@@ -242,6 +275,105 @@ def path_jumps(
         trap = trap * np.diff(qi, axis=i)
         jumps += int(np.sum(np.abs(dl - trap) > tolerance * span))
     return jumps
+
+
+@dataclass(frozen=True)
+class Branches:
+    """Smooth branches of a sampled path (``smooth_branches``).
+
+    Attributes:
+        main_fit, main_test: (N_fit,), (N_test,) masks of the postures on the main branch:
+            the largest set of fitting postures connected by jump-free neighbour pairs,
+            and the test postures joined to it by a jump-free pair.
+    """
+
+    main_fit: np.ndarray
+    main_test: np.ndarray
+
+    @property
+    def off_fit(self) -> int:
+        return int(np.sum(~self.main_fit))
+
+    @property
+    def off_test(self) -> int:
+        return int(np.sum(~self.main_test))
+
+
+def _jump_free(
+    q_a: np.ndarray, l_a: np.ndarray, m_a: np.ndarray, q_b, l_b, m_b, limit: float
+) -> np.ndarray:
+    """|L_b - L_a - trapezoid of M along the segment| <= limit, elementwise over pairs."""
+    trap = 0.5 * np.sum((m_a + m_b) * (q_b - q_a), axis=-1)
+    return np.abs(l_b - l_a - trap) <= limit
+
+
+def smooth_branches(
+    q_fit: np.ndarray,
+    length_fit: np.ndarray,
+    moment_arms_fit: np.ndarray,
+    q_test: np.ndarray,
+    length_test: np.ndarray,
+    moment_arms_test: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    tolerance: float = 0.02,
+) -> Branches:
+    """Split the samples of one muscle into its main smooth branch and the rest.
+
+    On a smooth path the length change between two nearby postures equals the line
+    integral of the moment arms (trapezoid rule, the same test as ``path_jumps``, with
+    ``tolerance`` x the range of L). Each fitting posture is paired with its 2d nearest
+    neighbours in normalised coordinates (the axis neighbours on a grid, any design
+    otherwise); pairs that fail the test are jumps. The main branch is the largest
+    connected component of the jump-free pairs; a test posture belongs to it when a
+    jump-free pair joins it to one of its 2d nearest main-branch fitting postures.
+    On coarse random designs a long, curved neighbour pair can fail the test without a
+    jump; that only matters when it disconnects postures, which on MyoHand it does not.
+    Postures off the main branch sit across a discontinuity of the exact path (on MyoHand:
+    RI2_r's tendon on the other side of its wrapping surface).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n, d = q_fit.shape
+    scale = 2.0 / (q_max - q_min)
+    limit = tolerance * (float(np.ptp(length_fit)) or 1.0)
+    k = min(2 * d, n - 1)
+    if k < 1:
+        return Branches(np.ones(n, bool), np.ones(len(q_test), bool))
+    tree = cKDTree(q_fit * scale)
+    _, nb = tree.query(q_fit * scale, k + 1)
+    a = np.repeat(np.arange(n), k)
+    b = nb[:, 1:].ravel()
+    ok = _jump_free(
+        q_fit[a],
+        length_fit[a],
+        moment_arms_fit[a],
+        q_fit[b],
+        length_fit[b],
+        moment_arms_fit[b],
+        limit,
+    )
+    graph = coo_matrix((np.ones(int(ok.sum())), (a[ok], b[ok])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    main_fit = labels == np.argmax(np.bincount(labels))
+    main_test = np.zeros(len(q_test), dtype=bool)
+    if len(q_test) and main_fit.any():
+        main = np.nonzero(main_fit)[0]
+        _, nt = cKDTree(q_fit[main] * scale).query(q_test * scale, min(k, len(main)))
+        nt = main[np.asarray(nt).reshape(len(q_test), -1)]
+        ok_t = _jump_free(
+            q_test[:, None],
+            length_test[:, None],
+            moment_arms_test[:, None],
+            q_fit[nt],
+            length_fit[nt],
+            moment_arms_fit[nt],
+            limit,
+        )
+        main_test = ok_t.any(axis=1)
+    return Branches(main_fit, main_test)
 
 
 def _key(
@@ -406,6 +538,7 @@ class KinematicsSampler:
                     removed[tag] = int(bad.sum())
                 raw = arrays["q_fit"], arrays["l_fit"][:, k], arrays["m_fit"][:, k]
                 jumps = path_jumps(*raw, points) if design == "grid" else -1
+                branches = smooth_branches(*parts["fit"], *parts["test"], lo, hi)
                 out[k] = MuscleDataset(
                     muscle=names[k],
                     dof_names=[self.model.dof_names[j] for j in dof_index],
@@ -425,5 +558,7 @@ class KinematicsSampler:
                     path_jumps=jumps,
                     sample_seconds=float(arrays["seconds"]),
                     from_cache=cached,
+                    main_branch_fit=branches.main_fit,
+                    main_branch_test=branches.main_test,
                 )
         return [out[names.index(m)] for m in chosen if names.index(m) in out]
