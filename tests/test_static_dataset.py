@@ -1,13 +1,18 @@
 """The posture dataset (problems/static_dataset.py): levels, indexing, subsets, bad input."""
 
+import mujoco
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from ocp.dynamics import inverse_dynamics
 from problems.static_dataset import (
     PostureGrid,
     chunk_bounds,
     level_label,
     parse_stiffness_level,
+    static_inverse_dynamics,
 )
 
 
@@ -79,3 +84,49 @@ def test_stiffness_levels():
     for bad in (-1, "nan", float("nan"), "stiff", float("inf")):
         with pytest.raises(ValueError, match="stiffness_levels"):
             parse_stiffness_level(bad)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(min_value=1, max_value=5**8 - 1))
+def test_neighbour_is_one_level_down_in_one_cdof(index):
+    grid = PostureGrid(
+        tuple(f"d{k}" for k in range(8)), np.arange(8), np.zeros((8, 5)), np.zeros(8)
+    )
+    nb = grid.neighbour(np.array([index]))
+    assert 0 <= nb[0] < index
+    diff = grid.level_index(np.array([index]))[0] - grid.level_index(nb)[0]
+    assert sorted(diff.tolist()) == [0] * 7 + [1]  # one cDOF, one level lower
+    assert grid.neighbour(np.array([0]))[0] == -1
+
+
+def test_warm_chain_does_not_depend_on_the_chunking(model):
+    grid = PostureGrid.from_model(model)
+    indices = np.arange(3000, 3400)
+    chunk = indices[137:151]
+    postures, source = grid.warm_chain(chunk, indices)
+    assert set(chunk) <= set(postures) and set(postures) <= set(indices)
+    assert np.all(np.diff(postures) > 0) and np.all(source < np.arange(len(postures)))
+    nb = grid.neighbour(postures)
+    for s, n in zip(source, nb, strict=True):
+        assert (s == -1 and n not in indices) or postures[s] == n
+    # the same posture gets the same chain of warm starts from any chunk that holds it
+    whole, src_whole = grid.warm_chain(indices, indices)
+    for p, s in zip(postures, source, strict=True):
+        k = np.searchsorted(whole, p)
+        assert (s == -1) == (src_whole[k] == -1)
+        if s >= 0:
+            assert postures[s] == whole[src_whole[k]]
+
+
+def test_static_inverse_dynamics_equals_mj_inverse(model):
+    grid = PostureGrid.from_model(model)
+    q = grid.postures(grid.subset(300, seed=2))
+    j = model.controlled_index[0]
+    q[:5, j] = model.dof_range[j, 1] + 0.05  # beyond the limit: the constraint path
+    zero = np.zeros_like(q)
+    ref = inverse_dynamics(model, q, zero, zero)
+    np.testing.assert_allclose(static_inverse_dynamics(model, q), ref, rtol=0, atol=1e-12)
+    d = mujoco.MjData(model.mj_model)  # the limit force is there, so the shortcut is not used
+    d.qpos[:] = q[0]
+    mujoco.mj_fwdPosition(model.mj_model, d)
+    assert d.nefc > 0

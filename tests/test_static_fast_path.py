@@ -11,6 +11,7 @@ from solvers.batch_qp import (
     check_batch_solver,
     reference_settings,
     solve_box_lsq_batch,
+    solve_static_levels,
     stack_problems,
 )
 from solvers.box_lsq_native import load_native
@@ -151,3 +152,96 @@ def test_bad_input():
         solve_box_lsq_batch(m, t)
     with pytest.raises(ValueError, match="matrix: expected"):
         solve_box_lsq_batch(m, np.zeros((2, 2)))
+
+
+MULTIPLES = [None, 0.0, 0.5, 1.0, 1.5, 2.0]
+
+
+def _levels(rows, scale, ks, params, solver, source=None):
+    get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
+    return solve_static_levels(
+        get("torque_matrix"),
+        get("torque_target"),
+        scale,
+        params.f_max,
+        MULTIPLES,
+        CMEWeights(),
+        get("stiffness_matrix"),
+        -get("stiffness_target") - ks[None, :],  # dtau_pass/dq (rows were built for 1 x K*)
+        ks,
+        source,
+        solver,
+    )
+
+
+def _stacked(rows, scale, ks, params, multiple):
+    get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
+    if multiple is None:
+        return stack_problems(get("torque_matrix"), get("torque_target"), scale, params.f_max)
+    passive = -get("stiffness_target") - ks[None, :]
+    return stack_problems(
+        get("torque_matrix"),
+        get("torque_target"),
+        scale,
+        params.f_max,
+        CMEWeights(),
+        get("stiffness_matrix"),
+        -multiple * ks[None, :] - passive,
+        ks,
+    )
+
+
+@needs_compiler
+def test_levels_equal_the_stacked_problems(batch, params):
+    """One native call for 8 postures x 6 levels, warm-started along levels and postures,
+    gives the optimum of each stacked problem solved cold, and its objective."""
+    rows, scale, ks = batch
+    n_lev = len(MULTIPLES)
+    ids = np.arange(len(rows) * n_lev).reshape(-1, n_lev)
+    source = np.full(ids.shape, -1)
+    source[:, 1:] = ids[:, :-1]  # previous level
+    source[1:, 0] = ids[:-1, 0]  # previous posture at "any"
+    sol = _levels(rows, scale, ks, params, "native", source.ravel())
+    assert sol.success.all() and (sol.kkt_residual <= 1).all()
+    for lev, multiple in enumerate(MULTIPLES):
+        matrix, target = _stacked(rows, scale, ks, params, multiple)
+        cold = solve_box_lsq_batch(matrix, target, solver="native")
+        x = sol.x[lev::n_lev]
+        np.testing.assert_allclose(x, cold.x, rtol=0, atol=1e-10)
+        obj = np.einsum("bm,bm->b", *(2 * [np.matmul(matrix, x[..., None])[..., 0] - target]))
+        np.testing.assert_allclose(sol.objective[lev::n_lev], obj, rtol=1e-9)
+        np.testing.assert_allclose(obj, cold.objective, rtol=1e-9)
+    warm_iters = sol.iterations.reshape(-1, n_lev)[:, 4:].mean()
+    cold_iters = _levels(rows, scale, ks, params, "native").iterations.reshape(-1, n_lev)
+    assert warm_iters < cold_iters[:, 4:].mean()  # the warm start saves iterations
+
+
+@pytest.mark.parametrize("solver", ["bvls", "daqp"])
+def test_levels_without_a_compiler_give_the_same_optimum(batch, params, solver):
+    """The no-compiler fallbacks of solve_static_levels reach the native optimum."""
+    if solver == "daqp":
+        pytest.importorskip("daqp")
+    rows, scale, ks = batch
+    fallback = _levels(rows, scale, ks, params, solver)
+    assert fallback.success.all() and (fallback.kkt_residual <= 1).all()
+    for lev, multiple in enumerate(MULTIPLES):
+        matrix, target = _stacked(rows, scale, ks, params, multiple)
+        ref = solve_box_lsq_batch(matrix, target, solver=solver)
+        np.testing.assert_array_equal(fallback.x[lev :: len(MULTIPLES)], ref.x)
+    if load_native() is not None:  # the issue's criteria: objective 1e-6, activations 1e-5
+        native = _levels(rows, scale, ks, params, "native")
+        np.testing.assert_allclose(fallback.objective, native.objective, rtol=1e-6)
+        assert np.all(fallback.objective >= native.objective * (1 - 1e-9))
+        # at "any" the objective (~1e-13) is flat to ~1e-19 along single activations, so
+        # the polish's 1e-9 KKT test lets BVLS stop ~4e-5 away; with stiffness rows it is not
+        with_k = np.tile(np.array(MULTIPLES) != None, len(rows))  # noqa: E711
+        np.testing.assert_allclose(fallback.x[with_k], native.x[with_k], rtol=0, atol=1e-5)
+
+
+@needs_compiler
+def test_levels_reject_a_later_source(batch, params):
+    rows, scale, ks = batch
+    source = np.full(len(rows) * len(MULTIPLES), -1)
+    source[3] = 5
+    with pytest.raises(ValueError, match="source"):
+        _levels(rows, scale, ks, params, "native", source)

@@ -1,5 +1,6 @@
 """The static_postures experiment kind end to end, and its config validation."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -79,3 +80,27 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file):
         assert (folder / f"{name}.png").stat().st_size > 1000
     report = (folder / "report.md").read_text()
     assert "Seed vs ours" in report and "supinating group" in report
+
+
+def test_coactivation_levels_equals_eq_3_11(model, kinematics):
+    from experiments.static_postures import coactivation_levels
+    from ocp.measures import coactivation
+    from problems.static_dataset import PostureGrid
+
+    grid = PostureGrid.from_model(model)
+    q = grid.postures(grid.subset(30, seed=1))
+    _, moments = kinematics.evaluate(q)
+    c = model.controlled_index
+    a = np.random.default_rng(0).random((30, 3, model.n_muscles))
+    got = coactivation_levels(a, moments[:, :, c])
+    for lev in range(3):
+        np.testing.assert_allclose(got[:, lev], coactivation(a[:, lev], moments, c), rtol=1e-13)
+
+
+def test_problem_sources():
+    from experiments.static_postures import problem_sources
+
+    src = problem_sources(np.array([-1, 0, -1]), [None, 0.0, 1.0])
+    # posture 0: cold, then the previous level; posture 1: "any" and "0" from posture 0
+    # (WARM_FROM_POSTURE), "1" from its own previous level; posture 2: like posture 0
+    assert src.tolist() == [-1, 0, 1, 0, 1, 4, -1, 6, 7]
