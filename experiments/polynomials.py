@@ -137,7 +137,27 @@ def _fit_rows(ds: MuscleDataset, poly: MusclePolynomial, method: str) -> dict:
         "outliers_fit": ds.outliers_fit,
         "outliers_test": ds.outliers_test,
         "path_jumps": ds.path_jumps,
+        "off_branch_fit": ds.off_branch_fit,
+        "off_branch_test": ds.off_branch_test,
         "memory_kb": 8.0 * (n_l + n_m) / 1000.0,
+    }
+
+
+def _main_branch_rows(ds: MuscleDataset, poly: MusclePolynomial, config) -> dict:
+    """Test RMSE with the postures off the main smooth branch excluded from fit and test.
+
+    Muscles with no such postures keep their fit and test set (the same figures); the
+    others are refitted on their main-branch fitting postures.
+    """
+    if ds.off_branch_fit == 0 and ds.off_branch_test == 0:
+        main, fitted = ds, poly
+    else:
+        main = ds.main_branch()
+        fitted = fit_dataset(main, poly.mode, config.max_power_length, config.max_power_moment_arm)
+    test = normalised_errors(fitted, main.q_test, main.length_test, main.moment_arms_test)
+    return {
+        "rmse_length_test_main_branch_pct": _pct(test["rmse_length"]),
+        "rmse_moment_arm_test_main_branch_pct": _pct(test["rmse_moment_arm"]),
     }
 
 
@@ -386,22 +406,19 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
             None,
             None,
         )
-        smooth = f[f.path_jumps <= 0]
-        ml_s, mm_s = smooth.rmse_length_test_pct.mean(), smooth.rmse_moment_arm_test_pct.mean()
-        add(
-            f"{method}: mean test RMSE length %, muscles without path jumps",
-            ml_s,
-            "<= 0.04",
-            None,
-            ml_s <= 0.04,
+        off = f[(f.off_branch_fit > 0) | (f.off_branch_test > 0)]
+        rule = (
+            f"off-branch postures excluded ({int(off.off_branch_fit.sum())} fit, "
+            f"{int(off.off_branch_test.sum())} test, {len(off)} muscles)"
         )
-        add(
-            f"{method}: mean test RMSE moment arm %, muscles without path jumps",
-            mm_s,
-            "<= 0.76",
-            None,
-            mm_s <= 0.76,
+        ml_s = f.rmse_length_test_main_branch_pct.mean()
+        mm_s = f.rmse_moment_arm_test_main_branch_pct.mean()
+        worst_s = max(
+            f.rmse_length_test_main_branch_pct.max(), f.rmse_moment_arm_test_main_branch_pct.max()
         )
+        add(f"{method}: mean test RMSE length %, {rule}", ml_s, "<= 0.04", None, ml_s <= 0.04)
+        add(f"{method}: mean test RMSE moment arm %, {rule}", mm_s, "<= 0.76", None, mm_s <= 0.76)
+        add(f"{method}: worst muscle test RMSE %, {rule}", worst_s, "< 5", None, worst_s < 5)
         add(
             f"{method}: muscles at or above 5%",
             float(np.sum(np.maximum(f.rmse_length_test_pct, f.rmse_moment_arm_test_pct) >= 5)),
@@ -540,9 +557,10 @@ def run(config: Config, ctx) -> None:
             for ds in datasets:
                 poly = fit_dataset(ds, mode, config.max_power_length, config.max_power_moment_arm)
                 fits[mode].append(poly)
-                rows.append(_fit_rows(ds, poly, mode))
             generation_s[mode] = time.perf_counter() - t0
             ctx.log(f"  {mode}: {generation_s[mode]:.1f} s")
+            for ds, poly in zip(datasets, fits[mode], strict=True):
+                rows.append(_fit_rows(ds, poly, mode) | _main_branch_rows(ds, poly, config))
     with ctx.stage("spline"):
         rows += [_spline_row(ds, config.spline_max_dofs) for ds in datasets]
     fit = pd.DataFrame(rows)
@@ -773,16 +791,41 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
     jumps = sorted(set(poly.muscle[poly.path_jumps > 0]))
     if len(miss):
         text += [f"Muscles at or above 5%: {', '.join(sorted(set(miss.muscle)))}.", ""]
-    if jumps:
+    off = poly[(poly.off_branch_fit > 0) | (poly.off_branch_test > 0)]
+    if jumps or len(off):
         text += [
-            f"Exact MuJoCo lengths jump between grid neighbours for: {', '.join(jumps)} "
+            f"Exact MuJoCo lengths jump between grid neighbours for: {', '.join(jumps) or '-'} "
             "(`path_jumps` > 0: the change of L between neighbours differs from the integral "
-            "of M by more than 2% of the range). On MyoHand, RI2_r's path jumps by about "
-            "11 mm where its tendon switches sides of a wrapping surface (low MCP2 flexion "
-            "with ulnar abduction): a discontinuity no polynomial represents. `path_jumps` "
-            "is -1 for random designs, where it is not checked.",
+            "of M by more than 2% of the range; -1 for random designs). `smooth_branches` "
+            "applies the same test to the 2d nearest neighbours of every posture (any design) "
+            "and keeps the largest jump-free connected set as the main branch. Postures off "
+            "it sit across a discontinuity that no polynomial represents; they are a defect "
+            "of the model's path, not of the fit. Both figures, with the off-branch muscles "
+            "refitted on their main branch for the second:",
             "",
         ]
+        if len(off):
+            cols = [
+                "muscle",
+                "method",
+                "off_branch_fit",
+                "n_fit",
+                "off_branch_test",
+                "n_test",
+                "rmse_length_test_pct",
+                "rmse_length_test_main_branch_pct",
+                "rmse_moment_arm_test_pct",
+                "rmse_moment_arm_test_main_branch_pct",
+            ]
+            text += [_md(off[cols]), ""]
+        if "RI2_r" in set(off.muscle):
+            text += [
+                "On MyoHand, RI2_r's path jumps by about 10 mm where its tendon switches to "
+                "the dorsal side of its wrapping surface at low MCP2 flexion with ulnar "
+                "abduction: there its MCP2 moment arm turns from flexor (-3 to -8 mm) to "
+                "extensor (+4 to +7 mm), which an interosseus is not.",
+                "",
+            ]
     thumb = poly[poly.muscle.isin(THUMB) & (poly.method == "constrained")]
     if len(thumb):
         text += [
