@@ -11,7 +11,7 @@ from experiments.polynomials import Config, functional_group
 SMALL = {
     "name": "polynomials_small",
     "kind": "polynomials",
-    "muscles": ["PT_r", "OP_r", "RI3_r", "PL_r"],
+    "muscles": ["PT_r", "OP_r", "RI3_r", "PL_r", "RI2_r"],  # RI2_r: a wrap-side jump
     "sampling": {"grid_points": 9},  # AICc underfits 1-DOF muscles on 7 points
     "benchmark_postures": 40,
     "benchmark_repeats": 1,
@@ -51,7 +51,13 @@ def test_small_run_writes_tables(tmp_path, monkeypatch):
     assert set(fit.method) == {"unconstrained", "constrained", "exact", "cubic_spline"}
     assert set(fit.muscle) == set(SMALL["muscles"])
     poly = fit[fit.method != "cubic_spline"]
-    assert (poly.rmse_length_test_pct < 1.0).all()
+    smooth = poly[poly.muscle != "RI2_r"]
+    assert (smooth.rmse_length_test_pct < 1.0).all()
+    assert (smooth.off_branch_fit == 0).all() and (smooth.off_branch_test == 0).all()
+    assert (smooth.rmse_length_test_main_branch_pct == smooth.rmse_length_test_pct).all()
+    ri2 = poly[poly.muscle == "RI2_r"]
+    assert (ri2.off_branch_fit > 0).all() and (ri2.path_jumps > 0).all()
+    assert (ri2.rmse_length_test_main_branch_pct < 0.2 * ri2.rmse_length_test_pct).all()
     bench = pd.read_csv(folder / "benchmark.csv")
     assert "mujoco_mj_fwdPosition" in set(bench.method)
     assert (bench.median_us_per_posture > 0).all()
