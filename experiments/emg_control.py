@@ -8,7 +8,7 @@ forward-simulated in MuJoCo, deviation in % of ROM for static and dynamic DOFs.
 
 Stages: cmes, synthetic subject, fit, simulate (all data, then the seed's selection: the
 worst movements and repetitions dropped, PCA and regression redone), timing (decoder plus
-forward step per 10 ms frame), sweep (motor noise and crosstalk), report.
+forward step per 10 ms frame), sweep (motor noise, crosstalk, delay), report.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pydantic import (
     NonNegativeInt,
     PositiveFloat,
     PositiveInt,
+    field_validator,
     model_validator,
 )
 
@@ -82,7 +83,7 @@ class SelectionOptions(BaseModel):
 
 
 class SweepOptions(BaseModel):
-    """Deviation against motor noise and crosstalk (subject regenerated, decoder refitted)."""
+    """Deviation against subject parameters (subject regenerated, decoder refitted)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     enabled: bool = True
@@ -95,8 +96,25 @@ class SweepOptions(BaseModel):
         ],
         min_length=1,
     )
-    motor_noise: list[NonNegativeFloat] = Field(default_factory=lambda: [0.0, 0.2, 0.5, 1.0])
-    crosstalk: list[NonNegativeFloat] = Field(default_factory=lambda: [0.0, 0.15, 0.3, 0.5])
+    levels: dict[str, list[NonNegativeFloat]] = Field(
+        default_factory=lambda: {
+            "motor_noise": [0.0, 0.5, 1.0],
+            "crosstalk": [0.0, 0.25, 0.5],
+            "delay_s": [0.0, 0.05, 0.1],
+        },
+        description="subject parameter -> values; one curve each, the others as configured",
+    )
+
+    @field_validator("levels")
+    @classmethod
+    def _check_levels(cls, levels: dict[str, list[float]]) -> dict[str, list[float]]:
+        allowed = [n for n, f in SubjectConfig.model_fields.items() if f.annotation is float]
+        unknown = [n for n in levels if n not in allowed]
+        if unknown:
+            raise ValueError(f"unknown subject parameters {unknown}; allowed: {', '.join(allowed)}")
+        if not levels or not all(levels.values()):
+            raise ValueError("give at least one parameter with at least one value")
+        return levels
 
 
 class TimingOptions(BaseModel):
@@ -605,8 +623,7 @@ def _sweep(config: Config, ctx: RunContext, model, simulator, all_cases, peak) -
         raise ValueError("sweep.movements: none of them is among the solved movements")
     cases = {k: all_cases[k] for k in keys}
     test = set(config.test_repetitions)
-    points = [("motor_noise", v) for v in config.sweep.motor_noise]
-    points += [("crosstalk", v) for v in config.sweep.crosstalk]
+    points = [(name, v) for name, values in config.sweep.levels.items() for v in values]
     rows = []
     for parameter, value in ctx.progress(points, "noise sweep"):
         subject_config = config.subject.model_copy(update={parameter: value})
@@ -883,8 +900,12 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     ctx.add_figure("fig3_10bc_deviation_histograms", fig)
 
     if sweep is not None:
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
-        for ax, parameter in zip(axes, ("motor_noise", "crosstalk"), strict=True):
+        names = list(dict.fromkeys(sweep.parameter))
+        fig, axes = plt.subplots(
+            1, len(names), figsize=(5 * len(names), 4), sharey=True, squeeze=False
+        )
+        axes = axes[0]
+        for ax, parameter in zip(axes, names, strict=True):
             part = sweep[sweep.parameter == parameter]
             ax.plot(part.value, part.static_median_pct_rom, "o-", label="static DOFs")
             ax.plot(part.value, part.dynamic_median_pct_rom, "s-", label="dynamic DOFs")

@@ -47,7 +47,9 @@ selection:                    # the seed's: 5 worst movements, 2/10 worst repeti
 sweep:
   enabled: true
   movements: [grasp/neutral, thumb_opposition/neutral, wrist_fe/neutral, fist_fe/neutral]
-  motor_noise: [0.0, 0.2, 0.5, 1.0]
-  crosstalk: [0.0, 0.15, 0.3, 0.5]
+  levels:                     # subject parameter -> values (the others as configured)
+    motor_noise: [0.0, 0.5, 1.0]
+    crosstalk: [0.0, 0.25, 0.5]
+    delay_s: [0.0, 0.05, 0.1]
 timing: {decoder_frames: 5000, repeats: 5}
 trace_movement: grasp/neutral

@@ -15,7 +15,7 @@ subject: {repetitions: 4, dropout_probability: DROPOUT}
 processing: {nan_policy: POLICY}
 test_repetitions: [4]
 selection: {drop_worst_movements: 1, drop_worst_repetitions: 1}
-sweep: {movements: [grasp/neutral], motor_noise: [0.0, 0.5], crosstalk: [0.3]}
+sweep: {movements: [grasp/neutral], levels: {motor_noise: [0.0, 0.5], crosstalk: [0.3]}}
 timing: {decoder_frames: 200, repeats: 1}
 """
 
@@ -68,6 +68,12 @@ def test_bad_configs(tmp_path):
         run_experiment(str(_write(tmp_path, extra="test_repetitions: [9]\n")), tmp_path, quiet=True)
     with pytest.raises(ConfigError, match="processing.nan_policy"):
         run_experiment(str(_write(tmp_path, policy="drop")), tmp_path, quiet=True)
+    with pytest.raises(
+        ConfigError, match="field 'sweep.levels': unknown subject parameters \\['noise'\\]"
+    ):
+        run_experiment(
+            str(_write(tmp_path, extra="sweep: {levels: {noise: [1.0]}}\n")), tmp_path, quiet=True
+        )
     with pytest.raises(ValueError, match="trace_movement"):
         run_experiment(
             str(_write(tmp_path, extra="trace_movement: wrist_fe/neutral\n")), tmp_path, quiet=True
