@@ -543,6 +543,16 @@ def _regression_variants(config, cases, data, test, peak) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _timed(call, repeats: int) -> list[float]:
+    """Wall seconds of ``repeats`` calls."""
+    seconds = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        call()
+        seconds.append(time.perf_counter() - t0)
+    return seconds
+
+
 def _per_frame(seconds: list[float], frames: int) -> tuple[float, float]:
     per = np.array(seconds) / frames * 1e3
     return float(np.median(per)), float(np.min(per))
@@ -559,41 +569,36 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
     emg = next(v for k, v in data.emg.items() if k[0] == key)
     frames = np.resize(emg, (t.decoder_frames, emg.shape[1]))
     out = np.empty(w.shape[0])
-    decode_s = []
-    for _ in range(t.repeats):
-        t0 = time.perf_counter()
+
+    def decode_frames():
         for e in frames:
             np.clip(w @ e + b, 0.0, 1.0, out=out)
-        decode_s.append(time.perf_counter() - t0)
+
     u = decoder.decode(emg)
     n = case.desired.q.shape[0] - 1
-    forward_s = []
-    for _ in range(t.repeats):
-        t0 = time.perf_counter()
-        simulator.simulate(u, case.desired, u[0])
-        forward_s.append(time.perf_counter() - t0)
     m = model.mj_model
     d = mujoco.MjData(m)
     substeps = int(round(case.desired.frame_dt / m.opt.timestep))
-    bare_s = []
-    for _ in range(t.repeats):
-        mujoco.mj_resetData(m, d)
-        t0 = time.perf_counter()
-        for _ in range(n * substeps):
-            mujoco.mj_step(m, d)
-        bare_s.append(time.perf_counter() - t0)
-    bare_free_s = []
-    saved = m.opt.disableflags
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    try:
-        for _ in range(t.repeats):
+
+    def mujoco_calls(function, disable: int = 0):
+        def call():
             mujoco.mj_resetData(m, d)
-            t0 = time.perf_counter()
-            for _ in range(n * substeps):
-                mujoco.mj_step(m, d)
-            bare_free_s.append(time.perf_counter() - t0)
-    finally:
-        m.opt.disableflags = saved
+            saved = m.opt.disableflags
+            m.opt.disableflags |= disable
+            try:
+                for _ in range(n * substeps):
+                    function(m, d)
+            finally:
+                m.opt.disableflags = saved
+
+        return call
+
+    contacts_off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    decode_s = _timed(decode_frames, t.repeats)
+    forward_s = _timed(lambda: simulator.simulate(u, case.desired, u[0]), t.repeats)
+    bare_s = _timed(mujoco_calls(mujoco.mj_step), t.repeats)
+    bare_free_s = _timed(mujoco_calls(mujoco.mj_step, contacts_off), t.repeats)
+    position_s = _timed(mujoco_calls(mujoco.mj_fwdPosition), t.repeats)
     load = os.getloadavg()[0]
     rows = [
         ("decoder (W e + b, clip), per frame", *_per_frame(decode_s, t.decoder_frames)),
@@ -603,6 +608,7 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
         ),
         (f"bare mujoco.mj_step x {substeps} (floor)", *_per_frame(bare_s, n)),
         (f"bare mujoco.mj_step x {substeps}, contacts off", *_per_frame(bare_free_s, n)),
+        (f"mujoco.mj_fwdPosition x {substeps} (kinematics, tendons)", *_per_frame(position_s, n)),
     ]
     table = pd.DataFrame(rows, columns=["component", "ms_per_frame_median", "ms_per_frame_min"])
     total = table.iloc[:2][["ms_per_frame_median", "ms_per_frame_min"]].sum()  # decoder + forward
@@ -788,7 +794,10 @@ def _findings(
         f"{forward.ms_per_frame_median:.3f} ms per frame, "
         f"{forward.ms_per_frame_median / max(loop.ms_per_frame_median, 1e-12):.0%} of the loop; "
         f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms "
-        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off).",
+        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off), of which "
+        f"`mj_fwdPosition` (kinematics and the 39 wrapped tendons) alone "
+        f"{timing.iloc[4].ms_per_frame_median:.3f} ms: with 5 substeps of 2 ms per frame, "
+        "MuJoCo by itself is above 0.2 ms.",
         f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
         + (
             "target met."
