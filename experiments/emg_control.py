@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -168,7 +169,6 @@ class MovementCase:
     key: str
     desired: Trajectory
     excitation: np.ndarray
-    initial_activation: np.ndarray
     q_cme: np.ndarray  # forward simulation of the CMEs themselves (the floor of decoding)
 
 
@@ -278,9 +278,12 @@ def fit_decoder(
 
 
 def evaluate(
-    model, simulator, decoder: EMGDecoder, cases, data, pairs, peak, labels: dict, bar=None
+    model, simulator, decoder: EMGDecoder, cases, data, pairs, peak, labels: Callable, bar=None
 ):
-    """Decode and forward-simulate each pair; (tracking rows, reconstruction rows, sims)."""
+    """Decode and forward-simulate each pair; (tracking rows, reconstruction rows, sims).
+
+    The simulation starts at the desired state with the decoded first frame as activation;
+    ``labels(movement, repetition)`` gives the extra columns of each row."""
     tracking, reconstruction, sims = [], [], {}
     c = model.controlled_index
     for key, rep in pairs:
@@ -336,30 +339,21 @@ def select(tracking: pd.DataFrame, options: SelectionOptions, keys: list[str]):
     kept = [k for k in keys if k not in dropped]
     if not kept:
         raise ValueError("selection: every movement would be dropped")
-    pairs, rows = (
-        [],
-        [
-            {
-                "movement": k,
-                "repetition": 0,
-                "dropped": "movement",
-                "mean_deviation_pct_rom": per_movement.get(k, np.nan),
-            }
-            for k in dropped
-        ],
-    )
+
+    def row(key, repetition, what, deviation):
+        return {
+            "movement": key,
+            "repetition": int(repetition),
+            "dropped": what,
+            "mean_deviation_pct_rom": float(deviation),
+        }
+
+    rows = [row(k, 0, "movement", per_movement.get(k, np.nan)) for k in dropped]
+    pairs = []
     for key in kept:
         reps = per_rep.loc[key].sort_values(ascending=False)
         worst = set(reps.index[: options.drop_worst_repetitions])
-        rows += [
-            {
-                "movement": key,
-                "repetition": int(r),
-                "dropped": "repetition",
-                "mean_deviation_pct_rom": float(reps[r]),
-            }
-            for r in sorted(worst)
-        ]
+        rows += [row(key, r, "repetition", reps[r]) for r in sorted(worst)]
         pairs += [(key, int(r)) for r in sorted(reps.index) if r not in worst]
     return kept, pairs, pd.DataFrame(rows)
 
@@ -387,9 +381,7 @@ def run(config: Config, ctx: RunContext) -> None:
             if solution.failed_solves or not np.all(np.isfinite(solution.excitation)):
                 failed.append(key)  # counted and left out: NaN CMEs cannot be decoded
                 continue
-            cases[key] = MovementCase(
-                key, desired, solution.excitation, solution.activation[0], sim.q
-            )
+            cases[key] = MovementCase(key, desired, solution.excitation, sim.q)
     if not cases:
         raise ValueError("movements: every CME solve failed, nothing to decode")
     keys = list(cases)
@@ -431,14 +423,12 @@ def run(config: Config, ctx: RunContext) -> None:
         first = pd.concat(passes["none"].tracking, ignore_index=True)
         _, kept_pairs, selection_table = select(first, config.selection, keys)
         passes["seed"] = decode_pass("seed", kept_pairs)
-    tables = {
-        "emg_tracking": [t for p in passes.values() for t in p.tracking],
-        "emg_reconstruction": [t for p in passes.values() for t in p.reconstruction],
-    }
     decoders = [p.row for p in passes.values()]
     sims = {label: p.sims for label, p in passes.items()}
-    tracking = pd.concat(tables["emg_tracking"], ignore_index=True)
-    reconstruction = pd.concat(tables["emg_reconstruction"], ignore_index=True)
+    tracking = pd.concat([t for p in passes.values() for t in p.tracking], ignore_index=True)
+    reconstruction = pd.concat(
+        [t for p in passes.values() for t in p.reconstruction], ignore_index=True
+    )
     with ctx.stage("regression variants"):
         variants = _regression_variants(config, cases, data, test, peak)
     with ctx.stage("timing"):
@@ -849,17 +839,28 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    key = config.trace_movement
+    key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
     test = sorted(config.test_repetitions)
     runs = sims[best] if any(k == key for k, _ in sims[best]) else sims["none"]
-    rep = next((r for k, r in runs if k == key and r in test), None) or next(
-        r for k, r in runs if k == key
-    )
-    u, sim = runs[key, rep]
-    case = cases[key]
+    reps = sorted((r not in test, r) for k, r in runs if k == key)  # a test repetition first
+    if reps:
+        _trace_figures(ctx, plt, model, cases[key], *runs[key, reps[0][1]], reps[0][1])
+    _histograms(ctx, plt, tracking, best)
+    if sweep is not None:
+        _sweep_figure(ctx, plt, sweep)
+    if data.example is not None:
+        _example_figure(ctx, plt, *data.example)
+
+
+def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, rep: int) -> None:
+    """Fig. 3-10A (kinematic traces) and the CME reconstruction of the busiest muscles."""
+    key = case.key
     c = model.controlled_index
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
-    for ax, i in zip(axes.ravel(), c, strict=True):
+    rows = -(-len(c) // 4)
+    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
+    for ax in axes.ravel()[len(c) :]:
+        ax.set_visible(False)
+    for ax, i in zip(axes.ravel(), c, strict=False):
         ax.plot(case.desired.time, case.desired.q[:, i], "k", lw=2, label="desired")
         ax.plot(case.desired.time, case.q_cme[:, i], color="grey", ls="--", label="CMEs")
         ax.plot(case.desired.time, sim.q[:, i], "r", label="synthetic EMG -> CMEs")
@@ -869,7 +870,7 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")
     fig.tight_layout()
-    ctx.add_figure("fig3_10a_grasp_trace", fig)
+    ctx.add_figure("fig3_10a_trace", fig)
 
     top = np.argsort(case.excitation.max(axis=0))[::-1][:8]
     fig, axes = plt.subplots(2, 4, figsize=(14, 5), sharex=True)
@@ -883,6 +884,9 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     fig.tight_layout()
     ctx.add_figure("cme_reconstruction_trace", fig)
 
+
+def _histograms(ctx, plt, tracking: pd.DataFrame, best: str) -> None:
+    """Fig. 3-10B/C: per-DOF mean deviation, static and dynamic, with and without selection."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for ax, kind, seed_key in zip(
         axes,
@@ -908,33 +912,32 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     fig.tight_layout()
     ctx.add_figure("fig3_10bc_deviation_histograms", fig)
 
-    if sweep is not None:
-        names = list(dict.fromkeys(sweep.parameter))
-        fig, axes = plt.subplots(
-            1, len(names), figsize=(5 * len(names), 4), sharey=True, squeeze=False
-        )
-        axes = axes[0]
-        for ax, parameter in zip(axes, names, strict=True):
-            part = sweep[sweep.parameter == parameter]
-            ax.plot(part.value, part.static_median_pct_rom, "o-", label="static DOFs")
-            ax.plot(part.value, part.dynamic_median_pct_rom, "s-", label="dynamic DOFs")
-            ax.plot(part.value, part.reconstruction_mean_pct, "^:", label="CME reconstruction %")
-            ax.set_xlabel(parameter.replace("_", " "))
-            ax.legend(fontsize=8)
-        axes[0].set_ylabel("median deviation (% ROM) / error (%)")
-        fig.suptitle("Decoder limits on the SYNTHETIC subject (test repetitions)")
-        fig.tight_layout()
-        ctx.add_figure("noise_sweep", fig)
 
-    if data.example is not None:
-        raw, processed = data.example
-        fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
-        for j in range(min(4, len(raw.channels))):
-            axes[0].plot(raw.time, raw.data[:, j] + 2 * j, lw=0.4)
-            axes[1].plot(processed.time, processed.data[:, j], label=raw.channels[j])
-        axes[0].set_title(f"raw, offset per channel ({raw.label})", fontsize=8)
-        axes[1].set_title("processed (demean, rectify, threshold, 10 Hz, 100 Hz)", fontsize=9)
-        axes[1].legend(fontsize=7)
-        axes[1].set_xlabel("time (s)")
-        fig.tight_layout()
-        ctx.add_figure("synthetic_emg_example", fig)
+def _sweep_figure(ctx, plt, sweep: pd.DataFrame) -> None:
+    names = list(dict.fromkeys(sweep.parameter))
+    fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 4), sharey=True, squeeze=False)
+    axes = axes[0]
+    for ax, parameter in zip(axes, names, strict=True):
+        part = sweep[sweep.parameter == parameter]
+        ax.plot(part.value, part.static_median_pct_rom, "o-", label="static DOFs")
+        ax.plot(part.value, part.dynamic_median_pct_rom, "s-", label="dynamic DOFs")
+        ax.plot(part.value, part.reconstruction_mean_pct, "^:", label="CME reconstruction %")
+        ax.set_xlabel(parameter.replace("_", " "))
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("median deviation (% ROM) / error (%)")
+    fig.suptitle("Decoder limits on the SYNTHETIC subject (test repetitions)")
+    fig.tight_layout()
+    ctx.add_figure("noise_sweep", fig)
+
+
+def _example_figure(ctx, plt, raw, processed) -> None:
+    fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
+    for j in range(min(4, len(raw.channels))):
+        axes[0].plot(raw.time, raw.data[:, j] + 2 * j, lw=0.4)
+        axes[1].plot(processed.time, processed.data[:, j], label=raw.channels[j])
+    axes[0].set_title(f"raw, offset per channel ({raw.label})", fontsize=8)
+    axes[1].set_title("processed (demean, rectify, threshold, 10 Hz, 100 Hz)", fontsize=9)
+    axes[1].legend(fontsize=7)
+    axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    ctx.add_figure("synthetic_emg_example", fig)

@@ -59,7 +59,7 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
     assert list(sweep.parameter) == ["motor_noise", "motor_noise", "crosstalk"]
     example = pd.read_csv(folder / "synthetic_emg_example.csv")
     assert set(example.data) == {"synthetic"} and example.shape[1] == 18
-    for figure in ("fig3_10a_grasp_trace", "fig3_10bc_deviation_histograms", "noise_sweep"):
+    for figure in ("fig3_10a_trace", "fig3_10bc_deviation_histograms", "noise_sweep"):
         assert (folder / f"{figure}.png").is_file()
 
 
