@@ -488,54 +488,136 @@ def coactivation_by_level(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
 # ------------------------------------------------------------------- reference and FD
 
 
-def reference_check(config: Config, setup: Setup, rng: np.random.Generator, backend: str):
-    """Fast path vs the CVXPY reference (DPP ``StaticCMEProblem``) and other backends.
+FAST_PATH = "fast path: native, levels in one call"
+BASELINE = "cvxpy+clarabel (default)"
+TIMING_BATCH = 25  # problems per timed call of the stacked batch solvers
 
-    The reference is solved with the objective scaled by alpha^2 (all block weights x
-    alpha; the minimizer is unchanged) and tight Clarabel tolerances
-    (``solvers.batch_qp.reference_settings``): at the default scale the optimal objective
-    is ~1e-13 ("any") to ~1e-5 and Clarabel's absolute gap tolerance would dominate it.
-    Returns (per-problem table, per-solver timing table).
+
+def reference_check(config: Config, setup: Setup, rng: np.random.Generator, backend: str):
+    """Every solver on the same random postures and levels, against the CVXPY reference.
+
+    - The postures are random aligned blocks of n_levels^2 grid postures (the last two
+      cDOFs over all their levels), so that, as in the sweep, every posture but the first
+      of a block has its grid neighbour solved before it.
+    - The fast path runs as in the sweep (``solve_static_levels``: all levels of a block in
+      one call, warm-started along the grid's neighbours and the levels), timed per block.
+    - The stacked batch backends (native cold, DAQP + polish, BVLS) per level, timed per
+      call of ``TIMING_BATCH`` problems.
+    - CVXPY (DPP ``StaticCMEProblem``, re-solved per posture; the parameter update is not
+      timed) with Clarabel and OSQP at their defaults, and the reference: Clarabel with the
+      objective scaled by alpha^2 (all block weights x alpha; the minimizer is unchanged)
+      and tight tolerances (``solvers.batch_qp.reference_settings``), because at the
+      default scale the optimal objective is ~1e-13 ("any") to ~1e-5 and Clarabel's
+      absolute gap tolerance would dominate it.
+
+    Returns (per-problem table, per-call timing table in µs per QP).
     """
     from problems.static_cme import CMEWeights, StaticCMEProblem, StaticRows
-    from solvers.batch_qp import reference_settings, solve_box_lsq_batch
+    from solvers.batch_qp import reference_settings, solve_box_lsq_batch, solve_static_levels
     from solvers.qp import solve_qp
 
-    n = min(config.reference_postures, len(setup.indices))
-    idx = np.sort(rng.choice(setup.indices, size=n, replace=False))
-    q = setup.grid.postures(idx)
+    grid = setup.grid
+    block = min(grid.n_levels**2, grid.n_postures)
+    n_blocks = min(-(-config.reference_postures // block), grid.n_postures // block)
+    starts = block * np.sort(rng.choice(grid.n_postures // block, size=n_blocks, replace=False))
+    idx = (starts[:, None] + np.arange(block)[None, :]).ravel()
+    n = len(idx)
+    q = grid.postures(idx)
     rows, _ = posture_rows(config, setup, q, {})
+    multiples = config.multiples()
+    n_lev = len(multiples)
+    weights = CMEWeights(**config.weights.model_dump())
     out, timing = [], []
-    w = config.weights
-    for multiple in config.multiples():
+    parts = []
+    for b in range(n_blocks):  # one call per block, warm-started inside it as in the sweep
+        sel = np.arange(b * block, (b + 1) * block)
+        part = rows.take(sel)
+        t0 = time.perf_counter()
+        parts.append(
+            solve_static_levels(
+                part.torque_matrix,
+                part.torque_target,
+                setup.torque_scale,
+                setup.params.f_max,
+                multiples,
+                weights,
+                part.stiffness_matrix,
+                part.passive_stiffness,
+                setup.k_star,
+                problem_sources(grid.warm_chain(idx[sel], idx[sel])[1], multiples),
+                backend,
+            )
+        )
+        per = (time.perf_counter() - t0) / (block * n_lev)
+        timing.append({"solver": FAST_PATH, "stiffness": "all", "us_per_qp": 1e6 * per})
+    fast_x = np.concatenate([p.x for p in parts]).reshape(n, n_lev, -1)
+    fast_obj = np.concatenate([p.objective for p in parts]).reshape(n, n_lev)
+    fast_status = np.concatenate([p.status for p in parts]).reshape(n, n_lev)
+
+    def record(label, level, k, status, x, obj, violation):
+        act = lambda v: (v <= 1e-6).astype(int) + 2 * (v >= 1 - 1e-6)  # noqa: E731
+        out.append(
+            {
+                "solver": label,
+                "stiffness": level_label(multiples[level]),
+                "posture": int(idx[k]),
+                "status": str(status),
+                "objective_fast": float(fast_obj[k, level]),
+                "objective_solver": float(obj),
+                "objective_rel_gap": float((obj - fast_obj[k, level]) / fast_obj[k, level]),
+                "max_abs_activation_diff": float(np.abs(x - fast_x[k, level]).max()),
+                "active_set_equal": bool(np.array_equal(act(x), act(fast_x[k, level]))),
+                "max_bound_violation": violation,
+            }
+        )
+
+    for lev, multiple in enumerate(multiples):
         matrix, target = level_problem(config, setup, rows, multiple)
-        solutions = {}
-        for solver in ("native", "daqp", "bvls"):
+        for k in range(n):
+            record(FAST_PATH, lev, k, fast_status[k, lev], fast_x[k, lev], fast_obj[k, lev], 0.0)
+        labels = {
+            "native": "native, stacked C, cold",
+            "daqp": "daqp+polish",
+            "bvls": "scipy bvls (no polish)",
+        }
+        for solver, label in labels.items():
             try:
-                t0 = time.perf_counter()
-                sol = solve_box_lsq_batch(matrix, target, solver=solver, polish=solver != "bvls")
-                solutions[solver] = sol
-                per = (time.perf_counter() - t0) / n
-                timing.append(
-                    {
-                        "solver": {
-                            "native": "native (C active set)",
-                            "daqp": "daqp+polish",
-                            "bvls": "scipy bvls",
-                        }[solver],
-                        "stiffness": level_label(multiple),
-                        "us_per_qp": 1e6 * per,
-                    }
-                )
-            except ValueError:
+                results = []
+                for s in range(0, n, TIMING_BATCH):
+                    t0 = time.perf_counter()
+                    results.append(
+                        solve_box_lsq_batch(
+                            matrix[s : s + TIMING_BATCH],
+                            target[s : s + TIMING_BATCH],
+                            solver=solver,
+                            polish=solver != "bvls",
+                        )
+                    )
+                    per = (time.perf_counter() - t0) / len(results[-1].x)
+                    timing.append(
+                        {
+                            "solver": label,
+                            "stiffness": level_label(multiple),
+                            "us_per_qp": 1e6 * per,
+                        }
+                    )
+            except ValueError:  # backend not available here
                 continue
-        fast_name = backend
-        fast = solutions[fast_name]
+            for k, (status, x, obj) in enumerate(
+                zip(
+                    np.concatenate([r.status for r in results]),
+                    np.concatenate([r.x for r in results]),
+                    np.concatenate([r.objective for r in results]),
+                    strict=True,
+                )
+            ):
+                record(label, lev, k, status, x, obj, 0.0)
         alpha, tight = reference_settings(multiple is not None)
         ks = None if multiple is None else setup.k_star
+        w = config.weights
         for label, solver, opts, scale in (
             ("cvxpy+clarabel (reference)", "clarabel", tight, alpha),
-            ("cvxpy+clarabel (default)", "clarabel", {}, 1.0),
+            (BASELINE, "clarabel", {}, 1.0),
             ("cvxpy+osqp (default)", "osqp", {}, 1.0),
         ):
             prob = StaticCMEProblem(
@@ -544,7 +626,6 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
                 ks,
                 CMEWeights(scale * w.torque, scale * w.metabolic, scale * w.stiffness),
             )
-            times = []
             for k in range(n):
                 st = rows.stiffness_target(multiple * setup.k_star)[k] if ks is not None else None
                 prob.set_rows(
@@ -558,60 +639,82 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
                 )
                 t0 = time.perf_counter()
                 res = solve_qp(prob, solver=solver, options=opts)
-                times.append(time.perf_counter() - t0)
+                per = time.perf_counter() - t0
+                timing.append(
+                    {"solver": label, "stiffness": level_label(multiple), "us_per_qp": 1e6 * per}
+                )
                 x = np.clip(np.nan_to_num(res.x), 0.0, 1.0)
+                viol = (
+                    float(np.max(np.maximum(0, np.maximum(-res.x, res.x - 1))))
+                    if np.all(np.isfinite(res.x))
+                    else np.nan
+                )
                 obj = float(np.sum((matrix[k] @ x - target[k]) ** 2))
-                act_ref = (x <= 1e-6).astype(int) + 2 * (x >= 1 - 1e-6)
-                act_fast = (fast.x[k] <= 1e-6).astype(int) + 2 * (fast.x[k] >= 1 - 1e-6)
-                out.append(
-                    {
-                        "solver": label,
-                        "stiffness": level_label(multiple),
-                        "posture": int(idx[k]),
-                        "status": res.status,
-                        "objective_fast": float(fast.objective[k]),
-                        "objective_solver": obj,
-                        "objective_rel_gap": (obj - fast.objective[k]) / fast.objective[k],
-                        "max_abs_activation_diff": float(np.abs(x - fast.x[k]).max()),
-                        "active_set_equal": bool(np.array_equal(act_ref, act_fast)),
-                        "max_bound_violation": float(
-                            np.max(np.maximum(0, np.maximum(-res.x, res.x - 1)))
-                        )
-                        if np.all(np.isfinite(res.x))
-                        else np.nan,
-                    }
-                )
-            timing.append(
-                {
-                    "solver": label,
-                    "stiffness": level_label(multiple),
-                    "us_per_qp": 1e6 * float(np.median(times)),
-                }
-            )
-        labels = {"native": "native", "daqp": "daqp+polish", "bvls": "scipy bvls (no polish)"}
-        for name, b in solutions.items():
-            if name == fast_name:
-                continue
-            for k in range(n):
-                out.append(
-                    {
-                        "solver": labels[name],
-                        "stiffness": level_label(multiple),
-                        "posture": int(idx[k]),
-                        "status": str(b.status[k]),
-                        "objective_fast": float(fast.objective[k]),
-                        "objective_solver": float(b.objective[k]),
-                        "objective_rel_gap": (b.objective[k] - fast.objective[k])
-                        / fast.objective[k],
-                        "max_abs_activation_diff": float(np.abs(b.x[k] - fast.x[k]).max()),
-                        "active_set_equal": bool(
-                            np.array_equal(b.x[k] <= 1e-6, fast.x[k] <= 1e-6)
-                            and np.array_equal(b.x[k] >= 1 - 1e-6, fast.x[k] >= 1 - 1e-6)
-                        ),
-                        "max_bound_violation": 0.0,
-                    }
-                )
-    return pd.DataFrame(out), pd.DataFrame(timing)
+                record(label, lev, k, res.status, x, obj, viol)
+    table = pd.DataFrame(out)
+    best = table.groupby(["stiffness", "posture"])["objective_solver"].transform("min")
+    table["objective_gap_vs_best"] = (table["objective_solver"] - best) / best
+    return table, pd.DataFrame(timing)
+
+
+def solver_comparison(ref: pd.DataFrame, timing: pd.DataFrame) -> pd.DataFrame:
+    """One row per solver: µs per QP (median, IQR), QPs/s, worst objective gap against the
+    best of all solvers on the same problem (over the problems it reports optimal),
+    activation difference to the fast path, bound violation, problems not reported optimal,
+    and speed-up against CVXPY + Clarabel (ratio of the medians)."""
+    rows = []
+    for solver, t in timing.groupby("solver", sort=False):
+        r = ref[ref["solver"] == solver]
+        ok = r[r["status"].isin(["optimal", "optimal_fallback"])]
+        us = t["us_per_qp"].to_numpy()
+        rows.append(
+            {
+                "solver": solver,
+                "problems": len(r),
+                "us_per_qp_median": float(np.median(us)),
+                "us_per_qp_p25": float(np.percentile(us, 25)),
+                "us_per_qp_p75": float(np.percentile(us, 75)),
+                "qps_per_s": 1e6 / float(np.mean(us)),
+                "max_objective_gap_vs_best": float(ok["objective_gap_vs_best"].max()),
+                "max_activation_diff_vs_fast": float(r["max_abs_activation_diff"].max()),
+                "max_bound_violation": float(r["max_bound_violation"].max()),
+                "not_optimal": int((~r["status"].isin(["optimal", "optimal_fallback"])).sum()),
+            }
+        )
+    table = pd.DataFrame(rows)
+    base = table.loc[table["solver"] == BASELINE, "us_per_qp_median"]
+    table["speedup_vs_cvxpy_clarabel"] = (
+        float(base.iloc[0]) / table["us_per_qp_median"] if len(base) else np.nan
+    )
+    return table
+
+
+def _solver_figure(comparison: pd.DataFrame, ctx: RunContext) -> None:
+    """Bar chart: median µs per QP (log scale) with the IQR, labelled with the speed-up."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = comparison.sort_values("us_per_qp_median")
+    fig, ax = plt.subplots(figsize=(8, 0.5 * len(c) + 1.5))
+    y = np.arange(len(c))
+    med = c["us_per_qp_median"].to_numpy()
+    err = [med - c["us_per_qp_p25"].to_numpy(), c["us_per_qp_p75"].to_numpy() - med]
+    colors = ["tab:green" if s == FAST_PATH else "tab:gray" for s in c["solver"]]
+    colors = [
+        "tab:red" if s == BASELINE else col for s, col in zip(c["solver"], colors, strict=True)
+    ]
+    ax.barh(y, med, xerr=err, color=colors, capsize=3)
+    ax.set_yticks(y, c["solver"])
+    ax.set_xscale("log")
+    for k, (m, sp) in enumerate(zip(med, c["speedup_vs_cvxpy_clarabel"], strict=True)):
+        ax.text(m * 1.6, k, f"{m:.3g} µs  ({sp:.3g}x)", va="center", fontsize=8)
+    ax.set_xlim(med.min() / 2, med.max() * 30)
+    ax.set_xlabel("µs per QP (median, IQR whiskers; log scale)")
+    ax.set_title("Static CME solvers on the same problems (speed-up vs CVXPY + Clarabel)")
+    fig.tight_layout()
+    ctx.add_figure("solver_comparison", fig)
 
 
 def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng) -> pd.DataFrame:
@@ -820,9 +923,13 @@ def run(config: Config, ctx: RunContext) -> None:
             if config.reference_postures
             else (pd.DataFrame(), pd.DataFrame())
         )
+        comparison = pd.DataFrame()
         if len(ref):
+            comparison = solver_comparison(ref, timing)
             ctx.write_table("reference_check", ref)
             ctx.write_table("solver_timing", timing)
+            ctx.write_table("solver_comparison", comparison)
+            _solver_figure(comparison, ctx)
     with ctx.stage("derivative"):
         deriv = derivative_comparison(config, setup, table, rng)
         if len(deriv):
@@ -852,12 +959,12 @@ def run(config: Config, ctx: RunContext) -> None:
     )
     ctx.write_table("timing", timing_rows)
     _report(
-        config, setup, summary, regress, coact, ref, timing, deriv, found, timing_rows, log, ctx
+        config, setup, summary, regress, coact, ref, comparison, deriv, found, timing_rows, log, ctx
     )
 
 
 def _report(
-    config, setup, summary, regress, coact, ref, timing, deriv, found, timing_rows, log, ctx
+    config, setup, summary, regress, coact, ref, comparison, deriv, found, timing_rows, log, ctx
 ) -> None:
     t = dict(zip(timing_rows["quantity"], timing_rows["value"], strict=True))
     any_row = summary[summary["stiffness"] == "any"]
@@ -961,25 +1068,31 @@ def _report(
             & okref["active_set_equal"]
             & (okref["max_abs_activation_diff"] <= 1e-5)
         )
-        tim = timing.groupby("solver", sort=False)["us_per_qp"].median().reset_index()
-        clar = tim.loc[tim["solver"] == "cvxpy+clarabel (default)", "us_per_qp"]
-        if len(clar):
-            tim["speedup_vs_cvxpy_clarabel"] = float(clar.iloc[0]) / tim["us_per_qp"]
+        fast = comparison[comparison["solver"] == FAST_PATH]
+        speedup = float(fast["speedup_vs_cvxpy_clarabel"].iloc[0]) if len(fast) else np.nan
         lines += [
             "## Fast path vs the CVXPY reference",
             "",
-            f"{len(ref['posture'].unique())} random postures x {len(config.stiffness_levels)} "
-            "levels. Gap = (objective of the solver - objective of the fast path)/fast; a "
-            "negative gap would mean the fast path missed the optimum. Where the reference "
+            f"{len(ref['posture'].unique())} postures (random blocks of the grid) x "
+            f"{len(config.stiffness_levels)} levels. Gap = (objective of the solver - "
+            "objective of the fast path)/fast; a negative gap would mean the fast path "
+            "missed the optimum. Where the reference "
             f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
             "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5).",
             "",
             _md(agg),
             "",
-            "Median µs per QP (one run, same problems; fast path includes building H and the "
-            "polish; CVXPY rows include its parameter update):",
+            "## Solver comparison (same problems, one run)",
             "",
-            _md(tim),
+            "µs per QP over timed calls (fast path: one call per block of grid postures, all "
+            f"levels, as in the sweep; stacked batch solvers: calls of {TIMING_BATCH} "
+            "problems, cold; CVXPY: one QP per call, parameter update not timed). The fast "
+            "path's time includes weighting its rows. Gap vs best: against the lowest "
+            "objective any solver reached on the problem, over the problems the solver "
+            f"reports optimal. Fast path: **{speedup:.0f}x** CVXPY + Clarabel (target >= "
+            "100x). See figure `solver_comparison`.",
+            "",
+            _md(comparison),
             "",
         ]
     if len(deriv):
