@@ -490,6 +490,8 @@ def coactivation_by_level(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
 
 FAST_PATH = "fast path: native, levels in one call"
 BASELINE = "cvxpy+clarabel (default)"
+REFERENCE = "cvxpy+clarabel (reference)"
+CERTIFY_MAX = 40  # 40-digit certificates per run (about 0.3 s each)
 TIMING_BATCH = 25  # problems per timed call of the stacked batch solvers
 
 
@@ -529,6 +531,7 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
     weights = CMEWeights(**config.weights.model_dump())
     out, timing = [], []
     parts = []
+    certified = 0
     for b in range(n_blocks):  # one call per block, warm-started inside it as in the sweep
         sel = np.arange(b * block, (b + 1) * block)
         part = rows.take(sel)
@@ -616,7 +619,7 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
         ks = None if multiple is None else setup.k_star
         w = config.weights
         for label, solver, opts, scale in (
-            ("cvxpy+clarabel (reference)", "clarabel", tight, alpha),
+            (REFERENCE, "clarabel", tight, alpha),
             (BASELINE, "clarabel", {}, 1.0),
             ("cvxpy+osqp (default)", "osqp", {}, 1.0),
         ):
@@ -651,10 +654,44 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
                 )
                 obj = float(np.sum((matrix[k] @ x - target[k]) ** 2))
                 record(label, lev, k, res.status, x, obj, viol)
+                if label == REFERENCE:
+                    certified += _certify_disagreement(
+                        out[-1], matrix[k], target[k], fast_x[k, lev], x, certified < CERTIFY_MAX
+                    )
     table = pd.DataFrame(out)
     best = table.groupby(["stiffness", "posture"])["objective_solver"].transform("min")
     table["objective_gap_vs_best"] = (table["objective_solver"] - best) / best
     return table, pd.DataFrame(timing)
+
+
+def meets_criteria(row: dict | pd.Series) -> bool:
+    """The issue's check against the reference: objective to 1e-6 relative, the same active
+    set (bounds at 1e-6) and activations to 1e-5."""
+    return bool(
+        abs(row["objective_rel_gap"]) <= 1e-6
+        and row["active_set_equal"]
+        and row["max_abs_activation_diff"] <= 1e-5
+    )
+
+
+def _certify_disagreement(row: dict, matrix, target, fast_x, ref_x, allowed: bool) -> bool:
+    """Where the reference reports optimal but misses the criteria, decide who is right by
+    a 40-digit solve on the fast path's active set (``solvers.kkt_certificate``); fills the
+    row's certificate columns and returns whether a certificate was computed."""
+    from solvers import kkt_certificate
+
+    row["certified_fast_optimal"] = None
+    row["certified_fast_x_error"] = np.nan
+    row["certified_reference_x_error"] = np.nan
+    if row["status"] != "optimal" or meets_criteria(row) or not allowed:
+        return False
+    if not kkt_certificate.available():
+        return False
+    cert = kkt_certificate.certify(matrix, target, fast_x)
+    row["certified_fast_optimal"] = cert.optimal
+    row["certified_fast_x_error"] = cert.x_error
+    row["certified_reference_x_error"] = float(np.abs(ref_x - cert.exact).max())
+    return True
 
 
 def solver_comparison(ref: pd.DataFrame, timing: pd.DataFrame) -> pd.DataFrame:
@@ -1062,11 +1099,18 @@ def _report(
             )
             .reset_index()
         )
-        okref = ref[(ref["solver"] == "cvxpy+clarabel (reference)") & (ref["status"] == "optimal")]
-        passed = (
-            (okref["objective_rel_gap"].abs() <= 1e-6)
-            & okref["active_set_equal"]
-            & (okref["max_abs_activation_diff"] <= 1e-5)
+        okref = ref[(ref["solver"] == REFERENCE) & (ref["status"] == "optimal")]
+        passed = okref.apply(meets_criteria, axis=1) if len(okref) else pd.Series(dtype=bool)
+        cert = okref[okref["certified_fast_optimal"].notna()]
+        cert_line = (
+            f" For {len(cert)} of the {int((~passed).sum())} others a 40-digit solve on the "
+            "fast path's active set (`solvers/kkt_certificate.py`) finds that active set "
+            f"optimal in {int(cert['certified_fast_optimal'].astype(bool).sum())} and the "
+            f"fast path's activations exact to {cert['certified_fast_x_error'].max():.1e}, "
+            f"while the reference is off by up to {cert['certified_reference_x_error'].max():.1e}"
+            " (cond(H) ~ 1e11 limits what an interior-point method resolves in double)."
+            if len(cert)
+            else ""
         )
         fast = comparison[comparison["solver"] == FAST_PATH]
         speedup = float(fast["speedup_vs_cvxpy_clarabel"].iloc[0]) if len(fast) else np.nan
@@ -1078,7 +1122,8 @@ def _report(
             "objective of the fast path)/fast; a negative gap would mean the fast path "
             "missed the optimum. Where the reference "
             f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
-            "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5).",
+            "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5)."
+            + cert_line,
             "",
             _md(agg),
             "",

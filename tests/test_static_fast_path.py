@@ -245,3 +245,22 @@ def test_levels_reject_a_later_source(batch, params):
     source[3] = 5
     with pytest.raises(ValueError, match="source"):
         _levels(rows, scale, ks, params, "native", source)
+
+
+@needs_compiler
+@pytest.mark.parametrize("stiffness", [False, True])
+def test_native_is_certified_by_a_40_digit_solve(batch, params, stiffness):
+    """The native optimum equals the 40-digit solve on its active set and that active set
+    is optimal; a wrong active set is caught."""
+    pytest.importorskip("mpmath")
+    from solvers.kkt_certificate import certify
+
+    rows, scale, ks = batch
+    matrix, target = _stack(rows, scale, ks, params, stiffness)
+    fast = solve_box_lsq_batch(matrix, target, solver="native")
+    for k in range(3):
+        cert = certify(matrix[k], target[k], fast.x[k])
+        assert cert.optimal and cert.x_error < 1e-12
+    x = fast.x[0].copy()
+    x[np.argmax(x)] = 0.0  # the largest activation forced to its bound
+    assert not certify(matrix[0], target[0], x).optimal
