@@ -56,10 +56,10 @@ class ScipyBudget(BaseModel):
     """Budget of the seed's route (the seed: 40 seeds x 200 basin-hopping iterations)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    n_seeds: PositiveInt = Field(2, description="random seeds, each runs the 4 local methods")
+    n_seeds: PositiveInt = Field(1, description="random seeds, each runs the 4 local methods")
     n_brute: PositiveInt = Field(256, description="brute-force (Latin hypercube) points")
     niter: int = Field(3, ge=0, description="basin-hopping iterations per seed and method")
-    local_maxiter: PositiveInt = Field(60, description="iterations of each local minimiser")
+    local_maxiter: PositiveInt = Field(30, description="iterations of each local minimiser")
 
 
 class Config(ExperimentConfig):
@@ -67,6 +67,9 @@ class Config(ExperimentConfig):
     nlp_starts: PositiveInt = Field(20, description="IPOPT starts: Table 1 + uniform in the box")
     nlp_max_multiplier: PositiveFloat | None = Field(
         0.9, description="bound on the Poincare multiplier of every orbit (None: no bound)"
+    )
+    nlp_max_iter: PositiveInt = Field(
+        500, description="IPOPT iteration limit per start (a start hitting it counts as failed)"
     )
     scipy: ScipyBudget = Field(default_factory=ScipyBudget)
     phase_inputs: int = Field(
@@ -103,6 +106,10 @@ def run(config: Config, ctx: RunContext) -> None:
 # ---------------------------------------------------------------------------- the routes
 
 
+def _ipopt_options(config: Config) -> dict:
+    return {"ipopt": {"max_iter": config.nlp_max_iter}}
+
+
 def _nlp_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict], float]:
     t0 = time.perf_counter()
     fit = cpg_fit_nlp(max_multiplier=config.nlp_max_multiplier)
@@ -110,7 +117,8 @@ def _nlp_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict],
     starts = [fit.program.x0]  # Table 1
     starts += [fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
                for _ in range(config.nlp_starts - 1)]
-    results = multistart_nlp(fit.program, ctx.progress(starts, "NLP starts"))
+    results = multistart_nlp(fit.program, ctx.progress(starts, "NLP starts"),
+                             options=_ipopt_options(config))
     wall = time.perf_counter() - t0  # declaration, starts and all solves
     rows, prow = [], []
     for k, r in enumerate(ctx.progress(results, "validate NLP optima")):
@@ -282,7 +290,8 @@ def _outtakes(config: Config, ctx: RunContext) -> None:
         fit = cpg_fit_nlp(weights=w, max_multiplier=config.nlp_max_multiplier)
         starts = [fit.program.x0] + [fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
                                      for _ in range(max(1, config.nlp_starts // 2) - 1)]
-        res = [r for r in multistart_nlp(fit.program, starts) if r.success]
+        res = [r for r in multistart_nlp(fit.program, starts, options=_ipopt_options(config))
+               if r.success]
         if not res:
             ctx.log(f"outtake {label}: no successful solve")
             continue

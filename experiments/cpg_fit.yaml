@@ -10,6 +10,7 @@ description: |
 seed: 0
 nlp_starts: 20
 nlp_max_multiplier: 0.9
-scipy: {n_seeds: 2, n_brute: 256, niter: 3, local_maxiter: 60}
+nlp_max_iter: 500
+scipy: {n_seeds: 1, n_brute: 256, niter: 3, local_maxiter: 30}
 phase_inputs: 57
 outtakes: true
