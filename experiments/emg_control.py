@@ -45,7 +45,7 @@ from ocp.model import load_model
 from ocp.movements import Trajectory, build_movement
 from ocp.parameters import load_muscle_parameters
 from ocp.synthetic_emg import SYNTHETIC_LABEL, SubjectConfig, VirtualSubject
-from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
+from problems.emg_decoder import EMGDecoder, EMGDecoderProblem, fit_pca
 from solvers.emg_regression import solve_regression
 
 SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
@@ -433,10 +433,11 @@ def run(config: Config, ctx: RunContext) -> None:
         variants = _regression_variants(config, cases, data, test, peak)
     with ctx.stage("timing"):
         timing = _loop_timing(config, model, simulator, passes["none"].decoder, cases, data)
-    sweep = None
+    sweep = floor = None
     if config.sweep.enabled:
         with ctx.stage("sweep"):
             sweep = _sweep(config, ctx, model, simulator, cases, peak)
+            floor = _floor(config, model, simulator, cases, peak)
     with ctx.stage("write tables"):
         ctx.write_table("emg_tracking", tracking)
         ctx.write_table("emg_reconstruction", reconstruction)
@@ -450,6 +451,7 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.write_table("nan_segments", pd.DataFrame(data.nan_rows))
         if sweep is not None:
             ctx.write_table("noise_sweep", sweep)
+            ctx.write_table("decoder_floor", floor)
         if data.example is not None:
             ctx.write_table("synthetic_emg_example", _example_table(data.example))
     with ctx.stage("report"):
@@ -465,6 +467,7 @@ def run(config: Config, ctx: RunContext) -> None:
                 pd.DataFrame(decoders),
                 variants,
                 sweep,
+                floor,
                 selection_table,
                 data,
                 failed,
@@ -612,38 +615,100 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
     return table
 
 
-def _sweep(config: Config, ctx: RunContext, model, simulator, all_cases, peak) -> pd.DataFrame:
-    """Regenerate the subject at each level, refit on train repetitions, test on the rest."""
+IDEAL_SUBJECT = dict.fromkeys(
+    [
+        "delay_s",
+        "timing_jitter_s",
+        "gain_sd",
+        "drift_sd",
+        "crosstalk",
+        "motor_noise",
+        "sensor_noise_mv",
+        "offset_mv",
+        "dropout_probability",
+    ],
+    0.0,
+)
+
+
+def _sweep_cases(config: Config, all_cases: dict[str, MovementCase]) -> dict[str, MovementCase]:
     keys = [k for k in config.sweep.movements if k in all_cases]
     if not keys:
         raise ValueError("sweep.movements: none of them is among the solved movements")
-    cases = {k: all_cases[k] for k in keys}
+    return {k: all_cases[k] for k in keys}
+
+
+def _subject_point(config: Config, model, simulator, cases, peak, subject: SubjectConfig) -> dict:
+    """Generate a subject, fit on its train repetitions, decode and simulate the test ones."""
     test = set(config.test_repetitions)
+    data = make_dataset(
+        VirtualSubject.create(subject, model.muscle_names), cases, config.processing
+    )
+    pairs = sorted(data.emg)
+    problem, decoder, result = fit_decoder(
+        config, cases, data, [p for p in pairs if p[1] not in test]
+    )
+    held = [p for p in pairs if p[1] in test]
+    track, recon, _ = evaluate(model, simulator, decoder, cases, data, held, peak, lambda k, r: {})
+    return {
+        **_medians(track, recon),
+        "n_emg_pcs": problem.emg.n_components,
+        "n_cme_pcs": problem.cme.n_components,
+        "status": result.status,
+        "test_repetitions": len(held),
+        "movements": len(cases),
+    }
+
+
+def _sweep(config: Config, ctx: RunContext, model, simulator, all_cases, peak) -> pd.DataFrame:
+    """Regenerate the subject at each level, refit on train repetitions, test on the rest."""
+    cases = _sweep_cases(config, all_cases)
     points = [(name, v) for name, values in config.sweep.levels.items() for v in values]
     rows = []
     for parameter, value in ctx.progress(points, "noise sweep"):
-        subject_config = config.subject.model_copy(update={parameter: value})
-        subject = VirtualSubject.create(subject_config, model.muscle_names)
-        data = make_dataset(subject, cases, config.processing)
-        pairs = sorted(data.emg)
-        problem, decoder, result = fit_decoder(
-            config, cases, data, [p for p in pairs if p[1] not in test]
-        )
-        held = [p for p in pairs if p[1] in test]
-        track, recon, _ = evaluate(
-            model, simulator, decoder, cases, data, held, peak, lambda k, r: {}
-        )
+        subject = config.subject.model_copy(update={parameter: value})
+        point = _subject_point(config, model, simulator, cases, peak, subject)
+        rows.append({"parameter": parameter, "value": value, **point})
+    return pd.DataFrame(rows)
+
+
+def _floor(config: Config, model, simulator, all_cases, peak) -> pd.DataFrame:
+    """Where the deviation comes from, on the sweep movements: the CMEs themselves, the
+    CMEs through their 99% PCA only, an ideal subject (no noise, crosstalk, delay, jitter,
+    gain or drift: only the EMG carrier and the unrecorded muscles remain), as configured."""
+    cases = _sweep_cases(config, all_cases)
+    c = model.controlled_index
+    cme = np.vstack([case.excitation for case in cases.values()])
+    basis = fit_pca(cme, config.regression.variance, "cme")
+    rows = []
+    for label, through_pca in (("CMEs (no decoding)", False), ("CMEs through their PCA", True)):
+        track, errors = [], []
+        for case in cases.values():
+            u = case.excitation
+            if through_pca:
+                u = np.clip(basis.reconstruct(basis.scores(u)), 0.0, 1.0)
+                q = simulator.simulate(u, case.desired, u[0]).q
+            else:
+                q = case.q_cme
+            dev = np.nanmean(deviation_pct_rom(q, case.desired.q, model.range_of_motion)[:, c], 0)
+            _, kinds = _dof_kinds(model, case.desired)
+            track.append(pd.DataFrame({"dof_kind": kinds, "deviation_pct_rom": dev}))
+            recruited = peak >= RECRUITED
+            errors.append(
+                pd.DataFrame(
+                    {
+                        "recruited": recruited,
+                        "error_pct_peak": 100
+                        * np.abs(u - case.excitation).mean(0)
+                        / np.maximum(peak, RECRUITED),
+                    }
+                )
+            )
+        rows.append({"case": label, **_medians(track, errors), "n_cme_pcs": basis.n_components})
+    ideal = config.subject.model_copy(update=IDEAL_SUBJECT)
+    for label, subject in (("ideal subject", ideal), ("configured subject", config.subject)):
         rows.append(
-            {
-                "parameter": parameter,
-                "value": value,
-                **_medians(track, recon),
-                "n_emg_pcs": problem.emg.n_components,
-                "n_cme_pcs": problem.cme.n_components,
-                "status": result.status,
-                "test_repetitions": len(held),
-                "movements": len(keys),
-            }
+            {"case": label, **_subject_point(config, model, simulator, cases, peak, subject)}
         )
     return pd.DataFrame(rows)
 
@@ -721,7 +786,7 @@ def _summary(headline, timing, decoders, failed) -> str:
 
 
 def _findings(
-    config, headline, timing, decoders, variants, sweep, selection, data, failed, n_movements
+    config, headline, timing, decoders, variants, sweep, floor, selection, data, failed, n_movements
 ) -> str:
     def value(selection_name, split, column):
         part = headline[(headline.selection == selection_name) & (headline.split == split)]
@@ -821,6 +886,18 @@ def _findings(
             "repetitions, medians over the test repetitions.",
             "",
             "```\n" + sweep.to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n```",
+        ]
+    if floor is not None:
+        lines += [
+            "",
+            "### Where the deviation comes from (sweep movements, test repetitions)",
+            "",
+            "Each row removes one more stage of the chain: the CMEs themselves in the forward "
+            "check, the CMEs through their PCA only, an ideal subject (no noise, crosstalk, "
+            "delay, jitter, gain or drift: the EMG carrier and the muscles no electrode "
+            "records remain), the subject as configured.",
+            "",
+            "```\n" + floor.to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n```",
         ]
     if data.nan_rows:
         nan = pd.DataFrame(data.nan_rows)

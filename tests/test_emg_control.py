@@ -57,6 +57,9 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
     assert (timing.ms_per_frame_median > 0).all()
     sweep = pd.read_csv(folder / "noise_sweep.csv")
     assert list(sweep.parameter) == ["motor_noise", "motor_noise", "crosstalk"]
+    floor = pd.read_csv(folder / "decoder_floor.csv")
+    assert list(floor.case)[:2] == ["CMEs (no decoding)", "CMEs through their PCA"]
+    assert floor.reconstruction_mean_pct.iloc[0] == 0.0
     example = pd.read_csv(folder / "synthetic_emg_example.csv")
     assert set(example.data) == {"synthetic"} and example.shape[1] == 18
     for figure in ("fig3_10a_trace", "fig3_10bc_deviation_histograms", "noise_sweep"):
