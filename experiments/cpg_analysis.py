@@ -62,8 +62,13 @@ THROUGHPUT_TARGET_S = 5.0
 class Config(ExperimentConfig):
     kind: Literal["cpg_analysis"]
     analyses: list[Analysis] = Field(
-        default_factory=lambda: ["phenomenology", "precision", "throughput", "sensitivity",
-                                 "asymmetry"]
+        default_factory=lambda: [
+            "phenomenology",
+            "precision",
+            "throughput",
+            "sensitivity",
+            "asymmetry",
+        ]
     )
     velocity_inputs: PositiveInt = Field(10, description="inputs u in 0.1..1.5 for Fig. 4-5")
     precision_sets: PositiveInt = Field(30, description="parameter sets per precision family")
@@ -115,7 +120,7 @@ Table 1, steady walking orbit (fixed point of the Poincare map), u = 0.1..1.5:
 | velocity hypothesis V = a u + b | a = {s.velocity_slope:.3f}, b = {s.velocity_intercept:.3f}, r^2 = {s.r2_velocity:.4f} | r^2 = {SEED_R2} |
 | Jc (periodic cycle) H, M, O, C | {jc.total:.4g} ({jc.H:.3g}, {jc.M:.3g}, {jc.O:.3g}, {jc.C:.3g}) | - |
 | Jc (seed's first cycle from x0) | {jc_first.total:.4g} | - |
-| Poincare multiplier at u = 0.1 / 1.5 | {df['multiplier'].iloc[0]:.3f} / {df['multiplier'].iloc[-1]:.3f} | - |
+| Poincare multiplier at u = 0.1 / 1.5 | {df["multiplier"].iloc[0]:.3f} / {df["multiplier"].iloc[-1]:.3f} | - |
 
 A multiplier above 1 means the walking orbit exists but repels transients. The fitted
 parameters (`cpg_fit.yaml`) meet R^2 >= 0.999; Table 1 does not reach it for the swing.
@@ -128,6 +133,7 @@ parameters (`cpg_fit.yaml`) meet R^2 >= 0.999; Table 1 does not reach it for the
 
 def _input_for_cycle(params: CPGParams, cycle: float) -> float:
     """The input u whose steady walking cycle lasts ``cycle`` seconds (bisection)."""
+
     def g(u: float) -> float:
         return periodic_cycle(params, u, with_multiplier=False).left.cycle_duration - cycle
 
@@ -153,8 +159,10 @@ def _timed(fn, budget: float = 3e-3, repeats: int = 3):  # type: ignore[no-untyp
 
 
 def _variants() -> list[tuple[str, str, dict]]:
-    out: list[tuple[str, str, dict]] = [("analytic", "analytic", {}),
-                                        ("analytic_brent", "analytic", {"root": "brent"})]
+    out: list[tuple[str, str, dict]] = [
+        ("analytic", "analytic", {}),
+        ("analytic_brent", "analytic", {"root": "brent"}),
+    ]
     out += [(f"maclaurin_{n}", "maclaurin", {"order": n}) for n in range(2, 10)]
     for dt in RK4_STEPS:
         out.append((f"rk4_hermite_{dt:g}", "rk4", {"dt": dt}))
@@ -190,31 +198,49 @@ def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                 kept += 1
                 bar.advance()
                 for name, method, kw in variants:
-                    got, cpu = _timed(lambda p=p, m=method, kw=kw: step_cycle(
-                        p, u, method=m, steady=False, **kw))
-                    vals = np.array([got.left.swing, got.left.stance, got.right.swing,
-                                     got.right.stance])
+                    got, cpu = _timed(
+                        lambda p=p, m=method, kw=kw: step_cycle(p, u, method=m, steady=False, **kw)
+                    )
+                    vals = np.array(
+                        [got.left.swing, got.left.stance, got.right.swing, got.right.stance]
+                    )
                     ok = got.status == "ok"
                     err = float(np.sqrt(np.mean((vals - want) ** 2))) if ok else np.nan
-                    rows.append({"family": fam, "set": kept - 1, "variant": name,
-                                 "method": method, "knob": kw.get("order", kw.get("dt", np.nan)),
-                                 "interpolation": kw.get("interpolation", "hermite")
-                                 if method == "rk4" else "", "rms_error_s": err,
-                                 "max_error_s": float(np.max(np.abs(vals - want))) if ok
-                                 else np.nan, "same_status": ok, "cpu_seconds": cpu})
+                    rows.append(
+                        {
+                            "family": fam,
+                            "set": kept - 1,
+                            "variant": name,
+                            "method": method,
+                            "knob": kw.get("order", kw.get("dt", np.nan)),
+                            "interpolation": kw.get("interpolation", "hermite")
+                            if method == "rk4"
+                            else "",
+                            "rms_error_s": err,
+                            "max_error_s": float(np.max(np.abs(vals - want))) if ok else np.nan,
+                            "same_status": ok,
+                            "cpu_seconds": cpu,
+                        }
+                    )
     df = pd.DataFrame(rows)
     ana = df[df.variant == "analytic"].set_index(["family", "set"]).cpu_seconds
-    df["x_analytic_cpu"] = df.cpu_seconds.to_numpy() / ana.loc[
-        list(zip(df.family, df.set, strict=True))].to_numpy()
+    df["x_analytic_cpu"] = (
+        df.cpu_seconds.to_numpy() / ana.loc[list(zip(df.family, df.set, strict=True))].to_numpy()
+    )
     ctx.write_table("precision", df)
-    summ = (df.groupby(["family", "variant"], sort=False)
-            .agg(method=("method", "first"), knob=("knob", "first"),
-                 interpolation=("interpolation", "first"),
-                 rms_error_s=("rms_error_s", "median"),
-                 failed=("rms_error_s", lambda s: int(s.isna().sum())),
-                 cpu_ms=("cpu_seconds", lambda s: 1e3 * s.median()),
-                 x_analytic_cpu=("x_analytic_cpu", "median"))
-            .reset_index())
+    summ = (
+        df.groupby(["family", "variant"], sort=False)
+        .agg(
+            method=("method", "first"),
+            knob=("knob", "first"),
+            interpolation=("interpolation", "first"),
+            rms_error_s=("rms_error_s", "median"),
+            failed=("rms_error_s", lambda s: int(s.isna().sum())),
+            cpu_ms=("cpu_seconds", lambda s: 1e3 * s.median()),
+            x_analytic_cpu=("x_analytic_cpu", "median"),
+        )
+        .reset_index()
+    )
     ctx.write_table("precision_summary", summ)
     speed = _speedups(summ)
     ctx.write_table("precision_speedup", speed)
@@ -266,19 +292,32 @@ def _speedups(summ: pd.DataFrame) -> pd.DataFrame:
             r = rk[rk.interpolation == interp]
             picks.append((f"seed_1ms_{interp}", r[r.knob == 1e-3].iloc[0]))
             ok = r[r.rms_error_s <= a.rms_error_s]
-            picks.append(("equal_error" if interp == "hermite" else "equal_error_linear",
-                          ok.sort_values("cpu_ms").iloc[0] if len(ok)
-                          else r.sort_values("rms_error_s").iloc[0]))
+            picks.append(
+                (
+                    "equal_error" if interp == "hermite" else "equal_error_linear",
+                    ok.sort_values("cpu_ms").iloc[0]
+                    if len(ok)
+                    else r.sort_values("rms_error_s").iloc[0],
+                )
+            )
         for target in ERROR_TARGETS:
             ok = rk[rk.rms_error_s <= target]
             if len(ok):
                 picks.append((f"target_{target:g}", ok.sort_values("cpu_ms").iloc[0]))
         for label, r in picks:
-            rows.append({"family": fam, "comparison": label, "rk4_variant": r.variant,
-                         "rk4_error_s": r.rms_error_s, "analytic_error_s": a.rms_error_s,
-                         "rk4_reaches_analytic_error": bool(r.rms_error_s <= a.rms_error_s),
-                         "rk4_cpu_ms": r.cpu_ms, "analytic_cpu_ms": a.cpu_ms,
-                         "speedup": r.x_analytic_cpu})
+            rows.append(
+                {
+                    "family": fam,
+                    "comparison": label,
+                    "rk4_variant": r.variant,
+                    "rk4_error_s": r.rms_error_s,
+                    "analytic_error_s": a.rms_error_s,
+                    "rk4_reaches_analytic_error": bool(r.rms_error_s <= a.rms_error_s),
+                    "rk4_cpu_ms": r.cpu_ms,
+                    "analytic_cpu_ms": a.cpu_ms,
+                    "speedup": r.x_analytic_cpu,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -293,8 +332,9 @@ def _precision_figure(ctx: RunContext, summ: pd.DataFrame) -> None:
         for _, r in s[s.method == "maclaurin"].iterrows():
             ax[k].axhline(r.rms_error_s, color="gray", lw=0.6)
             ax[k].text(2e-5, r.rms_error_s, str(int(r.knob)), fontsize=7, color="gray")
-        ax[k].axhline(float(s[s.variant == "analytic"].rms_error_s.iloc[0]), c="r",
-                      label="analytic")
+        ax[k].axhline(
+            float(s[s.variant == "analytic"].rms_error_s.iloc[0]), c="r", label="analytic"
+        )
         ax[k].axvline(1e-3, ls="--", c="k")
         ax[k].set(xlabel="RK4 dt (s)", ylabel="median RMS event error (s)", title=fam)
         ax[k].legend(fontsize=7)
@@ -318,18 +358,26 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         t0 = time.perf_counter()
         b = step_cycle_batch(sets, 1.0)
         sec = time.perf_counter() - t0
-        rows.append({"perturbation": scale, "sets": config.throughput_sets, "seconds": sec,
-                     "target_seconds": THROUGHPUT_TARGET_S * config.throughput_sets / 1e5,
-                     "ok_fraction": float(np.mean(b.status == 0)),
-                     "cycle_mean": float(np.nanmean(b.cycle_left)),
-                     "cycle_std": float(np.nanstd(b.cycle_left))})
+        rows.append(
+            {
+                "perturbation": scale,
+                "sets": config.throughput_sets,
+                "seconds": sec,
+                "target_seconds": THROUGHPUT_TARGET_S * config.throughput_sets / 1e5,
+                "ok_fraction": float(np.mean(b.status == 0)),
+                "cycle_mean": float(np.nanmean(b.cycle_left)),
+                "cycle_std": float(np.nanstd(b.cycle_left)),
+            }
+        )
     df = pd.DataFrame(rows)
     ctx.write_table("throughput", df)
     met = bool((df.seconds <= df.target_seconds).all())
-    ctx.report("## Vectorized evaluation\n\nFirst step cycle (seed's algorithm) of "
-               f"{config.throughput_sets} parameter sets at u = 1 in one numpy batch, one "
-               f"process (target: 10^5 sets in <= {THROUGHPUT_TARGET_S:g} s on 2 cores: "
-               f"{'met' if met else '**missed**'}):\n\n" + md_table(df))
+    ctx.report(
+        "## Vectorized evaluation\n\nFirst step cycle (seed's algorithm) of "
+        f"{config.throughput_sets} parameter sets at u = 1 in one numpy batch, one "
+        f"process (target: 10^5 sets in <= {THROUGHPUT_TARGET_S:g} s on 2 cores: "
+        f"{'met' if met else '**missed**'}):\n\n" + md_table(df)
+    )
 
 
 # --------------------------------------------------------------------------- sensitivity
@@ -339,29 +387,49 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
     z = seed.to_vector()
     n, k = config.sensitivity_sets, FIT_INPUTS.size
     ref = step_cycle_batch(np.tile(z, (k, 1)), FIT_INPUTS)
-    ref_jc = cost_arrays(*(a.reshape(1, k) for a in (
-        ref.swing_left, ref.stance_left, ref.swing_right, ref.stance_right,
-        ref.flexor_overlap, ref.status == 0)))[4][0]
+    ref_jc = cost_arrays(
+        *(
+            a.reshape(1, k)
+            for a in (
+                ref.swing_left,
+                ref.stance_left,
+                ref.swing_right,
+                ref.stance_right,
+                ref.flexor_overlap,
+                ref.status == 0,
+            )
+        )
+    )[4][0]
     rows, hist = [], {}
     for scale in ctx.progress((0.01, 0.1), "sensitivity levels"):
         sets = z * (1.0 + scale * ctx.rng.standard_normal((n, 11)))
         t0 = time.perf_counter()
         b = step_cycle_batch(np.repeat(sets, k, axis=0), np.tile(FIT_INPUTS, n))
         sec = time.perf_counter() - t0
-        arrs = [a.reshape(n, k) for a in (b.swing_left, b.stance_left, b.swing_right,
-                                          b.stance_right, b.flexor_overlap)]
+        arrs = [
+            a.reshape(n, k)
+            for a in (b.swing_left, b.stance_left, b.swing_right, b.stance_right, b.flexor_overlap)
+        ]
         ok = (b.status == 0).reshape(n, k)
         h_part, _, o_part, _, jc = cost_arrays(*arrs, ok)
         hist[scale] = jc
         cyc = arrs[0] + arrs[1]
-        rows.append({"perturbation": scale, "sets": n, "seconds": sec,
-                     "all_inputs_ok": float(ok.all(axis=1).mean()),
-                     "jc_seed_first_cycle": ref_jc, "jc_p05": np.quantile(jc, 0.05),
-                     "jc_median": np.median(jc), "jc_p95": np.quantile(jc, 0.95),
-                     "within_2x_seed": float(np.mean(jc <= 2 * ref_jc)),
-                     "cycle_cv_mid_u": float(np.nanstd(cyc[:, k // 2])
-                                             / np.nanmean(cyc[:, k // 2])),
-                     "H_median": np.median(h_part), "O_mean": float(o_part.mean())})
+        rows.append(
+            {
+                "perturbation": scale,
+                "sets": n,
+                "seconds": sec,
+                "all_inputs_ok": float(ok.all(axis=1).mean()),
+                "jc_seed_first_cycle": ref_jc,
+                "jc_p05": np.quantile(jc, 0.05),
+                "jc_median": np.median(jc),
+                "jc_p95": np.quantile(jc, 0.95),
+                "within_2x_seed": float(np.mean(jc <= 2 * ref_jc)),
+                "cycle_cv_mid_u": float(np.nanstd(cyc[:, k // 2]) / np.nanmean(cyc[:, k // 2])),
+                "H_median": np.median(h_part),
+                "O_mean": float(o_part.mean()),
+            }
+        )
         if config.sensitivity_periodic_sets:
             m = min(n, config.sensitivity_periodic_sets)
             t0 = time.perf_counter()
@@ -370,19 +438,24 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
             sw, st = pb.swing.reshape(m, k), pb.stance.reshape(m, k)
             okp = pb.ok.reshape(m, k)
             jcp = cost_arrays(sw, st, sw, st, np.zeros((m, k)), okp)[4]
-            rows[-1] |= {"periodic_sets": m, "periodic_seconds": sec_p,
-                         "periodic_all_ok": float(okp.all(axis=1).mean()),
-                         "periodic_jc_p05": np.quantile(jcp, 0.05),
-                         "periodic_jc_median": np.median(jcp),
-                         "periodic_jc_p95": np.quantile(jcp, 0.95)}
+            rows[-1] |= {
+                "periodic_sets": m,
+                "periodic_seconds": sec_p,
+                "periodic_all_ok": float(okp.all(axis=1).mean()),
+                "periodic_jc_p05": np.quantile(jcp, 0.05),
+                "periodic_jc_median": np.median(jcp),
+                "periodic_jc_p95": np.quantile(jcp, 0.95),
+            }
     df = pd.DataFrame(rows)
     ctx.write_table("sensitivity", df)
-    ctx.report("## Sensitivity (10^5 samples, normal 1% and 10% around Table 1)\n\n"
-               f"Seed's first step cycle at the six inputs ({n * k} batch rows per level); "
-               "Jc of eq. 4-4 on those first cycles (Table 1 itself: "
-               f"{ref_jc:.4g}); `periodic_*`: Jc on the symmetric walking orbit "
-               f"(vectorized fixed point; Table 1: {cost_jc(seed).total:.4g}) for the first "
-               f"{config.sensitivity_periodic_sets} samples.\n\n" + md_table(df))
+    ctx.report(
+        "## Sensitivity (10^5 samples, normal 1% and 10% around Table 1)\n\n"
+        f"Seed's first step cycle at the six inputs ({n * k} batch rows per level); "
+        "Jc of eq. 4-4 on those first cycles (Table 1 itself: "
+        f"{ref_jc:.4g}); `periodic_*`: Jc on the symmetric walking orbit "
+        f"(vectorized fixed point; Table 1: {cost_jc(seed).total:.4g}) for the first "
+        f"{config.sensitivity_periodic_sets} samples.\n\n" + md_table(df)
+    )
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -404,8 +477,14 @@ def _stance_speed(stance: np.ndarray) -> np.ndarray:
 
 
 def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
-    families = {"gu_both": ("guf", "gue"), "guf": ("guf",), "gue": ("gue",),
-                "rfe": ("rfe",), "ref": ("ref",), "ree": ("ree",)}
+    families = {
+        "gu_both": ("guf", "gue"),
+        "guf": ("guf",),
+        "gue": ("gue",),
+        "rfe": ("rfe",),
+        "ref": ("ref",),
+        "ree": ("ree",),
+    }
     factors = np.linspace(1 - config.asym_span, 1 + config.asym_span, config.asym_grid)
     weights = CostWeights.asymmetric()
     mid = FIT_INPUTS.size // 2
@@ -420,23 +499,38 @@ def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         jc = cost_from_gait(gait, weights)
         vl, vr = _stance_speed(gait.stance_left), _stance_speed(gait.stance_right)
         alpha = speed_ratio(vl, vr)
-        rows.append({"family": fam, "factor_left": fl, "factor_right": fr,
-                     "u": FIT_INPUTS[mid], "alpha": alpha[mid],
-                     "walking_inputs": int(gait.walking.sum()),
-                     "turn_radius_m": float(turn_radius(alpha[mid], config.hip_width)),
-                     "heading_deg_per_step": float(heading_change(
-                         vl[mid], vr[mid], gait.cycle_left[mid], config.hip_width)),
-                     "jc": jc.total, "H": jc.H, "O": jc.O})
+        rows.append(
+            {
+                "family": fam,
+                "factor_left": fl,
+                "factor_right": fr,
+                "u": FIT_INPUTS[mid],
+                "alpha": alpha[mid],
+                "walking_inputs": int(gait.walking.sum()),
+                "turn_radius_m": float(turn_radius(alpha[mid], config.hip_width)),
+                "heading_deg_per_step": float(
+                    heading_change(vl[mid], vr[mid], gait.cycle_left[mid], config.hip_width)
+                ),
+                "jc": jc.total,
+                "H": jc.H,
+                "O": jc.O,
+            }
+        )
     df = pd.DataFrame(rows)
     ctx.write_table("asymmetry", df)
     low = df[df.jc <= 0.1]
-    summ = (low.groupby("family")
-            .agg(points=("alpha", "size"),
-                 locked=("walking_inputs", lambda s: int((s == FIT_INPUTS.size).sum())),
-                 alpha_min=("alpha", "min"), alpha_max=("alpha", "max"),
-                 min_turn_diameter_m=("turn_radius_m", lambda s: 2 * s.min()),
-                 max_heading_deg=("heading_deg_per_step", lambda s: s.abs().max()))
-            .reset_index())
+    summ = (
+        low.groupby("family")
+        .agg(
+            points=("alpha", "size"),
+            locked=("walking_inputs", lambda s: int((s == FIT_INPUTS.size).sum())),
+            alpha_min=("alpha", "min"),
+            alpha_max=("alpha", "max"),
+            min_turn_diameter_m=("turn_radius_m", lambda s: 2 * s.min()),
+            max_heading_deg=("heading_deg_per_step", lambda s: s.abs().max()),
+        )
+        .reset_index()
+    )
     ctx.write_table("asymmetry_summary", summ)
     ctx.report(f"""## Asymmetry and steering (Fig. 4-6, 4-7)
 

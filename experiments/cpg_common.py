@@ -53,9 +53,16 @@ def gait_sweep(params: Params, inputs: np.ndarray, progress=None) -> pd.DataFram
     items = inputs if progress is None else progress(inputs)
     for u in items:
         cyc = periodic_cycle(params, float(u))
-        rows.append({"u": float(u), "status": cyc.status, "swing": cyc.left.swing,
-                     "stance": cyc.left.stance, "cycle_duration": cyc.left.cycle_duration,
-                     "multiplier": cyc.multiplier})
+        rows.append(
+            {
+                "u": float(u),
+                "status": cyc.status,
+                "swing": cyc.left.swing,
+                "stance": cyc.left.stance,
+                "cycle_duration": cyc.left.cycle_duration,
+                "multiplier": cyc.multiplier,
+            }
+        )
     df = pd.DataFrame(rows)
     df["speed"] = goslow_speed(df["cycle_duration"])
     df["halbertsma_swing"] = halbertsma_swing(df["cycle_duration"])
@@ -77,11 +84,16 @@ class GaitStatistics:
     max_multiplier: float
 
     def row(self, label: str) -> dict[str, float | str | int]:
-        return {"parameters": label, "inputs_in_walking_range": self.n_walking,
-                "r2_swing": self.r2_swing, "r2_stance": self.r2_stance,
-                "velocity_slope": self.velocity_slope,
-                "velocity_intercept": self.velocity_intercept,
-                "r2_velocity": self.r2_velocity, "max_multiplier": self.max_multiplier}
+        return {
+            "parameters": label,
+            "inputs_in_walking_range": self.n_walking,
+            "r2_swing": self.r2_swing,
+            "r2_stance": self.r2_stance,
+            "velocity_slope": self.velocity_slope,
+            "velocity_intercept": self.velocity_intercept,
+            "r2_velocity": self.r2_velocity,
+            "max_multiplier": self.max_multiplier,
+        }
 
 
 def gait_statistics(df: pd.DataFrame) -> GaitStatistics:
@@ -91,8 +103,11 @@ def gait_statistics(df: pd.DataFrame) -> GaitStatistics:
     return GaitStatistics(
         r2_swing=r_squared(df.loc[w, "swing"], df.loc[w, "halbertsma_swing"]),
         r2_stance=r_squared(df.loc[w, "stance"], df.loc[w, "halbertsma_stance"]),
-        n_walking=int(w.sum()), velocity_slope=slope, velocity_intercept=icpt,
-        r2_velocity=r2_v, max_multiplier=float(df["multiplier"].max()),
+        n_walking=int(w.sum()),
+        velocity_slope=slope,
+        velocity_intercept=icpt,
+        r2_velocity=r2_v,
+        max_multiplier=float(df["multiplier"].max()),
     )
 
 
@@ -107,8 +122,9 @@ def gait_figure(ctx: RunContext, name: str, df: pd.DataFrame, title: str) -> Non
     ax[0].plot(tc, halbertsma_stance(tc), "r-", label="Halbertsma stance")
     ax[0].plot(df["cycle_duration"], df["swing"], "bo", ms=3, label="CPG swing")
     ax[0].plot(df["cycle_duration"], df["stance"], "ro", ms=3, label="CPG stance")
-    ax[0].set(xlabel="cycle duration Tc (s)", ylabel="phase duration (s)",
-              title=f"{title}: Fig. 4-2 top")
+    ax[0].set(
+        xlabel="cycle duration Tc (s)", ylabel="phase duration (s)", title=f"{title}: Fig. 4-2 top"
+    )
     ax[0].legend(fontsize=7)
     ax[1].plot(tc, goslow_speed(tc), "k-", label="Goslow")
     ax[1].plot(df["cycle_duration"], df["speed"], "ko", ms=3, label="CPG")

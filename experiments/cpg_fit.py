@@ -82,10 +82,12 @@ def run(config: Config, ctx: RunContext) -> None:
     """Both routes, validation, fitted phases, parameter spread, outtake."""
     seed = CPGParams.from_seed_table()
     seed_jc = cost_jc(seed)
-    ctx.report(f"## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): {params_line(seed)}. "
-               f"Its Jc (eq. 4-4, steady walking orbit) here: {seed_jc.total:.4g} "
-               f"(H {seed_jc.H:.3g}, M {seed_jc.M:.3g}, O {seed_jc.O:.3g}, C {seed_jc.C:.3g}). "
-               "Search box: " + ", ".join(f"{n} {BOUNDS[n]}" for n in FIT_NAMES) + ".")
+    ctx.report(
+        f"## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): {params_line(seed)}. "
+        f"Its Jc (eq. 4-4, steady walking orbit) here: {seed_jc.total:.4g} "
+        f"(H {seed_jc.H:.3g}, M {seed_jc.M:.3g}, O {seed_jc.O:.3g}, C {seed_jc.C:.3g}). "
+        "Search box: " + ", ".join(f"{n} {BOUNDS[n]}" for n in FIT_NAMES) + "."
+    )
     with ctx.stage("nlp"):
         nlp_rows, nlp_params, nlp_wall = _nlp_route(config, ctx)
     with ctx.stage("scipy"):
@@ -115,23 +117,41 @@ def _nlp_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict],
     fit = cpg_fit_nlp(max_multiplier=config.nlp_max_multiplier)
     lo, hi = fit_bounds()
     starts = [fit.program.x0]  # Table 1
-    starts += [fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
-               for _ in range(config.nlp_starts - 1)]
-    results = multistart_nlp(fit.program, ctx.progress(starts, "NLP starts"),
-                             options=_ipopt_options(config))
+    starts += [
+        fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
+        for _ in range(config.nlp_starts - 1)
+    ]
+    results = multistart_nlp(
+        fit.program, ctx.progress(starts, "NLP starts"), options=_ipopt_options(config)
+    )
     wall = time.perf_counter() - t0  # declaration, starts and all solves
     rows, prow = [], []
     for k, r in enumerate(ctx.progress(results, "validate NLP optima")):
         v = validate(fit, r.x, r.objective) if r.success else None
-        rows.append({"route": NLP, "method": "IPOPT", "run": k, "status": r.status,
-                     "success": r.success, "objective": r.objective,
-                     "validated_jc": v.cost.total if v else np.nan,
-                     "valid": bool(v and v.valid), "stable": bool(v and v.stable),
-                     "max_event_time_error": v.max_event_time_error if v else np.nan,
-                     "seconds": r.solve_seconds + r.setup_seconds, "iterations": r.iterations,
-                     "evaluations": r.iterations})
-        prow.append({"route": NLP, "run": k,
-                     **dict(zip(FIT_NAMES, fit.program.unpack(r.x)["theta"], strict=True))})
+        rows.append(
+            {
+                "route": NLP,
+                "method": "IPOPT",
+                "run": k,
+                "status": r.status,
+                "success": r.success,
+                "objective": r.objective,
+                "validated_jc": v.cost.total if v else np.nan,
+                "valid": bool(v and v.valid),
+                "stable": bool(v and v.stable),
+                "max_event_time_error": v.max_event_time_error if v else np.nan,
+                "seconds": r.solve_seconds + r.setup_seconds,
+                "iterations": r.iterations,
+                "evaluations": r.iterations,
+            }
+        )
+        prow.append(
+            {
+                "route": NLP,
+                "run": k,
+                **dict(zip(FIT_NAMES, fit.program.unpack(r.x)["theta"], strict=True)),
+            }
+        )
     failed = sum(not r.success for r in results)
     ctx.log(f"NLP: {len(results)} starts, {failed} failed solves, {wall:.1f} s wall")
     return rows, prow, wall
@@ -151,13 +171,23 @@ def _scipy_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict
         for r in scipy_route(cost, lo, hi, seed=config.seed + s, options=opts):
             p = params_from_fit_vector(r.x)
             mults = [periodic_cycle(p, float(u)).multiplier for u in FIT_INPUTS]
-            rows.append({"route": "scipy", "method": r.solver.split("+", 1)[1], "run": s,
-                         "status": r.status, "success": r.success, "objective": r.objective,
-                         "validated_jc": cost(r.x), "valid": True,
-                         "stable": bool(np.all(np.abs(mults) < 1.0)),
-                         "max_event_time_error": 0.0,
-                         "seconds": r.solve_seconds + r.setup_seconds,
-                         "iterations": r.iterations, "evaluations": r.extra["nfev"]})
+            rows.append(
+                {
+                    "route": "scipy",
+                    "method": r.solver.split("+", 1)[1],
+                    "run": s,
+                    "status": r.status,
+                    "success": r.success,
+                    "objective": r.objective,
+                    "validated_jc": cost(r.x),
+                    "valid": True,
+                    "stable": bool(np.all(np.abs(mults) < 1.0)),
+                    "max_event_time_error": 0.0,
+                    "seconds": r.solve_seconds + r.setup_seconds,
+                    "iterations": r.iterations,
+                    "evaluations": r.extra["nfev"],
+                }
+            )
             prow.append({"route": "scipy", "run": s, **dict(zip(FIT_NAMES, r.x, strict=True))})
     return rows, prow, time.perf_counter() - t0
 
@@ -176,8 +206,15 @@ def _best_params(runs: pd.DataFrame, params: pd.DataFrame) -> dict[str, CPGParam
 # ----------------------------------------------------------------------------- reporting
 
 
-def _phases(config: Config, ctx: RunContext, seed: CPGParams, best: dict[str, CPGParams],
-            runs: pd.DataFrame, nlp_wall: float, sci_wall: float) -> None:
+def _phases(
+    config: Config,
+    ctx: RunContext,
+    seed: CPGParams,
+    best: dict[str, CPGParams],
+    runs: pd.DataFrame,
+    nlp_wall: float,
+    sci_wall: float,
+) -> None:
     inputs = np.linspace(0.1, 1.5, config.phase_inputs)
     sweeps, stats = [], []
     for label, p in [("table1", seed), *best.items()]:
@@ -189,14 +226,26 @@ def _phases(config: Config, ctx: RunContext, seed: CPGParams, best: dict[str, CP
     st = pd.DataFrame(stats)
     ctx.write_table("fit_phase_statistics", st)
     if NLP in best:
-        gait_figure(ctx, "fig4_2_fitted_nlp", sweeps[[s["parameters"] for s in stats].index(NLP)],
-                    "NLP optimum")
-    summ = (runs.groupby(["route", "method"])
-            .agg(runs=("run", "size"), solved=("success", "sum"), valid=("valid", "sum"),
-                 stable=("stable", "sum"), best_jc=("validated_jc", "min"),
-                 median_jc=("validated_jc", "median"), seconds=("seconds", "sum"),
-                 evaluations=("evaluations", "sum"))
-            .reset_index())
+        gait_figure(
+            ctx,
+            "fig4_2_fitted_nlp",
+            sweeps[[s["parameters"] for s in stats].index(NLP)],
+            "NLP optimum",
+        )
+    summ = (
+        runs.groupby(["route", "method"])
+        .agg(
+            runs=("run", "size"),
+            solved=("success", "sum"),
+            valid=("valid", "sum"),
+            stable=("stable", "sum"),
+            best_jc=("validated_jc", "min"),
+            median_jc=("validated_jc", "median"),
+            seconds=("seconds", "sum"),
+            evaluations=("evaluations", "sum"),
+        )
+        .reset_index()
+    )
     ctx.write_table("fit_summary", summ)
     nlp_ok = runs[(runs.route == NLP) & runs.valid & runs.stable]
     sci = runs[runs.route == "scipy"]
@@ -205,28 +254,45 @@ def _phases(config: Config, ctx: RunContext, seed: CPGParams, best: dict[str, CP
     fitted = st.set_index("parameters")
     r2 = fitted.loc[NLP] if NLP in fitted.index else None
     yes = {True: "met", False: "**missed**"}
-    targets = pd.DataFrame([
-        {"target": "NLP best Jc <= SciPy best Jc", "ours": f"{best_nlp:.3g} vs {best_sci:.3g}",
-         "status": yes[bool(best_nlp <= best_sci)]},
-        {"target": "NLP wall < SciPy wall", "ours": f"{nlp_wall:.1f} s vs {sci_wall:.1f} s",
-         "status": yes[bool(nlp_wall < sci_wall)]},
-        {"target": f"fitted R^2 swing >= {SEED_R2} (walking range)",
-         "ours": f"{r2.r2_swing:.5f}" if r2 is not None else "no NLP optimum",
-         "status": yes[bool(r2 is not None and r2.r2_swing >= SEED_R2)]},
-        {"target": f"fitted R^2 stance >= {SEED_R2} (walking range)",
-         "ours": f"{r2.r2_stance:.5f}" if r2 is not None else "no NLP optimum",
-         "status": yes[bool(r2 is not None and r2.r2_stance >= SEED_R2)]},
-    ])
+    targets = pd.DataFrame(
+        [
+            {
+                "target": "NLP best Jc <= SciPy best Jc",
+                "ours": f"{best_nlp:.3g} vs {best_sci:.3g}",
+                "status": yes[bool(best_nlp <= best_sci)],
+            },
+            {
+                "target": "NLP wall < SciPy wall",
+                "ours": f"{nlp_wall:.1f} s vs {sci_wall:.1f} s",
+                "status": yes[bool(nlp_wall < sci_wall)],
+            },
+            {
+                "target": f"fitted R^2 swing >= {SEED_R2} (walking range)",
+                "ours": f"{r2.r2_swing:.5f}" if r2 is not None else "no NLP optimum",
+                "status": yes[bool(r2 is not None and r2.r2_swing >= SEED_R2)],
+            },
+            {
+                "target": f"fitted R^2 stance >= {SEED_R2} (walking range)",
+                "ours": f"{r2.r2_stance:.5f}" if r2 is not None else "no NLP optimum",
+                "status": yes[bool(r2 is not None and r2.r2_stance >= SEED_R2)],
+            },
+        ]
+    )
     ctx.write_table("fit_targets", targets)
     # the seed's "best third" statistic beside ours (SciPy route)
     third = sci[sci.validated_jc <= sci.validated_jc.quantile(1 / 3)] if len(sci) else sci
     counts = third.method.value_counts()
-    bt = pd.DataFrame([{"method": m, "ours": int(counts.get(m, 0)),
-                        "seed (of 160)": SEED_BEST_THIRD[m]} for m in LOCAL_METHODS])
+    bt = pd.DataFrame(
+        [
+            {"method": m, "ours": int(counts.get(m, 0)), "seed (of 160)": SEED_BEST_THIRD[m]}
+            for m in LOCAL_METHODS
+        ]
+    )
     pnames = list(FIT_NAMES)
-    ptab = pd.DataFrame([{"parameters": "table1 (seed)", **{n: getattr(seed, n) for n in pnames}}]
-                        + [{"parameters": k, **{n: getattr(p, n) for n in pnames}}
-                           for k, p in best.items()])
+    ptab = pd.DataFrame(
+        [{"parameters": "table1 (seed)", **{n: getattr(seed, n) for n in pnames}}]
+        + [{"parameters": k, **{n: getattr(p, n) for n in pnames}} for k, p in best.items()]
+    )
     b = config.scipy
     ctx.report(f"""## Fit: CasADi NLP multi-start vs the seed's SciPy route
 
@@ -260,13 +326,15 @@ seed reports about {SEED_R2} for phases and r^2 = {SEED_R2} for V(u) (Fig. 4-5).
 """)
 
 
-def _spread_figure(ctx: RunContext, seed: CPGParams, runs: pd.DataFrame,
-                   params: pd.DataFrame) -> None:
+def _spread_figure(
+    ctx: RunContext, seed: CPGParams, runs: pd.DataFrame, params: pd.DataFrame
+) -> None:
     """Fig. 4-4: parameter spread of the best third of the valid optima, per method."""
     import matplotlib.pyplot as plt
 
-    good = params.join(runs[["method", "validated_jc", "valid"]].rename(
-        columns={"method": "label"}))
+    good = params.join(
+        runs[["method", "validated_jc", "valid"]].rename(columns={"method": "label"})
+    )
     good = good[good.valid & (good.validated_jc <= good.validated_jc.quantile(1 / 3) + 1e-12)]
     fig, axes = plt.subplots(1, len(FIT_NAMES) + 1, figsize=(16, 3.5))
     for ax, name in zip(axes, [*FIT_NAMES, "validated_jc"], strict=True):
@@ -285,13 +353,19 @@ def _outtakes(config: Config, ctx: RunContext) -> None:
     """Fig. 4-9A: the NLP optimum with and without M (half the starts)."""
     rows = []
     lo, hi = fit_bounds()
-    for label, w in ctx.progress([("full", CostWeights()), ("without_M", CostWeights(k2=0.0))],
-                                 "outtake fits"):
+    for label, w in ctx.progress(
+        [("full", CostWeights()), ("without_M", CostWeights(k2=0.0))], "outtake fits"
+    ):
         fit = cpg_fit_nlp(weights=w, max_multiplier=config.nlp_max_multiplier)
-        starts = [fit.program.x0] + [fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
-                                     for _ in range(max(1, config.nlp_starts // 2) - 1)]
-        res = [r for r in multistart_nlp(fit.program, starts, options=_ipopt_options(config))
-               if r.success]
+        starts = [fit.program.x0] + [
+            fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
+            for _ in range(max(1, config.nlp_starts // 2) - 1)
+        ]
+        res = [
+            r
+            for r in multistart_nlp(fit.program, starts, options=_ipopt_options(config))
+            if r.success
+        ]
         if not res:
             ctx.log(f"outtake {label}: no successful solve")
             continue
@@ -299,10 +373,20 @@ def _outtakes(config: Config, ctx: RunContext) -> None:
         ys = np.array([fit.program.unpack(r.x)[f"cycle_{k}"][2] for k in range(fit.inputs.size)])
         gait = simulate_gait(fit.params(r.x), y_guess=ys)
         for k, u in enumerate(FIT_INPUTS):
-            rows.append({"fit": label, "u": u, "swing": gait.swing_left[k],
-                         "stance": gait.stance_left[k], "cycle": gait.cycle_left[k],
-                         "speed": gait.speed_left[k], "objective": r.objective})
+            rows.append(
+                {
+                    "fit": label,
+                    "u": u,
+                    "swing": gait.swing_left[k],
+                    "stance": gait.stance_left[k],
+                    "cycle": gait.cycle_left[k],
+                    "speed": gait.speed_left[k],
+                    "objective": r.objective,
+                }
+            )
     df = pd.DataFrame(rows)
     ctx.write_table("outtakes", df)
-    ctx.report("## Outtake (Fig. 4-9A): the optimum without M\n\nThe seed: without M the "
-               "optimum is the trivial slow walk. Ours, speeds per input:\n\n" + md_table(df))
+    ctx.report(
+        "## Outtake (Fig. 4-9A): the optimum without M\n\nThe seed: without M the "
+        "optimum is the trivial slow walk. Ours, speeds per input:\n\n" + md_table(df)
+    )

@@ -42,7 +42,17 @@ HALF_CENTERS = ("LF", "LE", "RF", "RE")
 LF, LE, RF, RE = 0, 1, 2, 3
 ANTAGONIST = (LE, LF, RE, RF)
 PARAM_NAMES = (
-    "x0f", "x0e", "guf", "gue", "glf", "gle", "u0f", "u0e", "rfe", "ref", "ree",
+    "x0f",
+    "x0e",
+    "guf",
+    "gue",
+    "glf",
+    "gle",
+    "u0f",
+    "u0e",
+    "rfe",
+    "ref",
+    "ree",
 )
 METHODS = ("analytic", "maclaurin", "rk4")
 INTERPOLATIONS = ("hermite", "linear")
@@ -154,8 +164,12 @@ def system_matrices(
         a[f, f], a[e, e] = p.glf, p.gle
         a[f, ce], a[e, cf], a[e, ce], a[f, cf] = p.ref, p.rfe, p.ree, p.rff
     b = np.array(
-        [left.u0f + left.guf * ul, left.u0e + left.gue * ul,
-         right.u0f + right.guf * ur, right.u0e + right.gue * ur]
+        [
+            left.u0f + left.guf * ul,
+            left.u0e + left.gue * ul,
+            right.u0f + right.guf * ur,
+            right.u0e + right.gue * ur,
+        ]
     )
     return a, b
 
@@ -264,8 +278,15 @@ def propagate2(a: np.ndarray, b: np.ndarray, x0: np.ndarray, t: float) -> np.nda
 
 
 def _propagate(
-    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
-    x1: float, x2: float, t: float,
+    a11: float,
+    a12: float,
+    a21: float,
+    a22: float,
+    b1: float,
+    b2: float,
+    x1: float,
+    x2: float,
+    t: float,
 ) -> tuple[float, float]:
     """Plain-float core of :func:`propagate2`."""
     s = 0.5 * (a11 + a22)
@@ -276,12 +297,16 @@ def _propagate(
         c2 = (a11 * b2 - a21 * b1) / det
         w1, w2 = x1 + c1, x2 + c2
         ec, es = _ecs(s, p, t)
-        return (ec * w1 + es * ((a11 - s) * w1 + a12 * w2) - c1,
-                ec * w2 + es * (a21 * w1 + (a22 - s) * w2) - c2)
+        return (
+            ec * w1 + es * ((a11 - s) * w1 + a12 * w2) - c1,
+            ec * w2 + es * (a21 * w1 + (a22 - s) * w2) - c2,
+        )
     psi0, psi1 = _psi(s, p, t)
     v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2
-    return (x1 + psi0 * v1 + psi1 * ((a11 - s) * v1 + a12 * v2),
-            x2 + psi0 * v2 + psi1 * (a21 * v1 + (a22 - s) * v2))
+    return (
+        x1 + psi0 * v1 + psi1 * ((a11 - s) * v1 + a12 * v2),
+        x2 + psi0 * v2 + psi1 * (a21 * v1 + (a22 - s) * v2),
+    )
 
 
 @dataclass(frozen=True)
@@ -349,8 +374,15 @@ def event_equation(a: np.ndarray, b: np.ndarray, x0: np.ndarray, k: int) -> Even
 
 
 def _event_equation(
-    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
-    x1: float, x2: float, k: int,
+    a11: float,
+    a12: float,
+    a21: float,
+    a22: float,
+    b1: float,
+    b2: float,
+    x1: float,
+    x2: float,
+    k: int,
 ) -> EventEquation:
     """Plain-float core of :func:`event_equation`."""
     s = 0.5 * (a11 + a22)
@@ -404,7 +436,14 @@ def event_time_newton(eq: EventEquation, horizon: float) -> float:
 
 
 def _newton_crossing(
-    s: float, p: float, z1: float, z2: float, z3: float, w1: float, w2: float, horizon: float,
+    s: float,
+    p: float,
+    z1: float,
+    z2: float,
+    z3: float,
+    w1: float,
+    w2: float,
+    horizon: float,
 ) -> float:
     """Plain-float core of :func:`event_time_newton`: f(t) = x_k(t) - 1 (eq. 4-11)."""
     nodes = [0.0, *_critical_times(p, w1, w2, horizon), horizon]
@@ -419,8 +458,17 @@ def _newton_crossing(
 
 
 def _newton_in_bracket(
-    s: float, p: float, z1: float, z2: float, z3: float, w1: float, w2: float,
-    lo: float, hi: float, flo: float, fhi: float,
+    s: float,
+    p: float,
+    z1: float,
+    z2: float,
+    z3: float,
+    w1: float,
+    w2: float,
+    lo: float,
+    hi: float,
+    flo: float,
+    fhi: float,
 ) -> float:
     """Root of the monotone f on [lo, hi] with f(lo) < 0 <= f(hi), to rounding level.
 
@@ -535,8 +583,9 @@ class Simulation:
 
     def times(self, half_center: str | None = None) -> np.ndarray:
         """Event times, optionally for one half-center."""
-        return np.array([e.time for e in self.events
-                         if half_center is None or e.half_center == half_center])
+        return np.array(
+            [e.time for e in self.events if half_center is None or e.half_center == half_center]
+        )
 
 
 def _check_method(
@@ -557,7 +606,10 @@ def _check_method(
 
 
 def _rk4_segment(
-    system: tuple[float, ...], horizon: float, dt: float, interpolation: str,
+    system: tuple[float, ...],
+    horizon: float,
+    dt: float,
+    interpolation: str,
 ) -> tuple[float, tuple[float, float], tuple[bool, bool]]:
     """Integrate the 2x2 system until a state reaches 1 (or horizon); plain-float RK4."""
     a11, a12, a21, a22, b1, b2, x1, x2 = system
@@ -577,9 +629,7 @@ def _rk4_segment(
         if c1 or c2:
             e1, e2 = a11 * n1 + a12 * n2 + b1, a21 * n1 + a22 * n2 + b2
             th = [math.inf, math.inf]
-            for i, (cross, x, n, d0, d1) in enumerate(
-                ((c1, x1, n1, f1, e1), (c2, x2, n2, f2, e2))
-            ):
+            for i, (cross, x, n, d0, d1) in enumerate(((c1, x1, n1, f1, e1), (c2, x2, n2, f2, e2))):
                 if cross:
                     th[i] = _crossing(x, n, h * d0, h * d1, interpolation)
             theta = min(th)
@@ -682,8 +732,15 @@ def _event_stream(
 
 
 def _event_coefficients(
-    a11: float, a12: float, a21: float, a22: float, b1: float, b2: float,
-    x1: float, x2: float, k: int,
+    a11: float,
+    a12: float,
+    a21: float,
+    a22: float,
+    b1: float,
+    b2: float,
+    x1: float,
+    x2: float,
+    k: int,
 ) -> tuple[float, float, float, float, float, float, float] | None:
     """(s, p, z1, z2, z3, w1, w2) of eq. 4-11 for state k; None for singular A."""
     s = 0.5 * (a11 + a22)
@@ -700,8 +757,9 @@ def _event_coefficients(
     return s, p, y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2, v2, a21 * v1 + (a22 - s) * v2
 
 
-def _taylor_guess(s: float, p: float, z1: float, z2: float, z3: float, w1: float,
-                  w2: float) -> float:
+def _taylor_guess(
+    s: float, p: float, z1: float, z2: float, z3: float, w1: float, w2: float
+) -> float:
     """Root of the 2nd-order Taylor polynomial of x_k(t) - 1 at 0 (inf if none)."""
     f0, d, dd = z1 - z3, w1, s * w1 + w2
     disc = d * d - 2.0 * dd * f0
@@ -722,8 +780,7 @@ def _pair_events_newton(sys2: tuple[float, ...], horizon: float) -> list[float] 
     first = 0 if _taylor_guess(*c[0]) <= _taylor_guess(*c[1]) else 1
     taus = [0.0, 0.0]
     taus[first] = _newton_crossing(*c[first], horizon)
-    taus[1 - first] = _newton_crossing(*c[1 - first],
-                                       min(horizon, taus[first] + _SIMULTANEOUS))
+    taus[1 - first] = _newton_crossing(*c[1 - first], min(horizon, taus[first] + _SIMULTANEOUS))
     return taus
 
 
@@ -776,8 +833,12 @@ def simulate(
         active=(HALF_CENTERS[i], HALF_CENTERS[j]),
     )
     return Simulation(
-        events=tuple(events), t_end=t_end, status="ok" if events else "no_event",
-        final_state=final, flexor_overlap=overlap, method=method,
+        events=tuple(events),
+        t_end=t_end,
+        status="ok" if events else "no_event",
+        final_state=final,
+        flexor_overlap=overlap,
+        method=method,
     )
 
 
@@ -822,10 +883,17 @@ class StepCycle:
     def as_row(self) -> dict[str, float | str | int]:
         """Flat dict for tidy tables."""
         row: dict[str, float | str | int] = {}
-        for name, c in (("first_left", self.left), ("first_right", self.right),
-                        ("steady_left", self.steady_left), ("steady_right", self.steady_right)):
-            row |= {f"{name}_swing": c.swing, f"{name}_stance": c.stance,
-                    f"{name}_cycle": c.cycle_duration}
+        for name, c in (
+            ("first_left", self.left),
+            ("first_right", self.right),
+            ("steady_left", self.steady_left),
+            ("steady_right", self.steady_right),
+        ):
+            row |= {
+                f"{name}_swing": c.swing,
+                f"{name}_stance": c.stance,
+                f"{name}_cycle": c.cycle_duration,
+            }
         row |= {k: v for k, v in asdict(self).items() if not isinstance(v, dict)}
         return row
 
@@ -907,10 +975,15 @@ def step_cycle(
             steady_l = LimbCycle(cyc[0][-1][1], cyc[0][-1][2])
             steady_r = LimbCycle(cyc[1][-1][1], cyc[1][-1][2])
     return StepCycle(
-        left=LimbCycle(first[LF], first[LE]), right=LimbCycle(first[RF], first[RE]),
-        steady_left=steady_l, steady_right=steady_r,
-        first_flexor_overlap=first_overlap, steady_flexor_overlap=steady_overlap,
-        status=status, n_events=n_events, t_final=t_final,
+        left=LimbCycle(first[LF], first[LE]),
+        right=LimbCycle(first[RF], first[RE]),
+        steady_left=steady_l,
+        steady_right=steady_r,
+        first_flexor_overlap=first_overlap,
+        steady_flexor_overlap=steady_overlap,
+        status=status,
+        n_events=n_events,
+        t_final=t_final,
     )
 
 
@@ -962,8 +1035,13 @@ class PeriodicCycle:
 
 
 def _poincare(
-    params: Params, u: float | tuple[float, float], y: float, method: str, order: int,
-    dt: float, max_time: float,
+    params: Params,
+    u: float | tuple[float, float],
+    y: float,
+    method: str,
+    order: int,
+    dt: float,
+    max_time: float,
 ) -> tuple[float, tuple[float, float, float, float]] | None:
     """P(y) and (LF reset, RE reset, RF reset, LE reset) times; None off the sequence."""
     state = CPGState((0.0, 0.0, 0.0, y), ("LF", "RE"))
@@ -981,8 +1059,13 @@ def _poincare(
 
 
 def _half_poincare(
-    params: CPGParams, u: float | tuple[float, float], y: float, method: str, order: int,
-    dt: float, max_time: float,
+    params: CPGParams,
+    u: float | tuple[float, float],
+    y: float,
+    method: str,
+    order: int,
+    dt: float,
+    max_time: float,
 ) -> tuple[float, tuple[float, float]] | None:
     """Mirror half-map of a symmetric CPG: (0, y) at LF activation -> LE value at RF's.
 
@@ -1031,7 +1114,7 @@ def periodic_cycle(
         return math.nan if r is None else r[0] - y
 
     fail = PeriodicCycle(LimbCycle(), LimbCycle(), math.nan, math.nan, "no_walking_cycle")
-    y0 = (_sides(params)[1].x0e if y_guess is None else y_guess)
+    y0 = _sides(params)[1].x0e if y_guess is None else y_guess
     y0 = min(max(y0, 0.0), 0.999)
     ys = [y0, min(0.999, y0 + 1e-3)]
     gs = [g(ys[0]), g(ys[1])]
@@ -1068,6 +1151,7 @@ def periodic_cycle(
     _, (t_lf, t_re, t_rf, t_le) = r
     period = t_le
     swing_r = t_rf - t_re
+
     def g_full(y: float) -> float:
         rr = _poincare(params, u, y, method, order, dt, max_time)
         return math.nan if rr is None else rr[0] - y

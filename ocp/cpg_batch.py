@@ -103,7 +103,11 @@ class _Eq:
 
 
 def _spectral_offsets(
-    a11: np.ndarray, a12: np.ndarray, a21: np.ndarray, a22: np.ndarray, b1: np.ndarray,
+    a11: np.ndarray,
+    a12: np.ndarray,
+    a21: np.ndarray,
+    a22: np.ndarray,
+    b1: np.ndarray,
     b2: np.ndarray,
 ) -> tuple[np.ndarray, ...]:
     """s, q^2 (eq. 4-10), the singular-A mask and c = A^{-1} B (1 where A is singular)."""
@@ -133,8 +137,15 @@ def _equation(sys: tuple[np.ndarray, ...], k: int) -> _Eq:
 
 
 def _propagate(
-    a11: np.ndarray, a12: np.ndarray, a21: np.ndarray, a22: np.ndarray, b1: np.ndarray,
-    b2: np.ndarray, x1: np.ndarray, x2: np.ndarray, t: np.ndarray,
+    a11: np.ndarray,
+    a12: np.ndarray,
+    a21: np.ndarray,
+    a22: np.ndarray,
+    b1: np.ndarray,
+    b2: np.ndarray,
+    x1: np.ndarray,
+    x2: np.ndarray,
+    t: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Vectorized closed form x(t) (eq. 4-9), singular A through int e^{A tau} d tau."""
     s, p, singular, c1, c2 = _spectral_offsets(a11, a12, a21, a22, b1, b2)
@@ -194,8 +205,7 @@ def event_times_batch(sys: tuple[np.ndarray, ...], k: int, horizon: np.ndarray) 
     lo, hi = nodes[rows, first], nodes[rows, first + 1]
     flo = f[rows, first]
     with np.errstate(divide="ignore", invalid="ignore"):  # regula-falsi start; guarded below
-        t = np.where(has, hi - (hi - lo) * f[rows, first + 1] / (f[rows, first + 1] - flo),
-                     np.inf)
+        t = np.where(has, hi - (hi - lo) * f[rows, first + 1] / (f[rows, first + 1] - flo), np.inf)
     t = np.where(has & ~np.isfinite(t), 0.5 * (lo + hi), t)
     active = has.copy()
     for _ in range(60):
@@ -210,8 +220,8 @@ def event_times_batch(sys: tuple[np.ndarray, ...], k: int, horizon: np.ndarray) 
             newton = t - ft / d
         ok = np.isfinite(newton) & (newton >= lo) & (newton <= hi)
         t_new = np.where(ft == 0.0, t, np.where(ok, newton, 0.5 * (lo + hi)))
-        converged = (np.abs(t_new - t) <= 4e-16 * np.maximum(1.0, t)) | (hi - lo <= 1e-15) | (
-            ft == 0.0
+        converged = (
+            (np.abs(t_new - t) <= 4e-16 * np.maximum(1.0, t)) | (hi - lo <= 1e-15) | (ft == 0.0)
         )
         t = np.where(active, t_new, t)
         active &= ~converged
@@ -303,8 +313,16 @@ def step_cycle_batch(
             break
         r = rows[live]
         ii, jj = i[r], j[r]
-        sys = (a4[r, ii, ii], a4[r, ii, jj], a4[r, jj, ii], a4[r, jj, jj],
-               b4[r, ii], b4[r, jj], x[r, ii], x[r, jj])
+        sys = (
+            a4[r, ii, ii],
+            a4[r, ii, jj],
+            a4[r, jj, ii],
+            a4[r, jj, jj],
+            b4[r, ii],
+            b4[r, jj],
+            x[r, ii],
+            x[r, jj],
+        )
         horizon = max_time - t[r]
         t0 = event_times_batch(sys, 0, horizon)
         t1 = event_times_batch(sys, 1, np.minimum(horizon, t0 + 1e-12))
@@ -338,8 +356,13 @@ def step_cycle_batch(
     fo = np.where(ok, overlap / np.where(t > 0, t, 1.0), np.nan)
     first = np.where(ok[:, None], first, np.nan)
     return BatchStepCycle(
-        swing_left=first[:, 0], stance_left=first[:, 1], swing_right=first[:, 2],
-        stance_right=first[:, 3], flexor_overlap=fo, status=status, n_events=n_events,
+        swing_left=first[:, 0],
+        stance_left=first[:, 1],
+        swing_right=first[:, 2],
+        stance_right=first[:, 3],
+        flexor_overlap=fo,
+        status=status,
+        n_events=n_events,
     )
 
 
@@ -372,11 +395,18 @@ def _half_map(
     t_re = event_times_batch(sys1, 1, np.minimum(h, np.where(np.isfinite(t_lf), t_lf, 0) + 1e-12))
     ok = np.isfinite(t_lf) & ~np.isfinite(t_re)
     _, y1 = _propagate(*sys1, np.where(ok, t_lf, 0.0))
-    sys2 = (a4[:, 1, 1], a4[:, 1, 3], a4[:, 3, 1], a4[:, 3, 3], b4[:, 1], b4[:, 3], zero,
-            np.where(ok, y1, 0.0))
+    sys2 = (
+        a4[:, 1, 1],
+        a4[:, 1, 3],
+        a4[:, 3, 1],
+        a4[:, 3, 3],
+        b4[:, 1],
+        b4[:, 3],
+        zero,
+        np.where(ok, y1, 0.0),
+    )
     t_re2 = event_times_batch(sys2, 1, h)
-    t_le = event_times_batch(sys2, 0, np.minimum(h, np.where(np.isfinite(t_re2), t_re2, 0)
-                                                 + 1e-12))
+    t_le = event_times_batch(sys2, 0, np.minimum(h, np.where(np.isfinite(t_re2), t_re2, 0) + 1e-12))
     ok &= np.isfinite(t_re2) & ~np.isfinite(t_le)
     y2, _ = _propagate(*sys2, np.where(ok, t_re2, 0.0))
     ok &= y2 < 1.0
@@ -384,7 +414,10 @@ def _half_map(
 
 
 def periodic_cycle_batch(
-    params: np.ndarray, u: np.ndarray | float, horizon: float = 30.0, grid: int = 12,
+    params: np.ndarray,
+    u: np.ndarray | float,
+    horizon: float = 30.0,
+    grid: int = 12,
 ) -> BatchPeriodicCycle:
     """Vectorized :func:`ocp.cpg.periodic_cycle` for symmetric rows (N, 11), equal inputs.
 
@@ -415,8 +448,11 @@ def periodic_cycle_batch(
             break
         with np.errstate(invalid="ignore", divide="ignore"):
             c_new = np.where(fb != fa, b - fb * (b - a) / (fb - fa), 0.5 * (a + b))
-        c_new = np.where(np.isfinite(c_new) & (c_new >= np.minimum(a, b))
-                         & (c_new <= np.maximum(a, b)), c_new, 0.5 * (a + b))
+        c_new = np.where(
+            np.isfinite(c_new) & (c_new >= np.minimum(a, b)) & (c_new <= np.maximum(a, b)),
+            c_new,
+            0.5 * (a + b),
+        )
         c = np.where(active, c_new, c)
         fc = _half_map(a4, b4, c, horizon)[0] - c
         bad = active & ~np.isfinite(fc)

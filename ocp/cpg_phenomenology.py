@@ -76,7 +76,9 @@ def turn_radius(alpha: np.ndarray | float, hip_width: float) -> np.ndarray:
 
 
 def heading_change(
-    v_left: np.ndarray | float, v_right: np.ndarray | float, cycle_duration: np.ndarray | float,
+    v_left: np.ndarray | float,
+    v_right: np.ndarray | float,
+    cycle_duration: np.ndarray | float,
     hip_width: float,
 ) -> np.ndarray:
     """gamma = arctan((V_right - V_left) / L * Tc) in degrees per step (eq. 4-6)."""

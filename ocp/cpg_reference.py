@@ -33,8 +33,9 @@ Matrix = list[list[Decimal]]
 
 def _matmul(a: Matrix, b: Matrix) -> Matrix:
     n = len(a)
-    return [[sum((a[i][k] * b[k][j] for k in range(n)), Decimal(0)) for j in range(n)]
-            for i in range(n)]
+    return [
+        [sum((a[i][k] * b[k][j] for k in range(n)), Decimal(0)) for j in range(n)] for i in range(n)
+    ]
 
 
 def expm_decimal(m: Matrix, digits: int) -> Matrix:
@@ -49,8 +50,10 @@ def expm_decimal(m: Matrix, digits: int) -> Matrix:
     tiny = Decimal(10) ** (-(digits + 5))
     for k in range(1, 200):
         term = [[v / k for v in row] for row in _matmul(term, a)]
-        result = [[r + t for r, t in zip(rr, tr, strict=True)] for rr, tr in zip(result, term,
-                                                                               strict=True)]
+        result = [
+            [r + t for r, t in zip(rr, tr, strict=True)]
+            for rr, tr in zip(result, term, strict=True)
+        ]
         if max(abs(v) for row in term for v in row) < tiny:
             break
     for _ in range(squarings):
@@ -58,17 +61,20 @@ def expm_decimal(m: Matrix, digits: int) -> Matrix:
     return result
 
 
-def _flow(a: Matrix, b: list[Decimal], x0: list[Decimal], t: Decimal, digits: int
-          ) -> list[Decimal]:
+def _flow(a: Matrix, b: list[Decimal], x0: list[Decimal], t: Decimal, digits: int) -> list[Decimal]:
     """x(t) of dx/dt = A x + B from x0 through the augmented matrix exponential."""
-    m = [[a[0][0] * t, a[0][1] * t, b[0] * t], [a[1][0] * t, a[1][1] * t, b[1] * t],
-         [Decimal(0)] * 3]
+    m = [
+        [a[0][0] * t, a[0][1] * t, b[0] * t],
+        [a[1][0] * t, a[1][1] * t, b[1] * t],
+        [Decimal(0)] * 3,
+    ]
     e = expm_decimal(m, digits)
     return [e[r][0] * x0[0] + e[r][1] * x0[1] + e[r][2] for r in (0, 1)]
 
 
-def _refine(a: Matrix, b: list[Decimal], x0: list[Decimal], k: int, t: Decimal,
-            digits: int) -> tuple[Decimal, list[Decimal]]:
+def _refine(
+    a: Matrix, b: list[Decimal], x0: list[Decimal], k: int, t: Decimal, digits: int
+) -> tuple[Decimal, list[Decimal]]:
     """Newton on x_k(t) = 1 from the double-precision guess t; returns (t, x(t))."""
     tol = Decimal(10) ** (-(digits - 5))
     for _ in range(30):
@@ -82,7 +88,9 @@ def _refine(a: Matrix, b: list[Decimal], x0: list[Decimal], k: int, t: Decimal,
 
 
 def reference_first_cycle(
-    params: Params, u: float | tuple[float, float], digits: int = 40,
+    params: Params,
+    u: float | tuple[float, float],
+    digits: int = 40,
     initial: CPGState | None = None,
 ) -> tuple[float, float, float, float]:
     """(swing_left, stance_left, swing_right, stance_right) of the seed's first cycle.

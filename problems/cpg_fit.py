@@ -52,11 +52,17 @@ from problems.nlp import NonlinearProgram
 #: are only required non-negative: with guf >= 0.2 the stable optimum sat on that bound
 #: and missed Halbertsma's swing (R^2 0.996 over the walking range); see docs/cpg.md.
 BOUNDS: dict[str, tuple[float, float]] = {
-    "x0f": (0.0, 0.9), "x0e": (0.0, 0.9),
-    "guf": (0.0, 4.0), "gue": (0.0, 5.0),
-    "glf": (-3.0, 1.0), "gle": (-1.0, 3.0),
-    "u0f": (0.0, 5.0), "u0e": (-2.0, 2.0),
-    "rfe": (-2.0, 2.0), "ref": (-1.0, 5.0), "ree": (-2.0, 2.0),
+    "x0f": (0.0, 0.9),
+    "x0e": (0.0, 0.9),
+    "guf": (0.0, 4.0),
+    "gue": (0.0, 5.0),
+    "glf": (-3.0, 1.0),
+    "gle": (-1.0, 3.0),
+    "u0f": (0.0, 5.0),
+    "u0e": (-2.0, 2.0),
+    "rfe": (-2.0, 2.0),
+    "ref": (-1.0, 5.0),
+    "ree": (-2.0, 2.0),
 }
 #: parameters the periodic cost depends on (x0f, x0e only set the transient)
 FIT_NAMES = ("guf", "gue", "glf", "gle", "u0f", "u0e", "rfe", "ref", "ree")
@@ -103,8 +109,11 @@ class Gait(LimbPhases):
 
 
 def simulate_gait(
-    params: Params, inputs: np.ndarray | None = None, method: str = "analytic",
-    u_right: np.ndarray | None = None, y_guess: np.ndarray | None = None,
+    params: Params,
+    inputs: np.ndarray | None = None,
+    method: str = "analytic",
+    u_right: np.ndarray | None = None,
+    y_guess: np.ndarray | None = None,
     cycle: str = "periodic",
 ) -> Gait:
     """Steady cycle per input (periodic walking orbit, else the iterated steady state).
@@ -134,8 +143,13 @@ def simulate_gait(
             if math.isnan(st.steady_left.swing) or math.isnan(st.steady_right.swing):
                 continue
             ov = st.steady_flexor_overlap
-            vals = (st.steady_left.swing, st.steady_left.stance, st.steady_right.swing,
-                    st.steady_right.stance, 0.0 if math.isnan(ov) else ov)
+            vals = (
+                st.steady_left.swing,
+                st.steady_left.stance,
+                st.steady_right.swing,
+                st.steady_right.stance,
+                0.0 if math.isnan(ov) else ov,
+            )
             ok[k] = True
         for key, v in zip(("sl", "tl", "sr", "tr", "ov"), vals, strict=True):
             out[key][k] = v
@@ -147,8 +161,16 @@ def _first_cycle_gait(params: Params, ul: np.ndarray, ur: np.ndarray, method: st
     rows = []
     for a, b in zip(ul, ur, strict=True):
         st = step_cycle(params, (float(a), float(b)), method=method, steady=False)
-        rows.append((st.left.swing, st.left.stance, st.right.swing, st.right.stance,
-                     st.first_flexor_overlap, st.status == "ok"))
+        rows.append(
+            (
+                st.left.swing,
+                st.left.stance,
+                st.right.swing,
+                st.right.stance,
+                st.first_flexor_overlap,
+                st.status == "ok",
+            )
+        )
     arr = np.array(rows, dtype=float).reshape(len(rows), 6)
     ok = arr[:, 5] > 0
     return Gait(ul, arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], ok, ok)
@@ -177,15 +199,26 @@ def _squash(x: np.ndarray | float) -> np.ndarray:
 def cost_from_gait(gait: Gait, weights: CostWeights | None = None) -> CostParts:
     """Jc (eq. 4-4) of simulated phases; a failed input counts 1 in every part."""
     w = weights or CostWeights()
-    parts = cost_arrays(gait.swing_left[None], gait.stance_left[None], gait.swing_right[None],
-                        gait.stance_right[None], gait.flexor_overlap[None], gait.ok[None], w)
+    parts = cost_arrays(
+        gait.swing_left[None],
+        gait.stance_left[None],
+        gait.swing_right[None],
+        gait.stance_right[None],
+        gait.flexor_overlap[None],
+        gait.ok[None],
+        w,
+    )
     H, M, O, C, total = (float(p[0]) for p in parts)  # noqa: E741
     return CostParts(H, M, O, C, total, w)
 
 
 def cost_arrays(
-    swing_left: np.ndarray, stance_left: np.ndarray, swing_right: np.ndarray,
-    stance_right: np.ndarray, flexor_overlap: np.ndarray, ok: np.ndarray,
+    swing_left: np.ndarray,
+    stance_left: np.ndarray,
+    swing_right: np.ndarray,
+    stance_right: np.ndarray,
+    flexor_overlap: np.ndarray,
+    ok: np.ndarray,
     weights: CostWeights | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Vectorized eq. 4-4: (H, M, O, C, Jc), each (N,), from (N, n_inputs) phase arrays."""
@@ -217,8 +250,11 @@ def cost_arrays(
 
 
 def cost_jc(
-    params: Params, weights: CostWeights | None = None, inputs: np.ndarray | None = None,
-    method: str = "analytic", cycle: str = "periodic",
+    params: Params,
+    weights: CostWeights | None = None,
+    inputs: np.ndarray | None = None,
+    method: str = "analytic",
+    cycle: str = "periodic",
 ) -> CostParts:
     """Jc (eq. 4-4) of a parameter set, from the event simulator."""
     return cost_from_gait(simulate_gait(params, inputs, method, cycle=cycle), weights)
@@ -342,8 +378,7 @@ def cpg_fit_nlp(
         # segment 1: (LF, RE) from (0, y); A = [[glf, ref], [rfe, gle]]
         lf1, re1 = _ca_propagate(th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y, tau1)
         # segment 2: (LE, RE) from (0, y1); A = [[gle, ree], [ree, gle]]
-        le2, re2 = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1,
-                                 tau2)
+        le2, re2 = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1, tau2)
         g += [lf1 - 1.0, re1 - y1, re2 - 1.0, le2 - y]
         if max_multiplier is not None:  # h'(y) by the implicit function theorem
             dtau1 = -ca.jacobian(lf1, y) / ca.jacobian(lf1, tau1)
@@ -352,10 +387,12 @@ def cpg_fit_nlp(
             dy2 = ca.jacobian(le2, y1) + ca.jacobian(le2, tau2) * dtau2
             stab.append((dy2 * dy1) ** 2)
         for frac in INTERIOR:  # the other active state stays below 1 inside each segment
-            _, re_i = _ca_propagate(th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y,
-                                    frac * tau1)
-            le_i, _ = _ca_propagate(th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1,
-                                    frac * tau2)
+            _, re_i = _ca_propagate(
+                th["glf"], th["ref"], th["rfe"], th["gle"], bf, be, 0.0, y, frac * tau1
+            )
+            le_i, _ = _ca_propagate(
+                th["gle"], th["ree"], th["ree"], th["gle"], be, be, 0.0, y1, frac * tau2
+            )
             path += [re_i, le_i]
         swing = tau1
         tc = 2.0 * (tau1 + tau2)
@@ -378,11 +415,17 @@ def cpg_fit_nlp(
     gg = ca.vertcat(*g, *path, *stab)
     n_eq = len(g)
     program = NonlinearProgram(
-        x=x, f=f, g=gg, lbx=np.array(lbx), ubx=np.array(ubx),
+        x=x,
+        f=f,
+        g=gg,
+        lbx=np.array(lbx),
+        ubx=np.array(ubx),
         lbg=np.r_[np.zeros(n_eq), np.full(len(path) + len(stab), -np.inf)],
-        ubg=np.r_[np.zeros(n_eq), np.full(len(path), 0.999),
-                  np.full(len(stab), max_multiplier or 0.0)],
-        x0=np.zeros(x.numel()), variable_names=names,
+        ubg=np.r_[
+            np.zeros(n_eq), np.full(len(path), 0.999), np.full(len(stab), max_multiplier or 0.0)
+        ],
+        x0=np.zeros(x.numel()),
+        variable_names=names,
     )
     fit = CPGFitNLP(program, u_all, w, base)
     guess = fit.initial_guess(start)
@@ -429,8 +472,12 @@ def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
     for k, u in enumerate(fit.inputs):
         tau1, tau2, y, _ = (float(v) for v in blocks[f"cycle_{k}"])
         ys[k] = y
-        sim = simulate(params, float(u), t_end=2.0 * (tau1 + tau2) * (1.0 + 1e-6) + 1e-9,
-                       initial=CPGState((0.0, 0.0, 0.0, min(y, 0.999)), ("LF", "RE")))
+        sim = simulate(
+            params,
+            float(u),
+            t_end=2.0 * (tau1 + tau2) * (1.0 + 1e-6) + 1e-9,
+            initial=CPGState((0.0, 0.0, 0.0, min(y, 0.999)), ("LF", "RE")),
+        )
         names = [e.half_center for e in sim.events[:4]]
         if names != ["LF", "RE", "RF", "LE"]:
             walking = False
@@ -439,12 +486,25 @@ def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
         err = max(err, float(np.max(np.abs(sim.times()[:4] - want))))
         mults[k] = periodic_cycle(params, float(u), y_guess=y).multiplier
     gait = simulate_gait(params, fit.inputs, y_guess=ys)
-    return Validation(walking, cost_from_gait(gait, fit.weights), objective,
-                      err if walking else math.nan, mults)
+    return Validation(
+        walking, cost_from_gait(gait, fit.weights), objective, err if walking else math.nan, mults
+    )
 
 
 __all__ = [
-    "BOUNDS", "FIT_NAMES", "CostWeights", "CostParts", "Gait", "CPGFitNLP", "Validation",
-    "cost_jc", "cost_from_gait", "cost_arrays", "simulate_gait", "cpg_fit_nlp", "validate",
-    "params_from_fit_vector", "fit_bounds",
+    "BOUNDS",
+    "FIT_NAMES",
+    "CostWeights",
+    "CostParts",
+    "Gait",
+    "CPGFitNLP",
+    "Validation",
+    "cost_jc",
+    "cost_from_gait",
+    "cost_arrays",
+    "simulate_gait",
+    "cpg_fit_nlp",
+    "validate",
+    "params_from_fit_vector",
+    "fit_bounds",
 ]

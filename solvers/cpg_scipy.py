@@ -32,7 +32,10 @@ class ScipyRouteOptions:
 
 
 def brute_force(
-    cost: Callable[[np.ndarray], float], lower: np.ndarray, upper: np.ndarray, n: int,
+    cost: Callable[[np.ndarray], float],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    n: int,
     seed: int,
 ) -> tuple[np.ndarray, float, float]:
     """Best of a Latin-hypercube sample of size n in the box: (x, cost, seconds)."""
@@ -56,13 +59,19 @@ def _local_options(method: str, maxiter: int, n_vars: int) -> dict:
 
 
 def basin_hopping(
-    cost: Callable[[np.ndarray], float], x0: np.ndarray, lower: np.ndarray,
-    upper: np.ndarray, method: str, options: ScipyRouteOptions, seed: int,
+    cost: Callable[[np.ndarray], float],
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    method: str,
+    options: ScipyRouteOptions,
+    seed: int,
 ) -> SolveResult:
     """Basin hopping from x0 with one local method, bounded to the box."""
     if method not in LOCAL_METHODS:
-        raise ValueError(f"method: unknown local method {method!r}; allowed: "
-                         f"{', '.join(LOCAL_METHODS)}")
+        raise ValueError(
+            f"method: unknown local method {method!r}; allowed: {', '.join(LOCAL_METHODS)}"
+        )
     width = upper - lower
     rng = np.random.default_rng(seed)
     nfev = 0
@@ -85,21 +94,37 @@ def basin_hopping(
     else:
         kwargs["bounds"] = list(zip(lower, upper, strict=True))
     t0 = time.perf_counter()
-    res = basinhopping(bounded, np.clip(x0, lower, upper), niter=options.niter,
-                       minimizer_kwargs=kwargs, take_step=take_step, seed=seed)
+    res = basinhopping(
+        bounded,
+        np.clip(x0, lower, upper),
+        niter=options.niter,
+        minimizer_kwargs=kwargs,
+        take_step=take_step,
+        seed=seed,
+    )
     seconds = time.perf_counter() - t0
     x = np.clip(np.asarray(res.x, dtype=float), lower, upper)
     msg = res.message[0] if isinstance(res.message, list | tuple) else str(res.message)
     return SolveResult(
-        x=x, status=str(msg), success=bool(np.isfinite(res.fun)), solver=f"basinhopping+{method}",
-        objective=float(res.fun), primal_residual=0.0, iterations=int(res.nit),
-        solve_seconds=seconds, message=str(msg), extra={"nfev": nfev},
+        x=x,
+        status=str(msg),
+        success=bool(np.isfinite(res.fun)),
+        solver=f"basinhopping+{method}",
+        objective=float(res.fun),
+        primal_residual=0.0,
+        iterations=int(res.nit),
+        solve_seconds=seconds,
+        message=str(msg),
+        extra={"nfev": nfev},
     )
 
 
 def scipy_route(
-    cost: Callable[[np.ndarray], float], lower: np.ndarray, upper: np.ndarray,
-    seed: int = 0, options: ScipyRouteOptions | None = None,
+    cost: Callable[[np.ndarray], float],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    seed: int = 0,
+    options: ScipyRouteOptions | None = None,
 ) -> list[SolveResult]:
     """Brute force, then basin hopping with each local method; one result per method."""
     opts = options or ScipyRouteOptions()

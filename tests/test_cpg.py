@@ -43,12 +43,21 @@ def reference_events(params, u, t_end, initial=None):
         a, b = a4[np.ix_(idx, idx)], b4[idx]
         evs = []
         for k in (0, 1):
+
             def ev(_t, y, k=k):
                 return y[k] - 1.0
+
             ev.terminal, ev.direction = True, 1.0
             evs.append(ev)
-        sol = solve_ivp(lambda _t, y, a=a, b=b: a @ y + b, (0.0, t_end - t), x[idx],
-                        method="DOP853", rtol=1e-13, atol=1e-13, events=evs)
+        sol = solve_ivp(
+            lambda _t, y, a=a, b=b: a @ y + b,
+            (0.0, t_end - t),
+            x[idx],
+            method="DOP853",
+            rtol=1e-13,
+            atol=1e-13,
+            events=evs,
+        )
         hits = [(sol.t_events[k][0], k) for k in (0, 1) if sol.t_events[k].size]
         if not hits:
             break
@@ -97,8 +106,17 @@ def test_propagate_matches_augmented_expm(a):
 
 
 @settings(max_examples=60, deadline=None)
-@given(finite, finite, finite, finite, finite, finite, st.floats(0.0, 0.9), st.floats(0.0, 0.9),
-       st.floats(0.01, 2.0))
+@given(
+    finite,
+    finite,
+    finite,
+    finite,
+    finite,
+    finite,
+    st.floats(0.0, 0.9),
+    st.floats(0.0, 0.9),
+    st.floats(0.01, 2.0),
+)
 def test_eq_4_11_residual_is_x_minus_one(a11, a12, a21, a22, b1, b2, x1, x2, t):
     # the seed's form x = e^{At}(x0 + A^-1 B) - A^-1 B loses eps*|A^-1 B| digits near a
     # singular A (documented in docs/cpg.md); exactly singular A has its own branch.
@@ -116,8 +134,17 @@ def test_eq_4_11_residual_is_x_minus_one(a11, a12, a21, a22, b1, b2, x1, x2, t):
 
 
 @settings(max_examples=40, deadline=None)
-@given(finite, finite, finite, finite, finite, finite, st.floats(0.0, 0.9), st.floats(0.0, 0.9),
-       st.sampled_from([event_time_brent, event_time_newton]))
+@given(
+    finite,
+    finite,
+    finite,
+    finite,
+    finite,
+    finite,
+    st.floats(0.0, 0.9),
+    st.floats(0.0, 0.9),
+    st.sampled_from([event_time_brent, event_time_newton]),
+)
 def test_event_is_the_first_upward_crossing(a11, a12, a21, a22, b1, b2, x1, x2, solver):
     det = a11 * a22 - a12 * a21  # near-singular A: documented conditioning (docs/cpg.md)
     assume(abs(det) > 1e-3 or det == 0.0)
@@ -250,8 +277,9 @@ def test_symmetric_parameters_give_symmetric_gait():
 def test_mirrored_initial_state_mirrors_the_events():
     mirror = {"LF": "RF", "LE": "RE", "RF": "LF", "RE": "LE"}
     a = simulate(SEED, 0.8, t_end=2.0)
-    b = simulate(SEED, 0.8, t_end=2.0,
-                 initial=CPGState((0.0, SEED.x0e, SEED.x0f, 0.0), ("LE", "RF")))
+    b = simulate(
+        SEED, 0.8, t_end=2.0, initial=CPGState((0.0, SEED.x0e, SEED.x0f, 0.0), ("LE", "RF"))
+    )
     assert [mirror[e.half_center] for e in a.events] == [e.half_center for e in b.events]
     np.testing.assert_allclose(a.times(), b.times(), atol=1e-12)
 

@@ -33,10 +33,20 @@ def test_batch_matches_scalar_step_cycle(scale, u):
         ref = step_cycle(CPGParams.from_vector(row), u, steady=False)
         assert batch.status[k] == STATUS[ref.status]
         if ref.status == "ok":
-            got = (batch.swing_left[k], batch.stance_left[k], batch.swing_right[k],
-                   batch.stance_right[k], batch.flexor_overlap[k])
-            want = (ref.left.swing, ref.left.stance, ref.right.swing, ref.right.stance,
-                    ref.first_flexor_overlap)
+            got = (
+                batch.swing_left[k],
+                batch.stance_left[k],
+                batch.swing_right[k],
+                batch.stance_right[k],
+                batch.flexor_overlap[k],
+            )
+            want = (
+                ref.left.swing,
+                ref.left.stance,
+                ref.right.swing,
+                ref.right.stance,
+                ref.first_flexor_overlap,
+            )
             np.testing.assert_allclose(got, want, atol=1e-10)
 
 

@@ -71,7 +71,7 @@ def test_nlp_multiplier_constraint_equals_simulated_multiplier():
     fit = cpg_fit_nlp(max_multiplier=0.9)
     g = np.asarray(ca.Function("g", [fit.program.x], [fit.program.g])(fit.program.x0)).ravel()
     sim = [periodic_cycle(SEED, float(u)).multiplier for u in FIT_INPUTS]
-    np.testing.assert_allclose(g[-FIT_INPUTS.size:], sim, rtol=1e-4)
+    np.testing.assert_allclose(g[-FIT_INPUTS.size :], sim, rtol=1e-4)
 
 
 def test_nlp_optimum_is_validated_by_the_simulator():
@@ -103,10 +103,12 @@ def test_scipy_route_improves_on_its_brute_force_start():
         return float(np.sum((x - 0.3) ** 2))
 
     lo, hi = np.zeros(3), np.ones(3)
-    out = scipy_route(quadratic, lo, hi, seed=1,
-                      options=ScipyRouteOptions(n_brute=8, niter=1, local_maxiter=50))
-    assert [r.solver for r in out] == [f"basinhopping+{m}" for m in
-                                       ("COBYLA", "L-BFGS-B", "Powell", "TNC")]
+    out = scipy_route(
+        quadratic, lo, hi, seed=1, options=ScipyRouteOptions(n_brute=8, niter=1, local_maxiter=50)
+    )
+    assert [r.solver for r in out] == [
+        f"basinhopping+{m}" for m in ("COBYLA", "L-BFGS-B", "Powell", "TNC")
+    ]
     for r in out:
         assert r.objective <= r.extra["brute_cost"] + 1e-12
         assert np.all((r.x >= lo) & (r.x <= hi))

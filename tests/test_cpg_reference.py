@@ -14,17 +14,21 @@ from ocp.cpg_reference import expm_decimal, reference_first_cycle
 SEED = CPGParams.from_seed_table()
 
 
-@pytest.mark.parametrize("m", [
-    [[0.3, 0.2, 0.7], [0.2, 0.3, -0.3], [0.0, 0.0, 0.0]],
-    [[-0.2, 2.0, 1.0], [-1.5, 0.1, 0.5], [0.0, 0.0, 0.0]],  # complex eigenvalues
-    [[4.0, 3.0, 2.0], [-1.0, 2.5, 0.1], [0.0, 0.0, 0.0]],  # needs scaling and squaring
-])
+@pytest.mark.parametrize(
+    "m",
+    [
+        [[0.3, 0.2, 0.7], [0.2, 0.3, -0.3], [0.0, 0.0, 0.0]],
+        [[-0.2, 2.0, 1.0], [-1.5, 0.1, 0.5], [0.0, 0.0, 0.0]],  # complex eigenvalues
+        [[4.0, 3.0, 2.0], [-1.0, 2.5, 0.1], [0.0, 0.0, 0.0]],  # needs scaling and squaring
+    ],
+)
 def test_decimal_expm_matches_scipy(m):
     with localcontext() as ctx:
         ctx.prec = 50
         got = expm_decimal([[Decimal(v) for v in row] for row in m], 40)
-    np.testing.assert_allclose(np.array(got, dtype=float), scipy.linalg.expm(np.array(m)),
-                               rtol=1e-12, atol=1e-12)  # scipy Pade: ~1e-13
+    np.testing.assert_allclose(
+        np.array(got, dtype=float), scipy.linalg.expm(np.array(m)), rtol=1e-12, atol=1e-12
+    )  # scipy Pade: ~1e-13
 
 
 def test_decimal_expm_group_property_at_high_precision():
@@ -35,8 +39,7 @@ def test_decimal_expm_group_property_at_high_precision():
         e1 = expm_decimal(m, 50)
         e2 = expm_decimal([[2 * v for v in row] for row in m], 50)
         sq = [[sum(e1[i][k] * e1[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
-        assert max(abs(sq[i][j] - e2[i][j]) for i in range(2) for j in range(2)) < Decimal(
-            "1e-40")
+        assert max(abs(sq[i][j] - e2[i][j]) for i in range(2) for j in range(2)) < Decimal("1e-40")
 
 
 @pytest.mark.parametrize("u", [0.1, 0.66, 1.5])
