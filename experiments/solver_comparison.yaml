@@ -1,11 +1,16 @@
 name: solver_comparison
 kind: static_postures
 description: |
-  Solver comparison for static CMEs: the fast path (compiled active-set box least squares,
-  DAQP, SciPy BVLS) against the CVXPY + Clarabel / OSQP reference, side by side in one run
-  on 5,000 seeded random postures x 6 stiffness levels, 400 of them checked against the
-  reference (objective to 1e-6, active set, activations to 1e-5). Tables reference_check
-  and solver_timing carry the comparison.
+  Solver comparison for static CMEs, side by side in one run on the same problems: the
+  fast path (native C active set, all levels of a block of grid postures in one call,
+  warm-started along the grid's neighbours and the levels, as in the sweep), the stacked
+  batch backends (native cold, DAQP + polish, SciPy BVLS) and CVXPY + Clarabel / OSQP
+  re-solving the DPP problem per posture, with the reference check (objective to 1e-6,
+  active set, activations to 1e-5; 40-digit certificates where the reference disagrees).
+  400 postures = 16 random aligned blocks of 25 grid postures, x 6 stiffness levels.
+  Tables solver_comparison (median/IQR µs per QP, QPs/s, gaps, violations, failures,
+  speed-up), reference_check and solver_timing; figure solver_comparison. The sweep itself
+  is a seeded random subset of 5,000 postures.
 seed: 0
 model: myohand_r
 kinematics: polynomial        # or mujoco (then stiffness_derivative: central_difference)

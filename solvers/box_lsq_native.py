@@ -376,27 +376,19 @@ def load_native(directory: str | None = None) -> ctypes.CDLL | None:
 
 
 def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:
-    ptr = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    iptr = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
-    optr = ctypes.c_void_p  # K may be NULL (no stiffness rows)
-    lib.box_lsq_levels.argtypes = [ctypes.c_int] * 5 + [
-        ptr,  # T
-        ptr,  # tt
-        optr,  # K
-        ptr,  # kt
-        iptr,  # has_k
-        ptr,  # w2
-        ptr,  # u
-        iptr,  # source
-        ptr,  # x
-        iptr,  # state
-        iptr,  # iters
-        ptr,  # kkt
-        ptr,  # obj
-        ctypes.c_int,
-    ]
+    # raw addresses (``_address``): numpy's ndpointer costs ~10 µs per argument and call
+    lib.box_lsq_levels.argtypes = [ctypes.c_int] * 5 + [ctypes.c_void_p] * 13 + [ctypes.c_int]
     lib.box_lsq_levels.restype = ctypes.c_int
     return lib
+
+
+def _address(a: np.ndarray | None, dtype: type) -> int | None:
+    """The data address of a C-contiguous array of ``dtype`` (None stays NULL)."""
+    if a is None:
+        return None
+    if a.dtype != dtype or not a.flags.c_contiguous:
+        raise TypeError(f"box_lsq_levels: expected a C-contiguous {dtype.__name__} array")
+    return a.__array_interface__["data"][0]
 
 
 @dataclass(frozen=True)
@@ -456,15 +448,10 @@ def solve_levels(
     kkt, obj = np.zeros(b), np.zeros(b)
     k_mat = _f64(stiffness_matrix)
     k_tgt = _f64(stiffness_target) if stiffness_target is not None else np.zeros((n_post, n_lev, 0))
-    rc = lib.box_lsq_levels(
-        n_post,
-        n_lev,
-        n_c,
-        n_k,
-        n,
+    args = [
         _f64(torque_matrix),
         _f64(torque_target),
-        None if k_mat is None else k_mat.ctypes.data,
+        k_mat,
         k_tgt,
         np.ascontiguousarray(has_stiffness, np.int32),
         _f64(np.asarray(metabolic) ** 2),
@@ -475,8 +462,11 @@ def solve_levels(
         iters,
         kkt,
         obj,
-        50 * n,
-    )
+    ]
+    types = [np.float64] * 4 + [np.int32, np.float64, np.float64, np.int32]
+    types += [np.float64, np.int32, np.int32, np.float64, np.float64]
+    addresses = [_address(a, t) for a, t in zip(args, types, strict=True)]
+    rc = lib.box_lsq_levels(n_post, n_lev, n_c, n_k, n, *addresses, 50 * n)
     if rc != 0:
         raise RuntimeError("box_lsq_levels: rejected its input (sizes or sources)")
     return NativeResult(x, iters.astype(int), kkt, obj, st)
