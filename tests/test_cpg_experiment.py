@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
 from pydantic import ValidationError
@@ -65,3 +66,35 @@ def test_tiny_analysis_run_writes_precision_speedups(tmp_path):
     assert (ana < 1e-13).all()  # the analytic solution is exact to rounding
     gait = pd.read_csv(folder / "gait_seed.csv")
     assert len(gait) == 4 and (gait.speed > 0).all()
+
+
+def _summary_row(variant, method, knob, interp, err, cpu):
+    return {
+        "family": "f",
+        "variant": variant,
+        "method": method,
+        "knob": knob,
+        "interpolation": interp,
+        "rms_error_s": err,
+        "cpu_ms": cpu,
+        "x_analytic_cpu": cpu,
+    }
+
+
+def test_speedup_picks_cheapest_rk4_at_equal_error_else_its_most_precise():
+    rows = [_summary_row("analytic", "analytic", np.nan, "", 1e-15, 1.0)]
+    for dt, err_h, err_l in ((1e-2, 1e-10, 1e-5), (1e-3, 5e-16, 1e-7), (1e-4, 2e-16, 1e-9)):
+        cpu = 1e-2 / dt
+        rows.append(_summary_row(f"rk4_hermite_{dt:g}", "rk4", dt, "hermite", err_h, cpu))
+        rows.append(_summary_row(f"rk4_linear_{dt:g}", "rk4", dt, "linear", err_l, cpu))
+    speed = cpg_analysis._speedups(pd.DataFrame(rows)).set_index("comparison")
+    # Hermite reaches 1e-15 first at 1 ms (cheaper than 0.1 ms)
+    assert speed.loc["equal_error", "rk4_variant"] == "rk4_hermite_0.001"
+    assert speed.loc["equal_error", "speedup"] == pytest.approx(10.0)
+    assert bool(speed.loc["equal_error", "rk4_reaches_analytic_error"])
+    # linear never gets there: its most precise step, flagged
+    assert speed.loc["equal_error_linear", "rk4_variant"] == "rk4_linear_0.0001"
+    assert not bool(speed.loc["equal_error_linear", "rk4_reaches_analytic_error"])
+    assert speed.loc["seed_1ms_linear", "rk4_variant"] == "rk4_linear_0.001"
+    # the cheapest variant within 1e-9 s is the coarse Hermite one
+    assert speed.loc["target_1e-09", "rk4_variant"] == "rk4_hermite_0.01"
