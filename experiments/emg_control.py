@@ -849,8 +849,8 @@ def _findings(
         f"{forward.ms_per_frame_median:.3f} ms per frame, "
         f"{forward.ms_per_frame_median / max(loop.ms_per_frame_median, 1e-12):.0%} of the loop; "
         f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms "
-        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off), of which "
-        f"`mj_fwdPosition` (kinematics and the 39 wrapped tendons) alone "
+        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off); "
+        f"`mj_fwdPosition` x 5 alone (kinematics and the 39 wrapped tendons) "
         f"{timing.iloc[4].ms_per_frame_median:.3f} ms: with 5 substeps of 2 ms per frame, "
         "MuJoCo by itself is above 0.2 ms.",
         f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
@@ -918,10 +918,12 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
 
     key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
     test = sorted(config.test_repetitions)
-    runs = sims[best] if any(k == key for k, _ in sims[best]) else sims["none"]
+    label = best if any(k == key for k, _ in sims[best]) else "none"
+    runs = sims[label]
     reps = sorted((r not in test, r) for k, r in runs if k == key)  # a test repetition first
     if reps:
-        _trace_figures(ctx, plt, model, cases[key], *runs[key, reps[0][1]], reps[0][1])
+        rep = reps[0][1]
+        _trace_figures(ctx, plt, model, cases[key], *runs[key, rep], f"repetition {rep}, {label}")
     _histograms(ctx, plt, tracking, best)
     if sweep is not None:
         _sweep_figure(ctx, plt, sweep)
@@ -929,7 +931,7 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
         _example_figure(ctx, plt, *data.example)
 
 
-def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, rep: int) -> None:
+def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str) -> None:
     """Fig. 3-10A (kinematic traces) and the CME reconstruction of the busiest muscles."""
     key = case.key
     c = model.controlled_index
@@ -943,7 +945,7 @@ def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, rep: int) -> Non
         ax.plot(case.desired.time, sim.q[:, i], "r", label="synthetic EMG -> CMEs")
         ax.set_title(model.dof_names[i], fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"Fig. 3-10A: {key}, repetition {rep}, driven by SYNTHETIC EMG")
+    fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by SYNTHETIC EMG")
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")
     fig.tight_layout()
@@ -956,7 +958,7 @@ def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, rep: int) -> Non
         ax.plot(case.desired.time, u[:, j], "r", label="decoded")
         ax.set_title(model.muscle_names[j], fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"CME reconstruction from SYNTHETIC EMG: {key}, repetition {rep}")
+    fig.suptitle(f"CME reconstruction from SYNTHETIC EMG: {key} ({which} selection)")
     fig.supxlabel("time (s)")
     fig.tight_layout()
     ctx.add_figure("cme_reconstruction_trace", fig)
