@@ -11,11 +11,19 @@ report.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, NonNegativeFloat, PositiveFloat
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    model_validator,
+)
 
 from experiments.config import ExperimentConfig, Weights
 from experiments.runner import RunContext
@@ -37,9 +45,18 @@ THUMB = ("cmc_flexion_r", "cmc_abduction_r")
 
 
 class OCPOptions(BaseModel):
-    """The trajectory optimisation of dynamic CMEs (solvers/dynamic.py)."""
+    """The trajectory optimisation of dynamic CMEs (solvers/dynamic.py, docs/dynamic_cmes.md).
+
+    ``formulation: reachable`` (excitations eliminated, exact ECC, IPOPT) uses
+    ``drift_weight``; ``shooting`` uses solver, method, integrator, substeps, smoothing and
+    excitation_weight.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    formulation: Literal["reachable", "shooting"] = "reachable"
+    drift_weight: NonNegativeFloat = Field(
+        0.0, description="weight of the linearised drift cost, per unit of ROM (reachable)"
+    )
     solver: Literal["ipopt", "fatrop"] = "ipopt"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
     integrator: Literal["model", "rk4"] = "model"
@@ -47,6 +64,17 @@ class OCPOptions(BaseModel):
     smoothing: PositiveFloat = 100.0
     excitation_weight: NonNegativeFloat = 0.0
     max_iter: int = Field(1000, ge=1)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fatrop_shoots(cls, data: Any) -> Any:
+        """fatrop solves the shooting formulation only: choosing it implies that
+        formulation unless another one is written (which is then an error)."""
+        if isinstance(data, dict) and data.get("solver") == "fatrop":
+            if data.get("formulation", "shooting") != "shooting":
+                raise ValueError("ocp.solver 'fatrop' needs ocp.formulation: shooting")
+            data = {**data, "formulation": "shooting"}
+        return data
 
 
 def _stiffness_level(value: object) -> str | float:
@@ -145,6 +173,8 @@ def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSo
         o.excitation_weight,
         warm_start=warm_start,
         options={o.solver: {"max_iter": o.max_iter}},
+        formulation=o.formulation,
+        drift_weight=o.drift_weight,
     )
     if solution.failed_solves:
         return solution, None

@@ -11,6 +11,8 @@ Because a(t) must obey eq. 3-1, every activation is reachable: nothing is clippe
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
@@ -73,4 +75,135 @@ def dynamic_cme_ocp(
         u_guess=np.clip(excitation_guess[:-1], 0, upper),
         control_cost=control_cost,
         step=ca.Function("ecc_step", [a, u, h], [integrate_activation(a, u, h, smoothing)]),
+    )
+
+
+@dataclass(frozen=True)
+class DriftModel:
+    """Linearised open-loop drift of the cDOFs about the desired trajectory.
+
+    The forward check integrates any torque error; this is its first-order model per frame
+    k (SPEC section 2, forward check), with the other DOFs following the desired motion:
+    (M_cc + dt D) dv_{k+1} = M_cc dv_k + dt dtau_k and dq_{k+1} = dq_k + dt dv_{k+1}, where
+    dtau_k = A_k a_k - T1_k + (S_k a_k + dtau_pass/dq) * dq_k is the torque error through
+    the Hill model (eq. 3-2 to 3-5) and its stiffness rows (eq. 3-9, -K = S a + dtau_pass/dq).
+
+    Attributes (T frames, c cDOFs, m muscles): torque_matrix (T, c, m) = A, torque_target
+    (T, c) = T1, stiffness_matrix (T, c, m) = S, passive_stiffness (T, c), velocity_gain
+    (T, c, c) = (M + dt D)^-1 M, torque_gain (T, c, c) = dt (M + dt D)^-1, and
+    range_of_motion (c,), the scale of the cost weight^2 ||dq / ROM||^2.
+    """
+
+    torque_matrix: np.ndarray
+    torque_target: np.ndarray
+    stiffness_matrix: np.ndarray
+    passive_stiffness: np.ndarray
+    velocity_gain: np.ndarray
+    torque_gain: np.ndarray
+    range_of_motion: np.ndarray
+    weight: float
+
+
+@dataclass(frozen=True)
+class ReachableCMEProblem:
+    """Dynamic CMEs with the activations as the only free trajectory (controls eliminated).
+
+    Eq. 3-1 integrated exactly as the forward simulator does (exponential Euler, hard
+    branches, ``substeps`` steps per frame with u held) is increasing in u, so u in [0, 1]
+    over frame k is the same as a_{k+1} in [F(a_k, 0), F(a_k, 1)]; the excitation follows
+    from the two activations by inverting the step. The problem is
+
+        min sum_k ||M_k a_k - b_k||^2 + ||m * a_k||^2 (+ drift weight^2 ||dq_k / ROM||^2)
+        s.t. F(a_k, 0) <= a_{k+1} <= F(a_k, 1),  0 <= a_k <= upper,
+
+    with the static CME rows (torque, stiffness; eq. 3-9, 3-10) in M_k, b_k, the metabolic
+    weights m, and the optional :class:`DriftModel`. No smoothing is needed: F(., 0) and
+    F(., 1) each use one branch of eq. 3-1.
+    """
+
+    residual_matrices: np.ndarray  # (T, n_rows, n_muscles)
+    residual_targets: np.ndarray  # (T, n_rows)
+    metabolic: np.ndarray  # (n_muscles,)
+    upper: np.ndarray  # (n_muscles,) 0 for excluded muscles, else 1
+    frame_dt: float
+    substeps: int
+    activation_guess: np.ndarray  # (T, n_muscles)
+    step: ca.Function  # (a, u, h) -> a(h), one exact exponential-Euler step
+    drift: DriftModel | None = None
+
+    @property
+    def n_frames(self) -> int:
+        return self.residual_matrices.shape[0]
+
+    @property
+    def n_muscles(self) -> int:
+        return self.residual_matrices.shape[2]
+
+
+def reachable_cme_problem(
+    problem: MovementCMEProblem,
+    rows: list[StaticRows],
+    activation_guess: np.ndarray,
+    drift_weight: float = 0.0,
+) -> ReachableCMEProblem:
+    """Declare ``problem`` with eliminated excitations; ``drift_weight`` > 0 adds the drift
+    cost of :class:`DriftModel` (0: the static CME cost at every frame only)."""
+    if not (np.isfinite(drift_weight) and drift_weight >= 0):
+        raise ValueError(f"drift_weight: {drift_weight!r}; allowed: a number >= 0")
+    model = problem.model
+    n_m = model.n_muscles
+    pairs = [
+        weighted_rows(r, problem.weights, problem.max_static_torque, problem.stiffness_scale)
+        for r in rows
+    ]
+    upper = np.ones(n_m)
+    if problem.excluded_muscles:
+        upper[model.muscle_index(problem.excluded_muscles)] = 0.0
+    timestep = float(model.mj_model.opt.timestep)
+    substeps = int(round(problem.desired.frame_dt / timestep))
+    a, u, h = ca.SX.sym("a", n_m), ca.SX.sym("u", n_m), ca.SX.sym("h")
+    drift = None
+    if drift_weight > 0:
+        drift = _drift_model(problem, rows, drift_weight)
+    return ReachableCMEProblem(
+        residual_matrices=np.array([m for m, _ in pairs]),
+        residual_targets=np.array([b for _, b in pairs]),
+        metabolic=metabolic_row_weights(problem.params, problem.weights),
+        upper=upper,
+        frame_dt=problem.desired.frame_dt,
+        substeps=max(substeps, 1),
+        activation_guess=np.clip(activation_guess, 0.0, upper),
+        step=ca.Function("ecc_exact_step", [a, u, h], [integrate_activation(a, u, h)]),
+        drift=drift,
+    )
+
+
+def _drift_model(problem: MovementCMEProblem, rows: list[StaticRows], weight: float) -> DriftModel:
+    """Per-frame mass matrices of the cDOFs at the desired posture, with MuJoCo's damping."""
+    import mujoco
+
+    model = problem.model
+    m, c = model.mj_model, model.controlled_index
+    d = mujoco.MjData(m)
+    full = np.zeros((m.nv, m.nv))
+    dt = problem.desired.frame_dt
+    damping = np.diag(m.dof_damping[c])
+    velocity_gain, torque_gain = [], []
+    for q in problem.desired.q:
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, full)
+        mass = full[np.ix_(c, c)]
+        implicit = np.linalg.inv(mass + dt * damping)
+        velocity_gain.append(implicit @ mass)
+        torque_gain.append(dt * implicit)
+    return DriftModel(
+        torque_matrix=np.array([r.torque_matrix for r in rows]),
+        torque_target=np.array([r.torque_target for r in rows]),
+        stiffness_matrix=np.array([r.stiffness_matrix for r in rows]),
+        passive_stiffness=np.array([r.passive_stiffness for r in rows]),
+        velocity_gain=np.array(velocity_gain),
+        torque_gain=np.array(torque_gain),
+        range_of_motion=model.range_of_motion[c],
+        weight=float(weight),
     )

@@ -31,6 +31,7 @@ class NonlinearProgram:
         variable_names: optional block names for unpacking, ``{name: slice}``.
         hessian: optional Function (x, p, lam_f, lam_g) -> upper triangle of the Hessian of
             lam_f f + lam_g' g, for problems whose structure makes it cheap to assemble.
+        jacobian: optional Function (x, p) -> (g, dg/dx), likewise (IPOPT's ``jac_g``).
         ocp_structure: True when variables are stage-wise and every constraint is a
             gap-closing condition x_{k+1} - F(x_k, u_k) (fatrop then exploits it).
     """
@@ -48,6 +49,7 @@ class NonlinearProgram:
     variable_names: dict[str, slice] = field(default_factory=dict)
     ocp_structure: bool = False
     hessian: ca.Function | None = None
+    jacobian: ca.Function | None = None
 
     def __post_init__(self) -> None:
         n, m = self.x.numel(), self.g.numel()

@@ -1,5 +1,13 @@
-"""Solve the dynamic CME problem: declare the OCP, transcribe it, solve it with IPOPT or
-fatrop, warm-started from the seed's sequential solution."""
+"""Solve the dynamic CME problem by trajectory optimisation, warm-started from the seed's
+sequential solution.
+
+Two formulations (docs/dynamic_cmes.md compares them):
+- ``"reachable"`` (default): excitations eliminated, activations constrained to their
+  reachable interval under the exact ECC step (``problems.dynamic_cme.ReachableCMEProblem``,
+  ``solvers/reachable.py``), optionally with the linearised drift cost; IPOPT only.
+- ``"shooting"``: states a, controls u and the smoothed ECC (``dynamic_cme_ocp``),
+  transcribed by ``solvers/transcription.py``; IPOPT or fatrop.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from problems.dynamic_cme import DEFAULT_SMOOTHING, dynamic_cme_ocp
+from problems.dynamic_cme import DEFAULT_SMOOTHING, dynamic_cme_ocp, reachable_cme_problem
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution, measure
 from solvers.nlp import solve_nlp
+from solvers.reachable import solve_reachable
 from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription, split_solution, transcribe
+
+FORMULATIONS = ("reachable", "shooting")
 
 
 def solve_dynamic(
@@ -24,17 +35,32 @@ def solve_dynamic(
     excitation_weight: float = 0.0,
     warm_start: MovementSolution | None = None,
     options: dict[str, Any] | None = None,
+    formulation: str = "reachable",
+    drift_weight: float = 0.0,
 ) -> MovementSolution:
     """The CMEs of ``problem`` by trajectory optimisation.
 
     ``warm_start`` defaults to the seed's sequential solution (computed here if absent).
     The last frame's excitation repeats the last interval's. A failed solve is returned
     with its status in ``solves[0]``; callers count it and never treat it as a result.
+    ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
+    ``drift_weight`` to ``"reachable"``.
     """
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
+    if formulation == "reachable" and solver != "ipopt":
+        raise ValueError(f"solver: {solver!r} with formulation 'reachable'; allowed: ipopt")
     t0 = time.perf_counter()
     rows = problem.frame_rows()
     if warm_start is None:
         warm_start = solve_sequential(problem)
+    if formulation == "reachable":
+        decl = reachable_cme_problem(problem, rows, warm_start.activation, drift_weight)
+        activation, excitation, clipped, result = solve_reachable(decl, options)
+        return measure(
+            problem, rows, activation, method="ocp", excitation=excitation, clipped=clipped,
+            solves=[result], wall_seconds=time.perf_counter() - t0,
+        )  # fmt: skip
     ocp = dynamic_cme_ocp(
         problem, rows, warm_start.activation, warm_start.excitation, smoothing, excitation_weight
     )
@@ -44,7 +70,12 @@ def solve_dynamic(
     activation = np.clip(activation, 0.0, 1.0)
     excitation = np.clip(np.vstack([excitation, excitation[-1:]]), 0.0, 1.0)
     return measure(
-        problem, rows, activation, method="ocp", excitation=excitation,
-        clipped=np.zeros(activation.shape, dtype=bool), solves=[result],
+        problem,
+        rows,
+        activation,
+        method="ocp",
+        excitation=excitation,
+        clipped=np.zeros(activation.shape, dtype=bool),
+        solves=[result],
         wall_seconds=time.perf_counter() - t0,
     )

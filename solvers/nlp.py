@@ -42,6 +42,8 @@ def solve_nlp(
         opts["print_time"] = verbose
     if program.hessian is not None and solver == "ipopt":  # fatrop builds its own
         opts["hess_lag"] = program.hessian
+    if program.jacobian is not None and solver == "ipopt":
+        opts["jac_g"] = program.jacobian
     for key, value in (options or {}).items():
         if isinstance(value, dict) and isinstance(opts.get(key), dict):
             opts[key].update(value)
