@@ -21,7 +21,8 @@ active at x0e (the others inactive at 0). x0f and x0e are initial values only: s
 Three event solvers share one event loop:
 
 - ``"analytic"``: the closed form of the 2x2 system and eq. 4-11, bracketed exactly
-  between the analytic extrema of x_k(t) and solved with Brent's method;
+  between the analytic extrema of x_k(t) and solved by safeguarded Halley/Newton steps
+  (``root="newton"``, default) or Brent's method (``root="brent"``);
 - ``"maclaurin"``: cosh, sinh and exp of eq. 4-11 expanded to order n (2..9) and the
   smallest positive real root from ``numpy.roots``; states at events stay exact;
 - ``"rk4"``: fixed-step RK4 with event detection by (Hermite or linear) interpolation.
