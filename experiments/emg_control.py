@@ -6,7 +6,10 @@ the seed's recordings are not public), the seed's processing (``ocp/emg.py``), P
 regression (``problems/emg_decoder.py``, ``solvers/emg_regression.py``), decoded CMEs
 forward-simulated in MuJoCo, deviation in % of ROM for static and dynamic DOFs.
 
-Stages: cmes, synthetic subject, fit, simulate (all data, then the seed's selection: the
+With ``recordings`` (a folder of CSV files, ``ocp.emg.read_recording_set``) real EMG
+replaces the synthetic subject; the sweep and the floor stay synthetic.
+
+Stages: cmes, emg, fit, simulate (all data, then the seed's selection: the
 worst movements and repetitions dropped, PCA and regression redone), timing (decoder plus
 forward step per 10 ms frame), sweep (motor noise, crosstalk, delay), report.
 """
@@ -38,7 +41,7 @@ from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
-from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process
+from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
 from ocp.kinematics import kinematics_provider
 from ocp.measures import deviation_pct_rom
 from ocp.model import load_model
@@ -137,6 +140,11 @@ class Config(ExperimentConfig):
     solver: Literal["clarabel", "osqp"] = "clarabel"
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     on_failed_solve: Literal["error", "count"] = "error"
+    recordings: str | None = Field(
+        None,
+        description="folder of real CSV recordings (mapping.csv, name__variant__repNN.csv, "
+        "time 0 at the movement start); default: the synthetic subject",
+    )
     subject: SubjectConfig = SubjectConfig()
     processing: ProcessingConfig = ProcessingConfig()
     test_repetitions: list[PositiveInt] = Field(
@@ -201,6 +209,11 @@ def movement_keys(mc: movement_cmes.Config) -> list[str]:
     return movement_cmes._movement_keys(mc)
 
 
+def _source(config: Config) -> str:
+    """What the EMG is, for every title and table: synthetic unless recordings are given."""
+    return "SYNTHETIC" if config.recordings is None else "recorded"
+
+
 def _dof_kinds(model, desired: Trajectory) -> tuple[list[str], list[str]]:
     names = [model.dof_names[i] for i in model.controlled_index]
     return names, ["dynamic" if d in desired.moving_dofs else "static" for d in names]
@@ -215,40 +228,46 @@ class Dataset:
     example: tuple | None = None  # (raw recording, processed recording) of one repetition
 
 
-def make_dataset(
-    subject: VirtualSubject, cases: dict[str, MovementCase], processing: ProcessingConfig, bar=None
-) -> Dataset:
-    """Record, process and align every repetition of every movement."""
-    emg, nan_rows, example = {}, [], None
+def synthetic_recordings(subject: VirtualSubject, cases: dict[str, MovementCase]):
+    """(movement, 1-based repetition, raw recording) of every repetition, generated lazily."""
     for key, case in cases.items():
         for rep in range(subject.config.repetitions):
-            raw = subject.record(key, rep, case.desired.time, case.excitation)
-            try:
-                processed = process(raw, processing)
-                outcome = "interpolated"
-            except EMGNaNError as exc:
-                processed, outcome = None, "rejected"
-                segments = exc.segments
-            else:
-                segments = processed.nan_segments
-            nan_rows += [
-                {
-                    "movement": key,
-                    "repetition": rep + 1,
-                    "channel": s.channel,
-                    "start_s": s.start_s,
-                    "end_s": s.end_s,
-                    "samples": s.samples,
-                    "outcome": outcome,
-                }
-                for s in segments
-            ]
-            if processed is not None:
-                emg[key, rep + 1] = at_times(processed, case.desired.time)
-                if example is None:
-                    example = (raw, processed)
-            if bar is not None:
-                bar.advance()
+            yield key, rep + 1, subject.record(key, rep, case.desired.time, case.excitation)
+
+
+def make_dataset(
+    recordings, cases: dict[str, MovementCase], processing: ProcessingConfig, bar=None
+) -> Dataset:
+    """Process and align (movement, repetition, raw recording) items to the frames."""
+    emg, nan_rows, example = {}, [], None
+    for key, rep, raw in recordings:
+        case = cases[key]
+        try:
+            processed = process(raw, processing)
+            outcome = "interpolated"
+        except EMGNaNError as exc:
+            processed, outcome = None, "rejected"
+            segments = exc.segments
+        else:
+            segments = processed.nan_segments
+        nan_rows += [
+            {
+                "movement": key,
+                "repetition": rep,
+                "channel": s.channel,
+                "start_s": s.start_s,
+                "end_s": s.end_s,
+                "samples": s.samples,
+                "outcome": outcome,
+            }
+            for s in segments
+        ]
+        if processed is not None:
+            emg[key, rep] = at_times(processed, case.desired.time)
+            if example is None:
+                example = (raw, processed)
+        if bar is not None:
+            bar.advance()
     return Dataset(emg, nan_rows, example)
 
 
@@ -385,11 +404,18 @@ def run(config: Config, ctx: RunContext) -> None:
     if not cases:
         raise ValueError("movements: every CME solve failed, nothing to decode")
     keys = list(cases)
-    subject = VirtualSubject.create(config.subject, model.muscle_names)
-    reps = config.subject.repetitions
-    with ctx.stage("synthetic subject"):
-        with ctx.progress_bar("synthetic EMG", len(keys) * reps) as bar:
-            data = make_dataset(subject, cases, config.processing, bar)
+    with ctx.stage("emg"):
+        if config.recordings is None:
+            subject = VirtualSubject.create(config.subject, model.muscle_names)
+            raws, total = (
+                synthetic_recordings(subject, cases),
+                len(keys) * subject.config.repetitions,
+            )
+        else:
+            found = read_recording_set(config.recordings, keys)
+            raws, total = [(k, r, rec) for (k, r), rec in found.items()], len(found)
+        with ctx.progress_bar(f"{_source(config)} EMG", total) as bar:
+            data = make_dataset(raws, cases, config.processing, bar)
     test = set(config.test_repetitions)
     peak = np.max(np.vstack([c.excitation for c in cases.values()]), axis=0)
     simulator = MuscleDrivenSimulator(model, params, config.uncontrolled_dofs)
@@ -453,12 +479,12 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.write_table("noise_sweep", sweep)
             ctx.write_table("decoder_floor", floor)
         if data.example is not None:
-            ctx.write_table("synthetic_emg_example", _example_table(data.example))
+            ctx.write_table("emg_example", _example_table(data.example, _source(config)))
     with ctx.stage("report"):
         best = "seed" if "seed" in sims else "none"
         _figures(ctx, model, cases, sims, tracking, sweep, data, config, best)
         headline = _headline(tracking, reconstruction)
-        ctx.summary(_summary(headline, timing, pd.DataFrame(decoders), failed))
+        ctx.summary(_summary(headline, timing, pd.DataFrame(decoders), failed, _source(config)))
         ctx.report(
             _findings(
                 config,
@@ -641,9 +667,8 @@ def _sweep_cases(config: Config, all_cases: dict[str, MovementCase]) -> dict[str
 def _subject_point(config: Config, model, simulator, cases, peak, subject: SubjectConfig) -> dict:
     """Generate a subject, fit on its train repetitions, decode and simulate the test ones."""
     test = set(config.test_repetitions)
-    data = make_dataset(
-        VirtualSubject.create(subject, model.muscle_names), cases, config.processing
-    )
+    virtual = VirtualSubject.create(subject, model.muscle_names)
+    data = make_dataset(synthetic_recordings(virtual, cases), cases, config.processing)
     pairs = sorted(data.emg)
     problem, decoder, result = fit_decoder(
         config, cases, data, [p for p in pairs if p[1] not in test]
@@ -713,11 +738,11 @@ def _floor(config: Config, model, simulator, all_cases, peak) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _example_table(example) -> pd.DataFrame:
+def _example_table(example, source: str) -> pd.DataFrame:
     raw, _ = example
     table = pd.DataFrame(raw.data, columns=list(raw.channels))
     table.insert(0, "time", raw.time)
-    table.insert(0, "data", "synthetic")
+    table.insert(0, "data", source.lower())
     return table
 
 
@@ -766,10 +791,9 @@ def _headline(tracking: pd.DataFrame, reconstruction: pd.DataFrame) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def _summary(headline, timing, decoders, failed) -> str:
+def _summary(headline, timing, decoders, failed, source: str) -> str:
     lines = [
-        "SYNTHETIC subject (not a recording). Median deviation, % of ROM; reconstruction, "
-        "% of each muscle's peak CME:",
+        f"{source} EMG. Median deviation, % of ROM; reconstruction, % of each muscle's peak CME:",
         headline.to_string(index=False, float_format=lambda v: f"{v:.2f}"),
         "",
         decoders[["selection", "n_emg_pcs", "n_cme_pcs", "status", "objective"]].to_string(
@@ -799,8 +823,14 @@ def _findings(
     lines = [
         "## Findings",
         "",
-        f"All EMG here is **synthetic**: {SYNTHETIC_LABEL}. {n_movements} movements x "
-        f"{config.subject.repetitions} repetitions, test repetitions {config.test_repetitions}.",
+        (
+            f"All EMG here is **synthetic**: {SYNTHETIC_LABEL}. {n_movements} movements x "
+            f"{config.subject.repetitions} repetitions"
+            if config.recordings is None
+            else f"Recorded EMG from {config.recordings} ({n_movements} movements); the sweep "
+            "and the floor below use the SYNTHETIC subject"
+        )
+        + f", test repetitions {config.test_repetitions}.",
         "",
         "### Seed vs ours (Fig. 3-10)",
         "",
@@ -923,15 +953,16 @@ def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> No
     reps = sorted((r not in test, r) for k, r in runs if k == key)  # a test repetition first
     if reps:
         rep = reps[0][1]
-        _trace_figures(ctx, plt, model, cases[key], *runs[key, rep], f"repetition {rep}, {label}")
-    _histograms(ctx, plt, tracking, best)
+        which = f"repetition {rep}, {label}"
+        _trace_figures(ctx, plt, model, cases[key], *runs[key, rep], which, _source(config))
+    _histograms(ctx, plt, tracking, best, _source(config))
     if sweep is not None:
         _sweep_figure(ctx, plt, sweep)
     if data.example is not None:
         _example_figure(ctx, plt, *data.example)
 
 
-def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str) -> None:
+def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str, source: str) -> None:
     """Fig. 3-10A (kinematic traces) and the CME reconstruction of the busiest muscles."""
     key = case.key
     c = model.controlled_index
@@ -942,10 +973,10 @@ def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str) -> N
     for ax, i in zip(axes.ravel(), c, strict=False):
         ax.plot(case.desired.time, case.desired.q[:, i], "k", lw=2, label="desired")
         ax.plot(case.desired.time, case.q_cme[:, i], color="grey", ls="--", label="CMEs")
-        ax.plot(case.desired.time, sim.q[:, i], "r", label="synthetic EMG -> CMEs")
+        ax.plot(case.desired.time, sim.q[:, i], "r", label=f"{source} EMG -> CMEs")
         ax.set_title(model.dof_names[i], fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by SYNTHETIC EMG")
+    fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG")
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")
     fig.tight_layout()
@@ -958,13 +989,13 @@ def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str) -> N
         ax.plot(case.desired.time, u[:, j], "r", label="decoded")
         ax.set_title(model.muscle_names[j], fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"CME reconstruction from SYNTHETIC EMG: {key} ({which} selection)")
+    fig.suptitle(f"CME reconstruction from {source} EMG: {key} ({which} selection)")
     fig.supxlabel("time (s)")
     fig.tight_layout()
     ctx.add_figure("cme_reconstruction_trace", fig)
 
 
-def _histograms(ctx, plt, tracking: pd.DataFrame, best: str) -> None:
+def _histograms(ctx, plt, tracking: pd.DataFrame, best: str, source: str) -> None:
     """Fig. 3-10B/C: per-DOF mean deviation, static and dynamic, with and without selection."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for ax, kind, seed_key in zip(
@@ -987,7 +1018,7 @@ def _histograms(ctx, plt, tracking: pd.DataFrame, best: str) -> None:
         ax.set_xlabel(f"mean |deviation| of a {kind} DOF in a movement (% ROM)")
         ax.legend(fontsize=8)
     axes[0].set_ylabel("DOF x movement x repetition")
-    fig.suptitle("Fig. 3-10B/C: static and dynamic DOFs, SYNTHETIC subject (train + test)")
+    fig.suptitle(f"Fig. 3-10B/C: static and dynamic DOFs, {source} EMG (train + test)")
     fig.tight_layout()
     ctx.add_figure("fig3_10bc_deviation_histograms", fig)
 
@@ -1019,4 +1050,4 @@ def _example_figure(ctx, plt, raw, processed) -> None:
     axes[1].legend(fontsize=7)
     axes[1].set_xlabel("time (s)")
     fig.tight_layout()
-    ctx.add_figure("synthetic_emg_example", fig)
+    ctx.add_figure("emg_example", fig)

@@ -358,3 +358,50 @@ def _write_csv(path: str | Path, table: pd.DataFrame, header: str) -> None:
         for line in header.splitlines():
             f.write(f"# {line}\n")
         table.to_csv(f, index=False, float_format="%.9g")
+
+
+# ---------------------------------------------------------------- a folder of recordings
+
+MAPPING_FILE = "mapping.csv"
+_REPETITION_TAG = "__rep"
+
+
+def recording_file(movement: str, repetition: int) -> str:
+    """File name of one repetition of a 'name/variant' movement: ``name__variant__rep01.csv``."""
+    return f"{movement.replace('/', '__')}{_REPETITION_TAG}{repetition:02d}.csv"
+
+
+def write_recording_set(
+    folder: str | Path,
+    recordings: dict[tuple[str, int], EMGRecording],
+    mapping: ChannelMap,
+    header: str = "",
+) -> None:
+    """Write ``mapping.csv`` and one CSV per (movement, 1-based repetition) into ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_channel_map(folder / MAPPING_FILE, mapping, header)
+    for (movement, repetition), recording in recordings.items():
+        write_emg_csv(folder / recording_file(movement, repetition), recording, header)
+
+
+def read_recording_set(
+    folder: str | Path, movements: list[str]
+) -> dict[tuple[str, int], EMGRecording]:
+    """Every ``name__variant__repNN.csv`` of ``movements`` in ``folder``, read against its
+    ``mapping.csv``; time 0 is the start of the movement (the first desired frame)."""
+    folder = Path(folder)
+    if not (folder / MAPPING_FILE).is_file():
+        raise EMGError(f"recordings: {folder} has no {MAPPING_FILE} (columns channel, muscle)")
+    mapping = read_channel_map(folder / MAPPING_FILE)
+    found = {}
+    for movement in movements:
+        stem = movement.replace("/", "__") + _REPETITION_TAG
+        for path in sorted(folder.glob(f"{stem}*.csv")):
+            tag = path.stem[len(stem) :]
+            if not tag.isdigit():
+                raise EMGError(f"recordings: {path.name}: expected {stem}NN.csv")
+            found[movement, int(tag)] = read_emg_csv(path, mapping)
+    if not found:
+        raise EMGError(f"recordings: no file like {recording_file(movements[0], 1)} in {folder}")
+    return found

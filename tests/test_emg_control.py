@@ -60,7 +60,7 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
     floor = pd.read_csv(folder / "decoder_floor.csv")
     assert list(floor.case)[:2] == ["CMEs (no decoding)", "CMEs through their PCA"]
     assert floor.reconstruction_mean_pct.iloc[0] == 0.0
-    example = pd.read_csv(folder / "synthetic_emg_example.csv")
+    example = pd.read_csv(folder / "emg_example.csv")
     assert set(example.data) == {"synthetic"} and example.shape[1] == 18
     for figure in ("fig3_10a_trace", "fig3_10bc_deviation_histograms", "noise_sweep"):
         assert (folder / f"{figure}.png").is_file()
@@ -81,3 +81,46 @@ def test_bad_configs(tmp_path):
         run_experiment(
             str(_write(tmp_path, extra="trace_movement: wrist_fe/neutral\n")), tmp_path, quiet=True
         )
+
+
+def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
+    """The real-EMG path: the synthetic recordings written as CSV and read back through
+    ``recordings`` give the same decoding and tracking (to the CSV's 9 digits)."""
+    from experiments.emg_control import MovementCase, synthetic_recordings
+    from ocp.emg import read_recording_set, write_recording_set
+    from ocp.movements import build_movement
+    from ocp.synthetic_emg import SubjectConfig, VirtualSubject
+
+    base = (
+        "name: rec\nkind: emg_control\nmovements: [grasp/neutral]\nsubject: {repetitions: 3}\n"
+        "test_repetitions: [3]\nselection: {enabled: false}\nsweep: {enabled: false}\n"
+        "timing: {decoder_frames: 10, repeats: 1}\n"
+    )
+    (tmp_path / "syn.yaml").write_text(base)
+    synthetic = run_experiment(str(tmp_path / "syn.yaml"), tmp_path / "a", quiet=True)
+    cmes = pd.read_parquet(synthetic / "emg_reconstruction.parquet")
+    assert len(cmes) > 0
+    # regenerate the same recordings (same seed, same CMEs) and write them as CSV
+    from experiments.emg_control import Config, movement_config, solve_movement
+    from ocp.kinematics import kinematics_provider
+    from ocp.parameters import load_muscle_parameters
+
+    config = Config(name="rec", kind="emg_control", movements=["grasp/neutral"])
+    desired = build_movement(model, "grasp", "neutral")
+    params = load_muscle_parameters(model)
+    kin = kinematics_provider(model, "exact")
+    _, solution, sim = solve_movement(movement_config(config), model, params, kin, desired, 1.0)
+    case = MovementCase("grasp/neutral", desired, solution.excitation, sim.q)
+    subject = VirtualSubject.create(SubjectConfig(repetitions=3), model.muscle_names)
+    raws = {(k, r): rec for k, r, rec in synthetic_recordings(subject, {case.key: case})}
+    write_recording_set(tmp_path / "csv", raws, subject.mapping, "SYNTHETIC, for the test")
+    assert set(read_recording_set(tmp_path / "csv", ["grasp/neutral"])) == set(raws)
+    (tmp_path / "rec.yaml").write_text(base + f"recordings: {tmp_path / 'csv'}\n")
+    recorded = run_experiment(str(tmp_path / "rec.yaml"), tmp_path / "b", quiet=True)
+    assert "Recorded EMG from" in (recorded / "report.md").read_text()
+    a = pd.read_csv(synthetic / "emg_tracking.csv")
+    b = pd.read_csv(recorded / "emg_tracking.csv")
+    assert list(a.dof) == list(b.dof)
+    assert b.deviation_pct_rom.to_numpy() == pytest.approx(a.deviation_pct_rom.to_numpy(), rel=1e-3)
+    with pytest.raises(ValueError, match="has no mapping.csv"):
+        read_recording_set(tmp_path, ["grasp/neutral"])
