@@ -217,14 +217,14 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
     }
     scale = KKT_SCALE * (1.0 + scale);
     double tol_add = 1e-2 * scale;
-    int it, valid = 0;
+    int it, valid = 0, fresh = 0; /* fresh: g (and rho) are those of the current x */
     for (it = 1; it <= max_iter; it++) {
         if (nf > 0) {
             if (!valid) {
                 if (chol(nf, F, &P, L, Lt, di)) return -2;
                 valid = 1;
             }
-            gradient(r, n, Ut, t, w2, x, rho, g);
+            if (!fresh) gradient(r, n, Ut, t, w2, x, rho, g);
             for (int i = 0; i < nf; i++) z[i] = -g[F[i]];
             chol_solve(nf, L, Lt, di, z);
             double alpha = 1.0;
@@ -242,6 +242,7 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
             }
             if (alpha < 0.0) alpha = 0.0;
             for (int i = 0; i < nf; i++) x[F[i]] += alpha * z[i];
+            fresh = 0;
             if (block >= 0) {
                 int j = F[block];
                 x[j] = block_up ? u[j] : 0.0;
@@ -258,7 +259,8 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
                 continue;
             }
         }
-        gradient(r, n, Ut, t, w2, x, rho, g);
+        if (!fresh) gradient(r, n, Ut, t, w2, x, rho, g);
+        fresh = 1;
         int jmax = most_violated(n, state, g, tol_add);
         if (jmax < 0) {
             /* stationary on this active set: refine (the gradient is from the data) */
@@ -287,13 +289,13 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
             v = -x[j] / 1e-12;
             double w = (x[j] - u[j]) / 1e-12;
             if (w > v) v = w;
-            if (x[j] < 0.0) x[j] = 0.0;
-            if (x[j] > u[j]) x[j] = u[j];
+            if (x[j] < 0.0) { x[j] = 0.0; fresh = 0; }
+            if (x[j] > u[j]) { x[j] = u[j]; fresh = 0; }
         }
         if (v > viol) viol = v;
     }
     *kkt = viol;
-    gradient(r, n, Ut, t, w2, x, rho, g);
+    if (!fresh) gradient(r, n, Ut, t, w2, x, rho, g);
     double f = 0.0;
     for (int k = 0; k < r; k++) f += rho[k] * rho[k];
     for (int j = 0; j < n; j++) f += w2[j] * x[j] * x[j];
