@@ -386,23 +386,10 @@ def _event_equation(
     k: int,
 ) -> EventEquation:
     """Plain-float core of :func:`event_equation`."""
-    s = 0.5 * (a11 + a22)
-    p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
-    det = a11 * a22 - a12 * a21
-    v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2  # dx/dt at 0
-    w = (v1, (a11 - s) * v1 + a12 * v2) if k == 0 else (v2, a21 * v1 + (a22 - s) * v2)
-    system = (a11, a12, a21, a22, b1, b2, x1, x2)
-    nan = math.nan
-    if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
-        return EventEquation(nan, nan, nan, s, p, True, w[0], w[1], system, k)
-    c1 = (a22 * b1 - a12 * b2) / det  # A^{-1} B
-    c2 = (a11 * b2 - a21 * b1) / det
-    y1, y2 = x1 + c1, x2 + c2
-    if k == 0:
-        z1, z2, z3 = y1, (a11 - s) * y1 + a12 * y2, 1.0 + c1
-    else:
-        z1, z2, z3 = y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2
-    return EventEquation(z1, z2, z3, s, p, False, w[0], w[1], system, k)
+    s, p, z1, z2, z3, w1, w2, singular = _event_coefficients(a11, a12, a21, a22, b1, b2, x1, x2, k)
+    return EventEquation(
+        z1, z2, z3, s, p, singular, w1, w2, (a11, a12, a21, a22, b1, b2, x1, x2), k
+    )
 
 
 def event_time_brent(eq: EventEquation, horizon: float) -> float:
@@ -742,20 +729,21 @@ def _event_coefficients(
     x1: float,
     x2: float,
     k: int,
-) -> tuple[float, float, float, float, float, float, float] | None:
-    """(s, p, z1, z2, z3, w1, w2) of eq. 4-11 for state k; None for singular A."""
+) -> tuple[float, float, float, float, float, float, float, bool]:
+    """(s, p, z1, z2, z3, w1, w2, singular) of eq. 4-11 for state k (z nan if singular A)."""
     s = 0.5 * (a11 + a22)
     p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
     det = a11 * a22 - a12 * a21
-    if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
-        return None
     v1, v2 = a11 * x1 + a12 * x2 + b1, a21 * x1 + a22 * x2 + b2  # dx/dt at 0
+    w1, w2 = (v1, (a11 - s) * v1 + a12 * v2) if k == 0 else (v2, a21 * v1 + (a22 - s) * v2)
+    if abs(det) <= _SINGULAR_RTOL * max(1.0, abs(a11), abs(a12), abs(a21), abs(a22)) ** 2:
+        return s, p, math.nan, math.nan, math.nan, w1, w2, True
     c1 = (a22 * b1 - a12 * b2) / det  # A^{-1} B
     c2 = (a11 * b2 - a21 * b1) / det
     y1, y2 = x1 + c1, x2 + c2
     if k == 0:
-        return s, p, y1, (a11 - s) * y1 + a12 * y2, 1.0 + c1, v1, (a11 - s) * v1 + a12 * v2
-    return s, p, y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2, v2, a21 * v1 + (a22 - s) * v2
+        return s, p, y1, (a11 - s) * y1 + a12 * y2, 1.0 + c1, w1, w2, False
+    return s, p, y2, a21 * y1 + (a22 - s) * y2, 1.0 + c2, w1, w2, False
 
 
 def _taylor_guess(
@@ -775,9 +763,10 @@ def _pair_events_newton(sys2: tuple[float, ...], horizon: float) -> list[float] 
     The state whose Taylor guess is earlier is solved first, over the whole horizon, so
     that usually only one root is refined per segment. None for singular A.
     """
-    c = (_event_coefficients(*sys2, 0), _event_coefficients(*sys2, 1))
-    if c[0] is None or c[1] is None:
+    e0, e1 = _event_coefficients(*sys2, 0), _event_coefficients(*sys2, 1)
+    if e0[7] or e1[7]:  # singular A: no eq. 4-11
         return None
+    c = (e0[:7], e1[:7])
     first = 0 if _taylor_guess(*c[0]) <= _taylor_guess(*c[1]) else 1
     taus = [0.0, 0.0]
     taus[first] = _newton_crossing(*c[first], horizon)
