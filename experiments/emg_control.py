@@ -809,6 +809,12 @@ def _summary(headline, timing, decoders, failed, source: str) -> str:
     return "\n".join(lines)
 
 
+def _section(title: str, text: str, table: pd.DataFrame) -> list[str]:
+    """A report subsection: heading, optional paragraph, the table as a code block."""
+    body = table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
+    return ["", f"### {title}", "", *([text, ""] if text else []), f"```\n{body}\n```"]
+
+
 def _findings(
     config, headline, timing, decoders, variants, sweep, floor, selection, data, failed, n_movements
 ) -> str:
@@ -838,22 +844,14 @@ def _findings(
         "| ours, all data, test |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for label, key, column in (
-        ("static DOFs, median deviation (% ROM)", "static_median_pct_rom", "static_median_pct_rom"),
-        (
-            "dynamic DOFs, median deviation (% ROM)",
-            "dynamic_median_pct_rom",
-            "dynamic_median_pct_rom",
-        ),
-        (
-            "CME reconstruction error, mean (%)",
-            "reconstruction_mean_pct",
-            "reconstruction_mean_pct",
-        ),
-        ("CME reconstruction error, SD (%)", "reconstruction_sd_pct", "reconstruction_sd_pct"),
+    for label, column in (
+        ("static DOFs, median deviation (% ROM)", "static_median_pct_rom"),
+        ("dynamic DOFs, median deviation (% ROM)", "dynamic_median_pct_rom"),
+        ("CME reconstruction error, mean (%)", "reconstruction_mean_pct"),
+        ("CME reconstruction error, SD (%)", "reconstruction_sd_pct"),
     ):
         lines.append(
-            f"| {label} | {SEED[key]:g} | {value(best, 'test', column):.2f} | "
+            f"| {label} | {SEED[column]:g} | {value(best, 'test', column):.2f} | "
             f"{value(best, 'train', column):.2f} | {value('none', 'test', column):.2f} |"
         )
     row = decoders.set_index("selection")
@@ -881,8 +879,9 @@ def _findings(
         f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms "
         f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off); "
         f"`mj_fwdPosition` x 5 alone (kinematics and the 39 wrapped tendons) "
-        f"{timing.iloc[4].ms_per_frame_median:.3f} ms: with 5 substeps of 2 ms per frame, "
-        "MuJoCo by itself is above 0.2 ms.",
+        f"{timing.iloc[4].ms_per_frame_median:.3f} ms: MuJoCo by itself is "
+        + ("above" if timing.iloc[2].ms_per_frame_median > TARGET_LOOP_MS else "within")
+        + " the 0.2 ms target.",
         f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
         + (
             "target met."
@@ -900,35 +899,24 @@ def _findings(
             "deviation), then PCA and regression refitted. The seed dropped thumb_pinch "
             "pronated/supinated and the three fist_fe.",
         ]
-    lines += [
-        "",
-        "### Regression variants (all data, test repetitions)",
-        "",
-        "```\n" + variants.to_string(index=False, float_format=lambda v: f"{v:.4g}") + "\n```",
-    ]
+    lines += _section("Regression variants (all data, test repetitions)", "", variants)
     if sweep is not None:
-        lines += [
-            "",
-            "### Noise and crosstalk sweep",
-            "",
+        lines += _section(
+            "Noise and crosstalk sweep",
             f"Movements {', '.join(config.sweep.movements)}; the subject regenerated at each "
             "level (the other parameters as configured), decoder refitted on the train "
             "repetitions, medians over the test repetitions.",
-            "",
-            "```\n" + sweep.to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n```",
-        ]
+            sweep,
+        )
     if floor is not None:
-        lines += [
-            "",
-            "### Where the deviation comes from (sweep movements, test repetitions)",
-            "",
+        lines += _section(
+            "Where the deviation comes from (sweep movements, test repetitions)",
             "Each row removes one more stage of the chain: the CMEs themselves in the forward "
             "check, the CMEs through their PCA only, an ideal subject (no noise, crosstalk, "
             "delay, jitter, gain or drift: the EMG carrier and the muscles no electrode "
             "records remain), the subject as configured.",
-            "",
-            "```\n" + floor.to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n```",
-        ]
+            floor,
+        )
     if data.nan_rows:
         nan = pd.DataFrame(data.nan_rows)
         lines += [
