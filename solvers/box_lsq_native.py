@@ -176,6 +176,28 @@ static void gradient(int r, int n, const double *Ut, const double *t, const doub
     }
 }
 
+/* The same with rho accumulated in extended precision (long double): rho ~ 1e-11 is the
+   difference of O(1) terms, so in double it carries ~1e-16 absolute error, which is
+   larger than the smallest multipliers that still matter (~1e-17 (1 + max|2 U^T t|)). */
+static void gradient_ext(int r, int n, const double *Ut, const double *t, const double *w2,
+                         const double *x, double *rho, double *g) {
+    long double acc[RMAX];
+    for (int k = 0; k < r; k++) acc[k] = -(long double)t[k];
+    for (int j = 0; j < n; j++) {
+        long double xj = x[j];
+        if (x[j] == 0.0) continue;
+        const double *col = Ut + (long)j * r;
+        for (int k = 0; k < r; k++) acc[k] += xj * (long double)col[k];
+    }
+    for (int k = 0; k < r; k++) rho[k] = (double)acc[k];
+    for (int j = 0; j < n; j++) {
+        const double *col = Ut + (long)j * r;
+        double s = 0.0;
+        for (int k = 0; k < r; k++) s += col[k] * rho[k];
+        g[j] = 2.0 * s + 2.0 * w2[j] * x[j];
+    }
+}
+
 /* The bound variable whose multiplier is most violated by more than tol, or -1. */
 static int most_violated(int n, const int *state, const double *g, double tol) {
     int jmax = -1;
@@ -216,7 +238,9 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
         }
     }
     scale = KKT_SCALE * (1.0 + scale);
-    double tol_add = 1e-2 * scale;
+    double tol_add = 1e-2 * scale, tol_fine = 1e-4 * scale;
+    unsigned char refreed[NMAX];
+    memset(refreed, 0, sizeof(refreed));
     int it, valid = 0, fresh = 0; /* fresh: g (and rho) are those of the current x */
     for (it = 1; it <= max_iter; it++) {
         if (nf > 0) {
@@ -263,16 +287,24 @@ static int solve_one(int r, int n, const double *Ut, const double *t, const doub
         fresh = 1;
         int jmax = most_violated(n, state, g, tol_add);
         if (jmax < 0) {
-            /* stationary on this active set: refine (the gradient is from the data) */
+            /* stationary on this active set: refine with the extended-precision residual,
+               then look for multipliers down to tol_fine (each variable once, so round-off
+               cannot make it cycle) */
             if (nf > 0 && valid) {
                 for (int round = 0; round < 2; round++) {
+                    gradient_ext(r, n, Ut, t, w2, x, rho, g);
                     for (int i = 0; i < nf; i++) z[i] = -g[F[i]];
                     chol_solve(nf, L, Lt, di, z);
                     for (int i = 0; i < nf; i++) x[F[i]] += z[i];
-                    gradient(r, n, Ut, t, w2, x, rho, g);
                 }
             }
+            gradient_ext(r, n, Ut, t, w2, x, rho, g);
             jmax = most_violated(n, state, g, tol_add);
+            if (jmax < 0) {
+                jmax = most_violated(n, state, g, tol_fine);
+                if (jmax >= 0 && refreed[jmax]) jmax = -1;
+                if (jmax >= 0) refreed[jmax] = 1;
+            }
             if (jmax < 0) break;
         }
         state[jmax] = 2;
