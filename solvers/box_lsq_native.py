@@ -16,8 +16,13 @@ cond(H) ~ 1e11 here. Entries of H are computed from U only when the Cholesky fac
 H_FF needs them, and cached for the problem; the factor grows by one row per freed
 variable and is rebuilt when one is fixed. A blocked step fixes the blocking variable at
 its bound; at a stationary point the most violated bound multiplier is freed when it
-exceeds 1e-16 (1 + max|2 U^T t|). Two refinement rounds end the solve, and the multipliers
-are tested again. The KKT residual is the largest multiplier violation over
+exceeds 1e-16 (1 + max|2 U^T t|). Two refinement rounds end the solve, with the residual
+U a - t accumulated in extended precision (``long double``: it is ~1e-11, the difference
+of O(1) terms, so in double it carries ~1e-16 of round-off), and the multipliers are
+tested again, down to 1e-18 (1 + max|2 U^T t|) (each variable freed at most once by this
+finer test, so round-off cannot make it cycle). The 40-digit certificate
+(``solvers.kkt_certificate``) found 2 of 2,400 problems 7e-17 short of optimal before
+this finer test and none after. The KKT residual is the largest multiplier violation over
 1e-14 (1 + max|2 U^T t|), or bound violation over 1e-12, and is accepted when <= 1. This
 is stricter than the 1e-9 of the DAQP/BVLS polish in ``solvers.batch_qp``, because the
 optimal multipliers here are ~1e-11.
