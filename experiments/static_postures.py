@@ -185,7 +185,8 @@ def build_setup(config: Config) -> Setup:
 
 
 def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, float]):
-    """Inverse dynamics and the static rows of a batch of postures (BatchRows)."""
+    """Inverse dynamics and the static rows of a batch of postures (BatchRows; its
+    ``moment_arms`` are those at the cDOFs, all the measures need)."""
     from problems.static_dataset import static_inverse_dynamics
     from problems.static_stiffness import central_difference_rows, exact_rows
 
@@ -194,17 +195,16 @@ def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, 
     tau = static_inverse_dynamics(setup.model, q)[:, c]
     t1 = time.process_time()
     if config.stiffness_derivative == "exact":
-        lengths, moments, dmom = setup.derivatives.evaluate(q)
-        rows = exact_rows(setup.params, lengths, moments, dmom, tau, c)
+        lengths, moments, dmom = setup.derivatives.evaluate_controlled(q)
+        rows = exact_rows(setup.params, lengths, moments, dmom, tau, np.arange(len(c)))
     else:
         rows = central_difference_rows(
             setup.kinematics, setup.params, q, tau, c, setup.model.range_of_motion
         )
-        _, moments = setup.kinematics.evaluate(q)
     t2 = time.process_time()
     timing["inverse_dynamics"] = timing.get("inverse_dynamics", 0.0) + t1 - t0
     timing["rows"] = timing.get("rows", 0.0) + t2 - t1
-    return rows, moments
+    return rows
 
 
 def level_problem(config: Config, setup: Setup, rows, multiple: float | None):
@@ -265,7 +265,7 @@ class StaticSweepTask:
         keep = np.searchsorted(postures, index)
         q_all = s.grid.postures(postures)
         timing: dict[str, float] = {}
-        rows, moments = posture_rows(cfg, s, q_all, timing)
+        rows = posture_rows(cfg, s, q_all, timing)
         t0 = time.process_time()
         sol = solve_static_levels(
             rows.torque_matrix,
@@ -281,7 +281,7 @@ class StaticSweepTask:
             backend,
         )
         t_qp = time.process_time() - t0
-        rows, moments, q = rows.take(keep), moments[keep], q_all[keep]
+        rows, q = rows.take(keep), q_all[keep]
         shape = (len(postures), n_lev)
         pick = {
             name: getattr(sol, name).reshape(*shape, *getattr(sol, name).shape[1:])[keep]
@@ -525,7 +525,7 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
     idx = (starts[:, None] + np.arange(block)[None, :]).ravel()
     n = len(idx)
     q = grid.postures(idx)
-    rows, _ = posture_rows(config, setup, q, {})
+    rows = posture_rows(config, setup, q, {})
     multiples = config.multiples()
     n_lev = len(multiples)
     weights = CMEWeights(**config.weights.model_dump())

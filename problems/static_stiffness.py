@@ -122,6 +122,44 @@ class PolynomialDerivatives:
         self._max_power = int(self._f_pow.max(initial=0))
         self._d = sp.csr_matrix((vals, (rows, cols)), shape=(len(factors), n_m * len(self.dofs)))
         self._d.sum_duplicates()
+        # lengths and the moment arms at the cDOFs only: rows of A regrouped into one sparse
+        # (monomials -> n_m + n_m n_c) matrix, so no (N, n_m, n_dofs) array is filled
+        a_coo = a.tocoo()
+        keep_row = np.full(a.shape[0], -1)
+        keep_row[:n_m] = np.arange(n_m)
+        for e, (muscle, dof) in enumerate(t["entries"]):
+            if int(dof) in position:
+                keep_row[n_m + e] = n_m + int(muscle) * len(self.dofs) + position[int(dof)]
+        sel = keep_row[a_coo.row] >= 0
+        self._lm = sp.csr_matrix(
+            (a_coo.data[sel], (a_coo.col[sel], keep_row[a_coo.row[sel]])),
+            shape=(a.shape[1], n_m * (1 + len(self.dofs))),
+        )
+
+    def evaluate_controlled(
+        self, q: np.ndarray, chunk: int = 4096
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q (N, n_dofs) -> lengths (N, n_m), moment arms at the cDOFs (N, n_m, n_c) and
+        dmoment (N, n_m, n_c): ``evaluate`` without the other DOFs' moment arms."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        _check_batch("q", q)
+        t = self.pset.evaluation_table()
+        x = normalise_postures(q, self.pset.q_min, self.pset.q_max, self.pset.out_of_range)
+        n_m, n_c = self.pset.n_muscles, len(self.dofs)
+        lm = np.empty((q.shape[0], n_m * (1 + n_c)))
+        out = np.empty((q.shape[0], n_m * n_c))
+        top = max(self._max_power, int(t["max_power"]))
+        for s in range(0, q.shape[0], chunk):
+            xs = x[s : s + chunk]
+            pw = np.ones((xs.shape[0], self.pset.n_dofs, top + 1))
+            for p in range(1, top + 1):
+                pw[:, :, p] = pw[:, :, p - 1] * xs
+            mono = pw[:, t["f_dof"], t["f_pow"]].prod(axis=2)
+            lm[s : s + chunk] = np.asarray(self._lm.T @ mono.T).T
+            mono = pw[:, self._f_dof, self._f_pow].prod(axis=2)
+            out[s : s + chunk] = np.asarray(self._d.T @ mono.T).T
+        lengths = t["offsets"] + lm[:, :n_m]
+        return lengths, lm[:, n_m:].reshape(-1, n_m, n_c), out.reshape(-1, n_m, n_c)
 
     def evaluate(
         self, q: np.ndarray, chunk: int = 4096

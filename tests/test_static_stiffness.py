@@ -97,3 +97,13 @@ def test_nan_input_is_rejected(model, params, pset, postures):
     tau[1, 2] = np.nan
     with pytest.raises(ValueError, match="tau_inverse"):
         exact_rows(params, lengths, moments, dmom, tau, c)
+
+
+def test_controlled_evaluation_equals_the_full_one(model, pset, postures):
+    c = model.controlled_index
+    deriv = PolynomialDerivatives(pset, c)
+    lengths, moments, dmom = deriv.evaluate(postures)
+    l_c, m_c, d_c = deriv.evaluate_controlled(postures)
+    np.testing.assert_allclose(l_c, lengths, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(m_c, moments[:, :, c], rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(d_c, dmom, rtol=1e-14, atol=1e-15)
