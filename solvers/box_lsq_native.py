@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp.polynomial_codegen import CFLAGS as _BASE_CFLAGS
-from ocp.polynomial_codegen import cache_dir, find_compiler
+from ocp.polynomial_codegen import cache_dir, cpu_signature, find_compiler
 
 # Reassociation and -march=native let gcc vectorise the dot products (2x measured); no
 # -ffinite-math-only, so the NaN tests stay. The cache key includes the CPU (below).
@@ -62,18 +62,6 @@ CFLAGS = (
     "-fno-signed-zeros",
     "-fno-trapping-math",
 )
-
-
-def _cpu_signature() -> str:
-    """Model name and flags of this CPU, so a -march=native library never moves machines."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        import platform
-
-        return platform.machine() + platform.processor()
-    keep = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags"))][:2]
-    return "\n".join(keep)
 
 
 NMAX = 64
@@ -391,7 +379,7 @@ def load_native(directory: str | None = None) -> ctypes.CDLL | None:
     cc = find_compiler()
     if cc is None:
         return None
-    spec = C_SOURCE + " ".join(CFLAGS) + cc + _cpu_signature()
+    spec = C_SOURCE + " ".join(CFLAGS) + cc + cpu_signature()
     key = hashlib.sha256(spec.encode()).hexdigest()[:20]
     out_dir = Path(directory) if directory else cache_dir() / "box_lsq"
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -36,7 +36,9 @@ def batch(model, params, kinematics):
     return rows, scale, ks
 
 
-def _stack(rows, scale, ks, params, stiffness):
+def _stack(rows, scale, ks, params, stiffness, stiffness_target=None):
+    """C, d of the batch at "any" or (stiffness) at the rows' own target (1 x K*), or at
+    ``stiffness_target``."""
     get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
     if not stiffness:
         return stack_problems(get("torque_matrix"), get("torque_target"), scale, params.f_max)
@@ -47,7 +49,7 @@ def _stack(rows, scale, ks, params, stiffness):
         params.f_max,
         CMEWeights(),
         get("stiffness_matrix"),
-        get("stiffness_target"),
+        get("stiffness_target") if stiffness_target is None else stiffness_target,
         ks,
     )
 
@@ -175,20 +177,10 @@ def _levels(rows, scale, ks, params, solver, source=None):
 
 
 def _stacked(rows, scale, ks, params, multiple):
-    get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
     if multiple is None:
-        return stack_problems(get("torque_matrix"), get("torque_target"), scale, params.f_max)
-    passive = -get("stiffness_target") - ks[None, :]
-    return stack_problems(
-        get("torque_matrix"),
-        get("torque_target"),
-        scale,
-        params.f_max,
-        CMEWeights(),
-        get("stiffness_matrix"),
-        -multiple * ks[None, :] - passive,
-        ks,
-    )
+        return _stack(rows, scale, ks, params, False)
+    passive = -np.array([r.stiffness_target for r in rows]) - ks[None, :]
+    return _stack(rows, scale, ks, params, True, -multiple * ks[None, :] - passive)
 
 
 @needs_compiler
