@@ -12,9 +12,10 @@ Horner was the fastest of the four. The dense moment-arm matrix (n_muscles, n_do
 mostly structural zeros: the kernel writes only the non-zeros, and the caller zeroes the
 output once (a fresh ``np.zeros`` per batch, the single-posture buffers once at load).
 
-Single postures go through a ``METH_FASTCALL`` CPython entry point in the same library
-(about 0.1 µs of call overhead against 0.6-1 µs for ctypes plus a numpy copy); without
-``Python.h`` the library is built without it and ctypes is used. CasADi's own code
+Single postures go through a ``METH_FASTCALL`` CPython entry point in the same library,
+with the output pointers bound once in a capsule (about 0.2 µs of call overhead, measured,
+against 0.3 µs with three buffer look-ups per call and 0.6-1 µs for ctypes plus a numpy
+copy); without ``Python.h`` the library is built without it and ctypes is used. CasADi's own code
 generation of the SX function was measured first and was 3-4x slower than even the CSR
 kernel. The library is compiled and cached on disk under the user cache directory
 (``$XDG_CACHE_HOME/inverse-motor-control`` or ``~/.cache/inverse-motor-control``), keyed
@@ -113,34 +114,55 @@ static int imc_buffer(PyObject* obj, Py_buffer* view, Py_ssize_t n, int flags) {
   return 0;
 }}
 
-/* one(q, (L, M), check) -> 0 or the imc_batch code; q (NQ,) float64, L (NM,), M (NM, NQ). */
-static PyObject* imc_py_one(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {{
+/* bind(L, M) -> capsule of the output pointers; the caller keeps L (NM,), M (NM, NQ) alive. */
+static void imc_free_capsule(PyObject* cap) {{ PyMem_Free(PyCapsule_GetPointer(cap, "imc_out")); }}
+
+static PyObject* imc_py_bind(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {{
   (void)self;
-  if (nargs != 3 || !PyTuple_Check(args[1]) || PyTuple_GET_SIZE(args[1]) != 2) {{
-    PyErr_SetString(PyExc_TypeError, "one(q, (L, M), check)");
+  if (nargs != 2) {{
+    PyErr_SetString(PyExc_TypeError, "bind(L, M)");
     return NULL;
   }}
-  Py_buffer bq, bl, bm;
-  if (imc_buffer(args[0], &bq, NQ, PyBUF_SIMPLE) < 0) return NULL;
-  if (imc_buffer(PyTuple_GET_ITEM(args[1], 0), &bl, NM, PyBUF_WRITABLE) < 0) {{
-    PyBuffer_Release(&bq);
-    return NULL;
-  }}
-  if (imc_buffer(PyTuple_GET_ITEM(args[1], 1), &bm, NM * NQ, PyBUF_WRITABLE) < 0) {{
-    PyBuffer_Release(&bq);
+  Py_buffer bl, bm;
+  if (imc_buffer(args[0], &bl, NM, PyBUF_WRITABLE) < 0) return NULL;
+  if (imc_buffer(args[1], &bm, NM * NQ, PyBUF_WRITABLE) < 0) {{
     PyBuffer_Release(&bl);
     return NULL;
   }}
-  long long code = imc_batch((const double*)bq.buf, (double*)bl.buf, (double*)bm.buf, 1,
-                             PyObject_IsTrue(args[2]));
-  PyBuffer_Release(&bq);
+  double** out = PyMem_Malloc(2 * sizeof(double*));
+  if (out == NULL) {{
+    PyBuffer_Release(&bl);
+    PyBuffer_Release(&bm);
+    return PyErr_NoMemory();
+  }}
+  out[0] = (double*)bl.buf;
+  out[1] = (double*)bm.buf;
   PyBuffer_Release(&bl);
   PyBuffer_Release(&bm);
+  PyObject* cap = PyCapsule_New(out, "imc_out", imc_free_capsule);
+  if (cap == NULL) PyMem_Free(out);
+  return cap;
+}}
+
+/* one(q, capsule, check) -> 0 or the imc_batch code; q (NQ,) float64. */
+static PyObject* imc_py_one(PyObject* self, PyObject* const* args, Py_ssize_t nargs) {{
+  (void)self;
+  if (nargs != 3) {{
+    PyErr_SetString(PyExc_TypeError, "one(q, capsule, check)");
+    return NULL;
+  }}
+  double** out = PyCapsule_GetPointer(args[1], "imc_out");
+  if (out == NULL) return NULL;
+  Py_buffer bq;
+  if (imc_buffer(args[0], &bq, NQ, PyBUF_SIMPLE) < 0) return NULL;
+  long long code = imc_batch((const double*)bq.buf, out[0], out[1], 1, PyObject_IsTrue(args[2]));
+  PyBuffer_Release(&bq);
   return PyLong_FromLongLong(code);
 }}
 
 static PyMethodDef imc_methods[] = {{
     {{"one", (PyCFunction)(void (*)(void))imc_py_one, METH_FASTCALL, "one posture"}},
+    {{"bind", (PyCFunction)(void (*)(void))imc_py_bind, METH_FASTCALL, "output buffers"}},
     {{NULL, NULL, 0, NULL}}}};
 #define IMC_CAT2(a, b) a##b
 #define IMC_CAT(a, b) IMC_CAT2(a, b)
@@ -288,6 +310,7 @@ class CompiledPolynomialSet:
     _lib: Any = field(default=None, repr=False)
     _one: Any = field(default=None, repr=False)
     _out: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)  # type: ignore[assignment]
+    _bound: Any = field(default=None, repr=False)  # capsule of the _out pointers
 
     def __post_init__(self) -> None:
         self._lib = ctypes.CDLL(str(self.library))
@@ -303,7 +326,8 @@ class CompiledPolynomialSet:
         name = self.library.stem
         if hasattr(self._lib, f"PyInit_{name}"):
             try:
-                self._one = _load_extension(name, self.library).one
+                module = _load_extension(name, self.library)
+                self._one, self._bound = module.one, module.bind(*self._out)
                 self.python_entry = True
             except ImportError:
                 self._one = None
@@ -312,7 +336,9 @@ class CompiledPolynomialSet:
             ptrs = (q1.ctypes.data, self._out[0].ctypes.data, self._out[1].ctypes.data)
             call = self._lib.imc_batch
 
-            def one(q: Any, out: Any, check: int) -> int:
+            self._bound = None
+
+            def one(q: Any, bound: Any, check: int) -> int:
                 if getattr(q, "shape", None) != (nq,):
                     raise TypeError("q: expected an array of shape (n_dofs,)")
                 q1[:] = q
@@ -342,18 +368,18 @@ class CompiledPolynomialSet:
         to keep them, and do not write into them (M's structural zeros are never rewritten).
         """
         try:
-            code = self._one(q, self._out, self._check)
+            code = self._one(q, self._bound, self._check)
         except TypeError:  # not a C-contiguous float64 array of n_dofs values
             arr, _ = self.pset._check(q)
             if arr.shape[0] != 1:
                 raise ValueError(f"q: expected one posture ({self.pset.n_dofs},)") from None
             q = np.ascontiguousarray(arr[0])
-            code = self._one(q, self._out, self._check)
+            code = self._one(q, self._bound, self._check)
         if code:
             if code > 0:
                 raise RuntimeError("compiled polynomial evaluation failed")
             self._raise(code, np.asarray(q, dtype=float))
-            self._one(q, self._out, 0)
+            self._one(q, self._bound, 0)
         return self._out
 
     def evaluate(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
