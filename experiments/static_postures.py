@@ -410,8 +410,10 @@ def _regress(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     x, y = x[ok], y[ok]
     if len(x) < 3 or np.std(x) == 0 or np.std(y) == 0:
         return float("nan"), float("nan"), float("nan")
-    slope, intercept = np.polyfit(x, y, 1)
-    return float(slope), float(intercept), float(np.corrcoef(x, y)[0, 1])
+    dx, dy = x - x.mean(), y - y.mean()  # the least-squares line in closed form
+    sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
+    slope = sxy / sxx
+    return slope, float(y.mean() - slope * x.mean()), sxy / np.sqrt(sxx * syy)
 
 
 def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
@@ -420,7 +422,8 @@ def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
     for level, g in table.groupby("stiffness", sort=False):
         ok = g[g["success"]]
         err = ok["torque_error_max_pct"].to_numpy()
-        u = ok[[c for c in ok.columns if c.startswith("u_")]].to_numpy(dtype=float)
+        u = ok[[c for c in ok.columns if c.startswith("u_")]].to_numpy()
+        u_pct = np.percentile(u, [50, 95]) if u.size else None
         neg = (ok[[f"k_measured_{d}" for d in dofs]] < 0).to_numpy()
         rows.append(
             {
@@ -432,9 +435,9 @@ def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
                 "torque_error_p99_pct": float(np.percentile(err, 99)) if len(err) else np.nan,
                 "torque_error_max_pct": float(err.max()) if len(err) else np.nan,
                 "unreachable_postures": int((err >= SEED["torque_error_pct"]).sum()),
-                "cme_mean_pct": 100.0 * float(u.mean()) if u.size else np.nan,
-                "cme_median_pct": 100.0 * float(np.median(u)) if u.size else np.nan,
-                "cme_p95_pct": 100.0 * float(np.percentile(u, 95)) if u.size else np.nan,
+                "cme_mean_pct": 100.0 * float(u.mean(dtype=np.float64)) if u.size else np.nan,
+                "cme_median_pct": 100.0 * float(u_pct[0]) if u.size else np.nan,
+                "cme_p95_pct": 100.0 * float(u_pct[1]) if u.size else np.nan,
                 "cme_max_pct": 100.0 * float(u.max()) if u.size else np.nan,
                 "posture_mean_cme_median_pct": 100.0 * float(ok["cme_mean"].median()),
                 "negative_stiffness_fraction": float(neg.any(axis=1).mean()) if len(neg) else 0.0,

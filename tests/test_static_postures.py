@@ -104,3 +104,16 @@ def test_problem_sources():
     # posture 0: cold, then the previous level; posture 1: "any" and "0" from posture 0
     # (WARM_FROM_POSTURE), "1" from its own previous level; posture 2: like posture 0
     assert src.tolist() == [-1, 0, 1, 0, 1, 4, -1, 6, 7]
+
+
+def test_regression_line_equals_polyfit():
+    from experiments.static_postures import _regress
+
+    rng = np.random.default_rng(3)
+    x = rng.random(500)
+    y = -2.0 * x + 0.3 + 0.05 * rng.standard_normal(500)
+    y[7] = np.nan  # dropped, not propagated
+    slope, intercept, r = _regress(x, y)
+    ok = np.isfinite(y)
+    np.testing.assert_allclose([slope, intercept], np.polyfit(x[ok], y[ok], 1), rtol=1e-12)
+    np.testing.assert_allclose(r, np.corrcoef(x[ok], y[ok])[0, 1], rtol=1e-12)
