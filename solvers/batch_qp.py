@@ -1,23 +1,28 @@
-"""The fast path for batches of static CME problems (SPEC section 2): box-bounded least squares
+"""The fast path for batches of static CME problems (SPEC section 2, eq. 3-8, 3-10):
+box-bounded least squares
 
     minimize ||C a - d||^2   subject to 0 <= a <= upper,
 
-the same problem as ``problems.static_cme.StaticCMEProblem`` (``stack_problems`` builds C
-and d with the same normalization and weights), solved for many postures at once.
+the same problem as ``problems.static_cme.StaticCMEProblem`` (``scaled_rows`` weights and
+normalizes the blocks as it does, ``stack_problems`` stacks them into C and d), solved for
+many postures at once.
 
-Backends (chosen by measurement, see docs/static_postures.md):
+- ``solve_static_levels``: N postures x L stiffness levels. With ``native`` (the default
+  where a C compiler works) all of them go to ``solvers.box_lsq_native`` in one call,
+  without stacking C (the torque and stiffness rows plus the metabolic diagonal), each
+  problem warm-started from an earlier one (``source``).
+- ``solve_box_lsq_batch``: a batch of stacked problems (C, d), with one of
+  - ``native``: the same C solver with U = C, w = 0;
+  - ``daqp``: DAQP's dual active-set method on H = 2 C^T C, f = -2 C^T d, one call per
+    problem, cold-started, then a **polish**: the least-squares problem restricted to
+    DAQP's free set is refined by iterative refinement of the semi-normal equations with
+    residuals from C (cond(C) ~ 1e5 here, H has cond ~1e11, so plain Cholesky of H leaves
+    errors ~1e-6 in a), and the KKT conditions are checked;
+  - ``bvls``: SciPy ``lsq_linear(method="bvls")`` per problem, then the same polish.
 
-- ``daqp`` (default when the ``daqp`` wheel is installed): DAQP's dual active-set method
-  on H = 2 C^T C, f = -2 C^T d, one call per problem, cold-started (a warm start would make
-  a result depend on its neighbour in the chunk), then a **polish**: the least-squares
-  problem restricted to DAQP's free set is refined by iterative refinement of the
-  semi-normal equations with residuals from C (cond(C) ~ 1e5 here, H has cond ~1e11, so
-  plain Cholesky of H leaves errors ~1e-6 in a), and the KKT conditions are checked.
-  A problem whose polished point fails the KKT check falls back to BVLS.
-- ``bvls``: SciPy ``lsq_linear(method="bvls")`` per problem, then the same polish.
-
-Every problem gets a status ("optimal", "optimal_fallback", or "failed"); failures are
-counted by the caller, never dropped.
+Every problem gets a status ("optimal", "optimal_fallback" after a BVLS + polish re-solve
+of a problem that failed its KKT check, or "failed"); failures are counted by the caller,
+never dropped. Choices and measurements: docs/static_postures.md.
 """
 
 from __future__ import annotations
