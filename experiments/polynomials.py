@@ -820,7 +820,7 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
             text += [_md(off[cols]), ""]
         if "RI2_r" in set(off.muscle):
             text += [
-                "On MyoHand, RI2_r's path jumps by about 10 mm where its tendon switches to "
+                "On MyoHand, RI2_r's path jumps by 6-10 mm where its tendon switches to "
                 "the dorsal side of its wrapping surface at low MCP2 flexion with ulnar "
                 "abduction: there its MCP2 moment arm turns from flexor (-3 to -8 mm) to "
                 "extensor (+4 to +7 mm), which an interosseus is not.",
