@@ -55,7 +55,7 @@ class OCPOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     formulation: Literal["reachable", "shooting"] = "reachable"
     drift_weight: NonNegativeFloat = Field(
-        0.0, description="weight of the linearised drift cost, per unit of ROM (reachable)"
+        1.0, description="weight of the linearised drift cost, per unit of ROM (reachable)"
     )
     solver: Literal["ipopt", "fatrop"] = "ipopt"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"

@@ -22,6 +22,7 @@ from problems.ocp import OptimalControlProblem
 from problems.static_cme import StaticRows, metabolic_row_weights, weighted_rows
 
 DEFAULT_SMOOTHING = 100.0  # b of the branch blend, 1/activation units
+DEFAULT_DRIFT_WEIGHT = 1.0  # measured on 7 movements at 1 x K*, docs/dynamic_cmes.md
 
 
 def dynamic_cme_ocp(
@@ -144,7 +145,7 @@ def reachable_cme_problem(
     problem: MovementCMEProblem,
     rows: list[StaticRows],
     activation_guess: np.ndarray,
-    drift_weight: float = 0.0,
+    drift_weight: float = DEFAULT_DRIFT_WEIGHT,
 ) -> ReachableCMEProblem:
     """Declare ``problem`` with eliminated excitations; ``drift_weight`` > 0 adds the drift
     cost of :class:`DriftModel` (0: the static CME cost at every frame only)."""

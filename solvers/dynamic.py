@@ -16,7 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from problems.dynamic_cme import DEFAULT_SMOOTHING, dynamic_cme_ocp, reachable_cme_problem
+from problems.dynamic_cme import (
+    DEFAULT_DRIFT_WEIGHT,
+    DEFAULT_SMOOTHING,
+    dynamic_cme_ocp,
+    reachable_cme_problem,
+)
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution, measure
 from solvers.nlp import solve_nlp
@@ -36,7 +41,7 @@ def solve_dynamic(
     warm_start: MovementSolution | None = None,
     options: dict[str, Any] | None = None,
     formulation: str = "reachable",
-    drift_weight: float = 0.0,
+    drift_weight: float = DEFAULT_DRIFT_WEIGHT,
 ) -> MovementSolution:
     """The CMEs of ``problem`` by trajectory optimisation.
 
