@@ -10,6 +10,10 @@ Analyses (each optional, in this order):
 - ``throughput``: vectorized first-cycle evaluation of 10^5 parameter sets.
 - ``sensitivity``: Jc of 10^5 samples at 1% and 10% perturbation of Table 1.
 - ``asymmetry``: uncoupled gains and intrinsic weights varied +-33% (Fig. 4-6/4-7).
+
+Each analysis ``_<name>`` computes and returns its tables; :func:`report` draws the
+figures and writes the text from the saved tables and the config alone (``experiments
+report DIR``), and ``run`` ends by calling it on the tables it wrote.
 """
 
 from __future__ import annotations
@@ -25,11 +29,15 @@ from scipy.optimize import brentq
 from experiments.config import ExperimentConfig
 from experiments.cpg_common import (
     SEED_R2,
+    Tables,
     gait_figure,
     gait_statistics,
     gait_sweep,
     md_table,
     params_line,
+    table1_jc,
+    table1_tables,
+    write_tables,
 )
 from experiments.runner import RunContext
 from ocp.cpg import PARAM_NAMES, CPGParams, periodic_cycle, step_cycle
@@ -47,7 +55,6 @@ from problems.cpg_fit import (
     CostWeights,
     cost_arrays,
     cost_from_gait,
-    cost_jc,
     simulate_gait,
 )
 
@@ -57,6 +64,17 @@ RK4_STEPS = (1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 3e-4, 1e-4, 3e-5)
 ERROR_TARGETS = (1e-6, 1e-9, 1e-12)
 SPEEDUP_TARGET = 10.0
 THROUGHPUT_TARGET_S = 5.0
+#: asymmetry families: the parameters varied on each side
+ASYM_FAMILIES = {
+    "gu_both": ("guf", "gue"),
+    "guf": ("guf",),
+    "gue": ("gue",),
+    "rfe": ("rfe",),
+    "ref": ("ref",),
+    "ree": ("ree",),
+}
+#: bins of the sensitivity histogram (table ``sensitivity_histogram``)
+HIST_BINS = 100
 
 
 class Config(ExperimentConfig):
@@ -87,18 +105,30 @@ class Config(ExperimentConfig):
 
 
 def run(config: Config, ctx: RunContext) -> None:
-    """Run the selected analyses and write tables, figures and the report."""
+    """Run the selected analyses, write their tables, then :func:`report` on them."""
     seed = CPGParams.from_seed_table()
-    ctx.report(f"## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): {params_line(seed)}.")
+    tables = write_tables(ctx, table1_tables(seed, ("periodic", "first")))
     for name in config.analyses:
         with ctx.stage(name):
-            globals()[f"_{name}"](config, ctx, seed)
+            tables |= write_tables(ctx, globals()[f"_{name}"](config, ctx, seed))
+    with ctx.stage("report"):
+        report(config, tables, ctx)
+
+
+def report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Figures and report text from the tables only (``experiments report DIR``)."""
+    ctx.report(
+        "## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): "
+        f"{params_line(tables['table1_params'].iloc[0])}."
+    )
+    for name in config.analyses:
+        globals()[f"_report_{name}"](config, tables, ctx)
 
 
 # ------------------------------------------------------------------------- phenomenology
 
 
-def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> None:
+def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
     inputs = np.linspace(0.1, 1.5, config.velocity_inputs)
     df = gait_sweep(seed, inputs, lambda xs: ctx.progress(xs, "Table 1 gait"))
     first = [step_cycle(seed, float(u), steady=False) for u in inputs]
@@ -106,9 +136,13 @@ def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> None:
     df["first_stance_left"] = [c.left.stance for c in first]
     df["first_swing_right"] = [c.right.swing for c in first]
     df["first_stance_right"] = [c.right.stance for c in first]
-    ctx.write_table("gait_seed", df)
+    return {"gait_seed": df}
+
+
+def _report_phenomenology(config: Config, tables: Tables, ctx: RunContext) -> None:
+    df = tables["gait_seed"]
     s = gait_statistics(df)
-    jc, jc_first = cost_jc(seed), cost_jc(seed, cycle="first")
+    jc, jc_first = table1_jc(tables, "periodic"), table1_jc(tables, "first")
     ctx.report(f"""## Phenomenology (Fig. 4-2, 4-5)
 
 Table 1, steady walking orbit (fixed point of the Poincare map), u = 0.1..1.5:
@@ -118,8 +152,8 @@ Table 1, steady walking orbit (fixed point of the Poincare map), u = 0.1..1.5:
 | R^2 swing vs Halbertsma (Tc in 0.57..1.91 s, {s.n_walking} inputs) | {s.r2_swing:.4f} | ~{SEED_R2} |
 | R^2 stance vs Halbertsma | {s.r2_stance:.4f} | ~{SEED_R2} |
 | velocity hypothesis V = a u + b | a = {s.velocity_slope:.3f}, b = {s.velocity_intercept:.3f}, r^2 = {s.r2_velocity:.4f} | r^2 = {SEED_R2} |
-| Jc (periodic cycle) H, M, O, C | {jc.total:.4g} ({jc.H:.3g}, {jc.M:.3g}, {jc.O:.3g}, {jc.C:.3g}) | - |
-| Jc (seed's first cycle from x0) | {jc_first.total:.4g} | - |
+| Jc (periodic cycle) H, M, O, C | {jc.Jc:.4g} ({jc.H:.3g}, {jc.M:.3g}, {jc.O:.3g}, {jc.C:.3g}) | - |
+| Jc (seed's first cycle from x0) | {jc_first.Jc:.4g} | - |
 | Poincare multiplier at u = 0.1 / 1.5 | {df["multiplier"].iloc[0]:.3f} / {df["multiplier"].iloc[-1]:.3f} | - |
 
 A multiplier above 1 means the walking orbit exists but repels transients. The fitted
@@ -170,7 +204,7 @@ def _variants() -> list[tuple[str, str, dict]]:
     return out
 
 
-def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> None:
+def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
     rng = ctx.rng
     u = _input_for_cycle(seed, config.precision_cycle)
     z = seed.to_vector()
@@ -182,7 +216,7 @@ def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         "feasible_range": rng.uniform(lo, hi, (20 * n, 11)),
     }
     variants = _variants()
-    rows, skipped = [], {}
+    rows, skipped, kept_sets = [], {}, {}
     with ctx.progress_bar("precision sets", 2 * n) as bar:
         for fam, sets in families.items():
             kept, skipped[fam] = 0, 0
@@ -222,12 +256,12 @@ def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                             "cpu_seconds": cpu,
                         }
                     )
+            kept_sets[fam] = kept
     df = pd.DataFrame(rows)
     ana = df[df.variant == "analytic"].set_index(["family", "set"]).cpu_seconds
     df["x_analytic_cpu"] = (
         df.cpu_seconds.to_numpy() / ana.loc[list(zip(df.family, df.set, strict=True))].to_numpy()
     )
-    ctx.write_table("precision", df)
     summ = (
         df.groupby(["family", "variant"], sort=False)
         .agg(
@@ -241,9 +275,23 @@ def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         )
         .reset_index()
     )
-    ctx.write_table("precision_summary", summ)
-    speed = _speedups(summ)
-    ctx.write_table("precision_speedup", speed)
+    counts = pd.DataFrame(
+        [{"family": f, "u": u, "kept": kept_sets[f], "skipped": k} for f, k in skipped.items()]
+    )
+    return {
+        "precision": df,
+        "precision_summary": summ,
+        "precision_speedup": _speedups(summ),
+        "precision_sets": counts,
+    }
+
+
+def _report_precision(config: Config, tables: Tables, ctx: RunContext) -> None:
+    summ, speed, sets = (
+        tables[n] for n in ("precision_summary", "precision_speedup", "precision_sets")
+    )
+    u, n = float(sets.u.iloc[0]), config.precision_sets
+    skipped = {str(f): int(k) for f, k in zip(sets.family, sets.skipped, strict=True)}
     near = summ[summ.family == "near_optimum_1pct"]
     feas = summ[summ.family == "feasible_range"]
     cols = ["variant", "rms_error_s", "failed", "cpu_ms", "x_analytic_cpu"]
@@ -350,7 +398,7 @@ def _precision_figure(ctx: RunContext, summ: pd.DataFrame) -> None:
 # ---------------------------------------------------------------------------- throughput
 
 
-def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
+def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
     rows = []
     z = seed.to_vector()
     for scale in ctx.progress((0.01, 0.1), "throughput levels"):
@@ -369,8 +417,11 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                 "cycle_std": float(np.nanstd(b.cycle_left)),
             }
         )
-    df = pd.DataFrame(rows)
-    ctx.write_table("throughput", df)
+    return {"throughput": pd.DataFrame(rows)}
+
+
+def _report_throughput(config: Config, tables: Tables, ctx: RunContext) -> None:
+    df = tables["throughput"]
     met = bool((df.seconds <= df.target_seconds).all())
     ctx.report(
         "## Vectorized evaluation\n\nFirst step cycle (seed's algorithm) of "
@@ -383,7 +434,7 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> None:
 # --------------------------------------------------------------------------- sensitivity
 
 
-def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
+def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
     z = seed.to_vector()
     n, k = config.sensitivity_sets, FIT_INPUTS.size
     ref = step_cycle_batch(np.tile(z, (k, 1)), FIT_INPUTS)
@@ -400,7 +451,7 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
             )
         )
     )[4][0]
-    rows, hist = [], {}
+    rows, hist = [], []
     for scale in ctx.progress((0.01, 0.1), "sensitivity levels"):
         sets = z * (1.0 + scale * ctx.rng.standard_normal((n, 11)))
         t0 = time.perf_counter()
@@ -412,7 +463,7 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         ]
         ok = (b.status == 0).reshape(n, k)
         h_part, _, o_part, _, jc = cost_arrays(*arrs, ok)
-        hist[scale] = jc
+        hist.append(_histogram(scale, jc))
         cyc = arrs[0] + arrs[1]
         rows.append(
             {
@@ -446,21 +497,36 @@ def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> None:
                 "periodic_jc_median": np.median(jcp),
                 "periodic_jc_p95": np.quantile(jcp, 0.95),
             }
-    df = pd.DataFrame(rows)
-    ctx.write_table("sensitivity", df)
+    return {"sensitivity": pd.DataFrame(rows), "sensitivity_histogram": pd.concat(hist)}
+
+
+def _histogram(scale: float, jc: np.ndarray) -> pd.DataFrame:
+    """Density histogram of the Jc samples of one level: bin edges and densities."""
+    density, edges = np.histogram(jc, bins=HIST_BINS, density=True)
+    return pd.DataFrame(
+        {"perturbation": scale, "bin_left": edges[:-1], "bin_right": edges[1:], "density": density}
+    )
+
+
+def _report_sensitivity(config: Config, tables: Tables, ctx: RunContext) -> None:
+    df, hist = tables["sensitivity"], tables["sensitivity_histogram"]
+    n, k = config.sensitivity_sets, FIT_INPUTS.size
+    ref_jc = float(df.jc_seed_first_cycle.iloc[0])
+    periodic_jc = table1_jc(tables, "periodic").Jc
     ctx.report(
         "## Sensitivity (10^5 samples, normal 1% and 10% around Table 1)\n\n"
         f"Seed's first step cycle at the six inputs ({n * k} batch rows per level); "
         "Jc of eq. 4-4 on those first cycles (Table 1 itself: "
         f"{ref_jc:.4g}); `periodic_*`: Jc on the symmetric walking orbit "
-        f"(vectorized fixed point; Table 1: {cost_jc(seed).total:.4g}) for the first "
+        f"(vectorized fixed point; Table 1: {periodic_jc:.4g}) for the first "
         f"{config.sensitivity_periodic_sets} samples.\n\n" + md_table(df)
     )
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for scale, jc in hist.items():
-        ax.hist(jc, bins=100, histtype="step", density=True, label=f"{scale:.0%}")
+    for scale, h in hist.groupby("perturbation", sort=False):
+        edges = np.append(h.bin_left.to_numpy(), h.bin_right.iloc[-1])
+        ax.stairs(h.density.to_numpy(), edges, label=f"{scale:.0%}")
     ax.axvline(ref_jc, c="k", lw=0.8)
     ax.set(xlabel="Jc (first cycle)", ylabel="density", xscale="log")
     ax.legend()
@@ -476,16 +542,13 @@ def _stance_speed(stance: np.ndarray) -> np.ndarray:
     return goslow_speed((np.asarray(stance) + 0.168) / 0.9062)
 
 
-def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
-    families = {
-        "gu_both": ("guf", "gue"),
-        "guf": ("guf",),
-        "gue": ("gue",),
-        "rfe": ("rfe",),
-        "ref": ("ref",),
-        "ree": ("ree",),
-    }
-    factors = np.linspace(1 - config.asym_span, 1 + config.asym_span, config.asym_grid)
+def _asymmetry_factors(config: Config) -> np.ndarray:
+    return np.linspace(1 - config.asym_span, 1 + config.asym_span, config.asym_grid)
+
+
+def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
+    families = ASYM_FAMILIES
+    factors = _asymmetry_factors(config)
     weights = CostWeights.asymmetric()
     mid = FIT_INPUTS.size // 2
     grid = [(fam, fl, fr) for fam in families for fl in factors for fr in factors]
@@ -517,7 +580,6 @@ def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
             }
         )
     df = pd.DataFrame(rows)
-    ctx.write_table("asymmetry", df)
     low = df[df.jc <= 0.1]
     summ = (
         low.groupby("family")
@@ -531,7 +593,12 @@ def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> None:
         )
         .reset_index()
     )
-    ctx.write_table("asymmetry_summary", summ)
+    return {"asymmetry": df, "asymmetry_summary": summ}
+
+
+def _report_asymmetry(config: Config, tables: Tables, ctx: RunContext) -> None:
+    df, summ = tables["asymmetry"], tables["asymmetry_summary"]
+    factors, mid = _asymmetry_factors(config), FIT_INPUTS.size // 2
     ctx.report(f"""## Asymmetry and steering (Fig. 4-6, 4-7)
 
 Left and right factors in {factors[0]:.2f}..{factors[-1]:.2f} on the named parameters of
@@ -550,9 +617,9 @@ Seed: alpha up to 1.1-1.2, turn diameter about 10 m, 10-20 deg per step.
 """)
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, len(families), figsize=(18, 6))
+    fig, axes = plt.subplots(2, len(ASYM_FAMILIES), figsize=(18, 6))
     ext = [factors[0], factors[-1], factors[0], factors[-1]]
-    for c, fam in enumerate(families):
+    for c, fam in enumerate(ASYM_FAMILIES):
         sub = df[df.family == fam]
         for r, (col, cmap) in enumerate((("alpha", "coolwarm"), ("jc", "viridis"))):
             m = sub.pivot(index="factor_left", columns="factor_right", values=col)

@@ -2,17 +2,20 @@
 
 A gait sweep (steady walking orbit per input), its statistics against Halbertsma and
 Goslow (Fig. 4-2, 4-5: R^2 of swing and stance over the walking range, the velocity
-hypothesis), the figure of both, and a markdown table.
+hypothesis), the figure of both, a markdown table, and the Table 1 tables both kinds write
+(``table1_params``, ``table1_jc``) so that their ``report()`` reads Table 1 from the result
+folder, not from the package data.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from experiments.runner import RunContext
+from experiments.runner import RunContext, SavedTables
 from ocp.cpg import PARAM_NAMES, CPGParams, Params, periodic_cycle
 from ocp.cpg_phenomenology import (
     HALBERTSMA_TC_RANGE,
@@ -22,6 +25,10 @@ from ocp.cpg_phenomenology import (
     linear_r_squared,
     r_squared,
 )
+from problems.cpg_fit import cost_jc
+
+#: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
+Tables = Mapping[str, pd.DataFrame] | SavedTables
 
 #: the seed's published figures (Fig. 4-2, 4-5 text): R^2 of phases and of V(u)
 SEED_R2 = 0.999
@@ -39,9 +46,32 @@ def md_table(df: pd.DataFrame) -> str:
     return "\n".join([head, sep, *body])
 
 
-def params_line(params: CPGParams) -> str:
-    """``name = value`` for the 11 parameters, one line."""
-    return ", ".join(f"{n} = {getattr(params, n):.4g}" for n in PARAM_NAMES)
+def params_line(row: pd.Series) -> str:
+    """``name = value`` for the 11 parameters of a ``table1_params`` row, one line."""
+    return ", ".join(f"{n} = {row[n]:.4g}" for n in PARAM_NAMES)
+
+
+def table1_tables(params: CPGParams, cycles: tuple[str, ...]) -> dict[str, pd.DataFrame]:
+    """``table1_params`` (one row, ``PARAM_NAMES``) and ``table1_jc`` (Jc of eq. 4-4 and its
+    parts H, M, O, C per ``cycle``: ``"periodic"`` walking orbit, ``"first"`` cycle)."""
+    return {
+        "table1_params": pd.DataFrame([{n: getattr(params, n) for n in PARAM_NAMES}]),
+        "table1_jc": pd.DataFrame(
+            [{"cycle": c, **cost_jc(params, cycle=c).as_dict()} for c in cycles]
+        ),
+    }
+
+
+def table1_jc(tables: Tables, cycle: str) -> pd.Series:
+    """The ``table1_jc`` row of one cycle (``Jc``, ``H``, ``M``, ``O``, ``C``)."""
+    return tables["table1_jc"].set_index("cycle").loc[cycle]
+
+
+def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """Write each table (Parquet and CSV) and return them, for ``report()``."""
+    for name, table in tables.items():
+        ctx.write_table(name, table)
+    return tables
 
 
 def gait_sweep(params: Params, inputs: np.ndarray, progress=None) -> pd.DataFrame:  # type: ignore[no-untyped-def]

@@ -10,6 +10,10 @@ side, each optimum validated by the event simulator:
 Then the fitted phases against Halbertsma over the walking range (Fig. 4-2, dense input
 sweep), the parameter spread (Fig. 4-4), and the Fig. 4-9A outtake (the optimum
 without M).
+
+``run`` computes and writes the tables; :func:`report` draws the figures and writes the
+text from the saved tables and the config alone (``experiments report DIR``), and ``run``
+ends by calling it on the tables it wrote.
 """
 
 from __future__ import annotations
@@ -24,11 +28,15 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
 from experiments.config import ExperimentConfig
 from experiments.cpg_common import (
     SEED_R2,
+    Tables,
     gait_figure,
     gait_statistics,
     gait_sweep,
     md_table,
     params_line,
+    table1_jc,
+    table1_tables,
+    write_tables,
 )
 from experiments.runner import RunContext
 from ocp.cpg import CPGParams, periodic_cycle
@@ -79,30 +87,34 @@ class Config(ExperimentConfig):
 
 
 def run(config: Config, ctx: RunContext) -> None:
-    """Both routes, validation, fitted phases, parameter spread, outtake."""
+    """Both routes, validation, fitted phases, outtake; then :func:`report` on the tables."""
     seed = CPGParams.from_seed_table()
-    seed_jc = cost_jc(seed)
-    ctx.report(
-        f"## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): {params_line(seed)}. "
-        f"Its Jc (eq. 4-4, steady walking orbit) here: {seed_jc.total:.4g} "
-        f"(H {seed_jc.H:.3g}, M {seed_jc.M:.3g}, O {seed_jc.O:.3g}, C {seed_jc.C:.3g}). "
-        "Search box: " + ", ".join(f"{n} {BOUNDS[n]}" for n in FIT_NAMES) + "."
-    )
+    tables = write_tables(ctx, table1_tables(seed, ("periodic",)))
     with ctx.stage("nlp"):
         nlp_rows, nlp_params, nlp_wall = _nlp_route(config, ctx)
     with ctx.stage("scipy"):
         sci_rows, sci_params, sci_wall = _scipy_route(config, ctx)
     runs = pd.DataFrame(nlp_rows + sci_rows)
     params = pd.DataFrame(nlp_params + sci_params)
-    ctx.write_table("fit_runs", runs)
-    ctx.write_table("fit_params", params)
+    wall = pd.DataFrame({"route": [NLP, "scipy"], "wall_seconds": [nlp_wall, sci_wall]})
+    tables |= write_tables(ctx, {"fit_runs": runs, "fit_params": params, "fit_wall": wall})
     with ctx.stage("phases"):
         best = _best_params(runs, params)
-        _phases(config, ctx, seed, best, runs, nlp_wall, sci_wall)
-    _spread_figure(ctx, seed, runs, params)
+        tables |= write_tables(ctx, _phases(config, ctx, seed, best, runs, nlp_wall, sci_wall))
     if config.outtakes:
         with ctx.stage("outtakes"):
-            _outtakes(config, ctx)
+            tables |= write_tables(ctx, {"outtakes": _outtakes(config, ctx)})
+    with ctx.stage("report"):
+        report(config, tables, ctx)
+
+
+def report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Figures and report text from the tables only (``experiments report DIR``)."""
+    _report_model(config, tables, ctx)
+    _report_fit(config, tables, ctx)
+    _spread_figure(config, tables, ctx)
+    if config.outtakes:
+        _report_outtakes(config, tables, ctx)
 
 
 # ---------------------------------------------------------------------------- the routes
@@ -192,15 +204,22 @@ def _scipy_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict
     return rows, prow, time.perf_counter() - t0
 
 
-def _best_params(runs: pd.DataFrame, params: pd.DataFrame) -> dict[str, CPGParams]:
-    """Lowest validated Jc per route (NLP: valid and stable optima only)."""
+def _best_rows(runs: pd.DataFrame) -> dict[str, int]:
+    """Row of the lowest validated Jc per route (NLP: valid and stable optima only)."""
     out = {}
     for route, ok in ((NLP, runs.valid & runs.stable), ("scipy", runs.valid)):
         sub = runs[(runs.route == route) & ok & np.isfinite(runs.validated_jc)]
         if len(sub):
-            k = sub.validated_jc.idxmin()
-            out[route] = params_from_fit_vector(params.loc[k, list(FIT_NAMES)].to_numpy(float))
+            out[route] = int(sub.validated_jc.idxmin())
     return out
+
+
+def _best_params(runs: pd.DataFrame, params: pd.DataFrame) -> dict[str, CPGParams]:
+    """The parameters of :func:`_best_rows`."""
+    return {
+        route: params_from_fit_vector(params.loc[k, list(FIT_NAMES)].to_numpy(float))
+        for route, k in _best_rows(runs).items()
+    }
 
 
 # ----------------------------------------------------------------------------- reporting
@@ -214,7 +233,8 @@ def _phases(
     runs: pd.DataFrame,
     nlp_wall: float,
     sci_wall: float,
-) -> None:
+) -> dict[str, pd.DataFrame]:
+    """Dense gait sweeps of Table 1 and the best optima, the fit summary and targets."""
     inputs = np.linspace(0.1, 1.5, config.phase_inputs)
     sweeps, stats = [], []
     for label, p in [("table1", seed), *best.items()]:
@@ -222,16 +242,7 @@ def _phases(
         df.insert(0, "parameters", label)
         sweeps.append(df)
         stats.append(gait_statistics(df).row(label))
-    ctx.write_table("fit_phases", pd.concat(sweeps, ignore_index=True))
     st = pd.DataFrame(stats)
-    ctx.write_table("fit_phase_statistics", st)
-    if NLP in best:
-        gait_figure(
-            ctx,
-            "fig4_2_fitted_nlp",
-            sweeps[[s["parameters"] for s in stats].index(NLP)],
-            "NLP optimum",
-        )
     summ = (
         runs.groupby(["route", "method"])
         .agg(
@@ -246,7 +257,18 @@ def _phases(
         )
         .reset_index()
     )
-    ctx.write_table("fit_summary", summ)
+    return {
+        "fit_phases": pd.concat(sweeps, ignore_index=True),
+        "fit_phase_statistics": st,
+        "fit_summary": summ,
+        "fit_targets": _targets(runs, st, nlp_wall, sci_wall),
+    }
+
+
+def _targets(
+    runs: pd.DataFrame, st: pd.DataFrame, nlp_wall: float, sci_wall: float
+) -> pd.DataFrame:
+    """NLP against SciPy (best Jc, wall time) and the fitted R^2 against the seed's."""
     nlp_ok = runs[(runs.route == NLP) & runs.valid & runs.stable]
     sci = runs[runs.route == "scipy"]
     best_nlp = float(nlp_ok.validated_jc.min()) if len(nlp_ok) else np.nan
@@ -254,7 +276,7 @@ def _phases(
     fitted = st.set_index("parameters")
     r2 = fitted.loc[NLP] if NLP in fitted.index else None
     yes = {True: "met", False: "**missed**"}
-    targets = pd.DataFrame(
+    return pd.DataFrame(
         [
             {
                 "target": "NLP best Jc <= SciPy best Jc",
@@ -278,8 +300,31 @@ def _phases(
             },
         ]
     )
-    ctx.write_table("fit_targets", targets)
+
+
+# ----------------------------------------------------------------------------- reporting
+
+
+def _report_model(config: Config, tables: Tables, ctx: RunContext) -> None:
+    jc = table1_jc(tables, "periodic")
+    ctx.report(
+        f"## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): "
+        f"{params_line(tables['table1_params'].iloc[0])}. "
+        f"Its Jc (eq. 4-4, steady walking orbit) here: {jc.Jc:.4g} "
+        f"(H {jc.H:.3g}, M {jc.M:.3g}, O {jc.O:.3g}, C {jc.C:.3g}). "
+        "Search box: " + ", ".join(f"{n} {BOUNDS[n]}" for n in FIT_NAMES) + "."
+    )
+
+
+def _report_fit(config: Config, tables: Tables, ctx: RunContext) -> None:
+    runs, params, st = tables["fit_runs"], tables["fit_params"], tables["fit_phase_statistics"]
+    if NLP in set(st.parameters):
+        phases = tables["fit_phases"]
+        gait_figure(ctx, "fig4_2_fitted_nlp", phases[phases.parameters == NLP], "NLP optimum")
+    wall = tables["fit_wall"].set_index("route").wall_seconds
+    nlp_wall, sci_wall = float(wall[NLP]), float(wall["scipy"])
     # the seed's "best third" statistic beside ours (SciPy route)
+    sci = runs[runs.route == "scipy"]
     third = sci[sci.validated_jc <= sci.validated_jc.quantile(1 / 3)] if len(sci) else sci
     counts = third.method.value_counts()
     bt = pd.DataFrame(
@@ -289,9 +334,13 @@ def _phases(
         ]
     )
     pnames = list(FIT_NAMES)
+    table1 = tables["table1_params"].iloc[0]
     ptab = pd.DataFrame(
-        [{"parameters": "table1 (seed)", **{n: getattr(seed, n) for n in pnames}}]
-        + [{"parameters": k, **{n: getattr(p, n) for n in pnames}} for k, p in best.items()]
+        [{"parameters": "table1 (seed)", **{n: table1[n] for n in pnames}}]
+        + [
+            {"parameters": route, **{n: params.loc[k, n] for n in pnames}}
+            for route, k in _best_rows(runs).items()
+        ]
     )
     b = config.scipy
     ctx.report(f"""## Fit: CasADi NLP multi-start vs the seed's SciPy route
@@ -305,11 +354,11 @@ basin hopping niter = {b.niter}, local maxiter = {b.local_maxiter}; wall {sci_wa
 recomputed from the simulation; `stable`: all six orbits attract). Failed solves are
 counted in `solved`.
 
-{md_table(summ)}
+{md_table(tables["fit_summary"])}
 
 ### Targets
 
-{md_table(targets)}
+{md_table(tables["fit_targets"])}
 
 ### Fitted phases against Halbertsma (Fig. 4-2), dense sweep of {config.phase_inputs} inputs
 
@@ -326,12 +375,11 @@ seed reports about {SEED_R2} for phases and r^2 = {SEED_R2} for V(u) (Fig. 4-5).
 """)
 
 
-def _spread_figure(
-    ctx: RunContext, seed: CPGParams, runs: pd.DataFrame, params: pd.DataFrame
-) -> None:
+def _spread_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 4-4: parameter spread of the best third of the valid optima, per method."""
     import matplotlib.pyplot as plt
 
+    runs, params, table1 = tables["fit_runs"], tables["fit_params"], tables["table1_params"]
     good = params.join(
         runs[["method", "validated_jc", "valid"]].rename(columns={"method": "label"})
     )
@@ -343,13 +391,13 @@ def _spread_figure(
         ax.set_xticks(range(len(g)), g["label"], rotation=90, fontsize=6)
         if name in BOUNDS:
             ax.set_ylim(*BOUNDS[name])
-            ax.axhline(getattr(seed, name), c="k", lw=0.6)
+            ax.axhline(table1[name].iloc[0], c="k", lw=0.6)
         ax.set_title(name, fontsize=8)
     fig.tight_layout()
     ctx.add_figure("fig4_4_parameter_spread", fig)
 
 
-def _outtakes(config: Config, ctx: RunContext) -> None:
+def _outtakes(config: Config, ctx: RunContext) -> pd.DataFrame:
     """Fig. 4-9A: the NLP optimum with and without M (half the starts)."""
     rows = []
     lo, hi = fit_bounds()
@@ -384,9 +432,12 @@ def _outtakes(config: Config, ctx: RunContext) -> None:
                     "objective": r.objective,
                 }
             )
-    df = pd.DataFrame(rows)
-    ctx.write_table("outtakes", df)
+    return pd.DataFrame(rows)
+
+
+def _report_outtakes(config: Config, tables: Tables, ctx: RunContext) -> None:
     ctx.report(
         "## Outtake (Fig. 4-9A): the optimum without M\n\nThe seed: without M the "
-        "optimum is the trivial slow walk. Ours, speeds per input:\n\n" + md_table(df)
+        "optimum is the trivial slow walk. Ours, speeds per input:\n\n"
+        + md_table(tables["outtakes"])
     )

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from pydantic import ValidationError
+from rebuild_check import assert_report_rebuilds
 
 from experiments import cpg_analysis, cpg_fit
 from experiments.runner import bundled_experiments, load_config, run_experiment
@@ -47,14 +48,15 @@ def test_tiny_fit_run_writes_both_routes_and_targets(tmp_path):
     assert len(targets) == 4 and set(targets.status) <= {"met", "**missed**"}
     stats = pd.read_csv(folder / "fit_phase_statistics.csv")
     assert {"table1", "nlp_ipopt", "scipy"} <= set(stats.parameters)
+    assert_report_rebuilds(folder)
 
 
-def test_tiny_analysis_run_writes_precision_speedups(tmp_path):
+def test_tiny_analysis_run_writes_every_analysis_and_rebuilds_its_report(tmp_path):
     cfg = tmp_path / "tiny_an.yaml"
     cfg.write_text(
         "name: tiny_an\nkind: cpg_analysis\nseed: 1\n"
-        "analyses: [phenomenology, precision, throughput]\n"
         "velocity_inputs: 4\nprecision_sets: 1\nthroughput_sets: 200\nreference_digits: 25\n"
+        "sensitivity_sets: 200\nsensitivity_periodic_sets: 20\nasym_grid: 3\n"
     )
     folder = run_experiment(str(cfg), out=tmp_path / "out", quiet=True)
     report = (folder / "report.md").read_text()
@@ -66,6 +68,12 @@ def test_tiny_analysis_run_writes_precision_speedups(tmp_path):
     assert (ana < 1e-13).all()  # the analytic solution is exact to rounding
     gait = pd.read_csv(folder / "gait_seed.csv")
     assert len(gait) == 4 and (gait.speed > 0).all()
+    sets = pd.read_csv(folder / "precision_sets.csv")
+    assert list(sets.kept) == [1, 1] and (sets.skipped >= 0).all()
+    hist = pd.read_parquet(folder / "sensitivity_histogram.parquet")
+    for _, h in hist.groupby("perturbation"):  # a density: integrates to one
+        assert ((h.bin_right - h.bin_left) * h.density).sum() == pytest.approx(1.0)
+    assert_report_rebuilds(folder)
 
 
 def _summary_row(variant, method, knob, interp, err, cpu):
