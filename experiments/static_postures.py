@@ -737,7 +737,7 @@ def _solver_figure(comparison: pd.DataFrame, ctx: RunContext) -> None:
     import matplotlib.pyplot as plt
 
     c = comparison.sort_values("us_per_qp_median")
-    fig, ax = plt.subplots(figsize=(8, 0.5 * len(c) + 1.5))
+    fig, ax = plt.subplots(figsize=(9, 0.5 * len(c) + 1.5))
     y = np.arange(len(c))
     med = c["us_per_qp_median"].to_numpy()
     err = [med - c["us_per_qp_p25"].to_numpy(), c["us_per_qp_p75"].to_numpy() - med]
@@ -748,11 +748,12 @@ def _solver_figure(comparison: pd.DataFrame, ctx: RunContext) -> None:
     ax.barh(y, med, xerr=err, color=colors, capsize=3)
     ax.set_yticks(y, c["solver"])
     ax.set_xscale("log")
+    right = c["us_per_qp_p75"].to_numpy()
     for k, (m, sp) in enumerate(zip(med, c["speedup_vs_cvxpy_clarabel"], strict=True)):
-        ax.text(m * 1.6, k, f"{m:.3g} µs  ({sp:.3g}x)", va="center", fontsize=8)
-    ax.set_xlim(med.min() / 2, med.max() * 30)
+        ax.text(right[k] * 1.4, k, f"{m:.3g} µs ({sp:.3g}x)", va="center", fontsize=8)
+    ax.set_xlim(med.min() / 2, right.max() * 40)
     ax.set_xlabel("µs per QP (median, IQR whiskers; log scale)")
-    ax.set_title("Static CME solvers on the same problems (speed-up vs CVXPY + Clarabel)")
+    ax.set_title("Static CME solvers, same problems: µs per QP (x speed-up vs CVXPY + Clarabel)")
     fig.tight_layout()
     ctx.add_figure("solver_comparison", fig)
 
