@@ -5,9 +5,11 @@ description: |
   (levels evenly over 90% of each cDOF's ROM, other DOFs at neutral, gravity on, forearm
   fixed as MyoHand is compiled) at the stiffness levels any, 0, 0.5, 1, 1.5, 2 x K*.
   Exact stiffness rows from the polynomial kinematics, the native (C active-set) fast path
-  checked against the CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves
-  all 390,625 postures (about 3 min on 2 cores, plus a one-off ~50 s polynomial fit);
-  set `full: false` and `n_postures` for a seeded random subset.
+  (all levels of a chunk in one call, warm-started along the grid) checked against the
+  CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves all 390,625
+  postures: ~65 CPU s of sweep (158 s wall measured with the 2 cores shared by three
+  other jobs, ~45 s projected on idle cores), plus a one-off ~50 s polynomial fit; set
+  `full: false` and `n_postures` for a seeded random subset.
 seed: 0
 model: myohand_r
 kinematics: polynomial        # or mujoco (then stiffness_derivative: central_difference)
