@@ -114,3 +114,21 @@ def test_pronated_variant_starts_where_the_pronators_pull(model, kinematics):
     assert np.all(moment_arms[pronators, rotation] < 0)  # tau = -M F > 0: towards +
     start = build_movement(model, "grasp", "pronated").q[0, rotation]
     assert start > 0.8 * model.dof_range[rotation, 1]
+
+
+def test_polynomial_provider_is_the_compiled_set(model, small_polynomial_set, monkeypatch):
+    """``kinematics_provider(model, "polynomial")`` gives the compiled evaluator of the
+    cached set, equal to its numpy evaluation."""
+    import ocp.polynomial_cache
+    from ocp.kinematics import kinematics_provider
+
+    monkeypatch.setattr(
+        ocp.polynomial_cache, "cached_polynomial_set", lambda model, mode: small_polynomial_set
+    )
+    provider = kinematics_provider(model, "polynomial")
+    assert type(provider).__name__ == "CompiledPolynomialSet"
+    rng = np.random.default_rng(1)
+    lo, hi = small_polynomial_set.q_min, small_polynomial_set.q_max
+    q = lo + (hi - lo) * rng.random((5, len(lo)))
+    for got, want in zip(provider.evaluate(q), small_polynomial_set.evaluate(q), strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
