@@ -526,7 +526,7 @@ def _report_sensitivity(config: Config, tables: Tables, ctx: RunContext) -> None
     fig, ax = plt.subplots(figsize=(6, 4))
     for scale, h in hist.groupby("perturbation", sort=False):
         edges = np.append(h.bin_left.to_numpy(), h.bin_right.iloc[-1])
-        ax.stairs(h.density.to_numpy(), edges, label=f"{scale:.0%}")
+        ax.hist(h.bin_left, bins=edges, weights=h.density, histtype="step", label=f"{scale:.0%}")
     ax.axvline(ref_jc, c="k", lw=0.8)
     ax.set(xlabel="Jc (first cycle)", ylabel="density", xscale="log")
     ax.legend()

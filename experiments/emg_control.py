@@ -11,14 +11,19 @@ replaces the synthetic subject; the sweep and the floor stay synthetic.
 
 Stages: cmes, emg, fit, simulate (all data, then the seed's selection: the
 worst movements and repetitions dropped, PCA and regression redone), timing (decoder plus
-forward step per 10 ms frame), sweep (motor noise, crosstalk, delay), report.
+forward step per 10 ms frame), sweep (motor noise, crosstalk, delay), write tables, report.
+:func:`report` draws the figures and writes the summary and findings from the saved tables
+and the config alone (``experiments report DIR``); what the figures need beyond the result
+tables is written too: ``trace_kinematics`` and ``trace_excitation`` (the Fig. 3-10A
+repetition), ``emg_example_processed`` and ``emg_meta`` (movement count, failed movements,
+the selection shown, the example's label).
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -39,7 +44,7 @@ from pydantic import (
 
 from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
-from experiments.runner import RunContext
+from experiments.runner import RunContext, SavedTables
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
 from ocp.kinematics import kinematics_provider
@@ -61,6 +66,8 @@ SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
     "cme_pcs": 22,
 }
 TARGET_LOOP_MS = 0.2
+#: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
+Tables = Mapping[str, pd.DataFrame] | SavedTables
 RECRUITED = 1e-3  # muscles whose peak CME stays below this are not scored in reconstruction
 
 
@@ -464,42 +471,65 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("sweep"):
             sweep = _sweep(config, ctx, model, simulator, cases, peak)
             floor = _floor(config, model, simulator, cases, peak)
+    best = "seed" if "seed" in sims else "none"
+    tables = {
+        "emg_tracking": tracking,
+        "emg_reconstruction": reconstruction,
+        "cme_tracking": _cme_tracking(model, cases),
+        "decoder": pd.DataFrame(decoders),
+        "regression_variants": variants,
+        "loop_timing": timing,
+        "selection": selection_table,
+        "nan_segments": pd.DataFrame(data.nan_rows) if data.nan_rows else None,
+        "noise_sweep": sweep,
+        "decoder_floor": floor,
+        **_example_tables(data.example, _source(config)),
+        **_trace_tables(config, model, cases, sims, best),
+        "emg_meta": pd.DataFrame(
+            [
+                {
+                    "movements": len(keys),
+                    "failed_movements": ", ".join(failed),
+                    "best": best,
+                    "example_label": "" if data.example is None else data.example[0].label,
+                }
+            ]
+        ),
+    }
+    tables = {name: table for name, table in tables.items() if table is not None}
     with ctx.stage("write tables"):
-        ctx.write_table("emg_tracking", tracking)
-        ctx.write_table("emg_reconstruction", reconstruction)
-        ctx.write_table("cme_tracking", _cme_tracking(model, cases))
-        ctx.write_table("decoder", pd.DataFrame(decoders))
-        ctx.write_table("regression_variants", variants)
-        ctx.write_table("loop_timing", timing)
-        if selection_table is not None:
-            ctx.write_table("selection", selection_table)
-        if data.nan_rows:
-            ctx.write_table("nan_segments", pd.DataFrame(data.nan_rows))
-        if sweep is not None:
-            ctx.write_table("noise_sweep", sweep)
-            ctx.write_table("decoder_floor", floor)
-        if data.example is not None:
-            ctx.write_table("emg_example", _example_table(data.example, _source(config)))
+        for name, table in tables.items():
+            ctx.write_table(name, table)
     with ctx.stage("report"):
-        best = "seed" if "seed" in sims else "none"
-        _figures(ctx, model, cases, sims, tracking, sweep, data, config, best)
-        headline = _headline(tracking, reconstruction)
-        ctx.summary(_summary(headline, timing, pd.DataFrame(decoders), failed, _source(config)))
-        ctx.report(
-            _findings(
-                config,
-                headline,
-                timing,
-                pd.DataFrame(decoders),
-                variants,
-                sweep,
-                floor,
-                selection_table,
-                data,
-                failed,
-                len(keys),
-            )
+        report(config, tables, ctx)
+
+
+def report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Figures, summary and findings from the tables only (``experiments report DIR``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    _figures(config, tables, ctx)
+    meta = tables["emg_meta"].iloc[0]
+    failed = [key for key in str(meta.failed_movements).split(", ") if key]
+    headline = _headline(tables["emg_tracking"], tables["emg_reconstruction"])
+    timing, decoders = tables["loop_timing"], tables["decoder"]
+    ctx.summary(_summary(headline, timing, decoders, failed, _source(config)))
+    ctx.report(
+        _findings(
+            config,
+            headline,
+            timing,
+            decoders,
+            tables["regression_variants"],
+            tables.get("noise_sweep"),
+            tables.get("decoder_floor"),
+            tables.get("selection"),
+            tables.get("nan_segments"),
+            failed,
+            int(meta.movements),
         )
+    )
 
 
 def _decoder_row(label, problem: EMGDecoderProblem, result, pairs, test) -> dict:
@@ -738,12 +768,62 @@ def _floor(config: Config, model, simulator, all_cases, peak) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _example_table(example, source: str) -> pd.DataFrame:
-    raw, _ = example
-    table = pd.DataFrame(raw.data, columns=list(raw.channels))
-    table.insert(0, "time", raw.time)
+def _recording_table(recording, source: str) -> pd.DataFrame:
+    """A recording as a table: ``data`` (synthetic or recorded), ``time``, one column per
+    channel."""
+    table = pd.DataFrame(recording.data, columns=list(recording.channels))
+    table.insert(0, "time", recording.time)
     table.insert(0, "data", source.lower())
     return table
+
+
+def _example_tables(example, source: str) -> dict[str, pd.DataFrame]:
+    """``emg_example`` (raw) and ``emg_example_processed`` of the first processed
+    repetition, for the example figure; none without an example."""
+    if example is None:
+        return {}
+    raw, processed = example
+    return {
+        "emg_example": _recording_table(raw, source),
+        "emg_example_processed": _recording_table(processed, source),
+    }
+
+
+def _trace_tables(config: Config, model, cases, sims, best: str) -> dict[str, pd.DataFrame]:
+    """The Fig. 3-10A trace: one repetition of the trace movement (a test one first, from
+    the ``best`` selection when it kept the movement): desired, CME-driven and EMG-driven
+    angle per cDOF (``trace_kinematics``), CME and decoded excitation per muscle
+    (``trace_excitation``); none when the movement has no decoded repetition."""
+    key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
+    test = sorted(config.test_repetitions)
+    label = best if any(k == key for k, _ in sims[best]) else "none"
+    runs = sims[label]
+    reps = sorted((r not in test, r) for k, r in runs if k == key)  # a test repetition first
+    if not reps:
+        return {}
+    rep = reps[0][1]
+    (u, sim), case = runs[key, rep], cases[key]
+    base = {"movement": key, "repetition": rep, "selection": label, "time": case.desired.time}
+    kinematics = [
+        pd.DataFrame(
+            {
+                **base,
+                "dof": model.dof_names[i],
+                "q_desired": case.desired.q[:, i],
+                "q_cme": case.q_cme[:, i],
+                "q_emg": sim.q[:, i],
+            }
+        )
+        for i in model.controlled_index
+    ]
+    excitation = [
+        pd.DataFrame({**base, "muscle": name, "cme": case.excitation[:, j], "decoded": u[:, j]})
+        for j, name in enumerate(model.muscle_names)
+    ]
+    return {
+        "trace_kinematics": pd.concat(kinematics, ignore_index=True),
+        "trace_excitation": pd.concat(excitation, ignore_index=True),
+    }
 
 
 # ---------------------------------------------------------------- report
@@ -816,7 +896,7 @@ def _section(title: str, text: str, table: pd.DataFrame) -> list[str]:
 
 
 def _findings(
-    config, headline, timing, decoders, variants, sweep, floor, selection, data, failed, n_movements
+    config, headline, timing, decoders, variants, sweep, floor, selection, nan, failed, n_movements
 ) -> str:
     def value(selection_name, split, column):
         part = headline[(headline.selection == selection_name) & (headline.split == split)]
@@ -917,8 +997,7 @@ def _findings(
             "records remain), the subject as configured.",
             floor,
         )
-    if data.nan_rows:
-        nan = pd.DataFrame(data.nan_rows)
+    if nan is not None:
         lines += [
             "",
             f"NaN segments: {len(nan)} ({config.processing.nan_policy}); see table `nan_segments`.",
@@ -928,41 +1007,38 @@ def _findings(
     return "\n".join(lines)
 
 
-def _figures(ctx, model, cases, sims, tracking, sweep, data, config, best) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+def _figures(config: Config, tables: Tables, ctx: RunContext) -> None:
     import matplotlib.pyplot as plt
 
-    key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
-    test = sorted(config.test_repetitions)
-    label = best if any(k == key for k, _ in sims[best]) else "none"
-    runs = sims[label]
-    reps = sorted((r not in test, r) for k, r in runs if k == key)  # a test repetition first
-    if reps:
-        rep = reps[0][1]
-        which = f"repetition {rep}, {label}"
-        _trace_figures(ctx, plt, model, cases[key], *runs[key, rep], which, _source(config))
-    _histograms(ctx, plt, tracking, best, _source(config))
-    if sweep is not None:
-        _sweep_figure(ctx, plt, sweep)
-    if data.example is not None:
-        _example_figure(ctx, plt, *data.example)
+    source = _source(config)
+    if "trace_kinematics" in tables:
+        _trace_figures(ctx, plt, tables["trace_kinematics"], tables["trace_excitation"], source)
+    best = str(tables["emg_meta"].best.iloc[0])
+    _histograms(ctx, plt, tables["emg_tracking"], best, source)
+    if "noise_sweep" in tables:
+        _sweep_figure(ctx, plt, tables["noise_sweep"])
+    if "emg_example" in tables:
+        label = str(tables["emg_meta"].example_label.iloc[0])
+        _example_figure(ctx, plt, tables["emg_example"], tables["emg_example_processed"], label)
 
 
-def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str, source: str) -> None:
+def _trace_figures(
+    ctx, plt, kinematics: pd.DataFrame, excitation: pd.DataFrame, source: str
+) -> None:
     """Fig. 3-10A (kinematic traces) and the CME reconstruction of the busiest muscles."""
-    key = case.key
-    c = model.controlled_index
-    rows = -(-len(c) // 4)
+    first = kinematics.iloc[0]
+    key, which = first.movement, f"repetition {first.repetition}, {first.selection}"
+    dofs = list(dict.fromkeys(kinematics.dof))
+    rows = -(-len(dofs) // 4)
     fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
-    for ax in axes.ravel()[len(c) :]:
+    for ax in axes.ravel()[len(dofs) :]:
         ax.set_visible(False)
-    for ax, i in zip(axes.ravel(), c, strict=False):
-        ax.plot(case.desired.time, case.desired.q[:, i], "k", lw=2, label="desired")
-        ax.plot(case.desired.time, case.q_cme[:, i], color="grey", ls="--", label="CMEs")
-        ax.plot(case.desired.time, sim.q[:, i], "r", label=f"{source} EMG -> CMEs")
-        ax.set_title(model.dof_names[i], fontsize=9)
+    for ax, dof in zip(axes.ravel(), dofs, strict=False):
+        part = kinematics[kinematics.dof == dof]
+        ax.plot(part.time, part.q_desired, "k", lw=2, label="desired")
+        ax.plot(part.time, part.q_cme, color="grey", ls="--", label="CMEs")
+        ax.plot(part.time, part.q_emg, "r", label=f"{source} EMG -> CMEs")
+        ax.set_title(dof, fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG")
     fig.supxlabel("time (s)")
@@ -970,12 +1046,14 @@ def _trace_figures(ctx, plt, model, case: MovementCase, u, sim, which: str, sour
     fig.tight_layout()
     ctx.add_figure("fig3_10a_trace", fig)
 
-    top = np.argsort(case.excitation.max(axis=0))[::-1][:8]
+    peak = excitation.groupby("muscle", sort=False).cme.max()
+    top = peak.index[np.argsort(peak.to_numpy())[::-1][:8]]
     fig, axes = plt.subplots(2, 4, figsize=(14, 5), sharex=True)
-    for ax, j in zip(axes.ravel(), top, strict=True):
-        ax.plot(case.desired.time, case.excitation[:, j], "k", label="CME")
-        ax.plot(case.desired.time, u[:, j], "r", label="decoded")
-        ax.set_title(model.muscle_names[j], fontsize=9)
+    for ax, muscle in zip(axes.ravel(), top, strict=True):
+        part = excitation[excitation.muscle == muscle]
+        ax.plot(part.time, part.cme, "k", label="CME")
+        ax.plot(part.time, part.decoded, "r", label="decoded")
+        ax.set_title(muscle, fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"CME reconstruction from {source} EMG: {key} ({which} selection)")
     fig.supxlabel("time (s)")
@@ -1028,12 +1106,13 @@ def _sweep_figure(ctx, plt, sweep: pd.DataFrame) -> None:
     ctx.add_figure("noise_sweep", fig)
 
 
-def _example_figure(ctx, plt, raw, processed) -> None:
+def _example_figure(ctx, plt, raw: pd.DataFrame, processed: pd.DataFrame, label: str) -> None:
+    channels = [c for c in raw.columns if c not in ("data", "time")]
     fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
-    for j in range(min(4, len(raw.channels))):
-        axes[0].plot(raw.time, raw.data[:, j] + 2 * j, lw=0.4)
-        axes[1].plot(processed.time, processed.data[:, j], label=raw.channels[j])
-    axes[0].set_title(f"raw, offset per channel ({raw.label})", fontsize=8)
+    for j, channel in enumerate(channels[:4]):
+        axes[0].plot(raw.time, raw[channel] + 2 * j, lw=0.4)
+        axes[1].plot(processed.time, processed[channel], label=channel)
+    axes[0].set_title(f"raw, offset per channel ({label})", fontsize=8)
     axes[1].set_title("processed (demean, rectify, threshold, 10 Hz, 100 Hz)", fontsize=9)
     axes[1].legend(fontsize=7)
     axes[1].set_xlabel("time (s)")

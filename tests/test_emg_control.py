@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
+from rebuild_check import assert_report_rebuilds
 
 from experiments.config import ConfigError
 from experiments.runner import run_experiment
@@ -62,8 +63,18 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
     assert floor.reconstruction_mean_pct.iloc[0] == 0.0
     example = pd.read_csv(folder / "emg_example.csv")
     assert set(example.data) == {"synthetic"} and example.shape[1] == 18
+    processed = pd.read_parquet(folder / "emg_example_processed.parquet")
+    assert list(processed.columns) == list(example.columns)
+    assert processed.time.diff().dropna().to_numpy() == pytest.approx(0.01)  # 100 Hz
+    trace = pd.read_parquet(folder / "trace_kinematics.parquet")
+    assert set(trace.movement) == {"grasp/neutral"} and trace.repetition.nunique() == 1
+    assert set(trace.dof) == set(tracking.dof)
+    excitation = pd.read_parquet(folder / "trace_excitation.parquet")
+    reconstruction = pd.read_parquet(folder / "emg_reconstruction.parquet")
+    assert list(dict.fromkeys(excitation.muscle)) == list(dict.fromkeys(reconstruction.muscle))
     for figure in ("fig3_10a_trace", "fig3_10bc_deviation_histograms", "noise_sweep"):
         assert (folder / f"{figure}.png").is_file()
+    assert_report_rebuilds(folder)
 
 
 def test_bad_configs(tmp_path):
