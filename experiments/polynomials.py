@@ -5,16 +5,21 @@ benchmarked against MuJoCo and a tensor-product cubic spline (``polynomials.yaml
 Stages: sample (exact kinematics per spanned-DOF set, cached), fit (per muscle and mode),
 spline (cubic-spline baseline where feasible), benchmark (evaluation time of all muscles
 at one posture and in batch), structure (similarity index, power-signature invariants,
-clustering, PCA and the seed's tests), report.
+clustering, PCA and the seed's tests). ``run`` ends with ``report(config, tables, ctx)``,
+which draws every figure and writes all report text from the tables alone, so that
+``experiments report DIR`` rebuilds the same report from a result folder.
 
 Tables: ``fit_summary`` (one row per muscle and method), ``benchmark`` (one row per
 evaluator), ``targets`` (issue targets, measured against the seed's published values),
-``structure_pairs`` (muscle pairs: invariant distance, shared DOF, shared function).
+``structure_muscles`` (per CP muscle, with its PC1/PC2 scores), ``structure_pairs``
+(muscle pairs: invariant distance, shared DOF, shared function), ``structure_tests`` and
+``structure_meta`` (one row: PC1/PC2 explained variance, D'Agostino K^2).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from typing import Literal
 
 import numpy as np
@@ -22,6 +27,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from experiments.config import ExperimentConfig
+from experiments.runner import RunContext, SavedTables
 from ocp.kinematics_sampling import (
     KinematicsSampler,
     MuscleDataset,
@@ -56,6 +62,9 @@ SEED = {
     },
 }
 THUMB = ("EPL_r", "EPB_r", "FPL_r", "APL_r", "OP_r")
+
+#: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
+Tables = Mapping[str, pd.DataFrame] | SavedTables
 
 
 class Sampling(BaseModel):
@@ -492,42 +501,7 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
     return pd.DataFrame(rows)
 
 
-def _figures(fit: pd.DataFrame, ctx) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    poly = fit[fit.method != "cubic_spline"]
-    fig, axes = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
-    muscles = list(dict.fromkeys(poly.muscle))
-    width = 0.8 / max(poly.method.nunique(), 1)
-    for k, method in enumerate(sorted(poly.method.unique())):
-        f = poly[poly.method == method].set_index("muscle").reindex(muscles)
-        xs = np.arange(len(muscles)) + k * width
-        axes[0].bar(xs, f.rmse_length_test_pct, width, label=method)
-        axes[1].bar(xs, f.rmse_moment_arm_test_pct, width, label=method)
-    for ax, lab in zip(axes, ("length", "moment arm"), strict=True):
-        ax.set_yscale("log")
-        ax.set_ylabel(f"test RMSE {lab} (%)")
-        ax.axhline(5.0, color="k", lw=0.8, ls="--")
-    axes[0].legend(ncol=3, fontsize=8)
-    axes[1].set_xticks(np.arange(len(muscles)) + 0.4, muscles, rotation=90, fontsize=7)
-    fig.tight_layout()
-    ctx.add_figure("test_rmse_per_muscle", fig)
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for method in sorted(poly.method.unique()):
-        f = poly[poly.method == method]
-        ax.scatter(f.n_dofs, f.terms_length, label=method, s=14)
-    ax.set_xlabel("DOFs spanned")
-    ax.set_ylabel("length terms")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    ctx.add_figure("terms_vs_dofs", fig)
-
-
-def run(config: Config, ctx) -> None:
+def run(config: Config, ctx: RunContext) -> None:
     from ocp.kinematics import ExactKinematics
     from ocp.model import load_model
     from ocp.polynomial_set import PolynomialSet
@@ -563,8 +537,8 @@ def run(config: Config, ctx) -> None:
                 rows.append(_fit_rows(ds, poly, mode) | _main_branch_rows(ds, poly, config))
     with ctx.stage("spline"):
         rows += [_spline_row(ds, config.spline_max_dofs) for ds in datasets]
-    fit = pd.DataFrame(rows)
-    ctx.write_table("fit_summary", fit)
+    written = {"fit_summary": pd.DataFrame(rows)}
+    ctx.write_table("fit_summary", written["fit_summary"])
     sets = {
         mode: PolynomialSet.from_muscles(
             fits[mode], model.dof_names, model.dof_range[:, 0], model.dof_range[:, 1]
@@ -575,15 +549,15 @@ def run(config: Config, ctx) -> None:
     for mode, pset in sets.items():
         (ctx.folder / f"polynomials_{mode}.json").write_text(pset.to_json())
     with ctx.stage("benchmark"):
-        bench = _benchmark(config, model, exact, sets, ctx)
-    ctx.write_table("benchmark", bench)
-    targets = _targets(fit, bench, generation_s)
-    ctx.write_table("targets", targets)
-    _figures(fit, ctx)
-    _report(config, fit, bench, targets, datasets, ctx)
+        written["benchmark"] = _benchmark(config, model, exact, sets, ctx)
+    written["targets"] = _targets(written["fit_summary"], written["benchmark"], generation_s)
     if config.structure and {"unconstrained", "constrained"} <= set(fits):
         with ctx.stage("structure"):
-            _structure(fits, model, ctx)
+            written |= _structure_tables(fits)
+    for name, table in written.items():
+        if name != "fit_summary":
+            ctx.write_table(name, table)
+    report(config, written, ctx)
 
 
 # The seed's functional groups (data/seed_tables/muscles_ch2.csv) mapped to MyoHand names;
@@ -607,15 +581,14 @@ def functional_group(muscle: str) -> str:
     return FUNCTIONAL_GROUPS.get(base, "other")
 
 
-def _structure(fits: dict, model, ctx) -> None:
-    """Seed Figs. 2-5 to 2-7: SI(UP, CP), terms vs DOFs, invariants, clustering, PCA, tests."""
-    import matplotlib
+def _structure_tables(fits: dict) -> dict[str, pd.DataFrame]:
+    """Seed Figs. 2-5 to 2-7 as tables: SI(UP, CP), terms, invariant distances, PCA, tests.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from scipy import stats
-    from scipy.cluster.hierarchy import dendrogram
-
+    ``structure_muscles`` (per CP muscle, with its first two PCA scores),
+    ``structure_pairs`` (upper triangle of the distances, in ``pdist`` order),
+    ``structure_tests`` (the seed's two pair tests) and ``structure_meta`` (one row:
+    explained variance of PC1 and PC2, D'Agostino K^2 of the distances).
+    """
     from ocp.polynomial_structure import (
         analyse_structures,
         fractional_complexity,
@@ -626,9 +599,9 @@ def _structure(fits: dict, model, ctx) -> None:
     up = {p.name: p for p in fits["unconstrained"]}
     cp = fits["constrained"]
     names = [p.name for p in cp]
-    rows = []
-    for p in cp:
-        rows.append(
+    an = analyse_structures(names, [p.terms for p in cp], [p.coefficients for p in cp])
+    per_muscle = pd.DataFrame(
+        [
             {
                 "muscle": p.name,
                 "group": functional_group(p.name),
@@ -637,22 +610,21 @@ def _structure(fits: dict, model, ctx) -> None:
                 "terms_length_cp": len(p.terms),
                 "similarity_index_up_cp_pct": similarity_index(up[p.name].terms, p.terms),
                 "fractional_complexity_cp": fractional_complexity(len(p.terms), p.d),
+                "pc1_score": an.scores[i, 0],
+                "pc2_score": an.scores[i, 1],
             }
-        )
-    per_muscle = pd.DataFrame(rows)
-    fit_up = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_up)
-    fit_cp = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_cp)
-    an = analyse_structures(names, [p.terms for p in cp], [p.coefficients for p in cp])
+            for i, p in enumerate(cp)
+        ]
+    )
     spans = {p.name: set(p.dof_names) for p in cp}
-    n = len(names)
     shared_dof = np.array([[bool(spans[a] & spans[b]) for b in names] for a in names])
-    groups = [functional_group(m) for m in names]
+    groups = list(per_muscle.group)
     shared_fn = np.array([[ga == gb for gb in groups] for ga in groups])
     tests = [
         pair_test("shared DOF", an.distances, shared_dof),
         pair_test("shared function", an.distances, shared_fn),
     ]
-    iu = np.triu_indices(n, 1)
+    iu = np.triu_indices(len(names), 1)
     pairs = pd.DataFrame(
         {
             "muscle_a": [names[i] for i in iu[0]],
@@ -662,65 +634,22 @@ def _structure(fits: dict, model, ctx) -> None:
             "shared_function": shared_fn[iu],
         }
     )
-    ctx.write_table("structure_muscles", per_muscle)
-    ctx.write_table("structure_pairs", pairs)
-    test_table = pd.DataFrame([t.__dict__ for t in tests])
-    ctx.write_table("structure_tests", test_table)
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for col, fit, lab in (("terms_length_up", fit_up, "UP"), ("terms_length_cp", fit_cp, "CP")):
-        ax.scatter(per_muscle.n_dofs, per_muscle[col], s=14, label=f"{lab} (r = {fit.rvalue:.2f})")
-        xs = np.array([per_muscle.n_dofs.min(), per_muscle.n_dofs.max()])
-        ax.plot(xs, fit.intercept + fit.slope * xs, lw=1)
-    ax.set_xlabel("DOFs spanned")
-    ax.set_ylabel("length terms")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    ctx.add_figure("structure_terms_vs_dofs", fig)
-
-    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
-    im = axes[0].imshow(an.distances, cmap="viridis")
-    axes[0].set_xticks(range(n), names, rotation=90, fontsize=6)
-    axes[0].set_yticks(range(n), names, fontsize=6)
-    fig.colorbar(im, ax=axes[0], shrink=0.7, label="invariant distance")
-    dendrogram(an.linkage, labels=names, ax=axes[1], leaf_font_size=7)
-    axes[1].set_title("average linkage")
-    fig.tight_layout()
-    ctx.add_figure("structure_distances_dendrogram", fig)
-
-    fig, ax = plt.subplots(figsize=(6, 5))
-    for g in sorted(set(groups)):
-        k = [i for i, gi in enumerate(groups) if gi == g]
-        ax.scatter(an.scores[k, 0], an.scores[k, 1], s=18, label=g)
-    ev = an.explained_variance
-    ax.set_xlabel(f"PC1 ({100 * ev[0]:.0f}%)")
-    ax.set_ylabel(f"PC2 ({100 * ev[1]:.0f}%)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    ctx.add_figure("structure_pca", fig)
-
-    si = per_muscle.similarity_index_up_cp_pct
-    ctx.report(
-        "\n".join(
-            [
-                "## Structure analysis (CP length polynomials)",
-                "",
-                f"- Similarity index SI(UP, CP): mean {si.mean():.1f}% (sd {si.std():.1f}%, "
-                f"range {si.min():.0f}-{si.max():.0f}%).",
-                f"- Length terms against DOFs: UP slope {fit_up.slope:.1f} terms/DOF, "
-                f"r = {fit_up.rvalue:.2f}; CP slope {fit_cp.slope:.1f}, r = {fit_cp.rvalue:.2f}.",
-                f"- Fractional complexity (CP): mean "
-                f"{per_muscle.fractional_complexity_cp.mean():.2f} of the full power-5 pool.",
-                f"- PCA of the 18-dimensional invariants: PC1 {100 * ev[0]:.0f}%, "
-                f"PC2 {100 * ev[1]:.0f}% (together {100 * ev[:2].sum():.0f}%; the seed: 86%).",
-                f"- D'Agostino K^2 of the pairwise distances: K2 = {an.normality_k2:.1f}, "
-                f"p = {an.normality_p:.3g}.",
-                "",
-                _md(test_table),
-                "",
-            ]
-        )
+    meta = pd.DataFrame(
+        [
+            {
+                "explained_variance_pc1": an.explained_variance[0],
+                "explained_variance_pc2": an.explained_variance[1],
+                "normality_k2": an.normality_k2,
+                "normality_p": an.normality_p,
+            }
+        ]
     )
+    return {
+        "structure_muscles": per_muscle,
+        "structure_pairs": pairs,
+        "structure_tests": pd.DataFrame([t.__dict__ for t in tests]),
+        "structure_meta": meta,
+    }
 
 
 def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -738,10 +667,70 @@ def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
     return "\n".join(lines)
 
 
-def _report(config, fit, bench, targets, datasets, ctx) -> None:
-    poly = fit[fit.method != "cubic_spline"]
-    agg = (
-        poly.groupby("method")
+def report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Figures, report text and summary from the saved tables only (``run`` ends with it,
+    ``experiments report DIR`` calls it on a result folder)."""
+    _figures(config, tables, ctx)
+    ctx.report(
+        "\n".join(
+            _fit_section(config, tables)
+            + _off_branch_section(config, tables)
+            + _targets_section(config, tables)
+            + _benchmark_section(config, tables)
+            + _spline_section(config, tables)
+        )
+    )
+    _summary(config, tables, ctx)
+    if "structure_muscles" in tables:
+        _structure_report(config, tables, ctx)
+
+
+def _figures(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Test RMSE per muscle and length terms against DOFs (all polynomial modes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    poly = _polynomial_rows(tables)
+    fig, axes = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
+    muscles = list(dict.fromkeys(poly.muscle))
+    width = 0.8 / max(poly.method.nunique(), 1)
+    for k, method in enumerate(sorted(poly.method.unique())):
+        f = poly[poly.method == method].set_index("muscle").reindex(muscles)
+        xs = np.arange(len(muscles)) + k * width
+        axes[0].bar(xs, f.rmse_length_test_pct, width, label=method)
+        axes[1].bar(xs, f.rmse_moment_arm_test_pct, width, label=method)
+    for ax, lab in zip(axes, ("length", "moment arm"), strict=True):
+        ax.set_yscale("log")
+        ax.set_ylabel(f"test RMSE {lab} (%)")
+        ax.axhline(5.0, color="k", lw=0.8, ls="--")
+    axes[0].legend(ncol=3, fontsize=8)
+    axes[1].set_xticks(np.arange(len(muscles)) + 0.4, muscles, rotation=90, fontsize=7)
+    fig.tight_layout()
+    ctx.add_figure("test_rmse_per_muscle", fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method in sorted(poly.method.unique()):
+        f = poly[poly.method == method]
+        ax.scatter(f.n_dofs, f.terms_length, label=method, s=14)
+    ax.set_xlabel("DOFs spanned")
+    ax.set_ylabel("length terms")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    ctx.add_figure("terms_vs_dofs", fig)
+
+
+def _polynomial_rows(tables: Tables) -> pd.DataFrame:
+    fit = tables["fit_summary"]
+    return fit[fit.method != "cubic_spline"]
+
+
+def _aggregate(tables: Tables) -> pd.DataFrame:
+    """Test RMSE mean, sd and median, terms and fit seconds per polynomial mode."""
+    return (
+        _polynomial_rows(tables)
+        .groupby("method")
         .agg(
             muscles=("muscle", "count"),
             rmse_length_test_mean=("rmse_length_test_pct", "mean"),
@@ -756,20 +745,24 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
         )
         .reset_index()
     )
+
+
+def _fit_section(config: Config, tables: Tables) -> list[str]:
+    """Fit quality per mode, outliers removed (one dataset per muscle), worst muscles."""
+    poly = _polynomial_rows(tables)
     worst = poly.assign(
         worst=np.maximum(poly.rmse_length_test_pct, poly.rmse_moment_arm_test_pct)
     ).sort_values("worst", ascending=False)
     miss = worst[worst.worst >= 5.0]
-    spline = fit[fit.method == "cubic_spline"]
-    done = spline[spline.design.str.startswith("grid")]
-    outl = sum(d.outliers_fit for d in datasets), sum(len(d.q_fit) for d in datasets)
+    datasets = poly.drop_duplicates("muscle")  # every mode fits the same dataset
+    removed, kept = int(datasets.outliers_fit.sum()), int(datasets.n_fit.sum())
     text = [
         "## Fit quality (test data, normalised units)",
         "",
-        _md(agg),
+        _md(_aggregate(tables)),
         "",
-        f"Outliers removed from fitting data: {outl[0]} of {outl[1] + outl[0]} postures "
-        f"({100 * outl[0] / max(outl[1] + outl[0], 1):.3f}%; the seed: < 0.09%).",
+        f"Outliers removed from fitting data: {removed} of {kept + removed} postures "
+        f"({100 * removed / max(kept + removed, 1):.3f}%; the seed: < 0.09%).",
         "",
         "Worst muscles (max of length and moment-arm test RMSE, %):",
         "",
@@ -788,10 +781,17 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
         ),
         "",
     ]
-    jumps = sorted(set(poly.muscle[poly.path_jumps > 0]))
     if len(miss):
         text += [f"Muscles at or above 5%: {', '.join(sorted(set(miss.muscle)))}.", ""]
+    return text
+
+
+def _off_branch_section(config: Config, tables: Tables) -> list[str]:
+    """Path jumps of the exact lengths, the off-branch rule and the thumb muscles."""
+    poly = _polynomial_rows(tables)
+    jumps = sorted(set(poly.muscle[poly.path_jumps > 0]))
     off = poly[(poly.off_branch_fit > 0) | (poly.off_branch_test > 0)]
+    text = []
     if jumps or len(off):
         text += [
             f"Exact MuJoCo lengths jump between grid neighbours for: {', '.join(jumps) or '-'} "
@@ -837,15 +837,24 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
             + " (length / moment arm test RMSE).",
             "",
         ]
-    text += [
-        "## Targets against the seed",
-        "",
-        _md(targets),
-        "",
-        "## Benchmark (all muscles, one posture or batch)",
-        "",
-        _md(bench.drop(columns=[c for c in ("max_abs_diff_vs_numpy",) if c in bench])),
-        "",
+    return text
+
+
+def _targets_section(config: Config, tables: Tables) -> list[str]:
+    return ["## Targets against the seed", "", _md(tables["targets"]), ""]
+
+
+def _benchmark_section(config: Config, tables: Tables) -> list[str]:
+    bench = tables["benchmark"]
+    shown = bench.drop(columns=[c for c in ("max_abs_diff_vs_numpy",) if c in bench])
+    return ["## Benchmark (all muscles, one posture or batch)", "", _md(shown), ""]
+
+
+def _spline_section(config: Config, tables: Tables) -> list[str]:
+    fit = tables["fit_summary"]
+    spline = fit[fit.method == "cubic_spline"]
+    done = spline[spline.design.str.startswith("grid")]
+    text = [
         "## Cubic-spline baseline",
         "",
         f"Fitted for {len(done)} muscles with <= {config.spline_max_dofs} DOFs on their grid "
@@ -856,23 +865,21 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
         "",
     ]
     if len(done):
-        text += [
-            _md(
-                done[
-                    [
-                        "muscle",
-                        "n_dofs",
-                        "rmse_length_test_pct",
-                        "rmse_moment_arm_test_pct",
-                        "eval_us_per_posture",
-                        "memory_kb",
-                    ]
-                ]
-            ),
-            "",
+        cols = [
+            "muscle",
+            "n_dofs",
+            "rmse_length_test_pct",
+            "rmse_moment_arm_test_pct",
+            "eval_us_per_posture",
+            "memory_kb",
         ]
-    ctx.report("\n".join(text))
-    best = agg.set_index("method")
+        text += [_md(done[cols]), ""]
+    return text
+
+
+def _summary(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Console lines: test RMSE per mode, single-call and in-C timings against MuJoCo."""
+    best = _aggregate(tables).set_index("method")
     for method in best.index:
         ctx.summary(
             f"{method}: test RMSE length {best.loc[method, 'rmse_length_test_mean']:.4f}%, "
@@ -880,9 +887,85 @@ def _report(config, fit, bench, targets, datasets, ctx) -> None:
             f"(mean over {int(best.loc[method, 'muscles'])} muscles), "
             f"{best.loc[method, 'fit_seconds']:.1f} s"
         )
+    bench = tables["benchmark"]
     single = bench[bench.call.isin(["single", "inside_c"])]
     for _, r in single.iterrows():
         ctx.summary(
             f"{r.method} [{r.call}]: {r.median_us_per_posture:.3g} us "
             f"(x{r.speedup_vs_mujoco:.3g} vs mj_fwdPosition)"
         )
+
+
+def _structure_report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Seed Figs. 2-5 to 2-7 from the structure tables: terms against DOFs, distances and
+    their average-linkage dendrogram, PCA scores, and the tests."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy import stats
+    from scipy.cluster.hierarchy import dendrogram, linkage
+    from scipy.spatial.distance import squareform
+
+    per_muscle, meta = tables["structure_muscles"], tables["structure_meta"].iloc[0]
+    test_table = tables["structure_tests"]
+    names, groups = list(per_muscle.muscle), list(per_muscle.group)
+    condensed = tables["structure_pairs"].distance.to_numpy()  # pdist order
+    fit_up = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_up)
+    fit_cp = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_cp)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for col, fit, lab in (("terms_length_up", fit_up, "UP"), ("terms_length_cp", fit_cp, "CP")):
+        ax.scatter(per_muscle.n_dofs, per_muscle[col], s=14, label=f"{lab} (r = {fit.rvalue:.2f})")
+        xs = np.array([per_muscle.n_dofs.min(), per_muscle.n_dofs.max()])
+        ax.plot(xs, fit.intercept + fit.slope * xs, lw=1)
+    ax.set_xlabel("DOFs spanned")
+    ax.set_ylabel("length terms")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    ctx.add_figure("structure_terms_vs_dofs", fig)
+
+    n = len(names)
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
+    im = axes[0].imshow(squareform(condensed), cmap="viridis")
+    axes[0].set_xticks(range(n), names, rotation=90, fontsize=6)
+    axes[0].set_yticks(range(n), names, fontsize=6)
+    fig.colorbar(im, ax=axes[0], shrink=0.7, label="invariant distance")
+    dendrogram(linkage(condensed, method="average"), labels=names, ax=axes[1], leaf_font_size=7)
+    axes[1].set_title("average linkage")
+    fig.tight_layout()
+    ctx.add_figure("structure_distances_dendrogram", fig)
+
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for g in sorted(set(groups)):
+        k = per_muscle.group == g
+        ax.scatter(per_muscle.pc1_score[k], per_muscle.pc2_score[k], s=18, label=g)
+    ev1, ev2 = meta.explained_variance_pc1, meta.explained_variance_pc2
+    ax.set_xlabel(f"PC1 ({100 * ev1:.0f}%)")
+    ax.set_ylabel(f"PC2 ({100 * ev2:.0f}%)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    ctx.add_figure("structure_pca", fig)
+
+    si = per_muscle.similarity_index_up_cp_pct
+    ctx.report(
+        "\n".join(
+            [
+                "## Structure analysis (CP length polynomials)",
+                "",
+                f"- Similarity index SI(UP, CP): mean {si.mean():.1f}% (sd {si.std():.1f}%, "
+                f"range {si.min():.0f}-{si.max():.0f}%).",
+                f"- Length terms against DOFs: UP slope {fit_up.slope:.1f} terms/DOF, "
+                f"r = {fit_up.rvalue:.2f}; CP slope {fit_cp.slope:.1f}, r = {fit_cp.rvalue:.2f}.",
+                f"- Fractional complexity (CP): mean "
+                f"{per_muscle.fractional_complexity_cp.mean():.2f} of the full power-5 pool.",
+                f"- PCA of the 18-dimensional invariants: PC1 {100 * ev1:.0f}%, "
+                f"PC2 {100 * ev2:.0f}% (together {100 * (ev1 + ev2):.0f}%; the seed: 86%).",
+                f"- D'Agostino K^2 of the pairwise distances: K2 = {meta.normality_k2:.1f}, "
+                f"p = {meta.normality_p:.3g}.",
+                "",
+                _md(test_table),
+                "",
+            ]
+        )
+    )
