@@ -65,3 +65,25 @@ def test_small_run_writes_tables(tmp_path, monkeypatch):
     assert len(compiled) and (compiled.max_abs_diff_vs_numpy < 1e-12).all()
     assert (folder / "structure_pairs.csv").is_file()
     assert "Targets against the seed" in (folder / "report.md").read_text()
+    _check_report_rebuild(folder)
+
+
+def _check_report_rebuild(folder) -> None:
+    """``experiments report DIR`` redraws the same figures and writes the same report."""
+    from experiments.cli import main
+
+    def body(text: str) -> str:  # the header line carries the wall time
+        return text[text.index("\n## ") :]
+
+    original = (folder / "report.md").read_text()
+    figures = sorted(p.name for p in folder.glob("*.png"))
+    for png in folder.glob("*.png"):
+        png.unlink()
+    assert main(["report", str(folder)]) == 0
+    rebuilt = (folder / "report.md").read_text()
+    assert "## Structure analysis" in rebuilt and "K2 = " in rebuilt
+    assert body(rebuilt) == body(original)
+    assert sorted(p.name for p in folder.glob("*.png")) == figures and len(figures) == 5
+    page = (folder / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == len(figures)
+    assert "report_rebuilt_utc" in (folder / "manifest.json").read_text()
