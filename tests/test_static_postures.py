@@ -117,3 +117,29 @@ def test_regression_line_equals_polyfit():
     ok = np.isfinite(y)
     np.testing.assert_allclose([slope, intercept], np.polyfit(x[ok], y[ok], 1), rtol=1e-12)
     np.testing.assert_allclose(r, np.corrcoef(x[ok], y[ok])[0, 1], rtol=1e-12)
+
+
+def test_full_grid_warm_starts_do_not_depend_on_the_chunking(polynomial_file, tmp_path):
+    """On a full grid every posture but 0 is warm-started from its grid neighbour, often
+    from another chunk (solved again there): the tables must still be identical."""
+    from experiments.static_postures import Config, sweep
+
+    def run(chunk_size, folder):
+        cfg = Config(
+            name="t",
+            kind="static_postures",
+            polynomial_file=polynomial_file,
+            n_levels=2,
+            full=True,
+            chunk_size=chunk_size,
+            executor={"workers": 1},
+            chunk_dir=str(tmp_path / folder),
+        )
+        table, _, _ = sweep(cfg)
+        keep = [c for c in table.columns if not c.startswith("seconds_")]
+        return table[keep].sort_values(["posture", "stiffness"]).reset_index(drop=True)
+
+    whole, parts = run(256, "a"), run(37, "b")
+    assert len(whole) == 256 * 6 and whole["success"].all()
+    assert whole["iterations"].mean() < 10  # the warm starts are in use
+    pd.testing.assert_frame_equal(whole, parts, check_exact=True)
