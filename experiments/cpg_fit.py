@@ -222,7 +222,7 @@ def _best_params(runs: pd.DataFrame, params: pd.DataFrame) -> dict[str, CPGParam
     }
 
 
-# ----------------------------------------------------------------------------- reporting
+# ------------------------------------------------------------------ phases and targets
 
 
 def _phases(

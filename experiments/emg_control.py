@@ -66,9 +66,9 @@ SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
     "cme_pcs": 22,
 }
 TARGET_LOOP_MS = 0.2
+RECRUITED = 1e-3  # muscles whose peak CME stays below this are not scored in reconstruction
 #: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
 Tables = Mapping[str, pd.DataFrame] | SavedTables
-RECRUITED = 1e-3  # muscles whose peak CME stays below this are not scored in reconstruction
 
 
 class RegressionOptions(BaseModel):
