@@ -233,13 +233,13 @@ def static_inverse_dynamics(model: MusculoskeletalModel, q: np.ndarray) -> np.nd
     )[0]
     adr, lo, hi = m.jnt_qposadr[limited], m.jnt_range[limited, 0], m.jnt_range[limited, 1]
     margin = m.jnt_margin[limited]
-    at_limit = ((q[:, adr] - lo) < margin) | ((hi - q[:, adr]) < margin)
+    at_limit = (((q[:, adr] - lo) < margin) | ((hi - q[:, adr]) < margin)).any(axis=1)
     shortcut = _static_shortcut_ok(m) and m.nq == m.nv
     out = np.empty(m.nv)
     d.qvel[:] = 0.0
     for k in range(q.shape[0]):
         d.qpos[:] = q[k]
-        if shortcut and not at_limit[k].any():
+        if shortcut and not at_limit[k]:
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_collision(m, d)
