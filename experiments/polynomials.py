@@ -538,7 +538,6 @@ def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("spline"):
         rows += [_spline_row(ds, config.spline_max_dofs) for ds in datasets]
     written = {"fit_summary": pd.DataFrame(rows)}
-    ctx.write_table("fit_summary", written["fit_summary"])
     sets = {
         mode: PolynomialSet.from_muscles(
             fits[mode], model.dof_names, model.dof_range[:, 0], model.dof_range[:, 1]
@@ -555,8 +554,7 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("structure"):
             written |= _structure_tables(fits)
     for name, table in written.items():
-        if name != "fit_summary":
-            ctx.write_table(name, table)
+        ctx.write_table(name, table)
     report(config, written, ctx)
 
 
