@@ -249,9 +249,12 @@ def run(config: Config, ctx: RunContext) -> None:
             )
         ctx.write_table("diagnostics", diagnostics)
     with ctx.stage("report"):
+        stiffness = pd.concat(tables["stiffness"], ignore_index=True)
         _figures(ctx, model, runs, tracking)
+        _stiffness_figure(ctx, stiffness)
         ctx.summary(_summary(tracking, stats))
         ctx.report(_findings(model, tracking, stats, runs, diagnostics))
+        ctx.report(_stiffness_findings(stiffness))
 
 
 def _stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> dict:
@@ -519,3 +522,54 @@ def _figures(ctx: RunContext, model, runs, tracking: pd.DataFrame) -> None:
     ax.legend()
     fig.tight_layout()
     ctx.add_figure("deviation_boxplots", fig)
+
+
+def _stiffness_correlation(stiffness: pd.DataFrame) -> pd.DataFrame:
+    """Pearson r between measured stiffness and coactivation (eq. 3-11) per method and cDOF,
+    over every frame, movement and level (seed Fig. 3-6B/3-7B: mean r about 0.77)."""
+    rows = []
+    for (method, dof), part in stiffness.groupby(["method", "dof"], sort=False):
+        k, omega = part.k_measured.to_numpy(), part.coactivation.to_numpy()
+        ok = np.isfinite(k) & np.isfinite(omega)
+        varied = ok.sum() > 2 and np.std(omega[ok]) > 0 and np.std(k[ok]) > 0
+        r = np.corrcoef(k[ok], omega[ok])[0, 1] if varied else np.nan
+        rows.append({"method": method, "dof": dof, "r": r})
+    return pd.DataFrame(rows)
+
+
+def _stiffness_findings(stiffness: pd.DataFrame) -> str:
+    corr = _stiffness_correlation(stiffness)
+    means = stiffness.groupby(["method", "stiffness"], sort=False)[["k_measured", "coactivation"]]
+    lines = [
+        "### Stiffness and coactivation during the movements (seed Fig. 3-6B, 3-7B)",
+        "",
+        "Correlation of measured stiffness with coactivation over frames, movements and "
+        "levels, mean over the cDOFs (seed: mean r = 0.77):",
+    ]
+    for method, part in corr.groupby("method", sort=False):
+        lines.append(f"- {method}: r = {np.nanmean(part.r):.2f}")
+    lines += [
+        "",
+        "Mean measured stiffness (N m/rad) and coactivation per method and level:",
+        "",
+        "```\n" + means.mean().to_string(float_format="{:.3f}".format) + "\n```",
+    ]
+    return "\n".join(lines)
+
+
+def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame) -> None:
+    """Measured stiffness against coactivation per method (seed Fig. 3-6B/3-7B)."""
+    import matplotlib.pyplot as plt
+
+    methods = list(dict.fromkeys(stiffness.method))
+    fig, axes = plt.subplots(1, len(methods), figsize=(6 * len(methods), 4.5), squeeze=False)
+    for ax, method in zip(axes[0], methods, strict=True):
+        part = stiffness[stiffness.method == method]
+        for level, group in part.groupby("stiffness", sort=False):
+            ax.scatter(group.coactivation, group.k_measured, s=2, alpha=0.3, label=f"K = {level}")
+        ax.set_title(method)
+        ax.set_xlabel("coactivation (eq. 3-11)")
+        ax.set_ylabel("measured stiffness (N m/rad)")
+        ax.legend(fontsize=7, markerscale=4)
+    fig.tight_layout()
+    ctx.add_figure("stiffness_coactivation", fig)
