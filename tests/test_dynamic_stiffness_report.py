@@ -9,10 +9,10 @@ from experiments.movement_cmes import _stiffness_correlation
 def test_correlation_is_pearson_per_method_and_dof():
     rng = np.random.default_rng(0)
     omega = rng.uniform(0, 1, 50)
+    cases = [("a", "x", 2 * omega + 1, omega), ("a", "y", -omega, omega), ("b", "x", omega, 0.5)]
     frames = [
-        pd.DataFrame({"method": "a", "dof": "x", "k_measured": 2 * omega + 1, "coactivation": omega}),
-        pd.DataFrame({"method": "a", "dof": "y", "k_measured": -omega, "coactivation": omega}),
-        pd.DataFrame({"method": "b", "dof": "x", "k_measured": omega, "coactivation": 0.5}),
+        pd.DataFrame({"method": m, "dof": d, "k_measured": k, "coactivation": c})
+        for m, d, k, c in cases
     ]
     corr = _stiffness_correlation(pd.concat(frames, ignore_index=True)).set_index(["method", "dof"])
     assert abs(corr.loc[("a", "x"), "r"] - 1) < 1e-12
