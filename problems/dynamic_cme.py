@@ -7,6 +7,11 @@ CME cost at the desired posture and velocity: the normalized torque-tracking res
 (inverse-dynamics torque through the Hill model with FL, FV and passive force), the
 metabolic term and, unless the level is "any", the stiffness term with the chosen K*.
 Because a(t) must obey eq. 3-1, every activation is reachable: nothing is clipped.
+
+Two declarations of it: ``dynamic_cme_ocp`` (the shooting form above, an
+``OptimalControlProblem``) and ``reachable_cme_problem`` (the default: u eliminated, the
+exact ECC step, optionally the linearised drift cost of :class:`DriftModel`); see
+docs/dynamic_cmes.md for the comparison.
 """
 
 from __future__ import annotations
