@@ -7,8 +7,8 @@ description: |
   Exact stiffness rows from the polynomial kinematics, the native (C active-set) fast path
   (all levels of a chunk in one call, warm-started along the grid) checked against the
   CVXPY reference, and the seed's Fig. 3-3 to 3-7. The default solves all 390,625
-  postures: ~65 CPU s of sweep (158 s wall measured with the 2 cores shared by three
-  other jobs, ~45 s projected on idle cores), plus a one-off ~50 s polynomial fit; set
+  postures: ~65 CPU s of sweep (97 s wall measured at load 4 on the 2 cores, 158 s at
+  load 6, ~45 s projected on idle cores), plus a one-off ~50 s polynomial fit; set
   `full: false` and `n_postures` for a seeded random subset.
 seed: 0
 model: myohand_r
