@@ -2,12 +2,14 @@
 
 Every posture of the 5^8 grid (``problems.static_dataset``), or a seeded random subset of
 it, is solved at every stiffness level ("any", 0, 0.5, 1, 1.5, 2 x K*). Inverse dynamics
-(``mj_inverse``, gravity on, forearm fixed as MyoHand is compiled) run once per posture
-for all levels. The rows come from the polynomial kinematics with the exact stiffness
-derivative (``problems.static_stiffness``), or from MuJoCo with the seed's central
-differences. The QPs go through the fast path (``solvers.batch_qp``, native C active set
-warm-started along the levels of each posture). Chunks run on a
-process pool (``experiments.executor``), are written atomically and resumed.
+(``static_inverse_dynamics`` = ``mj_inverse`` at rest, gravity on, forearm fixed as
+MyoHand is compiled) run once per posture for all levels. The rows come from the
+polynomial kinematics with the exact stiffness derivative (``problems.static_stiffness``),
+or from MuJoCo with the seed's central differences. The QPs go through the fast path
+(``solvers.batch_qp.solve_static_levels``: all levels of a chunk in one native C call,
+warm-started along the grid's neighbour chain and the levels, ``problem_sources``).
+Chunks run on a process pool (``experiments.executor``), are written atomically and
+resumed; a chunk's tables do not depend on the chunking.
 
 Stages: setup, sweep (chunks), reference (fast path vs the CVXPY reference, solver
 timings), derivative (exact vs central-difference stiffness rows), analysis, figures.
@@ -1032,7 +1034,7 @@ def _report(
             if config.gravity
             else "off (unloaded)"
         )
-        + ", inverse dynamics by `mj_inverse` once per posture.",
+        + ", inverse dynamics (= `mj_inverse` at rest) once per posture.",
         f"- Executor `{config.executor.kind}`, {config.executor.workers} workers, "
         f"chunks of {config.chunk_size} postures: {t['chunks_computed']:.0f} computed, "
         f"{t['chunks_reused']:.0f} reused, {t['chunks_recomputed_corrupt']:.0f} recomputed "
