@@ -519,7 +519,9 @@ def run(config: Config, ctx: RunContext) -> None:
             SamplingConfig(**s, seed=config.seed),
             cache_dir=default_cache_dir() if config.cache else None,
         )
-        datasets = sampler.datasets(config.muscles)
+        datasets = sampler.datasets(
+            config.muscles, progress=lambda groups: ctx.progress(groups, "sample DOF groups")
+        )
         n_fit = sum(len(d.q_fit) for d in datasets)
         n_test = sum(len(d.q_test) for d in datasets)
         ctx.log(f"{len(datasets)} muscles, {n_fit} fitting and {n_test} test postures")
@@ -528,7 +530,7 @@ def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("fit"):
         for mode in config.modes:
             t0 = time.perf_counter()
-            for ds in datasets:
+            for ds in ctx.progress(datasets, f"fit {mode}"):
                 poly = fit_dataset(ds, mode, config.max_power_length, config.max_power_moment_arm)
                 fits[mode].append(poly)
             generation_s[mode] = time.perf_counter() - t0

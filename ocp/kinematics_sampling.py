@@ -19,7 +19,7 @@ import os
 import tempfile
 import warnings
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -501,8 +501,16 @@ class KinematicsSampler:
             _save_atomic(path, arrays)
         return arrays, design, points, False
 
-    def datasets(self, muscles: Sequence[str] | None = None) -> list[MuscleDataset]:
-        """One ``MuscleDataset`` per muscle (default all), outliers removed and counted."""
+    def datasets(
+        self,
+        muscles: Sequence[str] | None = None,
+        progress: Callable[[list], Iterable] | None = None,
+    ) -> list[MuscleDataset]:
+        """One ``MuscleDataset`` per muscle (default all), outliers removed and counted.
+
+        ``progress`` wraps the list of spanned-DOF groups (one sampling each), e.g. an
+        experiment's ``ctx.progress`` bar.
+        """
         names = list(self.model.muscle_names)
         chosen = list(muscles) if muscles is not None else names
         for m in chosen:
@@ -516,7 +524,8 @@ class KinematicsSampler:
             groups.setdefault(ix, []).append(k)
         out: dict[int, MuscleDataset] = {}
         rng = np.asarray(self.model.dof_range, dtype=float)
-        for ix, members in groups.items():
+        items = list(groups.items())
+        for ix, members in progress(items) if progress is not None else items:
             if not ix:
                 continue  # spans nothing: a constant length, no polynomial needed
             dof_index = np.array(ix, dtype=int)
