@@ -11,8 +11,12 @@ warm-started along the grid's neighbour chain and the levels, ``problem_sources`
 Chunks run on a process pool (``experiments.executor``), are written atomically and
 resumed; a chunk's tables do not depend on the chunking.
 
-Stages: setup, sweep (chunks), reference (fast path vs the CVXPY reference, solver
-timings), derivative (exact vs central-difference stiffness rows), analysis, figures.
+Stages: setup, sweep (chunks), write, analysis, reference (fast path vs the CVXPY
+reference, solver timings), derivative (exact vs central-difference stiffness rows),
+figures. The last one is ``report(config, tables, ctx)``: figures and report text from the
+tables alone (``experiments report DIR`` calls it on a result folder's saved tables).
+Facts only the run knows go to tables first: ``static_meta`` (grid size, supinating group,
+CME regression) and the ``timing`` table's ``note`` (recomputed chunks).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import contextlib
 import hashlib
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -35,7 +40,7 @@ from pydantic import (
 
 from experiments.config import ExperimentConfig, Weights
 from experiments.executor import ChunkStore, ExecutorConfig, make_executor, read_sweep, run_sweep
-from experiments.runner import RunContext
+from experiments.runner import RunContext, SavedTables
 from problems.static_dataset import (
     STIFFNESS_LEVELS,
     PostureGrid,
@@ -62,6 +67,7 @@ SOURCES = (  # code whose change invalidates finished chunks (part of the finger
 )
 SUPINATION_DOF = "pro_sup_r"
 WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
+Tables = Mapping[str, pd.DataFrame] | SavedTables  # what report() reads
 
 
 class Config(ExperimentConfig):
@@ -731,35 +737,6 @@ def solver_comparison(ref: pd.DataFrame, timing: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
-def _solver_figure(comparison: pd.DataFrame, ctx: RunContext) -> None:
-    """Bar chart: median µs per QP (log scale) with the IQR, labelled with the speed-up."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = comparison.sort_values("us_per_qp_median")
-    fig, ax = plt.subplots(figsize=(9, 0.5 * len(c) + 1.5))
-    y = np.arange(len(c))
-    med = c["us_per_qp_median"].to_numpy()
-    err = [med - c["us_per_qp_p25"].to_numpy(), c["us_per_qp_p75"].to_numpy() - med]
-    colors = ["tab:green" if s == FAST_PATH else "tab:gray" for s in c["solver"]]
-    colors = [
-        "tab:red" if s == BASELINE else col for s, col in zip(c["solver"], colors, strict=True)
-    ]
-    ax.barh(y, med, xerr=err, color=colors, capsize=3)
-    ax.set_yticks(y, c["solver"])
-    ax.set_xscale("log")
-    right = c["us_per_qp_p75"].to_numpy()
-    for k, (m, sp) in enumerate(zip(med, c["speedup_vs_cvxpy_clarabel"], strict=True)):
-        ax.text(right[k] * 1.4, k, f"{m:.3g} µs ({sp:.3g}x)", va="center", fontsize=8)
-    ax.set_xlim(med.min() / 2, right.max() * 40)
-    ax.set_xlabel("µs per QP (median, IQR whiskers; log scale)")
-    ax.set_title("Static CME solvers, same problems: µs per QP (x speed-up vs CVXPY + Clarabel)")
-    fig.tight_layout()
-    ctx.add_figure("solver_comparison", fig)
-
-
 def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng) -> pd.DataFrame:
     """Exact vs central-difference stiffness rows on the same kinematics, per cDOF."""
     from problems.static_stiffness import central_difference_rows, exact_rows
@@ -801,23 +778,224 @@ def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng
     return pd.DataFrame(rows)
 
 
-# ----------------------------------------------------------------------------- figures
+# ----------------------------------------------------------------------------- meta
 
 
-def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, Any]:
+def supinating_group(model) -> list[str]:
+    """MyoHand has no supinator: every muscle whose moment arm on ``pro_sup_r`` at the
+    neutral posture opposes PT/PQ (> 1e-4 m) stands in for it in Fig. 3-5."""
+    from ocp.kinematics import ExactKinematics
+
+    j_ps = model.dof_names.index(SUPINATION_DOF)
+    _, m0 = ExactKinematics(model).at(model.neutral_posture)
+    return [n for n, v in zip(model.muscle_names, m0[:, j_ps], strict=True) if v > 1e-4]
+
+
+def cme_regression(table: pd.DataFrame) -> tuple[float, float, float]:
+    """Fig. 3-4: posture mean CME (%) against the stiffness multiple (slope, intercept, r),
+    over the successful solutions with stiffness rows."""
+    with_k = table[table["success"] & table["multiple"].notna()]
+    return _regress(with_k["multiple"].to_numpy(), 100 * with_k["cme_mean"].to_numpy())
+
+
+def static_meta(setup: Setup, table: pd.DataFrame) -> pd.DataFrame:
+    """``static_meta``: the one-row facts the report needs beside the tables: the full
+    grid's size, the supinating group of Fig. 3-5 and the CME regression of Fig. 3-4."""
+    slope, intercept, r = cme_regression(table)
+    return pd.DataFrame(
+        [
+            {
+                "grid_postures": setup.grid.n_postures,
+                "supinating_group": ",".join(supinating_group(setup.model)),
+                "cme_slope_pct_per_kstar": slope,
+                "cme_intercept_pct": intercept,
+                "cme_r": r,
+            }
+        ]
+    )
+
+
+def timing_table(
+    config: Config, n_post: int, n_qp: int, cpu: dict[str, float], log, sweep_s: float, grid_n: int
+) -> pd.DataFrame:
+    """``timing``: sweep counts, wall time, throughput and CPU seconds per stage; the
+    ``note`` column names the recomputed chunks and why (wall times and run history live
+    here only, so every other table is reproducible)."""
+    throughput = n_post / sweep_s if log.computed else float("nan")
+    projected = grid_n / throughput if log.computed else float("nan")
+    rows = [
+        {"quantity": "postures", "value": n_post},
+        {"quantity": "qps", "value": n_qp},
+        {"quantity": "chunks_computed", "value": len(log.computed)},
+        {"quantity": "chunks_reused", "value": len(log.reused)},
+        {"quantity": "chunks_recomputed_corrupt", "value": len(log.recomputed)},
+        {"quantity": "workers", "value": config.executor.workers},
+        {"quantity": "sweep_wall_s", "value": sweep_s},
+        {"quantity": "postures_per_s", "value": throughput},
+        {"quantity": "qps_per_s", "value": n_qp / sweep_s},
+        {"quantity": "projected_full_sweep_s", "value": projected},
+        *({"quantity": f"cpu_s_{k}", "value": v} for k, v in cpu.items()),
+    ]
+    out = pd.DataFrame(rows).assign(note="")
+    if log.recomputed:
+        out.loc[out["quantity"] == "chunks_recomputed_corrupt", "note"] = str(log.recomputed)
+    return out
+
+
+# ----------------------------------------------------------------------------- run
+
+
+def run(config: Config, ctx: RunContext) -> None:
+    from solvers.batch_qp import check_batch_solver
+
+    backend = check_batch_solver(config.solver)
+    with ctx.stage("setup"):
+        setup = build_setup(config)
+    n_post = len(setup.indices)
+    ctx.log(f"{n_post} postures x {len(config.stiffness_levels)} levels, backend {backend}")
+    with ctx.stage("sweep"):
+        t0 = time.perf_counter()
+        table, log, _ = sweep(config, ctx)
+        sweep_s = time.perf_counter() - t0
+    dofs = setup.model.controlled_dofs
+    seconds = [c for c in table.columns if c.startswith("seconds_")]
+    cpu = {c.removeprefix("seconds_"): float(table[c].sum()) for c in seconds}
+    with ctx.stage("write"):  # wall times go to the `timing` table, so this one is reproducible
+        table = table.drop(columns=seconds)
+        ctx.write_table("static_cmes", table, csv=False)
+    tables = {"static_cmes": table}
+    with ctx.stage("analysis"):
+        unreachable = table[table["success"] & (table["torque_error_max_pct"] >= 0.15)]
+        tables |= _write(
+            ctx,
+            {
+                "static_summary": summarize(table, dofs),
+                "stiffness_regression": stiffness_regressions(table, dofs, setup.k_star),
+                "coactivation": coactivation_by_level(table, dofs),
+                "unreachable": unreachable[
+                    ["posture", "stiffness", "torque_error_max_pct"] + [f"q_{d}" for d in dofs]
+                ],
+                "static_meta": static_meta(setup, table),
+            },
+        )
+    rng = np.random.default_rng(config.seed + 1)
+    with ctx.stage("reference"):
+        if config.reference_postures:
+            ref, timing = reference_check(config, setup, rng, backend)
+            if len(ref):
+                tables |= _write(
+                    ctx,
+                    {
+                        "reference_check": ref,
+                        "solver_timing": timing,
+                        "solver_comparison": solver_comparison(ref, timing),
+                    },
+                )
+    with ctx.stage("derivative"):
+        deriv = derivative_comparison(config, setup, table, rng)
+        if len(deriv):
+            tables |= _write(ctx, {"stiffness_derivative": deriv})
+    tables |= _write(
+        ctx,
+        {
+            "timing": timing_table(
+                config, n_post, len(table), cpu, log, sweep_s, setup.grid.n_postures
+            )
+        },
+    )
+    with ctx.stage("figures"):
+        report(config, tables, ctx)
+
+
+def _write(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """Write each table (in this order) and return them for ``report``."""
+    for name, df in tables.items():
+        ctx.write_table(name, df)
+    return tables
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def report(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Figures and report text from the tables only (``experiments report DIR``)."""
+    if "solver_comparison" in tables:
+        _solver_figure(config, tables, ctx)
+    _torque_error_figure(config, tables, ctx)
+    _cme_figure(config, tables, ctx)
+    _pronation_figure(config, tables, ctx)
+    _stiffness_figures(config, tables, ctx)
+    sections = (
+        _setup_text,
+        _throughput_text,
+        _seed_text,
+        _tables_text,
+        _reference_text,
+        _derivative_text,
+    )
+    ctx.report("\n".join(line for section in sections for line in section(config, tables)))
+    ctx.summary(_summary_line(tables))
+
+
+def _timing(tables: Tables) -> dict[str, float]:
+    t = tables["timing"]
+    return dict(zip(t["quantity"], t["value"], strict=True))
+
+
+def _meta(tables: Tables) -> pd.Series:
+    return tables["static_meta"].iloc[0]
+
+
+def _supinators(tables: Tables) -> list[str]:
+    return [m for m in str(_meta(tables)["supinating_group"]).split(",") if m]
+
+
+def _solved(tables: Tables) -> pd.DataFrame:
+    """The successful solutions of ``static_cmes``."""
+    table = tables["static_cmes"]
+    return table[table["success"]]
+
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    found: dict[str, Any] = {}
-    dofs = setup.model.controlled_dofs
-    ok = table[table["success"]]
-    levels = list(summary["stiffness"])
-    rng = np.random.default_rng(config.seed)
+    return plt
 
+
+def _solver_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Bar chart: median µs per QP (log scale) with the IQR, labelled with the speed-up."""
+    plt = _pyplot()
+    c = tables["solver_comparison"].sort_values("us_per_qp_median")
+    fig, ax = plt.subplots(figsize=(9, 0.5 * len(c) + 1.5))
+    y = np.arange(len(c))
+    med = c["us_per_qp_median"].to_numpy()
+    err = [med - c["us_per_qp_p25"].to_numpy(), c["us_per_qp_p75"].to_numpy() - med]
+    colors = ["tab:green" if s == FAST_PATH else "tab:gray" for s in c["solver"]]
+    colors = [
+        "tab:red" if s == BASELINE else col for s, col in zip(c["solver"], colors, strict=True)
+    ]
+    ax.barh(y, med, xerr=err, color=colors, capsize=3)
+    ax.set_yticks(y, c["solver"])
+    ax.set_xscale("log")
+    right = c["us_per_qp_p75"].to_numpy()
+    for k, (m, sp) in enumerate(zip(med, c["speedup_vs_cvxpy_clarabel"], strict=True)):
+        ax.text(right[k] * 1.4, k, f"{m:.3g} µs ({sp:.3g}x)", va="center", fontsize=8)
+    ax.set_xlim(med.min() / 2, right.max() * 40)
+    ax.set_xlabel("µs per QP (median, IQR whiskers; log scale)")
+    ax.set_title("Static CME solvers, same problems: µs per QP (x speed-up vs CVXPY + Clarabel)")
+    fig.tight_layout()
+    ctx.add_figure("solver_comparison", fig)
+
+
+def _torque_error_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Fig. 3-3: histogram of the worst-cDOF torque error per level."""
+    plt = _pyplot()
+    ok = _solved(tables)
     fig, ax = plt.subplots(figsize=(7, 4))
-    for level in levels:
+    for level in tables["static_summary"]["stiffness"]:
         e = ok.loc[ok["stiffness"] == level, "torque_error_max_pct"].to_numpy()
         ax.hist(np.log10(np.maximum(e, 1e-12)), bins=60, histtype="step", label=f"{level}")
     ax.axvline(np.log10(SEED["torque_error_pct"]), color="k", ls="--", label="seed bound 0.15%")
@@ -828,13 +1006,19 @@ def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, An
     fig.tight_layout()
     ctx.add_figure("fig3_3_torque_error", fig)
 
-    with_k = ok[ok["multiple"].notna()]
+
+def _cme_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Fig. 3-4: posture mean CMEs per level with the regression on the multiple."""
+    plt = _pyplot()
+    ok = _solved(tables)
+    levels = list(tables["static_summary"]["stiffness"])
+    meta = _meta(tables)
+    slope, intercept, r = (
+        meta[k] for k in ("cme_slope_pct_per_kstar", "cme_intercept_pct", "cme_r")
+    )
     fig, ax = plt.subplots(figsize=(7, 4))
     data = [100 * ok.loc[ok["stiffness"] == lv, "cme_mean"].to_numpy() for lv in levels]
     ax.boxplot(data, tick_labels=levels, showfliers=False)
-    x = with_k["multiple"].to_numpy()
-    y = 100 * with_k["cme_mean"].to_numpy()
-    slope, intercept, r = _regress(x, y)
     pos = {lv: i + 1 for i, lv in enumerate(levels)}
     k_levels = [lv for lv in levels if lv != "any"]
     xs = np.array([float(lv) for lv in k_levels])
@@ -850,18 +1034,17 @@ def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, An
     ax.legend(fontsize=8)
     fig.tight_layout()
     ctx.add_figure("fig3_4_cme_vs_kstar", fig)
-    found["cme_regression"] = (slope, intercept, r)
 
-    names = setup.model.muscle_names
-    j_ps = setup.model.dof_names.index(SUPINATION_DOF)
-    from ocp.kinematics import ExactKinematics
 
-    _, m0 = ExactKinematics(setup.model).at(setup.model.neutral_posture)
-    supinators = [n for n, v in zip(names, m0[:, j_ps], strict=True) if v > 1e-4]
-    found["supinators"] = supinators
+def _pronation_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Fig. 3-5: pronator vs supinating-group CMEs over pro_sup_r; coactivation vs K*."""
+    plt = _pyplot()
+    ok = _solved(tables)
+    coact = tables["coactivation"]
+    supinators = _supinators(tables)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     qcol = f"q_{SUPINATION_DOF}"
-    for level in levels:
+    for level in tables["static_summary"]["stiffness"]:
         g = ok[ok["stiffness"] == level].groupby(qcol)
         pro = g[[f"u_{m}" for m in PRONATORS]].mean().mean(axis=1) * 100
         sup = g[[f"u_{m}" for m in supinators]].mean().mean(axis=1) * 100
@@ -873,7 +1056,7 @@ def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, An
     axes[0].set_ylabel("mean CME (%)")
     axes[0].set_title("pronator (PT, PQ) vs supinating-group CMEs")
     axes[0].legend(fontsize=6, ncol=2)
-    for d in dofs:
+    for d in tables["stiffness_regression"]["dof"]:
         sub = coact[coact["dof"] == d]
         axes[1].plot(sub["stiffness"], sub["coactivation_mean"], "-o", label=d)
     axes[1].set_xlabel("stiffness level (x K*)")
@@ -884,6 +1067,16 @@ def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, An
     fig.tight_layout()
     ctx.add_figure("fig3_5_pronation_coactivation", fig)
 
+
+def _stiffness_figures(config: Config, tables: Tables, ctx: RunContext) -> None:
+    """Fig. 3-6 and 3-7 on a sample of ``figure_sample`` solutions with stiffness rows,
+    drawn with the config seed (a rebuilt figure is identical)."""
+    plt = _pyplot()
+    ok = _solved(tables)
+    with_k = ok[ok["multiple"].notna()]
+    regress = tables["stiffness_regression"]
+    dofs = list(regress["dof"])
+    rng = np.random.default_rng(config.seed)
     sample = with_k.iloc[rng.permutation(len(with_k))[: config.figure_sample]]
     fig, axes = plt.subplots(2, 4, figsize=(13, 6))
     for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
@@ -910,7 +1103,6 @@ def _figures(table, summary, regress, coact, setup, config, ctx) -> dict[str, An
     fig.suptitle("Fig. 3-7: coactivation vs stiffness (seed: mean r ~ 0.60)")
     fig.tight_layout()
     ctx.add_figure("fig3_7_coactivation_stiffness", fig)
-    return found
 
 
 def _first(df: pd.DataFrame, column: str) -> float:
@@ -926,103 +1118,15 @@ def _md(df: pd.DataFrame, fmt: str = ".4g") -> str:
     return "\n".join(lines)
 
 
-# ----------------------------------------------------------------------------- run
-
-
-def run(config: Config, ctx: RunContext) -> None:
-    from solvers.batch_qp import check_batch_solver
-
-    backend = check_batch_solver(config.solver)
-    with ctx.stage("setup"):
-        setup = build_setup(config)
-    n_post = len(setup.indices)
-    ctx.log(f"{n_post} postures x {len(config.stiffness_levels)} levels, backend {backend}")
-    with ctx.stage("sweep"):
-        t0 = time.perf_counter()
-        table, log, _ = sweep(config, ctx)
-        sweep_s = time.perf_counter() - t0
-    dofs = setup.model.controlled_dofs
-    with ctx.stage("write"):  # wall times go to the `timing` table, so this one is reproducible
-        seconds = [c for c in table.columns if c.startswith("seconds_")]
-        ctx.write_table("static_cmes", table.drop(columns=seconds), csv=False)
-    with ctx.stage("analysis"):
-        summary = summarize(table, dofs)
-        regress = stiffness_regressions(table, dofs, setup.k_star)
-        coact = coactivation_by_level(table, dofs)
-        ctx.write_table("static_summary", summary)
-        ctx.write_table("stiffness_regression", regress)
-        ctx.write_table("coactivation", coact)
-        unreachable = table[table["success"] & (table["torque_error_max_pct"] >= 0.15)]
-        ctx.write_table(
-            "unreachable",
-            unreachable[
-                ["posture", "stiffness", "torque_error_max_pct"] + [f"q_{d}" for d in dofs]
-            ],
-        )
-    rng = np.random.default_rng(config.seed + 1)
-    with ctx.stage("reference"):
-        ref, timing = (
-            reference_check(config, setup, rng, backend)
-            if config.reference_postures
-            else (pd.DataFrame(), pd.DataFrame())
-        )
-        comparison = pd.DataFrame()
-        if len(ref):
-            comparison = solver_comparison(ref, timing)
-            ctx.write_table("reference_check", ref)
-            ctx.write_table("solver_timing", timing)
-            ctx.write_table("solver_comparison", comparison)
-            _solver_figure(comparison, ctx)
-    with ctx.stage("derivative"):
-        deriv = derivative_comparison(config, setup, table, rng)
-        if len(deriv):
-            ctx.write_table("stiffness_derivative", deriv)
-    with ctx.stage("figures"):
-        found = _figures(table, summary, regress, coact, setup, config, ctx)
-    stage_cols = [c for c in table.columns if c.startswith("seconds_")]
-    cpu = {c.removeprefix("seconds_"): float(table[c].sum()) for c in stage_cols}
-    n_qp = len(table)
-    throughput = n_post / sweep_s if log.computed else float("nan")
-    full_postures = setup.grid.n_postures
-    projected = full_postures / throughput if log.computed else float("nan")
-    timing_rows = pd.DataFrame(
-        [
-            {"quantity": "postures", "value": n_post},
-            {"quantity": "qps", "value": n_qp},
-            {"quantity": "chunks_computed", "value": len(log.computed)},
-            {"quantity": "chunks_reused", "value": len(log.reused)},
-            {"quantity": "chunks_recomputed_corrupt", "value": len(log.recomputed)},
-            {"quantity": "workers", "value": config.executor.workers},
-            {"quantity": "sweep_wall_s", "value": sweep_s},
-            {"quantity": "postures_per_s", "value": throughput},
-            {"quantity": "qps_per_s", "value": n_qp / sweep_s},
-            {"quantity": "projected_full_sweep_s", "value": projected},
-            *({"quantity": f"cpu_s_{k}", "value": v} for k, v in cpu.items()),
-        ]
-    )
-    ctx.write_table("timing", timing_rows)
-    _report(
-        config, setup, summary, regress, coact, ref, comparison, deriv, found, timing_rows, log, ctx
-    )
-
-
-def _report(
-    config, setup, summary, regress, coact, ref, comparison, deriv, found, timing_rows, log, ctx
-) -> None:
-    t = dict(zip(timing_rows["quantity"], timing_rows["value"], strict=True))
-    any_row = summary[summary["stiffness"] == "any"]
-    two = summary[summary["stiffness"] == "2"]
-    wrist = regress[regress["dof"].isin(["flexion_r", "pro_sup_r"])]["slope"].mean()
-    thumb = regress[regress["dof"].str.startswith("cmc")]["slope"].mean()
-    fingers = regress[regress["dof"].str.startswith("mcp")]["slope"].mean()
-    r_mean = float(regress["coactivation_vs_stiffness_r"].mean())
-    p99 = float(summary["torque_error_p99_pct"].max())
-    lines = [
+def _setup_text(config: Config, tables: Tables) -> list[str]:
+    t = _timing(tables)
+    recomputed = tables["timing"].set_index("quantity").loc["chunks_recomputed_corrupt", "note"]
+    return [
         "## Setup",
         "",
         f"- {t['postures']:.0f} postures ("
         + ("all" if config.full else f"seeded random subset, seed {config.seed}")
-        + f" of {setup.grid.n_postures} = {config.n_levels}^8; levels evenly over "
+        + f" of {_meta(tables)['grid_postures']} = {config.n_levels}^8; levels evenly over "
         f"{100 * config.level_fraction:.0f}% of each cDOF's ROM, other DOFs at neutral), "
         f"{len(config.stiffness_levels)} stiffness levels, {t['qps']:.0f} QPs.",
         f"- Kinematics `{config.kinematics}`"
@@ -1038,12 +1142,19 @@ def _report(
         f"- Executor `{config.executor.kind}`, {config.executor.workers} workers, "
         f"chunks of {config.chunk_size} postures: {t['chunks_computed']:.0f} computed, "
         f"{t['chunks_reused']:.0f} reused, {t['chunks_recomputed_corrupt']:.0f} recomputed "
-        "(corrupt or stale)" + (f": {log.recomputed}" if log.recomputed else "") + ".",
+        "(corrupt or stale)" + (f": {recomputed}" if recomputed else "") + ".",
         "",
+    ]
+
+
+def _throughput_text(config: Config, tables: Tables) -> list[str]:
+    t = _timing(tables)
+    grid_n = _meta(tables)["grid_postures"]
+    return [
         "## Throughput",
         "",
         f"Sweep wall time {t['sweep_wall_s']:.1f} s: {t['postures_per_s']:.0f} postures/s, "
-        f"{t['qps_per_s']:.0f} QPs/s. Projected full sweep ({setup.grid.n_postures} x "
+        f"{t['qps_per_s']:.0f} QPs/s. Projected full sweep ({grid_n} x "
         f"{len(config.stiffness_levels)}): {t['projected_full_sweep_s']:.0f} s "
         f"({t['projected_full_sweep_s'] / 60:.1f} min) on {config.executor.workers} workers. "
         "CPU seconds by stage (summed over workers): "
@@ -1052,6 +1163,19 @@ def _report(
         )
         + ".",
         "",
+    ]
+
+
+def _seed_text(config: Config, tables: Tables) -> list[str]:
+    summary, regress, meta = tables["static_summary"], tables["stiffness_regression"], _meta(tables)
+    any_row = summary[summary["stiffness"] == "any"]
+    two = summary[summary["stiffness"] == "2"]
+    wrist = regress[regress["dof"].isin(["flexion_r", "pro_sup_r"])]["slope"].mean()
+    thumb = regress[regress["dof"].str.startswith("cmc")]["slope"].mean()
+    fingers = regress[regress["dof"].str.startswith("mcp")]["slope"].mean()
+    r_mean = float(regress["coactivation_vs_stiffness_r"].mean())
+    p99 = float(summary["torque_error_p99_pct"].max())
+    lines = [
         "## Seed vs ours",
         "",
         "| finding | seed | ours |",
@@ -1068,8 +1192,8 @@ def _report(
         f"median of posture means {float(two['posture_mean_cme_median_pct'].iloc[0]):.1f}% |"
         if len(two)
         else "| CMEs at 2K* | ~20% | n/a |",
-        f"| CME vs K* regression | rises with K* | slope {found['cme_regression'][0]:.2f} "
-        f"%/K*, r = {found['cme_regression'][2]:.2f} |",
+        f"| CME vs K* regression | rises with K* | slope {meta['cme_slope_pct_per_kstar']:.2f} "
+        f"%/K*, r = {meta['cme_r']:.2f} |",
         f"| measured vs desired slope (Fig. 3-6) | wrist, thumb steeper than fingers | wrist "
         f"{wrist:.2f}, thumb {thumb:.2f}, fingers {fingers:.2f} |",
         f"| coactivation vs stiffness (Fig. 3-7) | mean r ~ 0.60 | mean r = {r_mean:.2f} |",
@@ -1080,86 +1204,105 @@ def _report(
         "",
         "MyoHand has no supinator (SUP and the biceps are in myoarm only). Fig. 3-5 uses "
         "instead the *supinating group*: every muscle whose torque on `pro_sup_r` opposes "
-        f"PT/PQ at the neutral posture ({', '.join(found['supinators'])}). The pronators "
+        f"PT/PQ at the neutral posture ({', '.join(_supinators(tables))}). The pronators "
         "pull `pro_sup_r` toward +.",
         "",
+    ]
+    return lines
+
+
+def _tables_text(config: Config, tables: Tables) -> list[str]:
+    return [
         "## static_summary",
         "",
-        _md(summary),
+        _md(tables["static_summary"]),
         "",
         "## Stiffness regressions (Fig. 3-6, 3-7)",
         "",
-        _md(regress),
+        _md(tables["stiffness_regression"]),
         "",
     ]
-    if len(ref):
-        agg = (
-            ref.groupby(["solver", "stiffness"], sort=False)
-            .agg(
-                problems=("posture", "size"),
-                optimal=("status", lambda s: int(s.isin(["optimal"]).sum())),
-                max_rel_gap=("objective_rel_gap", "max"),
-                min_rel_gap=("objective_rel_gap", "min"),
-                max_activation_diff=("max_abs_activation_diff", "max"),
-                active_set_equal=("active_set_equal", "mean"),
-            )
-            .reset_index()
+
+
+def _reference_text(config: Config, tables: Tables) -> list[str]:
+    if "reference_check" not in tables:
+        return []
+    ref, comparison = tables["reference_check"], tables["solver_comparison"]
+    agg = (
+        ref.groupby(["solver", "stiffness"], sort=False)
+        .agg(
+            problems=("posture", "size"),
+            optimal=("status", lambda s: int(s.isin(["optimal"]).sum())),
+            max_rel_gap=("objective_rel_gap", "max"),
+            min_rel_gap=("objective_rel_gap", "min"),
+            max_activation_diff=("max_abs_activation_diff", "max"),
+            active_set_equal=("active_set_equal", "mean"),
         )
-        okref = ref[(ref["solver"] == REFERENCE) & (ref["status"] == "optimal")]
-        passed = okref.apply(meets_criteria, axis=1) if len(okref) else pd.Series(dtype=bool)
-        cert = okref[okref["certified_fast_optimal"].notna()]
-        cert_line = (
-            f" For {len(cert)} of the {int((~passed).sum())} others a 40-digit solve on the "
-            "fast path's active set (`solvers/kkt_certificate.py`) finds that active set "
-            f"optimal in {int(cert['certified_fast_optimal'].astype(bool).sum())} and the "
-            f"fast path's activations exact to {cert['certified_fast_x_error'].max():.1e}, "
-            f"while the reference is off by up to {cert['certified_reference_x_error'].max():.1e}"
-            " (cond(H) ~ 1e11 limits what an interior-point method resolves in double)."
-            if len(cert)
-            else ""
-        )
-        fast = comparison[comparison["solver"] == FAST_PATH]
-        speedup = float(fast["speedup_vs_cvxpy_clarabel"].iloc[0]) if len(fast) else np.nan
-        lines += [
-            "## Fast path vs the CVXPY reference",
-            "",
-            f"{len(ref['posture'].unique())} postures (random blocks of the grid) x "
-            f"{len(config.stiffness_levels)} levels. Gap = (objective of the solver - "
-            "objective of the fast path)/fast; a negative gap would mean the fast path "
-            "missed the optimum. Where the reference "
-            f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
-            "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5)."
-            + cert_line,
-            "",
-            _md(agg),
-            "",
-            "## Solver comparison (same problems, one run)",
-            "",
-            "µs per QP over timed calls (fast path: one call per block of grid postures, all "
-            f"levels, as in the sweep; stacked batch solvers: calls of {TIMING_BATCH} "
-            "problems, cold; CVXPY: one QP per call, parameter update not timed). The fast "
-            "path's time includes weighting its rows. Gap vs best: against the lowest "
-            "objective any solver reached on the problem, over the problems the solver "
-            f"reports optimal. Fast path: **{speedup:.0f}x** CVXPY + Clarabel (target >= "
-            "100x). See figure `solver_comparison`.",
-            "",
-            _md(comparison),
-            "",
-        ]
-    if len(deriv):
-        lines += [
-            "## Exact vs central-difference stiffness rows",
-            "",
-            "Same polynomial kinematics; rows dA_i/dq_i (relative to the row's largest "
-            "entry) and dtau_pass/dq; measured stiffness of the 1 x K* solutions with each "
-            "row set (% of K*).",
-            "",
-            _md(deriv),
-            "",
-        ]
-    ctx.report("\n".join(line for line in lines if line is not None))
-    ctx.summary(
+        .reset_index()
+    )
+    okref = ref[(ref["solver"] == REFERENCE) & (ref["status"] == "optimal")]
+    passed = okref.apply(meets_criteria, axis=1) if len(okref) else pd.Series(dtype=bool)
+    cert = okref[okref["certified_fast_optimal"].notna()]
+    cert_line = (
+        f" For {len(cert)} of the {int((~passed).sum())} others a 40-digit solve on the "
+        "fast path's active set (`solvers/kkt_certificate.py`) finds that active set "
+        f"optimal in {int(cert['certified_fast_optimal'].astype(bool).sum())} and the "
+        f"fast path's activations exact to {cert['certified_fast_x_error'].max():.1e}, "
+        f"while the reference is off by up to {cert['certified_reference_x_error'].max():.1e}"
+        " (cond(H) ~ 1e11 limits what an interior-point method resolves in double)."
+        if len(cert)
+        else ""
+    )
+    fast = comparison[comparison["solver"] == FAST_PATH]
+    speedup = float(fast["speedup_vs_cvxpy_clarabel"].iloc[0]) if len(fast) else np.nan
+    return [
+        "## Fast path vs the CVXPY reference",
+        "",
+        f"{len(ref['posture'].unique())} postures (random blocks of the grid) x "
+        f"{len(config.stiffness_levels)} levels. Gap = (objective of the solver - "
+        "objective of the fast path)/fast; a negative gap would mean the fast path "
+        "missed the optimum. Where the reference "
+        f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
+        "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5)."
+        + cert_line,
+        "",
+        _md(agg),
+        "",
+        "## Solver comparison (same problems, one run)",
+        "",
+        "µs per QP over timed calls (fast path: one call per block of grid postures, all "
+        f"levels, as in the sweep; stacked batch solvers: calls of {TIMING_BATCH} "
+        "problems, cold; CVXPY: one QP per call, parameter update not timed). The fast "
+        "path's time includes weighting its rows. Gap vs best: against the lowest "
+        "objective any solver reached on the problem, over the problems the solver "
+        f"reports optimal. Fast path: **{speedup:.0f}x** CVXPY + Clarabel (target >= "
+        "100x). See figure `solver_comparison`.",
+        "",
+        _md(comparison),
+        "",
+    ]
+
+
+def _derivative_text(config: Config, tables: Tables) -> list[str]:
+    if "stiffness_derivative" not in tables:
+        return []
+    return [
+        "## Exact vs central-difference stiffness rows",
+        "",
+        "Same polynomial kinematics; rows dA_i/dq_i (relative to the row's largest "
+        "entry) and dtau_pass/dq; measured stiffness of the 1 x K* solutions with each "
+        "row set (% of K*).",
+        "",
+        _md(tables["stiffness_derivative"]),
+        "",
+    ]
+
+
+def _summary_line(tables: Tables) -> str:
+    t, summary = _timing(tables), tables["static_summary"]
+    return (
         f"static_postures: {t['postures']:.0f} postures, {t['qps']:.0f} QPs in "
         f"{t['sweep_wall_s']:.1f} s ({t['postures_per_s']:.0f} postures/s); torque error p99 "
-        f"<= {p99:.3g}%; failures {int(summary['failures'].sum())}"
+        f"<= {float(summary['torque_error_p99_pct'].max()):.3g}%; failures "
+        f"{int(summary['failures'].sum())}"
     )
