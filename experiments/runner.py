@@ -312,6 +312,9 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
+    if not quiet:
+        for text in ctx.summary_parts:
+            print(text)
     return folder
 
 
