@@ -3,6 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
+from rebuild_check import assert_report_rebuilds
 
 from experiments.config import ConfigError, validate
 from experiments.runner import run_experiment
@@ -49,7 +50,7 @@ def test_mujoco_needs_central_differences(tmp_path):
         run_experiment(str(path), tmp_path / "out", quiet=True)
 
 
-def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file):
+def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, monkeypatch):
     path = tmp_path / "tiny.yaml"
     path.write_text(
         "name: tiny\nkind: static_postures\nn_postures: 60\nchunk_size: 30\n"
@@ -80,6 +81,21 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file):
         assert (folder / f"{name}.png").stat().st_size > 1000
     report = (folder / "report.md").read_text()
     assert "Seed vs ours" in report and "supinating group" in report
+    meta = pd.read_parquet(folder / "static_meta.parquet")
+    assert meta["grid_postures"].tolist() == [5**8] and "ECRL" in meta["supinating_group"][0]
+
+    # the rebuild reads tables only: no model, no sweep, no solver
+    import experiments.static_postures as kind
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("report() must not recompute")
+
+    for name in ("run", "build_setup", "supinating_group", "cme_regression", "sweep"):
+        monkeypatch.setattr(kind, name, refuse)
+    pngs = {p.name: p.read_bytes() for p in folder.glob("*.png")}
+    assert_report_rebuilds(folder)
+    # the seeded figure sample makes every rebuilt figure identical
+    assert {p.name: p.read_bytes() for p in folder.glob("*.png")} == pngs
 
 
 def test_coactivation_levels_equals_eq_3_11(model, kinematics):
