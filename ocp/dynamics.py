@@ -54,6 +54,25 @@ def inverse_dynamics(
     return tau
 
 
+def mass_matrix(
+    model: MusculoskeletalModel, q: np.ndarray, dofs: np.ndarray | None = None
+) -> np.ndarray:
+    """Joint-space mass matrices (T, k, k) at the postures q (T, n_dofs), restricted to
+    ``dofs`` (default all), armature included (``mj_fullM`` after the position stages)."""
+    m = model.mj_model
+    d = mujoco.MjData(m)
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    dofs = np.arange(m.nv) if dofs is None else np.asarray(dofs, dtype=int)
+    full = np.zeros((m.nv, m.nv))
+    out = np.empty((q.shape[0], len(dofs), len(dofs)))
+    for k in range(q.shape[0]):
+        d.qpos[:] = q[k]
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fullM(m, d, full)
+        out[k] = full[np.ix_(dofs, dofs)]
+    return out
+
+
 def hold_uncontrolled(model: MusculoskeletalModel, trajectory: Trajectory) -> Trajectory:
     """The trajectory with every non-controlled DOF locked at its first value (mode ``held``)."""
     free = np.setdiff1d(np.arange(model.n_dofs), model.controlled_index)

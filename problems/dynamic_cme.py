@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ocp.dynamics import mass_matrix
 from ocp.muscle import activation_rate, integrate_activation
 from problems.movement_cme import MovementCMEProblem
 from problems.ocp import OptimalControlProblem
@@ -186,20 +187,12 @@ def reachable_cme_problem(
 
 def _drift_model(problem: MovementCMEProblem, rows: list[StaticRows], weight: float) -> DriftModel:
     """Per-frame mass matrices of the cDOFs at the desired posture, with MuJoCo's damping."""
-    import mujoco
-
     model = problem.model
-    m, c = model.mj_model, model.controlled_index
-    d = mujoco.MjData(m)
-    full = np.zeros((m.nv, m.nv))
+    c = model.controlled_index
     dt = problem.desired.frame_dt
-    damping = np.diag(m.dof_damping[c])
+    damping = np.diag(model.mj_model.dof_damping[c])
     velocity_gain, torque_gain = [], []
-    for q in problem.desired.q:
-        d.qpos[:] = q
-        mujoco.mj_forward(m, d)
-        mujoco.mj_fullM(m, d, full)
-        mass = full[np.ix_(c, c)]
+    for mass in mass_matrix(model, problem.desired.q, c):
         implicit = np.linalg.inv(mass + dt * damping)
         velocity_gain.append(implicit @ mass)
         torque_gain.append(dt * implicit)

@@ -85,3 +85,24 @@ def test_prescribed_dofs_follow_the_desired_trajectory(model, params):
     out = sim.simulate(np.zeros((len(traj.time), model.n_muscles)), traj, np.zeros(model.n_muscles))
     others = np.setdiff1d(np.arange(model.n_dofs), model.controlled_index)
     np.testing.assert_allclose(out.q[:, others], traj.q[:, others], atol=1e-9)
+
+
+def test_mass_matrix_maps_accelerations_to_inverse_dynamics_forces(model):
+    """At rest, qfrc_inverse(qacc) - qfrc_inverse(0) = M qacc (gravity, damping and
+    velocity terms cancel), column by column."""
+    from ocp.dynamics import mass_matrix
+
+    rng = np.random.default_rng(2)
+    q = model.neutral_posture + 0.2 * model.range_of_motion * (rng.random(model.n_dofs) - 0.5)
+    q = np.clip(q, model.dof_range[:, 0], model.dof_range[:, 1])
+    mass = mass_matrix(model, q)[0]
+    zero = np.zeros(model.n_dofs)
+    base = inverse_dynamics(model, q, zero, zero)[0]
+    for i in rng.choice(model.n_dofs, 5, replace=False):
+        e = np.zeros(model.n_dofs)
+        e[i] = 1.0
+        column = inverse_dynamics(model, q, zero, e)[0] - base
+        np.testing.assert_allclose(mass[:, i], column, atol=1e-10)
+    np.testing.assert_allclose(mass, mass.T, atol=1e-12)
+    c = model.controlled_index
+    np.testing.assert_allclose(mass_matrix(model, q, c)[0], mass[np.ix_(c, c)])
