@@ -207,13 +207,14 @@ def solve_movement(mc: movement_cmes.Config, model, params, kinematics, desired,
     """CMEs of one movement by the seed's sequential method and their forward check, as
     ``experiments.movement_cmes`` computes them; returns (problem, solution, simulation).
     A failed frame raises or, with ``on_failed_solve: count``, is counted."""
-    problem, solution, sim = movement_cmes._run_one(mc, model, params, kinematics, desired, level)
-    movement_cmes._check(mc, solution, f"{desired.name} stiffness {problem.label} sequential")
+    problem, solution, sim = movement_cmes.run_one(mc, model, params, kinematics, desired, level)
+    context = f"{desired.name} stiffness {problem.label} sequential"
+    movement_cmes.check_solution(mc, solution, context)
     return problem, solution, sim
 
 
 def movement_keys(mc: movement_cmes.Config) -> list[str]:
-    return movement_cmes._movement_keys(mc)
+    return movement_cmes.movement_keys(mc)
 
 
 def _source(config: Config) -> str:

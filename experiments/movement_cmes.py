@@ -5,7 +5,9 @@ the desired trajectory (``grasp.yaml``, ``movements.yaml``).
 Stages: declare (inverse dynamics), sequential (per-frame QP, inverse ECC), ocp (CasADi
 trajectory optimisation warm-started from the sequential solution), simulate (forward
 check), diagnose (sequential re-runs with one source of deviation removed at a time),
-report.
+report. ``report(config, tables, ctx)`` draws every figure and writes every line of the
+report from the saved tables alone, so ``experiments report DIR`` rebuilds exactly what a
+run wrote.
 """
 
 from __future__ import annotations
@@ -108,7 +110,9 @@ class Config(ExperimentConfig):
     )
     ocp: OCPOptions = OCPOptions()
     detail_movements: list[str] | None = Field(
-        None, description="movements whose per-frame tables are written (default: the first)"
+        None,
+        description="movements whose per-frame tables are written; the first movement is "
+        "always included (the report's traces and heatmaps draw from it)",
     )
     stiffness: list[StiffnessLevel] = Field(
         default_factory=lambda: ["any", 0.0, 1.0],
@@ -117,6 +121,12 @@ class Config(ExperimentConfig):
     )
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     solver: Literal["clarabel", "osqp"] = "clarabel"
+    torque_tracking: Literal["least_squares", "equality"] = Field(
+        "least_squares",
+        description="least_squares is the seed form; equality is OpenSim Static Optimization "
+        "form where A a = T1 is a hard constraint so an unreachable torque makes the QP "
+        "infeasible",
+    )
     solver_options: dict[str, float | int | bool] = Field(default_factory=dict)
     weights: Weights = Weights()
     inverse_ecc: Literal["analytic", "discrete"] = "analytic"
@@ -129,8 +139,12 @@ def _levels(config: Config) -> list[float | None]:
     return [None if s == "any" else float(s) for s in config.stiffness]
 
 
-def _run_one(config, model, params, kinematics, trajectory, level, **overrides):
-    """Declare, solve and forward-simulate one stiffness level (with optional overrides)."""
+def run_one(config: Config, model, params, kinematics, trajectory, level, **overrides):
+    """Declare, solve by the sequential method and forward-simulate one movement at one
+    stiffness level; returns (problem, solution, simulation).
+
+    ``overrides`` (the diagnosis): ``uncontrolled``, ``activation_rate``, ``inverse_ecc``,
+    ``bypass_ecc`` (simulate the activations directly, no ECC)."""
     uncontrolled = overrides.get("uncontrolled", config.uncontrolled_dofs)
     problem = MovementCMEProblem.declare(
         model,
@@ -148,6 +162,7 @@ def _run_one(config, model, params, kinematics, trajectory, level, **overrides):
         qp_options=config.solver_options,
         activation_rate=overrides.get("activation_rate", config.activation_rate),
         inverse_ecc=overrides.get("inverse_ecc", config.inverse_ecc),
+        torque_tracking=config.torque_tracking,
     )
     simulator = MuscleDrivenSimulator(model, params, uncontrolled)
     if overrides.get("bypass_ecc"):
@@ -157,7 +172,8 @@ def _run_one(config, model, params, kinematics, trajectory, level, **overrides):
     return problem, solution, sim
 
 
-def _movement_keys(config: Config) -> list[str]:
+def movement_keys(config: Config) -> list[str]:
+    """The configured movements as library keys ``name/variant`` (``all``: the 17)."""
     keys = library_movements() if config.movements == ["all"] else list(config.movements)
     return [k if "/" in k else f"{k}/neutral" for k in keys]
 
@@ -184,7 +200,9 @@ def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSo
     )
 
 
-def _check(config: Config, solution: MovementSolution, context: str) -> None:
+def check_solution(config: Config, solution: MovementSolution, context: str) -> None:
+    """Raise the one-line ``SolveError`` (``... N of M frames failed: ... status ...``) for
+    a solution with failed solves, unless ``on_failed_solve: count``."""
     failed = solution.failed_solves
     if failed and config.on_failed_solve == "error":
         bad = next(r for r in solution.solves if not r.success)
@@ -197,14 +215,14 @@ def run(config: Config, ctx: RunContext) -> None:
         model = load_model(config.model, config.controlled_dofs)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
         params = load_muscle_parameters(model, config.muscle_table)
-        keys = _movement_keys(config)
+        keys = movement_keys(config)
         trajectories = {k: build_movement(model, *k.split("/", 1)) for k in keys}
     with ctx.stage("kinematics"):
         kinematics = kinematics_provider(model, config.kinematics)
-    detail = set(
-        _movement_keys(config.model_copy(update={"movements": config.detail_movements}))
+    detail = {keys[0]} | set(
+        movement_keys(config.model_copy(update={"movements": config.detail_movements}))
         if config.detail_movements
-        else keys[:1]
+        else ()
     )
     tables: dict[str, list[pd.DataFrame]] = {
         k: [] for k in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
@@ -214,47 +232,70 @@ def run(config: Config, ctx: RunContext) -> None:
         for level in _levels(config):
             context = f"{key} stiffness {stiffness_label(level)}"
             with ctx.stage("sequential"):
-                problem, sequential, sim = _run_one(
+                problem, sequential, sim = run_one(
                     config, model, params, kinematics, trajectory, level
                 )
-            _check(config, sequential, f"{context} sequential")
+            check_solution(config, sequential, f"{context} sequential")
             if "sequential" in config.methods:
                 cases.append((problem, sequential, sim))
             if "ocp" in config.methods:
                 with ctx.stage("ocp"):
                     dynamic, sim = _run_ocp(config, problem, sequential)
-                _check(config, dynamic, f"{context} ocp")
+                check_solution(config, dynamic, f"{context} ocp")
                 cases.append((problem, dynamic, sim))
             ctx.log(f"[{config.name}] {context} done")
     for problem, solution, sim in cases:
         if sim is not None:
             _collect(tables, model, problem, solution, sim, problem.desired.name in detail)
-    stats = pd.DataFrame([_stats_row(*case) for case in cases])
     if not tables["tracking"]:
         raise ValueError("methods: no case could be simulated, every solve failed")
-    with ctx.stage("write tables"):
-        for name, parts in tables.items():
-            if parts:  # per-frame tables exist only where a detail movement was simulated
-                ctx.write_table(name, pd.concat(parts, ignore_index=True))
-        ctx.write_table("ocp_stats", stats)
-    tracking = pd.concat(tables["tracking"], ignore_index=True)
-    first = [c for c in cases if c[0].desired.name == keys[0]]
-    runs = {(c[1].method, c[0].label): c for c in first if c[2] is not None}
-    diagnostics = None
+    written = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
+    written["ocp_stats"] = pd.DataFrame([_stats_row(*case) for case in cases])
     if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):
-            sequential_runs = {k: v for k, v in runs.items() if k[0] == "sequential"}
-            diagnostics = _diagnose(
-                config, model, params, kinematics, trajectories[keys[0]], sequential_runs
+            first = {
+                c[0].label: c
+                for c in cases
+                if c[0].desired.name == keys[0] and c[1].method == "sequential"
+            }
+            written["diagnostics"] = _diagnose(
+                config, model, params, kinematics, trajectories[keys[0]], first
             )
-        ctx.write_table("diagnostics", diagnostics)
+    with ctx.stage("write tables"):
+        for name, table in written.items():  # per-frame tables only where a detail movement ran
+            ctx.write_table(name, table)
     with ctx.stage("report"):
-        stiffness = pd.concat(tables["stiffness"], ignore_index=True)
-        _figures(ctx, model, runs, tracking)
-        _stiffness_figure(ctx, stiffness)
-        ctx.summary(_summary(tracking, stats))
-        ctx.report(_findings(model, tracking, stats, runs, diagnostics))
-        ctx.report(_stiffness_findings(stiffness))
+        report(config, written, ctx)
+
+
+def report(config: Config, tables, ctx: RunContext) -> None:
+    """Figures, summary and findings from the saved tables only (``tracking``,
+    ``ocp_stats``, ``stiffness``, the first movement's ``trajectories``, ``cmes`` and
+    ``torque_error``, and ``diagnostics`` when written)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    for method in dict.fromkeys(m for m, _ in _first_cases(config, tables)):
+        _trace_figure(config, tables, ctx, method)
+        _heatmap_figure(config, tables, ctx, method)
+    _deviation_boxplots(tables["tracking"], ctx)
+    _stiffness_figure(ctx, tables["stiffness"])
+    ctx.summary(_summary(tables["tracking"], tables["ocp_stats"]))
+    ctx.report(_findings(config, tables))
+    ctx.report(_stiffness_findings(tables["stiffness"]))
+
+
+def _first_cases(config: Config, tables) -> list[tuple[str, str]]:
+    """(method, stiffness) of the first movement's simulated cases, in run order."""
+    tracking = tables["tracking"]
+    first = tracking[tracking.movement == movement_keys(config)[0]]
+    return list(dict.fromkeys(zip(first.method, first.stiffness, strict=True)))
+
+
+def _case_rows(config: Config, table: pd.DataFrame, method: str, label: str) -> pd.DataFrame:
+    """The rows of one case of the first movement in a per-frame table."""
+    key = movement_keys(config)[0]
+    return table[(table.movement == key) & (table.method == method) & (table.stiffness == label)]
 
 
 def _stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> dict:
@@ -357,7 +398,8 @@ def _mean_dev(model, problem, sim, exclude=()) -> float:
 def _diagnose(config: Config, model, params, kinematics, trajectory, runs) -> pd.DataFrame:
     """Re-run with one suspected source of deviation removed or changed at a time.
 
-    The row "as configured" reuses the main runs.
+    The row "as configured" reuses the main sequential runs (``runs``: stiffness label ->
+    (problem, solution, sim) of the first movement).
     """
     low_damping = load_model(config.model, config.controlled_dofs)
     low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
@@ -373,7 +415,7 @@ def _diagnose(config: Config, model, params, kinematics, trajectory, runs) -> pd
     rows = [_diagnostic_row("as configured", model, *run) for run in runs.values()]
     for variant, overrides, variant_params, variant_model in variants:
         for level in _levels(config):
-            run = _run_one(
+            run = run_one(
                 config, variant_model, variant_params, kinematics, trajectory, level, **overrides
             )
             rows.append(_diagnostic_row(variant, model, *run))
@@ -434,9 +476,8 @@ def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def _findings(model, tracking, stats, runs, diagnostics) -> str:
-    c = [model.dof_names[i] for i in model.controlled_index]
-    non_thumb = [i for i, d in enumerate(c) if d not in THUMB]
+def _findings(config: Config, tables) -> str:
+    tracking, stats = tables["tracking"], tables["ocp_stats"]
     controlled = tracking[tracking.controlled]
     means = controlled.groupby(["method", "stiffness"], sort=False).mean_abs_dev_pct_rom.mean()
     lines = [
@@ -454,13 +495,17 @@ def _findings(model, tracking, stats, runs, diagnostics) -> str:
         "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
         "torque; seed: < 0.15%), first movement:",
     ]
-    for (method, label), (_, sol, _) in runs.items():
-        err = sol.torque_error_pct
+    for method, label in _first_cases(config, tables):
+        err = _case_rows(config, tables["torque_error"], method, label)
+        values = err.error_pct_max_static_torque.to_numpy()
+        non_thumb = err[~err.dof.isin(THUMB)].error_pct_max_static_torque.to_numpy()
+        clipped = _case_rows(config, stats, method, label).clipped_fraction.iloc[0]
         lines.append(
-            f"- {method}, stiffness {label}: all cDOFs {np.percentile(err, 99):.3f}%, without "
-            f"the thumb CMC {np.percentile(err[:, non_thumb], 99):.4f}%; clipped excitations "
-            f"{100 * sol.clipping_fraction:.1f}%"
+            f"- {method}, stiffness {label}: all cDOFs {np.percentile(values, 99):.3f}%, without "
+            f"the thumb CMC {np.percentile(non_thumb, 99):.4f}%; clipped excitations "
+            f"{100 * clipped:.1f}%"
         )
+    diagnostics = tables.get("diagnostics")
     if diagnostics is not None:
         lines += [
             "",
@@ -473,44 +518,55 @@ def _findings(model, tracking, stats, runs, diagnostics) -> str:
     return "\n".join(lines)
 
 
-def _figures(ctx: RunContext, model, runs, tracking: pd.DataFrame) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+def _trace_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
+    """Desired and simulated angles of the first movement's cDOFs, one line per level."""
     import matplotlib.pyplot as plt
 
-    c = model.controlled_index
-    cdofs = [model.dof_names[i] for i in c]
-    for method in dict.fromkeys(m for m, _ in runs):
-        cases = {label: case for (m, label), case in runs.items() if m == method}
-        desired = next(iter(cases.values()))[0].desired
-        rows = -(-len(c) // 4)
-        fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
-        for ax in axes.ravel()[len(c) :]:
-            ax.set_visible(False)
-        for ax, i, name in zip(axes.ravel(), c, cdofs, strict=False):
-            ax.plot(desired.time, desired.q[:, i], "k--", lw=2, label="desired")
-            for label, (_, _, sim) in cases.items():
-                ax.plot(desired.time, sim.q[:, i], lw=1.2, label=f"K = {label}")
-            ax.set_title(name, fontsize=9)
-        axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"{desired.name}, {method}")
-        fig.supxlabel("time (s)")
-        fig.supylabel("angle (rad)")
-        fig.tight_layout()
-        ctx.add_figure(f"kinematic_traces_{method}", fig)
-        label, (problem, sol, _) = list(cases.items())[-1]
-        fig, ax = plt.subplots(figsize=(8, 8))
-        extent = [problem.desired.time[0], problem.desired.time[-1], model.n_muscles, 0]
-        im = ax.imshow(
-            sol.excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1, extent=extent
-        )
-        ax.set_yticks(np.arange(model.n_muscles) + 0.5, model.muscle_names, fontsize=6)
-        ax.set_xlabel("time (s)")
-        ax.set_title(f"CMEs of {problem.desired.name}, {method}, stiffness {label} x K*")
-        fig.colorbar(im, ax=ax, label="excitation")
-        fig.tight_layout()
-        ctx.add_figure(f"cme_heatmap_{method}", fig)
+    labels = [k for m, k in _first_cases(config, tables) if m == method]
+    traces = {k: _case_rows(config, tables["trajectories"], method, k) for k in labels}
+    first = traces[labels[0]]
+    cdofs = list(pd.unique(_case_rows(config, tables["stiffness"], method, labels[0]).dof))
+    time = pd.unique(first.time)
+    rows = -(-len(cdofs) // 4)
+    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
+    for ax in axes.ravel()[len(cdofs) :]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.ravel(), cdofs, strict=False):
+        ax.plot(time, first[first.dof == name].q_desired, "k--", lw=2, label="desired")
+        for label, trace in traces.items():
+            ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=f"K = {label}")
+        ax.set_title(name, fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{movement_keys(config)[0]}, {method}")
+    fig.supxlabel("time (s)")
+    fig.supylabel("angle (rad)")
+    fig.tight_layout()
+    ctx.add_figure(f"kinematic_traces_{method}", fig)
+
+
+def _heatmap_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
+    """Excitations of the first movement at the method's last stiffness level."""
+    import matplotlib.pyplot as plt
+
+    label = [k for m, k in _first_cases(config, tables) if m == method][-1]
+    cmes = _case_rows(config, tables["cmes"], method, label)
+    muscles, time = list(pd.unique(cmes.muscle)), pd.unique(cmes.time)
+    excitation = cmes.excitation.to_numpy().reshape(len(time), len(muscles))
+    fig, ax = plt.subplots(figsize=(8, 8))
+    extent = [time[0], time[-1], len(muscles), 0]
+    im = ax.imshow(excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1, extent=extent)
+    ax.set_yticks(np.arange(len(muscles)) + 0.5, muscles, fontsize=6)
+    ax.set_xlabel("time (s)")
+    ax.set_title(f"CMEs of {movement_keys(config)[0]}, {method}, stiffness {label} x K*")
+    fig.colorbar(im, ax=ax, label="excitation")
+    fig.tight_layout()
+    ctx.add_figure(f"cme_heatmap_{method}", fig)
+
+
+def _deviation_boxplots(tracking: pd.DataFrame, ctx: RunContext) -> None:
+    """Mean deviation per cDOF and movement, one box per stiffness level and method."""
+    import matplotlib.pyplot as plt
+
     controlled = tracking[tracking.controlled]
     groups = list(controlled.groupby(["stiffness", "method"], sort=False))
     fig, ax = plt.subplots(figsize=(max(6, len(groups)), 4))

@@ -5,6 +5,10 @@ included); then over the whole movement (2) a finite-difference activation rate 
 (3) the analytic inverse ECC (eq. 3-8), clipped to [0, 1]. Clipping is counted: a clipped
 sample is a desired activation the muscle cannot reach.
 
+``torque_tracking="equality"`` makes the torque rows of step (1) a hard constraint
+(OpenSim Static Optimization's form, ``problems/static_cme.py``): a frame whose torque
+is unreachable then fails with status ``infeasible`` and is counted.
+
 ``inverse_ecc="discrete"`` replaces (2)-(3) by the exact inverse of the forward
 integrator over each frame (``ocp.muscle.excitation_for_step``), which removes the
 discretisation mismatch between the inverse and the forward simulation.
@@ -30,6 +34,7 @@ from solvers.qp import solve_qp
 
 InverseECC = Literal["analytic", "discrete"]
 ActivationRate = Literal["central", "forward"]
+TorqueTracking = Literal["least_squares", "equality"]
 
 
 def solve_sequential(
@@ -39,8 +44,12 @@ def solve_sequential(
     activation_rate: ActivationRate = "central",
     inverse_ecc: InverseECC = "analytic",
     substeps: int | None = None,
+    torque_tracking: TorqueTracking = "least_squares",
 ) -> MovementSolution:
-    """Run the sequential method on ``problem``; failed QPs are kept and counted."""
+    """Run the sequential method on ``problem``; failed QPs are kept and counted.
+
+    ``torque_tracking``: ``"least_squares"`` (the seed's: A a = T1 as cost rows, SPEC
+    "Torques") or ``"equality"`` (A a = T1 as a constraint; unreachable is infeasible)."""
     if activation_rate not in ("central", "forward"):
         raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
     if inverse_ecc not in ("analytic", "discrete"):
@@ -48,7 +57,11 @@ def solve_sequential(
     t0 = time.perf_counter()
     model, params, desired = problem.model, problem.params, problem.desired
     qp = StaticCMEProblem(
-        params, problem.max_static_torque, problem.stiffness_scale, problem.weights
+        params,
+        problem.max_static_torque,
+        problem.stiffness_scale,
+        problem.weights,
+        torque_tracking=torque_tracking,
     )
     if problem.excluded_muscles:
         qp.exclude_muscles(model.muscle_index(problem.excluded_muscles))

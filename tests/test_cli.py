@@ -4,6 +4,7 @@ import json
 
 import pandas as pd
 import pytest
+from rebuild_check import assert_report_rebuilds
 
 from experiments.cli import main
 
@@ -56,6 +57,7 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
     assert "stiffness" in (folder / "log.txt").read_text()
     assert "Tracking" in out.out
     assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+    assert_report_rebuilds(folder)  # figures and report from the saved tables alone
 
 
 BAD = {
@@ -71,6 +73,10 @@ BAD = {
     "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
     "unknown movement": (BASE.replace("grasp", "juggle"), "movement: unknown movement 'juggle'"),
     "failed solve": (BASE + "solver: osqp\nsolver_options: {max_iter: 1}\n", "frames failed"),
+    "infeasible qp": (
+        BASE + "torque_tracking: equality\n",
+        "frames failed: solver 'clarabel' returned status 'infeasible'",
+    ),
     "ipopt failure": (BASE + "methods: [ocp]\nocp: {max_iter: 2}\n", "ocp: 1 of 1 solves failed"),
 }
 
