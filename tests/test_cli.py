@@ -130,6 +130,24 @@ def test_failed_ocp_is_counted_not_used(tmp_path, capsys):
     ocp = stats[stats.method == "ocp"].iloc[0]
     assert not ocp.success and ocp.status == "Maximum_Iterations_Exceeded"
     assert set(pd.read_parquet(folder / "tracking.parquet").method) == {"sequential"}
+    assert_report_rebuilds(folder)  # the failed case is listed from ocp_stats alone
+    assert (
+        "- grasp/neutral 1 ocp: Maximum_Iterations_Exceeded" in (folder / "report.md").read_text()
+    )
+
+
+def test_two_movements_report_rebuilds_and_keeps_the_first_in_detail(tmp_path, capsys):
+    """The traces, heatmap and torque errors of the report draw from the first movement's
+    per-frame tables: they are written even when detail_movements names another one."""
+    text = BASE.replace("[grasp]", "[grasp, thumb_pinch]") + "detail_movements: [thumb_pinch]\n"
+    code, out = _run(tmp_path, text, capsys)
+    assert code == 0, out.err
+    folder = tmp_path / "out" / "tiny"
+    for name in ("cmes", "torque_error", "trajectories"):
+        movements = set(pd.read_parquet(folder / f"{name}.parquet").movement)
+        assert movements == {"grasp/neutral", "thumb_pinch/neutral"}, name
+    assert "Mean over the cDOFs per movement" in out.out
+    assert_report_rebuilds(folder)
 
 
 @pytest.mark.parametrize("name", ["grasp.yaml", "grasp_ocp.yaml", "movements.yaml"])
