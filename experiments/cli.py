@@ -57,6 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     compare = sub.add_parser("compare", help="diff two result folders table by table")
     compare.add_argument("first")
     compare.add_argument("second")
+    compare.add_argument(
+        "--ignore",
+        action="append",
+        default=[],
+        metavar="TABLE",
+        help="leave a table out of the exit status, e.g. a table of wall times (repeatable)",
+    )
     schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")
     report = sub.add_parser("report", help="rebuild a result folder's report from its tables")
@@ -80,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "compare":
             table = compare_folders(Path(args.first), Path(args.second))
             print(table.to_string(index=False))
-            return 0 if table.get("identical", pd.Series(dtype=bool)).fillna(False).all() else 1
+            counted = table[~table.table.isin(args.ignore)]
+            same = counted.get("identical", pd.Series(dtype=bool)).fillna(False).all()
+            return 0 if same else 1
         if args.command == "schema":
             print("\n".join(describe(kind_module(args.kind).Config)))
             return 0

@@ -160,7 +160,8 @@ def test_sweep_killed_mid_run_resumes_to_identical_tables(tmp_path, polynomial_f
                 assert resumed.read_bytes() == fresh.read_bytes(), f"{table}{suffix} differs"
 
 
-TIMING_TABLES = {"timing", "solver_timing"}  # wall times: they differ between any two runs
+# wall times (and speed-ups computed from them): they differ between any two runs
+TIMING_TABLES = {"timing", "solver_timing", "solver_comparison"}
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -193,6 +193,7 @@ def test_compare_reports_identical_and_differing_tables(tmp_path, capsys):
         pd.DataFrame({"x": [value, 2.0]}).to_parquet(tmp_path / name / "t.parquet")
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c")]) == 1
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c"), "--ignore", "t"]) == 0
     assert "1.5" in capsys.readouterr().out
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
 
