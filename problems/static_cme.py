@@ -128,7 +128,13 @@ def max_static_torque(
 
 def metabolic_row_weights(params: MuscleParameters, weights: CMEWeights) -> np.ndarray:
     """Diagonal of the metabolic rows diag(Fmax) a = 0, normalized by ||Fmax|| and weighted."""
-    return weights.metabolic * params.f_max / np.linalg.norm(params.f_max)
+    return metabolic_diagonal(params.f_max, weights)
+
+
+def metabolic_diagonal(f_max: np.ndarray, weights: CMEWeights) -> np.ndarray:
+    """``metabolic_row_weights`` from the array of maximum forces (N)."""
+    f_max = np.asarray(f_max, dtype=float)
+    return weights.metabolic * f_max / np.linalg.norm(f_max)
 
 
 def weighted_rows(

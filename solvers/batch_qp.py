@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from problems.static_cme import CMEWeights
+from problems.static_cme import CMEWeights, metabolic_diagonal
 
 BATCH_SOLVERS = ("native", "daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
@@ -117,7 +117,7 @@ def scaled_rows(
     None). The row index is the last-but-one axis of a matrix and the last of a target,
     so targets may carry extra leading axes (e.g. one per stiffness level)."""
     scale = weights.torque / np.asarray(torque_scale)
-    metabolic = weights.metabolic * np.asarray(f_max) / np.linalg.norm(f_max)
+    metabolic = metabolic_diagonal(f_max, weights)
     k_mat = k_tgt = None
     if stiffness_matrix is not None:
         if stiffness_target is None or stiffness_scale is None:
