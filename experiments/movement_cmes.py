@@ -228,22 +228,22 @@ def run(config: Config, ctx: RunContext) -> None:
         k: [] for k in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
     }
     cases = []  # (problem, solution, sim) per movement, level and method
-    for key, trajectory in trajectories.items():
-        for level in _levels(config):
-            context = f"{key} stiffness {stiffness_label(level)}"
-            with ctx.stage("sequential"):
-                problem, sequential, sim = run_one(
-                    config, model, params, kinematics, trajectory, level
-                )
-            check_solution(config, sequential, f"{context} sequential")
-            if "sequential" in config.methods:
-                cases.append((problem, sequential, sim))
-            if "ocp" in config.methods:
-                with ctx.stage("ocp"):
-                    dynamic, sim = _run_ocp(config, problem, sequential)
-                check_solution(config, dynamic, f"{context} ocp")
-                cases.append((problem, dynamic, sim))
-            ctx.log(f"[{config.name}] {context} done")
+    grid = [(key, level) for key in trajectories for level in _levels(config)]
+    methods = " + ".join(config.methods)
+    for key, level in ctx.progress(grid, f"movements x stiffness levels ({methods})"):
+        trajectory = trajectories[key]
+        context = f"{key} stiffness {stiffness_label(level)}"
+        with ctx.stage("sequential"):
+            problem, sequential, sim = run_one(config, model, params, kinematics, trajectory, level)
+        check_solution(config, sequential, f"{context} sequential")
+        if "sequential" in config.methods:
+            cases.append((problem, sequential, sim))
+        if "ocp" in config.methods:
+            with ctx.stage("ocp"):
+                dynamic, sim = _run_ocp(config, problem, sequential)
+            check_solution(config, dynamic, f"{context} ocp")
+            cases.append((problem, dynamic, sim))
+        ctx.log(f"[{config.name}] {context} done")
     for problem, solution, sim in cases:
         if sim is not None:
             _collect(tables, model, problem, solution, sim, problem.desired.name in detail)
@@ -259,7 +259,13 @@ def run(config: Config, ctx: RunContext) -> None:
                 if c[0].desired.name == keys[0] and c[1].method == "sequential"
             }
             written["diagnostics"] = _diagnose(
-                config, model, params, kinematics, trajectories[keys[0]], first
+                config,
+                model,
+                params,
+                kinematics,
+                trajectories[keys[0]],
+                first,
+                lambda grid: ctx.progress(grid, "diagnosis variants x levels"),
             )
     with ctx.stage("write tables"):
         for name, table in written.items():  # per-frame tables only where a detail movement ran
@@ -395,7 +401,9 @@ def _mean_dev(model, problem, sim, exclude=()) -> float:
     return float(np.nanmean(dev[:, c]))
 
 
-def _diagnose(config: Config, model, params, kinematics, trajectory, runs) -> pd.DataFrame:
+def _diagnose(
+    config: Config, model, params, kinematics, trajectory, runs, progress=iter
+) -> pd.DataFrame:
     """Re-run with one suspected source of deviation removed or changed at a time.
 
     The row "as configured" reuses the main sequential runs (``runs``: stiffness label ->
@@ -413,12 +421,12 @@ def _diagnose(config: Config, model, params, kinematics, trajectory, runs) -> pd
         ("joint damping x 0.1", {}, params, low_damping),
     ]
     rows = [_diagnostic_row("as configured", model, *run) for run in runs.values()]
-    for variant, overrides, variant_params, variant_model in variants:
-        for level in _levels(config):
-            run = run_one(
-                config, variant_model, variant_params, kinematics, trajectory, level, **overrides
-            )
-            rows.append(_diagnostic_row(variant, model, *run))
+    grid = [(v, level) for v in variants for level in _levels(config)]
+    for (variant, overrides, variant_params, variant_model), level in progress(grid):
+        run = run_one(
+            config, variant_model, variant_params, kinematics, trajectory, level, **overrides
+        )
+        rows.append(_diagnostic_row(variant, model, *run))
     return pd.DataFrame(rows)
 
 
