@@ -164,7 +164,7 @@ class RunContext:
     @contextlib.contextmanager
     def progress_bar(self, label: str, total: int | None) -> Iterator[Progress]:
         """A progress bar with ETA for ``total`` units; call ``.advance()`` per finished unit."""
-        bar = Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
+        bar = self._bar(label, total)
         try:
             yield bar
         finally:
@@ -174,8 +174,10 @@ class RunContext:
         """Iterate ``items`` under a progress bar (``total`` defaults to ``len(items)``)."""
         if total is None and hasattr(items, "__len__"):
             total = len(items)  # type: ignore[arg-type]
-        bar = Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
-        return track(items, bar)
+        return track(items, self._bar(label, total))
+
+    def _bar(self, label: str, total: int | None) -> Progress:
+        return Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
 
     def write_table(self, name: str, table: pd.DataFrame, csv: bool = True) -> None:
         """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically
