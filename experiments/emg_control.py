@@ -44,6 +44,7 @@ from pydantic import (
 
 from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
+from experiments.figures import panel_grid
 from experiments.runner import RunContext, SavedTables
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
@@ -1030,17 +1031,14 @@ def _trace_figures(
     first = kinematics.iloc[0]
     key, which = first.movement, f"repetition {first.repetition}, {first.selection}"
     dofs = list(dict.fromkeys(kinematics.dof))
-    rows = -(-len(dofs) // 4)
-    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
-    for ax in axes.ravel()[len(dofs) :]:
-        ax.set_visible(False)
-    for ax, dof in zip(axes.ravel(), dofs, strict=False):
+    fig, axes = panel_grid(len(dofs))
+    for ax, dof in zip(axes, dofs, strict=True):
         part = kinematics[kinematics.dof == dof]
         ax.plot(part.time, part.q_desired, "k", lw=2, label="desired")
         ax.plot(part.time, part.q_cme, color="grey", ls="--", label="CMEs")
         ax.plot(part.time, part.q_emg, "r", label=f"{source} EMG -> CMEs")
         ax.set_title(dof, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+    axes[0].legend(fontsize=7)
     fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG")
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")

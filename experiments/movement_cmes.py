@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 from experiments.config import ExperimentConfig, Weights
+from experiments.figures import panel_grid
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.kinematics import kinematics_provider
@@ -528,23 +529,18 @@ def _findings(config: Config, tables) -> str:
 
 def _trace_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
     """Desired and simulated angles of the first movement's cDOFs, one line per level."""
-    import matplotlib.pyplot as plt
-
     labels = [k for m, k in _first_cases(config, tables) if m == method]
     traces = {k: _case_rows(config, tables["trajectories"], method, k) for k in labels}
     first = traces[labels[0]]
     cdofs = list(pd.unique(_case_rows(config, tables["stiffness"], method, labels[0]).dof))
     time = pd.unique(first.time)
-    rows = -(-len(cdofs) // 4)
-    fig, axes = plt.subplots(rows, 4, figsize=(14, 3 * rows), sharex=True, squeeze=False)
-    for ax in axes.ravel()[len(cdofs) :]:
-        ax.set_visible(False)
-    for ax, name in zip(axes.ravel(), cdofs, strict=False):
+    fig, axes = panel_grid(len(cdofs))
+    for ax, name in zip(axes, cdofs, strict=True):
         ax.plot(time, first[first.dof == name].q_desired, "k--", lw=2, label="desired")
         for label, trace in traces.items():
             ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=f"K = {label}")
         ax.set_title(name, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+    axes[0].legend(fontsize=7)
     fig.suptitle(f"{movement_keys(config)[0]}, {method}")
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")

@@ -1,0 +1,21 @@
+"""Figure layouts shared by the experiment kinds."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height: float = 3.0):
+    """A figure of ``n_panels`` axes in rows of ``columns`` (shared x; unused axes hidden).
+
+    Returns ``(figure, axes)`` with ``axes`` the list of the ``n_panels`` visible axes."""
+    import matplotlib.pyplot as plt
+
+    rows = -(-n_panels // columns)
+    fig, grid = plt.subplots(
+        rows, columns, figsize=(width, row_height * rows), sharex=True, squeeze=False
+    )
+    axes: list[Any] = list(grid.ravel())
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
