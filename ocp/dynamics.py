@@ -21,6 +21,7 @@ implicit), with excitations held constant over each frame of the desired traject
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Literal
 
@@ -191,13 +192,20 @@ class MuscleDrivenSimulator:
         # Partitioned dynamics: the other DOFs follow the desired trajectory exactly.
         c, o = self._controlled, self._others
         mujoco.mj_fullM(m, d, self._full_mass)
-        mass = self._full_mass + dt * np.diag(m.dof_damping)  # implicit damping, as mj_Euler
+        mass_cc, mass_co = self._mass_blocks(dt)
         force = d.qfrc_smooth + d.qfrc_constraint
         qacc_o = (1 - r) * desired.qddot[k, o] + r * desired.qddot[k + 1, o]
-        qacc_c = np.linalg.solve(mass[np.ix_(c, c)], force[c] - mass[np.ix_(c, o)] @ qacc_o)
+        qacc_c = np.linalg.solve(mass_cc, force[c] - mass_co @ qacc_o)
         d.qvel[c] += dt * qacc_c
         d.qpos[c] += dt * d.qvel[c]
         d.qpos[o], d.qvel[o] = _hermite(desired, k, r, o)
+
+    def _mass_blocks(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(M_cc, M_co) of ``M + dt diag(damping)`` (implicit damping, as ``mj_Euler``),
+        from ``self._full_mass`` filled by ``mj_fullM``."""
+        c, o = self._controlled, self._others
+        mass = self._full_mass + dt * np.diag(self._m.dof_damping)
+        return mass[np.ix_(c, c)], mass[np.ix_(c, o)]
 
 
 def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
@@ -215,3 +223,84 @@ def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
     d00, d10, d01, d11 = 6 * r**2 - 6 * r, 3 * r**2 - 4 * r + 1, -6 * r**2 + 6 * r, 3 * r**2 - 2 * r
     qdot = (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
     return q, qdot
+
+
+KinematicsSource = Literal["polynomial", "mujoco"]
+KINEMATICS_SOURCES = ("polynomial", "mujoco")
+
+
+class RealTimeSimulator(MuscleDrivenSimulator):
+    """A real-time option of the forward step (issue 7's loop target); never the default.
+
+    Same equations as ``MuscleDrivenSimulator`` (ECC eq. 3-1 by exponential Euler, Hill
+    eq. 3-2 to 3-5, ``tau = -(dL/dq)^T F``, MuJoCo semi-implicit Euler with implicit joint
+    damping, the same partitioned dynamics for non-controlled DOFs), with two speed choices:
+
+    - ``substeps`` model steps per frame of ``frame_dt`` (default 1: one 10 ms step per
+      frame instead of 5 x 2 ms); the timestep is set on a private copy of the MjModel,
+      the shared model is not touched;
+    - ``kinematics``: ``"mujoco"`` (default) reads lengths and moment arms from MuJoCo's
+      tendons as the reference does; ``"polynomial"`` takes them from the model's compiled
+      polynomial set (about 1 us) with the length rate ``moment_arms @ qdot`` as in MuJoCo,
+      postures clipped to the fitted range first (the polynomials are not extrapolated).
+
+    MuJoCo still runs its full position stage (tendons included) for the mass matrix,
+    bias forces and joint-limit contacts, so ``"polynomial"`` saves no MuJoCo work; on
+    grasp it was slower and less accurate (simulated postures leave the fitted range,
+    docs/emg.md, Loop time). The partitioned-dynamics index grids and ``dt diag(damping)``
+    are built once. With ``substeps`` equal to the reference's and ``kinematics="mujoco"``
+    the result equals ``MuscleDrivenSimulator``'s to round-off.
+    """
+
+    def __init__(
+        self,
+        model: MusculoskeletalModel,
+        params: MuscleParameters,
+        uncontrolled: UncontrolledMode = "prescribed",
+        substeps: int = 1,
+        kinematics: KinematicsSource = "mujoco",
+        frame_dt: float = 0.01,
+    ) -> None:
+        super().__init__(model, params, uncontrolled)
+        if not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps: {substeps!r}; allowed: an integer >= 1")
+        if kinematics not in KINEMATICS_SOURCES:
+            raise ValueError(
+                f"kinematics: {kinematics!r}; allowed: {', '.join(KINEMATICS_SOURCES)}"
+            )
+        if not frame_dt > 0:
+            raise ValueError(f"frame_dt: {frame_dt!r}; allowed: a positive number of seconds")
+        self.substeps, self.kinematics = substeps, kinematics
+        self._m = copy.deepcopy(model.mj_model)
+        self._m.opt.timestep = frame_dt / substeps
+        self._d = mujoco.MjData(self._m)
+        self._polynomial = None
+        if kinematics == "polynomial":
+            from ocp.kinematics import kinematics_provider
+
+            self._polynomial = kinematics_provider(model, "polynomial")
+            pset = getattr(self._polynomial, "pset", self._polynomial)
+            self._q_lo, self._q_hi = np.asarray(pset.q_min), np.asarray(pset.q_max)
+            self._q_clipped = np.empty(self._m.nv)
+            self._length_rate = np.empty(self._m.nu)
+        c, o = self._controlled, self._others
+        self._ix_cc, self._ix_co = np.ix_(c, c), np.ix_(c, o)
+        self._implicit_damping = self._m.opt.timestep * np.diag(self._m.dof_damping)
+        self._mass = np.empty((self._m.nv, self._m.nv))
+
+    def _mass_blocks(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """As the reference, with the index grids and ``dt diag(damping)`` built once."""
+        if dt != self._m.opt.timestep:
+            raise ValueError(f"dt: {dt} is not this simulator's timestep {self._m.opt.timestep}")
+        np.add(self._full_mass, self._implicit_damping, out=self._mass)
+        return self._mass[self._ix_cc], self._mass[self._ix_co]
+
+    def _muscle_torque(self, activation: np.ndarray) -> np.ndarray:
+        if self._polynomial is None:
+            return super()._muscle_torque(activation)
+        d = self._d
+        np.clip(d.qpos, self._q_lo, self._q_hi, out=self._q_clipped)
+        lengths, moment_arms = self._polynomial.evaluate_one(self._q_clipped)
+        np.matmul(moment_arms, d.qvel, out=self._length_rate)
+        force = muscle_force(activation, lengths, self._length_rate, self.params)
+        return generalized_force(moment_arms, force)

@@ -106,3 +106,93 @@ def test_mass_matrix_maps_accelerations_to_inverse_dynamics_forces(model):
     np.testing.assert_allclose(mass, mass.T, atol=1e-12)
     c = model.controlled_index
     np.testing.assert_allclose(mass_matrix(model, q, c)[0], mass[np.ix_(c, c)])
+
+
+def _random_excitation(model, n_frames, seed=0):
+    rng = np.random.default_rng(seed)
+    walk = 0.15 + 0.02 * np.cumsum(rng.normal(size=(n_frames, model.n_muscles)), axis=0)
+    return np.clip(walk, 0.0, 1.0)
+
+
+def _grasp_part(model, n_frames=41):
+    traj = build_movement(model, "grasp")
+    part = slice(0, n_frames)
+    return Trajectory(
+        "grasp", traj.time[part], traj.q[part], traj.qdot[part], traj.qddot[part], traj.moving_dofs
+    )
+
+
+@pytest.mark.parametrize("mode", ["free", "prescribed"])
+def test_real_time_step_with_the_reference_substeps_reproduces_the_reference(model, params, mode):
+    from ocp.dynamics import RealTimeSimulator
+
+    desired = _grasp_part(model)
+    u = _random_excitation(model, len(desired.time))
+    reference = MuscleDrivenSimulator(model, params, mode).simulate(u, desired, u[0])
+    substeps = int(round(desired.frame_dt / model.mj_model.opt.timestep))
+    fast = RealTimeSimulator(model, params, mode, substeps=substeps, kinematics="mujoco")
+    result = fast.simulate(u, desired, u[0])
+    np.testing.assert_allclose(result.q, reference.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(result.qdot, reference.qdot, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.activation, reference.activation, rtol=0, atol=1e-14)
+    assert not reference.unstable and not result.unstable
+
+
+@pytest.mark.parametrize("kinematics", ["mujoco", "polynomial"])
+def test_real_time_step_flexor_flexes_and_stays_close_to_the_reference(model, params, kinematics):
+    from ocp.dynamics import RealTimeSimulator
+
+    desired = _rest(model)
+    flexion = model.dof_index(["flexion_r"])[0]
+    excitation = np.zeros((len(desired.time), model.n_muscles))
+    excitation[:, model.muscle_index(["FCR_r"])[0]] = 1.0
+    a0 = np.zeros(model.n_muscles)
+    fast = RealTimeSimulator(model, params, "free", substeps=1, kinematics=kinematics)
+    idle = fast.simulate(np.zeros_like(excitation), desired, a0)
+    flexed = fast.simulate(excitation, desired, a0)
+    assert flexed.q[-1, flexion] - idle.q[-1, flexion] > 0.05  # rad over 0.3 s, as the reference
+    reference = MuscleDrivenSimulator(model, params, "free").simulate(excitation, desired, a0)
+    # One 10 ms step instead of five 2 ms steps: close, not equal (a discretisation error).
+    assert abs(flexed.q[-1, flexion] - reference.q[-1, flexion]) < 0.1 * abs(
+        reference.q[-1, flexion] - desired.q[0, flexion]
+    )
+    assert not flexed.unstable
+
+
+def test_real_time_step_results_do_not_depend_on_buffer_reuse(model, params):
+    from ocp.dynamics import RealTimeSimulator
+
+    desired = _grasp_part(model, 21)
+    u = _random_excitation(model, len(desired.time), seed=1)
+    other = _random_excitation(model, len(desired.time), seed=2)
+    for kinematics in ("mujoco", "polynomial"):
+        sim = RealTimeSimulator(model, params, kinematics=kinematics)
+        first = sim.simulate(u, desired, u[0])
+        sim.simulate(other, desired, other[0])  # dirty every preallocated buffer
+        again = sim.simulate(u, desired, u[0])
+        fresh = RealTimeSimulator(model, params, kinematics=kinematics).simulate(u, desired, u[0])
+        np.testing.assert_array_equal(again.q, first.q)
+        np.testing.assert_array_equal(fresh.q, first.q)
+        assert not np.array_equal(first.q, sim.simulate(other, desired, other[0]).q)
+
+
+def test_real_time_step_leaves_the_shared_model_and_rejects_bad_options(model, params):
+    from ocp.dynamics import RealTimeSimulator
+
+    timestep = model.mj_model.opt.timestep
+    sim = RealTimeSimulator(model, params, substeps=1)
+    assert model.mj_model.opt.timestep == timestep and sim._m.opt.timestep == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="substeps: 0; allowed: an integer >= 1"):
+        RealTimeSimulator(model, params, substeps=0)
+    with pytest.raises(ValueError, match="kinematics: 'spline'; allowed: polynomial, mujoco"):
+        RealTimeSimulator(model, params, kinematics="spline")
+    with pytest.raises(ValueError, match="frame_dt: 0.0; allowed"):
+        RealTimeSimulator(model, params, frame_dt=0.0)
+    with pytest.raises(ValueError, match="uncontrolled: 'loose'"):
+        RealTimeSimulator(model, params, "loose")
+    coarse = _rest(model)
+    coarse = Trajectory("rest", coarse.time * 1.5, coarse.q, coarse.qdot, coarse.qddot, ())
+    with pytest.raises(ValueError, match="is not a multiple of the model timestep"):
+        sim.simulate(
+            np.zeros((len(coarse.time), model.n_muscles)), coarse, np.zeros(model.n_muscles)
+        )
