@@ -46,7 +46,7 @@ from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
 from experiments.figures import panel_grid
 from experiments.runner import RunContext, SavedTables
-from ocp.dynamics import MuscleDrivenSimulator
+from ocp.dynamics import MuscleDrivenSimulator, RealTimeSimulator
 from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
 from ocp.kinematics import kinematics_provider
 from ocp.measures import deviation_pct_rom
@@ -611,8 +611,12 @@ def _per_frame(seconds: list[float], frames: int) -> tuple[float, float]:
 
 def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> pd.DataFrame:
     """ms per 10 ms frame: the decoder called frame by frame, the forward step of the
-    existing simulator (``simulate`` over a movement / frames), and a bare ``mj_step`` x
-    substeps as the floor of any MuJoCo step driven from Python."""
+    existing simulator (``simulate`` over a movement / frames), a bare ``mj_step`` x
+    substeps as the floor of any MuJoCo step driven from Python, and the real-time step
+    options (``RealTimeSimulator``) with their accuracy cost against the reference on the
+    same excitations (the movement's CMEs and the decoded EMG), in % of ROM over the
+    controlled DOFs. Column ``key`` names each row for the report; the reference loop
+    stays the last row."""
     t = config.timing
     w, b = decoder.weights, decoder.offset
     key = config.trace_movement if config.trace_movement in cases else next(iter(cases))
@@ -644,33 +648,105 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
 
         return call
 
+    frame_ms = case.desired.frame_dt * 1e3
+    fast = {
+        kinematics: RealTimeSimulator(
+            model,
+            simulator.params,
+            simulator.uncontrolled,
+            substeps=1,
+            kinematics=kinematics,
+            frame_dt=case.desired.frame_dt,
+        )
+        for kinematics in ("mujoco", "polynomial")
+    }
     contacts_off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     decode_s = _timed(decode_frames, t.repeats)
     forward_s = _timed(lambda: simulator.simulate(u, case.desired, u[0]), t.repeats)
+    fast_s = {
+        k: _timed(lambda sim=sim: sim.simulate(u, case.desired, u[0]), t.repeats)
+        for k, sim in fast.items()
+    }
     bare_s = _timed(mujoco_calls(mujoco.mj_step), t.repeats)
     bare_free_s = _timed(mujoco_calls(mujoco.mj_step, contacts_off), t.repeats)
     position_s = _timed(mujoco_calls(mujoco.mj_fwdPosition), t.repeats)
     load = os.getloadavg()[0]
+    decoder_row = ("decoder", "decoder (W e + b, clip), per frame")
     rows = [
-        ("decoder (W e + b, clip), per frame", *_per_frame(decode_s, t.decoder_frames)),
+        (*decoder_row, *_per_frame(decode_s, t.decoder_frames)),
         (
+            "forward_reference",
             f"forward step, MuscleDrivenSimulator ({substeps} x {m.opt.timestep * 1e3:g} ms)",
             *_per_frame(forward_s, n),
         ),
-        (f"bare mujoco.mj_step x {substeps} (floor)", *_per_frame(bare_s, n)),
-        (f"bare mujoco.mj_step x {substeps}, contacts off", *_per_frame(bare_free_s, n)),
-        (f"mujoco.mj_fwdPosition x {substeps} (kinematics, tendons)", *_per_frame(position_s, n)),
+        ("mj_step", f"bare mujoco.mj_step x {substeps} (floor)", *_per_frame(bare_s, n)),
+        (
+            "mj_step_no_contacts",
+            f"bare mujoco.mj_step x {substeps}, contacts off",
+            *_per_frame(bare_free_s, n),
+        ),
+        (
+            "fwd_position",
+            f"mujoco.mj_fwdPosition x {substeps} (kinematics, tendons)",
+            *_per_frame(position_s, n),
+        ),
+        *(
+            (
+                f"forward_realtime_{k}",
+                f"forward step, RealTimeSimulator (1 x {frame_ms:g} ms, {k} kinematics)",
+                *_per_frame(fast_s[k], n),
+            )
+            for k in fast
+        ),
     ]
-    table = pd.DataFrame(rows, columns=["component", "ms_per_frame_median", "ms_per_frame_min"])
-    total = table.iloc[:2][["ms_per_frame_median", "ms_per_frame_min"]].sum()  # decoder + forward
-    table.loc[len(table)] = ["loop = decoder + forward step", *total]
-    table["frame_ms"] = case.desired.frame_dt * 1e3
+    table = pd.DataFrame(
+        rows, columns=["key", "component", "ms_per_frame_median", "ms_per_frame_min"]
+    )
+    times = table.set_index("key")[["ms_per_frame_median", "ms_per_frame_min"]]
+    for forward, label in (
+        ("forward_realtime_mujoco", "loop = decoder + real-time step (mujoco kinematics)"),
+        ("forward_reference", "loop = decoder + forward step"),
+    ):
+        loop = "loop_" + forward.removeprefix("forward_")
+        table.loc[len(table)] = [loop, label, *(times.loc["decoder"] + times.loc[forward])]
+    accuracy = _step_accuracy(model, simulator, fast, case, u)
+    table = table.merge(accuracy, on="key", how="left")
+    table["frame_ms"] = frame_ms
     table["target_ms"] = TARGET_LOOP_MS
     table["seed_ms"] = SEED["loop_ms"]
     table["ratio_to_seed"] = table.ms_per_frame_median / SEED["loop_ms"]
     table["load_1min"] = load
     table["movement"] = key
     return table
+
+
+def _step_accuracy(model, simulator, fast: dict, case: MovementCase, decoded) -> pd.DataFrame:
+    """Deviation (% ROM, controlled DOFs) of each real-time step from the reference step on
+    the same excitations, and each step's own deviation from the desired trajectory."""
+    c = model.controlled_index
+    rom = model.range_of_motion
+
+    def deviation(q, target):
+        return deviation_pct_rom(q, target, rom)[:, c]
+
+    rows = []
+    inputs = {"cme": case.excitation, "decoded": decoded}
+    reference = {name: simulator.simulate(x, case.desired, x[0]) for name, x in inputs.items()}
+    steps = {"forward_reference": simulator}
+    steps.update({f"forward_realtime_{k}": sim for k, sim in fast.items()})
+    for key, sim in steps.items():
+        row: dict = {"key": key}
+        for name, x in inputs.items():
+            result = reference[name] if sim is simulator else sim.simulate(x, case.desired, x[0])
+            dev = deviation(result.q, reference[name].q)
+            row[f"vs_reference_{name}_mean_pct_rom"] = float(np.nanmean(dev))
+            row[f"vs_reference_{name}_max_pct_rom"] = float(np.nanmax(dev))
+            row[f"vs_desired_{name}_mean_pct_rom"] = float(
+                np.nanmean(deviation(result.q, case.desired.q))
+            )
+            row[f"unstable_{name}"] = bool(result.unstable)
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 IDEAL_SUBJECT = dict.fromkeys(
@@ -891,6 +967,12 @@ def _summary(headline, timing, decoders, failed, source: str) -> str:
     return "\n".join(lines)
 
 
+def _verdict(loop_ms: float) -> str:
+    if loop_ms <= TARGET_LOOP_MS:
+        return f"the {TARGET_LOOP_MS:g} ms target is met."
+    return f"the {TARGET_LOOP_MS:g} ms target is **missed**; the forward step is the bottleneck."
+
+
 def _section(title: str, text: str, table: pd.DataFrame) -> list[str]:
     """A report subsection: heading, optional paragraph, the table as a code block."""
     body = table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
@@ -905,9 +987,12 @@ def _findings(
         return float(part[column].iloc[0]) if len(part) else float("nan")
 
     best = "seed" if "seed" in set(headline.selection) else "none"
-    loop = timing.iloc[-1]
-    forward = timing.iloc[1]
-    decoder_ms = timing.iloc[0].ms_per_frame_median
+    row_of = timing.set_index("key")
+    loop, forward = row_of.loc["loop_reference"], row_of.loc["forward_reference"]
+    loop_rt, forward_rt = row_of.loc["loop_realtime_mujoco"], row_of.loc["forward_realtime_mujoco"]
+    poly = row_of.loc["forward_realtime_polynomial"]
+    bare_ms = row_of.loc["mj_step"].ms_per_frame_median
+    decoder_ms = row_of.loc["decoder"].ms_per_frame_median
     lines = [
         "## Findings",
         "",
@@ -942,8 +1027,8 @@ def _findings(
         f"{row.n_emg_pcs.get('none')} |",
         f"| CME PCs (99% variance) | {SEED['cme_pcs']} | {row.n_cme_pcs.get(best)} | | "
         f"{row.n_cme_pcs.get('none')} |",
-        f"| loop time per 10 ms frame (ms) | < {SEED['loop_ms']:g} "
-        f"| {loop.ms_per_frame_median:.3f} | | |",
+        f"| loop time per 10 ms frame (ms), reference / real-time step | < {SEED['loop_ms']:g} "
+        f"| {loop.ms_per_frame_median:.3f} / {loop_rt.ms_per_frame_median:.3f} | | |",
         "",
         "The seed fitted and evaluated on the same selected data (its Fig. 3-10 is the "
         "'train' column's analogue); the test column holds repetitions the decoder never saw. "
@@ -955,21 +1040,35 @@ def _findings(
         "",
         f"- decoder alone: {decoder_ms * 1e3:.1f} us per frame (one 39 x 16 matrix-vector product "
         "and a clip; PCA and R are folded into W).",
-        f"- forward step of the existing `MuscleDrivenSimulator`: "
+        f"- forward step of the reference `MuscleDrivenSimulator`: "
         f"{forward.ms_per_frame_median:.3f} ms per frame, "
         f"{forward.ms_per_frame_median / max(loop.ms_per_frame_median, 1e-12):.0%} of the loop; "
-        f"a bare `mj_step` x 5 costs {timing.iloc[2].ms_per_frame_median:.3f} ms "
-        f"({timing.iloc[3].ms_per_frame_median:.3f} ms with contacts off); "
+        f"a bare `mj_step` x 5 costs {bare_ms:.3f} ms "
+        f"({row_of.loc['mj_step_no_contacts'].ms_per_frame_median:.3f} ms with contacts off); "
         f"`mj_fwdPosition` x 5 alone (kinematics and the 39 wrapped tendons) "
-        f"{timing.iloc[4].ms_per_frame_median:.3f} ms: MuJoCo by itself is "
-        + ("above" if timing.iloc[2].ms_per_frame_median > TARGET_LOOP_MS else "within")
-        + " the 0.2 ms target.",
-        f"- loop: {loop.ms_per_frame_median:.3f} ms ({loop.ratio_to_seed:.2f} x the seed's 2 ms); "
-        + (
-            "target met."
-            if loop.ms_per_frame_median <= TARGET_LOOP_MS
-            else "the 0.2 ms target is **missed**, and the forward step is the bottleneck."
-        ),
+        f"{row_of.loc['fwd_position'].ms_per_frame_median:.3f} ms: five MuJoCo steps by "
+        "themselves are " + ("above" if bare_ms > TARGET_LOOP_MS else "within") + " the target.",
+        f"- reference loop: {loop.ms_per_frame_median:.3f} ms "
+        f"({loop.ratio_to_seed:.2f} x the seed's 2 ms): " + _verdict(loop.ms_per_frame_median),
+        f"- real-time step (`RealTimeSimulator`, one {loop.frame_ms:g} ms MuJoCo step per frame, "
+        f"MuJoCo kinematics): {forward_rt.ms_per_frame_median:.3f} ms, "
+        f"{forward.ms_per_frame_median / max(forward_rt.ms_per_frame_median, 1e-12):.1f} x "
+        f"faster than the reference step; loop {loop_rt.ms_per_frame_median:.3f} ms: "
+        + _verdict(loop_rt.ms_per_frame_median),
+        f"- its accuracy cost, against the reference step on the same excitations "
+        f"({loop.movement}, controlled DOFs): on the CMEs mean "
+        f"{forward_rt.vs_reference_cme_mean_pct_rom:.2f}% ROM, max "
+        f"{forward_rt.vs_reference_cme_max_pct_rom:.2f}%; on the decoded EMG mean "
+        f"{forward_rt.vs_reference_decoded_mean_pct_rom:.2f}%, max "
+        f"{forward_rt.vs_reference_decoded_max_pct_rom:.2f}%. Tracking of the desired "
+        f"trajectory from the decoded EMG: reference {forward.vs_desired_decoded_mean_pct_rom:.2f}"
+        f"% ROM, real-time {forward_rt.vs_desired_decoded_mean_pct_rom:.2f}% (mean).",
+        f"- with polynomial kinematics instead of MuJoCo's tendons: "
+        f"{poly.ms_per_frame_median:.3f} ms (MuJoCo still computes its tendons for the "
+        f"dynamics, so nothing is saved), deviation from the reference on the CMEs mean "
+        f"{poly.vs_reference_cme_mean_pct_rom:.2f}%, max {poly.vs_reference_cme_max_pct_rom:.2f}%"
+        " (postures past the fitted range are clipped). The reference stays the default of "
+        "every verification; the real-time step is an option.",
         f"- 1-min load average during timing: {loop.load_1min:.2f} (shared 2-core machine).",
     ]
     if selection is not None and len(selection):
