@@ -209,7 +209,13 @@ class MuscleDrivenSimulator:
 
 
 def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
-    """Cubic Hermite interpolation of q and qdot between frames k and k+1 at fraction r."""
+    """Cubic Hermite interpolation of q and qdot between frames k and k+1 at fraction r.
+
+    At r = 1 the basis is exactly (0, 0, 1, 0) and its derivative (0, 0, 0, 1): the end
+    frame is returned directly (the same floats, without 20 array operations; the one
+    substep of ``RealTimeSimulator`` always ends there)."""
+    if r == 1.0:
+        return desired.q[k + 1, dofs], desired.qdot[k + 1, dofs]
     h = desired.frame_dt
     q0, q1 = desired.q[k, dofs], desired.q[k + 1, dofs]
     v0, v1 = desired.qdot[k, dofs], desired.qdot[k + 1, dofs]

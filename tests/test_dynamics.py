@@ -196,3 +196,20 @@ def test_real_time_step_leaves_the_shared_model_and_rejects_bad_options(model, p
         sim.simulate(
             np.zeros((len(coarse.time), model.n_muscles)), coarse, np.zeros(model.n_muscles)
         )
+
+
+def test_hermite_end_frame_shortcut_is_continuous_with_the_interpolant(model):
+    from ocp.dynamics import _hermite
+
+    traj = build_movement(model, "grasp")
+    dofs = np.arange(model.n_dofs)
+    for k in (0, 40, 80):
+        q_end, qdot_end = _hermite(traj, k, 1.0, dofs)
+        np.testing.assert_array_equal(q_end, traj.q[k + 1])
+        np.testing.assert_array_equal(qdot_end, traj.qdot[k + 1])
+        q_near, qdot_near = _hermite(traj, k, 1.0 - 1e-7, dofs)  # the general formula
+        np.testing.assert_allclose(q_near, q_end, atol=1e-7)
+        np.testing.assert_allclose(qdot_near, qdot_end, atol=1e-4)
+        q_start, qdot_start = _hermite(traj, k, 0.0, dofs)
+        np.testing.assert_allclose(q_start, traj.q[k], atol=1e-15)
+        np.testing.assert_allclose(qdot_start, traj.qdot[k], atol=1e-12)
