@@ -17,6 +17,9 @@ What the non-controlled DOFs do is a choice (``UncontrolledMode``):
 
 The integrator is MuJoCo's semi-implicit Euler at the model's timestep (joint damping
 implicit), with excitations held constant over each frame of the desired trajectory.
+
+``RealTimeSimulator`` is an option for control loops (one 10 ms step per frame by
+default); ``MuscleDrivenSimulator`` stays the reference of every verification.
 """
 
 from __future__ import annotations
