@@ -30,6 +30,13 @@ from solvers.result import SolveError
 USER_ERRORS = (ConfigError, ModelError, SolveError, ValueError, OSError)
 
 
+def _repeatable(parser: argparse.ArgumentParser, flag: str, metavar: str, help: str) -> None:
+    """An option that may be given several times; its values are collected in a list."""
+    parser.add_argument(
+        flag, action="append", default=[], metavar=metavar, help=f"{help} (repeatable)"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="experiments", description=__doc__)
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -47,22 +54,14 @@ def main(argv: list[str] | None = None) -> int:
     check = sub.add_parser("validate", help="check an experiment file without running it")
     check.add_argument("file")
     for command in (run, check):
-        command.add_argument(
-            "--set",
-            action="append",
-            default=[],
-            metavar="PATH=VALUE",
-            help="override a field, e.g. --set ocp.solver=fatrop (repeatable)",
+        _repeatable(
+            command, "--set", "PATH=VALUE", "override a field, e.g. --set ocp.solver=fatrop"
         )
     compare = sub.add_parser("compare", help="diff two result folders table by table")
     compare.add_argument("first")
     compare.add_argument("second")
-    compare.add_argument(
-        "--ignore",
-        action="append",
-        default=[],
-        metavar="TABLE",
-        help="leave a table out of the exit status, e.g. a table of wall times (repeatable)",
+    _repeatable(
+        compare, "--ignore", "TABLE", "leave a table out of the exit status, e.g. wall times"
     )
     schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")

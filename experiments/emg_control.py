@@ -44,7 +44,7 @@ from pydantic import (
 
 from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
-from experiments.figures import panel_grid
+from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext, SavedTables
 from ocp.dynamics import MuscleDrivenSimulator, RealTimeSimulator
 from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
@@ -1137,12 +1137,8 @@ def _trace_figures(
         ax.plot(part.time, part.q_cme, color="grey", ls="--", label="CMEs")
         ax.plot(part.time, part.q_emg, "r", label=f"{source} EMG -> CMEs")
         ax.set_title(dof, fontsize=9)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG")
-    fig.supxlabel("time (s)")
-    fig.supylabel("angle (rad)")
-    fig.tight_layout()
-    ctx.add_figure("fig3_10a_trace", fig)
+    title = f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG"
+    finish_angle_panels(ctx, fig, axes, title, "fig3_10a_trace")
 
     peak = excitation.groupby("muscle", sort=False).cme.max()
     top = peak.index[np.argsort(peak.to_numpy())[::-1][:8]]

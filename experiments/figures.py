@@ -19,3 +19,13 @@ def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height:
     for ax in axes[n_panels:]:
         ax.set_visible(False)
     return fig, axes[:n_panels]
+
+
+def finish_angle_panels(ctx: Any, fig: Any, axes: list, title: str, name: str) -> None:
+    """Legend on the first panel, the title, time/angle labels; saved as ``name``."""
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.supxlabel("time (s)")
+    fig.supylabel("angle (rad)")
+    fig.tight_layout()
+    ctx.add_figure(name, fig)

@@ -28,7 +28,7 @@ from pydantic import (
 )
 
 from experiments.config import ExperimentConfig, Weights
-from experiments.figures import panel_grid
+from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.kinematics import kinematics_provider
@@ -540,12 +540,8 @@ def _trace_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
         for label, trace in traces.items():
             ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=f"K = {label}")
         ax.set_title(name, fontsize=9)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"{movement_keys(config)[0]}, {method}")
-    fig.supxlabel("time (s)")
-    fig.supylabel("angle (rad)")
-    fig.tight_layout()
-    ctx.add_figure(f"kinematic_traces_{method}", fig)
+    title = f"{movement_keys(config)[0]}, {method}"
+    finish_angle_panels(ctx, fig, axes, title, f"kinematic_traces_{method}")
 
 
 def _heatmap_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
