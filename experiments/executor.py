@@ -121,8 +121,12 @@ class LocalExecutor:
             initargs=(task,),
         ) as pool:
             futures = {pool.submit(_worker_run, c): c for c in chunks}
-            for fut in cf.as_completed(futures):
-                yield futures[fut], fut.result()
+            try:
+                for fut in cf.as_completed(futures):
+                    yield futures[fut], fut.result()
+            except BaseException:  # a failed chunk stops the sweep: queued chunks never start
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
 
 
 class DaskExecutor:

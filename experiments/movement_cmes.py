@@ -12,7 +12,7 @@ run wrote.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 from experiments.config import ExperimentConfig, Weights
+from experiments.executor import ExecutorConfig, make_executor
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
@@ -134,6 +135,11 @@ class Config(ExperimentConfig):
     activation_rate: Literal["central", "forward"] = "central"
     diagnostics: bool = True
     on_failed_solve: Literal["error", "count"] = "error"
+    executor: ExecutorConfig = Field(
+        ExecutorConfig(workers=1),
+        description="where the movement x stiffness cases run (one case per chunk); "
+        "workers 1 runs them in this process",
+    )
 
 
 def _levels(config: Config) -> list[float | None]:
@@ -211,63 +217,137 @@ def check_solution(config: Config, solution: MovementSolution, context: str) -> 
         raise SolveError(bad, f"{context}: {failed} of {len(solution.solves)} {unit} failed")
 
 
-def run(config: Config, ctx: RunContext) -> None:
-    with ctx.stage("load"):
+@dataclass
+class _CaseState:
+    """What every case of a run shares: built once per process."""
+
+    model: Any
+    params: Any
+    kinematics: Any
+    trajectories: dict[str, Any]
+
+
+TABLES = ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
+
+
+@dataclass
+class MovementCaseTask:
+    """The movement x stiffness grid as an executor task: chunk i is case i of ``cases()``.
+
+    A chunk declares the movement at its level, solves it by the configured methods,
+    forward-simulates each solution and returns its rows of every table (``TABLES``, plus
+    ``ocp_stats`` and, for the first movement, the ``as configured`` rows of the diagnosis).
+    The heavy state (model, muscle table, kinematics, trajectories) is built once per
+    process by ``setup()`` and is not pickled.
+    """
+
+    config: Config
+    state: _CaseState | None = field(default=None, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"config": self.config, "state": None}  # each process builds its own
+
+    def setup(self) -> None:
+        if self.state is not None:
+            return
+        config = self.config
         model = load_model(config.model, config.controlled_dofs)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
-        params = load_muscle_parameters(model, config.muscle_table)
-        keys = movement_keys(config)
-        trajectories = {k: build_movement(model, *k.split("/", 1)) for k in keys}
-    with ctx.stage("kinematics"):
-        kinematics = kinematics_provider(model, config.kinematics)
-    detail = {keys[0]} | set(
-        movement_keys(config.model_copy(update={"movements": config.detail_movements}))
-        if config.detail_movements
-        else ()
-    )
-    tables: dict[str, list[pd.DataFrame]] = {
-        k: [] for k in ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
-    }
-    cases = []  # (problem, solution, sim) per movement, level and method
-    grid = [(key, level) for key in trajectories for level in _levels(config)]
-    methods = " + ".join(config.methods)
-    for key, level in ctx.progress(grid, f"movements x stiffness levels ({methods})"):
-        trajectory = trajectories[key]
+        self.state = _CaseState(
+            model=model,
+            params=load_muscle_parameters(model, config.muscle_table),
+            kinematics=kinematics_provider(model, config.kinematics),
+            trajectories={
+                k: build_movement(model, *k.split("/", 1)) for k in movement_keys(config)
+            },
+        )
+
+    def cases(self) -> list[tuple[str, float | None]]:
+        keys = movement_keys(self.config)
+        return [(key, level) for key in keys for level in _levels(self.config)]
+
+    def detail(self) -> set[str]:
+        """Movements whose per-frame tables are written (the first one always)."""
+        config = self.config
+        extra = config.model_copy(update={"movements": config.detail_movements})
+        return {movement_keys(config)[0]} | (
+            set(movement_keys(extra)) if config.detail_movements else set()
+        )
+
+    def run_chunk(self, chunk: int) -> dict[str, pd.DataFrame]:
+        self.setup()
+        config, state = self.config, self.state
+        model = state.model
+        key, level = self.cases()[chunk]
         context = f"{key} stiffness {stiffness_label(level)}"
-        with ctx.stage("sequential"):
-            problem, sequential, sim = run_one(config, model, params, kinematics, trajectory, level)
+        problem, sequential, sim = run_one(
+            config, model, state.params, state.kinematics, state.trajectories[key], level
+        )
         check_solution(config, sequential, f"{context} sequential")
-        if "sequential" in config.methods:
-            cases.append((problem, sequential, sim))
+        cases = [(problem, sequential, sim)] if "sequential" in config.methods else []
         if "ocp" in config.methods:
-            with ctx.stage("ocp"):
-                dynamic, sim = _run_ocp(config, problem, sequential)
+            dynamic, ocp_sim = _run_ocp(config, problem, sequential)
             check_solution(config, dynamic, f"{context} ocp")
-            cases.append((problem, dynamic, sim))
-        ctx.log(f"[{config.name}] {context} done")
-    for problem, solution, sim in cases:
-        if sim is not None:
-            _collect(tables, model, problem, solution, sim, problem.desired.name in detail)
-    if not tables["tracking"]:
+            cases.append((problem, dynamic, ocp_sim))
+        tables: dict[str, list[pd.DataFrame]] = {name: [] for name in TABLES}
+        for case_problem, solution, case_sim in cases:
+            if case_sim is not None:
+                detail = problem.desired.name in self.detail()
+                _collect(tables, model, case_problem, solution, case_sim, detail)
+        out = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
+        out["ocp_stats"] = pd.DataFrame([_stats_row(*case) for case in cases])
+        if key == movement_keys(config)[0] and config.diagnostics:
+            out["diagnostics"] = pd.DataFrame(
+                [_diagnostic_row("as configured", model, problem, sequential, sim)]
+            )
+        return out
+
+
+def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[str, list]:
+    """Every case on the configured executor; tables in case order whatever the finish
+    order."""
+    cases = task.cases()
+    methods = " + ".join(config.methods)
+    results: dict[int, dict[str, pd.DataFrame]] = {}
+    with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:
+        for chunk, result in make_executor(config.executor).map_chunks(task, range(len(cases))):
+            key, level = cases[chunk]
+            ctx.log(
+                f"[{config.name}] {key} stiffness {stiffness_label(level)} done "
+                f"({result.seconds:.1f} s on {result.worker})"
+            )
+            results[chunk] = result.table
+            bar.advance(1)
+    merged: dict[str, list[pd.DataFrame]] = {}
+    for chunk in sorted(results):
+        for name, table in results[chunk].items():
+            merged.setdefault(name, []).append(table)
+    return merged
+
+
+def run(config: Config, ctx: RunContext) -> None:
+    task = MovementCaseTask(config)
+    with ctx.stage("load"):
+        task.setup()
+    with ctx.stage("cases"):
+        parts = _run_cases(config, task, ctx)
+    if not parts.get("tracking"):
         raise ValueError("methods: no case could be simulated, every solve failed")
-    written = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
-    written["ocp_stats"] = pd.DataFrame([_stats_row(*case) for case in cases])
+    written = {name: pd.concat(tables, ignore_index=True) for name, tables in parts.items()}
     if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):
-            first = {
-                c[0].label: c
-                for c in cases
-                if c[0].desired.name == keys[0] and c[1].method == "sequential"
-            }
+            state = task.state
             written["diagnostics"] = _diagnose(
                 config,
-                model,
-                params,
-                kinematics,
-                trajectories[keys[0]],
-                first,
+                state.model,
+                state.params,
+                state.kinematics,
+                state.trajectories[movement_keys(config)[0]],
+                written.get("diagnostics", pd.DataFrame()),
                 lambda grid: ctx.progress(grid, "diagnosis variants x levels"),
             )
+    else:
+        written.pop("diagnostics", None)
     with ctx.stage("write tables"):
         for name, table in written.items():  # per-frame tables only where a detail movement ran
             ctx.write_table(name, table)
@@ -403,12 +483,12 @@ def _mean_dev(model, problem, sim, exclude=()) -> float:
 
 
 def _diagnose(
-    config: Config, model, params, kinematics, trajectory, runs, progress=iter
+    config: Config, model, params, kinematics, trajectory, configured, progress=iter
 ) -> pd.DataFrame:
     """Re-run with one suspected source of deviation removed or changed at a time.
 
-    The row "as configured" reuses the main sequential runs (``runs``: stiffness label ->
-    (problem, solution, sim) of the first movement).
+    The rows "as configured" (``configured``) come from the main sequential runs of the
+    first movement.
     """
     low_damping = load_model(config.model, config.controlled_dofs)
     low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
@@ -421,7 +501,7 @@ def _diagnose(
         ("no passive force (Fpass = 0)", {}, no_passive, model),
         ("joint damping x 0.1", {}, params, low_damping),
     ]
-    rows = [_diagnostic_row("as configured", model, *run) for run in runs.values()]
+    rows = configured.to_dict("records")
     grid = [(v, level) for v in variants for level in _levels(config)]
     for (variant, overrides, variant_params, variant_model), level in progress(grid):
         run = run_one(

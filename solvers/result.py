@@ -67,4 +67,7 @@ class SolveError(RuntimeError):
             f"{where}solver {result.solver!r} returned status {result.status!r}"
             + (f" ({result.message})" if result.message else "")
         )
-        self.result = result
+        self.result, self.context = result, context
+
+    def __reduce__(self):  # rebuilt from its parts when it crosses a process boundary
+        return type(self), (self.result, self.context)

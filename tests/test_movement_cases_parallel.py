@@ -1,0 +1,46 @@
+"""The movement x stiffness cases on a process pool give the tables of the in-process run,
+and a failed solve in a worker stops the run with the one-line error."""
+
+import pandas as pd
+from test_cli import _run
+
+TWO = """name: tiny
+kind: movement_cmes
+movements: [grasp, wrist_fe]
+stiffness: [1]
+diagnostics: false
+"""
+TIMING = ["wall_seconds", "build_seconds", "solve_seconds"]
+
+
+def _tables(folder):
+    stats = pd.read_parquet(folder / "ocp_stats.parquet").drop(columns=TIMING)
+    solves = pd.read_parquet(folder / "solves.parquet").drop(
+        columns=["solve_seconds", "setup_seconds"]
+    )
+    others = {
+        n: pd.read_parquet(folder / f"{n}.parquet") for n in ("tracking", "stiffness", "cmes")
+    }
+    return {"ocp_stats": stats, "solves": solves, **others}
+
+
+def test_pool_of_two_equals_in_process(tmp_path, capsys):
+    one, two = tmp_path / "one", tmp_path / "two"
+    one.mkdir(), two.mkdir()
+    code, out = _run(one, TWO, capsys)
+    assert code == 0, out.err
+    code, out = _run(two, TWO + "executor: {workers: 2}\n", capsys)
+    assert code == 0, out.err
+    serial, pooled = _tables(one / "out" / "tiny"), _tables(two / "out" / "tiny")
+    assert list(serial["tracking"].movement.unique()) == ["grasp/neutral", "wrist_fe/neutral"]
+    for name, table in serial.items():
+        pd.testing.assert_frame_equal(table, pooled[name], obj=name)
+
+
+def test_failed_solve_in_a_worker_is_one_line(tmp_path, capsys):
+    text = TWO + "methods: [sequential, ocp]\nocp: {max_iter: 2}\nexecutor: {workers: 2}\n"
+    code, out = _run(tmp_path, text, capsys)
+    lines = out.err.strip().splitlines()
+    assert code != 0 and len(lines) == 1, out.err
+    assert "ocp: 1 of 1 solves failed" in lines[0]
+    assert "Maximum_Iterations_Exceeded" in lines[0]
