@@ -52,14 +52,22 @@ class OCPOptions(BaseModel):
     """The trajectory optimisation of dynamic CMEs (solvers/dynamic.py, docs/dynamic_cmes.md).
 
     ``formulation: reachable`` (excitations eliminated, exact ECC, IPOPT) uses
-    ``drift_weight``; ``shooting`` uses solver, method, integrator, substeps, smoothing and
-    excitation_weight.
+    ``drift_weight``, ``drift_at_any`` and ``prior_weight``; ``shooting`` uses solver,
+    method, integrator, substeps, smoothing and excitation_weight.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     formulation: Literal["reachable", "shooting"] = "reachable"
     drift_weight: NonNegativeFloat = Field(
         1.0, description="weight of the linearised drift cost, per unit of ROM (reachable)"
+    )
+    drift_at_any: bool = Field(
+        False, description="use the drift cost at stiffness 'any' too (reachable; unbounded there)"
+    )
+    prior_weight: NonNegativeFloat = Field(
+        0.01,
+        description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
+        "per-frame solution where the cost is flat (reachable)",
     )
     solver: Literal["ipopt", "fatrop"] = "ipopt"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
@@ -198,6 +206,8 @@ def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSo
         options={o.solver: {"max_iter": o.max_iter}},
         formulation=o.formulation,
         drift_weight=o.drift_weight,
+        prior_weight=o.prior_weight,
+        drift_at_any=o.drift_at_any,
     )
     if solution.failed_solves:
         return solution, None

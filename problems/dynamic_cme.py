@@ -29,6 +29,7 @@ from problems.static_cme import StaticRows, metabolic_row_weights, weighted_rows
 
 DEFAULT_SMOOTHING = 100.0  # b of the branch blend, 1/activation units
 DEFAULT_DRIFT_WEIGHT = 1.0  # measured on 7 movements at 1 x K*, docs/dynamic_cmes.md
+DEFAULT_PRIOR_WEIGHT = 0.01  # measured on the 17 movements at "any" and 1 x K*, same file
 
 
 def dynamic_cme_ocp(
@@ -125,7 +126,9 @@ class ReachableCMEProblem:
 
     with the static CME rows (torque, stiffness; eq. 3-9, 3-10) in M_k, b_k, the metabolic
     weights m, and the optional :class:`DriftModel`. No smoothing is needed: F(., 0) and
-    F(., 1) each use one branch of eq. 3-1.
+    F(., 1) each use one branch of eq. 3-1. ``prior_weight`` w adds w^2 ||a_k - g_k||^2 with
+    g the activation guess (the seed's per-frame solution): where the cost is flat in a
+    muscle direction this picks the optimum nearest the per-frame one.
     """
 
     residual_matrices: np.ndarray  # (T, n_rows, n_muscles)
@@ -137,6 +140,7 @@ class ReachableCMEProblem:
     activation_guess: np.ndarray  # (T, n_muscles)
     step: ca.Function  # (a, u, h) -> a(h), one exact exponential-Euler step
     drift: DriftModel | None = None
+    prior_weight: float = 0.0  # w of w^2 ||a_k - activation_guess_k||^2 per frame
 
     @property
     def n_frames(self) -> int:
@@ -152,11 +156,22 @@ def reachable_cme_problem(
     rows: list[StaticRows],
     activation_guess: np.ndarray,
     drift_weight: float = DEFAULT_DRIFT_WEIGHT,
+    prior_weight: float = DEFAULT_PRIOR_WEIGHT,
+    drift_at_any: bool = False,
 ) -> ReachableCMEProblem:
-    """Declare ``problem`` with eliminated excitations; ``drift_weight`` > 0 adds the drift
-    cost of :class:`DriftModel` (0: the static CME cost at every frame only)."""
-    if not (np.isfinite(drift_weight) and drift_weight >= 0):
-        raise ValueError(f"drift_weight: {drift_weight!r}; allowed: a number >= 0")
+    """Declare ``problem`` with eliminated excitations.
+
+    ``drift_weight`` > 0 adds the drift cost of :class:`DriftModel` (0: the static CME cost
+    at every frame only). At stiffness "any" the drift cost is left out unless
+    ``drift_at_any``: without the stiffness rows nothing keeps the linearised open-loop
+    drift bounded (at the seed's solution it predicts drifts of thousands of ROMs on
+    thumb_opposition, while the forward simulation drifts 1.5% of ROM), and with it the OCP
+    took 5,485 IPOPT iterations over the 17 movements against 457 without
+    (docs/dynamic_cmes.md). ``prior_weight``: see :class:`ReachableCMEProblem`.
+    """
+    for name, value in (("drift_weight", drift_weight), ("prior_weight", prior_weight)):
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name}: {value!r}; allowed: a number >= 0")
     model = problem.model
     n_m = model.n_muscles
     pairs = [
@@ -170,7 +185,7 @@ def reachable_cme_problem(
     substeps = int(round(problem.desired.frame_dt / timestep))
     a, u, h = ca.SX.sym("a", n_m), ca.SX.sym("u", n_m), ca.SX.sym("h")
     drift = None
-    if drift_weight > 0:
+    if drift_weight > 0 and (problem.stiffness is not None or drift_at_any):
         drift = _drift_model(problem, rows, drift_weight)
     return ReachableCMEProblem(
         residual_matrices=np.array([m for m, _ in pairs]),
@@ -182,6 +197,7 @@ def reachable_cme_problem(
         activation_guess=np.clip(activation_guess, 0.0, upper),
         step=ca.Function("ecc_exact_step", [a, u, h], [integrate_activation(a, u, h)]),
         drift=drift,
+        prior_weight=float(prior_weight),
     )
 
 

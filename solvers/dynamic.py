@@ -18,6 +18,7 @@ import numpy as np
 
 from problems.dynamic_cme import (
     DEFAULT_DRIFT_WEIGHT,
+    DEFAULT_PRIOR_WEIGHT,
     DEFAULT_SMOOTHING,
     dynamic_cme_ocp,
     reachable_cme_problem,
@@ -42,6 +43,8 @@ def solve_dynamic(
     options: dict[str, Any] | None = None,
     formulation: str = "reachable",
     drift_weight: float = DEFAULT_DRIFT_WEIGHT,
+    prior_weight: float = DEFAULT_PRIOR_WEIGHT,
+    drift_at_any: bool = False,
 ) -> MovementSolution:
     """The CMEs of ``problem`` by trajectory optimisation.
 
@@ -49,7 +52,8 @@ def solve_dynamic(
     The last frame's excitation repeats the last interval's. A failed solve is returned
     with its status in ``solves[0]``; callers count it and never treat it as a result.
     ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
-    ``drift_weight`` to ``"reachable"``.
+    ``drift_weight``, ``prior_weight`` and ``drift_at_any`` to ``"reachable"``
+    (``problems.dynamic_cme.reachable_cme_problem``).
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
@@ -60,7 +64,9 @@ def solve_dynamic(
     if warm_start is None:
         warm_start = solve_sequential(problem)
     if formulation == "reachable":
-        decl = reachable_cme_problem(problem, rows, warm_start.activation, drift_weight)
+        decl = reachable_cme_problem(
+            problem, rows, warm_start.activation, drift_weight, prior_weight, drift_at_any
+        )
         activation, excitation, clipped, result = solve_reachable(decl, options)
         return measure(
             problem, rows, activation, method="ocp", excitation=excitation, clipped=clipped,

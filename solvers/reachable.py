@@ -78,7 +78,7 @@ def _parameters(decl: ReachableCMEProblem) -> np.ndarray:
         pattern = _pattern(mat)
         return mat.transpose(0, 2, 1)[:, pattern.T]
 
-    parts = [nonzeros(decl.residual_matrices), decl.residual_targets]
+    parts = [nonzeros(decl.residual_matrices), decl.residual_targets, decl.activation_guess]
     if decl.drift is not None:
         d = decl.drift
         parts += [
@@ -115,8 +115,9 @@ def _stage_functions(decl: ReachableCMEProblem, lay: _Layout, n_p: int):
         return block if cols > 1 else ca.densify(block)
 
     patterns = [_pattern(m) for m in _matrices(decl)]
-    m_mat, b = take(nr, nm, patterns[0]), take(nr)
+    m_mat, b, prior = take(nr, nm, patterns[0]), take(nr), take(nm)
     cost = ca.sumsqr(r) + ca.sumsqr(ca.DM(decl.metabolic) * a)
+    cost = cost + decl.prior_weight**2 * ca.sumsqr(a - prior)
     constraint = [r - (ca.mtimes(m_mat, a) - b), -(lo + s * (hi - lo))]
     if nc:
         a_mat, t1 = take(nc, nm, patterns[1]), take(nc)

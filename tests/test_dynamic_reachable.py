@@ -18,8 +18,10 @@ def _step() -> ca.Function:
     return ca.Function("step", [a, u, h], [integrate_activation(a, u, h)])
 
 
-def _tracking(target: np.ndarray, drift: DriftModel | None = None) -> ReachableCMEProblem:
-    """min sum_k ||a_k - target_k||^2 (+ a vanishing metabolic term)."""
+def _tracking(
+    target: np.ndarray, drift: DriftModel | None = None, prior_weight: float = 0.0
+) -> ReachableCMEProblem:
+    """min sum_k ||a_k - target_k||^2 (+ a vanishing metabolic term, + the prior term)."""
     t = target.shape[0]
     return ReachableCMEProblem(
         residual_matrices=np.repeat(np.eye(N_M)[None], t, axis=0),
@@ -31,6 +33,7 @@ def _tracking(target: np.ndarray, drift: DriftModel | None = None) -> ReachableC
         activation_guess=np.full_like(target, 0.5),
         step=_step(),
         drift=drift,
+        prior_weight=prior_weight,
     )
 
 
@@ -94,7 +97,7 @@ def _full_derivatives(program, x, p, lam_f, lam_g):
 @pytest.mark.parametrize("with_drift", [False, True])
 def test_stage_assembled_jacobian_and_hessian_equal_automatic_differentiation(with_drift):
     target, _ = _reachable_target(1, n=6)
-    decl = _tracking(target, _drift(len(target)) if with_drift else None)
+    decl = _tracking(target, _drift(len(target)) if with_drift else None, prior_weight=0.3)
     program = transcribe_reachable(decl)
     rng = np.random.default_rng(2)
     x = rng.uniform(0.1, 0.9, program.x.numel())
@@ -145,13 +148,51 @@ def test_recover_excitation_flags_unreachable_steps():
     assert u[0, 0] == pytest.approx(1.0, abs=1e-9)
 
 
-def test_bad_drift_weight_names_the_field(model, params):
+def test_the_prior_term_pulls_a_flat_direction_to_the_guess():
+    """One torque row on two muscles, (a0 + a1 - 0.8)^2: flat along (1, -1). With the prior
+    w^2 ||a - g||^2 the optimum is g + d (1, 1) with d = (0.8 - g0 - g1) / (2 + w^2), and a
+    muscle in no row stays at its guess."""
+    t, w = 8, 0.2
+    guess = np.tile([0.6, 0.3, 0.25], (t, 1))  # constant, hence reachable
+    residual = np.zeros((t, N_M, N_M))
+    residual[:, 0, :2] = 1.0
+    targets = np.zeros((t, N_M))
+    targets[:, 0] = 0.8
+    decl = ReachableCMEProblem(
+        **{
+            **_tracking(targets, prior_weight=w).__dict__,
+            "residual_matrices": residual,
+            "activation_guess": guess,
+        }
+    )
+    activation, _, clipped, result = solve_reachable(decl)
+    assert result.success and not clipped.any()
+    d = (0.8 - 0.9) / (2 + w**2)
+    np.testing.assert_allclose(activation, np.tile([0.6 + d, 0.3 + d, 0.25], (t, 1)), atol=1e-6)
+
+
+def test_bad_drift_and_prior_weights_name_the_field(model, params):
     from ocp.movements import build_movement
     from problems.movement_cme import MovementCMEProblem
 
     problem = MovementCMEProblem.declare(model, params, build_movement(model, "grasp"), 1.0)
     with pytest.raises(ValueError, match="^drift_weight"):
         reachable_cme_problem(problem, [], np.zeros((1, model.n_muscles)), -1.0)
+    with pytest.raises(ValueError, match="^prior_weight"):
+        reachable_cme_problem(problem, [], np.zeros((1, model.n_muscles)), 1.0, float("nan"))
+
+
+def test_the_drift_cost_is_left_out_at_any_unless_asked(model, params):
+    from ocp.movements import build_movement
+    from problems.movement_cme import MovementCMEProblem
+
+    trajectory = build_movement(model, "wrist_fe")
+    for level, at_any, has_drift in ((None, False, False), (None, True, True), (1.0, False, True)):
+        problem = MovementCMEProblem.declare(model, params, trajectory, level)
+        rows = problem.frame_rows()
+        guess = np.zeros((len(rows), model.n_muscles))
+        decl = reachable_cme_problem(problem, rows, guess, 1.0, drift_at_any=at_any)
+        assert (decl.drift is not None) == has_drift, (level, at_any)
 
 
 def test_bad_formulation_and_solver_pairing_name_the_field(model, params):

@@ -247,17 +247,18 @@ def test_bad_input_raises_one_line_value_errors():
         poly.length(hi + 0.1)
 
 
-def test_blas_threads_are_limited_and_restored():
-    from ocp.polynomial_blas import _openblas, blas_threads
+@pytest.mark.parametrize("library", ["_openblas", "_casadi_openblas"])
+def test_blas_threads_are_limited_and_restored(library):
+    from ocp import polynomial_blas
 
-    funcs = _openblas()
+    funcs = getattr(polynomial_blas, library)()
     if funcs is None:
-        pytest.skip("numpy's OpenBLAS not found")
-    get, _ = funcs
-    before = get()
-    with blas_threads(1):
+        pytest.skip(f"{library}: OpenBLAS not found")
+    get, put = funcs
+    put(2)  # so that limiting to 1 is a change whatever the machine's default
+    with polynomial_blas.blas_threads(1):
         assert get() == 1
-    assert get() == before
+    assert get() == 2
 
 
 @pytest.mark.parametrize("mode", ["unconstrained", "constrained"])
