@@ -75,7 +75,15 @@ class OCPOptions(BaseModel):
     substeps: int = Field(5, ge=1)
     smoothing: PositiveFloat = 100.0
     excitation_weight: NonNegativeFloat = 0.0
-    max_iter: int = Field(1000, ge=1)
+    max_iter: int = Field(
+        300, ge=1, description="IPOPT iterations per attempt (converged OCPs took 20-250)"
+    )
+    tol: PositiveFloat = Field(1e-8, description="IPOPT tolerance")
+    fallback_tol: PositiveFloat | None = Field(
+        1e-6,
+        description="a stalled reachable solve is re-solved at this tolerance and reported "
+        "with it (ocp_stats.tolerance); null: no second attempt",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -203,11 +211,14 @@ def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSo
         o.smoothing,
         o.excitation_weight,
         warm_start=warm_start,
-        options={o.solver: {"max_iter": o.max_iter}},
+        options={
+            o.solver: {"max_iter": o.max_iter, **({"tol": o.tol} if o.solver == "ipopt" else {})}
+        },
         formulation=o.formulation,
         drift_weight=o.drift_weight,
         prior_weight=o.prior_weight,
         drift_at_any=o.drift_at_any,
+        fallback_tol=o.fallback_tol,
     )
     if solution.failed_solves:
         return solution, None
@@ -410,6 +421,8 @@ def _stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> 
         "solve_seconds": float(sum(r.solve_seconds for r in solves)),
         "primal_residual": float(max(r.primal_residual for r in solves)),
         "objective": float(sum(r.objective for r in solves)),
+        "tolerance": solves[0].extra.get("tolerance", np.nan) if ocp else np.nan,
+        "message": solves[0].message if ocp else "",
         "clipped_fraction": solution.clipping_fraction,
         "torque_error_p99_pct": float(np.percentile(solution.torque_error_pct, 99)),
         "simulated": sim is not None and not sim.unstable,

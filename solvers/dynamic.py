@@ -45,6 +45,7 @@ def solve_dynamic(
     drift_weight: float = DEFAULT_DRIFT_WEIGHT,
     prior_weight: float = DEFAULT_PRIOR_WEIGHT,
     drift_at_any: bool = False,
+    fallback_tol: float | None = None,
 ) -> MovementSolution:
     """The CMEs of ``problem`` by trajectory optimisation.
 
@@ -53,7 +54,8 @@ def solve_dynamic(
     with its status in ``solves[0]``; callers count it and never treat it as a result.
     ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
     ``drift_weight``, ``prior_weight`` and ``drift_at_any`` to ``"reachable"``
-    (``problems.dynamic_cme.reachable_cme_problem``).
+    (``problems.dynamic_cme.reachable_cme_problem``), as does ``fallback_tol``
+    (``solvers.reachable.solve_reachable``).
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
@@ -67,7 +69,7 @@ def solve_dynamic(
         decl = reachable_cme_problem(
             problem, rows, warm_start.activation, drift_weight, prior_weight, drift_at_any
         )
-        activation, excitation, clipped, result = solve_reachable(decl, options)
+        activation, excitation, clipped, result = solve_reachable(decl, options, fallback_tol)
         return measure(
             problem, rows, activation, method="ocp", excitation=excitation, clipped=clipped,
             solves=[result], wall_seconds=time.perf_counter() - t0,

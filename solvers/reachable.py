@@ -196,8 +196,16 @@ def _bounds_and_guess(decl: ReachableCMEProblem, lay: _Layout, p_value: np.ndarr
     """Box bounds (s_N = 0, drift states start at 0) and a feasible initial point."""
     t = lay.n + 1
     lo, hi = np.full((t, lay.nz), -np.inf), np.full((t, lay.nz), np.inf)
-    lo[:, lay.a], hi[:, lay.a] = 0.0, decl.upper
+    # a_0 in [0, upper]; later activations are in [F(a, 0), F(a, 1)], inside [0, 1], through
+    # s in [0, 1]. Their own bounds would be active together with s's wherever a muscle
+    # rests at 0 (F(0, 0) = 0): degenerate, and IPOPT's duals then stall (wrist_ps at
+    # 1 x K*: 1,000 iterations with the bounds, see docs/dynamic_cmes.md).
+    lo[0, lay.a], hi[0, lay.a] = 0.0, decl.upper
     lo[:, lay.s], hi[:, lay.s] = 0.0, 1.0
+    excluded = decl.upper == 0.0
+    lo[:, lay.a.start + np.flatnonzero(excluded)] = 0.0  # fixed at 0 throughout
+    hi[:, lay.a.start + np.flatnonzero(excluded)] = 0.0
+    hi[:, lay.s.start + np.flatnonzero(excluded)] = 0.0
     hi[-1, lay.s] = 0.0
     lo[0, lay.dq], hi[0, lay.dq], lo[0, lay.dv], hi[0, lay.dv] = 0.0, 0.0, 0.0, 0.0
     guess = np.zeros((t, lay.nz))
@@ -257,15 +265,41 @@ def recover_excitation(
     return np.vstack([u, u[-1:]]), np.vstack([clipped, clipped[-1:]])
 
 
+STALLED = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Error_In_Step_Computation")
+IPOPT_TOL = 1e-8  # IPOPT's default
+
+
 def solve_reachable(
-    decl: ReachableCMEProblem, options: dict[str, Any] | None = None
+    decl: ReachableCMEProblem,
+    options: dict[str, Any] | None = None,
+    fallback_tol: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, SolveResult]:
-    """Activations, excitations, clipped mask and the IPOPT result of ``decl``."""
+    """Activations, excitations, clipped mask and the IPOPT result of ``decl``.
+
+    With ``fallback_tol``, a solve that stalls (a status in ``STALLED``) is solved again from
+    the same initial point at that tolerance. The result then carries the second status,
+    the iterations and seconds of both attempts, ``extra["tolerance"]`` = the tolerance
+    met and a message naming the first status: it is never passed off as a solve at the
+    first tolerance. (wrist_ps at 1 x K*: its torque is unreachable, and at 1e-8 IPOPT's
+    dual infeasibility stalls at 0.4 with the objective settled to 7 digits; at 1e-6 it
+    converges in 54 iterations, docs/dynamic_cmes.md.)
+    """
     t0 = time.perf_counter()
     program = transcribe_reachable(decl)
     build = time.perf_counter() - t0
     result = solve_nlp(program, "ipopt", options)
+    tolerance = float((options or {}).get("ipopt", {}).get("tol", IPOPT_TOL))
+    if not result.success and result.status in STALLED and fallback_tol is not None:
+        first = result
+        ipopt = {**(options or {}).get("ipopt", {}), "tol": fallback_tol}
+        result = solve_nlp(program, "ipopt", {**(options or {}), "ipopt": ipopt})
+        result.iterations += first.iterations
+        result.solve_seconds += first.solve_seconds
+        result.setup_seconds += first.setup_seconds
+        result.message = f"{first.status} at tol {tolerance:g}; re-solved at tol {fallback_tol:g}"
+        tolerance = fallback_tol
     result.setup_seconds += build
+    result.extra["tolerance"] = tolerance
     lay = _Layout(decl)
     stages = np.asarray(result.x).reshape(lay.n + 1, lay.nz)
     activation = np.clip(stages[:, lay.a], 0.0, decl.upper)

@@ -231,3 +231,19 @@ def test_grasp_by_the_reachable_formulation_converges_without_clipping(model, pa
         solution = solve_dynamic(problem, warm_start=sequential, drift_weight=weight)
         assert solution.failed_solves == 0 and solution.clipping_fraction == 0.0
         assert np.all((solution.excitation >= 0) & (solution.excitation <= 1))
+
+
+def test_a_stalled_solve_is_resolved_at_the_fallback_tolerance_and_says_so():
+    target = np.zeros((21, N_M))
+    target[10:] = 1.0  # 14 iterations at tol 1e-8, 9 at 1e-4
+    options = {"ipopt": {"max_iter": 11}}
+    _, _, _, plain = solve_reachable(_tracking(target), options)
+    assert not plain.success and plain.status == "Maximum_Iterations_Exceeded"
+    assert plain.extra["tolerance"] == 1e-8
+    activation, _, clipped, result = solve_reachable(_tracking(target), options, 1e-4)
+    assert result.success and not clipped.any()
+    assert result.extra["tolerance"] == 1e-4
+    assert result.message == "Maximum_Iterations_Exceeded at tol 1e-08; re-solved at tol 0.0001"
+    assert result.iterations == 11 + 9
+    _, _, _, again = solve_reachable(_tracking(target), {"ipopt": {"max_iter": 3}}, 1e-4)
+    assert not again.success and again.status == "Maximum_Iterations_Exceeded"
