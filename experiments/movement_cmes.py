@@ -602,6 +602,7 @@ def _findings(config: Config, tables) -> str:
     failed = stats[~stats.success]
     lines += ["", f"Failed solves: {len(failed)} of {len(stats)} cases."]
     lines += [f"- {r.movement} {r.stiffness} {r.method}: {r.status}" for r in failed.itertuples()]
+    lines += _ocp_targets(controlled, stats)
     lines += [
         "",
         "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
@@ -628,6 +629,48 @@ def _findings(config: Config, tables) -> str:
             "```\n" + diagnostics.to_string(index=False, float_format="{:.3f}".format) + "\n```",
         ]
     return "\n".join(lines)
+
+
+def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
+    """The issue's OCP targets measured on this run (nothing when no OCP ran)."""
+    ocp = stats[stats.method == "ocp"]
+    if ocp.empty:
+        return []
+    wall = ocp.wall_seconds
+    lines = [
+        "",
+        "### The trajectory optimisation against its targets",
+        "",
+        f"- Converged: {int(ocp.success.sum())} of {len(ocp)} OCPs.",
+    ]
+    if "message" in ocp:
+        retried = ocp[ocp.message.fillna("").str.contains("re-solved")]
+        lines += [f"  - {r.movement} {r.stiffness}: {r.message}" for r in retried.itertuples()]
+    lines += [
+        f"- OCP wall seconds (build, solve, recovery; one core each): median {wall.median():.1f},"
+        f" p90 {wall.quantile(0.9):.1f}, max {wall.max():.1f}, sum {wall.sum():.0f} "
+        f"(target: <= 2 s per second of movement).",
+        f"- Clipped excitations: OCP max {100 * ocp.clipped_fraction.max():.2f}%, sequential "
+        f"{100 * stats[stats.method == 'sequential'].clipped_fraction.min():.1f}-"
+        f"{100 * stats[stats.method == 'sequential'].clipped_fraction.max():.1f}%.",
+    ]
+    per_movement = controlled.pivot_table(
+        index=["stiffness", "movement"], columns="method", values="mean_abs_dev_pct_rom"
+    )
+    if {"ocp", "sequential"} <= set(per_movement.columns) and "1" in per_movement.index:
+        at_k = per_movement.loc["1"].dropna(subset=["ocp"])
+        n = controlled[controlled.stiffness == "1"].movement.nunique()
+        below = at_k.index[at_k.ocp < 5].tolist()
+        worse = at_k[at_k.ocp > at_k.sequential]
+        lines += [
+            f"- At 1 x K*: OCP mean deviation < 5% of ROM on {len(below)} of {n} movements; "
+            f"at least as good as the sequential method on {len(at_k) - len(worse)} of {n}.",
+        ]
+        lines += [
+            f"  - worse: {m} (OCP {r.ocp:.2f}%, sequential {r.sequential:.2f}%)"
+            for m, r in worse.iterrows()
+        ]
+    return lines
 
 
 def _trace_figure(config: Config, tables, ctx: RunContext, method: str) -> None:
