@@ -30,9 +30,11 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import hashlib
 import json
 import multiprocessing
 import os
+import shutil
 import socket
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -219,16 +221,10 @@ class ChunkStore:
     def write(self, chunk: int, table: pd.DataFrame) -> None:
         """Write atomically: temporary file in the same folder, then ``os.replace``."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        arrow = pa.Table.from_pandas(table.reset_index(drop=True), preserve_index=False)
-        meta = dict(arrow.schema.metadata or {})
-        meta[_META_KEY] = json.dumps(
-            {"chunk": chunk, "rows": len(table), "fingerprint": self.fingerprint}
-        ).encode()
-        arrow = arrow.replace_schema_metadata(meta)
         final = self.path(chunk)
         tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         try:
-            pq.write_table(arrow, tmp)
+            _write_stamped(tmp, table, chunk, self.fingerprint)
             os.replace(tmp, final)
         finally:
             tmp.unlink(missing_ok=True)
@@ -238,20 +234,96 @@ class ChunkStore:
         path = self.path(chunk)
         if not path.is_file():
             return "missing"
-        try:
-            meta = json.loads(pq.read_schema(path).metadata[_META_KEY])
-            rows = pq.read_metadata(path).num_rows
-            pq.read_table(path)  # reads every page: catches truncation and bad pages
-        except Exception as exc:  # noqa: BLE001 - any read failure means corrupt
-            return f"corrupt ({type(exc).__name__})"
-        if meta.get("chunk") != chunk or meta.get("rows") != rows:
-            return "corrupt (chunk number or row count does not match)"
-        if meta.get("fingerprint") != self.fingerprint:
-            return "stale (written by another configuration)"
-        return "ok"
+        return _check_stamped(path, chunk, self.fingerprint)
 
     def read(self, chunk: int) -> pd.DataFrame:
         return pq.read_table(self.path(chunk)).to_pandas()
+
+
+@dataclass
+class TableSetStore:
+    """Chunks that are several named tables: folder ``chunk_<n>/`` in ``folder`` holding
+    ``<name>.parquet`` per table, each stamped like a ``ChunkStore`` file. A chunk is
+    written into a temporary folder that is renamed into place when complete, so a killed
+    run leaves whole chunks or none."""
+
+    folder: Path
+    fingerprint: str
+
+    def __post_init__(self) -> None:
+        self.folder = Path(self.folder)
+
+    def path(self, chunk: int) -> Path:
+        return self.folder / f"chunk_{chunk:06d}"
+
+    def write(self, chunk: int, tables: dict[str, pd.DataFrame]) -> None:
+        final = self.path(chunk)
+        tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        try:
+            for name, table in tables.items():
+                _write_stamped(tmp / f"{name}.parquet", table, chunk, self.fingerprint)
+            shutil.rmtree(final, ignore_errors=True)  # a stale or corrupt chunk
+            os.replace(tmp, final)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def check(self, chunk: int) -> str:
+        """ "ok", "missing", or why the chunk cannot be reused (its first bad table)."""
+        path = self.path(chunk)
+        files = sorted(path.glob("*.parquet")) if path.is_dir() else []
+        if not files:
+            return "missing"
+        for file in files:
+            state = _check_stamped(file, chunk, self.fingerprint)
+            if state != "ok":
+                return f"{state} in {file.name}"
+        return "ok"
+
+    def read(self, chunk: int) -> dict[str, pd.DataFrame]:
+        return {
+            f.stem: pq.read_table(f).to_pandas() for f in sorted(self.path(chunk).glob("*.parquet"))
+        }
+
+
+def _write_stamped(path: Path, table: pd.DataFrame, chunk: int, fingerprint: str) -> None:
+    """One Parquet file with the chunk number, row count and fingerprint in its metadata."""
+    arrow = pa.Table.from_pandas(table.reset_index(drop=True), preserve_index=False)
+    meta = dict(arrow.schema.metadata or {})
+    meta[_META_KEY] = json.dumps(
+        {"chunk": chunk, "rows": len(table), "fingerprint": fingerprint}
+    ).encode()
+    pq.write_table(arrow.replace_schema_metadata(meta), path)
+
+
+def _check_stamped(path: Path, chunk: int, fingerprint: str) -> str:
+    """ "ok", or why the stamped file at ``path`` cannot be reused."""
+    try:
+        meta = json.loads(pq.read_schema(path).metadata[_META_KEY])
+        rows = pq.read_metadata(path).num_rows
+        pq.read_table(path)  # reads every page: catches truncation and bad pages
+    except Exception as exc:  # noqa: BLE001 - any read failure means corrupt
+        return f"corrupt ({type(exc).__name__})"
+    if meta.get("chunk") != chunk or meta.get("rows") != rows:
+        return "corrupt (chunk number or row count does not match)"
+    if meta.get("fingerprint") != fingerprint:
+        return "stale (written by another configuration)"
+    return "ok"
+
+
+def config_fingerprint(
+    config: BaseModel, exclude: set[str], sources: Iterable[str], extra: dict | None = None
+) -> str:
+    """Hash of what determines a sweep's chunks: the config less the fields in ``exclude``
+    (those that only say how or where to run), ``extra`` values, and the source of the
+    repository files in ``sources``."""
+    keep = config.model_dump(mode="json", exclude=exclude)
+    keep.update(extra or {})
+    root = Path(__file__).resolve().parent.parent
+    code = b"".join((root / f).read_bytes() for f in sources)
+    keep["code"] = hashlib.sha256(code).hexdigest()
+    return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
 @dataclass
@@ -293,7 +365,7 @@ class SweepLog:
 def run_sweep(
     task: ChunkTask,
     chunks: Iterable[int],
-    store: ChunkStore,
+    store: ChunkStore | TableSetStore,
     executor: LocalExecutor | DaskExecutor,
     resume: bool = True,
     on_chunk: Callable[[int, int, int], None] | None = None,

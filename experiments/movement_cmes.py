@@ -28,7 +28,13 @@ from pydantic import (
 )
 
 from experiments.config import ExperimentConfig, Weights
-from experiments.executor import ExecutorConfig, make_executor
+from experiments.executor import (
+    ExecutorConfig,
+    TableSetStore,
+    config_fingerprint,
+    make_executor,
+    run_sweep,
+)
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
@@ -46,6 +52,20 @@ from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
+SOURCES = (  # code whose change invalidates finished cases (part of the fingerprint)
+    "experiments/movement_cmes.py",
+    "ocp/dynamics.py",
+    "ocp/kinematics.py",
+    "ocp/movements.py",
+    "ocp/muscle.py",
+    "problems/dynamic_cme.py",
+    "problems/movement_cme.py",
+    "problems/static_cme.py",
+    "solvers/dynamic.py",
+    "solvers/movement_solution.py",
+    "solvers/reachable.py",
+    "solvers/sequential.py",
+)
 
 
 class OCPOptions(BaseModel):
@@ -156,6 +176,16 @@ class Config(ExperimentConfig):
         description="where the movement x stiffness cases run (one case per chunk); "
         "workers 1 runs them in this process",
     )
+    resume: bool = Field(
+        False, description="reuse the finished cases of an earlier run of the same config"
+    )
+    chunk_dir: str | None = Field(None, description="case folder (default: user cache)")
+
+    def fingerprint(self) -> str:
+        """What determines a case's tables: the config less how and where it runs, and the
+        source of the modules in ``SOURCES``."""
+        exclude = {"name", "description", "executor", "resume", "chunk_dir"}
+        return config_fingerprint(self, exclude, SOURCES)
 
 
 def _levels(config: Config) -> list[float | None]:
@@ -325,23 +355,31 @@ class MovementCaseTask:
 
 
 def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[str, list]:
-    """Every case on the configured executor; tables in case order whatever the finish
-    order."""
+    """Every case on the configured executor, each written to the case store as it
+    finishes (``resume`` reuses the intact ones); tables in case order."""
+    from ocp.kinematics_sampling import default_cache_dir
+
     cases = task.cases()
+    folder = config.chunk_dir or default_cache_dir().parent / "movement_cmes" / config.fingerprint()
+    store = TableSetStore(folder, config.fingerprint())
     methods = " + ".join(config.methods)
-    results: dict[int, dict[str, pd.DataFrame]] = {}
     with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:
-        for chunk, result in make_executor(config.executor).map_chunks(task, range(len(cases))):
+
+        def progress(chunk: int, done: int, total: int) -> None:
             key, level = cases[chunk]
-            ctx.log(
-                f"[{config.name}] {key} stiffness {stiffness_label(level)} done "
-                f"({result.seconds:.1f} s on {result.worker})"
-            )
-            results[chunk] = result.table
-            bar.advance(1)
+            ctx.log(f"[{config.name}] {key} stiffness {stiffness_label(level)} done")
+            bar.advance(done - bar.done)
+
+        log = run_sweep(
+            task, range(len(cases)), store, make_executor(config.executor), config.resume, progress
+        )
+        bar.advance(len(cases) - bar.done)  # reused cases count as done
+    ctx.record("sweep", log.as_dict())
+    if log.recomputed:
+        ctx.log(f"  recomputed cases: {log.recomputed}")
     merged: dict[str, list[pd.DataFrame]] = {}
-    for chunk in sorted(results):
-        for name, table in results[chunk].items():
+    for chunk in range(len(cases)):
+        for name, table in store.read(chunk).items():
             merged.setdefault(name, []).append(table)
     return merged
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -39,7 +38,14 @@ from pydantic import (
 )
 
 from experiments.config import ExperimentConfig, Weights
-from experiments.executor import ChunkStore, ExecutorConfig, make_executor, read_sweep, run_sweep
+from experiments.executor import (
+    ChunkStore,
+    ExecutorConfig,
+    config_fingerprint,
+    make_executor,
+    read_sweep,
+    run_sweep,
+)
 from experiments.runner import RunContext, SavedTables
 from problems.static_dataset import (
     STIFFNESS_LEVELS,
@@ -122,26 +128,21 @@ class Config(ExperimentConfig):
         """Hash of everything that determines the chunk contents: the config (less the
         fields that only say how or where to run), the polynomial file, and the source of
         the modules in ``SOURCES``."""
-        keep = self.model_dump(
-            mode="json",
-            exclude={
-                "name",
-                "description",
-                "executor",
-                "resume",
-                "chunk_dir",
-                "reference_postures",
-                "derivative_postures",
-                "figure_sample",
-            },
-        )
+        extra = {}
         if self.polynomial_file:
             content = Path(self.polynomial_file).read_bytes()
-            keep["polynomial_file"] = hashlib.sha256(content).hexdigest()
-        root = Path(__file__).resolve().parent.parent
-        code = b"".join((root / f).read_bytes() for f in SOURCES)
-        keep["code"] = hashlib.sha256(code).hexdigest()
-        return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+            extra["polynomial_file"] = hashlib.sha256(content).hexdigest()
+        exclude = {
+            "name",
+            "description",
+            "executor",
+            "resume",
+            "chunk_dir",
+            "reference_postures",
+            "derivative_postures",
+            "figure_sample",
+        }
+        return config_fingerprint(self, exclude, SOURCES, extra)
 
 
 @dataclass

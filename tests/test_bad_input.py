@@ -78,9 +78,9 @@ def test_disk_full_while_writing_a_table(tmp_path, capsys, monkeypatch):
 
 
 def test_resume_on_a_kind_without_a_sweep(tmp_path, capsys):
-    code, err = _run(tmp_path, GRASP, capsys, "--resume")
+    code, err = _run(tmp_path, "name: tiny\nkind: cpg_analysis\n", capsys, "--resume")
     assert code == 2
-    assert "--resume: kind 'movement_cmes' has no chunked sweep" in _one_error_line(err)
+    assert "--resume: kind 'cpg_analysis' has no chunked sweep" in _one_error_line(err)
     assert _nothing_left(tmp_path)
 
 
