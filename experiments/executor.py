@@ -240,23 +240,16 @@ class ChunkStore:
         return pq.read_table(self.path(chunk)).to_pandas()
 
 
-@dataclass
-class TableSetStore:
+class TableSetStore(ChunkStore):
     """Chunks that are several named tables: folder ``chunk_<n>/`` in ``folder`` holding
     ``<name>.parquet`` per table, each stamped like a ``ChunkStore`` file. A chunk is
     written into a temporary folder that is renamed into place when complete, so a killed
     run leaves whole chunks or none."""
 
-    folder: Path
-    fingerprint: str
-
-    def __post_init__(self) -> None:
-        self.folder = Path(self.folder)
-
     def path(self, chunk: int) -> Path:
         return self.folder / f"chunk_{chunk:06d}"
 
-    def write(self, chunk: int, tables: dict[str, pd.DataFrame]) -> None:
+    def write(self, chunk: int, tables: dict[str, pd.DataFrame]) -> None:  # type: ignore[override]
         final = self.path(chunk)
         tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -281,7 +274,7 @@ class TableSetStore:
                 return f"{state} in {file.name}"
         return "ok"
 
-    def read(self, chunk: int) -> dict[str, pd.DataFrame]:
+    def read(self, chunk: int) -> dict[str, pd.DataFrame]:  # type: ignore[override]
         return {
             f.stem: pq.read_table(f).to_pandas() for f in sorted(self.path(chunk).glob("*.parquet"))
         }
@@ -365,7 +358,7 @@ class SweepLog:
 def run_sweep(
     task: ChunkTask,
     chunks: Iterable[int],
-    store: ChunkStore | TableSetStore,
+    store: ChunkStore,
     executor: LocalExecutor | DaskExecutor,
     resume: bool = True,
     on_chunk: Callable[[int, int, int], None] | None = None,
