@@ -480,6 +480,10 @@ def _collect(tables, model, problem, solution: MovementSolution, sim, detail: bo
                 **key,
                 "dof": [model.dof_names[i] for i in tracked],
                 "controlled": [i in set(c) for i in tracked],
+                "motion": [  # the DOFs the movement moves, and those it holds
+                    "dynamic" if model.dof_names[i] in desired.moving_dofs else "static"
+                    for i in tracked
+                ],
                 "mean_abs_dev_pct_rom": np.nanmean(deviation[:, tracked], axis=0),
                 "max_abs_dev_pct_rom": np.nanmax(deviation[:, tracked], axis=0),
             }
@@ -637,6 +641,20 @@ def _findings(config: Config, tables) -> str:
         "most DOFs):",
     ]
     lines += [f"- {m}, stiffness {k}: {v:.2f}%" for (m, k), v in means.items()]
+    if "motion" in controlled:  # result folders written before the column existed lack it
+        by_motion = controlled.pivot_table(
+            index=["method", "stiffness"],
+            columns="motion",
+            values="mean_abs_dev_pct_rom",
+            sort=False,
+        )
+        lines += [
+            "",
+            "The same split into the cDOFs each movement moves (dynamic) and those it holds "
+            "(static), % of ROM:",
+            "",
+            "```\n" + by_motion.to_string(float_format=lambda v: f"{v:6.2f}") + "\n```",
+        ]
     failed = stats[~stats.success]
     lines += ["", f"Failed solves: {len(failed)} of {len(stats)} cases."]
     lines += [f"- {r.movement} {r.stiffness} {r.method}: {r.status}" for r in failed.itertuples()]

@@ -47,10 +47,13 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
         "method",
         "dof",
         "controlled",
+        "motion",
         "mean_abs_dev_pct_rom",
         "max_abs_dev_pct_rom",
     ]
     assert set(tracking.stiffness) == {"1"} and tracking.controlled.sum() == 8
+    motion = dict(zip(tracking.dof, tracking.motion, strict=True))  # grasp moves the fingers
+    assert motion["mcp2_flexion_r"] == "dynamic" and motion["pro_sup_r"] == "static"
     assert (folder / "report.md").read_text().startswith("# tiny")
     page = (folder / "report.html").read_text()
     assert "<h1>tiny</h1>" in page and page.count("data:image/png;base64,") >= 2
