@@ -166,7 +166,7 @@ def reachable_cme_problem(
     ``drift_at_any``: without the stiffness rows nothing keeps the linearised open-loop
     drift bounded (at the seed's solution it predicts drifts of thousands of ROMs on
     thumb_opposition, while the forward simulation drifts 1.5% of ROM), and with it the OCP
-    took 5,485 IPOPT iterations over the 17 movements against 457 without
+    took 5,485 IPOPT iterations over the 17 movements at "any" against 488 without
     (docs/dynamic_cmes.md). ``prior_weight``: see :class:`ReachableCMEProblem`.
     """
     for name, value in (("drift_weight", drift_weight), ("prior_weight", prior_weight)):

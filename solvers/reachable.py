@@ -198,8 +198,8 @@ def _bounds_and_guess(decl: ReachableCMEProblem, lay: _Layout, p_value: np.ndarr
     lo, hi = np.full((t, lay.nz), -np.inf), np.full((t, lay.nz), np.inf)
     # a_0 in [0, upper]; later activations are in [F(a, 0), F(a, 1)], inside [0, 1], through
     # s in [0, 1]. Their own bounds would be active together with s's wherever a muscle
-    # rests at 0 (F(0, 0) = 0): degenerate, and IPOPT's duals then stall (wrist_ps at
-    # 1 x K*: 1,000 iterations with the bounds, see docs/dynamic_cmes.md).
+    # rests at 0 (F(0, 0) = 0): degenerate constraints (grasp/pronated at 1 x K*: 100
+    # IPOPT iterations with them, 74 without; docs/dynamic_cmes.md).
     lo[0, lay.a], hi[0, lay.a] = 0.0, decl.upper
     lo[:, lay.s], hi[:, lay.s] = 0.0, 1.0
     excluded = decl.upper == 0.0
