@@ -341,9 +341,9 @@ class MovementCaseTask:
             check_solution(config, dynamic, f"{context} ocp")
             cases.append((problem, dynamic, ocp_sim))
         tables: dict[str, list[pd.DataFrame]] = {name: [] for name in TABLES}
+        detail = key in self.detail()
         for case_problem, solution, case_sim in cases:
             if case_sim is not None:
-                detail = problem.desired.name in self.detail()
                 _collect(tables, model, case_problem, solution, case_sim, detail)
         out = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
         out["ocp_stats"] = pd.DataFrame([_stats_row(*case) for case in cases])
@@ -360,8 +360,9 @@ def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[
     from ocp.kinematics_sampling import default_cache_dir
 
     cases = task.cases()
-    folder = config.chunk_dir or default_cache_dir().parent / "movement_cmes" / config.fingerprint()
-    store = TableSetStore(folder, config.fingerprint())
+    fingerprint = config.fingerprint()
+    folder = config.chunk_dir or default_cache_dir().parent / "movement_cmes" / fingerprint
+    store = TableSetStore(folder, fingerprint)
     methods = " + ".join(config.methods)
     with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:
 
