@@ -104,6 +104,12 @@ class OCPOptions(BaseModel):
         description="a stalled reachable solve is re-solved at this tolerance and reported "
         "with it (ocp_stats.tolerance); null: no second attempt",
     )
+    stall_window: int = Field(
+        50,
+        ge=0,
+        description="stop a reachable solve as 'Stalled' once its objective has settled (1e-6 "
+        "relative) over this many feasible iterations; 0: off (solvers/stall_watch.py)",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -249,6 +255,7 @@ def _run_ocp(config: Config, problem: MovementCMEProblem, warm_start: MovementSo
         prior_weight=o.prior_weight,
         drift_at_any=o.drift_at_any,
         fallback_tol=o.fallback_tol,
+        stall_window=o.stall_window,
     )
     if solution.failed_solves:
         return solution, None

@@ -46,6 +46,7 @@ def solve_dynamic(
     prior_weight: float = DEFAULT_PRIOR_WEIGHT,
     drift_at_any: bool = False,
     fallback_tol: float | None = None,
+    stall_window: int = 0,
 ) -> MovementSolution:
     """The CMEs of ``problem`` by trajectory optimisation.
 
@@ -54,8 +55,8 @@ def solve_dynamic(
     with its status in ``solves[0]``; callers count it and never treat it as a result.
     ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
     ``drift_weight``, ``prior_weight`` and ``drift_at_any`` to ``"reachable"``
-    (``problems.dynamic_cme.reachable_cme_problem``), as does ``fallback_tol``
-    (``solvers.reachable.solve_reachable``).
+    (``problems.dynamic_cme.reachable_cme_problem``), as do ``fallback_tol`` and
+    ``stall_window`` (``solvers.reachable.solve_reachable``).
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
@@ -69,7 +70,9 @@ def solve_dynamic(
         decl = reachable_cme_problem(
             problem, rows, warm_start.activation, drift_weight, prior_weight, drift_at_any
         )
-        activation, excitation, clipped, result = solve_reachable(decl, options, fallback_tol)
+        activation, excitation, clipped, result = solve_reachable(
+            decl, options, fallback_tol, stall_window
+        )
         return measure(
             problem, rows, activation, method="ocp", excitation=excitation, clipped=clipped,
             solves=[result], wall_seconds=time.perf_counter() - t0,

@@ -13,6 +13,7 @@ import numpy as np
 
 from problems.nlp import NonlinearProgram
 from solvers.result import SolveResult
+from solvers.stall_watch import STALLED_STATUS, StallWatch
 
 NLP_SOLVERS = ("ipopt", "fatrop")
 _ACCEPTED = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "Success"}
@@ -23,8 +24,13 @@ def solve_nlp(
     solver: str = "ipopt",
     options: dict[str, Any] | None = None,
     verbose: bool = False,
+    stall_window: int = 0,
 ) -> SolveResult:
-    """Solve ``program`` and report status, iterations, time, residual and objective."""
+    """Solve ``program`` and report status, iterations, time, residual and objective.
+
+    ``stall_window`` > 0 (IPOPT only) stops a solve whose objective has settled over that
+    many feasible iterations (``solvers.stall_watch``); its status is then ``"Stalled"``.
+    """
     if solver not in NLP_SOLVERS:
         raise ValueError(
             f"solver: unknown NLP solver {solver!r}; allowed: {', '.join(NLP_SOLVERS)}"
@@ -57,6 +63,11 @@ def solve_nlp(
     if program.p is not None:
         nlp["p"] = program.p
         args["p"] = program.p_value
+    watch = None
+    if stall_window > 0 and solver == "ipopt":
+        n_p = 0 if program.p is None else program.p.numel()
+        watch = StallWatch(program.x.numel(), program.lbg, program.ubg, n_p, stall_window)
+        opts["iteration_callback"] = watch
     t0 = time.perf_counter()
     backend = ca.nlpsol("nlp", solver, nlp, opts)
     t1 = time.perf_counter()
@@ -84,6 +95,13 @@ def solve_nlp(
     )
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False)) or status in _ACCEPTED
+    message = ""
+    if watch is not None and watch.stopped:
+        status, success = STALLED_STATUS, False
+        message = (
+            f"objective settled to {watch.rtol:g} over {watch.window} feasible iterations "
+            "while the dual infeasibility did not fall"
+        )
     return SolveResult(
         x=x,
         status=status,
@@ -94,5 +112,6 @@ def solve_nlp(
         iterations=int(stats.get("iter_count", -1)),
         solve_seconds=t2 - t1,
         setup_seconds=t1 - t0,
+        message=message,
         extra={"lam_g": np.asarray(out["lam_g"]).ravel(), "stats": stats},
     )

@@ -25,6 +25,7 @@ from problems.dynamic_cme import ReachableCMEProblem
 from problems.nlp import NonlinearProgram
 from solvers.nlp import solve_nlp
 from solvers.result import SolveResult
+from solvers.stall_watch import STALLED_STATUS
 
 REACHED_TOLERANCE = 1e-6  # |F(a_k, u_k) - a_{k+1}| above this counts as clipped
 
@@ -265,7 +266,12 @@ def recover_excitation(
     return np.vstack([u, u[-1:]]), np.vstack([clipped, clipped[-1:]])
 
 
-STALLED = ("Maximum_Iterations_Exceeded", "Restoration_Failed", "Error_In_Step_Computation")
+STALLED = (
+    "Maximum_Iterations_Exceeded",
+    "Restoration_Failed",
+    "Error_In_Step_Computation",
+    STALLED_STATUS,  # stopped by solvers.stall_watch
+)
 IPOPT_TOL = 1e-8  # IPOPT's default
 
 
@@ -273,6 +279,7 @@ def solve_reachable(
     decl: ReachableCMEProblem,
     options: dict[str, Any] | None = None,
     fallback_tol: float | None = None,
+    stall_window: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, SolveResult]:
     """Activations, excitations, clipped mask and the IPOPT result of ``decl``.
 
@@ -282,12 +289,14 @@ def solve_reachable(
     met and a message naming the first status: it is never passed off as a solve at the
     first tolerance. (wrist_ps at 1 x K*: its torque is unreachable, and at 1e-8 IPOPT's
     dual infeasibility stalls at 0.4 with the objective settled to 7 digits; at 1e-6 it
-    converges in 54 iterations, docs/dynamic_cmes.md.)
+    converges in 54 iterations, docs/dynamic_cmes.md.) ``stall_window`` > 0 lets the first
+    attempt stop as ``"Stalled"`` once its objective has settled over that many feasible
+    iterations (``solvers.stall_watch``) rather than run on to ``max_iter``.
     """
     t0 = time.perf_counter()
     program = transcribe_reachable(decl)
     build = time.perf_counter() - t0
-    result = solve_nlp(program, "ipopt", options)
+    result = solve_nlp(program, "ipopt", options, stall_window=stall_window)
     tolerance = float((options or {}).get("ipopt", {}).get("tol", IPOPT_TOL))
     if not result.success and result.status in STALLED and fallback_tol is not None:
         first = result
