@@ -100,7 +100,7 @@ def solve_nlp(
         status, success = STALLED_STATUS, False
         message = (
             f"objective settled to {watch.rtol:g} over {watch.window} feasible iterations "
-            "while the dual infeasibility did not fall"
+            "without IPOPT converging"
         )
     return SolveResult(
         x=x,
