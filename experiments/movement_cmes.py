@@ -63,8 +63,10 @@ SOURCES = (  # code whose change invalidates finished cases (part of the fingerp
     "problems/static_cme.py",
     "solvers/dynamic.py",
     "solvers/movement_solution.py",
+    "solvers/nlp.py",
     "solvers/reachable.py",
     "solvers/sequential.py",
+    "solvers/stall_watch.py",
 )
 
 
