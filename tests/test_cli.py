@@ -210,3 +210,16 @@ def test_errors_give_the_file_line_and_field_path(tmp_path, capsys):
     path.write_text("name: t\nkind: movement_cmes\nstiffness:\n  - 1\n  - -2\n")
     assert main(["validate", str(path)]) == 2
     assert f"{path}, line 5: field 'stiffness.1'" in capsys.readouterr().err
+
+
+def test_diagnosis_starts_from_the_run_as_configured(tmp_path, capsys):
+    code, out = _run(tmp_path, BASE.replace("diagnostics: false", "diagnostics: true"), capsys)
+    assert code == 0, out.err
+    folder = tmp_path / "out" / "tiny"
+    diagnostics = pd.read_parquet(folder / "diagnostics.parquet")
+    assert len(diagnostics) == 7  # as configured + 6 variants, one level
+    configured = diagnostics[diagnostics.variant == "as configured"].iloc[0]
+    tracking = pd.read_parquet(folder / "tracking.parquet")
+    main_run = tracking[tracking.controlled & (tracking.method == "sequential")]
+    assert configured.stiffness == "1"
+    assert configured.mean_abs_dev_pct_rom == pytest.approx(main_run.mean_abs_dev_pct_rom.mean())
