@@ -43,10 +43,12 @@ from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import load_model
 from ocp.movements import build_movement, library_movements
 from ocp.parameters import load_muscle_parameters
+from problems.dynamic_cme import DEFAULT_DRIFT_WEIGHT, DEFAULT_PRIOR_WEIGHT
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
 from solvers.dynamic import solve_dynamic
 from solvers.movement_solution import MovementSolution
+from solvers.reachable import IPOPT_TOL
 from solvers.result import SolveError
 from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription
@@ -81,13 +83,14 @@ class OCPOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     formulation: Literal["reachable", "shooting"] = "reachable"
     drift_weight: NonNegativeFloat = Field(
-        1.0, description="weight of the linearised drift cost, per unit of ROM (reachable)"
+        DEFAULT_DRIFT_WEIGHT,
+        description="weight of the linearised drift cost, per unit of ROM (reachable)",
     )
     drift_at_any: bool = Field(
         False, description="use the drift cost at stiffness 'any' too (reachable; unbounded there)"
     )
     prior_weight: NonNegativeFloat = Field(
-        0.01,
+        DEFAULT_PRIOR_WEIGHT,
         description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
         "per-frame solution where the cost is flat (reachable)",
     )
@@ -100,7 +103,7 @@ class OCPOptions(BaseModel):
     max_iter: int = Field(
         300, ge=1, description="IPOPT iterations per attempt (converged OCPs took 20-250)"
     )
-    tol: PositiveFloat = Field(1e-8, description="IPOPT tolerance")
+    tol: PositiveFloat = Field(IPOPT_TOL, description="IPOPT tolerance")
     fallback_tol: PositiveFloat | None = Field(
         1e-6,
         description="a stalled reachable solve is re-solved at this tolerance and reported "

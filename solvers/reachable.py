@@ -296,12 +296,14 @@ def solve_reachable(
     t0 = time.perf_counter()
     program = transcribe_reachable(decl)
     build = time.perf_counter() - t0
+    options = options or {}
+    ipopt = options.get("ipopt", {})
     result = solve_nlp(program, "ipopt", options, stall_window=stall_window)
-    tolerance = float((options or {}).get("ipopt", {}).get("tol", IPOPT_TOL))
+    tolerance = float(ipopt.get("tol", IPOPT_TOL))
     if not result.success and result.status in STALLED and fallback_tol is not None:
         first = result
-        ipopt = {**(options or {}).get("ipopt", {}), "tol": fallback_tol}
-        result = solve_nlp(program, "ipopt", {**(options or {}), "ipopt": ipopt})
+        looser = {**options, "ipopt": {**ipopt, "tol": fallback_tol}}
+        result = solve_nlp(program, "ipopt", looser)
         result.iterations += first.iterations
         result.solve_seconds += first.solve_seconds
         result.setup_seconds += first.setup_seconds
