@@ -40,16 +40,16 @@ from experiments.cpg_common import (
     write_tables,
 )
 from experiments.runner import RunContext
-from ocp.cpg import PARAM_NAMES, CPGParams, periodic_cycle, step_cycle
-from ocp.cpg_batch import periodic_cycle_batch, step_cycle_batch
-from ocp.cpg_phenomenology import (
+from ocp.cpg.batch import periodic_cycle_batch, step_cycle_batch
+from ocp.cpg.oscillator import PARAM_NAMES, CPGParams, periodic_cycle, step_cycle
+from ocp.cpg.phenomenology import (
     FIT_INPUTS,
     goslow_speed,
     heading_change,
     speed_ratio,
     turn_radius,
 )
-from ocp.cpg_reference import reference_first_cycle
+from ocp.cpg.reference import reference_first_cycle
 from problems.cpg_fit import (
     BOUNDS,
     CostWeights,
@@ -301,7 +301,7 @@ def _report_precision(config: Config, tables: Tables, ctx: RunContext) -> None:
 
 Input u = {u:.4f}: the Table 1 steady cycle lasts {config.precision_cycle} s (the seed's CPU
 figure is for a full step period of 1.25 s). Error = RMS of the four first-cycle phase
-durations against a {config.reference_digits}-digit reference (`ocp/cpg_reference.py`:
+durations against a {config.reference_digits}-digit reference (`ocp/cpg/reference.py`:
 decimal matrix exponential of the augmented system, Newton-refined event times). CPU =
 best-of-3 wall time of one `step_cycle(steady=False)` call (Python, one core); `x
 analytic` = median over sets of the per-set ratio to the analytic solver (same set, same

@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 
 from experiments.runner import RunContext, SavedTables
-from ocp.cpg import PARAM_NAMES, CPGParams, Params, periodic_cycle
-from ocp.cpg_phenomenology import (
+from ocp.cpg.oscillator import PARAM_NAMES, CPGParams, Params, periodic_cycle
+from ocp.cpg.phenomenology import (
     HALBERTSMA_TC_RANGE,
     goslow_speed,
     halbertsma_stance,

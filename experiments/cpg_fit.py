@@ -39,8 +39,8 @@ from experiments.cpg_common import (
     write_tables,
 )
 from experiments.runner import RunContext
-from ocp.cpg import CPGParams, periodic_cycle
-from ocp.cpg_phenomenology import FIT_INPUTS
+from ocp.cpg.oscillator import CPGParams, periodic_cycle
+from ocp.cpg.phenomenology import FIT_INPUTS
 from problems.cpg_fit import (
     BOUNDS,
     FIT_NAMES,

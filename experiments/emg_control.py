@@ -1,9 +1,9 @@
 """Experiment kind ``emg_control``: EMG-driven offline control through CMEs (seed Fig. 3-10).
 
 CMEs of the movement set at K* = 1 (the seed's sequential method, through
-``experiments.movement_cmes``), a SYNTHETIC subject made from them (``ocp/synthetic_emg.py``;
-the seed's recordings are not public), the seed's processing (``ocp/emg.py``), PCA + linear
-regression (``problems/emg_decoder.py``, ``solvers/emg_regression.py``), decoded CMEs
+``experiments.movement_cmes``), a SYNTHETIC subject made from them (``ocp/emg/synthetic.py``;
+the seed's recordings are not public), the seed's processing (``ocp/emg/processing.py``),
+PCA + linear regression (``problems/emg_decoder.py``, ``solvers/emg_regression.py``), decoded CMEs
 forward-simulated in MuJoCo, deviation in % of ROM for static and dynamic DOFs.
 
 With ``recordings`` (a folder of CSV files, ``ocp.emg.read_recording_set``) real EMG
@@ -47,13 +47,13 @@ from experiments.config import ExperimentConfig, Weights
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext, SavedTables
 from ocp.dynamics import MuscleDrivenSimulator, RealTimeSimulator
-from ocp.emg import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
-from ocp.kinematics import kinematics_provider
+from ocp.emg.processing import EMGNaNError, ProcessingConfig, at_times, process, read_recording_set
+from ocp.emg.synthetic import SYNTHETIC_LABEL, SubjectConfig, VirtualSubject
+from ocp.kinematics_source import kinematics_provider
 from ocp.measures import deviation_pct_rom
 from ocp.model import load_model
 from ocp.movements import Trajectory, build_movement
 from ocp.parameters import load_muscle_parameters
-from ocp.synthetic_emg import SYNTHETIC_LABEL, SubjectConfig, VirtualSubject
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem, fit_pca
 from solvers.emg_regression import solve_regression
 
@@ -658,7 +658,7 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
             kinematics=kinematics,
             frame_dt=case.desired.frame_dt,
         )
-        for kinematics in ("mujoco", "polynomial")
+        for kinematics in ("exact", "polynomial")
     }
     contacts_off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     decode_s = _timed(decode_frames, t.repeats)
@@ -704,7 +704,7 @@ def _loop_timing(config, model, simulator, decoder: EMGDecoder, cases, data) -> 
     )
     times = table.set_index("key")[["ms_per_frame_median", "ms_per_frame_min"]]
     for forward, label in (
-        ("forward_realtime_mujoco", "loop = decoder + real-time step (mujoco kinematics)"),
+        ("forward_realtime_exact", "loop = decoder + real-time step (exact kinematics)"),
         ("forward_reference", "loop = decoder + forward step"),
     ):
         loop = "loop_" + forward.removeprefix("forward_")
@@ -989,7 +989,7 @@ def _findings(
     best = "seed" if "seed" in set(headline.selection) else "none"
     row_of = timing.set_index("key")
     loop, forward = row_of.loc["loop_reference"], row_of.loc["forward_reference"]
-    loop_rt, forward_rt = row_of.loc["loop_realtime_mujoco"], row_of.loc["forward_realtime_mujoco"]
+    loop_rt, forward_rt = row_of.loc["loop_realtime_exact"], row_of.loc["forward_realtime_exact"]
     poly = row_of.loc["forward_realtime_polynomial"]
     bare_ms = row_of.loc["mj_step"].ms_per_frame_median
     decoder_ms = row_of.loc["decoder"].ms_per_frame_median

@@ -3,7 +3,7 @@ kind: emg_control
 description: |
   Seed Fig. 3-10 on a SYNTHETIC subject (the seed's recordings are not public): CMEs of the
   17 movements at 1 x K* (seed sequential method), 16 synthetic EMG channels over the
-  seed's 14 muscles (ocp/synthetic_emg.py), the seed's processing, PCA (99%) + linear
+  seed's 14 muscles (ocp/emg/synthetic.py), the seed's processing, PCA (99%) + linear
   regression EMG scores -> CME scores, decoded CMEs forward-simulated in MuJoCo; with and
   without the seed's selection, the loop time, and a noise / crosstalk sweep.
 seed: 0
@@ -30,7 +30,7 @@ subject:                      # the SYNTHETIC virtual subject, fixed by its seed
   ramp_s: 0.2
   dropout_probability: 0.05   # NaN drop-outs, to exercise nan_policy
   dropout_s: 0.05
-processing:                   # the seed's chain (ocp/emg.py)
+processing:                   # the seed's chain (ocp/emg/processing.py)
   demean: true
   rectify: true
   threshold: {mode: quiet_segment, k_sd: 3.0}   # mean + 3 SD of the first 0.4 s

@@ -47,7 +47,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ocp.polynomial_blas import blas_threads
+from ocp.native.blas import blas_threads
+from ocp.native.fingerprint import code_fingerprint
 
 _META_KEY = b"imc_chunk"
 
@@ -306,16 +307,14 @@ def _check_stamped(path: Path, chunk: int, fingerprint: str) -> str:
 
 
 def config_fingerprint(
-    config: BaseModel, exclude: set[str], sources: Iterable[str], extra: dict | None = None
+    config: BaseModel, exclude: set[str], module: str, extra: dict | None = None
 ) -> str:
     """Hash of what determines a sweep's chunks: the config less the fields in ``exclude``
-    (those that only say how or where to run), ``extra`` values, and the source of the
-    repository files in ``sources``."""
+    (those that only say how or where to run), ``extra`` values, and the source of
+    ``module`` and of every toolkit module it imports (``ocp.native.fingerprint``)."""
     keep = config.model_dump(mode="json", exclude=exclude)
     keep.update(extra or {})
-    root = Path(__file__).resolve().parent.parent
-    code = b"".join((root / f).read_bytes() for f in sources)
-    keep["code"] = hashlib.sha256(code).hexdigest()
+    keep["code"] = code_fingerprint(module)
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -38,7 +38,7 @@ from experiments.executor import (
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
-from ocp.kinematics import kinematics_provider
+from ocp.kinematics_source import kinematics_provider
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import load_model
 from ocp.movements import build_movement, library_movements
@@ -54,22 +54,6 @@ from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
-SOURCES = (  # code whose change invalidates finished cases (part of the fingerprint)
-    "experiments/movement_cmes.py",
-    "ocp/dynamics.py",
-    "ocp/kinematics.py",
-    "ocp/movements.py",
-    "ocp/muscle.py",
-    "problems/dynamic_cme.py",
-    "problems/movement_cme.py",
-    "problems/static_cme.py",
-    "solvers/dynamic.py",
-    "solvers/movement_solution.py",
-    "solvers/nlp.py",
-    "solvers/reachable.py",
-    "solvers/sequential.py",
-    "solvers/stall_watch.py",
-)
 
 
 class OCPOptions(BaseModel):
@@ -194,9 +178,9 @@ class Config(ExperimentConfig):
 
     def fingerprint(self) -> str:
         """What determines a case's tables: the config less how and where it runs, and the
-        source of the modules in ``SOURCES``."""
+        source of this module and of every toolkit module it imports."""
         exclude = {"name", "description", "executor", "resume", "chunk_dir"}
-        return config_fingerprint(self, exclude, SOURCES)
+        return config_fingerprint(self, exclude, __name__)
 
 
 def _levels(config: Config) -> list[float | None]:
@@ -369,11 +353,11 @@ class MovementCaseTask:
 def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[str, list]:
     """Every case on the configured executor, each written to the case store as it
     finishes (``resume`` reuses the intact ones); tables in case order."""
-    from ocp.kinematics_sampling import default_cache_dir
+    from ocp.native.cache import cache_root
 
     cases = task.cases()
     fingerprint = config.fingerprint()
-    folder = config.chunk_dir or default_cache_dir().parent / "movement_cmes" / fingerprint
+    folder = config.chunk_dir or cache_root("movement_cmes") / fingerprint
     store = TableSetStore(folder, fingerprint)
     methods = " + ".join(config.methods)
     with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:

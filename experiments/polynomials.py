@@ -28,14 +28,14 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt
 
 from experiments.config import ExperimentConfig
 from experiments.runner import RunContext, SavedTables
-from ocp.kinematics_sampling import (
+from ocp.native.cache import cache_root
+from ocp.polynomials.cache import fit_dataset
+from ocp.polynomials.fit import MODES, MusclePolynomial, normalised_errors
+from ocp.polynomials.sampling import (
     KinematicsSampler,
     MuscleDataset,
     SamplingConfig,
-    default_cache_dir,
 )
-from ocp.polynomial_cache import fit_dataset
-from ocp.polynomials import MODES, MusclePolynomial, normalised_errors
 
 # The seed's Tables 2-2/2-3 (data/seed_tables/performance_ch2.csv), by our mode names.
 SEED = {
@@ -68,7 +68,7 @@ Tables = Mapping[str, pd.DataFrame] | SavedTables
 
 
 class Sampling(BaseModel):
-    """Posture sampling (see ``ocp.kinematics_sampling.SamplingConfig``)."""
+    """Posture sampling (see ``ocp.polynomials.sampling.SamplingConfig``)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     grid_points: int = Field(9, ge=2)
@@ -274,7 +274,7 @@ def _time_inside_c(comp, postures: np.ndarray, repeats: int, block: int = 50) ->
 def _benchmark(config: Config, model, exact, sets: dict, ctx) -> pd.DataFrame:
     import mujoco
 
-    from ocp.polynomial_codegen import compile_set
+    from ocp.polynomials.codegen import compile_set
 
     rng = model.dof_range
     u = np.random.default_rng(config.seed).random((config.benchmark_postures, model.n_dofs))
@@ -504,7 +504,7 @@ def _targets(fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict) -> pd.D
 def run(config: Config, ctx: RunContext) -> None:
     from ocp.kinematics import ExactKinematics
     from ocp.model import load_model
-    from ocp.polynomial_set import PolynomialSet
+    from ocp.polynomials.sets import PolynomialSet
 
     with ctx.stage("sample"):
         model = load_model(config.model)
@@ -517,7 +517,7 @@ def run(config: Config, ctx: RunContext) -> None:
             model,
             exact.evaluate,
             SamplingConfig(**s, seed=config.seed),
-            cache_dir=default_cache_dir() if config.cache else None,
+            cache_dir=cache_root("datasets") if config.cache else None,
         )
         datasets = sampler.datasets(
             config.muscles, progress=lambda groups: ctx.progress(groups, "sample DOF groups")
@@ -589,7 +589,7 @@ def _structure_tables(fits: dict) -> dict[str, pd.DataFrame]:
     ``structure_tests`` (the seed's two pair tests) and ``structure_meta`` (one row:
     explained variance of PC1 and PC2, D'Agostino K^2 of the distances).
     """
-    from ocp.polynomial_structure import (
+    from ocp.polynomials.structure import (
         analyse_structures,
         fractional_complexity,
         pair_test,

@@ -62,15 +62,6 @@ SEED = {  # the seed's published values (chapter 3, static part)
     "coactivation_stiffness_r": 0.60,
 }
 PRONATORS = ("PT_r", "PQ_r")
-SOURCES = (  # code whose change invalidates finished chunks (part of the fingerprint)
-    "experiments/static_postures.py",
-    "problems/static_dataset.py",
-    "problems/static_stiffness.py",
-    "problems/static_cme.py",
-    "solvers/batch_qp.py",
-    "solvers/box_lsq_native.py",
-    "ocp/muscle.py",
-)
 SUPINATION_DOF = "pro_sup_r"
 WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
 Tables = Mapping[str, pd.DataFrame] | SavedTables  # what report() reads
@@ -79,7 +70,7 @@ Tables = Mapping[str, pd.DataFrame] | SavedTables  # what report() reads
 class Config(ExperimentConfig):
     kind: Literal["static_postures"]
     model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
-    kinematics: Literal["polynomial", "mujoco"] = "polynomial"
+    kinematics: Literal["polynomial", "exact"] = "polynomial"
     polynomial_mode: Literal["exact", "constrained", "unconstrained"] = "exact"
     polynomial_file: str | None = Field(
         None, description="PolynomialSet JSON (e.g. polynomials_exact.json); default: cached fit"
@@ -114,7 +105,7 @@ class Config(ExperimentConfig):
 
     @model_validator(mode="after")
     def _derivative_ok(self) -> Config:
-        if self.kinematics == "mujoco" and self.stiffness_derivative == "exact":
+        if self.kinematics == "exact" and self.stiffness_derivative == "exact":
             raise ValueError(
                 "stiffness_derivative: 'exact' needs kinematics 'polynomial' (MuJoCo gives no "
                 "second derivative); use 'central_difference'"
@@ -127,7 +118,7 @@ class Config(ExperimentConfig):
     def fingerprint(self) -> str:
         """Hash of everything that determines the chunk contents: the config (less the
         fields that only say how or where to run), the polynomial file, and the source of
-        the modules in ``SOURCES``."""
+        this module and of every toolkit module it imports."""
         extra = {}
         if self.polynomial_file:
             content = Path(self.polynomial_file).read_bytes()
@@ -142,7 +133,7 @@ class Config(ExperimentConfig):
             "derivative_postures",
             "figure_sample",
         }
-        return config_fingerprint(self, exclude, SOURCES, extra)
+        return config_fingerprint(self, exclude, __name__, extra)
 
 
 @dataclass
@@ -177,11 +168,11 @@ def build_setup(config: Config) -> Setup:
     scale = max_static_torque(params, exact.at(model.neutral_posture)[1], c)
     setup = Setup(model, params, grid, indices, k_star(model), scale)
     if config.kinematics == "polynomial":
-        from ocp.polynomial_cache import cached_polynomial_set
+        from ocp.polynomials.cache import cached_polynomial_set
         from problems.static_stiffness import PolynomialDerivatives
 
         if config.polynomial_file:
-            from ocp.polynomial_set import PolynomialSet
+            from ocp.polynomials.sets import PolynomialSet
 
             pset = PolynomialSet.from_json(Path(config.polynomial_file).read_text())
         else:
@@ -380,9 +371,9 @@ def problem_sources(posture_source: np.ndarray, multiples: list[float | None]) -
 
 
 def default_chunk_dir(config: Config) -> Path:
-    from ocp.kinematics_sampling import default_cache_dir
+    from ocp.native.cache import cache_root
 
-    return default_cache_dir().parent / "static_postures" / config.fingerprint()
+    return cache_root("static_postures") / config.fingerprint()
 
 
 def sweep(

@@ -31,6 +31,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from ocp.kinematics_source import KINEMATICS_KINDS, kinematics_provider
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
 from ocp.muscle import generalized_force, integrate_activation, muscle_force
@@ -234,8 +235,7 @@ def _hermite(desired: Trajectory, k: int, r: float, dofs: np.ndarray):
     return q, qdot
 
 
-KinematicsSource = Literal["polynomial", "mujoco"]
-KINEMATICS_SOURCES = ("polynomial", "mujoco")
+KinematicsSource = Literal["exact", "polynomial"]
 
 
 class RealTimeSimulator(MuscleDrivenSimulator):
@@ -248,7 +248,7 @@ class RealTimeSimulator(MuscleDrivenSimulator):
     - ``substeps`` model steps per frame of ``frame_dt`` (default 1: one 10 ms step per
       frame instead of 5 x 2 ms); the timestep is set on a private copy of the MjModel,
       the shared model is not touched;
-    - ``kinematics``: ``"mujoco"`` (default) reads lengths and moment arms from MuJoCo's
+    - ``kinematics``: ``"exact"`` (default) reads lengths and moment arms from MuJoCo's
       tendons as the reference does; ``"polynomial"`` takes them from the model's compiled
       polynomial set (about 1 us) with the length rate ``moment_arms @ qdot`` as in MuJoCo,
       postures clipped to the fitted range first (the polynomials are not extrapolated).
@@ -257,7 +257,7 @@ class RealTimeSimulator(MuscleDrivenSimulator):
     bias forces and joint-limit contacts, so ``"polynomial"`` saves no MuJoCo work; on
     grasp it was slower and less accurate (simulated postures leave the fitted range,
     docs/emg.md, Loop time). The partitioned-dynamics index grids and ``dt diag(damping)``
-    are built once. With ``substeps`` equal to the reference's and ``kinematics="mujoco"``
+    are built once. With ``substeps`` equal to the reference's and ``kinematics="exact"``
     the result equals ``MuscleDrivenSimulator``'s to round-off.
     """
 
@@ -267,16 +267,14 @@ class RealTimeSimulator(MuscleDrivenSimulator):
         params: MuscleParameters,
         uncontrolled: UncontrolledMode = "prescribed",
         substeps: int = 1,
-        kinematics: KinematicsSource = "mujoco",
+        kinematics: KinematicsSource = "exact",
         frame_dt: float = 0.01,
     ) -> None:
         super().__init__(model, params, uncontrolled)
         if not isinstance(substeps, int) or substeps < 1:
             raise ValueError(f"substeps: {substeps!r}; allowed: an integer >= 1")
-        if kinematics not in KINEMATICS_SOURCES:
-            raise ValueError(
-                f"kinematics: {kinematics!r}; allowed: {', '.join(KINEMATICS_SOURCES)}"
-            )
+        if kinematics not in KINEMATICS_KINDS:
+            raise ValueError(f"kinematics: {kinematics!r}; allowed: {', '.join(KINEMATICS_KINDS)}")
         if not frame_dt > 0:
             raise ValueError(f"frame_dt: {frame_dt!r}; allowed: a positive number of seconds")
         self.substeps, self.kinematics = substeps, kinematics
@@ -285,8 +283,6 @@ class RealTimeSimulator(MuscleDrivenSimulator):
         self._d = mujoco.MjData(self._m)
         self._polynomial = None
         if kinematics == "polynomial":
-            from ocp.kinematics import kinematics_provider
-
             self._polynomial = kinematics_provider(model, "polynomial")
             pset = getattr(self._polynomial, "pset", self._polynomial)
             self._q_lo, self._q_hi = np.asarray(pset.q_min), np.asarray(pset.q_max)

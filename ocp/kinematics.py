@@ -16,7 +16,15 @@ from ocp.model import MusculoskeletalModel
 
 
 class KinematicsProvider(Protocol):
-    """Anything that gives lengths and moment arms for a batch of postures."""
+    """Anything that gives muscle lengths and moment arms: exact (``ExactKinematics``),
+    a fitted ``PolynomialSet`` or its compiled form.
+
+    ``moment_arms[j, i] = dL_j/dq_i`` in m per rad (m per m for a slide joint).
+    """
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One posture q (n_dofs,) -> lengths (n_muscles,), moment_arms (n_muscles, n_dofs)."""
+        ...
 
     def evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """q (N, n_dofs) -> lengths (N, n_muscles), moment_arms (N, n_muscles, n_dofs)."""
@@ -65,20 +73,3 @@ class ExactKinematics:
         for k in range(q.shape[0]):
             lengths[k], moment_arms[k] = self.at(q[k])
         return lengths, moment_arms
-
-
-KINEMATICS_KINDS = ("exact", "polynomial")
-
-
-def kinematics_provider(model: MusculoskeletalModel, kind: str = "exact") -> KinematicsProvider:
-    """``exact`` (MuJoCo) or ``polynomial`` (the model's cached exact-mode polynomial set,
-    fitted on first use, see ``ocp/polynomial_cache.py``, compiled to C: about 1 us per
-    posture against 40-60 us for MuJoCo; numpy when no compiler is found)."""
-    if kind == "exact":
-        return ExactKinematics(model)
-    if kind == "polynomial":
-        from ocp.polynomial_cache import cached_polynomial_set  # fitting imports this module
-        from ocp.polynomial_codegen import fast_evaluator
-
-        return fast_evaluator(cached_polynomial_set(model, "exact"))
-    raise ValueError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")

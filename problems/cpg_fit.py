@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ocp.cpg import (
+from ocp.cpg.batch import LimbPhases
+from ocp.cpg.oscillator import (
     PARAM_NAMES,
     CPGParams,
     Params,
@@ -39,8 +40,7 @@ from ocp.cpg import (
     simulate,
     step_cycle,
 )
-from ocp.cpg_batch import LimbPhases
-from ocp.cpg_phenomenology import (
+from ocp.cpg.phenomenology import (
     FIT_INPUTS,
     goslow_speed,
     halbertsma_stance,
@@ -462,7 +462,7 @@ class Validation:
 
 def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
     """Replay the optimum's mode sequence and recompute Jc with the simulator (SPEC 3)."""
-    from ocp.cpg import CPGState
+    from ocp.cpg.oscillator import CPGState
 
     params = fit.params(x)
     blocks = fit.program.unpack(x)

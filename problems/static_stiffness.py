@@ -31,8 +31,8 @@ import numpy as np
 from ocp.kinematics import KinematicsProvider
 from ocp.muscle import force_length, force_passive
 from ocp.parameters import MuscleParameters
-from ocp.polynomial_set import PolynomialSet
-from ocp.polynomials import normalise_postures
+from ocp.polynomials.fit import normalise_postures
+from ocp.polynomials.sets import PolynomialSet
 from problems.static_cme import STIFFNESS_FD_FRACTION
 
 

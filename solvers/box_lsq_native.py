@@ -31,7 +31,7 @@ optimal multipliers here are ~1e-11.
 assembled per problem from the posture's torque rows (and stiffness rows at the levels
 that have them), and each problem may be warm-started from the solution (a, active set)
 of any earlier problem of the call (``source``). The C source is compiled once
-(``-O3 -march=native`` with reassociation) with the compiler ``ocp.polynomial_codegen``
+(``-O3 -march=native`` with reassociation) with the compiler ``ocp.polynomials.codegen``
 uses and cached under the user cache (``box_lsq/``), keyed by a hash of source, flags,
 compiler and CPU; a corrupt file is rebuilt. ``load_native`` returns None when no
 compiler is available, and callers fall back to DAQP or BVLS.
@@ -40,18 +40,14 @@ compiler is available, and callers fall back to DAQP or BVLS.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import subprocess
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from ocp.polynomial_codegen import CFLAGS as _BASE_CFLAGS
-from ocp.polynomial_codegen import cache_dir, cpu_signature, find_compiler
+from ocp.native.toolchain import CFLAGS as _BASE_CFLAGS
+from ocp.native.toolchain import build_library
 
 # Reassociation and -march=native let gcc vectorise the dot products (2x measured); no
 # -ffinite-math-only, so the NaN tests stay. The cache key includes the CPU (below).
@@ -376,30 +372,17 @@ int box_lsq_levels(int N, int L, int nc, int nk, int n, const double *T, const d
 @lru_cache(maxsize=4)
 def load_native(directory: str | None = None) -> ctypes.CDLL | None:
     """The compiled library (built once and cached), or None without a working compiler."""
-    cc = find_compiler()
-    if cc is None:
-        return None
-    spec = C_SOURCE + " ".join(CFLAGS) + cc + cpu_signature()
-    key = hashlib.sha256(spec.encode()).hexdigest()[:20]
-    out_dir = Path(directory) if directory else cache_dir() / "box_lsq"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    lib_path = out_dir / f"imc_box_lsq_{key}.so"
-    if lib_path.is_file():
-        try:
-            return _bind(ctypes.CDLL(str(lib_path)))
-        except OSError:
-            lib_path.unlink(missing_ok=True)  # corrupt cache entry: rebuild it
-    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
-        src = Path(tmp) / "box_lsq.c"
-        src.write_text(C_SOURCE)
-        tmp_lib = Path(tmp) / lib_path.name
-        proc = subprocess.run(
-            [cc, *CFLAGS, "-o", str(tmp_lib), str(src), "-lm"], capture_output=True, text=True
+    try:
+        lib, _ = build_library(
+            C_SOURCE,
+            "imc_box_lsq",
+            lambda path, name: _bind(ctypes.CDLL(str(path))),
+            CFLAGS,
+            directory=Path(directory) if directory else None,
         )
-        if proc.returncode != 0:
-            return None
-        os.replace(tmp_lib, lib_path)
-    return _bind(ctypes.CDLL(str(lib_path)))
+    except RuntimeError:
+        return None
+    return lib
 
 
 def _bind(lib: ctypes.CDLL) -> ctypes.CDLL:

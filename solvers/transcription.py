@@ -95,8 +95,11 @@ def _lagrangian_hessian(ocp: OptimalControlProblem, interval: ca.Function) -> ca
     parts = ca.horzsplit(blocks, list(range(0, (nx + nu) * n + 1, nx + nu)))
     hessian = ca.diagcat(*parts, final(v[n * (nx + nu) :], p_mat[:, n], lam_f))
     return ca.Function(
-        "lagrangian_hessian", [v, p, lam_f, lam_g], [hessian],
-        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"],
+        "lagrangian_hessian",
+        [v, p, lam_f, lam_g],
+        [hessian],
+        ["x", "p", "lam_f", "lam_g"],
+        ["hess_gamma_x_x"],
     )
 
 
@@ -138,9 +141,16 @@ def transcribe(
     )
     g = ca.reshape(gaps, -1, 1)
     return NonlinearProgram(
-        x=v, f=cost, g=g, lbx=lbx, ubx=ubx,
-        lbg=np.zeros(g.numel()), ubg=np.zeros(g.numel()), x0=np.clip(guess, lbx, ubx),
-        p=ca.reshape(p, -1, 1), p_value=ocp.node_parameters.T.ravel(order="F"),
+        x=v,
+        f=cost,
+        g=g,
+        lbx=lbx,
+        ubx=ubx,
+        lbg=np.zeros(g.numel()),
+        ubg=np.zeros(g.numel()),
+        x0=np.clip(guess, lbx, ubx),
+        p=ca.reshape(p, -1, 1),
+        p_value=ocp.node_parameters.T.ravel(order="F"),
         ocp_structure=True,
         hessian=hessian,
     )

@@ -40,8 +40,8 @@ def _clean_cwd(tmp_path, monkeypatch):
 @pytest.fixture(scope="session")
 def small_polynomial_set(model, tmp_path_factory):
     """Exact-mode polynomials of power 3 on a coarse sampling (seconds), shared by tests."""
-    from ocp.kinematics_sampling import SamplingConfig
-    from ocp.polynomial_cache import cached_polynomial_set
+    from ocp.polynomials.cache import cached_polynomial_set
+    from ocp.polynomials.sampling import SamplingConfig
 
     small = SamplingConfig(
         grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30

@@ -11,7 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from ocp.cpg import (
+from ocp.cpg.oscillator import (
     HALF_CENTERS,
     CPGParams,
     CPGState,
@@ -224,7 +224,7 @@ def test_maclaurin_polynomial_is_taylor_of_eq_4_11():
     a, _ = system_matrices(SEED, 1.0)
     eq = event_equation(a[np.ix_([0, 3], [0, 3])], [3.85, 2.446], [0.0, 0.3], 0)
     t = 1e-3  # for tiny t the order-9 root equals the exact one; the residual agrees
-    from ocp.cpg import maclaurin_coefficients
+    from ocp.cpg.oscillator import maclaurin_coefficients
 
     c = maclaurin_coefficients(eq, 9)
     poly = np.polyval(c[::-1], t)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from ocp.cpg import CPGParams, step_cycle
-from ocp.cpg_batch import step_cycle_batch
-from ocp.cpg_phenomenology import (
+from ocp.cpg.batch import step_cycle_batch
+from ocp.cpg.oscillator import CPGParams, step_cycle
+from ocp.cpg.phenomenology import (
     goslow_cycle,
     goslow_speed,
     halbertsma_stance,
@@ -90,8 +90,8 @@ def test_phenomenology_formulas():
 
 
 def test_periodic_batch_matches_scalar_fixed_point():
-    from ocp.cpg import periodic_cycle
-    from ocp.cpg_batch import periodic_cycle_batch
+    from ocp.cpg.batch import periodic_cycle_batch
+    from ocp.cpg.oscillator import periodic_cycle
 
     rng = np.random.default_rng(11)
     rows = SEED.to_vector() * (1.0 + 0.05 * rng.standard_normal((40, 11)))

@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ocp.cpg import CPGParams, periodic_cycle
-from ocp.cpg_phenomenology import FIT_INPUTS, goslow_speed
+from ocp.cpg.oscillator import CPGParams, periodic_cycle
+from ocp.cpg.phenomenology import FIT_INPUTS, goslow_speed
 from problems.cpg_fit import (
     FIT_NAMES,
     CostWeights,

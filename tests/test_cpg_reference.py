@@ -1,4 +1,4 @@
-"""The 40-digit reference of the CPG first cycle (ocp/cpg_reference.py)."""
+"""The 40-digit reference of the CPG first cycle (ocp/cpg/reference.py)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ocp.cpg import CPGParams, step_cycle
-from ocp.cpg_reference import expm_decimal, reference_first_cycle
+from ocp.cpg.oscillator import CPGParams, step_cycle
+from ocp.cpg.reference import expm_decimal, reference_first_cycle
 
 SEED = CPGParams.from_seed_table()
 

@@ -130,7 +130,7 @@ def test_real_time_step_with_the_reference_substeps_reproduces_the_reference(mod
     u = _random_excitation(model, len(desired.time))
     reference = MuscleDrivenSimulator(model, params, mode).simulate(u, desired, u[0])
     substeps = int(round(desired.frame_dt / model.mj_model.opt.timestep))
-    fast = RealTimeSimulator(model, params, mode, substeps=substeps, kinematics="mujoco")
+    fast = RealTimeSimulator(model, params, mode, substeps=substeps, kinematics="exact")
     result = fast.simulate(u, desired, u[0])
     np.testing.assert_allclose(result.q, reference.q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(result.qdot, reference.qdot, rtol=0, atol=1e-9)
@@ -138,7 +138,7 @@ def test_real_time_step_with_the_reference_substeps_reproduces_the_reference(mod
     assert not reference.unstable and not result.unstable
 
 
-@pytest.mark.parametrize("kinematics", ["mujoco", "polynomial"])
+@pytest.mark.parametrize("kinematics", ["exact", "polynomial"])
 def test_real_time_step_flexor_flexes_and_stays_close_to_the_reference(model, params, kinematics):
     from ocp.dynamics import RealTimeSimulator
 
@@ -165,7 +165,7 @@ def test_real_time_step_results_do_not_depend_on_buffer_reuse(model, params):
     desired = _grasp_part(model, 21)
     u = _random_excitation(model, len(desired.time), seed=1)
     other = _random_excitation(model, len(desired.time), seed=2)
-    for kinematics in ("mujoco", "polynomial"):
+    for kinematics in ("exact", "polynomial"):
         sim = RealTimeSimulator(model, params, kinematics=kinematics)
         first = sim.simulate(u, desired, u[0])
         sim.simulate(other, desired, other[0])  # dirty every preallocated buffer
@@ -184,7 +184,7 @@ def test_real_time_step_leaves_the_shared_model_and_rejects_bad_options(model, p
     assert model.mj_model.opt.timestep == timestep and sim._m.opt.timestep == pytest.approx(0.01)
     with pytest.raises(ValueError, match="substeps: 0; allowed: an integer >= 1"):
         RealTimeSimulator(model, params, substeps=0)
-    with pytest.raises(ValueError, match="kinematics: 'spline'; allowed: polynomial, mujoco"):
+    with pytest.raises(ValueError, match="kinematics: 'spline'; allowed: exact, polynomial"):
         RealTimeSimulator(model, params, kinematics="spline")
     with pytest.raises(ValueError, match="frame_dt: 0.0; allowed"):
         RealTimeSimulator(model, params, frame_dt=0.0)

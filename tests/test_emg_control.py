@@ -98,9 +98,9 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     """The real-EMG path: the synthetic recordings written as CSV and read back through
     ``recordings`` give the same decoding and tracking (to the CSV's 9 digits)."""
     from experiments.emg_control import MovementCase, synthetic_recordings
-    from ocp.emg import read_recording_set, write_recording_set
+    from ocp.emg.processing import read_recording_set, write_recording_set
+    from ocp.emg.synthetic import SubjectConfig, VirtualSubject
     from ocp.movements import build_movement
-    from ocp.synthetic_emg import SubjectConfig, VirtualSubject
 
     base = (
         "name: rec\nkind: emg_control\nmovements: [grasp/neutral]\nsubject: {repetitions: 3}\n"
@@ -113,7 +113,7 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     assert len(cmes) > 0
     # regenerate the same recordings (same seed, same CMEs) and write them as CSV
     from experiments.emg_control import Config, movement_config, solve_movement
-    from ocp.kinematics import kinematics_provider
+    from ocp.kinematics_source import kinematics_provider
     from ocp.parameters import load_muscle_parameters
 
     config = Config(name="rec", kind="emg_control", movements=["grasp/neutral"])

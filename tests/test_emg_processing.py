@@ -1,4 +1,4 @@
-"""EMG processing chain (ocp/emg.py): each step against an independent computation, the
+"""EMG processing chain (ocp/emg/processing.py): each step against an independent computation, the
 configured chain, the CSV reader and the bad-input errors."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.emg import (
+from ocp.emg.processing import (
     ChannelMap,
     EMGError,
     EMGNaNError,

@@ -1,4 +1,4 @@
-"""The synthetic subject (ocp/synthetic_emg.py): mapping, reproducibility, delay, gains,
+"""The synthetic subject (ocp/emg/synthetic.py): mapping, reproducibility, delay, gains,
 crosstalk, drift and its labels."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ocp.emg import ProcessingConfig, ThresholdConfig, at_times, process
-from ocp.synthetic_emg import (
+from ocp.emg.processing import ProcessingConfig, ThresholdConfig, at_times, process
+from ocp.emg.synthetic import (
     NEIGHBOURS,
     SubjectConfig,
     VirtualSubject,

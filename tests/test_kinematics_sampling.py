@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ocp.kinematics_sampling import (
+from ocp.polynomials.sampling import (
     KinematicsSampler,
     SamplingConfig,
     choose_design,
@@ -156,7 +156,7 @@ def test_held_dofs_are_not_sampled():
 
 
 def test_path_jumps_find_a_discontinuous_length():
-    from ocp.kinematics_sampling import path_jumps
+    from ocp.polynomials.sampling import path_jumps
 
     q, _ = grid_postures(np.array([-1.0, 0.0]), np.array([1.0, 1.0]), 9)
     smooth = 0.1 + 0.01 * np.sin(q[:, 0]) + 0.02 * q[:, 1] ** 2

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.polynomial_selection import ForwardSelector, aicc
-from ocp.polynomial_terms import (
+from ocp.polynomials.fit import MODES, MusclePolynomial, fit_muscle, normalised_errors
+from ocp.polynomials.selection import ForwardSelector, aicc
+from ocp.polynomials.terms import (
     derivative_structure,
     design_matrix,
     integral_structure,
@@ -19,7 +20,6 @@ from ocp.polynomial_terms import (
     power_signatures,
     term_name,
 )
-from ocp.polynomials import MODES, MusclePolynomial, fit_muscle, normalised_errors
 
 Q_MIN = np.array([-1.0, -0.5, 0.0])
 Q_MAX = np.array([1.0, 1.5, 2.0])
@@ -277,7 +277,7 @@ def test_fitted_coefficients_equal_lstsq_on_the_chosen_terms(mode):
 
 
 def test_exact_moment_arms_are_analytic_derivatives_to_round_off():
-    from ocp.polynomial_terms import derivative_matrix
+    from ocp.polynomials.terms import derivative_matrix
 
     q, length, m = _smooth_data()
     lo, hi = Q_MIN[:2], Q_MAX[:2]

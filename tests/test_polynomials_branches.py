@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.kinematics_sampling import grid_postures, random_postures, smooth_branches
+from ocp.polynomials.sampling import grid_postures, random_postures, smooth_branches
 
 LO, HI = np.array([-1.0, 0.0, -0.5]), np.array([1.0, 1.5, 0.5])
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ocp.kinematics_sampling import KinematicsSampler, SamplingConfig
-from ocp.polynomial_set import PolynomialSet
-from ocp.polynomials import fit_muscle, normalised_errors
+from ocp.polynomials.fit import fit_muscle, normalised_errors
+from ocp.polynomials.sampling import KinematicsSampler, SamplingConfig
+from ocp.polynomials.sets import PolynomialSet
 
 MUSCLES = ["PL_r", "OP_r", "LU_RB3_r"]
 

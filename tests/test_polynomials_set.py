@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ocp.polynomial_codegen import compile_set, fast_evaluator
-from ocp.polynomial_set import PolynomialSet
-from ocp.polynomials import fit_muscle
+from ocp.polynomials.codegen import compile_set, fast_evaluator
+from ocp.polynomials.fit import fit_muscle
+from ocp.polynomials.sets import PolynomialSet
 
 N_DOFS = 5
 LO = np.array([-0.5, -1.0, 0.0, -0.2, -1.5])
@@ -105,7 +105,7 @@ def test_corrupt_cached_library_is_rebuilt(pset, tmp_path):
 
 
 def test_no_compiler_falls_back_to_numpy(pset, tmp_path, monkeypatch):
-    import ocp.polynomial_codegen as cg
+    import ocp.polynomials.codegen as cg
 
     monkeypatch.setattr(cg, "find_compiler", lambda: None)
     with pytest.warns(UserWarning, match="numpy"):
@@ -142,7 +142,7 @@ def test_set_json_round_trip_and_bad_input(pset):
 @settings(max_examples=200, deadline=None)
 def test_horner_expression_equals_the_monomial_sum(raw, x):
     """The generated Horner C expression is also Python: it must equal sum c prod x^e."""
-    from ocp.polynomial_codegen import horner
+    from ocp.polynomials.codegen import horner
 
     terms = [(tuple(sorted(dict(f).items())), c) for f, c in raw]
     direct = sum(c * np.prod([x[j] ** e for j, e in f]) for f, c in terms)
@@ -156,7 +156,7 @@ def test_horner_expression_equals_the_monomial_sum(raw, x):
 @pytest.mark.parametrize("python_entry", [True, False])
 def test_single_posture_entry_points(pset, tmp_path, monkeypatch, python_entry):
     """CPython entry point and ctypes fallback: same values, input checks, range modes."""
-    import ocp.polynomial_codegen as cg
+    import ocp.polynomials.codegen as cg
 
     if not python_entry:
         monkeypatch.setattr(cg, "_python_include", lambda: None)

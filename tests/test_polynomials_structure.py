@@ -7,14 +7,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ocp.polynomial_structure import (
+from ocp.polynomials.structure import (
     analyse_structures,
     fractional_complexity,
     kinematic_invariant,
     pair_test,
     similarity_index,
 )
-from ocp.polynomial_terms import derivative_structure, integral_structure, monomials
+from ocp.polynomials.terms import derivative_structure, integral_structure, monomials
 
 
 def test_similarity_index():

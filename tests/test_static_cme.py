@@ -100,9 +100,9 @@ def test_unknown_qp_solver_is_a_one_line_error(model, params):
 def test_polynomial_kinematics_give_the_same_rows_as_mujoco(model, params, kinematics, tmp_path):
     """The ``polynomial`` provider option: rows from a (coarse) exact-mode polynomial set
     agree with MuJoCo's within the fit's accuracy."""
-    from ocp.kinematics import kinematics_provider
-    from ocp.kinematics_sampling import SamplingConfig
-    from ocp.polynomial_cache import cached_polynomial_set
+    from ocp.kinematics_source import kinematics_provider
+    from ocp.polynomials.cache import cached_polynomial_set
+    from ocp.polynomials.sampling import SamplingConfig
 
     with pytest.raises(ValueError, match="^kinematics: 'spline'"):
         kinematics_provider(model, "spline")

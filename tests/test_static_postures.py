@@ -45,7 +45,7 @@ def test_unknown_dof_in_levels(tmp_path, polynomial_file):
 
 def test_mujoco_needs_central_differences(tmp_path):
     path = tmp_path / "bad.yaml"
-    path.write_text("name: bad\nkind: static_postures\nkinematics: mujoco\n")
+    path.write_text("name: bad\nkind: static_postures\nkinematics: exact\n")
     with pytest.raises(ValueError, match="stiffness_derivative"):
         run_experiment(str(path), tmp_path / "out", quiet=True)
 

@@ -20,7 +20,7 @@ from scipy import stats
 from scipy.cluster.hierarchy import linkage
 from scipy.spatial.distance import pdist, squareform
 
-from ocp.polynomial_terms import Term, power_signature, power_signatures
+from ocp.polynomials.terms import Term, power_signature, power_signatures
 
 
 def similarity_index(a: Iterable[Term], b: Iterable[Term]) -> float:

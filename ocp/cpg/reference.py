@@ -1,6 +1,6 @@
 """High-precision reference of the CPG's first step cycle (precision study, seed Fig. 4-3).
 
-Independent of the closed form of ``ocp.cpg`` (eq. 4-9/4-11): between events the active
+Independent of the closed form of ``ocp.cpg.oscillator`` (eq. 4-9/4-11): between events the active
 pair obeys dx/dt = A x + B (eq. 4-10), written as the augmented 3x3 system
 d[x; 1]/dt = [[A, B], [0, 0]] [x; 1], whose matrix exponential is computed in decimal
 arithmetic with ``digits`` significant digits (Taylor series with scaling and squaring).
@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from decimal import Decimal, localcontext
 
-from ocp.cpg import (
+from ocp.cpg.oscillator import (
     ANTAGONIST,
     CPGState,
     Params,

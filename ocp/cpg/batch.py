@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ocp.cpg import (
+from ocp.cpg.oscillator import (
     ANTAGONIST,
     PARAM_NAMES,
     CPGParams,
@@ -386,7 +386,7 @@ class BatchPeriodicCycle:
 def _half_map(
     a4: np.ndarray, b4: np.ndarray, y: np.ndarray, horizon: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mirror half-map of symmetric rows: y -> LE value at the RE reset (ocp.cpg)."""
+    """Mirror half-map of symmetric rows: y -> LE value at the RE reset (ocp.cpg.oscillator)."""
     n = y.shape[0]
     zero = np.zeros(n)
     h = np.full(n, horizon)

@@ -27,7 +27,8 @@ from typing import Any, Literal
 import numpy as np
 from scipy.stats import qmc
 
-from ocp.polynomial_terms import design_matrix, monomials
+from ocp.native.cache import cache_root
+from ocp.polynomials.terms import design_matrix, monomials
 
 Design = Literal["auto", "grid", "sobol", "lhs"]
 CACHE_VERSION = 1
@@ -147,12 +148,6 @@ class MuscleDataset:
     @property
     def d(self) -> int:
         return len(self.dof_names)
-
-
-def default_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/inverse-motor-control/datasets`` (or under ``~/.cache``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "inverse-motor-control" / "datasets"
 
 
 def spanned_dofs(
@@ -446,7 +441,7 @@ class KinematicsSampler:
     model: Any
     evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
     config: SamplingConfig = field(default_factory=SamplingConfig)
-    cache_dir: Path | None = field(default_factory=default_cache_dir)
+    cache_dir: Path | None = field(default_factory=lambda: cache_root("datasets"))
     _spans: np.ndarray | None = None
 
     def spans(self) -> np.ndarray:

@@ -27,15 +27,7 @@ the numpy evaluator when no C compiler is available.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import importlib.machinery
-import importlib.util
-import os
-import platform
-import shutil
-import subprocess
 import sysconfig
-import tempfile
 import time
 import warnings
 from collections.abc import Sequence
@@ -45,10 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from ocp.polynomial_set import Factors, PolynomialSet
+from ocp.native.toolchain import build_library, load_extension, python_include
+from ocp.polynomials.sets import Factors, PolynomialSet
 
-# Base flags, also used by solvers/box_lsq_native.py.
-CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
 # The polynomial kernel: -march=native measured 17% faster, -O3 no faster than -O2 and
 # slower to compile (docs/polynomials.md, Benchmark). The cache key includes the CPU.
 KERNEL_CFLAGS = ("-O2", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
@@ -175,12 +166,6 @@ PyMODINIT_FUNC IMC_CAT(PyInit_, IMC_MODULE)(void) {{ return PyModule_Create(&imc
 """
 
 
-def cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/inverse-motor-control`` or ``~/.cache/inverse-motor-control``."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "inverse-motor-control"
-
-
 def _join(values: Sequence[Any], fmt=repr) -> str:
     return ", ".join(fmt(v) for v in values) or "0"
 
@@ -260,38 +245,6 @@ def c_source(pset: PolynomialSet) -> str:
     )
 
 
-def find_compiler() -> str | None:
-    """Path of ``$CC``, gcc or cc, or None."""
-    for name in (os.environ.get("CC"), "gcc", "cc"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-def cpu_signature() -> str:
-    """Model name and flags of this CPU, so that a -march=native library never moves machines."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return platform.machine() + platform.processor()
-    keep = [ln for ln in text.splitlines() if ln.startswith(("model name", "flags"))][:2]
-    return "\n".join(keep)
-
-
-def _python_include() -> str | None:
-    """Directory of ``Python.h``, or None (the library is then built for ctypes only)."""
-    inc = sysconfig.get_paths().get("include")
-    return inc if inc and (Path(inc) / "Python.h").is_file() else None
-
-
-def _load_extension(name: str, path: Path) -> Any:
-    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
-    module = importlib.util.module_from_spec(spec)
-    loader.exec_module(module)
-    return module
-
-
 @dataclass
 class CompiledPolynomialSet:
     """Handle on a compiled set; same ``evaluate`` API as ``PolynomialSet``.
@@ -326,7 +279,7 @@ class CompiledPolynomialSet:
         name = self.library.stem
         if hasattr(self._lib, f"PyInit_{name}"):
             try:
-                module = _load_extension(name, self.library)
+                module = load_extension(name, self.library)
                 self._one, self._bound = module.one, module.bind(*self._out)
                 self.python_entry = True
             except ImportError:
@@ -417,39 +370,25 @@ def compile_set(
 
     Raises RuntimeError when no compiler is found or compilation fails.
     """
-    cc = compiler or find_compiler()
-    if cc is None:
-        raise RuntimeError("compiler: no C compiler found ($CC, gcc or cc)")
-    src = c_source(pset)
-    include = _python_include()
+    include = python_include()
     abi = f"{include} {sysconfig.get_config_var('EXT_SUFFIX')}" if include else "no-python"
-    spec = " ".join((src, *KERNEL_CFLAGS, cc, abi, cpu_signature()))
-    key = hashlib.sha256(spec.encode()).hexdigest()[:20]
-    out_dir = Path(directory) if directory is not None else cache_dir() / "polynomials"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    name = f"imc_poly_{key}"
-    lib = out_dir / f"{name}.so"
-    if lib.is_file():
-        try:
-            return CompiledPolynomialSet(pset, lib, 0.0)
-        except OSError:
-            lib.unlink(missing_ok=True)  # corrupt cache entry: rebuild it
-    py = [f"-I{include}", f"-DIMC_MODULE={name}"] if include else ["-DIMC_NO_PYTHON"]
+
+    def python_args(name: str) -> list[str]:
+        return [f"-I{include}", f"-DIMC_MODULE={name}"] if include else ["-DIMC_NO_PYTHON"]
+
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
-        c_file = Path(tmp) / f"{name}.c"
-        c_file.write_text(src)
-        tmp_lib = Path(tmp) / lib.name
-        proc = subprocess.run(
-            [cc, *KERNEL_CFLAGS, *py, "-o", str(tmp_lib), str(c_file)],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode != 0:
-            first = (proc.stderr.strip().splitlines() or ["?"])[0]
-            raise RuntimeError(f"compiler: {cc} failed: {first}")
-        os.replace(tmp_lib, lib)
-    return CompiledPolynomialSet(pset, lib, time.perf_counter() - t0)
+    compiled, fresh = build_library(
+        c_source(pset),
+        "imc_poly",
+        lambda path, name: CompiledPolynomialSet(pset, path),
+        KERNEL_CFLAGS,
+        python_args,
+        abi,
+        directory,
+        compiler,
+    )
+    compiled.compile_seconds = time.perf_counter() - t0 if fresh else 0.0
+    return compiled
 
 
 def fast_evaluator(pset: PolynomialSet, directory: Path | None = None) -> Any:

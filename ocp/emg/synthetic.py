@@ -43,10 +43,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt
 from scipy import signal
 
-from ocp.emg import ChannelMap, EMGError, EMGRecording
+from ocp.emg.processing import ChannelMap, EMGError, EMGRecording
 from ocp.movements import minimum_jerk
 
-SYNTHETIC_LABEL = "SYNTHETIC EMG (virtual subject, ocp/synthetic_emg.py), not a recording"
+SYNTHETIC_LABEL = "SYNTHETIC EMG (virtual subject, ocp/emg/synthetic.py), not a recording"
 
 # channel, seed muscle, MyoHand sources (muscle: weight); FDS_1..3 = index, middle, ring/little
 # heads; ED_1, ED_2 = index/middle, ring/little

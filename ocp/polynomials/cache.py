@@ -17,15 +17,16 @@ import os
 from pathlib import Path
 
 from ocp.kinematics import ExactKinematics
-from ocp.kinematics_sampling import (
+from ocp.model import MusculoskeletalModel
+from ocp.native.cache import cache_root
+from ocp.native.fingerprint import code_fingerprint
+from ocp.polynomials.fit import MODES, MusclePolynomial, fit_muscle
+from ocp.polynomials.sampling import (
     KinematicsSampler,
     MuscleDataset,
     SamplingConfig,
-    default_cache_dir,
 )
-from ocp.model import MusculoskeletalModel
-from ocp.polynomial_set import PolynomialSet
-from ocp.polynomials import MODES, MusclePolynomial, fit_muscle
+from ocp.polynomials.sets import PolynomialSet
 
 # The default sampling of experiments/polynomials.yaml (50,587 fitting postures on MyoHand).
 DEFAULT_SAMPLING = SamplingConfig(
@@ -34,20 +35,16 @@ DEFAULT_SAMPLING = SamplingConfig(
 
 
 def polynomial_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or under ``~/.cache``)."""
-    return default_cache_dir().parent / "polynomial_sets"
+    """The ``polynomial_sets`` folder of the cache root (``ocp.native.cache``)."""
+    return cache_root("polynomial_sets")
 
 
 def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, powers: tuple) -> str:
-    here = Path(__file__).parent
-    sources = b"".join(
-        (here / f).read_bytes()
-        for f in ("polynomials.py", "polynomial_set.py", "polynomial_selection.py")
-    )
     spec = json.dumps(
-        [model.name, mode, dataclasses.asdict(sampling), list(powers)], sort_keys=True
+        [model.name, mode, dataclasses.asdict(sampling), list(powers), code_fingerprint(__name__)],
+        sort_keys=True,
     ).encode()
-    return hashlib.sha256(spec + sources).hexdigest()[:16]
+    return hashlib.sha256(spec).hexdigest()[:16]
 
 
 def fit_dataset(
@@ -88,7 +85,7 @@ def cached_polynomial_set(
         except (ValueError, KeyError, TypeError):
             path.unlink(missing_ok=True)  # corrupt: refit below
     exact = ExactKinematics(model)
-    sampler = KinematicsSampler(model, exact.evaluate, sampling, cache_dir=default_cache_dir())
+    sampler = KinematicsSampler(model, exact.evaluate, sampling, cache_dir=cache_root("datasets"))
     fits = [
         fit_dataset(ds, mode, max_power_length, max_power_moment_arm) for ds in sampler.datasets()
     ]

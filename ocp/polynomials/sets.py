@@ -5,7 +5,7 @@ the model's DOFs, one table of unique monomials (each computed once per posture)
 sparse coefficient matrix A mapping monomials to outputs: the n_muscles lengths followed
 by the nonzero moment-arm entries (muscle, DOF). Three evaluators share that table:
 numpy (``evaluate``), CasADi expressions (``casadi_function``) and compiled C
-(``ocp.polynomial_codegen.compile_set``).
+(``ocp.polynomials.codegen.compile_set``).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ocp.polynomials import MusclePolynomial, OutOfRange, normalise_postures
+from ocp.polynomials.fit import MusclePolynomial, OutOfRange, normalise_postures
 
 Factors = tuple[tuple[int, int], ...]  # ((global dof, power), ...) sorted by dof
 

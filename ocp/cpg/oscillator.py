@@ -57,7 +57,7 @@ PARAM_NAMES = (
 )
 METHODS = ("analytic", "maclaurin", "rk4")
 INTERPOLATIONS = ("hermite", "linear")
-SEED_TABLE = Path(__file__).parent / "data" / "cpg_params.csv"
+SEED_TABLE = Path(__file__).parents[1] / "data" / "cpg_params.csv"
 _SINGULAR_RTOL = 1e-10
 _SIMULTANEOUS = 1e-12
 _EPS = float(np.finfo(float).eps)

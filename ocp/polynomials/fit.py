@@ -14,7 +14,7 @@ Normalisation (SPEC section 1): x = 2 (q - q_min) / (q_max - q_min) - 1 in [-1, 
 L_n = (L - L_min) / (L_max - L_min), M_n,i = M_i / max|M_i|. By the chain rule
 M_n,i = (Delta L * c_i / max|M_i|) dL_n/dx_i with c_i = 2 / (q_max_i - q_min_i).
 Terms are selected by forward stepwise AICc (eq. 2-4) with incremental QR updates
-(``ocp.polynomial_selection``).
+(``ocp.polynomials.selection``).
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ocp.polynomial_blas import blas_threads as _blas_threads
-from ocp.polynomial_selection import ForwardSelector, aicc
-from ocp.polynomial_terms import (
+from ocp.native.blas import blas_threads as _blas_threads
+from ocp.polynomials.selection import ForwardSelector, aicc
+from ocp.polynomials.terms import (
     Term,
     derivative_matrix,
     derivative_structure,
@@ -312,7 +312,7 @@ def fit_muscle(
         max_terms: optional cap on terms per function.
         max_matrix_entries: guard on the size of the design matrix (rows x candidates).
         blas_threads: OpenBLAS threads during the fit (None: unchanged), see
-            ``ocp.polynomial_blas``.
+            ``ocp.native.blas``.
     """
     with _blas_threads(blas_threads):
         return _fit_muscle(

@@ -1,0 +1,1 @@
+"""The bilateral Brown-type CPG: closed-form solution, batch evaluation, references."""

@@ -1,0 +1,1 @@
+"""EMG: the seed's processing chain and a synthetic subject made from CMEs."""

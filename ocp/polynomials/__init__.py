@@ -1,0 +1,1 @@
+"""Muscle-kinematics polynomials: sampling, AICc term selection, whole-model sets, C code."""
