@@ -119,11 +119,11 @@ def test_pronated_variant_starts_where_the_pronators_pull(model, kinematics):
 def test_polynomial_provider_is_the_compiled_set(model, small_polynomial_set, monkeypatch):
     """``kinematics_provider(model, "polynomial")`` gives the compiled evaluator of the
     cached set, equal to its numpy evaluation."""
-    import ocp.polynomials.cache
+    import ocp.kinematics_source
     from ocp.kinematics_source import kinematics_provider
 
     monkeypatch.setattr(
-        ocp.polynomials.cache, "cached_polynomial_set", lambda model, mode: small_polynomial_set
+        ocp.kinematics_source, "cached_polynomial_set", lambda model, mode: small_polynomial_set
     )
     provider = kinematics_provider(model, "polynomial")
     assert type(provider).__name__ == "CompiledPolynomialSet"

@@ -105,9 +105,9 @@ def test_corrupt_cached_library_is_rebuilt(pset, tmp_path):
 
 
 def test_no_compiler_falls_back_to_numpy(pset, tmp_path, monkeypatch):
-    import ocp.polynomials.codegen as cg
+    import ocp.native.toolchain
 
-    monkeypatch.setattr(cg, "find_compiler", lambda: None)
+    monkeypatch.setattr(ocp.native.toolchain, "find_compiler", lambda: None)
     with pytest.warns(UserWarning, match="numpy"):
         ev = fast_evaluator(pset, tmp_path)
     assert ev is pset
@@ -159,9 +159,9 @@ def test_single_posture_entry_points(pset, tmp_path, monkeypatch, python_entry):
     import ocp.polynomials.codegen as cg
 
     if not python_entry:
-        monkeypatch.setattr(cg, "_python_include", lambda: None)
+        monkeypatch.setattr(cg, "python_include", lambda: None)
     comp = compile_set(pset, directory=tmp_path)
-    if python_entry and cg._python_include() is None:
+    if python_entry and cg.python_include() is None:
         pytest.skip("no Python.h")
     assert comp.python_entry == python_entry
     q = _postures(30, seed=4)
