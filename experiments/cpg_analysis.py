@@ -1,4 +1,4 @@
-"""Experiment kind ``cpg_analysis``: the bilateral CPG of seed chapter 4 analysed (SPEC 3).
+"""Experiment kind ``cpg_analysis``: the seed's chapter-4 CPG analysed (docs/spec.md, section 3).
 
 Analyses (each optional, in this order):
 

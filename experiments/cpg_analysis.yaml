@@ -1,7 +1,7 @@
 name: cpg_analysis
 kind: cpg_analysis
 description: |
-  Seed chapter 4 (SPEC 3), the analyses of the bilateral Brown-type CPG with the seed's
+  Seed chapter 4 (docs/spec.md, section 3), the analyses of the bilateral CPG with the seed's
   Table 1: phases against Halbertsma and speed against Goslow (Fig. 4-2), the velocity
   hypothesis u -> V (Fig. 4-5), precision and CPU time of analytic vs Maclaurin 2..9 vs
   RK4 against a 40-digit reference with the speed-up at equal error (Fig. 4-3),

@@ -1,4 +1,4 @@
-"""Helpers shared by the CPG experiment kinds ``cpg_fit`` and ``cpg_analysis`` (SPEC 3).
+"""Helpers shared by the CPG experiment kinds ``cpg_fit`` and ``cpg_analysis`` (spec section 3).
 
 A gait sweep (steady walking orbit per input), its statistics against Halbertsma and
 Goslow (Fig. 4-2, 4-5: R^2 of swing and stance over the walking range, the velocity

@@ -1,4 +1,4 @@
-"""Experiment kind ``cpg_fit``: fitting the bilateral CPG to cat walking (SPEC 3, seed ch. 4).
+"""Experiment kind ``cpg_fit``: fitting the CPG to cat walking (docs/spec.md, section 3.7).
 
 The cost Jc of eq. 4-4 over the six inputs u = 0.1..1.5, minimised by two routes side by
 side, each optimum validated by the event simulator:

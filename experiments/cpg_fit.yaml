@@ -1,7 +1,7 @@
 name: cpg_fit
 kind: cpg_fit
 description: |
-  Seed chapter 4 (SPEC 3), the fit: Jc of eq. 4-4 over the six inputs u = 0.1..1.5,
+  Seed chapter 4 (docs/spec.md, section 3), the fit: Jc of eq. 4-4 over the six inputs u = 0.1..1.5,
   minimised by the CasADi NLP multi-start (IPOPT) and by the seed's SciPy route (brute
   force, then basin hopping with COBYLA, L-BFGS-B, Powell, TNC), cost and wall time side
   by side; every optimum validated by the event simulator; the fitted phases against

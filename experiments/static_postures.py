@@ -1,4 +1,4 @@
-"""Experiment kind ``static_postures``: static CMEs over the posture dataset (SPEC section 2).
+"""Experiment kind ``static_postures``: static CMEs over the postures (docs/spec.md, section 2).
 
 Every posture of the 5^8 grid (``problems.static_dataset``), or a seeded random subset of
 it, is solved at every stiffness level ("any", 0, 0.5, 1, 1.5, 2 x K*). Inverse dynamics

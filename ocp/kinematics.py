@@ -1,8 +1,8 @@
 """Exact muscle kinematics from MuJoCo: musculotendon lengths and the dense moment-arm matrix.
 
 ``moment_arms[j, i] = dL_j / dq_i`` (m per rad), the MuJoCo ``actuator_moment`` of a tendon
-actuator expanded to a dense (n_muscles, n_dofs) matrix. By the sign convention of SPEC
-section 0 a muscle pulling with tension F >= 0 produces ``tau = -moment_arms.T @ F``.
+actuator expanded to a dense (n_muscles, n_dofs) matrix. By the sign convention of
+docs/spec.md, section 0.3, a muscle pulling with tension F >= 0 gives ``tau = -moment_arms.T @ F``.
 """
 
 from __future__ import annotations

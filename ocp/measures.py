@@ -1,4 +1,4 @@
-"""Derived measures of a CME solution (SPEC section 2, "Derived measures")."""
+"""Derived measures of a CME solution (docs/spec.md, section 2.6)."""
 
 from __future__ import annotations
 

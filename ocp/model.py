@@ -69,7 +69,7 @@ class MusculoskeletalModel:
         mj_model: the compiled ``mujoco.MjModel``.
         dof_names: joint names, one per DOF (hinge and slide joints only).
         dof_range: (n_dofs, 2) joint ranges in rad (or m).
-        neutral_posture: (n_dofs,) 0 clipped into the range (SPEC section 1: 0, or the
+        neutral_posture: (n_dofs,) 0 clipped into the range (docs/spec.md, section 0.3: 0, or the
             mid-range when 0 is outside the range).
         muscle_names: actuator names.
         f_max: (n_muscles,) peak isometric force from ``actuator_gainprm[:, 2]`` (N).
@@ -155,7 +155,7 @@ def load_model(
     """Load MyoHand (default), another ``myo_sim`` model, or an MJCF file by path.
 
     ``controlled_dofs`` defaults to the cDOFs marked in the model's DOF table (the 8 of
-    SPEC section 2 for MyoHand), or all DOFs when the model has no table.
+    docs/spec.md, section 0.3, for MyoHand), or all DOFs when the model has no table.
     """
     mj_model, messages = _compile(str(source))
     jnt_types = set(int(t) for t in mj_model.jnt_type)

@@ -1,5 +1,5 @@
-"""Muscle physics: Hill-type force (SPEC eq. 3-2 to 3-5) and excitation-contraction coupling
-(eq. 3-1, 3-8), written once for numpy arrays and CasADi expressions alike.
+"""Muscle physics: Hill-type force (eq. 3-2 to 3-5) and excitation-contraction coupling
+(eq. 3-1, 3-8; spec sections 2.1, 2.2), written once for numpy arrays and CasADi expressions alike.
 
 Each formula is plain arithmetic plus three primitives (``tanh``, ``exp``, a branch), which
 ``_ops`` picks from numpy or CasADi by the type of the argument, so the same function
@@ -82,7 +82,7 @@ def muscle_force(activation, length, length_rate, params):
 
 
 def generalized_force(moment_arms, force):
-    """tau = -(dL/dq)^T F (SPEC section 0), moment_arms (n_muscles, n_dofs), force (n_muscles,)."""
+    """tau = -(dL/dq)^T F (spec section 0.3), moment_arms (n_muscles, n_dofs), F (n_muscles,)."""
     if isinstance(moment_arms, (ca.SX, ca.MX, ca.DM)) or isinstance(force, (ca.SX, ca.MX)):
         return -ca.mtimes(moment_arms.T, force)
     return -np.einsum("...md,...m->...d", moment_arms, force)

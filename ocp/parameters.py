@@ -27,14 +27,14 @@ import pandas as pd
 from ocp.kinematics import ExactKinematics
 from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel, dof_table
 
-SPAN_THRESHOLD_M = 1e-4  # SPEC section 0: a muscle spans a DOF when |dL/dq| > 1e-4 m
+SPAN_THRESHOLD_M = 1e-4  # docs/spec.md, section 0.3: a muscle spans a DOF when |dL/dq| > 1e-4 m
 SEED_MUSCLES = DATA_DIR / "seed_muscles_ch3.csv"
 MUSCLE_COLUMNS = ["l_min_m", "l_pass_m", "l_max_m", "f_pass_n", "f_max_n"]
 
 
 @dataclass(frozen=True)
 class MuscleParameters:
-    """Hill-model parameters, one entry per muscle in model order (SPEC eq. 3-2 to 3-5)."""
+    """Hill-model parameters, one entry per muscle in model order (docs/spec.md, section 2.2)."""
 
     names: list[str]
     l_min: np.ndarray

@@ -1,7 +1,7 @@
 """Fitting the bilateral CPG to cat walking: the cost Jc (eq. 4-4) and its CasADi NLP.
 
 Jc = k1 H + k2 M + k3 O + k4 C with (k1, k2, k3, k4) = (1, 0.7, 2, 0.4), over the six
-inputs u = 0.1..1.5 (SPEC 3, "Fitting cost"). The seed gives the parts only in words; the
+inputs u = 0.1..1.5 (docs/spec.md, section 3.7). The seed gives the parts only in words; the
 normalisation used here (each part in [0, 1], a failed input counts as 1) is:
 
 - H: per input and limb, h = ((swing - swing_H)/swing_H)^2 + ((stance - stance_H)/stance_H)^2
@@ -279,7 +279,7 @@ def fit_bounds() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ca_propagate(a11, a12, a21, a22, b1, b2, x1, x2, t):  # type: ignore[no-untyped-def]
-    """Closed form x(t) of the 2x2 system as CasADi expressions (eq. 4-9, SPEC 3)."""
+    """Closed form x(t) of the 2x2 system as CasADi expressions (eq. 4-9, spec section 3.3)."""
     s = 0.5 * (a11 + a22)
     p = (0.5 * (a11 - a22)) ** 2 + a12 * a21
     eps = 1e-12
@@ -461,7 +461,7 @@ class Validation:
 
 
 def validate(fit: CPGFitNLP, x: np.ndarray, objective: float) -> Validation:
-    """Replay the optimum's mode sequence and recompute Jc with the simulator (SPEC 3)."""
+    """Replay the optimum's mode sequence and recompute Jc with the simulator (spec section 3.8)."""
     from ocp.cpg.oscillator import CPGState
 
     params = fit.params(x)

@@ -1,4 +1,4 @@
-"""Dynamic CMEs as an optimal-control problem over a whole movement (SPEC section 2).
+"""Dynamic CMEs as an optimal-control problem over a whole movement (docs/spec.md, section 2.8).
 
 States a(t) (activations), controls u(t) (excitations), both in [0, 1]; dynamics the
 excitation-contraction ODE (eq. 3-1) with its branches blended smoothly by
@@ -91,7 +91,7 @@ class DriftModel:
     """Linearised open-loop drift of the cDOFs about the desired trajectory.
 
     The forward check integrates any torque error; this is its first-order model per frame
-    k (SPEC section 2, forward check), with the other DOFs following the desired motion:
+    k (docs/spec.md, section 2.9), with the other DOFs following the desired motion:
     (M_cc + dt D) dv_{k+1} = M_cc dv_k + dt dtau_k and dq_{k+1} = dq_k + dt dv_{k+1}, where
     dtau_k = A_k a_k - T1_k + (S_k a_k + dtau_pass/dq) * dq_k is the torque error through
     the Hill model (eq. 3-2 to 3-5) and its stiffness rows (eq. 3-9, -K = S a + dtau_pass/dq).

@@ -1,4 +1,4 @@
-"""The EMG -> CME decoder, declared (SPEC section 2, "EMG-driven control"; seed eq. 3-12).
+"""The EMG -> CME decoder, declared (docs/spec.md, section 2.10; seed eq. 3-12).
 
 Principal components keeping ``variance`` (99%) of the processed EMG and of the CMEs,
 then a regression ``scores(CME) = R scores(EMG)``, R (N_CME x N_EMG), by multiple linear

@@ -1,4 +1,4 @@
-"""The static computed-muscle-excitation problem (SPEC section 2), declared in CVXPY.
+"""The static computed-muscle-excitation problem (docs/spec.md, section 2), declared in CVXPY.
 
 One posture's bounded least squares, 0 <= a <= 1, over three blocks of rows:
 
@@ -61,7 +61,7 @@ def torque_rows(
     qdot: np.ndarray,
     dofs: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A (n_dofs_c, n_muscles) and tau_pass (n_dofs_c,) at one posture (SPEC section 2).
+    """A (n_dofs_c, n_muscles) and tau_pass (n_dofs_c,) at one posture (docs/spec.md, section 2.3).
 
     ``moment_arms`` is (n_muscles, n_dofs) = dL/dq; ``dofs`` selects the rows (the cDOFs).
     """

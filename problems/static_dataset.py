@@ -1,4 +1,4 @@
-"""The static posture dataset of chapter 3 (SPEC section 2, "Datasets").
+"""The static posture dataset of chapter 3 (docs/spec.md, section 2.7).
 
 All ``n_levels ** n_cdofs`` combinations (5^8 = 390,625 on MyoHand) of ``n_levels`` levels
 per controlled DOF, with qdot = qddot = 0. The levels of a cDOF are spread evenly over
@@ -212,7 +212,7 @@ def _static_shortcut_ok(mj_model: Any) -> bool:
 
 def static_inverse_dynamics(model: MusculoskeletalModel, q: np.ndarray) -> np.ndarray:
     """Generalized forces (N, n_dofs) that hold the postures q (N, n_dofs) still
-    (qdot = qddot = 0), equal to ``mj_inverse``'s ``qfrc_inverse`` (SPEC section 2).
+    (qdot = qddot = 0), equal to ``mj_inverse``'s ``qfrc_inverse`` (docs/spec.md, section 0.4).
 
     At rest and without active constraints ``mj_inverse`` reduces to the bias force, i.e.
     gravity: ``mj_kinematics`` + ``mj_comPos`` + ``mj_rne`` cost about a third of it (no

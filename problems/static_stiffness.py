@@ -1,6 +1,6 @@
 """Static CME rows for batches of postures, with exact or central-difference stiffness rows.
 
-SPEC section 2, eq. 3-9/3-10: the stiffness of cDOF i is K_i = -d tau_i/d q_i of the net
+docs/spec.md, section 2.5, eq. 3-9/3-10: the stiffness of cDOF i is K_i = -d tau_i/d q_i of the net
 muscle torque (active plus passive). At a static posture (qdot = 0, so FV = 1 and
 dFV/dq = 0) with tau = -M^T F:
 

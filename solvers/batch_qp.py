@@ -1,4 +1,4 @@
-"""The fast path for batches of static CME problems (SPEC section 2, eq. 3-8, 3-10):
+"""The fast path for batches of static CME problems (docs/spec.md, section 2, eq. 3-7, 3-10):
 box-bounded least squares
 
     minimize ||C a - d||^2   subject to 0 <= a <= upper,
@@ -112,7 +112,7 @@ def scaled_rows(
     stiffness_target: np.ndarray | None = None,
     stiffness_scale: np.ndarray | None = None,
 ):
-    """The weighted, normalized blocks of the static CME objective (SPEC eq. 3-8, 3-10):
+    """The weighted, normalized blocks of the static CME objective (spec section 2, eq. 3-7, 3-10):
     torque rows and target, the metabolic diagonal w (n,), stiffness rows and target (or
     None). The row index is the last-but-one axis of a matrix and the last of a target,
     so targets may carry extra leading axes (e.g. one per stiffness level)."""
@@ -322,7 +322,7 @@ def solve_static_levels(
     """The static CME problems of N postures at L stiffness levels, posture-major (problem
     p L + l is posture p at ``multiples[l]``; None = "any", no stiffness rows).
 
-    The rows and weights are those of ``stack_problems`` (SPEC eq. 3-8, 3-10: stiffness
+    The rows and weights are those of ``stack_problems`` (spec section 2, eq. 3-7, 3-10: stiffness
     target -multiple K* - dtau_pass/dq). ``native`` solves all N L problems in one C call
     without stacking C, warm-starting problem i from problem ``source[i]`` (an earlier
     one, or -1); the other backends solve each level with ``solve_box_lsq_batch`` and

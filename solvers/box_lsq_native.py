@@ -1,8 +1,8 @@
 """A compiled primal active-set solver for batches of box-bounded least squares.
 
-    minimize ||U a - t||^2 + sum_j w_j^2 a_j^2   subject to 0 <= a <= upper   (SPEC section 2)
+    minimize ||U a - t||^2 + sum_j w_j^2 a_j^2   subject to 0 <= a <= upper   (spec section 2)
 
-The static CME problem (SPEC eq. 3-8 with the stiffness rows of eq. 3-10) has this shape:
+The static CME problem (spec section 2: eq. 3-7 with the stiffness rows of eq. 3-10) has this shape:
 U holds the 8 weighted torque rows and, with stiffness, the 8 stiffness rows; w is the
 diagonal of the metabolic rows. A general ||C a - d||^2 is the case U = C, w = 0.
 

@@ -1,6 +1,6 @@
 """An independent, high-precision optimality certificate for a box-bounded least squares.
 
-    minimize ||C a - d||^2   subject to 0 <= a <= upper          (SPEC section 2, eq. 3-8)
+    minimize ||C a - d||^2   subject to 0 <= a <= upper          (docs/spec.md, section 2, eq. 3-7)
 
 Given a double-precision solution a, its active set (a_j at 0, at upper, or free) is taken
 as a guess, and the problem restricted to that set is solved again in ``digits``-digit

@@ -48,8 +48,9 @@ def solve_sequential(
 ) -> MovementSolution:
     """Run the sequential method on ``problem``; failed QPs are kept and counted.
 
-    ``torque_tracking``: ``"least_squares"`` (the seed's: A a = T1 as cost rows, SPEC
-    "Torques") or ``"equality"`` (A a = T1 as a constraint; unreachable is infeasible)."""
+    ``torque_tracking``: ``"least_squares"`` (the seed's: A a = T1 as cost rows,
+    docs/spec.md, section 2.3) or ``"equality"`` (A a = T1 as a constraint; unreachable is
+    infeasible)."""
     if activation_rate not in ("central", "forward"):
         raise ValueError(f"activation_rate: {activation_rate!r}; allowed: central, forward")
     if inverse_ecc not in ("analytic", "discrete"):

@@ -1,4 +1,4 @@
-"""CPG model (SPEC 3): closed form, event solvers, switching semantics, edge cases."""
+"""CPG model (spec section 3): closed form, event solvers, switching semantics, edge cases."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ finite = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 
 
 def reference_events(params, u, t_end, initial=None):
-    """Independent piecewise DOP853 simulation of the switching semantics (SPEC 3)."""
+    """Independent piecewise DOP853 simulation of the switching semantics (spec section 3.2)."""
     a4, b4 = system_matrices(params, u)
     state = initial or CPGState((params.x0f, 0.0, 0.0, params.x0e), ("LF", "RE"))
     x = np.array(state.x)

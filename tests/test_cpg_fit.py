@@ -27,7 +27,7 @@ SEED = CPGParams.from_seed_table()
 
 
 def test_table1_walks_like_a_cat():
-    """SPEC 3 check: Goslow speed close to u, phases close to Halbertsma."""
+    """docs/spec.md, section 3.10 check: Goslow speed close to u, phases close to Halbertsma."""
     for u in (0.38, 0.66, 0.94, 1.22, 1.5):
         cyc = periodic_cycle(SEED, u)
         assert cyc.status == "ok"

@@ -55,7 +55,7 @@ def test_monomial_counts_and_order():
 
 
 def test_seed_worked_example_structure_algebra():
-    """SPEC section 1: M1 = 3x1^3 + 2, M2 = 5x1x2 and L = 2x1x2^2."""
+    """docs/spec.md, section 1.3: M1 = 3x1^3 + 2, M2 = 5x1x2 and L = 2x1x2^2."""
     m1 = {(3, 0), (0, 0)}
     m2 = {(1, 1)}
     assert integral_structure(m1, 0, 2) == {(0, 0), (1, 0), (4, 0)}

@@ -1,6 +1,6 @@
 """Vectorized CPG evaluation over many parameter sets (sensitivity analysis, 10^5 sets).
 
-The same closed form (eq. 4-9 with the 2x2 e^{At} of SPEC 3), the same exact bracketing
+The same closed form (eq. 4-9, 2x2 e^{At}; spec section 3.3), the same exact bracketing
 between analytic extrema of x_k(t) (see ``ocp.cpg.EventEquation.critical_times``) and the
 same switching semantics as :func:`ocp.cpg.step_cycle`, run in lockstep over rows with
 numpy. Roots are refined with a bracketed Newton iteration (bisection fallback) instead
@@ -59,7 +59,7 @@ def system_matrices_batch(
 
 
 def _ecs(s: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{st} C, e^{st} S) for real p = q^2 of any sign, vectorized (SPEC 3)."""
+    """(e^{st} C, e^{st} S) for real p = q^2 of any sign, vectorized (docs/spec.md, section 3.3)."""
     q = np.sqrt(np.abs(p))
     qt = q * t
     e = np.exp(np.minimum(s * t, 700.0))

@@ -1,13 +1,13 @@
 """Bilateral Brown-type CPG: model, closed-form solution, event solvers, step cycle.
 
-SPEC section 3 (seed chapter 4). States x = (LF, LE, RF, RE); between events
+docs/spec.md, section 3 (seed chapter 4). States x = (LF, LE, RF, RE); between events
 
     dx/dt = U0 + Gu*u + Gl x + G x                                   (eq. 4-1, 4-2)
 
 with exactly one active half-center per limb. Only the two active states integrate
 (the 2x2 reduced system of eq. 4-10); an inactive state is 0 and feeds nothing through G.
 
-Switching semantics (SPEC 3, "Switching"):
+Switching semantics (docs/spec.md, section 3.2):
 
 - an active state that reaches 1 from below resets to 0 and its ipsilateral antagonist
   becomes active, starting from 0;
@@ -200,7 +200,7 @@ class CPGState:
 
 
 def default_initial_state(params: Params) -> CPGState:
-    """Left flexor active at x0f, right extensor active at x0e, the others 0 (SPEC 3)."""
+    """Left flexor active at x0f, right extensor active at x0e, the others 0 (spec section 3.2)."""
     left, right = _sides(params)
     return CPGState(x=(left.x0f, 0.0, 0.0, right.x0e), active=("LF", "RE"))
 
@@ -241,14 +241,14 @@ def _ecs(s: float, p: float, t: float) -> tuple[float, float]:
 
 
 def _sp(a: np.ndarray) -> tuple[float, float]:
-    """s = (a11 + a22)/2 and p = q^2 = ((a11 - a22)/2)^2 + a12 a21 (SPEC 3)."""
+    """s = (a11 + a22)/2 and p = q^2 = ((a11 - a22)/2)^2 + a12 a21 (docs/spec.md, section 3.3)."""
     s = 0.5 * (a[0, 0] + a[1, 1])
     p = (0.5 * (a[0, 0] - a[1, 1])) ** 2 + a[0, 1] * a[1, 0]
     return float(s), float(p)
 
 
 def expm2(a: np.ndarray, t: float) -> np.ndarray:
-    """e^{At} = e^{st} [cosh(qt) I + sinh(qt)/q (A - sI)] for a 2x2 A (SPEC 3)."""
+    """e^{At} = e^{st} [cosh(qt) I + sinh(qt)/q (A - sI)] for a 2x2 A (spec section 3.3)."""
     a = np.asarray(a, dtype=float)
     s, p = _sp(a)
     c, sh = _cs(p, t)
@@ -852,7 +852,7 @@ class StepCycle:
     """First full step cycle (the seed's iterative algorithm) and the steady-state cycle.
 
     ``first``: each half-center's first active period that ends in a reset, the two
-    initially active ones measured from their initial values (SPEC 3, "Step cycle").
+    initially active ones measured from their initial values (docs/spec.md, section 3.5).
     ``steady``: the last complete swing and following stance per limb once two successive
     cycles agree within ``tol``; ``steady_flexor_overlap`` is the fraction of the steady
     left cycle with both flexors active. ``status``: ``"ok"``, ``"no_event"`` (nothing
@@ -902,7 +902,7 @@ def step_cycle(
     max_events: int = 2000,
     root: str = "newton",
 ) -> StepCycle:
-    """Swing, stance and cycle per limb: first full cycle (seed) and steady state (SPEC 3).
+    """Swing, stance and cycle per limb: first cycle (seed) and steady state (spec section 3.5).
 
     Stops after ``max_time`` s or ``max_events`` resets, whichever comes first (a limb
     that resets very fast while the other never does would otherwise run for long).

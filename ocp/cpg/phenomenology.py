@@ -1,4 +1,4 @@
-"""Cat locomotion phenomenology for the CPG (SPEC 3, "Phenomenology"; seed eq. 4-5, 4-6).
+"""Cat locomotion phenomenology for the CPG (docs/spec.md, section 3.6; seed eq. 4-5, 4-6).
 
 - Halbertsma (1983), as reimplemented in public code: swing = 0.168 + 0.0938 Tc,
   stance = -0.168 + 0.9062 Tc, for Tc in [0.57, 1.91] s.

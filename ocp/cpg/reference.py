@@ -5,7 +5,7 @@ pair obeys dx/dt = A x + B (eq. 4-10), written as the augmented 3x3 system
 d[x; 1]/dt = [[A, B], [0, 0]] [x; 1], whose matrix exponential is computed in decimal
 arithmetic with ``digits`` significant digits (Taylor series with scaling and squaring).
 Each event time is refined by Newton's method on x_k(t) = 1 (dx_k/dt = (A x + B)_k) at
-that precision, and the states are reset exactly (SPEC 3 switching).
+that precision, and the states are reset exactly (docs/spec.md, section 3.2).
 
 The *order* of the events (which half-center resets next) is taken from a
 double-precision analytic simulation; the tests check that order against an independent

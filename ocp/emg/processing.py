@@ -1,4 +1,4 @@
-"""Surface-EMG processing for EMG-driven control (SPEC section 2, "EMG-driven control").
+"""Surface-EMG processing for EMG-driven control (docs/spec.md, section 2.10).
 
 The seed's chain, each step a function: ``demean`` -> ``rectify`` -> ``apply_threshold``
 (a value, or ``estimate_threshold`` from a quiet segment) -> ``lowpass`` (2nd-order

@@ -1,4 +1,4 @@
-"""A cached whole-model polynomial set (SPEC section 1), built on first use.
+"""A cached whole-model polynomial set (docs/spec.md, section 1), built on first use.
 
 ``cached_polynomial_set(model, mode)`` fits every muscle with ``ocp.polynomials.fit_muscle``
 on the default sampling of the ``polynomials`` experiment (``experiments/polynomials.yaml``)

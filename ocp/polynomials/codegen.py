@@ -2,7 +2,7 @@
 extension (single postures) and through ctypes (batches, timing loop).
 
 Every output (a length, or one structural non-zero moment arm (muscle, DOF)) is emitted as
-one straight-line nested Horner expression over the DOFs its terms use (SPEC section 1:
+one straight-line nested Horner expression over the DOFs its terms use (docs/spec.md, section 1:
 the polynomial is evaluated exactly as fitted, only the order of the floating-point
 operations differs, at round-off level). Each coefficient is one constant in the code and
 one multiply-add; there is no monomial table and no column-index load. Measured on MyoHand

@@ -1,4 +1,4 @@
-"""Fitting and test datasets of exact muscle kinematics for the polynomials (SPEC section 1).
+"""Fitting and test datasets of exact muscle kinematics (docs/spec.md, section 1.6).
 
 Per muscle: the DOFs it spans (|dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
 grid over them (9 points per DOF by default) with test data at the midpoints between grid

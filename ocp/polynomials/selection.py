@@ -1,4 +1,4 @@
-"""Forward stepwise term selection by AICc with incremental QR updates (SPEC eq. 2-4).
+"""Forward stepwise term selection by AICc with incremental QR updates (eq. 2-4).
 
 ``ForwardSelector`` keeps a thin QR factorisation of the selected columns of a fixed
 design matrix Phi (n, P) by modified Gram-Schmidt with one re-orthogonalisation pass,
@@ -20,7 +20,7 @@ from scipy.linalg import solve_triangular
 
 
 def aicc(k: int, n: int, sigma: float, sigma_floor: float = 0.0) -> float:
-    """AICc = 2k + 2N ln(sigma) + 2k(k+1)/(N-k-1) (SPEC eq. 2-4); inf when N <= k + 1.
+    """AICc = 2k + 2N ln(sigma) + 2k(k+1)/(N-k-1) (docs/spec.md, section 1.4); inf when N <= k + 1.
 
     ``sigma`` (the RMSE) is floored at ``sigma_floor`` so that round-off on noiseless data
     does not reward spurious terms.

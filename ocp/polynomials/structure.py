@@ -1,4 +1,4 @@
-"""Structure analysis of muscle polynomials (SPEC section 1; the seed's Figs. 2-5 to 2-7).
+"""Structure analysis of muscle polynomials (spec section 1.8; the seed's Figs. 2-5 to 2-7).
 
 - Similarity index between two structures (eq. 2-5): N_C / (N_ANC + N_BNC + N_C) * 100%.
 - Kinematic muscle invariant: each length term maps to its power signature (the sorted

@@ -1,4 +1,4 @@
-"""Monomial terms and structure algebra for muscle-kinematics polynomials (SPEC section 1).
+"""Monomial terms and structure algebra for muscle-kinematics polynomials (docs/spec.md, section 1).
 
 A *term* is an exponent tuple ``e`` of length d: ``(1, 2)`` is ``x1 * x2**2`` (the seed's
 ``K122``) and ``(0, 0)`` is the constant ``a``. A *structure* is a set of terms.
@@ -19,7 +19,7 @@ Term = tuple[int, ...]
 
 @lru_cache(maxsize=64)
 def monomials(d: int, max_power: int) -> tuple[Term, ...]:
-    """All terms of the full d-dimensional polynomial of power ``max_power`` (SPEC eq. 2-1)."""
+    """All terms of the full d-dimensional polynomial of power ``max_power`` (spec section 1.1)."""
     if d < 1 or max_power < 0:
         raise ValueError(f"d, max_power: need d >= 1 and max_power >= 0, got {d}, {max_power}")
     out: list[Term] = []
@@ -42,7 +42,7 @@ def term_name(term: Term) -> str:
 
 
 def derivative_structure(structure: Iterable[Term], i: int) -> set[Term]:
-    """Structure of dP/dx_i: terms with e_i > 0, lowered by one in DOF i (SPEC CP step 3)."""
+    """Structure of dP/dx_i: terms with e_i > 0, e_i lowered by 1 (spec section 1.3, CP step 3)."""
     out = set()
     for e in structure:
         if e[i] > 0:
@@ -51,7 +51,7 @@ def derivative_structure(structure: Iterable[Term], i: int) -> set[Term]:
 
 
 def integral_structure(structure: Iterable[Term], i: int, d: int) -> set[Term]:
-    """Structure of the integral of P over x_i, plus the constant (SPEC CP step 1)."""
+    """Structure of the integral of P over x_i, plus the constant (spec section 1.3, CP step 1)."""
     out = {(0,) * d}
     for e in structure:
         out.add(e[:i] + (e[i] + 1,) + e[i + 1 :])
