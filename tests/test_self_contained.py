@@ -12,6 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "docs" / "spec.md"
+SELF = "tests/test_self_contained.py"  # its own examples of bad citations are not checked
 
 # Built from pieces so that this file does not match itself.
 FORBIDDEN = ("../" + "shared", "SPEC" + ".md")
@@ -75,7 +76,7 @@ def test_no_old_spec_citations() -> None:
     offenders = [
         f"{name}:{lineno}: {line.strip()}"
         for name, text in tracked_text_files().items()
-        if name != "tests/test_self_contained.py"
+        if name != SELF
         for lineno, line in enumerate(text.splitlines(), 1)
         if OLD_CITATION.search(line)
     ]
@@ -94,7 +95,7 @@ def test_every_spec_citation_names_an_existing_section() -> None:
     bad = {
         name: missing
         for name, text in files.items()
-        if (missing := missing_sections(text, sections))
+        if name != SELF and (missing := missing_sections(text, sections))
     }
     assert not bad, f"citations of sections docs/spec.md does not have: {bad}"
     n_cited = sum(len(cited_sections(text)) for text in files.values())
