@@ -1,7 +1,7 @@
 """Experiment kind ``emg_control``: EMG-driven offline control through CMEs (seed Fig. 3-10).
 
 CMEs of the movement set at K* = 1 (the seed's sequential method, through
-``experiments.movement_cmes``), a SYNTHETIC subject made from them (``ocp/emg/synthetic.py``;
+``solvers.movement``), a SYNTHETIC subject made from them (``ocp/emg/synthetic.py``;
 the seed's recordings are not public), the seed's processing (``ocp/emg/processing.py``),
 PCA + linear regression (``problems/emg_decoder.py``, ``solvers/emg_regression.py``), decoded CMEs
 forward-simulated in MuJoCo, deviation in % of ROM for static and dynamic DOFs.
@@ -42,7 +42,6 @@ from pydantic import (
     model_validator,
 )
 
-from experiments import movement_cmes
 from experiments.config import ExperimentConfig, Weights
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext, SavedTables
@@ -52,9 +51,12 @@ from ocp.emg.synthetic import SYNTHETIC_LABEL, SubjectConfig, VirtualSubject
 from ocp.kinematics_source import kinematics_provider
 from ocp.measures import deviation_pct_rom
 from ocp.model import load_model
-from ocp.movements import Trajectory, build_movement
+from ocp.movements import Trajectory, build_movement, movement_keys
 from ocp.parameters import load_muscle_parameters
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem, fit_pca
+from problems.movement_cme import MovementCMEProblem
+from problems.static_cme import CMEWeights
+from solvers import movement
 from solvers.emg_regression import solve_regression
 
 SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
@@ -188,34 +190,26 @@ class MovementCase:
     q_cme: np.ndarray  # forward simulation of the CMEs themselves (the floor of decoding)
 
 
-def movement_config(config: Config) -> movement_cmes.Config:
-    """The ``movement_cmes`` settings that produce this experiment's CMEs."""
-    return movement_cmes.Config(
-        name=config.name,
-        kind="movement_cmes",
-        model=config.model,
-        movements=config.movements,
-        stiffness=[config.stiffness],
-        weights=config.weights,
-        solver=config.solver,
-        uncontrolled_dofs=config.uncontrolled_dofs,
-        diagnostics=False,
-        on_failed_solve=config.on_failed_solve,
-    )
-
-
-def solve_movement(mc: movement_cmes.Config, model, params, kinematics, desired, level: float):
-    """CMEs of one movement by the seed's sequential method and their forward check, as
-    ``experiments.movement_cmes`` computes them; returns (problem, solution, simulation).
+def solve_movement(config: Config, model, params, kinematics, desired, level: float):
+    """CMEs of one movement by the seed's sequential method and their forward check, by
+    the library (``solvers.movement``); returns (problem, solution, simulation).
     A failed frame raises or, with ``on_failed_solve: count``, is counted."""
-    problem, solution, sim = movement_cmes.run_one(mc, model, params, kinematics, desired, level)
-    context = f"{desired.name} stiffness {problem.label} sequential"
-    movement_cmes.check_solution(mc, solution, context)
-    return problem, solution, sim
-
-
-def movement_keys(mc: movement_cmes.Config) -> list[str]:
-    return movement_cmes.movement_keys(mc)
+    problem = MovementCMEProblem.declare(
+        model,
+        params,
+        desired,
+        level,
+        CMEWeights(**config.weights.model_dump()),
+        uncontrolled=config.uncontrolled_dofs,
+        kinematics=kinematics,
+    )
+    solution = movement.solve_movement(
+        problem,
+        "sequential",
+        sequential=movement.SequentialOptions(qp_solver=config.solver),
+        on_failed="raise" if config.on_failed_solve == "error" else "count",
+    )
+    return problem, solution, movement.forward_check(problem, solution).simulation
 
 
 def _source(config: Config) -> str:
@@ -390,11 +384,10 @@ def select(tracking: pd.DataFrame, options: SelectionOptions, keys: list[str]):
 
 
 def run(config: Config, ctx: RunContext) -> None:
-    mc = movement_config(config)
     with ctx.stage("load"):
         model = load_model(config.model)
         params = load_muscle_parameters(model)
-        keys = movement_keys(mc)
+        keys = movement_keys(config.movements)
         if config.trace_movement not in keys:
             raise ValueError(f"trace_movement: {config.trace_movement!r} is not in movements")
         kinematics = kinematics_provider(model, "exact")
@@ -404,7 +397,7 @@ def run(config: Config, ctx: RunContext) -> None:
         for key in ctx.progress(keys, "CMEs at K* (sequential)"):
             desired = build_movement(model, *key.split("/", 1))
             _, solution, sim = solve_movement(
-                mc, model, params, kinematics, desired, config.stiffness
+                config, model, params, kinematics, desired, config.stiffness
             )
             if solution.failed_solves or not np.all(np.isfinite(solution.excitation)):
                 failed.append(key)  # counted and left out: NaN CMEs cannot be decoded

@@ -97,7 +97,24 @@ def library_movements() -> list[str]:
 
 
 def movement_names(path: Path = MOVEMENTS_FILE) -> list[str]:
+    """The movement names of the library file ``path`` (without variants)."""
     return list(yaml.safe_load(path.read_text())["movements"])
+
+
+def movement_keys(names: list[str]) -> list[str]:
+    """Library keys ``name/variant`` for movement names as an experiment writes them.
+
+    Parameters
+    ----------
+    names : ``"name"`` (variant ``neutral``), ``"name/variant"``, or ``["all"]`` for the
+        17 movements of seed Table 3-1 (``library_movements``).
+
+    Returns
+    -------
+    list of str : the keys, in the given order.
+    """
+    keys = library_movements() if list(names) == ["all"] else list(names)
+    return [k if "/" in k else f"{k}/neutral" for k in keys]
 
 
 def build_movement(

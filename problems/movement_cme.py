@@ -1,8 +1,10 @@
 """The dynamic CME problem over a whole movement, declared without a solution method.
 
 It holds what is to be achieved: the desired trajectory, the inverse-dynamics torques at
-the cDOFs, the stiffness level and the block weights. Solvers consume it: the seed's
-sequential method (``solvers/sequential.py``) today, a CasADi transcription later.
+the cDOFs, the stiffness level, the block weights and the model's names (muscles, DOFs).
+Solvers consume it: ``solvers.movement.solve_movement(problem, method="sequential")``
+(the seed's per-frame method, ``solvers/sequential.py``) or ``method="ocp"`` (the
+trajectory optimisation, ``solvers/dynamic.py``).
 """
 
 from __future__ import annotations
@@ -18,9 +20,20 @@ from ocp.movements import Trajectory
 from ocp.parameters import MuscleParameters, k_star
 from problems.static_cme import CMEWeights, StaticRows, max_static_torque, static_rows
 
+__all__ = ["MovementCMEProblem", "stiffness_label"]
+
 
 def stiffness_label(level: float | None) -> str:
-    """Stiffness as written in tables: the multiple of K*, or "any" for no stiffness rows."""
+    """Stiffness as written in tables: the multiple of K*, or "any" for no stiffness rows.
+
+    Parameters
+    ----------
+    level : multiple of K* (Table 3-2), or None for "any".
+
+    Returns
+    -------
+    str : ``"any"`` or the level in ``%g`` form (``1.0 -> "1"``).
+    """
     return "any" if level is None else f"{level:g}"
 
 
@@ -28,11 +41,20 @@ def stiffness_label(level: float | None) -> str:
 class MovementCMEProblem:
     """Computed muscle excitations that reproduce ``desired`` at the cDOFs.
 
-    Attributes:
-        stiffness: desired stiffness as a multiple of K* (None: no stiffness rows, "any").
-        tau_inverse: (T, n_cdofs) inverse-dynamics torques at the cDOFs.
-        k_star_reference: (n_cdofs,) the 1 x K* values (Table 3-2).
-        max_static_torque: (n_cdofs,) normalization of torque rows and torque errors.
+    Per frame k the CMEs solve the static CME problem (eq. 3-9, 3-10) at the desired
+    posture and velocity, with the torques T1 = tau_inv(q_k, qdot_k, qddot_k) - tau_pass
+    from inverse dynamics; a method then turns the activations into excitations through
+    the ECC (eq. 3-1, inverted as eq. 3-8 by the sequential method). Build it with
+    ``declare``; solve it with ``solvers.movement.solve_movement``.
+
+    Attributes
+    ----------
+    stiffness : desired stiffness as a multiple of K* (None: no stiffness rows, "any").
+    tau_inverse : (T, n_cdofs) inverse-dynamics torques at the cDOFs.
+    k_star_reference : (n_cdofs,) the 1 x K* values (Table 3-2).
+    max_static_torque : (n_cdofs,) normalization of torque rows and torque errors.
+    muscle_names, dof_names, controlled_dofs : the model's names (properties), which
+        label the columns of a solution's tables.
     """
 
     model: MusculoskeletalModel
@@ -59,7 +81,29 @@ class MovementCMEProblem:
         kinematics: KinematicsProvider | None = None,
         excluded_muscles: tuple[str, ...] = (),
     ) -> MovementCMEProblem:
-        """Check the inputs, run inverse dynamics and return the declared problem."""
+        """Check the inputs, run inverse dynamics and return the declared problem.
+
+        Parameters
+        ----------
+        model : the loaded model (``ocp.load_model``).
+        params : its muscle table (``ocp.load_muscle_parameters``).
+        desired : the desired trajectory (``ocp.build_movement``).
+        stiffness : the level as a multiple of K*, or None for "any" (no stiffness rows).
+        weights : block weights of the static CME rows.
+        uncontrolled : ``"prescribed"`` (the non-controlled DOFs follow ``desired``),
+            ``"held"`` (locked at their first value) or ``"free"``.
+        kinematics : muscle kinematics (default: exact, MuJoCo).
+        excluded_muscles : muscle names forced to zero activation.
+
+        Returns
+        -------
+        MovementCMEProblem
+
+        Raises
+        ------
+        ValueError : an unknown ``uncontrolled`` mode, a negative or non-finite stiffness,
+            a non-finite or out-of-range desired trajectory, an unknown muscle name.
+        """
         if uncontrolled not in UNCONTROLLED_MODES:
             raise ValueError(
                 f"uncontrolled: {uncontrolled!r}; allowed: {', '.join(UNCONTROLLED_MODES)}"
@@ -93,7 +137,23 @@ class MovementCMEProblem:
 
     @property
     def label(self) -> str:
+        """The stiffness level as written in tables (``stiffness_label``)."""
         return stiffness_label(self.stiffness)
+
+    @property
+    def muscle_names(self) -> tuple[str, ...]:
+        """The model's muscle names, in the order of the activation columns."""
+        return tuple(self.model.muscle_names)
+
+    @property
+    def dof_names(self) -> tuple[str, ...]:
+        """The model's DOF names, in the order of the columns of ``desired.q``."""
+        return tuple(self.model.dof_names)
+
+    @property
+    def controlled_dofs(self) -> tuple[str, ...]:
+        """Names of the cDOFs, in the order of the torque and stiffness rows."""
+        return tuple(self.model.dof_names[i] for i in self.model.controlled_index)
 
     @property
     def k_star_target(self) -> np.ndarray:

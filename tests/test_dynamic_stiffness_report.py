@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from experiments.movement_cmes import _stiffness_correlation
+from experiments.movement_cmes_report import _stiffness_correlation
 
 
 def test_correlation_is_pearson_per_method_and_dof():

@@ -112,7 +112,7 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     cmes = pd.read_parquet(synthetic / "emg_reconstruction.parquet")
     assert len(cmes) > 0
     # regenerate the same recordings (same seed, same CMEs) and write them as CSV
-    from experiments.emg_control import Config, movement_config, solve_movement
+    from experiments.emg_control import Config, solve_movement
     from ocp.kinematics_source import kinematics_provider
     from ocp.parameters import load_muscle_parameters
 
@@ -120,7 +120,7 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     desired = build_movement(model, "grasp", "neutral")
     params = load_muscle_parameters(model)
     kin = kinematics_provider(model, "exact")
-    _, solution, sim = solve_movement(movement_config(config), model, params, kin, desired, 1.0)
+    _, solution, sim = solve_movement(config, model, params, kin, desired, 1.0)
     case = MovementCase("grasp/neutral", desired, solution.excitation, sim.q)
     subject = VirtualSubject.create(SubjectConfig(repetitions=3), model.muscle_names)
     raws = {(k, r): rec for k, r, rec in synthetic_recordings(subject, {case.key: case})}
