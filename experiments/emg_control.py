@@ -42,6 +42,7 @@ from pydantic import (
     model_validator,
 )
 
+import solvers.movement
 from experiments.config import ExperimentConfig, Weights
 from experiments.figures import finish_angle_panels, panel_grid
 from experiments.runner import RunContext, SavedTables
@@ -56,7 +57,6 @@ from ocp.parameters import load_muscle_parameters
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem, fit_pca
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights
-from solvers import movement
 from solvers.emg_regression import solve_regression
 
 SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
@@ -203,13 +203,13 @@ def solve_movement(config: Config, model, params, kinematics, desired, level: fl
         uncontrolled=config.uncontrolled_dofs,
         kinematics=kinematics,
     )
-    solution = movement.solve_movement(
+    solution = solvers.movement.solve_movement(
         problem,
         "sequential",
-        sequential=movement.SequentialOptions(qp_solver=config.solver),
+        sequential=solvers.movement.SequentialOptions(qp_solver=config.solver),
         on_failed="raise" if config.on_failed_solve == "error" else "count",
     )
-    return problem, solution, movement.forward_check(problem, solution).simulation
+    return problem, solution, solvers.movement.forward_check(problem, solution).simulation
 
 
 def _source(config: Config) -> str:

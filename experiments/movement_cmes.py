@@ -46,10 +46,16 @@ from ocp.movements import build_movement, movement_keys
 from ocp.parameters import load_muscle_parameters
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
-from solvers import movement
+from solvers.movement import OCPOptions as OCPSettings
+from solvers.movement import (
+    SequentialOptions,
+    check_solves,
+    forward_check,
+    solve_movement,
+)
 from solvers.movement_solution import MovementSolution
 
-_OCP = movement.OCPOptions()  # the defaults, defined once in the library
+_OCP = OCPSettings()  # the defaults, defined once in the library
 
 
 class OCPOptions(BaseModel):
@@ -109,9 +115,9 @@ class OCPOptions(BaseModel):
             data = {**data, "formulation": "shooting"}
         return data
 
-    def options(self) -> movement.OCPOptions:
+    def options(self) -> OCPSettings:
         """These options as the library's ``solvers.movement.OCPOptions``."""
-        return movement.OCPOptions(**self.model_dump())
+        return OCPSettings(**self.model_dump())
 
 
 def _stiffness_level(value: object) -> str | float:
@@ -189,9 +195,9 @@ def _levels(config: Config) -> list[float | None]:
     return [None if s == "any" else float(s) for s in config.stiffness]
 
 
-def sequential_options(config: Config) -> movement.SequentialOptions:
+def sequential_options(config: Config) -> SequentialOptions:
     """The configured options of the sequential method."""
-    return movement.SequentialOptions(
+    return SequentialOptions(
         qp_solver=config.solver,
         qp_options=config.solver_options,
         activation_rate=config.activation_rate,
@@ -222,15 +228,15 @@ def run_one(config: Config, model, params, kinematics, trajectory, level, **over
         activation_rate=overrides.get("activation_rate", config.activation_rate),
         inverse_ecc=overrides.get("inverse_ecc", config.inverse_ecc),
     )
-    solution = movement.solve_movement(problem, "sequential", sequential=options, on_failed="count")
-    check = movement.forward_check(problem, solution, bypass_ecc=overrides.get("bypass_ecc", False))
+    solution = solve_movement(problem, "sequential", sequential=options, on_failed="count")
+    check = forward_check(problem, solution, bypass_ecc=overrides.get("bypass_ecc", False))
     return problem, solution, check.simulation
 
 
 def check_solution(config: Config, solution: MovementSolution, context: str) -> None:
     """``solvers.movement.check_solves`` unless ``on_failed_solve: count``."""
     if config.on_failed_solve == "error":
-        movement.check_solves(solution, context)
+        check_solves(solution, context)
 
 
 @dataclass
@@ -300,7 +306,7 @@ class MovementCaseTask:
         check_solution(config, sequential, f"{context} sequential")
         cases = [(problem, sequential, sim)] if "sequential" in config.methods else []
         if "ocp" in config.methods:
-            dynamic = movement.solve_movement(
+            dynamic = solve_movement(
                 problem,
                 "ocp",
                 ocp=config.ocp.options(),
@@ -310,7 +316,7 @@ class MovementCaseTask:
             check_solution(config, dynamic, f"{context} ocp")
             ocp_sim = None  # a failed OCP is reported, not simulated
             if not dynamic.failed_solves:
-                ocp_sim = movement.forward_check(problem, dynamic).simulation
+                ocp_sim = forward_check(problem, dynamic).simulation
             cases.append((problem, dynamic, ocp_sim))
         tables: dict[str, list[pd.DataFrame]] = {name: [] for name in TABLES}
         detail = key in self.detail()

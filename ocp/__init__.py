@@ -1,0 +1,137 @@
+"""Physics and optimal-control building blocks of inverse motor control on MyoHand.
+
+The bottom layer (it imports nothing above it): model loading, exact muscle kinematics,
+the muscle table, Hill-type muscle physics and excitation-contraction coupling (ECC),
+library movements, inverse and forward dynamics, derived measures. The equations are in
+docs/spec.md with the dissertation's equation numbers. Subpackages by wing:
+``ocp.polynomials`` (muscle-kinematics polynomials), ``ocp.cpg`` (the Brown-type CPG),
+``ocp.emg`` (EMG processing, synthetic subject), ``ocp.native`` (cache root, C
+toolchain, fingerprints).
+
+``model``: MuJoCo models with their DOF and muscle names
+    ``ModelError``, ``MusculoskeletalModel``, ``dof_table``, ``load_model``
+
+``kinematics``: muscle lengths and moment arms dL/dq from MuJoCo
+    ``KinematicsProvider``, ``ExactKinematics``
+
+``kinematics_source``: choose the kinematics: exact or polynomial
+    ``kinematics_provider``
+
+``parameters``: the muscle table (Fmax, lengths, passive force) and K* (Table 3-2)
+    ``MuscleParameters``, ``derive_muscle_table``, ``k_star``,
+    ``load_muscle_parameters``, ``muscle_table_path``
+
+``muscle``: Hill model (FL, FV, Fpass, eq. 3-2 to 3-5) and ECC (eq. 3-1, inverse eq.
+    3-8)
+    ``normalized_length``, ``force_length``, ``force_velocity``, ``force_passive``,
+    ``muscle_force``, ``generalized_force``, ``activation_rate``,
+    ``excitation_from_activation``, ``clip_excitation``, ``integrate_activation``,
+    ``integrate_frame``, ``excitation_for_step``
+
+``movements``: the movement library (seed Table 3-1) as desired trajectories
+    ``Trajectory``, ``build_movement``, ``library_movements``, ``movement_keys``,
+    ``movement_names``, ``minimum_jerk``
+
+``dynamics``: inverse dynamics and the muscle-driven forward simulation
+    ``inverse_dynamics``, ``mass_matrix``, ``hold_uncontrolled``, ``SimulationResult``,
+    ``MuscleDrivenSimulator``, ``RealTimeSimulator``
+
+``measures``: coactivation (eq. 3-11) and deviation in % of ROM
+    ``coactivation``, ``deviation_pct_rom``
+"""
+
+from ocp.dynamics import (
+    MuscleDrivenSimulator,
+    RealTimeSimulator,
+    SimulationResult,
+    hold_uncontrolled,
+    inverse_dynamics,
+    mass_matrix,
+)
+from ocp.kinematics import (
+    ExactKinematics,
+    KinematicsProvider,
+)
+from ocp.kinematics_source import (
+    kinematics_provider,
+)
+from ocp.measures import (
+    coactivation,
+    deviation_pct_rom,
+)
+from ocp.model import (
+    ModelError,
+    MusculoskeletalModel,
+    dof_table,
+    load_model,
+)
+from ocp.movements import (
+    Trajectory,
+    build_movement,
+    library_movements,
+    minimum_jerk,
+    movement_keys,
+    movement_names,
+)
+from ocp.muscle import (
+    activation_rate,
+    clip_excitation,
+    excitation_for_step,
+    excitation_from_activation,
+    force_length,
+    force_passive,
+    force_velocity,
+    generalized_force,
+    integrate_activation,
+    integrate_frame,
+    muscle_force,
+    normalized_length,
+)
+from ocp.parameters import (
+    MuscleParameters,
+    derive_muscle_table,
+    k_star,
+    load_muscle_parameters,
+    muscle_table_path,
+)
+
+__all__ = [
+    "ExactKinematics",
+    "KinematicsProvider",
+    "ModelError",
+    "MuscleDrivenSimulator",
+    "MuscleParameters",
+    "MusculoskeletalModel",
+    "RealTimeSimulator",
+    "SimulationResult",
+    "Trajectory",
+    "activation_rate",
+    "build_movement",
+    "clip_excitation",
+    "coactivation",
+    "derive_muscle_table",
+    "deviation_pct_rom",
+    "dof_table",
+    "excitation_for_step",
+    "excitation_from_activation",
+    "force_length",
+    "force_passive",
+    "force_velocity",
+    "generalized_force",
+    "hold_uncontrolled",
+    "integrate_activation",
+    "integrate_frame",
+    "inverse_dynamics",
+    "k_star",
+    "kinematics_provider",
+    "library_movements",
+    "load_model",
+    "load_muscle_parameters",
+    "mass_matrix",
+    "minimum_jerk",
+    "movement_keys",
+    "movement_names",
+    "muscle_force",
+    "muscle_table_path",
+    "normalized_length",
+]

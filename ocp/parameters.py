@@ -119,6 +119,7 @@ def derive_muscle_table(
 
 
 def muscle_table_path(model: MusculoskeletalModel) -> Path:
+    """The shipped muscle-table CSV of ``model``: ``ocp/data/muscles_<model name>.csv``."""
     return DATA_DIR / f"muscles_{Path(model.name).stem}.csv"
 
 

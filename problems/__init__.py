@@ -1,0 +1,157 @@
+"""Declarative inverse problems: what to solve, without solving it.
+
+The middle layer (it imports only ``ocp``): static CMEs as a DPP-parametrized CVXPY
+problem, movement CMEs declared once for either method, the trajectory optimisation and
+the reachable-activation NLP of the dynamic CMEs, the generic NLP and OCP declarations,
+the EMG decoder and the CPG fit. Solve them with ``solvers``. The static CME problem is
+the bounded least squares min ||W (M a - b)||^2, 0 <= a <= 1, over torque rows (A a =
+T1), metabolic rows (diag(Fmax) a = 0) and stiffness rows (eq. 3-9, 3-10), each block
+normalised and weighted.
+
+``static_cme``: one posture's static CME problem (eq. 3-9, 3-10) in CVXPY
+    ``CMEWeights``, ``StaticRows``, ``StaticCMEProblem``, ``torque_rows``,
+    ``static_rows``, ``max_static_torque``, ``metabolic_row_weights``,
+    ``metabolic_diagonal``, ``weighted_rows``
+
+``static_stiffness``: stiffness rows (eq. 3-10) for many postures at once
+    ``BatchRows``, ``PolynomialDerivatives``, ``polynomial_derivatives``,
+    ``exact_rows``, ``central_difference_rows``, ``casadi_stiffness_function``
+
+``static_dataset``: the static posture grid and its inverse dynamics
+    ``PostureGrid``, ``parse_stiffness_level``, ``level_label``,
+    ``static_inverse_dynamics``, ``chunk_bounds``
+
+``movement_cme``: a movement's CMEs, declared once for the sequential method and the OCP
+    ``MovementCMEProblem``, ``stiffness_label``
+
+``dynamic_cme``: the dynamic CMEs as an OCP (smoothed ECC) or as the reachable-
+    activation NLP
+    ``dynamic_cme_ocp``, ``DriftModel``, ``ReachableCMEProblem``,
+    ``reachable_cme_problem``
+
+``nlp``: a nonlinear program: x, f, g, bounds, x0, parameters
+    ``NonlinearProgram``
+
+``ocp``: an optimal-control problem: states, controls, dynamics, costs, bounds
+    ``OptimalControlProblem``
+
+``emg_decoder``: PCA of EMG and CMEs and the regression between them (eq. 3-12)
+    ``PCABasis``, ``fit_pca``, ``EMGDecoder``, ``EMGDecoderProblem``
+
+``cpg_fit``: the CPG fit: cost Jc (eq. 4-4) and its NLP
+    ``CostWeights``, ``CostParts``, ``Gait``, ``CPGFitNLP``, ``Validation``,
+    ``simulate_gait``, ``cost_from_gait``, ``cost_arrays``, ``cost_jc``,
+    ``params_from_fit_vector``, ``fit_bounds``, ``cpg_fit_nlp``, ``validate``
+"""
+
+from problems.cpg_fit import (
+    CostParts,
+    CostWeights,
+    CPGFitNLP,
+    Gait,
+    Validation,
+    cost_arrays,
+    cost_from_gait,
+    cost_jc,
+    cpg_fit_nlp,
+    fit_bounds,
+    params_from_fit_vector,
+    simulate_gait,
+    validate,
+)
+from problems.dynamic_cme import (
+    DriftModel,
+    ReachableCMEProblem,
+    dynamic_cme_ocp,
+    reachable_cme_problem,
+)
+from problems.emg_decoder import (
+    EMGDecoder,
+    EMGDecoderProblem,
+    PCABasis,
+    fit_pca,
+)
+from problems.movement_cme import (
+    MovementCMEProblem,
+    stiffness_label,
+)
+from problems.nlp import (
+    NonlinearProgram,
+)
+from problems.ocp import (
+    OptimalControlProblem,
+)
+from problems.static_cme import (
+    CMEWeights,
+    StaticCMEProblem,
+    StaticRows,
+    max_static_torque,
+    metabolic_diagonal,
+    metabolic_row_weights,
+    static_rows,
+    torque_rows,
+    weighted_rows,
+)
+from problems.static_dataset import (
+    PostureGrid,
+    chunk_bounds,
+    level_label,
+    parse_stiffness_level,
+    static_inverse_dynamics,
+)
+from problems.static_stiffness import (
+    BatchRows,
+    PolynomialDerivatives,
+    casadi_stiffness_function,
+    central_difference_rows,
+    exact_rows,
+    polynomial_derivatives,
+)
+
+__all__ = [
+    "BatchRows",
+    "CMEWeights",
+    "CPGFitNLP",
+    "CostParts",
+    "CostWeights",
+    "DriftModel",
+    "EMGDecoder",
+    "EMGDecoderProblem",
+    "Gait",
+    "MovementCMEProblem",
+    "NonlinearProgram",
+    "OptimalControlProblem",
+    "PCABasis",
+    "PolynomialDerivatives",
+    "PostureGrid",
+    "ReachableCMEProblem",
+    "StaticCMEProblem",
+    "StaticRows",
+    "Validation",
+    "casadi_stiffness_function",
+    "central_difference_rows",
+    "chunk_bounds",
+    "cost_arrays",
+    "cost_from_gait",
+    "cost_jc",
+    "cpg_fit_nlp",
+    "dynamic_cme_ocp",
+    "exact_rows",
+    "fit_bounds",
+    "fit_pca",
+    "level_label",
+    "max_static_torque",
+    "metabolic_diagonal",
+    "metabolic_row_weights",
+    "params_from_fit_vector",
+    "parse_stiffness_level",
+    "polynomial_derivatives",
+    "reachable_cme_problem",
+    "simulate_gait",
+    "static_inverse_dynamics",
+    "static_rows",
+    "stiffness_label",
+    "torque_rows",
+    "validate",
+    "weighted_rows",
+]

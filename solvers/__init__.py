@@ -1,0 +1,181 @@
+"""Backends: how to solve the declared problems, each returning one ``SolveResult``.
+
+The solver layer (it imports ``ocp`` and ``problems``): CVXPY QPs (Clarabel, OSQP) and
+the fast batch / native path for static CMEs, IPOPT and fatrop for NLPs and transcribed
+OCPs, the seed's sequential method and the trajectory optimisation for movements, with
+the forward check in MuJoCo, and the EMG regression and the SciPy route of the CPG fit.
+A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
+``forward_check(problem, solution)``.
+
+``result``: the one result type and the error of a failed solve
+    ``SolveResult``, ``SolveError``
+
+``qp``: a declared static CME problem by CVXPY
+    ``solve_qp``, ``check_qp_solver``
+
+``batch_qp``: many static CME problems at once (the fast path)
+    ``BatchSolution``, ``reference_settings``, ``check_batch_solver``, ``scaled_rows``,
+    ``stack_problems``, ``solve_box_lsq_batch``, ``solve_static_levels``
+
+``box_lsq_native``: the compiled active-set box least squares
+    ``NativeResult``, ``load_native``, ``solve_levels``, ``solve_native``
+
+``kkt_certificate``: a high-precision KKT certificate of a box least squares optimum
+    ``Certificate``, ``available``, ``certify``
+
+``nlp``: a NonlinearProgram by IPOPT or fatrop
+    ``solve_nlp``
+
+``multistart``: several starts of one NLP
+    ``multistart_nlp``, ``best``
+
+``transcription``: an OptimalControlProblem transcribed into a NonlinearProgram
+    ``Transcription``, ``transcribe``, ``split_solution``
+
+``stall_watch``: stop an IPOPT solve whose objective has settled
+    ``StallWatch``
+
+``reachable``: the reachable-activation NLP of the dynamic CMEs by IPOPT
+    ``transcribe_reachable``, ``recover_excitation``, ``solve_reachable``
+
+``sequential``: the seed's sequential method (per-frame QP, inverse ECC eq. 3-8)
+    ``solve_sequential``
+
+``dynamic``: the dynamic CMEs by trajectory optimisation
+    ``solve_dynamic``
+
+``movement_solution``: a movement's CMEs by muscle name, whichever method made them
+    ``MovementSolution``, ``measure``
+
+``movement``: one movement: solve by either method, check forward
+    ``SequentialOptions``, ``OCPOptions``, ``solve_movement``, ``check_solves``,
+    ``ForwardCheck``, ``forward_check``
+
+``emg_regression``: the EMG decoder's regression
+    ``solve_regression``
+
+``cpg_scipy``: the seed's SciPy route of the CPG fit
+    ``ScipyRouteOptions``, ``brute_force``, ``basin_hopping``, ``scipy_route``
+"""
+
+from solvers.batch_qp import (
+    BatchSolution,
+    check_batch_solver,
+    reference_settings,
+    scaled_rows,
+    solve_box_lsq_batch,
+    solve_static_levels,
+    stack_problems,
+)
+from solvers.box_lsq_native import (
+    NativeResult,
+    load_native,
+    solve_levels,
+    solve_native,
+)
+from solvers.cpg_scipy import (
+    ScipyRouteOptions,
+    basin_hopping,
+    brute_force,
+    scipy_route,
+)
+from solvers.dynamic import (
+    solve_dynamic,
+)
+from solvers.emg_regression import (
+    solve_regression,
+)
+from solvers.kkt_certificate import (
+    Certificate,
+    available,
+    certify,
+)
+from solvers.movement import (
+    ForwardCheck,
+    OCPOptions,
+    SequentialOptions,
+    check_solves,
+    forward_check,
+    solve_movement,
+)
+from solvers.movement_solution import (
+    MovementSolution,
+    measure,
+)
+from solvers.multistart import (
+    best,
+    multistart_nlp,
+)
+from solvers.nlp import (
+    solve_nlp,
+)
+from solvers.qp import (
+    check_qp_solver,
+    solve_qp,
+)
+from solvers.reachable import (
+    recover_excitation,
+    solve_reachable,
+    transcribe_reachable,
+)
+from solvers.result import (
+    SolveError,
+    SolveResult,
+)
+from solvers.sequential import (
+    solve_sequential,
+)
+from solvers.stall_watch import (
+    StallWatch,
+)
+from solvers.transcription import (
+    Transcription,
+    split_solution,
+    transcribe,
+)
+
+__all__ = [
+    "BatchSolution",
+    "Certificate",
+    "ForwardCheck",
+    "MovementSolution",
+    "NativeResult",
+    "OCPOptions",
+    "ScipyRouteOptions",
+    "SequentialOptions",
+    "SolveError",
+    "SolveResult",
+    "StallWatch",
+    "Transcription",
+    "available",
+    "basin_hopping",
+    "best",
+    "brute_force",
+    "certify",
+    "check_batch_solver",
+    "check_qp_solver",
+    "check_solves",
+    "forward_check",
+    "load_native",
+    "measure",
+    "multistart_nlp",
+    "recover_excitation",
+    "reference_settings",
+    "scaled_rows",
+    "scipy_route",
+    "solve_box_lsq_batch",
+    "solve_dynamic",
+    "solve_levels",
+    "solve_movement",
+    "solve_native",
+    "solve_nlp",
+    "solve_qp",
+    "solve_reachable",
+    "solve_regression",
+    "solve_sequential",
+    "solve_static_levels",
+    "split_solution",
+    "stack_problems",
+    "transcribe",
+    "transcribe_reachable",
+]

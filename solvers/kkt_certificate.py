@@ -26,6 +26,7 @@ BOUND_TOLERANCE = 1e-12  # a_j within this of a bound counts as at the bound
 
 
 def available() -> bool:
+    """Whether ``certify`` can run: True when mpmath (its arbitrary precision) imports."""
     try:
         import mpmath  # noqa: F401
     except ImportError:

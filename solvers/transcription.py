@@ -30,6 +30,20 @@ INTEGRATORS = ("rk4", "model")
 
 @dataclass(frozen=True)
 class Transcription:
+    """How an ``OptimalControlProblem`` becomes a ``NonlinearProgram`` (``transcribe``).
+
+    Attributes
+    ----------
+    method : ``"multiple_shooting"`` (gap-closing x_{k+1} - F(x_k, u_k) = 0 per interval)
+        or ``"trapezoidal"`` (x_{k+1} - x_k = dt/2 (f(x_k, u_k) + f(x_{k+1}, u_k))).
+    integrator : the shooting step, ``"model"`` (the problem's own step) or ``"rk4"``.
+    substeps : integrator steps per interval (``>= 1``).
+
+    Raises
+    ------
+    ValueError : an unknown ``method`` or ``integrator``, or ``substeps < 1``.
+    """
+
     method: Method = "multiple_shooting"
     integrator: Integrator = "model"
     substeps: int = 5

@@ -54,21 +54,29 @@ def imported_modules(*roots: str) -> tuple[str, ...]:
     """The toolkit modules reachable from ``roots`` by imports (sorted, roots included).
 
     Importing ``a.b.c`` imports the packages ``a`` and ``a.b`` too, so their
-    ``__init__`` files are part of the closure.
+    ``__init__`` files are part of the closure. A package ``__init__`` reached that way
+    only re-exports the public names of its modules: its own text counts, the modules
+    it re-exports are not followed (a module that uses a name imports it from the module
+    that defines it, and that import is followed). A package imported by name
+    (``from solvers import movement``) is followed like any module.
     """
     seen: dict[str, Path] = {}
-    todo = list(roots)
+    followed: set[str] = set()
+    todo = [(name, True) for name in roots]
     while todo:
-        name = todo.pop()
-        if name in seen:
+        name, follow = todo.pop()
+        if name in followed or (name in seen and not follow):
             continue
         path = _source_path(name)
         if path is None:  # an imported name that is not a module (a function, a class)
             continue
         seen[name] = path
+        if not follow:
+            continue
+        followed.add(name)
         parents = [".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)]
-        todo.extend(parents)
-        todo.extend(direct_imports(name, path))
+        todo.extend((parent, False) for parent in parents)
+        todo.extend((module, True) for module in direct_imports(name, path))
     return tuple(sorted(seen))
 
 
