@@ -69,6 +69,10 @@ def test_fingerprint_follows_imports_not_a_hand_list(tmp_path, monkeypatch):
     modules = imported_modules("ocp.polynomials.cache")
     assert {"ocp.polynomials.fit", "ocp.polynomials.sets", "ocp.kinematics"} <= set(modules)
     assert "ocp.dynamics" not in modules  # not imported by the cache
+    # the parent package's __init__ counts by its text; the names it re-exports (among
+    # them ocp.dynamics) are not followed, only the imports of the modules themselves
+    assert {"ocp", "ocp.polynomials"} <= set(modules)
+    assert "ocp.dynamics" in imported_modules("ocp")  # a package imported by name is followed
     before = code_fingerprint("ocp.polynomials.cache")
     # a change in an imported file changes the fingerprint
     real = Path.read_bytes
