@@ -12,9 +12,7 @@ import sys
 import traceback
 from pathlib import Path
 
-import pandas as pd
-
-from experiments.compare import compare_folders
+from experiments.compare import TIMING, compare_folders
 from experiments.config import ConfigError, describe
 from experiments.registry import kind_module
 from experiments.runner import (
@@ -61,7 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     compare.add_argument("first")
     compare.add_argument("second")
     _repeatable(
-        compare, "--ignore", "TABLE", "leave a table out of the exit status, e.g. wall times"
+        compare,
+        "--ignore",
+        "PATTERN",
+        "leave a table (TABLE) or a column (TABLE.COLUMN) out; fnmatch patterns, e.g. "
+        "'*.solve_seconds'",
+    )
+    compare.add_argument(
+        "--ignore-timing",
+        action="store_true",
+        help="leave out the wall-time tables and columns (experiments.compare.TIMING)",
     )
     schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")
@@ -84,11 +91,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
             return 0
         if args.command == "compare":
-            table = compare_folders(Path(args.first), Path(args.second))
-            print(table.to_string(index=False))
-            counted = table[~table.table.isin(args.ignore)]
-            same = counted.get("identical", pd.Series(dtype=bool)).fillna(False).all()
-            return 0 if same else 1
+            ignore = [*args.ignore, *(TIMING if args.ignore_timing else ())]
+            result = compare_folders(Path(args.first), Path(args.second), ignore)
+            print(result.tables.drop(columns="ignored_columns").to_string(index=False))
+            if len(result.columns):
+                print("\ndiffering columns:")
+                print(result.columns.to_string(index=False))
+            return 0 if result.identical else 1
         if args.command == "schema":
             print("\n".join(describe(kind_module(args.kind).Config)))
             return 0

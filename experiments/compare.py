@@ -1,7 +1,17 @@
-"""``experiments compare DIR1 DIR2``: two result folders, table by table."""
+"""``experiments compare DIR1 DIR2``: two result folders, table by table and column by column.
+
+Equality is pandas' (``pandas.testing.assert_series_equal`` with ``check_exact``): same
+dtype, same values, NaN equal to NaN. What may differ is left out by ``ignore`` patterns
+(``fnmatch``): ``TABLE`` leaves a whole table out, ``TABLE.COLUMN`` one column
+(``*.solve_seconds``: that column in every table). ``TIMING`` is the preset for wall-time
+tables and columns, which differ between any two runs.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fnmatch import fnmatch
 from pathlib import Path
 
 import numpy as np
@@ -9,31 +19,131 @@ import pandas as pd
 
 from experiments.config import ConfigError
 
+__all__ = ["TIMING", "Comparison", "compare_folders"]
 
-def compare_folders(first: Path, second: Path) -> pd.DataFrame:
-    """One row per table: present in which folder, rows, columns, identical, and the largest
-    absolute difference of the numeric columns where the shapes match."""
+#: wall-time tables and columns of the bundled kinds (``--ignore-timing``)
+TIMING = (
+    "timing",
+    "solver_timing",
+    "loop_timing",
+    "fit_wall",
+    "throughput",
+    "precision_speedup",
+    "*.*seconds",
+    "*.*_ms",
+    "*.*cpu*",
+    "*.*_us",
+    "*.*us_per_*",
+    "*.*_per_s",
+    "*.speedup*",
+)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The result of ``compare_folders``.
+
+    Attributes
+    ----------
+    tables : one row per table: ``table``, ``status`` (identical, differs, ignored,
+        only_first, only_second), ``rows_first``, ``rows_second``, ``differing_columns``
+        and ``ignored_columns`` (comma-separated).
+    columns : one row per differing column: ``table``, ``column``, ``differing_rows``
+        (``-1`` when the tables' rows do not align), ``max_abs_diff`` (numeric columns),
+        ``first_row`` (index of the first differing row).
+    """
+
+    tables: pd.DataFrame
+    columns: pd.DataFrame
+
+    @property
+    def identical(self) -> bool:
+        """True when every table not ignored is in both folders and equal."""
+        return bool(self.tables.status.isin(["identical", "ignored"]).all())
+
+
+def _ignored(name: str, patterns: Sequence[str]) -> bool:
+    return any(fnmatch(name, p) for p in patterns)
+
+
+def _column_difference(table: str, column: str, a: pd.Series, b: pd.Series) -> dict | None:
+    """None when equal, else the detail row of a differing column."""
+    try:
+        pd.testing.assert_series_equal(a, b, check_exact=True, check_names=False)
+        return None
+    except AssertionError:
+        pass
+    row = {"table": table, "column": column, "differing_rows": -1, "max_abs_diff": np.nan}
+    row["first_row"] = -1
+    if len(a) != len(b):
+        return row
+    same = (a.to_numpy() == b.to_numpy()) | (a.isna().to_numpy() & b.isna().to_numpy())
+    row["differing_rows"] = int((~same).sum())
+    row["first_row"] = int(np.argmax(~same)) if (~same).any() else -1
+    if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b):
+        diff = np.abs(a.to_numpy(float) - b.to_numpy(float))
+        row["max_abs_diff"] = float(np.nanmax(diff)) if np.isfinite(diff).any() else np.nan
+    return row
+
+
+def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Comparison:
+    """Compare every Parquet table of two result folders.
+
+    Parameters
+    ----------
+    first, second : result folders (``results/<name>/``).
+    ignore : ``fnmatch`` patterns of tables (``TABLE``) and columns (``TABLE.COLUMN``) to
+        leave out, e.g. ``TIMING``.
+
+    Raises
+    ------
+    ConfigError : a folder does not exist.
+    """
     for folder in (first, second):
-        if not folder.is_dir():
+        if not Path(folder).is_dir():
             raise ConfigError(f"{folder}: not a result folder")
     names = sorted(
-        {p.stem for p in first.glob("*.parquet")} | {p.stem for p in second.glob("*.parquet")}
+        {p.stem for p in Path(first).glob("*.parquet")}
+        | {p.stem for p in Path(second).glob("*.parquet")}
     )
-    rows = []
+    tables, columns = [], []
     for name in names:
-        a_path, b_path = first / f"{name}.parquet", second / f"{name}.parquet"
-        row = {"table": name, "in_first": a_path.is_file(), "in_second": b_path.is_file()}
-        if row["in_first"] and row["in_second"]:
-            a, b = pd.read_parquet(a_path), pd.read_parquet(b_path)
-            row |= {"rows_first": len(a), "rows_second": len(b), "identical": a.equals(b)}
-            same_shape = a.shape == b.shape and list(a.columns) == list(b.columns)
-            numeric = a.select_dtypes("number").columns if same_shape else []
-            diffs = [
-                np.nanmax(np.abs(a[c].to_numpy(float) - b[c].to_numpy(float)))
-                for c in numeric
-                if len(a)
-            ]
-            row["max_abs_numeric_diff"] = float(max(diffs)) if diffs else float("nan")
-            row["same_columns"] = list(a.columns) == list(b.columns)
-        rows.append(row)
-    return pd.DataFrame(rows)
+        a_path, b_path = Path(first) / f"{name}.parquet", Path(second) / f"{name}.parquet"
+        row: dict = {"table": name, "rows_first": -1, "rows_second": -1}
+        row |= {"differing_columns": "", "ignored_columns": ""}
+        if _ignored(name, ignore):
+            tables.append(row | {"status": "ignored"})
+            continue
+        if not (a_path.is_file() and b_path.is_file()):
+            tables.append(row | {"status": "only_first" if a_path.is_file() else "only_second"})
+            continue
+        a, b = pd.read_parquet(a_path), pd.read_parquet(b_path)
+        row |= {"rows_first": len(a), "rows_second": len(b)}
+        skipped = [c for c in {*a.columns, *b.columns} if _ignored(f"{name}.{c}", ignore)]
+        differing = []
+        for column in [c for c in a.columns if c not in skipped] + [
+            c for c in b.columns if c not in skipped and c not in a.columns
+        ]:
+            if column not in a.columns or column not in b.columns:
+                columns.append({"table": name, "column": column, "differing_rows": -1})
+                differing.append(column)
+                continue
+            detail = _column_difference(name, column, a[column], b[column])
+            if detail is not None:
+                columns.append(detail)
+                differing.append(column)
+        status = "identical" if not differing and len(a) == len(b) else "differs"
+        tables.append(
+            row
+            | {
+                "status": status,
+                "differing_columns": ", ".join(differing),
+                "ignored_columns": ", ".join(sorted(skipped)),
+            }
+        )
+    order = ["table", "status", "rows_first", "rows_second", "differing_columns"]
+    table_frame = pd.DataFrame(tables, columns=[*order, "ignored_columns"])
+    column_frame = pd.DataFrame(
+        columns, columns=["table", "column", "differing_rows", "first_row", "max_abs_diff"]
+    )
+    return Comparison(table_frame, column_frame)

@@ -1,0 +1,81 @@
+"""``experiments compare``: which table, column and rows differ, and by how much."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from experiments.cli import main
+from experiments.compare import TIMING, compare_folders
+
+
+def _folder(path, **tables):
+    path.mkdir()
+    for name, frame in tables.items():
+        frame.to_parquet(path / f"{name}.parquet")
+    return path
+
+
+def test_a_differing_column_is_named_with_its_rows_and_size(tmp_path):
+    base = pd.DataFrame({"dof": ["a", "b", "c"], "error": [1.0, np.nan, 3.0], "n": [1, 2, 3]})
+    changed = base.assign(error=[1.0, np.nan, 3.25])
+    result = compare_folders(
+        _folder(tmp_path / "x", t=base, u=base), _folder(tmp_path / "y", t=changed, u=base)
+    )
+    assert not result.identical
+    status = dict(zip(result.tables.table, result.tables.status, strict=True))
+    assert status == {"t": "differs", "u": "identical"}
+    (row,) = result.columns.to_dict("records")
+    assert (row["table"], row["column"], row["differing_rows"], row["first_row"]) == (
+        "t",
+        "error",
+        1,
+        2,
+    )
+    assert row["max_abs_diff"] == 0.25
+
+
+def test_column_patterns_leave_wall_times_out(tmp_path):
+    a = pd.DataFrame({"iterations": [3, 4], "solve_seconds": [0.1, 0.2]})
+    b = a.assign(solve_seconds=[0.3, 0.1])
+    x, y = _folder(tmp_path / "x", solves=a), _folder(tmp_path / "y", solves=b)
+    assert not compare_folders(x, y).identical
+    assert compare_folders(x, y, ["*.solve_seconds"]).identical
+    assert compare_folders(x, y, TIMING).identical
+    assert not compare_folders(x, y.parent / "y", ["solves.iterations"]).identical
+    # a changed non-timing column is still caught under the timing preset
+    z = _folder(tmp_path / "z", solves=b.assign(iterations=[3, 5]))
+    assert not compare_folders(x, z, TIMING).identical
+
+
+def test_a_missing_table_or_column_and_a_dtype_change_differ(tmp_path):
+    a = pd.DataFrame({"k": [1, 2]})
+    x = _folder(tmp_path / "x", t=a, only_here=a)
+    y = _folder(tmp_path / "y", t=a.assign(extra=[0, 0]))
+    result = compare_folders(x, y)
+    status = dict(zip(result.tables.table, result.tables.status, strict=True))
+    assert status == {"only_here": "only_first", "t": "differs"}
+    z = _folder(tmp_path / "z", t=a.astype(float), only_here=a)
+    assert not compare_folders(x, z).identical
+
+
+def test_identical_folders_warn_nothing_and_exit_0(tmp_path, capsys):
+    a = pd.DataFrame({"x": [np.nan, np.nan]})
+    x, y = _folder(tmp_path / "x", t=a), _folder(tmp_path / "y", t=a)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["compare", str(x), str(y)]) == 0
+    out = capsys.readouterr().out
+    assert "identical" in out and "differing columns" not in out
+
+
+def test_cli_prints_the_differing_columns_and_honours_ignore_timing(tmp_path, capsys):
+    a = pd.DataFrame({"wall_seconds": [1.0], "objective": [2.0]})
+    x = _folder(tmp_path / "x", ocp_stats=a)
+    y = _folder(tmp_path / "y", ocp_stats=a.assign(wall_seconds=[9.0]))
+    assert main(["compare", str(x), str(y)]) == 1
+    out = capsys.readouterr().out
+    assert "differing columns" in out and "wall_seconds" in out
+    assert main(["compare", str(x), str(y), "--ignore-timing"]) == 0
