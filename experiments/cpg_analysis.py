@@ -1,78 +1,58 @@
 """Experiment kind ``cpg_analysis``: the seed's chapter-4 CPG analysed (docs/spec.md, section 3).
 
-Analyses (each optional, in this order):
+Analyses (each optional, in this order; the science is in ``ocp.cpg``):
 
 - ``phenomenology``: Table 1 gait against Halbertsma and Goslow (Fig. 4-2), the velocity
-  hypothesis V(u) with its linear r^2 (Fig. 4-5), Poincare multipliers of the orbits.
+  hypothesis V(u) with its linear r^2 (Fig. 4-5), Poincare multipliers of the orbits
+  (``ocp.cpg.gait``).
 - ``precision``: event-time error against a 40-digit reference and CPU time per step
   cycle of analytic, Maclaurin 2..9 and RK4 (Fig. 4-3), near the optimum (1%) and
-  across the fit box; the analytic/RK4 speed-up at the seed's 1 ms and at equal error.
+  across the fit box; the analytic/RK4 speed-up at the seed's 1 ms and at equal error
+  (``ocp.cpg.precision``).
 - ``throughput``: vectorized first-cycle evaluation of 10^5 parameter sets.
 - ``sensitivity``: Jc of 10^5 samples at 1% and 10% perturbation of Table 1.
-- ``asymmetry``: uncoupled gains and intrinsic weights varied +-33% (Fig. 4-6/4-7).
+- ``asymmetry``: uncoupled gains and intrinsic weights varied +-33% (Fig. 4-6/4-7)
+  (these three: ``ocp.cpg.sensitivity``).
 
-Each analysis ``_<name>`` computes and returns its tables; :func:`report` draws the
-figures and writes the text from the saved tables and the config alone (``experiments
-report DIR``), and ``run`` ends by calling it on the tables it wrote.
+Each analysis ``_<name>`` returns its tables; :func:`report` draws the figures and writes
+the text from the saved tables and the config alone (``experiments report DIR``), and
+``run`` ends by calling it on the tables it wrote.
 """
 
 from __future__ import annotations
 
-import time
 from typing import Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import Field, PositiveFloat, PositiveInt
-from scipy.optimize import brentq
+from pydantic import Field
 
 from experiments.config import ExperimentConfig
-from experiments.cpg_common import (
-    SEED_R2,
-    Tables,
-    gait_figure,
+from experiments.cpg_report import SEED_R2, gait_figure, params_line, table1_jc
+from experiments.report_tools import Tables, md_table, pyplot, write_tables
+from experiments.runner import RunContext
+from ocp.cpg.gait import (
+    first_cycle_phases,
     gait_statistics,
     gait_sweep,
-    md_table,
-    params_line,
-    table1_jc,
+    input_for_cycle,
     table1_tables,
-    write_tables,
 )
-from experiments.runner import RunContext
-from ocp.cpg.batch import periodic_cycle_batch, step_cycle_batch
-from ocp.cpg.oscillator import PARAM_NAMES, CPGParams, periodic_cycle, step_cycle
-from ocp.cpg.phenomenology import (
-    FIT_INPUTS,
-    goslow_speed,
-    heading_change,
-    speed_ratio,
-    turn_radius,
-)
-from ocp.cpg.reference import reference_first_cycle
-from problems.cpg_fit import (
-    BOUNDS,
-    CostWeights,
-    cost_arrays,
-    cost_from_gait,
-    simulate_gait,
+from ocp.cpg.oscillator import CPGParams
+from ocp.cpg.phenomenology import FIT_INPUTS
+from ocp.cpg.precision import RK4_STEPS, precision_study
+from ocp.cpg.sensitivity import (
+    ASYMMETRY_FAMILIES,
+    asymmetry_factors,
+    asymmetry_study,
+    asymmetry_summary,
+    sensitivity_study,
+    throughput_study,
 )
 
 Analysis = Literal["phenomenology", "precision", "throughput", "sensitivity", "asymmetry"]
-#: RK4 steps of the precision study (s); the seed's is 1 ms
-RK4_STEPS = (1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 3e-4, 1e-4, 3e-5)
-ERROR_TARGETS = (1e-6, 1e-9, 1e-12)
 SPEEDUP_TARGET = 10.0
 THROUGHPUT_TARGET_S = 5.0
-#: asymmetry families: the parameters varied on each side
-ASYM_FAMILIES = {
-    "gu_both": ("guf", "gue"),
-    "guf": ("guf",),
-    "gue": ("gue",),
-    "rfe": ("rfe",),
-    "ref": ("ref",),
-    "ree": ("ree",),
-}
 #: bins of the sensitivity histogram (table ``sensitivity_histogram``)
 HIST_BINS = 100
 
@@ -88,20 +68,32 @@ class Config(ExperimentConfig):
             "asymmetry",
         ]
     )
-    velocity_inputs: PositiveInt = Field(10, description="inputs u in 0.1..1.5 for Fig. 4-5")
-    precision_sets: PositiveInt = Field(30, description="parameter sets per precision family")
-    precision_cycle: PositiveFloat = Field(
-        1.25, description="step period (s) of the precision study: the seed's 1.25 s sets u"
+    velocity_inputs: int = Field(10, ge=3, le=1000, description="inputs u in 0.1..1.5, 3..1000")
+    precision_sets: int = Field(30, ge=1, le=1000, description="sets per precision family, 1..1000")
+    precision_cycle: float = Field(
+        1.25,
+        ge=0.57,
+        le=1.91,
+        description="step period (s) of the precision study, in Halbertsma's walking range "
+        "0.57..1.91 s: the seed's 1.25 s sets u",
     )
-    reference_digits: int = Field(40, ge=20, le=100, description="digits of the reference")
-    throughput_sets: PositiveInt = 100_000
-    sensitivity_sets: PositiveInt = Field(100_000, description="samples per perturbation level")
+    reference_digits: int = Field(40, ge=20, le=100, description="digits of the reference, 20..100")
+    throughput_sets: int = Field(
+        100_000, ge=1, le=1_000_000, description="sets of the batch, 1..10^6 (about 1 kB each)"
+    )
+    sensitivity_sets: int = Field(
+        100_000, ge=1, le=200_000, description="samples per perturbation level, 1..200000"
+    )
     sensitivity_periodic_sets: int = Field(
-        5_000, ge=0, description="samples per level for the periodic-orbit Jc (0: skip)"
+        5_000, ge=0, le=100_000, description="samples per level for the periodic-orbit Jc (0: skip)"
     )
-    asym_grid: PositiveInt = Field(7, description="grid points per side, odd keeps 1.0")
-    asym_span: PositiveFloat = Field(0.33, description="relative variation of each side")
-    hip_width: PositiveFloat = Field(0.5, description="L of eq. 4-5/4-6 in m (see docs)")
+    asym_grid: int = Field(7, ge=1, le=51, description="grid points per side, 1..51, odd keeps 1.0")
+    asym_span: float = Field(
+        0.33, gt=0, le=0.5, description="relative variation of each side, in (0, 0.5]"
+    )
+    hip_width: float = Field(
+        0.5, gt=0, le=5.0, description="L of eq. 4-5/4-6 in m, in (0, 5] (see docs)"
+    )
 
 
 def run(config: Config, ctx: RunContext) -> None:
@@ -125,18 +117,55 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
         globals()[f"_report_{name}"](config, tables, ctx)
 
 
-# ------------------------------------------------------------------------- phenomenology
-
-
 def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
     inputs = np.linspace(0.1, 1.5, config.velocity_inputs)
     df = gait_sweep(seed, inputs, lambda xs: ctx.progress(xs, "Table 1 gait"))
-    first = [step_cycle(seed, float(u), steady=False) for u in inputs]
-    df["first_swing_left"] = [c.left.swing for c in first]
-    df["first_stance_left"] = [c.left.stance for c in first]
-    df["first_swing_right"] = [c.right.swing for c in first]
-    df["first_stance_right"] = [c.right.stance for c in first]
-    return {"gait_seed": df}
+    return {"gait_seed": pd.concat([df, first_cycle_phases(seed, inputs)], axis=1)}
+
+
+def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
+    u = input_for_cycle(seed, config.precision_cycle)
+    n = config.precision_sets
+    with ctx.progress_bar("precision sets", 2 * n) as bar:
+        study = precision_study(seed, u, n, ctx.rng, config.reference_digits, bar.advance)
+    return {
+        "precision": study.runs,
+        "precision_summary": study.summary,
+        "precision_speedup": study.speedup,
+        "precision_sets": study.sets,
+    }
+
+
+def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
+    n = config.throughput_sets
+    df = throughput_study(
+        seed, n, ctx.rng, progress=lambda xs: ctx.progress(xs, "throughput levels")
+    )
+    df.insert(3, "target_seconds", THROUGHPUT_TARGET_S * n / 1e5)
+    return {"throughput": df}
+
+
+def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
+    df, hist = sensitivity_study(
+        seed,
+        config.sensitivity_sets,
+        ctx.rng,
+        config.sensitivity_periodic_sets,
+        bins=HIST_BINS,
+        progress=lambda xs: ctx.progress(xs, "sensitivity levels"),
+    )
+    return {"sensitivity": df, "sensitivity_histogram": hist}
+
+
+def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
+    factors = asymmetry_factors(config.asym_span, config.asym_grid)
+    df = asymmetry_study(
+        seed, factors, config.hip_width, progress=lambda xs: ctx.progress(xs, "asymmetry grid")
+    )
+    return {"asymmetry": df, "asymmetry_summary": asymmetry_summary(df)}
+
+
+# ----------------------------------------------------------------------------- reports
 
 
 def _report_phenomenology(config: Config, tables: Tables, ctx: RunContext) -> None:
@@ -160,130 +189,6 @@ A multiplier above 1 means the walking orbit exists but repels transients. The f
 parameters (`cpg_fit.yaml`) meet R^2 >= 0.999; Table 1 does not reach it for the swing.
 """)  # noqa: E501
     gait_figure(ctx, "fig4_2_fig4_5", df, "Table 1")
-
-
-# ----------------------------------------------------------------------------- precision
-
-
-def _input_for_cycle(params: CPGParams, cycle: float) -> float:
-    """The input u whose steady walking cycle lasts ``cycle`` seconds (bisection)."""
-
-    def g(u: float) -> float:
-        return periodic_cycle(params, u, with_multiplier=False).left.cycle_duration - cycle
-
-    return float(brentq(g, 0.1, 1.5, xtol=1e-6))
-
-
-def _timed(fn, budget: float = 3e-3, repeats: int = 3):  # type: ignore[no-untyped-def]
-    """(fn(), seconds per call): best of ``repeats`` means over about ``budget`` s each.
-
-    Calls slower than 50 ms are timed once.
-    """
-    t0 = time.perf_counter()
-    out = fn()
-    best = time.perf_counter() - t0
-    if best < 0.05:
-        n = int(min(50, max(1, budget / max(best, 1e-9))))
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(n):
-                fn()
-            best = min(best, (time.perf_counter() - t0) / n)
-    return out, best
-
-
-def _variants() -> list[tuple[str, str, dict]]:
-    out: list[tuple[str, str, dict]] = [
-        ("analytic", "analytic", {}),
-        ("analytic_brent", "analytic", {"root": "brent"}),
-    ]
-    out += [(f"maclaurin_{n}", "maclaurin", {"order": n}) for n in range(2, 10)]
-    for dt in RK4_STEPS:
-        out.append((f"rk4_hermite_{dt:g}", "rk4", {"dt": dt}))
-        out.append((f"rk4_linear_{dt:g}", "rk4", {"dt": dt, "interpolation": "linear"}))
-    return out
-
-
-def _precision(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
-    rng = ctx.rng
-    u = _input_for_cycle(seed, config.precision_cycle)
-    z = seed.to_vector()
-    lo = np.array([BOUNDS[n][0] for n in PARAM_NAMES])
-    hi = np.array([BOUNDS[n][1] for n in PARAM_NAMES])
-    n = config.precision_sets
-    families = {
-        "near_optimum_1pct": z * (1.0 + 0.01 * rng.standard_normal((4 * n, 11))),
-        "feasible_range": rng.uniform(lo, hi, (20 * n, 11)),
-    }
-    variants = _variants()
-    rows, skipped, kept_sets = [], {}, {}
-    with ctx.progress_bar("precision sets", 2 * n) as bar:
-        for fam, sets in families.items():
-            kept, skipped[fam] = 0, 0
-            for row in sets:
-                if kept >= n:
-                    break
-                p = CPGParams.from_vector(row)
-                try:
-                    want = np.array(reference_first_cycle(p, u, config.reference_digits))
-                except ValueError:  # no full first cycle, or simultaneous resets
-                    skipped[fam] += 1
-                    continue
-                kept += 1
-                bar.advance()
-                for name, method, kw in variants:
-                    got, cpu = _timed(
-                        lambda p=p, m=method, kw=kw: step_cycle(p, u, method=m, steady=False, **kw)
-                    )
-                    vals = np.array(
-                        [got.left.swing, got.left.stance, got.right.swing, got.right.stance]
-                    )
-                    ok = got.status == "ok"
-                    err = float(np.sqrt(np.mean((vals - want) ** 2))) if ok else np.nan
-                    rows.append(
-                        {
-                            "family": fam,
-                            "set": kept - 1,
-                            "variant": name,
-                            "method": method,
-                            "knob": kw.get("order", kw.get("dt", np.nan)),
-                            "interpolation": kw.get("interpolation", "hermite")
-                            if method == "rk4"
-                            else "",
-                            "rms_error_s": err,
-                            "max_error_s": float(np.max(np.abs(vals - want))) if ok else np.nan,
-                            "same_status": ok,
-                            "cpu_seconds": cpu,
-                        }
-                    )
-            kept_sets[fam] = kept
-    df = pd.DataFrame(rows)
-    ana = df[df.variant == "analytic"].set_index(["family", "set"]).cpu_seconds
-    df["x_analytic_cpu"] = (
-        df.cpu_seconds.to_numpy() / ana.loc[list(zip(df.family, df.set, strict=True))].to_numpy()
-    )
-    summ = (
-        df.groupby(["family", "variant"], sort=False)
-        .agg(
-            method=("method", "first"),
-            knob=("knob", "first"),
-            interpolation=("interpolation", "first"),
-            rms_error_s=("rms_error_s", "median"),
-            failed=("rms_error_s", lambda s: int(s.isna().sum())),
-            cpu_ms=("cpu_seconds", lambda s: 1e3 * s.median()),
-            x_analytic_cpu=("x_analytic_cpu", "median"),
-        )
-        .reset_index()
-    )
-    counts = pd.DataFrame(
-        [{"family": f, "u": u, "kept": kept_sets[f], "skipped": k} for f, k in skipped.items()]
-    )
-    return {
-        "precision": df,
-        "precision_summary": summ,
-        "precision_speedup": _speedups(summ),
-        "precision_sets": counts,
-    }
 
 
 def _report_precision(config: Config, tables: Tables, ctx: RunContext) -> None:
@@ -329,49 +234,8 @@ cheapest RK4 variant (either interpolation) within that error.
     _precision_figure(ctx, summ)
 
 
-def _speedups(summ: pd.DataFrame) -> pd.DataFrame:
-    """Analytic vs RK4: at the seed's 1 ms, at equal error, at fixed error targets."""
-    rows = []
-    for fam, s in summ.groupby("family", sort=False):
-        a = s[s.variant == "analytic"].iloc[0]
-        rk = s[s.method == "rk4"]
-        picks: list[tuple[str, pd.Series]] = []
-        for interp in ("hermite", "linear"):
-            r = rk[rk.interpolation == interp]
-            picks.append((f"seed_1ms_{interp}", r[r.knob == 1e-3].iloc[0]))
-            ok = r[r.rms_error_s <= a.rms_error_s]
-            picks.append(
-                (
-                    "equal_error" if interp == "hermite" else "equal_error_linear",
-                    ok.sort_values("cpu_ms").iloc[0]
-                    if len(ok)
-                    else r.sort_values("rms_error_s").iloc[0],
-                )
-            )
-        for target in ERROR_TARGETS:
-            ok = rk[rk.rms_error_s <= target]
-            if len(ok):
-                picks.append((f"target_{target:g}", ok.sort_values("cpu_ms").iloc[0]))
-        for label, r in picks:
-            rows.append(
-                {
-                    "family": fam,
-                    "comparison": label,
-                    "rk4_variant": r.variant,
-                    "rk4_error_s": r.rms_error_s,
-                    "analytic_error_s": a.rms_error_s,
-                    "rk4_reaches_analytic_error": bool(r.rms_error_s <= a.rms_error_s),
-                    "rk4_cpu_ms": r.cpu_ms,
-                    "analytic_cpu_ms": a.cpu_ms,
-                    "speedup": r.x_analytic_cpu,
-                }
-            )
-    return pd.DataFrame(rows)
-
-
 def _precision_figure(ctx: RunContext, summ: pd.DataFrame) -> None:
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4))
     for k, (fam, s) in enumerate(summ.groupby("family", sort=False)):
         for interp, style in (("linear", "b.-"), ("hermite", "c.-")):
@@ -395,31 +259,6 @@ def _precision_figure(ctx: RunContext, summ: pd.DataFrame) -> None:
     ctx.add_figure("fig4_3_precision", fig)
 
 
-# ---------------------------------------------------------------------------- throughput
-
-
-def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
-    rows = []
-    z = seed.to_vector()
-    for scale in ctx.progress((0.01, 0.1), "throughput levels"):
-        sets = z * (1.0 + scale * ctx.rng.standard_normal((config.throughput_sets, 11)))
-        t0 = time.perf_counter()
-        b = step_cycle_batch(sets, 1.0)
-        sec = time.perf_counter() - t0
-        rows.append(
-            {
-                "perturbation": scale,
-                "sets": config.throughput_sets,
-                "seconds": sec,
-                "target_seconds": THROUGHPUT_TARGET_S * config.throughput_sets / 1e5,
-                "ok_fraction": float(np.mean(b.status == 0)),
-                "cycle_mean": float(np.nanmean(b.cycle_left)),
-                "cycle_std": float(np.nanstd(b.cycle_left)),
-            }
-        )
-    return {"throughput": pd.DataFrame(rows)}
-
-
 def _report_throughput(config: Config, tables: Tables, ctx: RunContext) -> None:
     df = tables["throughput"]
     met = bool((df.seconds <= df.target_seconds).all())
@@ -428,83 +267,6 @@ def _report_throughput(config: Config, tables: Tables, ctx: RunContext) -> None:
         f"{config.throughput_sets} parameter sets at u = 1 in one numpy batch, one "
         f"process (target: 10^5 sets in <= {THROUGHPUT_TARGET_S:g} s on 2 cores: "
         f"{'met' if met else '**missed**'}):\n\n" + md_table(df)
-    )
-
-
-# --------------------------------------------------------------------------- sensitivity
-
-
-def _sensitivity(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
-    z = seed.to_vector()
-    n, k = config.sensitivity_sets, FIT_INPUTS.size
-    ref = step_cycle_batch(np.tile(z, (k, 1)), FIT_INPUTS)
-    ref_jc = cost_arrays(
-        *(
-            a.reshape(1, k)
-            for a in (
-                ref.swing_left,
-                ref.stance_left,
-                ref.swing_right,
-                ref.stance_right,
-                ref.flexor_overlap,
-                ref.status == 0,
-            )
-        )
-    )[4][0]
-    rows, hist = [], []
-    for scale in ctx.progress((0.01, 0.1), "sensitivity levels"):
-        sets = z * (1.0 + scale * ctx.rng.standard_normal((n, 11)))
-        t0 = time.perf_counter()
-        b = step_cycle_batch(np.repeat(sets, k, axis=0), np.tile(FIT_INPUTS, n))
-        sec = time.perf_counter() - t0
-        arrs = [
-            a.reshape(n, k)
-            for a in (b.swing_left, b.stance_left, b.swing_right, b.stance_right, b.flexor_overlap)
-        ]
-        ok = (b.status == 0).reshape(n, k)
-        h_part, _, o_part, _, jc = cost_arrays(*arrs, ok)
-        hist.append(_histogram(scale, jc))
-        cyc = arrs[0] + arrs[1]
-        rows.append(
-            {
-                "perturbation": scale,
-                "sets": n,
-                "seconds": sec,
-                "all_inputs_ok": float(ok.all(axis=1).mean()),
-                "jc_seed_first_cycle": ref_jc,
-                "jc_p05": np.quantile(jc, 0.05),
-                "jc_median": np.median(jc),
-                "jc_p95": np.quantile(jc, 0.95),
-                "within_2x_seed": float(np.mean(jc <= 2 * ref_jc)),
-                "cycle_cv_mid_u": float(np.nanstd(cyc[:, k // 2]) / np.nanmean(cyc[:, k // 2])),
-                "H_median": np.median(h_part),
-                "O_mean": float(o_part.mean()),
-            }
-        )
-        if config.sensitivity_periodic_sets:
-            m = min(n, config.sensitivity_periodic_sets)
-            t0 = time.perf_counter()
-            pb = periodic_cycle_batch(np.repeat(sets[:m], k, axis=0), np.tile(FIT_INPUTS, m))
-            sec_p = time.perf_counter() - t0
-            sw, st = pb.swing.reshape(m, k), pb.stance.reshape(m, k)
-            okp = pb.ok.reshape(m, k)
-            jcp = cost_arrays(sw, st, sw, st, np.zeros((m, k)), okp)[4]
-            rows[-1] |= {
-                "periodic_sets": m,
-                "periodic_seconds": sec_p,
-                "periodic_all_ok": float(okp.all(axis=1).mean()),
-                "periodic_jc_p05": np.quantile(jcp, 0.05),
-                "periodic_jc_median": np.median(jcp),
-                "periodic_jc_p95": np.quantile(jcp, 0.95),
-            }
-    return {"sensitivity": pd.DataFrame(rows), "sensitivity_histogram": pd.concat(hist)}
-
-
-def _histogram(scale: float, jc: np.ndarray) -> pd.DataFrame:
-    """Density histogram of the Jc samples of one level: bin edges and densities."""
-    density, edges = np.histogram(jc, bins=HIST_BINS, density=True)
-    return pd.DataFrame(
-        {"perturbation": scale, "bin_left": edges[:-1], "bin_right": edges[1:], "density": density}
     )
 
 
@@ -521,8 +283,7 @@ def _report_sensitivity(config: Config, tables: Tables, ctx: RunContext) -> None
         f"(vectorized fixed point; Table 1: {periodic_jc:.4g}) for the first "
         f"{config.sensitivity_periodic_sets} samples.\n\n" + md_table(df)
     )
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for scale, h in hist.groupby("perturbation", sort=False):
         edges = np.append(h.bin_left.to_numpy(), h.bin_right.iloc[-1])
@@ -534,71 +295,9 @@ def _report_sensitivity(config: Config, tables: Tables, ctx: RunContext) -> None
     ctx.add_figure("sensitivity_jc", fig)
 
 
-# ----------------------------------------------------------------------------- asymmetry
-
-
-def _stance_speed(stance: np.ndarray) -> np.ndarray:
-    """Limb speed from its stance duration: Goslow at the Halbertsma-equivalent cycle."""
-    return goslow_speed((np.asarray(stance) + 0.168) / 0.9062)
-
-
-def _asymmetry_factors(config: Config) -> np.ndarray:
-    return np.linspace(1 - config.asym_span, 1 + config.asym_span, config.asym_grid)
-
-
-def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
-    families = ASYM_FAMILIES
-    factors = _asymmetry_factors(config)
-    weights = CostWeights.asymmetric()
-    mid = FIT_INPUTS.size // 2
-    grid = [(fam, fl, fr) for fam in families for fl in factors for fr in factors]
-    rows = []
-    for fam, fl, fr in ctx.progress(grid, "asymmetry grid"):
-        names = families[fam]
-        lr = seed.uncoupled()
-        lr = lr.with_side("left", **{n: getattr(seed, n) * fl for n in names})
-        lr = lr.with_side("right", **{n: getattr(seed, n) * fr for n in names})
-        gait = simulate_gait(lr)
-        jc = cost_from_gait(gait, weights)
-        vl, vr = _stance_speed(gait.stance_left), _stance_speed(gait.stance_right)
-        alpha = speed_ratio(vl, vr)
-        rows.append(
-            {
-                "family": fam,
-                "factor_left": fl,
-                "factor_right": fr,
-                "u": FIT_INPUTS[mid],
-                "alpha": alpha[mid],
-                "walking_inputs": int(gait.walking.sum()),
-                "turn_radius_m": float(turn_radius(alpha[mid], config.hip_width)),
-                "heading_deg_per_step": float(
-                    heading_change(vl[mid], vr[mid], gait.cycle_left[mid], config.hip_width)
-                ),
-                "jc": jc.total,
-                "H": jc.H,
-                "O": jc.O,
-            }
-        )
-    df = pd.DataFrame(rows)
-    low = df[df.jc <= 0.1]
-    summ = (
-        low.groupby("family")
-        .agg(
-            points=("alpha", "size"),
-            locked=("walking_inputs", lambda s: int((s == FIT_INPUTS.size).sum())),
-            alpha_min=("alpha", "min"),
-            alpha_max=("alpha", "max"),
-            min_turn_diameter_m=("turn_radius_m", lambda s: 2 * s.min()),
-            max_heading_deg=("heading_deg_per_step", lambda s: s.abs().max()),
-        )
-        .reset_index()
-    )
-    return {"asymmetry": df, "asymmetry_summary": summ}
-
-
 def _report_asymmetry(config: Config, tables: Tables, ctx: RunContext) -> None:
     df, summ = tables["asymmetry"], tables["asymmetry_summary"]
-    factors, mid = _asymmetry_factors(config), FIT_INPUTS.size // 2
+    factors, mid = asymmetry_factors(config.asym_span, config.asym_grid), FIT_INPUTS.size // 2
     ctx.report(f"""## Asymmetry and steering (Fig. 4-6, 4-7)
 
 Left and right factors in {factors[0]:.2f}..{factors[-1]:.2f} on the named parameters of
@@ -615,11 +314,10 @@ them, those with a phase-locked walking orbit at all six inputs):
 
 Seed: alpha up to 1.1-1.2, turn diameter about 10 m, 10-20 deg per step.
 """)
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, len(ASYM_FAMILIES), figsize=(18, 6))
+    plt = pyplot()
+    fig, axes = plt.subplots(2, len(ASYMMETRY_FAMILIES), figsize=(18, 6))
     ext = [factors[0], factors[-1], factors[0], factors[-1]]
-    for c, fam in enumerate(ASYM_FAMILIES):
+    for c, fam in enumerate(ASYMMETRY_FAMILIES):
         sub = df[df.family == fam]
         for r, (col, cmap) in enumerate((("alpha", "coolwarm"), ("jc", "viridis"))):
             m = sub.pivot(index="factor_left", columns="factor_right", values=col)

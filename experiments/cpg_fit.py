@@ -1,7 +1,8 @@
 """Experiment kind ``cpg_fit``: fitting the CPG to cat walking (docs/spec.md, section 3.7).
 
-The cost Jc of eq. 4-4 over the six inputs u = 0.1..1.5, minimised by two routes side by
-side, each optimum validated by the event simulator:
+The cost Jc of eq. 4-4 (``ocp.cpg.cost``) over the six inputs u = 0.1..1.5, minimised by
+two routes side by side (``solvers.cpg_fit``), each optimum validated by the event
+simulator:
 
 1. the CasADi NLP (``problems.cpg_fit.cpg_fit_nlp``) solved by IPOPT from many starts;
 2. the seed's SciPy route: a coarse brute-force (Latin-hypercube) search, then basin
@@ -18,44 +19,24 @@ ends by calling it on the tables it wrote.
 
 from __future__ import annotations
 
-import time
 from typing import Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field
 
 from experiments.config import ExperimentConfig
-from experiments.cpg_common import (
-    SEED_R2,
-    Tables,
-    gait_figure,
-    gait_statistics,
-    gait_sweep,
-    md_table,
-    params_line,
-    table1_jc,
-    table1_tables,
-    write_tables,
-)
+from experiments.cpg_report import SEED_R2, gait_figure, params_line, table1_jc
+from experiments.report_tools import Tables, md_table, pyplot, write_tables
 from experiments.runner import RunContext
-from ocp.cpg.oscillator import CPGParams, periodic_cycle
+from ocp.cpg.cost import BOUNDS, FIT_NAMES, CostWeights
+from ocp.cpg.gait import gait_statistics, gait_sweep, table1_tables
+from ocp.cpg.oscillator import CPGParams
 from ocp.cpg.phenomenology import FIT_INPUTS
-from problems.cpg_fit import (
-    BOUNDS,
-    FIT_NAMES,
-    CostWeights,
-    cost_jc,
-    cpg_fit_nlp,
-    fit_bounds,
-    params_from_fit_vector,
-    simulate_gait,
-    validate,
-)
-from solvers.cpg_scipy import LOCAL_METHODS, ScipyRouteOptions, scipy_route
-from solvers.multistart import multistart_nlp
+from solvers.cpg_fit import ROUTE_NLP as NLP
+from solvers.cpg_fit import best_gait, best_params, best_rows, fit_by_nlp, fit_by_scipy
+from solvers.cpg_scipy import LOCAL_METHODS, ScipyRouteOptions
 
-NLP = "nlp_ipopt"
 #: seed: of the best third of 160 optima, how many each local method found
 SEED_BEST_THIRD = {"COBYLA": 30, "L-BFGS-B": 1, "Powell": 22, "TNC": 2}
 
@@ -64,24 +45,30 @@ class ScipyBudget(BaseModel):
     """Budget of the seed's route (the seed: 40 seeds x 200 basin-hopping iterations)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    n_seeds: PositiveInt = Field(1, description="random seeds, each runs the 4 local methods")
-    n_brute: PositiveInt = Field(256, description="brute-force (Latin hypercube) points")
-    niter: int = Field(3, ge=0, description="basin-hopping iterations per seed and method")
-    local_maxiter: PositiveInt = Field(30, description="iterations of each local minimiser")
+    n_seeds: int = Field(1, ge=1, le=100, description="random seeds, 1..100, each runs 4 methods")
+    n_brute: int = Field(256, ge=1, le=100_000, description="brute-force points, 1..100000")
+    niter: int = Field(3, ge=0, le=1000, description="basin-hopping iterations, 0..1000")
+    local_maxiter: int = Field(30, ge=1, le=10_000, description="local iterations, 1..10000")
 
 
 class Config(ExperimentConfig):
     kind: Literal["cpg_fit"]
-    nlp_starts: PositiveInt = Field(20, description="IPOPT starts: Table 1 + uniform in the box")
-    nlp_max_multiplier: PositiveFloat | None = Field(
-        0.9, description="bound on the Poincare multiplier of every orbit (None: no bound)"
+    nlp_starts: int = Field(
+        20, ge=1, le=1000, description="IPOPT starts, 1..1000: Table 1 + uniform in the box"
     )
-    nlp_max_iter: PositiveInt = Field(
-        500, description="IPOPT iteration limit per start (a start hitting it counts as failed)"
+    nlp_max_multiplier: float | None = Field(
+        0.9,
+        gt=0,
+        le=10.0,
+        description="bound on the Poincare multiplier of every orbit, in (0, 10] (below 1: "
+        "every orbit attracts; None: no bound)",
+    )
+    nlp_max_iter: int = Field(
+        500, ge=1, le=100_000, description="IPOPT iteration limit per start, 1..100000"
     )
     scipy: ScipyBudget = Field(default_factory=ScipyBudget)
     phase_inputs: int = Field(
-        57, ge=3, description="inputs u in 0.1..1.5 of the dense sweep for R^2 vs Halbertsma"
+        57, ge=3, le=1000, description="inputs u in 0.1..1.5 of the dense sweep, 3..1000"
     )
     outtakes: bool = Field(True, description="also fit without M (Fig. 4-9A)")
 
@@ -91,16 +78,32 @@ def run(config: Config, ctx: RunContext) -> None:
     seed = CPGParams.from_seed_table()
     tables = write_tables(ctx, table1_tables(seed, ("periodic",)))
     with ctx.stage("nlp"):
-        nlp_rows, nlp_params, nlp_wall = _nlp_route(config, ctx)
+        nlp = fit_by_nlp(
+            config.nlp_starts,
+            ctx.rng,
+            config.nlp_max_multiplier,
+            config.nlp_max_iter,
+            progress=ctx.progress,
+        )
+        failed = int((~nlp.runs.success).sum())
+        ctx.log(
+            f"NLP: {len(nlp.runs)} starts, {failed} failed solves, {nlp.wall_seconds:.1f} s wall"
+        )
     with ctx.stage("scipy"):
-        sci_rows, sci_params, sci_wall = _scipy_route(config, ctx)
-    runs = pd.DataFrame(nlp_rows + sci_rows)
-    params = pd.DataFrame(nlp_params + sci_params)
-    wall = pd.DataFrame({"route": [NLP, "scipy"], "wall_seconds": [nlp_wall, sci_wall]})
+        b = config.scipy
+        opts = ScipyRouteOptions(n_brute=b.n_brute, niter=b.niter, local_maxiter=b.local_maxiter)
+        sci = fit_by_scipy(b.n_seeds, config.seed, opts, progress=ctx.progress)
+    runs = pd.concat([nlp.runs, sci.runs], ignore_index=True)
+    params = pd.concat([nlp.params, sci.params], ignore_index=True)
+    wall = pd.DataFrame(
+        {"route": [NLP, "scipy"], "wall_seconds": [nlp.wall_seconds, sci.wall_seconds]}
+    )
     tables |= write_tables(ctx, {"fit_runs": runs, "fit_params": params, "fit_wall": wall})
     with ctx.stage("phases"):
-        best = _best_params(runs, params)
-        tables |= write_tables(ctx, _phases(config, ctx, seed, best, runs, nlp_wall, sci_wall))
+        best = best_params(runs, params)
+        tables |= write_tables(
+            ctx, _phases(config, ctx, seed, best, runs, nlp.wall_seconds, sci.wall_seconds)
+        )
     if config.outtakes:
         with ctx.stage("outtakes"):
             tables |= write_tables(ctx, {"outtakes": _outtakes(config, ctx)})
@@ -117,112 +120,31 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
         _report_outtakes(config, tables, ctx)
 
 
-# ---------------------------------------------------------------------------- the routes
-
-
-def _ipopt_options(config: Config) -> dict:
-    return {"ipopt": {"max_iter": config.nlp_max_iter}}
-
-
-def _nlp_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict], float]:
-    t0 = time.perf_counter()
-    fit = cpg_fit_nlp(max_multiplier=config.nlp_max_multiplier)
-    lo, hi = fit_bounds()
-    starts = [fit.program.x0]  # Table 1
-    starts += [
-        fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
-        for _ in range(config.nlp_starts - 1)
-    ]
-    results = multistart_nlp(
-        fit.program, ctx.progress(starts, "NLP starts"), options=_ipopt_options(config)
-    )
-    wall = time.perf_counter() - t0  # declaration, starts and all solves
-    rows, prow = [], []
-    for k, r in enumerate(ctx.progress(results, "validate NLP optima")):
-        v = validate(fit, r.x, r.objective) if r.success else None
-        rows.append(
-            {
-                "route": NLP,
-                "method": "IPOPT",
-                "run": k,
-                "status": r.status,
-                "success": r.success,
-                "objective": r.objective,
-                "validated_jc": v.cost.total if v else np.nan,
-                "valid": bool(v and v.valid),
-                "stable": bool(v and v.stable),
-                "max_event_time_error": v.max_event_time_error if v else np.nan,
-                "seconds": r.solve_seconds + r.setup_seconds,
-                "iterations": r.iterations,
-                "evaluations": r.iterations,
-            }
-        )
-        prow.append(
-            {
-                "route": NLP,
-                "run": k,
-                **dict(zip(FIT_NAMES, fit.program.unpack(r.x)["theta"], strict=True)),
-            }
-        )
-    failed = sum(not r.success for r in results)
-    ctx.log(f"NLP: {len(results)} starts, {failed} failed solves, {wall:.1f} s wall")
-    return rows, prow, wall
-
-
-def _scipy_route(config: Config, ctx: RunContext) -> tuple[list[dict], list[dict], float]:
-    lo, hi = fit_bounds()
-
-    def cost(z: np.ndarray) -> float:
-        return cost_jc(params_from_fit_vector(z)).total
-
-    b = config.scipy
-    opts = ScipyRouteOptions(n_brute=b.n_brute, niter=b.niter, local_maxiter=b.local_maxiter)
-    rows, prow = [], []
-    t0 = time.perf_counter()
-    for s in ctx.progress(range(b.n_seeds), "SciPy seeds (4 local methods each)"):
-        for r in scipy_route(cost, lo, hi, seed=config.seed + s, options=opts):
-            p = params_from_fit_vector(r.x)
-            mults = [periodic_cycle(p, float(u)).multiplier for u in FIT_INPUTS]
+def _outtakes(config: Config, ctx: RunContext) -> pd.DataFrame:
+    """Fig. 4-9A: the NLP optimum with and without M (half the starts)."""
+    rows = []
+    for label, w in ctx.progress(
+        [("full", CostWeights()), ("without_M", CostWeights(k2=0.0))], "outtake fits"
+    ):
+        n = max(1, config.nlp_starts // 2)
+        out = best_gait(w, n, ctx.rng, config.nlp_max_multiplier, config.nlp_max_iter)
+        if out is None:
+            ctx.log(f"outtake {label}: no successful solve")
+            continue
+        r, gait = out
+        for k, u in enumerate(FIT_INPUTS):
             rows.append(
                 {
-                    "route": "scipy",
-                    "method": r.solver.split("+", 1)[1],
-                    "run": s,
-                    "status": r.status,
-                    "success": r.success,
+                    "fit": label,
+                    "u": u,
+                    "swing": gait.swing_left[k],
+                    "stance": gait.stance_left[k],
+                    "cycle": gait.cycle_left[k],
+                    "speed": gait.speed_left[k],
                     "objective": r.objective,
-                    "validated_jc": cost(r.x),
-                    "valid": True,
-                    "stable": bool(np.all(np.abs(mults) < 1.0)),
-                    "max_event_time_error": 0.0,
-                    "seconds": r.solve_seconds + r.setup_seconds,
-                    "iterations": r.iterations,
-                    "evaluations": r.extra["nfev"],
                 }
             )
-            prow.append({"route": "scipy", "run": s, **dict(zip(FIT_NAMES, r.x, strict=True))})
-    return rows, prow, time.perf_counter() - t0
-
-
-def _best_rows(runs: pd.DataFrame) -> dict[str, int]:
-    """Row of the lowest validated Jc per route (NLP: valid and stable optima only)."""
-    out = {}
-    for route, ok in ((NLP, runs.valid & runs.stable), ("scipy", runs.valid)):
-        sub = runs[(runs.route == route) & ok & np.isfinite(runs.validated_jc)]
-        if len(sub):
-            out[route] = int(sub.validated_jc.idxmin())
-    return out
-
-
-def _best_params(runs: pd.DataFrame, params: pd.DataFrame) -> dict[str, CPGParams]:
-    """The parameters of :func:`_best_rows`."""
-    return {
-        route: params_from_fit_vector(params.loc[k, list(FIT_NAMES)].to_numpy(float))
-        for route, k in _best_rows(runs).items()
-    }
-
-
-# ------------------------------------------------------------------ phases and targets
+    return pd.DataFrame(rows)
 
 
 def _phases(
@@ -302,9 +224,6 @@ def _targets(
     )
 
 
-# ----------------------------------------------------------------------------- reporting
-
-
 def _report_model(config: Config, tables: Tables, ctx: RunContext) -> None:
     jc = table1_jc(tables, "periodic")
     ctx.report(
@@ -339,7 +258,7 @@ def _report_fit(config: Config, tables: Tables, ctx: RunContext) -> None:
         [{"parameters": "table1 (seed)", **{n: table1[n] for n in pnames}}]
         + [
             {"parameters": route, **{n: params.loc[k, n] for n in pnames}}
-            for route, k in _best_rows(runs).items()
+            for route, k in best_rows(runs).items()
         ]
     )
     b = config.scipy
@@ -377,8 +296,7 @@ seed reports about {SEED_R2} for phases and r^2 = {SEED_R2} for V(u) (Fig. 4-5).
 
 def _spread_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 4-4: parameter spread of the best third of the valid optima, per method."""
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     runs, params, table1 = tables["fit_runs"], tables["fit_params"], tables["table1_params"]
     good = params.join(
         runs[["method", "validated_jc", "valid"]].rename(columns={"method": "label"})
@@ -395,44 +313,6 @@ def _spread_figure(config: Config, tables: Tables, ctx: RunContext) -> None:
         ax.set_title(name, fontsize=8)
     fig.tight_layout()
     ctx.add_figure("fig4_4_parameter_spread", fig)
-
-
-def _outtakes(config: Config, ctx: RunContext) -> pd.DataFrame:
-    """Fig. 4-9A: the NLP optimum with and without M (half the starts)."""
-    rows = []
-    lo, hi = fit_bounds()
-    for label, w in ctx.progress(
-        [("full", CostWeights()), ("without_M", CostWeights(k2=0.0))], "outtake fits"
-    ):
-        fit = cpg_fit_nlp(weights=w, max_multiplier=config.nlp_max_multiplier)
-        starts = [fit.program.x0] + [
-            fit.start(params_from_fit_vector(ctx.rng.uniform(lo, hi)))
-            for _ in range(max(1, config.nlp_starts // 2) - 1)
-        ]
-        res = [
-            r
-            for r in multistart_nlp(fit.program, starts, options=_ipopt_options(config))
-            if r.success
-        ]
-        if not res:
-            ctx.log(f"outtake {label}: no successful solve")
-            continue
-        r = min(res, key=lambda r: r.objective)
-        ys = np.array([fit.program.unpack(r.x)[f"cycle_{k}"][2] for k in range(fit.inputs.size)])
-        gait = simulate_gait(fit.params(r.x), y_guess=ys)
-        for k, u in enumerate(FIT_INPUTS):
-            rows.append(
-                {
-                    "fit": label,
-                    "u": u,
-                    "swing": gait.swing_left[k],
-                    "stance": gait.stance_left[k],
-                    "cycle": gait.cycle_left[k],
-                    "speed": gait.speed_left[k],
-                    "objective": r.objective,
-                }
-            )
-    return pd.DataFrame(rows)
 
 
 def _report_outtakes(config: Config, tables: Tables, ctx: RunContext) -> None:

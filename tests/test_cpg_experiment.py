@@ -10,6 +10,7 @@ from rebuild_check import assert_report_rebuilds
 
 from experiments import cpg_analysis, cpg_fit
 from experiments.runner import bundled_experiments, load_config, run_experiment
+from ocp.cpg.precision import speedups
 
 
 def test_configs_reject_unknown_fields_and_analyses():
@@ -95,7 +96,7 @@ def test_speedup_picks_cheapest_rk4_at_equal_error_else_its_most_precise():
         cpu = 1e-2 / dt
         rows.append(_summary_row(f"rk4_hermite_{dt:g}", "rk4", dt, "hermite", err_h, cpu))
         rows.append(_summary_row(f"rk4_linear_{dt:g}", "rk4", dt, "linear", err_l, cpu))
-    speed = cpg_analysis._speedups(pd.DataFrame(rows)).set_index("comparison")
+    speed = speedups(pd.DataFrame(rows)).set_index("comparison")
     # Hermite reaches 1e-15 first at 1 ms (cheaper than 0.1 ms)
     assert speed.loc["equal_error", "rk4_variant"] == "rk4_hermite_0.001"
     assert speed.loc["equal_error", "speedup"] == pytest.approx(10.0)

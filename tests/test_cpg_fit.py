@@ -6,19 +6,18 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ocp.cpg.oscillator import CPGParams, periodic_cycle
-from ocp.cpg.phenomenology import FIT_INPUTS, goslow_speed
-from problems.cpg_fit import (
+from ocp.cpg.cost import (
     FIT_NAMES,
     CostWeights,
     Gait,
     cost_from_gait,
     cost_jc,
-    cpg_fit_nlp,
     fit_bounds,
     params_from_fit_vector,
-    validate,
 )
+from ocp.cpg.oscillator import CPGParams, periodic_cycle
+from ocp.cpg.phenomenology import FIT_INPUTS, goslow_speed
+from problems.cpg_fit import cpg_fit_nlp, validate
 from solvers.cpg_scipy import ScipyRouteOptions, basin_hopping, scipy_route
 from solvers.multistart import best, multistart_nlp
 from solvers.nlp import solve_nlp
