@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from experiments.runner import RunContext, SavedTables
@@ -37,7 +38,12 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
         The table, one line per row after the header and separator lines.
     """
     cells = df.astype(object).where(df.notna(), None)
+    cells = cells.apply(lambda column: column.map(_plain))  # numpy scalars as Python ones
     return cells.to_markdown(index=False, floatfmt=floatfmt, missingval="")
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def pyplot() -> Any:

@@ -6,7 +6,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from experiments.polynomials import Config, functional_group
+from experiments.polynomials import Config
+from ocp.polynomials.structure import functional_group
 
 SMALL = {
     "name": "polynomials_small",

@@ -26,6 +26,22 @@ events of the four limbs.
 
 ``reference``: high-precision references for the closed form
     ``expm_decimal``, ``reference_first_cycle``
+
+``cost``: the fitting cost Jc of eq. 4-4 from the event simulator
+    ``BOUNDS``, ``FIT_NAMES``, ``CostWeights``, ``CostParts``, ``Gait``, ``cost_jc``,
+    ``cost_from_gait``, ``cost_arrays``, ``simulate_gait``, ``params_from_fit_vector``,
+    ``fit_bounds``
+
+``gait``: gait sweeps against Halbertsma and Goslow, the speed relation V(u)
+    ``GaitStatistics``, ``gait_sweep``, ``gait_statistics``, ``first_cycle_phases``,
+    ``input_for_cycle``, ``stance_speed``, ``table1_tables``
+
+``precision``: precision against CPU time of the event-time solvers (Fig. 4-3)
+    ``PrecisionStudy``, ``precision_study``, ``speedups``, ``solver_variants``, ``timed``
+
+``sensitivity``: throughput, sensitivity of Jc, asymmetry and steering (Fig. 4-6, 4-7)
+    ``ASYMMETRY_FAMILIES``, ``throughput_study``, ``sensitivity_study``, ``jc_histogram``,
+    ``asymmetry_factors``, ``asymmetry_study``, ``asymmetry_summary``
 """
 
 from ocp.cpg.batch import (
@@ -37,6 +53,28 @@ from ocp.cpg.batch import (
     periodic_cycle_batch,
     step_cycle_batch,
     system_matrices_batch,
+)
+from ocp.cpg.cost import (
+    BOUNDS,
+    FIT_NAMES,
+    CostParts,
+    CostWeights,
+    Gait,
+    cost_arrays,
+    cost_from_gait,
+    cost_jc,
+    fit_bounds,
+    params_from_fit_vector,
+    simulate_gait,
+)
+from ocp.cpg.gait import (
+    GaitStatistics,
+    first_cycle_phases,
+    gait_statistics,
+    gait_sweep,
+    input_for_cycle,
+    stance_speed,
+    table1_tables,
 )
 from ocp.cpg.oscillator import (
     CPGParams,
@@ -73,24 +111,48 @@ from ocp.cpg.phenomenology import (
     speed_ratio,
     turn_radius,
 )
+from ocp.cpg.precision import PrecisionStudy, precision_study, solver_variants, speedups, timed
 from ocp.cpg.reference import (
     expm_decimal,
     reference_first_cycle,
 )
+from ocp.cpg.sensitivity import (
+    ASYMMETRY_FAMILIES,
+    asymmetry_factors,
+    asymmetry_study,
+    asymmetry_summary,
+    jc_histogram,
+    sensitivity_study,
+    throughput_study,
+)
 
 __all__ = [
+    "ASYMMETRY_FAMILIES",
+    "BOUNDS",
     "BatchPeriodicCycle",
     "BatchStepCycle",
     "CPGParams",
     "CPGState",
+    "CostParts",
+    "CostWeights",
     "Event",
     "EventEquation",
+    "FIT_NAMES",
+    "Gait",
+    "GaitStatistics",
     "LimbCycle",
     "LimbPhases",
     "PeriodicCycle",
+    "PrecisionStudy",
     "Simulation",
     "StepCycle",
     "UncoupledCPGParams",
+    "asymmetry_factors",
+    "asymmetry_study",
+    "asymmetry_summary",
+    "cost_arrays",
+    "cost_from_gait",
+    "cost_jc",
     "default_initial_state",
     "event_equation",
     "event_time_brent",
@@ -99,25 +161,41 @@ __all__ = [
     "event_times_batch",
     "expm2",
     "expm_decimal",
+    "first_cycle_phases",
+    "fit_bounds",
+    "gait_statistics",
+    "gait_sweep",
     "goslow_cycle",
     "goslow_speed",
     "halbertsma_stance",
     "halbertsma_swing",
     "heading_change",
+    "input_for_cycle",
     "is_singular",
+    "jc_histogram",
     "linear_r_squared",
     "maclaurin_coefficients",
+    "params_from_fit_vector",
     "params_matrix",
     "periodic_cycle",
     "periodic_cycle_batch",
+    "precision_study",
     "propagate2",
     "r_squared",
     "reference_first_cycle",
+    "sensitivity_study",
     "simulate",
+    "simulate_gait",
+    "solver_variants",
     "speed_ratio",
+    "speedups",
+    "stance_speed",
     "step_cycle",
     "step_cycle_batch",
     "system_matrices",
     "system_matrices_batch",
+    "table1_tables",
+    "throughput_study",
+    "timed",
     "turn_radius",
 ]

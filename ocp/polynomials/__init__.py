@@ -35,8 +35,28 @@ dL/dq of that polynomial. A set holds one polynomial per muscle and evaluates li
 ``codegen``: Horner-form C code of a set, compiled for about 1 us per posture
     ``CompiledPolynomialSet``, ``c_source``, ``compile_set``, ``fast_evaluator``,
     ``horner``
+
+``whole_model``: a model's muscles sampled, fitted and assembled in one call
+    ``fit_model``, ``sample_muscles``, ``fit_muscles``, ``polynomial_set``
+
+``evaluation``: accuracy against exact kinematics, spline baseline, the seed's targets
+    ``accuracy_row``, ``main_branch_accuracy``, ``spline_baseline_row``, ``seed_targets``
+
+``benchmark``: evaluation time of MuJoCo, exact kinematics and polynomial evaluators
+    ``benchmark_evaluators``, ``timing_row``, ``time_single``, ``time_batch``,
+    ``time_inside_c``
+
+``structure`` also: ``functional_group``, ``structure_tables`` (the tables of Figs. 2-5
+to 2-7)
 """
 
+from ocp.polynomials.benchmark import (
+    benchmark_evaluators,
+    time_batch,
+    time_inside_c,
+    time_single,
+    timing_row,
+)
 from ocp.polynomials.cache import (
     cached_polynomial_set,
     fit_dataset,
@@ -48,6 +68,12 @@ from ocp.polynomials.codegen import (
     compile_set,
     fast_evaluator,
     horner,
+)
+from ocp.polynomials.evaluation import (
+    accuracy_row,
+    main_branch_accuracy,
+    seed_targets,
+    spline_baseline_row,
 )
 from ocp.polynomials.fit import (
     MusclePolynomial,
@@ -81,9 +107,11 @@ from ocp.polynomials.structure import (
     StructureAnalysis,
     analyse_structures,
     fractional_complexity,
+    functional_group,
     kinematic_invariant,
     pair_test,
     similarity_index,
+    structure_tables,
 )
 from ocp.polynomials.terms import (
     derivative_matrix,
@@ -95,6 +123,7 @@ from ocp.polynomials.terms import (
     power_signatures,
     term_name,
 )
+from ocp.polynomials.whole_model import fit_model, fit_muscles, polynomial_set, sample_muscles
 
 __all__ = [
     "Branches",
@@ -107,9 +136,11 @@ __all__ = [
     "PolynomialSet",
     "SamplingConfig",
     "StructureAnalysis",
+    "accuracy_row",
     "aicc",
     "aicc_vector",
     "analyse_structures",
+    "benchmark_evaluators",
     "c_source",
     "cached_polynomial_set",
     "choose_design",
@@ -120,23 +151,36 @@ __all__ = [
     "detect_outliers",
     "fast_evaluator",
     "fit_dataset",
+    "fit_model",
     "fit_muscle",
+    "fit_muscles",
     "fractional_complexity",
+    "functional_group",
     "grid_postures",
     "horner",
     "integral_structure",
     "kinematic_invariant",
+    "main_branch_accuracy",
     "monomials",
     "normalise_postures",
     "normalised_errors",
     "pair_test",
     "path_jumps",
     "polynomial_cache_dir",
+    "polynomial_set",
     "power_signature",
     "power_signatures",
     "random_postures",
+    "sample_muscles",
+    "seed_targets",
     "similarity_index",
     "smooth_branches",
     "spanned_dofs",
+    "spline_baseline_row",
+    "structure_tables",
     "term_name",
+    "time_batch",
+    "time_inside_c",
+    "time_single",
+    "timing_row",
 ]

@@ -16,11 +16,26 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 from scipy import stats
 from scipy.cluster.hierarchy import linkage
 from scipy.spatial.distance import pdist, squareform
 
+from ocp.polynomials.fit import MusclePolynomial
 from ocp.polynomials.terms import Term, power_signature, power_signatures
+
+__all__ = [
+    "similarity_index",
+    "kinematic_invariant",
+    "fractional_complexity",
+    "PairTest",
+    "pair_test",
+    "StructureAnalysis",
+    "analyse_structures",
+    "FUNCTIONAL_GROUPS",
+    "functional_group",
+    "structure_tables",
+]
 
 
 def similarity_index(a: Iterable[Term], b: Iterable[Term]) -> float:
@@ -150,3 +165,112 @@ def analyse_structures(
         normality_k2=float(k2),
         normality_p=float(p),
     )
+
+
+#: the seed's functional groups (its chapter-2 muscle table) mapped to MyoHand names;
+#: MyoHand's intrinsic hand muscles (not in the seed's model) get their own group.
+FUNCTIONAL_GROUPS = {
+    **dict.fromkeys(["PT", "PQ"], "wrist pronators"),
+    **dict.fromkeys(["ECRL", "ECRB", "ECU"], "wrist extensors"),
+    **dict.fromkeys(["FCR", "FCU", "PL"], "wrist flexors"),
+    **dict.fromkeys([f"FD{s}{k}" for s in "SP" for k in range(2, 6)], "finger flexors"),
+    **dict.fromkeys(["EDM", "EIP"] + [f"EDC{k}" for k in range(2, 6)], "finger extensors"),
+    **dict.fromkeys(["EPL", "EPB", "FPL", "APL", "OP"], "thumb"),
+    **dict.fromkeys(
+        [f"{m}{k}" for m in ("RI", "LU_RB", "UI_UB") for k in range(2, 6)], "intrinsic hand"
+    ),
+}
+
+
+def functional_group(muscle: str) -> str:
+    """The seed's functional group of a MyoHand muscle name (``_r``/``_l`` suffix dropped).
+
+    Parameters
+    ----------
+    muscle
+        A MyoHand muscle name, e.g. ``"FDP3_r"``.
+
+    Returns
+    -------
+    str
+        "wrist pronators", "wrist extensors", "wrist flexors", "finger flexors",
+        "finger extensors", "thumb", "intrinsic hand", or "other".
+    """
+    base = muscle[:-2] if muscle[-2:] in ("_r", "_l") else muscle
+    return FUNCTIONAL_GROUPS.get(base, "other")
+
+
+def structure_tables(
+    unconstrained: Sequence[MusclePolynomial], constrained: Sequence[MusclePolynomial]
+) -> dict[str, pd.DataFrame]:
+    """Seed Figs. 2-5 to 2-7 as tables: SI(UP, CP), terms, invariant distances, PCA, tests.
+
+    Parameters
+    ----------
+    unconstrained, constrained
+        The UP and CP polynomials of the same muscles (the CP ones are analysed).
+
+    Returns
+    -------
+    dict
+        ``structure_muscles`` (per CP muscle: group, DOFs, UP and CP length terms,
+        SI(UP, CP) of eq. 2-5, fractional complexity, its first two PCA scores),
+        ``structure_pairs`` (upper triangle of the invariant distances, in ``pdist``
+        order, with shared DOF and shared function), ``structure_tests`` (the seed's two
+        pair tests) and ``structure_meta`` (one row: explained variance of PC1 and PC2,
+        D'Agostino K^2 of the distances and its p-value).
+    """
+    up = {p.name: p for p in unconstrained}
+    cp = list(constrained)
+    names = [p.name for p in cp]
+    an = analyse_structures(names, [p.terms for p in cp], [p.coefficients for p in cp])
+    per_muscle = pd.DataFrame(
+        [
+            {
+                "muscle": p.name,
+                "group": functional_group(p.name),
+                "n_dofs": p.d,
+                "terms_length_up": len(up[p.name].terms),
+                "terms_length_cp": len(p.terms),
+                "similarity_index_up_cp_pct": similarity_index(up[p.name].terms, p.terms),
+                "fractional_complexity_cp": fractional_complexity(len(p.terms), p.d),
+                "pc1_score": an.scores[i, 0],
+                "pc2_score": an.scores[i, 1],
+            }
+            for i, p in enumerate(cp)
+        ]
+    )
+    spans = {p.name: set(p.dof_names) for p in cp}
+    shared_dof = np.array([[bool(spans[a] & spans[b]) for b in names] for a in names])
+    groups = list(per_muscle.group)
+    shared_fn = np.array([[ga == gb for gb in groups] for ga in groups])
+    tests = [
+        pair_test("shared DOF", an.distances, shared_dof),
+        pair_test("shared function", an.distances, shared_fn),
+    ]
+    iu = np.triu_indices(len(names), 1)
+    pairs = pd.DataFrame(
+        {
+            "muscle_a": [names[i] for i in iu[0]],
+            "muscle_b": [names[j] for j in iu[1]],
+            "distance": an.distances[iu],
+            "shared_dof": shared_dof[iu],
+            "shared_function": shared_fn[iu],
+        }
+    )
+    meta = pd.DataFrame(
+        [
+            {
+                "explained_variance_pc1": an.explained_variance[0],
+                "explained_variance_pc2": an.explained_variance[1],
+                "normality_k2": an.normality_k2,
+                "normality_p": an.normality_p,
+            }
+        ]
+    )
+    return {
+        "structure_muscles": per_muscle,
+        "structure_pairs": pairs,
+        "structure_tests": pd.DataFrame([t.__dict__ for t in tests]),
+        "structure_meta": meta,
+    }
