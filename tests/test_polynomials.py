@@ -249,7 +249,7 @@ def test_bad_input_raises_one_line_value_errors():
 
 @pytest.mark.parametrize("library", ["_openblas", "_casadi_openblas"])
 def test_blas_threads_are_limited_and_restored(library):
-    from ocp import polynomial_blas
+    from ocp.native import blas as polynomial_blas
 
     funcs = getattr(polynomial_blas, library)()
     if funcs is None:
