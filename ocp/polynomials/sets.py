@@ -252,7 +252,34 @@ class PolynomialSet:
 
     @classmethod
     def from_json(cls, text: str) -> PolynomialSet:
-        data = json.loads(text)
+        """A set written by :meth:`to_json`.
+
+        Parameters
+        ----------
+        text
+            The JSON text: an object with muscles, dof_index, dof_names, q_min, q_max.
+
+        Returns
+        -------
+        PolynomialSet
+            The set.
+
+        Raises
+        ------
+        ValueError
+            If the text is not JSON, not an object, or misses a field.
+        """
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ValueError(f"json: not valid JSON ({err.msg} at line {err.lineno})") from None
+        if not isinstance(data, dict) or not all(
+            isinstance(m, dict) for m in data.get("muscles", [])
+        ):
+            raise ValueError(
+                "json: expected a PolynomialSet object (muscles, dof_index, dof_names, q_min, "
+                f"q_max), got a {type(data).__name__}"
+            )
         try:
             return cls(
                 muscles=[MusclePolynomial.from_dict(m) for m in data["muscles"]],
