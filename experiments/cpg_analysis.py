@@ -58,6 +58,8 @@ HIST_BINS = 100
 
 
 class Config(ExperimentConfig):
+    """A ``cpg_analysis`` experiment: which analyses, and the size of each."""
+
     kind: Literal["cpg_analysis"]
     analyses: list[Analysis] = Field(
         default_factory=lambda: [

@@ -52,6 +52,8 @@ class ScipyBudget(BaseModel):
 
 
 class Config(ExperimentConfig):
+    """A ``cpg_fit`` experiment: the NLP multi-start, the SciPy budget, the phase sweep."""
+
     kind: Literal["cpg_fit"]
     nlp_starts: int = Field(
         20, ge=1, le=1000, description="IPOPT starts, 1..1000: Table 1 + uniform in the box"

@@ -71,6 +71,8 @@ FULL_SAMPLING = {"max_grid_size": 60_000, "n_samples": 8192, "n_test_samples": 4
 
 
 class Config(ExperimentConfig):
+    """A ``polynomials`` experiment: model, muscles, modes, powers, sampling, benchmark."""
+
     kind: Literal["polynomials"]
     model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     muscles: list[str] | None = Field(

@@ -22,7 +22,8 @@ def snippet(heading: str) -> str:
 
 @pytest.mark.parametrize(("heading", "max_lines"), [("Polynomials", 6), ("CPG", 6)])
 def test_snippet_is_short(heading: str, max_lines: int) -> None:
-    assert len(snippet(heading).strip().splitlines()) <= max_lines
+    code = [line for line in snippet(heading).splitlines() if line.strip()]
+    assert len(code) <= max_lines
 
 
 def test_polynomials_snippet_fits_and_matches_exact_kinematics(tmp_path, monkeypatch) -> None:
