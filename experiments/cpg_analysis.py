@@ -87,7 +87,10 @@ class Config(ExperimentConfig):
         100_000, ge=1, le=200_000, description="samples per perturbation level, 1..200000"
     )
     sensitivity_periodic_sets: int = Field(
-        5_000, ge=0, le=100_000, description="samples per level for the periodic-orbit Jc (0: skip)"
+        5_000,
+        ge=0,
+        le=100_000,
+        description="samples per level for the periodic-orbit Jc, 0..100000 (0: skip)",
     )
     asym_grid: int = Field(7, ge=1, le=51, description="grid points per side, 1..51, odd keeps 1.0")
     asym_span: float = Field(
