@@ -38,25 +38,14 @@ normalised and weighted.
 ``emg_decoder``: PCA of EMG and CMEs and the regression between them (eq. 3-12)
     ``PCABasis``, ``fit_pca``, ``EMGDecoder``, ``EMGDecoderProblem``
 
-``cpg_fit``: the CPG fit: cost Jc (eq. 4-4) and its NLP
-    ``CostWeights``, ``CostParts``, ``Gait``, ``CPGFitNLP``, ``Validation``,
-    ``simulate_gait``, ``cost_from_gait``, ``cost_arrays``, ``cost_jc``,
-    ``params_from_fit_vector``, ``fit_bounds``, ``cpg_fit_nlp``, ``validate``
+``cpg_fit``: the CPG fit as a CasADi NLP (its cost Jc of eq. 4-4 is ``ocp.cpg.cost``)
+    ``CPGFitNLP``, ``Validation``, ``cpg_fit_nlp``, ``validate``
 """
 
 from problems.cpg_fit import (
-    CostParts,
-    CostWeights,
     CPGFitNLP,
-    Gait,
     Validation,
-    cost_arrays,
-    cost_from_gait,
-    cost_jc,
     cpg_fit_nlp,
-    fit_bounds,
-    params_from_fit_vector,
-    simulate_gait,
     validate,
 )
 from problems.dynamic_cme import (
@@ -112,12 +101,9 @@ __all__ = [
     "BatchRows",
     "CMEWeights",
     "CPGFitNLP",
-    "CostParts",
-    "CostWeights",
     "DriftModel",
     "EMGDecoder",
     "EMGDecoderProblem",
-    "Gait",
     "MovementCMEProblem",
     "NonlinearProgram",
     "OptimalControlProblem",
@@ -131,23 +117,17 @@ __all__ = [
     "casadi_stiffness_function",
     "central_difference_rows",
     "chunk_bounds",
-    "cost_arrays",
-    "cost_from_gait",
-    "cost_jc",
     "cpg_fit_nlp",
     "dynamic_cme_ocp",
     "exact_rows",
-    "fit_bounds",
     "fit_pca",
     "level_label",
     "max_static_torque",
     "metabolic_diagonal",
     "metabolic_row_weights",
-    "params_from_fit_vector",
     "parse_stiffness_level",
     "polynomial_derivatives",
     "reachable_cme_problem",
-    "simulate_gait",
     "static_inverse_dynamics",
     "static_rows",
     "stiffness_label",

@@ -56,6 +56,10 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 
 ``cpg_scipy``: the seed's SciPy route of the CPG fit
     ``ScipyRouteOptions``, ``brute_force``, ``basin_hopping``, ``scipy_route``
+
+``cpg_fit``: both routes of the CPG fit, every optimum validated by simulation
+    ``FitRoute``, ``fit_by_nlp``, ``fit_by_scipy``, ``nlp_starts``, ``best_rows``,
+    ``best_params``, ``best_gait``
 """
 
 from solvers.batch_qp import (
@@ -72,6 +76,15 @@ from solvers.box_lsq_native import (
     load_native,
     solve_levels,
     solve_native,
+)
+from solvers.cpg_fit import (
+    FitRoute,
+    best_gait,
+    best_params,
+    best_rows,
+    fit_by_nlp,
+    fit_by_scipy,
+    nlp_starts,
 )
 from solvers.cpg_scipy import (
     ScipyRouteOptions,
@@ -137,6 +150,7 @@ from solvers.transcription import (
 __all__ = [
     "BatchSolution",
     "Certificate",
+    "FitRoute",
     "ForwardCheck",
     "MovementSolution",
     "NativeResult",
@@ -150,15 +164,21 @@ __all__ = [
     "available",
     "basin_hopping",
     "best",
+    "best_gait",
+    "best_params",
+    "best_rows",
     "brute_force",
     "certify",
     "check_batch_solver",
     "check_qp_solver",
     "check_solves",
+    "fit_by_nlp",
+    "fit_by_scipy",
     "forward_check",
     "load_native",
     "measure",
     "multistart_nlp",
+    "nlp_starts",
     "recover_excitation",
     "reference_settings",
     "scaled_rows",

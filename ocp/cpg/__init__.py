@@ -28,7 +28,7 @@ events of the four limbs.
     ``expm_decimal``, ``reference_first_cycle``
 
 ``cost``: the fitting cost Jc of eq. 4-4 from the event simulator
-    ``BOUNDS``, ``FIT_NAMES``, ``CostWeights``, ``CostParts``, ``Gait``, ``cost_jc``,
+    ``CostWeights``, ``CostParts``, ``Gait``, ``cost_jc``,
     ``cost_from_gait``, ``cost_arrays``, ``simulate_gait``, ``params_from_fit_vector``,
     ``fit_bounds``
 
@@ -40,7 +40,7 @@ events of the four limbs.
     ``PrecisionStudy``, ``precision_study``, ``speedups``, ``solver_variants``, ``timed``
 
 ``sensitivity``: throughput, sensitivity of Jc, asymmetry and steering (Fig. 4-6, 4-7)
-    ``ASYMMETRY_FAMILIES``, ``throughput_study``, ``sensitivity_study``, ``jc_histogram``,
+    ``throughput_study``, ``sensitivity_study``, ``jc_histogram``,
     ``asymmetry_factors``, ``asymmetry_study``, ``asymmetry_summary``
 """
 
@@ -55,8 +55,6 @@ from ocp.cpg.batch import (
     system_matrices_batch,
 )
 from ocp.cpg.cost import (
-    BOUNDS,
-    FIT_NAMES,
     CostParts,
     CostWeights,
     Gait,
@@ -117,7 +115,6 @@ from ocp.cpg.reference import (
     reference_first_cycle,
 )
 from ocp.cpg.sensitivity import (
-    ASYMMETRY_FAMILIES,
     asymmetry_factors,
     asymmetry_study,
     asymmetry_summary,
@@ -127,8 +124,6 @@ from ocp.cpg.sensitivity import (
 )
 
 __all__ = [
-    "ASYMMETRY_FAMILIES",
-    "BOUNDS",
     "BatchPeriodicCycle",
     "BatchStepCycle",
     "CPGParams",
@@ -137,7 +132,6 @@ __all__ = [
     "CostWeights",
     "Event",
     "EventEquation",
-    "FIT_NAMES",
     "Gait",
     "GaitStatistics",
     "LimbCycle",
