@@ -101,20 +101,53 @@ def movement_names(path: Path = MOVEMENTS_FILE) -> list[str]:
     return list(yaml.safe_load(path.read_text())["movements"])
 
 
-def movement_keys(names: list[str]) -> list[str]:
-    """Library keys ``name/variant`` for movement names as an experiment writes them.
+def movement_keys(
+    entries: list[str], field: str | None = "movements", path: Path = MOVEMENTS_FILE
+) -> list[str]:
+    """Library keys ``name/variant`` for configured movement entries.
 
     Parameters
     ----------
-    names : ``"name"`` (variant ``neutral``), ``"name/variant"``, or ``["all"]`` for the
-        17 movements of seed Table 3-1 (``library_movements``).
+    entries : list of str
+        ``["all"]`` (the 17 movements of seed Table 3-1, ``library_movements``), or entries
+        ``name`` (variant ``neutral``) or ``name/variant`` of the movement library.
+    field : str or None
+        The config field the entries come from, the message's first word; None leaves it
+        out (a validator whose error already names the field).
+    path : Path
+        The movement library.
 
     Returns
     -------
-    list of str : the keys, in the given order.
+    list of str
+        One key per entry, in order.
+
+    Raises
+    ------
+    ModelError
+        One line naming ``field``, the unknown movement or variant, and what is allowed.
     """
-    keys = library_movements() if list(names) == ["all"] else list(names)
-    return [k if "/" in k else f"{k}/neutral" for k in keys]
+    if list(entries) == ["all"]:
+        return library_movements()
+    library = yaml.safe_load(path.read_text())
+    movements, variants = library["movements"], library["variants"]
+    where = f"{field}: " if field else ""
+    keys = []
+    for entry in entries:
+        name, sep, variant = entry.partition("/")
+        if name not in movements:
+            raise ModelError(
+                f"{where}unknown movement {name!r}; allowed: 'all' alone, or name[/variant] "
+                f"with name one of {', '.join(movements)}"
+            )
+        variant = variant if sep else "neutral"
+        if variant not in variants:
+            raise ModelError(
+                f"{where}{entry!r} has an unknown variant {variant!r}; allowed: "
+                f"{', '.join(variants)}"
+            )
+        keys.append(f"{name}/{variant}")
+    return keys
 
 
 def build_movement(

@@ -51,8 +51,11 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``SequentialOptions``, ``OCPOptions``, ``solve_movement``, ``check_solves``,
     ``ForwardCheck``, ``forward_check``
 
-``emg_regression``: the EMG decoder's regression
-    ``solve_regression``
+``emg_regression``: the EMG decoder's regression (seed eq. 3-12)
+    ``RegressionSettings``, ``solve_regression``, ``fit_decoder``, ``regression_variants``
+
+``emg_sweep``: the decoder against subject parameters, and where its deviation comes from
+    ``subject_point``, ``subject_sweep``, ``decoder_floor``
 
 ``cpg_scipy``: the seed's SciPy route of the CPG fit
     ``ScipyRouteOptions``, ``brute_force``, ``basin_hopping``, ``scipy_route``
@@ -96,7 +99,15 @@ from solvers.dynamic import (
     solve_dynamic,
 )
 from solvers.emg_regression import (
+    RegressionSettings,
+    fit_decoder,
+    regression_variants,
     solve_regression,
+)
+from solvers.emg_sweep import (
+    decoder_floor,
+    subject_point,
+    subject_sweep,
 )
 from solvers.kkt_certificate import (
     Certificate,
@@ -155,6 +166,7 @@ __all__ = [
     "MovementSolution",
     "NativeResult",
     "OCPOptions",
+    "RegressionSettings",
     "ScipyRouteOptions",
     "SequentialOptions",
     "SolveError",
@@ -174,6 +186,8 @@ __all__ = [
     "check_solves",
     "fit_by_nlp",
     "fit_by_scipy",
+    "decoder_floor",
+    "fit_decoder",
     "forward_check",
     "load_native",
     "measure",
@@ -181,6 +195,7 @@ __all__ = [
     "nlp_starts",
     "recover_excitation",
     "reference_settings",
+    "regression_variants",
     "scaled_rows",
     "scipy_route",
     "solve_box_lsq_batch",
@@ -196,6 +211,8 @@ __all__ = [
     "solve_static_levels",
     "split_solution",
     "stack_problems",
+    "subject_point",
+    "subject_sweep",
     "transcribe",
     "transcribe_reachable",
 ]

@@ -97,7 +97,7 @@ def test_bad_configs(tmp_path):
 def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     """The real-EMG path: the synthetic recordings written as CSV and read back through
     ``recordings`` give the same decoding and tracking (to the CSV's 9 digits)."""
-    from experiments.emg_control import MovementCase, synthetic_recordings
+    from ocp.emg.decoding import MovementCase, synthetic_recordings
     from ocp.emg.processing import read_recording_set, write_recording_set
     from ocp.emg.synthetic import SubjectConfig, VirtualSubject
     from ocp.movements import build_movement

@@ -19,11 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy import signal
 
 TIME_COLUMN = "time"
@@ -164,6 +164,33 @@ def resample(
     return y, time[0] + np.arange(y.shape[0]) / target_hz
 
 
+def check_finite(x: np.ndarray, channels: tuple[str, ...], source: str) -> None:
+    """Reject infinite samples; NaN stays allowed (an electrode drop-out, see ``nan_policy``).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Samples (T, n_channels).
+    channels : tuple of str
+        Channel names, in column order.
+    source : str
+        Where the samples come from (a file name), for the message.
+
+    Raises
+    ------
+    EMGError
+        One line naming the source, the first bad channel and its first bad time index.
+    """
+    bad = np.isinf(x)
+    if bad.any():
+        column = int(np.flatnonzero(bad.any(axis=0))[0])
+        row = int(np.flatnonzero(bad[:, column])[0])
+        raise EMGError(
+            f"{source}: channel {channels[column]}: {int(bad[:, column].sum())} infinite "
+            f"samples (first at sample {row}); allowed: finite values, or NaN for a drop-out"
+        )
+
+
 def nan_segments(x: np.ndarray, time: np.ndarray, channels: tuple[str, ...]) -> list[NaNSegment]:
     """Every contiguous NaN run per channel, with its first and last sample time."""
     found = []
@@ -196,17 +223,25 @@ def fill_nan(x: np.ndarray, time: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- the configured chain
 
 
+_Millivolts = Annotated[float, Field(ge=0.0, le=1000.0)]
+_Seconds = Annotated[float, Field(ge=-3600.0, le=3600.0)]
+
+
 class ThresholdConfig(BaseModel):
     """Threshold step: a fixed ``value`` (one number, or one per channel), or estimated as
     mean + ``k_sd`` SD of a quiet segment (``quiet_segment_s``, seconds); or off."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     mode: Literal["quiet_segment", "value", "off"] = "quiet_segment"
-    value: float | list[float] | None = Field(None, description="with mode: value")
-    quiet_segment_s: tuple[float, float] | None = Field(
-        None, description="[start, end] in s; default: the first 0.4 s of the recording"
+    value: _Millivolts | list[_Millivolts] | None = Field(
+        None, description="with mode: value; mV of the rectified signal, 0 to 1000"
     )
-    k_sd: PositiveFloat = 3.0
+    quiet_segment_s: tuple[_Seconds, _Seconds] | None = Field(
+        None,
+        description="[start, end] in s, each within +-3600 s of the movement start; "
+        "default: the first 0.4 s of the recording",
+    )
+    k_sd: float = Field(3.0, gt=0.0, le=100.0, description="SDs above the mean, (0, 100]")
 
     @model_validator(mode="after")
     def _check(self) -> ThresholdConfig:
@@ -225,9 +260,13 @@ class ProcessingConfig(BaseModel):
     demean: bool = True
     rectify: bool = True
     threshold: ThresholdConfig = ThresholdConfig()
-    lowpass_hz: PositiveFloat | None = Field(10.0, description="cut-off, None: no filter")
-    filter_order: int = Field(2, ge=1, le=8)
-    target_rate_hz: PositiveFloat | None = Field(100.0, description="None: keep the input rate")
+    lowpass_hz: float | None = Field(
+        10.0, gt=0.0, le=1000.0, description="cut-off (Hz), (0, 1000]; None: no filter"
+    )
+    filter_order: int = Field(2, ge=1, le=8, description="Butterworth order, 1 to 8")
+    target_rate_hz: float | None = Field(
+        100.0, ge=1.0, le=20000.0, description="output rate (Hz), 1 to 20000; None: keep"
+    )
     nan_policy: Literal["reject", "interpolate"] = "reject"
 
 
@@ -238,6 +277,7 @@ def process(recording: EMGRecording, config: ProcessingConfig = ProcessingConfig
     """Run the configured chain; NaN segments are rejected or interpolated, and kept in
     ``nan_segments`` of the result."""
     time, x = recording.time, np.asarray(recording.data, dtype=float)
+    check_finite(x, recording.channels, recording.label or "recording")
     rate = recording.rate_hz
     if config.lowpass_hz is not None:
         check_filter_rate(rate, config.lowpass_hz)
@@ -343,6 +383,7 @@ def read_emg_csv(path: str | Path, mapping: ChannelMap) -> EMGRecording:
     time = table[TIME_COLUMN].to_numpy(float)
     sampling_rate(time)
     data = table[list(mapping.channels)].to_numpy(float)
+    check_finite(data, mapping.channels, str(path))
     return EMGRecording(time, data, mapping.channels, Path(path).name)
 
 

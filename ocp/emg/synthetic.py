@@ -40,7 +40,7 @@ import zlib
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, PositiveInt
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy import signal
 
 from ocp.emg.processing import ChannelMap, EMGError, EMGRecording
@@ -91,25 +91,73 @@ CARRIER_BAND_HZ = (20.0, 450.0)
 
 
 class SubjectConfig(BaseModel):
-    """Parameters of the synthetic subject (the ``subject`` block of ``emg_control.yaml``)."""
+    """Parameters of the synthetic subject (the ``subject`` block of ``emg_control.yaml``).
+
+    Every number is bounded by what is physically plausible for surface EMG and keeps a
+    recording (rest + ramp + movement at ``rate_hz``) to a few MB; the bound is stated in
+    each field's description.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    seed: int = Field(7, ge=0, description="fixes the subject's gains and every noise draw")
-    repetitions: PositiveInt = 10
-    rate_hz: PositiveFloat = 2000.0
-    amplitude_mv: PositiveFloat = Field(1.0, description="EMG amplitude per unit excitation")
-    delay_s: NonNegativeFloat = Field(0.05, description="electromechanical delay, EMG leads")
-    timing_jitter_s: NonNegativeFloat = Field(0.03, description="SD of the per-repetition timing")
-    gain_sd: NonNegativeFloat = Field(0.3, description="SD of log electrode gains")
-    drift_sd: NonNegativeFloat = Field(0.05, description="SD of the log-gain step per repetition")
-    crosstalk: NonNegativeFloat = Field(0.15, description="fraction of each neighbour's signal")
-    motor_noise: NonNegativeFloat = Field(0.2, description="relative SD of the drive noise")
-    sensor_noise_mv: NonNegativeFloat = 0.01
-    offset_mv: NonNegativeFloat = 0.05
-    rest_s: PositiveFloat = Field(0.5, description="quiet segment before the ramp")
-    ramp_s: PositiveFloat = 0.2
-    dropout_probability: float = Field(0.0, ge=0.0, le=1.0)
-    dropout_s: PositiveFloat = 0.05
+    seed: int = Field(
+        7,
+        ge=0,
+        le=2**32 - 1,
+        description="fixes the subject's gains and every noise draw; 0 to 2^32 - 1",
+    )
+    repetitions: int = Field(10, ge=1, le=100, description="repetitions per movement, 1 to 100")
+    rate_hz: float = Field(
+        2000.0, ge=500.0, le=20000.0, description="sampling rate (Hz), 500 to 20000"
+    )
+    amplitude_mv: float = Field(
+        1.0, gt=0.0, le=100.0, description="EMG amplitude per unit excitation (mV), (0, 100]"
+    )
+    delay_s: float = Field(
+        0.05, ge=0.0, le=0.5, description="electromechanical delay (s), EMG leads; 0 to 0.5"
+    )
+    timing_jitter_s: float = Field(
+        0.03, ge=0.0, le=0.5, description="SD of the per-repetition timing (s), 0 to 0.5"
+    )
+    gain_sd: float = Field(0.3, ge=0.0, le=3.0, description="SD of log electrode gains, 0 to 3")
+    drift_sd: float = Field(
+        0.05, ge=0.0, le=1.0, description="SD of the log-gain step per repetition, 0 to 1"
+    )
+    crosstalk: float = Field(
+        0.15, ge=0.0, le=1.0, description="fraction of each neighbour's signal, 0 to 1"
+    )
+    motor_noise: float = Field(
+        0.2, ge=0.0, le=10.0, description="relative SD of the drive noise, 0 to 10"
+    )
+    sensor_noise_mv: float = Field(
+        0.01, ge=0.0, le=100.0, description="SD of the sensor noise (mV), 0 to 100"
+    )
+    offset_mv: float = Field(
+        0.05, ge=0.0, le=100.0, description="SD of the DC offsets (mV), 0 to 100"
+    )
+    rest_s: float = Field(
+        0.5, gt=0.0, le=10.0, description="quiet segment before the ramp (s), (0, 10]"
+    )
+    ramp_s: float = Field(
+        0.2, gt=0.0, le=10.0, description="rise of the drive before the movement (s), (0, 10]"
+    )
+    dropout_probability: float = Field(
+        0.0, ge=0.0, le=1.0, description="chance of one NaN drop-out per recording, 0 to 1"
+    )
+    dropout_s: float = Field(
+        0.05,
+        gt=0.0,
+        le=10.0,
+        description="length of a drop-out (s), (0, 10] and shorter than rest_s + ramp_s",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> SubjectConfig:
+        if self.dropout_s >= self.rest_s + self.ramp_s:
+            raise ValueError(
+                f"dropout_s: {self.dropout_s} s; allowed: shorter than rest_s + ramp_s = "
+                f"{self.rest_s + self.ramp_s:g} s (the shortest recording)"
+            )
+        return self
 
 
 def channel_map() -> ChannelMap:
