@@ -139,7 +139,7 @@ class TimingOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     decoder_frames: int = Field(
-        5000, ge=1, le=1_000_000, description="frames decoded per repeat, 1 to 10^6"
+        5000, ge=1, le=1_000_000, description="frames decoded per repeat, 1 to 1e6"
     )
     repeats: int = Field(5, ge=1, le=100, description="timed repeats per component, 1 to 100")
 

@@ -103,7 +103,7 @@ class SubjectConfig(BaseModel):
         7,
         ge=0,
         le=2**32 - 1,
-        description="fixes the subject's gains and every noise draw; 0 to 2^32 - 1",
+        description="fixes the subject's gains and every noise draw; 0 to 4294967295 (2^32 - 1)",
     )
     repetitions: int = Field(10, ge=1, le=100, description="repetitions per movement, 1 to 100")
     rate_hz: float = Field(
