@@ -28,6 +28,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PositiveInt,
     TypeAdapter,
     ValidationError,
     field_validator,
@@ -168,7 +169,7 @@ class Config(ExperimentConfig):
     )
     subject: SubjectConfig = SubjectConfig()
     processing: ProcessingConfig = ProcessingConfig()
-    test_repetitions: list[Annotated[int, Field(ge=1, le=100)]] = Field(
+    test_repetitions: list[PositiveInt] = Field(
         default_factory=lambda: [9, 10],
         description="1-based repetitions held out for testing, each 1 to subject.repetitions",
     )

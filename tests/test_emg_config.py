@@ -171,10 +171,12 @@ def test_infinite_emg_samples_are_a_one_line_error_naming_file_and_channel(tmp_p
 
 
 def test_test_repetitions_are_bounded():
-    with pytest.raises(
-        ConfigError, match=r"field 'test_repetitions.0': .*greater than or equal to 1"
-    ):
+    with pytest.raises(ConfigError, match=r"field 'test_repetitions.0': .*greater than 0"):
         _config(test_repetitions=[0])
+    with pytest.raises(ConfigError, match=r"field 'processing.threshold.value': .*0 to 1000"):
+        _config(processing__threshold={"mode": "value", "value": [0.1, -1.0]})
+    with pytest.raises(ConfigError, match=r"field 'processing.threshold.quiet_segment_s'"):
+        _config(processing__threshold={"quiet_segment_s": [0.0, float("inf")]})
     with pytest.raises(ConfigError, match=r"test_repetitions: \[11\] exceed subject.repetitions"):
         _config(test_repetitions=[11])
 

@@ -11,7 +11,7 @@ drop-outs) are found with their time spans (``nan_segments``) and then, by confi
 rejected (``EMGNaNError``) or linearly interpolated (``fill_nan``).
 
 The zero-phase filter looks ahead, so this chain is for offline decoding; the control
-loop timed in ``experiments/emg_control.py`` starts from processed frames.
+loop timed in ``ocp/emg/loop_timing.py`` starts from processed frames.
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import signal
 
 TIME_COLUMN = "time"
@@ -223,25 +223,36 @@ def fill_nan(x: np.ndarray, time: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- the configured chain
 
 
-_Millivolts = Annotated[float, Field(ge=0.0, le=1000.0)]
-_Seconds = Annotated[float, Field(ge=-3600.0, le=3600.0)]
-
-
 class ThresholdConfig(BaseModel):
     """Threshold step: a fixed ``value`` (one number, or one per channel), or estimated as
     mean + ``k_sd`` SD of a quiet segment (``quiet_segment_s``, seconds); or off."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     mode: Literal["quiet_segment", "value", "off"] = "quiet_segment"
-    value: _Millivolts | list[_Millivolts] | None = Field(
+    value: float | list[float] | None = Field(
         None, description="with mode: value; mV of the rectified signal, 0 to 1000"
     )
-    quiet_segment_s: tuple[_Seconds, _Seconds] | None = Field(
+    quiet_segment_s: tuple[float, float] | None = Field(
         None,
         description="[start, end] in s, each within +-3600 s of the movement start; "
         "default: the first 0.4 s of the recording",
     )
     k_sd: float = Field(3.0, gt=0.0, le=100.0, description="SDs above the mean, (0, 100]")
+
+    @field_validator("value")
+    @classmethod
+    def _check_value(cls, value: float | list[float] | None) -> float | list[float] | None:
+        values = [] if value is None else np.atleast_1d(value)
+        if not all(0.0 <= v <= 1000.0 for v in values):
+            raise ValueError(f"{value}; allowed: mV from 0 to 1000 (one number or one per channel)")
+        return value
+
+    @field_validator("quiet_segment_s")
+    @classmethod
+    def _check_span(cls, span: tuple[float, float] | None) -> tuple[float, float] | None:
+        if span is not None and not all(-3600.0 <= t <= 3600.0 for t in span):
+            raise ValueError(f"{list(span)}; allowed: s from -3600 to 3600")
+        return span
 
     @model_validator(mode="after")
     def _check(self) -> ThresholdConfig:
