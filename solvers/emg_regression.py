@@ -1,5 +1,6 @@
-"""Solve the EMG decoder regression (``problems/emg_decoder.py``; seed eq. 3-12): unbounded
-multiple linear regression by least squares, or the bounded QP with Clarabel/OSQP via CVXPY.
+"""Solve the EMG decoder regression (``problems/emg_decoder.py``; docs/spec.md, section 2.10;
+seed eq. 3-12): unbounded multiple linear regression by least squares, or the bounded QP
+with Clarabel/OSQP via CVXPY.
 
 ``fit_decoder`` declares and solves the decoder from processed EMG and CMEs of training
 (movement, repetition) pairs with the ``RegressionSettings`` (PCA variance, method, bound,

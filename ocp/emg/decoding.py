@@ -1,4 +1,4 @@
-"""EMG-driven offline control, evaluated (docs/spec.md, "EMG-driven control"; seed Fig. 3-10).
+"""EMG-driven offline control, evaluated (docs/spec.md, section 2.10; seed Fig. 3-10).
 
 The data of one decoding study: per movement a ``MovementCase`` (desired trajectory, its
 CMEs and their own forward simulation), per (movement, repetition) the processed EMG at the
