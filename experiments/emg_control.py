@@ -61,7 +61,7 @@ from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights
 from solvers.emg_regression import RegressionSettings, fit_decoder, regression_variants
-from solvers.emg_sweep import decoder_floor, subject_sweep
+from solvers.emg_sweep import DecodingSetup, decoder_floor, subject_sweep
 from solvers.result import SolveResult
 
 __all__ = ["Config", "report", "run", "solve_movement"]
@@ -327,11 +327,19 @@ def run(config: Config, ctx: RunContext) -> None:
             chosen = [k for k in movement_keys(config.sweep.movements) if k in cases]
             if not chosen:
                 raise ValueError("sweep.movements: none of them is among the solved movements")
-            sweep_cases = {k: cases[k] for k in chosen}
-            common = (model, simulator, sweep_cases, peak, config.processing, config.regression)
-            points = ctx.progress(config.sweep.points(), "noise sweep")
-            sweep = subject_sweep(config.subject, points, *common, test)
-            floor = decoder_floor(config.subject, *common, test)
+            setup = DecodingSetup(
+                model,
+                simulator,
+                {k: cases[k] for k in chosen},
+                peak,
+                config.processing,
+                config.regression,
+                tuple(config.test_repetitions),
+            )
+            sweep = subject_sweep(
+                config.subject, ctx.progress(config.sweep.points(), "noise sweep"), setup
+            )
+            floor = decoder_floor(config.subject, setup)
     best = "seed" if "seed" in sims else "none"
     tables = {
         "emg_tracking": pd.concat(

@@ -55,7 +55,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``RegressionSettings``, ``solve_regression``, ``fit_decoder``, ``regression_variants``
 
 ``emg_sweep``: the decoder against subject parameters, and where its deviation comes from
-    ``subject_point``, ``subject_sweep``, ``decoder_floor``
+    ``DecodingSetup``, ``subject_point``, ``subject_sweep``, ``decoder_floor``
 
 ``cpg_scipy``: the seed's SciPy route of the CPG fit
     ``ScipyRouteOptions``, ``brute_force``, ``basin_hopping``, ``scipy_route``
@@ -105,6 +105,7 @@ from solvers.emg_regression import (
     solve_regression,
 )
 from solvers.emg_sweep import (
+    DecodingSetup,
     decoder_floor,
     subject_point,
     subject_sweep,
@@ -161,6 +162,7 @@ from solvers.transcription import (
 __all__ = [
     "BatchSolution",
     "Certificate",
+    "DecodingSetup",
     "FitRoute",
     "ForwardCheck",
     "MovementSolution",

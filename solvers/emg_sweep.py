@@ -14,6 +14,7 @@ no electrode records remain), the subject as given.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -37,7 +38,7 @@ from ocp.model import MusculoskeletalModel
 from problems.emg_decoder import fit_pca
 from solvers.emg_regression import RegressionSettings, fit_decoder
 
-__all__ = ["IDEAL_SUBJECT", "decoder_floor", "subject_point", "subject_sweep"]
+__all__ = ["IDEAL_SUBJECT", "DecodingSetup", "decoder_floor", "subject_point", "subject_sweep"]
 
 #: the subject parameters that are zero for an ideal subject
 IDEAL_SUBJECT = dict.fromkeys(
@@ -56,22 +57,13 @@ IDEAL_SUBJECT = dict.fromkeys(
 )
 
 
-def subject_point(
-    subject: SubjectConfig,
-    model: MusculoskeletalModel,
-    simulator: MuscleDrivenSimulator,
-    cases: Mapping[str, MovementCase],
-    peak: np.ndarray,
-    processing: ProcessingConfig,
-    regression: RegressionSettings,
-    test: Iterable[int],
-) -> dict:
-    """Generate a subject, fit on its train repetitions, decode and simulate the test ones.
+@dataclass(frozen=True)
+class DecodingSetup:
+    """What every synthetic-subject point shares: model, forward step, movements, decoder
+    settings and the split.
 
-    Parameters
+    Attributes
     ----------
-    subject : SubjectConfig
-        The synthetic subject.
     model : MusculoskeletalModel
         The model.
     simulator : MuscleDrivenSimulator
@@ -84,8 +76,28 @@ def subject_point(
         The EMG processing chain.
     regression : RegressionSettings
         PCA and regression settings.
-    test : iterable of int
+    test : tuple of int
         The held-out repetitions (1-based).
+    """
+
+    model: MusculoskeletalModel
+    simulator: MuscleDrivenSimulator
+    cases: Mapping[str, MovementCase]
+    peak: np.ndarray
+    processing: ProcessingConfig
+    regression: RegressionSettings
+    test: tuple[int, ...]
+
+
+def subject_point(subject: SubjectConfig, setup: DecodingSetup) -> dict:
+    """Generate a subject, fit on its train repetitions, decode and simulate the test ones.
+
+    Parameters
+    ----------
+    subject : SubjectConfig
+        The synthetic subject.
+    setup : DecodingSetup
+        Model, forward step, movements, processing, regression and split.
 
     Returns
     -------
@@ -93,32 +105,27 @@ def subject_point(
         The ``deviation_medians`` over the test repetitions, n_emg_pcs, n_cme_pcs, status
         (of the regression), test_repetitions (pairs evaluated) and movements.
     """
-    virtual = VirtualSubject.create(subject, model.muscle_names)
-    data = make_dataset(synthetic_recordings(virtual, cases), cases, processing)
-    train, held = split_pairs(sorted(data.emg), test)
-    excitation = {k: c.excitation for k, c in cases.items()}
-    problem, decoder, result = fit_decoder(data.emg, excitation, train, regression)
-    track, recon, _ = evaluate(model, simulator, decoder, cases, data, held, peak, lambda k, r: {})
+    s = setup
+    virtual = VirtualSubject.create(subject, s.model.muscle_names)
+    data = make_dataset(synthetic_recordings(virtual, s.cases), s.cases, s.processing)
+    train, held = split_pairs(sorted(data.emg), s.test)
+    excitation = {k: c.excitation for k, c in s.cases.items()}
+    problem, decoder, result = fit_decoder(data.emg, excitation, train, s.regression)
+    track, recon, _ = evaluate(
+        s.model, s.simulator, decoder, s.cases, data, held, s.peak, lambda k, r: {}
+    )
     return {
         **deviation_medians(track, recon),
         "n_emg_pcs": problem.emg.n_components,
         "n_cme_pcs": problem.cme.n_components,
         "status": result.status,
         "test_repetitions": len(held),
-        "movements": len(cases),
+        "movements": len(s.cases),
     }
 
 
 def subject_sweep(
-    subject: SubjectConfig,
-    points: Iterable[tuple[str, float]],
-    model: MusculoskeletalModel,
-    simulator: MuscleDrivenSimulator,
-    cases: Mapping[str, MovementCase],
-    peak: np.ndarray,
-    processing: ProcessingConfig,
-    regression: RegressionSettings,
-    test: Iterable[int],
+    subject: SubjectConfig, points: Iterable[tuple[str, float]], setup: DecodingSetup
 ) -> pd.DataFrame:
     """``subject_point`` with one subject parameter changed per point, the others kept.
 
@@ -128,7 +135,7 @@ def subject_sweep(
         The subject the points start from.
     points : iterable of (str, float)
         (parameter of ``SubjectConfig``, value) per point.
-    model, simulator, cases, peak, processing, regression, test
+    setup : DecodingSetup
         As for ``subject_point``.
 
     Returns
@@ -141,25 +148,14 @@ def subject_sweep(
     pydantic.ValidationError
         A value outside the parameter's bounds in ``SubjectConfig``.
     """
-    test = list(test)
     rows = []
     for parameter, value in points:
         changed = SubjectConfig.model_validate({**subject.model_dump(), parameter: value})
-        point = subject_point(changed, model, simulator, cases, peak, processing, regression, test)
-        rows.append({"parameter": parameter, "value": value, **point})
+        rows.append({"parameter": parameter, "value": value, **subject_point(changed, setup)})
     return pd.DataFrame(rows)
 
 
-def decoder_floor(
-    subject: SubjectConfig,
-    model: MusculoskeletalModel,
-    simulator: MuscleDrivenSimulator,
-    cases: Mapping[str, MovementCase],
-    peak: np.ndarray,
-    processing: ProcessingConfig,
-    regression: RegressionSettings,
-    test: Iterable[int],
-) -> pd.DataFrame:
+def decoder_floor(subject: SubjectConfig, setup: DecodingSetup) -> pd.DataFrame:
     """Where the deviation comes from: one more stage of the decoding chain per row.
 
     Parameters
@@ -167,7 +163,7 @@ def decoder_floor(
     subject : SubjectConfig
         The subject as configured (the last row; the ideal subject is it with
         ``IDEAL_SUBJECT``).
-    model, simulator, cases, peak, processing, regression, test
+    setup : DecodingSetup
         As for ``subject_point``.
 
     Returns
@@ -178,27 +174,27 @@ def decoder_floor(
         simulated), "ideal subject", "configured subject"; the ``deviation_medians``
         columns, n_cme_pcs and, for the subjects, the ``subject_point`` columns.
     """
-    test = list(test)
-    cme = np.vstack([case.excitation for case in cases.values()])
-    basis = fit_pca(cme, regression.variance, "cme")
+    s = setup
+    cme = np.vstack([case.excitation for case in s.cases.values()])
+    basis = fit_pca(cme, s.regression.variance, "cme")
     rows = []
     for label, through_pca in (("CMEs (no decoding)", False), ("CMEs through their PCA", True)):
         track, errors = [], []
-        for case in cases.values():
+        for case in s.cases.values():
             u = case.excitation
             if through_pca:
                 u = np.clip(basis.reconstruct(basis.scores(u)), 0.0, 1.0)
-                q = simulator.simulate(u, case.desired, u[0]).q
+                q = s.simulator.simulate(u, case.desired, u[0]).q
             else:
                 q = case.q_cme
-            dev = np.nanmean(dof_deviation(model, q, case.desired.q), 0)
-            _, kinds = dof_kinds(model, case.desired)
+            dev = np.nanmean(dof_deviation(s.model, q, case.desired.q), 0)
+            _, kinds = dof_kinds(s.model, case.desired)
             track.append(pd.DataFrame({"dof_kind": kinds, "deviation_pct_rom": dev}))
             errors.append(
                 pd.DataFrame(
                     {
-                        "recruited": peak >= RECRUITED,
-                        "error_pct_peak": error_pct_peak(u, case.excitation, peak),
+                        "recruited": s.peak >= RECRUITED,
+                        "error_pct_peak": error_pct_peak(u, case.excitation, s.peak),
                     }
                 )
             )
@@ -207,6 +203,5 @@ def decoder_floor(
         )
     ideal = subject.model_copy(update=IDEAL_SUBJECT)
     for label, which in (("ideal subject", ideal), ("configured subject", subject)):
-        point = subject_point(which, model, simulator, cases, peak, processing, regression, test)
-        rows.append({"case": label, **point})
+        rows.append({"case": label, **subject_point(which, s)})
     return pd.DataFrame(rows)
