@@ -38,6 +38,7 @@ from pydantic import (
 import solvers.movement
 from experiments.config import ExperimentConfig, Weights
 from experiments.emg_control_report import SEED, TARGET_LOOP_MS, emg_source, report
+from experiments.report_tools import write_tables
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.emg.decoding import (
@@ -371,8 +372,7 @@ def run(config: Config, ctx: RunContext) -> None:
     }
     tables = {name: table for name, table in tables.items() if table is not None}
     with ctx.stage("write tables"):
-        for name, table in tables.items():
-            ctx.write_table(name, table)
+        write_tables(ctx, tables)
     with ctx.stage("report"):
         report(config, tables, ctx)
 

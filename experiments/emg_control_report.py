@@ -9,14 +9,14 @@ shown, the example's label), written by ``experiments/emg_control.py``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from experiments.figures import finish_angle_panels, panel_grid
-from experiments.runner import RunContext, SavedTables
+from experiments.report_tools import Tables, md_table, pyplot
+from experiments.runner import RunContext
 from ocp.emg.decoding import RECRUITED, deviation_medians
 from ocp.emg.synthetic import SYNTHETIC_LABEL
 
@@ -32,8 +32,6 @@ SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
     "cme_pcs": 22,
 }
 TARGET_LOOP_MS = 0.2
-#: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
-Tables = Mapping[str, pd.DataFrame] | SavedTables
 
 
 def emg_source(config: Any) -> str:
@@ -54,9 +52,6 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     ctx : RunContext
         Where figures, summary and report go.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     _figures(config, tables, ctx)
     meta = tables["emg_meta"].iloc[0]
     failed = [key for key in str(meta.failed_movements).split(", ") if key]
@@ -125,9 +120,8 @@ def _verdict(loop_ms: float) -> str:
 
 
 def _section(title: str, text: str, table: pd.DataFrame) -> list[str]:
-    """A report subsection: heading, optional paragraph, the table as a code block."""
-    body = table.to_string(index=False, float_format=lambda v: f"{v:.4g}")
-    return ["", f"### {title}", "", *([text, ""] if text else []), f"```\n{body}\n```"]
+    """A report subsection: heading, optional paragraph, the table in Markdown."""
+    return ["", f"### {title}", "", *([text, ""] if text else []), md_table(table)]
 
 
 def _findings(
@@ -260,7 +254,7 @@ def _findings(
 
 
 def _figures(config: Any, tables: Tables, ctx: RunContext) -> None:
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     source = emg_source(config)
     if "trace_kinematics" in tables:
