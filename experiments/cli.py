@@ -2,7 +2,8 @@
 [--resume] [--quiet]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
 report from saved tables) and ``compare DIR1 DIR2`` (exit 1 when they differ).
 
-Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback).
+Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback);
+Ctrl-C (SIGINT) exits with status 130 and one line.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ from ocp.model import ModelError
 from solvers.result import SolveError
 
 USER_ERRORS = (ConfigError, ModelError, SolveError, ValueError, OSError)
+INTERRUPTED = (
+    "interrupted: no result folder written; finished sweep chunks are kept (run again "
+    "with --resume to reuse them)"
+)
 
 
 def _repeatable(parser: argparse.ArgumentParser, flag: str, metavar: str, help: str) -> None:
@@ -48,6 +53,14 @@ def main(argv: list[str] | None = None) -> int:
         "--resume",
         action="store_true",
         help="reuse the finished, intact chunks of an interrupted sweep",
+    )
+    run.add_argument(
+        "--dask-address",
+        metavar="URL",
+        default=None,
+        help="Dask scheduler for executor.kind dask, e.g. tcp://host:8786 (else "
+        "$IMC_DASK_ADDRESS, else a local cluster); never read from a YAML file, because "
+        "this process unpickles what the scheduler sends: give only one you trust",
     )
     check = sub.add_parser("validate", help="check an experiment file without running it")
     check.add_argument("file")
@@ -106,10 +119,20 @@ def main(argv: list[str] | None = None) -> int:
             print(f"report: {folder / 'report.html'}")
             return 0
         folder = run_experiment(
-            args.file, args.out, quiet=args.quiet, overrides=args.set, resume=args.resume
+            args.file,
+            args.out,
+            quiet=args.quiet,
+            overrides=args.set,
+            resume=args.resume,
+            dask_address=args.dask_address,
         )
         print(f"results: {folder}")
         return 0
+    except KeyboardInterrupt:
+        if args.debug:
+            traceback.print_exc()
+        print(INTERRUPTED, file=sys.stderr)
+        return 130
     except USER_ERRORS as exc:
         if args.debug:
             traceback.print_exc()

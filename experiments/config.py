@@ -7,6 +7,7 @@ Every experiment kind defines a pydantic model derived from ``ExperimentConfig``
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from pydantic import (
     NonNegativeFloat,
     PositiveFloat,
     ValidationError,
+    field_validator,
 )
 
 
@@ -25,15 +27,72 @@ class ConfigError(ValueError):
     """A malformed or invalid experiment file; the message is one line naming the field."""
 
 
+# One safe path component: no separator, never "." or ".." and never hidden (a leading dot
+# would collide with the runner's ``.<name>.partial-<pid>`` siblings).
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects a key given twice in one mapping (PyYAML keeps the
+    last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"duplicate key {key!r} (first at line {first})",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml_text(text: str) -> Any:
+    """``yaml.safe_load`` that rejects duplicate keys (``yaml.YAMLError``, with the line) and
+    turns nesting too deep for the parser into a ``yaml.YAMLError`` too.
+
+    Raises
+    ------
+    yaml.YAMLError
+        Malformed YAML, a duplicate key, or nesting deeper than the parser's recursion.
+    """
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply (lists or mappings inside each other)") from None
+
+
 class ExperimentConfig(BaseModel):
     """Fields every experiment has. Kinds add their own and set ``kind`` to a Literal."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="result folder name")
+    name: str = Field(
+        max_length=100,
+        description="result folder name: one path component of letters, digits, '_', '.' "
+        "and '-', starting with a letter or digit (so never '.', '..' or a path)",
+    )
     kind: str = Field(description="experiment kind, see `experiments list`")
     seed: int = Field(0, ge=0, description="random seed for everything stochastic")
     description: str = ""
+
+    @field_validator("name")
+    @classmethod
+    def _one_path_component(cls, name: str) -> str:
+        if not re.fullmatch(NAME_PATTERN, name):
+            raise ValueError(
+                f"{name!r} is not one safe folder name (allowed: letters, digits, '_', '.' "
+                "and '-', starting with a letter or digit; never '.', '..' or a path)"
+            )
+        return name
 
 
 class Weights(BaseModel):
@@ -53,11 +112,11 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml_text(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "invalid syntax"
+        problem = getattr(exc, "problem", None) or str(exc) or "invalid syntax"
         raise ConfigError(f"{path}: malformed YAML{where}: {problem}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of fields at the top level")
@@ -73,7 +132,7 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
         if not sep or not path:
             raise ConfigError(f"--set {item!r}: expected path.to.key=value")
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml_text(text)
         except yaml.YAMLError:
             raise ConfigError(f"--set {item!r}: the value is not valid YAML") from None
         node = data

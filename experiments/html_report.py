@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import html
 import re
+from collections.abc import Callable, Collection
 from pathlib import Path
 
 _IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
@@ -20,16 +21,58 @@ def _inline(text: str) -> str:
     return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
 
 
-def _image(folder: Path, alt: str, name: str) -> str:
-    path = folder / name
+def _image(
+    folder: Path, alt: str, name: str, figures: Collection[str] | None, log: Callable[[str], None]
+) -> str:
+    """The figure ``name`` embedded as base64 when it is one of ``figures`` (the PNG files
+    this run wrote) and lies inside ``folder`` with every link resolved; anything else (an
+    absolute path, ``../``, a link leading out, a file the run did not write) is left as
+    plain text, not read, and logged."""
+    target = name.strip().removeprefix("<").removesuffix(">").strip()
+    path = folder / target
+    written = figures is None or target in figures
+    try:
+        contained = path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError):  # a link loop
+        contained = False
+    if not (written and contained):
+        log(f"report.html: image {target!r} not embedded (not a figure this run wrote)")
+        return f"<p>[image not embedded: {html.escape(target)}]</p>"
     if not path.is_file():
-        return f"<p>[missing figure {html.escape(name)}]</p>"
+        return f"<p>[missing figure {html.escape(target)}]</p>"
     data = base64.b64encode(path.read_bytes()).decode()
     return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}"></figure>'
 
 
-def markdown_to_html(markdown: str, folder: Path, title: str) -> str:
-    """Convert ``markdown`` (images resolved against ``folder``) to one HTML page."""
+def markdown_to_html(
+    markdown: str,
+    folder: Path,
+    title: str,
+    figures: Collection[str] | None = (),
+    log: Callable[[str], None] = lambda message: None,
+) -> str:
+    """Convert ``markdown`` to one HTML page with images resolved against ``folder``.
+
+    Parameters
+    ----------
+    markdown
+        The report text.
+    folder
+        The result folder; an image is embedded only when it lies inside it.
+    title
+        The page title.
+    figures
+        File names (``<name>.png``) of the figures the run wrote into ``folder``: only these
+        are embedded (default: none; ``None`` allows any file inside ``folder``). Every
+        other image link becomes plain text and is reported through ``log``.
+    log
+        Called with one line per image left out.
+
+    Returns
+    -------
+    str
+        The self-contained HTML page.
+    """
     out: list[str] = []
     lines = markdown.splitlines()
     i = 0
@@ -64,7 +107,7 @@ def markdown_to_html(markdown: str, folder: Path, title: str) -> str:
             continue
         elif _IMAGE.fullmatch(line.strip()):
             match = _IMAGE.fullmatch(line.strip())
-            out.append(_image(folder, match.group(1), match.group(2)))
+            out.append(_image(folder, match.group(1), match.group(2), figures, log))
         elif line.strip():
             out.append(f"<p>{_inline(line)}</p>")
         i += 1

@@ -15,6 +15,7 @@ import importlib.metadata
 import json
 import os
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -28,7 +29,15 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from experiments.config import ConfigError, ExperimentConfig, apply_overrides, read_yaml, validate
+from experiments.config import (
+    NAME_PATTERN,
+    ConfigError,
+    ExperimentConfig,
+    apply_overrides,
+    read_yaml,
+    validate,
+)
+from experiments.executor import process_alive, use_dask_address
 from experiments.html_report import markdown_to_html
 from experiments.progress import Progress, track
 from experiments.registry import kind_module
@@ -73,12 +82,71 @@ def resolve_experiment(file: str) -> Path:
 
 
 def load_config(path: Path, overrides: list[str] | None = None) -> ExperimentConfig:
-    """Read an experiment file, apply ``--set`` overrides, validate against its kind."""
+    """Read an experiment file, apply ``--set`` overrides, validate against its kind.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file and field: malformed YAML, an unknown kind or field, a
+        value out of range, or ``solver_options`` the configured QP solver does not accept.
+    """
     data = apply_overrides(read_yaml(path), overrides or [])
     if "kind" not in data:
         raise ConfigError(f"{path}: missing field 'kind'")
     module = kind_module(str(data["kind"]))
-    return validate(module.Config, data, str(path))
+    config = validate(module.Config, data, str(path))
+    _check_solver_options(config, str(path))
+    return config
+
+
+def _check_solver_options(config: ExperimentConfig, source: str) -> None:
+    """Reject ``solver_options`` the QP solver does not accept, before anything runs.
+
+    ``solvers.qp.solve_qp`` hands the options to CVXPY, which raises a TypeError deep in the
+    first solve for an unknown setting. The check is made here, at the runner level (the
+    solver module belongs to the solver layer), by solving a one-variable QP with the same
+    solver and options: the solver itself says what it accepts.
+    """
+    options = getattr(config, "solver_options", None)
+    solver = getattr(config, "solver", None)
+    if not options:
+        return
+    import cvxpy as cp
+
+    from solvers.qp import QP_SOLVERS
+
+    if solver not in QP_SOLVERS:
+        return
+    x = cp.Variable(1)
+    probe = cp.Problem(cp.Minimize(cp.sum_squares(x - 1)), [x >= 0])
+    try:
+        with _silenced_output():  # OSQP prints its own complaint on the C stdout/stderr
+            probe.solve(solver=QP_SOLVERS[solver], warm_start=True, **dict(options))
+    except Exception as exc:  # noqa: BLE001 - whatever the solver raises: the options are bad
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        reason = reason if len(reason) > 3 else type(exc).__name__
+        raise ConfigError(
+            f"{source}: field 'solver_options': {dict(options)} rejected by {solver} ({reason})"
+        ) from None
+
+
+@contextlib.contextmanager
+def _silenced_output() -> Iterator[None]:
+    """Send the process's stdout and stderr file descriptors to /dev/null (C libraries
+    write there directly, past ``sys.stdout``)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
 
 
 def _write_atomic(path: Path, write) -> None:
@@ -218,11 +286,24 @@ def run_experiment(
     quiet: bool = False,
     overrides: list[str] | None = None,
     resume: bool = False,
+    dask_address: str | None = None,
 ) -> Path:
     """Validate, run and write one experiment; return its result folder.
 
     ``resume`` (``--resume``) reuses the finished, intact chunks of a killed sweep; it is
-    allowed for kinds with a ``resume`` field only.
+    allowed for kinds with a ``resume`` field only. ``dask_address`` (``--dask-address``;
+    else the environment variable ``IMC_DASK_ADDRESS``) is the Dask scheduler a sweep with
+    ``executor.kind: dask`` connects to; it is never read from a YAML file.
+
+    Nothing is created in ``out`` before the configuration is valid, and a run that fails
+    removes every folder it created (``out`` itself included when the run made it and it is
+    empty). An existing ``out/<name>`` is replaced only when it is a result folder.
+
+    Raises
+    ------
+    ConfigError
+        Invalid configuration, an unusable ``--out``, or an ``out/<name>`` in the way that is
+        not a result folder.
     """
     path = resolve_experiment(file)
     overrides = list(overrides or [])
@@ -232,56 +313,147 @@ def run_experiment(
         if "resume" not in type(config).model_fields:
             raise ConfigError(f"--resume: kind {config.kind!r} has no chunked sweep to resume")
         config = load_config(path, [*overrides, "resume=true"])
+    if dask_address is not None:
+        executor = getattr(config, "executor", None)
+        if getattr(executor, "kind", None) != "dask":
+            raise ConfigError(
+                "--dask-address: only used by a sweep with executor.kind 'dask' "
+                "(add --set executor.kind=dask)"
+            )
+    name = _safe_name(config.name)
     out = Path(out)
+    final = out / name
+    _check_replaceable(final)
+    created = _make_folders(out)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out: cannot create {out} ({exc.strerror})") from None
-    if not os.access(out, os.W_OK):
-        raise ConfigError(f"--out: {out} is not writable")
-    _remove_dead_partials(out, config.name)
-    partial = out / f".{config.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    started = dt.datetime.now(dt.timezone.utc)
-    t0 = time.perf_counter()
-    ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
-    try:
-        (partial / "config.yaml").write_text(
-            yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
-        )
-        module.run(config, ctx)
-        manifest = {
-            "experiment": config.name,
-            "kind": config.kind,
-            "source_file": str(path.resolve()),
-            "seed": config.seed,
-            "git_revision": _git_revision(),
-            "versions": _versions(),
-            "platform": platform.platform(),
-            "started_utc": started.isoformat(),
-            "finished_utc": dt.datetime.now(dt.timezone.utc).isoformat(),
-            "wall_seconds": time.perf_counter() - t0,
-            "stage_seconds": ctx.stages,
-            "tables": ctx.tables,
-            "figures": ctx.figures,
-            **ctx.records,
-        }
-        _write_report_files(partial, config, ctx, manifest)
-        _swap_into_place(partial, out / config.name)
-    except BaseException:
+        if not os.access(out, os.W_OK):
+            raise ConfigError(f"--out: {out} is not writable")
+        _remove_dead_partials(out, name)
+        partial = out / f".{name}.partial-{os.getpid()}"
         shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir()
+        try:
+            with use_dask_address(dask_address):
+                ctx = _run_into(partial, path, config, module, quiet)
+            _swap_into_place(partial, final)
+        except BaseException:
+            shutil.rmtree(partial, ignore_errors=True)
+            raise
+    except BaseException:
+        _remove_empty(created)
         raise
     for text in ctx.summary_parts:
         print(text)
-    return out / config.name
+    return final
+
+
+def _run_into(
+    partial: Path, path: Path, config: ExperimentConfig, module: Any, quiet: bool
+) -> RunContext:
+    """Run ``module`` on ``config`` writing every file of the result folder into ``partial``."""
+    started = dt.datetime.now(dt.timezone.utc)
+    t0 = time.perf_counter()
+    ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
+    (partial / "config.yaml").write_text(
+        yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+    )
+    module.run(config, ctx)
+    manifest = {
+        "experiment": config.name,
+        "kind": config.kind,
+        "source_file": str(path.resolve()),
+        "seed": config.seed,
+        "git_revision": _git_revision(),
+        "versions": _versions(),
+        "platform": platform.platform(),
+        "started_utc": started.isoformat(),
+        "finished_utc": dt.datetime.now(dt.timezone.utc).isoformat(),
+        "wall_seconds": time.perf_counter() - t0,
+        "stage_seconds": ctx.stages,
+        "tables": ctx.tables,
+        "figures": ctx.figures,
+        **ctx.records,
+    }
+    _write_report_files(partial, config, ctx, manifest)
+    return ctx
+
+
+def _safe_name(name: str) -> str:
+    """``name`` when it is one path component that is neither ``.`` nor ``..`` (the config
+    schema checks the same; this guards every caller of the runner)."""
+    if (
+        not re.fullmatch(NAME_PATTERN, name)
+        or Path(name).name != name
+        or name in (".", "..")
+        or os.sep in name
+        or (os.altsep and os.altsep in name)
+    ):
+        raise ConfigError(f"field 'name': {name!r} is not one safe folder name")
+    return name
+
+
+def _is_result_folder(folder: Path) -> bool:
+    """A real directory (not a link) holding ``manifest.json`` and ``config.yaml``."""
+    return (
+        folder.is_dir()
+        and not folder.is_symlink()
+        and (folder / "manifest.json").is_file()
+        and (folder / "config.yaml").is_file()
+    )
+
+
+def _check_replaceable(final: Path) -> None:
+    """Refuse, before anything runs, to replace an ``out/<name>`` that is not a result folder
+    (a file, a link, or a folder of the user's own)."""
+    if (final.exists() or final.is_symlink()) and not _is_result_folder(final):
+        raise ConfigError(
+            f"field 'name': {final} exists and is not a result folder; it is never replaced "
+            "(choose another name or --out)"
+        )
+
+
+def _make_folders(out: Path) -> list[Path]:
+    """Create ``out`` and its missing parents; return those created, deepest first."""
+    missing = []
+    folder = out.absolute()
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _remove_empty(missing)
+        raise ConfigError(f"--out: cannot create {out} ({exc.strerror})") from None
+    if not out.is_dir():
+        raise ConfigError(f"--out: {out} is not a folder")
+    return missing
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders a failed run created, deepest first, each only while empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
 
 
 def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     """``experiments report DIR``: redraw the figures and rewrite ``report.md`` and
     ``report.html`` of a result folder from its saved config and tables, without
-    recomputing. Needs the kind's ``report(config, tables, ctx)``."""
-    folder = Path(folder)
+    recomputing. Needs the kind's ``report(config, tables, ctx)``.
+
+    Only files inside ``DIR`` are read, removed or embedded: a ``manifest.json`` that names
+    a table or figure elsewhere (an absolute path, ``..``, a link leading out) has those
+    names skipped with a log line, never followed.
+
+    Raises
+    ------
+    ConfigError
+        ``DIR`` is not a result folder, its manifest is not valid JSON, or its kind has no
+        ``report``.
+    """
+    folder = Path(folder).resolve()
     manifest_file, config_file = folder / "manifest.json", folder / "config.yaml"
     if not manifest_file.is_file() or not config_file.is_file():
         raise ConfigError(f"{folder}: not a result folder (needs manifest.json and config.yaml)")
@@ -289,23 +461,31 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
         manifest = json.loads(manifest_file.read_text())
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{manifest_file}: not valid JSON ({exc.msg})") from None
+    if not isinstance(manifest, dict):
+        raise ConfigError(f"{manifest_file}: expected a JSON object")
     data = read_yaml(config_file)
     module = kind_module(str(data.get("kind")))
     if not hasattr(module, "report"):
         raise ConfigError(f"kind {data.get('kind')!r}: no report(config, tables, ctx) to rebuild")
     config = validate(module.Config, data, str(config_file))
-    tables = SavedTables(folder, manifest.get("tables", []))
+    skipped: list[str] = []
+    table_names = _names_inside(folder, manifest.get("tables", []), ".parquet", skipped)
+    old_figures = _names_inside(folder, manifest.get("figures", []), ".png", skipped)
+    tables = SavedTables(folder, table_names)
+    _remove_dead_partials(folder.parent, folder.name)
     partial = folder.parent / f".{folder.name}.report-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
-    shutil.copytree(folder, partial)
+    shutil.copytree(folder, partial, symlinks=True)  # links stay links: nothing is followed
     try:
-        for name in manifest.get("figures", []):
+        for name in old_figures:
             (partial / f"{name}.png").unlink(missing_ok=True)
         for name in ("report.md", "report.html"):
             (partial / name).unlink(missing_ok=True)
         ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
         ctx.tables = list(tables.names)
         ctx.log(f"[{config.name}] report rebuilt from saved tables")
+        for line in skipped:
+            ctx.log(f"[{config.name}] {line}")
         module.report(config, tables, ctx)
         manifest["figures"] = ctx.figures
         manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
@@ -318,6 +498,30 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
         for text in ctx.summary_parts:
             print(text)
     return folder
+
+
+def inside(folder: Path, path: Path) -> bool:
+    """Whether ``path``, with every link resolved, lies inside ``folder`` (resolved)."""
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError):  # a link loop
+        return False
+
+
+def _names_inside(folder: Path, names: Any, suffix: str, skipped: list[str]) -> list[str]:
+    """The manifest ``names`` whose ``<name><suffix>`` is a file directly inside ``folder``;
+    each other name is described in ``skipped``."""
+    if not isinstance(names, list):
+        skipped.append(f"manifest.json: {suffix} list is not a list; ignored")
+        return []
+    keep = []
+    for name in names:
+        plain = isinstance(name, str) and Path(name).name == name and name not in ("", ".", "..")
+        if plain and inside(folder, folder / f"{name}{suffix}"):
+            keep.append(name)
+        else:
+            skipped.append(f"manifest.json names {name!r}: outside the folder, not touched")
+    return keep
 
 
 @dataclass
@@ -349,38 +553,50 @@ def _write_report_files(
     _write_atomic(folder / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
     report = _report_text(config, ctx, manifest)
     _write_atomic(folder / "report.md", lambda p: p.write_text(report))
-    page = markdown_to_html(report, folder, config.name)
+    page = markdown_to_html(
+        report, folder, config.name, figures=[f"{f}.png" for f in ctx.figures], log=ctx.log
+    )
     _write_atomic(folder / "report.html", lambda p: p.write_text(page))
 
 
 def _swap_into_place(partial: Path, final: Path) -> None:
-    """Rename a finished folder to ``final``, replacing an older one (two renames)."""
-    if final.exists():
+    """Rename the finished folder ``partial`` (made by this process) to ``final``, replacing
+    an older result folder there (two renames). Anything else at ``final`` (a file, a link, a
+    folder without ``manifest.json`` and ``config.yaml``) is never moved or deleted."""
+    if final.exists() or final.is_symlink():
+        if not _is_result_folder(final):
+            raise ConfigError(
+                f"field 'name': {final} exists and is not a result folder; it is never replaced"
+            )
         stale = final.parent / f".{final.name}.old-{os.getpid()}"
         os.replace(final, stale)
-        os.replace(partial, final)
+        try:
+            os.replace(partial, final)
+        except OSError:
+            os.replace(stale, final)  # put the old result back
+            raise
         shutil.rmtree(stale, ignore_errors=True)
     else:
         os.replace(partial, final)
 
 
 def _remove_dead_partials(out: Path, name: str) -> None:
-    """Remove ``.<name>.partial-<pid>`` folders of runs that were killed (their process is
-    gone), so an interrupted run leaves nothing behind once the next run starts."""
-    for folder in out.glob(f".{name}.partial-*"):
-        pid = folder.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not _process_alive(int(pid)):
-            shutil.rmtree(folder, ignore_errors=True)
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    """Remove this runner's own leftovers of ``name`` whose process is gone: the
+    ``.<name>.partial-<pid>`` folders of killed runs, ``.<name>.report-<pid>`` of killed
+    report rebuilds and ``.<name>.old-<pid>`` of a swap killed between its renames (when no
+    ``<name>`` exists, that one is the result and is put back). Only folders whose whole
+    name matches, never through a link."""
+    pattern = re.compile(rf"\.{re.escape(name)}\.(partial|report|old)-([0-9]+)")
+    for folder in out.iterdir():
+        match = pattern.fullmatch(folder.name)
+        if not match or folder.is_symlink() or not folder.is_dir():
+            continue
+        if process_alive(int(match.group(2))):
+            continue
+        if match.group(1) == "old" and not (out / name).exists():
+            os.replace(folder, out / name)
+            continue
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]) -> str:

@@ -126,7 +126,10 @@ def muscle_table_path(model: MusculoskeletalModel) -> Path:
 def load_muscle_parameters(
     model: MusculoskeletalModel, path: str | Path | None = None
 ) -> MuscleParameters:
-    """Read the muscle table (default: the one shipped for the model, else derive it)."""
+    """Read the muscle table (default: the one shipped for the model, else derive it; a
+    named ``path`` that is not a file raises ``ModelError``)."""
+    if path is not None and not Path(path).is_file():  # a named table is never replaced
+        raise ModelError(f"muscle_table: no such file {path}")
     path = Path(path) if path is not None else muscle_table_path(model)
     table = pd.read_csv(path) if path.is_file() else derive_muscle_table(model)
     missing = [c for c in ["muscle", *MUSCLE_COLUMNS] if c not in table.columns]

@@ -136,9 +136,25 @@ def test_sweep_log_overhead():
     assert SweepLog().overhead_fraction == 0.0
 
 
-def test_executor_address_needs_dask():
-    with pytest.raises(ValidationError, match="only allowed with kind 'dask'"):
-        ExecutorConfig(address="tcp://localhost:8786")
+def test_executor_address_is_never_read_from_a_config(monkeypatch):
+    """A shared YAML must not be able to point this process at a Dask scheduler (which can
+    make it unpickle anything): the address comes from --dask-address or the environment."""
+    from experiments.executor import DASK_ADDRESS_ENV, use_dask_address
+
+    for kind in ("local", "dask"):
+        with pytest.raises(ValidationError, match="give it as --dask-address or IMC_DASK"):
+            ExecutorConfig(kind=kind, address="tcp://localhost:8786")
+    monkeypatch.delenv(DASK_ADDRESS_ENV, raising=False)
+    dask = ExecutorConfig(kind="dask")
+    assert make_executor(dask).address is None  # a LocalCluster
+    monkeypatch.setenv(DASK_ADDRESS_ENV, "tcp://from-env:8786")
+    assert make_executor(dask).address == "tcp://from-env:8786"
+    with use_dask_address("tls://from-cli:8786"):
+        assert make_executor(dask).address == "tls://from-cli:8786"
+    assert make_executor(dask).address == "tcp://from-env:8786"
+    monkeypatch.setenv(DASK_ADDRESS_ENV, "scheduler:8786")
+    with pytest.raises(ValueError, match="IMC_DASK_ADDRESS: 'scheduler:8786' is not a Dask"):
+        make_executor(dask)
 
 
 def test_static_sweep_on_dask_equals_the_local_run(polynomial_file, tmp_path):
