@@ -99,6 +99,8 @@ class ExecutorConfig(BaseModel):
     @classmethod
     def _no_address_in_a_file(cls, data: Any) -> Any:
         if isinstance(data, dict) and "address" in data:
+            if data["address"] is None:  # as in config.yaml of folders written before
+                return {k: v for k, v in data.items() if k != "address"}
             raise ValueError(
                 "executor.address is not read from a config (a Dask scheduler can make this "
                 f"process run any code); give it as --dask-address or {DASK_ADDRESS_ENV}"

@@ -250,6 +250,7 @@ class RunContext:
     def write_table(self, name: str, table: pd.DataFrame, csv: bool = True) -> None:
         """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically
         (``csv=False`` for tables of millions of rows: Parquet only)."""
+        _check_file_name(name, "table")
         table = table.reset_index(drop=True)
         _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
         if csv:
@@ -260,6 +261,7 @@ class RunContext:
         """Save a matplotlib figure as ``<name>.png`` and close it."""
         import matplotlib.pyplot as plt
 
+        _check_file_name(name, "figure")
         _write_atomic(
             self.folder / f"{name}.png", lambda p: figure.savefig(p, dpi=110, format="png")
         )
@@ -278,6 +280,12 @@ class RunContext:
         """A JSON-serialisable fact about the run kept in ``manifest.json`` (e.g. a sweep's
         executor, chunk counts and scheduling overhead)."""
         self.records[key] = value
+
+
+def _check_file_name(name: str, what: str) -> None:
+    """A table or figure name is one plain file name inside the result folder."""
+    if not re.fullmatch(NAME_PATTERN, name):
+        raise ValueError(f"{what} name {name!r}: not one plain file name inside the folder")
 
 
 def run_experiment(

@@ -10,6 +10,7 @@ Every case is also a row of the bad-input catalogue in docs/experiments.md.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import signal
@@ -324,22 +325,40 @@ def _start_sweep(tmp_path: Path, polynomial_file: str, workers: int) -> subproce
     chunks = tmp_path / "chunks"
     (tmp_path / "kr.yaml").write_text(_sweep_yaml(polynomial_file, chunks, workers))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "experiments.cli", "run", "kr.yaml", "--out", "out", "--quiet"],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    # output to files, not pipes: orphaned workers would hold a pipe open forever
+    with open(tmp_path / "stderr.txt", "w") as err:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "experiments.cli", "run", "kr.yaml", "--out", "out", "--quiet"],
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+        )
     deadline = time.monotonic() + 300
     while not list(chunks.glob("chunk_*.parquet")):
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            pytest.fail(f"the sweep ended before a chunk was written: {process.communicate()}")
+            process.wait()
+            pytest.fail(f"the sweep ended before a chunk was written: {_stderr(tmp_path)}")
         time.sleep(0.05)
     return process
+
+
+def _stderr(tmp_path: Path) -> str:
+    return (tmp_path / "stderr.txt").read_text()
+
+
+@contextlib.contextmanager
+def _reaped(pids: set[int]):
+    """Kill whatever of ``pids`` (processes this test started) is still alive at the end,
+    so a failing run leaves no orphans on the machine."""
+    try:
+        yield
+    finally:
+        for pid in _alive(pids):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _children(pid: int) -> set[int]:
@@ -383,25 +402,28 @@ def _wait_gone(pids: set[int], seconds: float = 30.0) -> set[int]:
 def test_ctrl_c_exits_130_with_one_line_and_keeps_the_chunks(tmp_path, polynomial_file):
     process = _start_sweep(tmp_path, polynomial_file, workers=2)
     workers = _children(process.pid)
-    os.killpg(process.pid, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole group
-    _, err = process.communicate(timeout=120)
-    assert process.returncode == 130
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("interrupted"), err
-    assert list((tmp_path / "chunks").glob("chunk_*.parquet"))
-    assert not list((tmp_path / "out").glob(".kr.partial-*"))
-    assert not (tmp_path / "out" / "kr").exists()
-    assert not _wait_gone(workers)
+    with _reaped(workers | {process.pid}):
+        os.killpg(process.pid, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole group
+        process.wait(timeout=120)
+        err = _stderr(tmp_path)
+        assert process.returncode == 130, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("interrupted"), err
+        assert list((tmp_path / "chunks").glob("chunk_*.parquet"))
+        assert not list((tmp_path / "out").glob(".kr.partial-*"))
+        assert not (tmp_path / "out" / "kr").exists()
+        assert not _wait_gone(workers)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_pool_workers_die_with_a_killed_parent(tmp_path, polynomial_file):
     process = _start_sweep(tmp_path, polynomial_file, workers=2)
     workers = _children(process.pid)
-    assert len(workers) >= 2, "no pool workers found"
-    os.kill(process.pid, signal.SIGKILL)
-    process.communicate()
-    assert not _wait_gone(workers), "pool workers outlived their killed parent"
+    with _reaped(workers):
+        assert len(workers) >= 2, "no pool workers found"
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+        assert not _wait_gone(workers), "pool workers outlived their killed parent"
 
 
 # ------------------------------------------------------------ generic config faults
