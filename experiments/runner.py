@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -120,7 +121,8 @@ def _check_solver_options(config: ExperimentConfig, source: str) -> None:
     x = cp.Variable(1)
     probe = cp.Problem(cp.Minimize(cp.sum_squares(x - 1)), [x >= 0])
     try:
-        with _silenced_output():  # OSQP prints its own complaint on the C stdout/stderr
+        with _silenced_output(), warnings.catch_warnings():  # OSQP prints on the C stderr
+            warnings.simplefilter("ignore")  # an inaccurate probe solve is no option error
             probe.solve(solver=QP_SOLVERS[solver], warm_start=True, **dict(options))
     except Exception as exc:  # noqa: BLE001 - whatever the solver raises: the options are bad
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
@@ -451,9 +453,10 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     ``report.html`` of a result folder from its saved config and tables, without
     recomputing. Needs the kind's ``report(config, tables, ctx)``.
 
-    Only files inside ``DIR`` are read, removed or embedded: a ``manifest.json`` that names
-    a table or figure elsewhere (an absolute path, ``..``, a link leading out) has those
-    names skipped with a log line, never followed.
+    Only files inside ``DIR`` are read, written, removed or embedded: a ``manifest.json``
+    that names a table or figure elsewhere (an absolute path, ``..``, a link leading out)
+    has those names skipped with a log line, and links leading out of ``DIR`` are left out
+    of the rebuilt folder (logged), never followed.
 
     Raises
     ------
@@ -485,6 +488,10 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     shutil.rmtree(partial, ignore_errors=True)
     shutil.copytree(folder, partial, symlinks=True)  # links stay links: nothing is followed
     try:
+        for link in [p for p in partial.rglob("*") if p.is_symlink()]:
+            if not inside(folder, folder / link.relative_to(partial)):
+                link.unlink()  # appending to log.txt, say, must not write through it
+                skipped.append(f"{link.name}: a link leading out of the folder, left out")
         for name in old_figures:
             (partial / f"{name}.png").unlink(missing_ok=True)
         for name in ("report.md", "report.html"):

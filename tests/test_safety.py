@@ -176,18 +176,27 @@ def test_a_crafted_manifest_deletes_nothing_outside_the_folder(cpg_result, tmp_p
     for victim in victims:
         victim.write_bytes(b"\x89PNG keep me")
     (folder / "link.png").symlink_to(victims[0])
+    (folder / "log.txt").rename(folder / "real_log.txt")
+    (folder / "log.txt").symlink_to(victims[1])  # appending to the log must not write there
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["figures"] += [str(victims[0].with_suffix("")), "../victim_up", "link", 7]
     (folder / "manifest.json").write_text(json.dumps(manifest))
-    outside = _tree(tmp_path / "res") | {"victim_abs.png": victims[0].read_bytes()}
+
+    def outside() -> dict[str, bytes]:
+        res = {k: v for k, v in _tree(tmp_path / "res").items() if not k.startswith("c1/")}
+        return res | {"victim_abs.png": victims[0].read_bytes()}
+
+    before = outside()
     assert main(["report", str(folder)]) == 0
     capsys.readouterr()
     for victim in victims:
         assert victim.read_bytes() == b"\x89PNG keep me"
-    assert (folder / "link.png").is_symlink()  # a link is a name in the folder, kept as such
-    assert len(outside) > 2
+    assert not (folder / "link.png").exists()  # a link leading out is left out, not followed
+    assert outside() == before and "victim_up.png" in before
     log = (folder / "log.txt").read_text()
+    assert not (folder / "log.txt").is_symlink()
     assert "'../victim_up': outside the folder, not touched" in log
+    assert "link.png: a link leading out of the folder, left out" in log
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["figures"] == ["fig4_2_fig4_5"]
 
