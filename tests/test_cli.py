@@ -74,7 +74,7 @@ BAD = {
     "unknown solver": (BASE + "solver: gurobi\n", "field 'solver'"),
     "negative stiffness": (BASE.replace("[1]", "[-1]"), "field 'stiffness.0"),
     "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
-    "unknown movement": (BASE.replace("grasp", "juggle"), "movement: unknown movement 'juggle'"),
+    "unknown movement": (BASE.replace("grasp", "juggle"), "movements: unknown movement 'juggle'"),
     "failed solve": (BASE + "solver: osqp\nsolver_options: {max_iter: 1}\n", "frames failed"),
     "infeasible qp": (
         BASE + "torque_tracking: equality\n",

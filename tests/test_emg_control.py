@@ -21,10 +21,10 @@ timing: {decoder_frames: 200, repeats: 1}
 """
 
 
-def _write(tmp_path, dropout=0.0, policy="interpolate", extra=""):
+def _write(tmp_path, dropout=0.0, policy="interpolate"):
     path = tmp_path / "tiny.yaml"
     text = TINY.replace("DROPOUT", str(dropout)).replace("POLICY", policy)
-    path.write_text(text + extra)
+    path.write_text(text)
     return path
 
 
@@ -79,18 +79,23 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
 
 def test_bad_configs(tmp_path):
     with pytest.raises(ConfigError, match="test_repetitions: \\[9\\] exceed subject.repetitions"):
-        run_experiment(str(_write(tmp_path, extra="test_repetitions: [9]\n")), tmp_path, quiet=True)
+        run_experiment(
+            str(_write(tmp_path)), tmp_path, quiet=True, overrides=["test_repetitions=[9]"]
+        )
     with pytest.raises(ConfigError, match="processing.nan_policy"):
         run_experiment(str(_write(tmp_path, policy="drop")), tmp_path, quiet=True)
     with pytest.raises(
         ConfigError, match="field 'sweep.levels': unknown subject parameters \\['noise'\\]"
     ):
         run_experiment(
-            str(_write(tmp_path, extra="sweep: {levels: {noise: [1.0]}}\n")), tmp_path, quiet=True
+            str(_write(tmp_path)), tmp_path, quiet=True, overrides=["sweep.levels={noise: [1.0]}"]
         )
     with pytest.raises(ValueError, match="trace_movement"):
         run_experiment(
-            str(_write(tmp_path, extra="trace_movement: wrist_fe/neutral\n")), tmp_path, quiet=True
+            str(_write(tmp_path)),
+            tmp_path,
+            quiet=True,
+            overrides=["trace_movement=wrist_fe/neutral"],
         )
 
 
