@@ -6,6 +6,7 @@ Every experiment kind defines a pydantic model derived from ``ExperimentConfig``
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import re
 from pathlib import Path
@@ -16,11 +17,12 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    NonNegativeFloat,
-    PositiveFloat,
     ValidationError,
+    create_model,
     field_validator,
 )
+
+from problems.static_cme import CMEWeights
 
 
 class ConfigError(ValueError):
@@ -95,14 +97,26 @@ class ExperimentConfig(BaseModel):
         return name
 
 
-class Weights(BaseModel):
-    """Block weights of the static CME rows after normalization
-    (``problems.static_cme.CMEWeights``), shared by every CME experiment kind."""
+class _WeightsBase(BaseModel):
+    """Block weights of the static CME cost after normalization, shared by every CME
+    experiment kind: generated field by field from ``problems.static_cme.CMEWeights``
+    (names, defaults and ranges), so a weight added there is configurable here."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    torque: PositiveFloat = 1.0
-    metabolic: NonNegativeFloat = 1e-4
-    stiffness: NonNegativeFloat = 1e-3
+
+    def cme(self) -> CMEWeights:
+        """The library's ``CMEWeights`` of these values."""
+        return CMEWeights(**self.model_dump())
+
+
+Weights = create_model(
+    "Weights",
+    __base__=_WeightsBase,
+    **{
+        f.name: (float, Field(f.default, allow_inf_nan=False, **f.metadata))
+        for f in dataclasses.fields(CMEWeights)
+    },
+)
 
 
 def read_yaml(path: Path) -> dict[str, Any]:

@@ -7,23 +7,34 @@ import numpy as np
 from ocp.parameters import SPAN_THRESHOLD_M
 
 
-def coactivation(excitation: np.ndarray, moment_arms: np.ndarray, dofs: np.ndarray) -> np.ndarray:
-    """Agonist-antagonist coactivation (eq. 3-11) per frame and DOF.
+def coactivation(
+    excitation: np.ndarray, moment_arms: np.ndarray, dofs: np.ndarray | None = None
+) -> np.ndarray:
+    """Agonist-antagonist coactivation (eq. 3-11) per frame (or posture) and DOF.
 
     Omega_i = min(mean{u_j : M_ij < 0}, mean{u_j : M_ij > 0}) over the muscles spanning DOF
-    i (|dL/dq| > 1e-4 m). excitation (T, n_muscles), moment_arms (T, n_muscles, n_dofs)
-    -> (T, len(dofs)); NaN where one side has no muscle.
+    i (|dL/dq| > 1e-4 m).
+
+    Parameters
+    ----------
+    excitation : (T, n_muscles), or (T, L, n_muscles) for L solutions per frame (e.g. the
+        stiffness levels of a static posture); activations are measured the same way.
+    moment_arms : (T, n_muscles, n_dofs) dL/dq.
+    dofs : the DOF columns to measure (None: all columns of ``moment_arms``).
+
+    Returns
+    -------
+    (T, len(dofs)) or (T, L, len(dofs)); NaN where one side has no muscle.
     """
-    out = np.full((excitation.shape[0], len(dofs)), np.nan)
-    for col, i in enumerate(dofs):
-        arm = moment_arms[:, :, i]
-        shortening = arm < -SPAN_THRESHOLD_M
-        lengthening = arm > SPAN_THRESHOLD_M
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean_neg = (excitation * shortening).sum(1) / shortening.sum(1)
-            mean_pos = (excitation * lengthening).sum(1) / lengthening.sum(1)
-        out[:, col] = np.minimum(mean_neg, mean_pos)
-    return out
+    arms = moment_arms if dofs is None else moment_arms[:, :, np.asarray(dofs)]
+    shortening = (arms < -SPAN_THRESHOLD_M).astype(float)
+    lengthening = (arms > SPAN_THRESHOLD_M).astype(float)
+    levels = excitation if np.ndim(excitation) == 3 else excitation[:, None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_neg = np.einsum("nlm,nmi->nli", levels, shortening) / shortening.sum(1)[:, None]
+        mean_pos = np.einsum("nlm,nmi->nli", levels, lengthening) / lengthening.sum(1)[:, None]
+    out = np.minimum(mean_neg, mean_pos)
+    return out if np.ndim(excitation) == 3 else out[:, 0]
 
 
 def deviation_pct_rom(

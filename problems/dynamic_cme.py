@@ -25,7 +25,7 @@ from ocp.dynamics import mass_matrix
 from ocp.muscle import activation_rate, integrate_activation
 from problems.movement_cme import MovementCMEProblem
 from problems.ocp import OptimalControlProblem
-from problems.static_cme import StaticRows, metabolic_row_weights, weighted_rows
+from problems.static_cme import StaticCMECost, StaticRows
 
 DEFAULT_SMOOTHING = 100.0  # b of the branch blend, 1/activation units
 DEFAULT_DRIFT_WEIGHT = 1.0  # measured on 7 movements at 1 x K*, docs/dynamic_cmes.md
@@ -51,14 +51,11 @@ def dynamic_cme_ocp(
     a, u, h = ca.SX.sym("a", n_m), ca.SX.sym("u", n_m), ca.SX.sym("h")
     # The node cost ||M a - b||^2 + ||m * a||^2 is passed as its Gram form
     # a' G a - 2 h' a + c, so the Hessian blocks are data, not sums of products.
-    metabolic = metabolic_row_weights(problem.params, problem.weights)
+    cost = problem.cost
     parameters = []
     for r in rows:
-        m_mat, b = weighted_rows(
-            r, problem.weights, problem.max_static_torque, problem.stiffness_scale
-        )
-        gram = m_mat.T @ m_mat + np.diag(metabolic**2)
-        parameters.append(np.concatenate([gram.ravel(), m_mat.T @ b, [b @ b]]))
+        gram, linear, constant = cost.gram(r)
+        parameters.append(np.concatenate([gram.ravel(), linear, [constant]]))
     parameters = np.array(parameters)
     p = ca.SX.sym("p", parameters.shape[1])
     gram = ca.reshape(p[: n_m * n_m], n_m, n_m)
@@ -124,8 +121,9 @@ class ReachableCMEProblem:
         min sum_k ||M_k a_k - b_k||^2 + ||m * a_k||^2 (+ drift weight^2 ||dq_k / ROM||^2)
         s.t. F(a_k, 0) <= a_{k+1} <= F(a_k, 1),  0 <= a_k <= upper,
 
-    with the static CME rows (torque, stiffness; eq. 3-9, 3-10) in M_k, b_k, the metabolic
-    weights m, and the optional :class:`DriftModel`. No smoothing is needed: F(., 0) and
+    with the static CME rows (torque, stiffness; eq. 3-9, 3-10) in M_k, b_k and the
+    metabolic weights m of ``cost`` (``StaticCMECost.least_squares``, ``casadi_cost``), and
+    the optional :class:`DriftModel`. No smoothing is needed: F(., 0) and
     F(., 1) each use one branch of eq. 3-1. ``prior_weight`` w adds w^2 ||a_k - g_k||^2 with
     g the activation guess (the seed's per-frame solution): where the cost is flat in a
     muscle direction this picks the optimum nearest the per-frame one.
@@ -133,7 +131,7 @@ class ReachableCMEProblem:
 
     residual_matrices: np.ndarray  # (T, n_rows, n_muscles)
     residual_targets: np.ndarray  # (T, n_rows)
-    metabolic: np.ndarray  # (n_muscles,)
+    cost: StaticCMECost  # the static CME cost of every frame
     upper: np.ndarray  # (n_muscles,) 0 for excluded muscles, else 1
     frame_dt: float
     substeps: int
@@ -174,10 +172,8 @@ def reachable_cme_problem(
             raise ValueError(f"{name}: {value!r}; allowed: a number >= 0")
     model = problem.model
     n_m = model.n_muscles
-    pairs = [
-        weighted_rows(r, problem.weights, problem.max_static_torque, problem.stiffness_scale)
-        for r in rows
-    ]
+    cost = problem.cost
+    pairs = [cost.least_squares(r) for r in rows]
     upper = np.ones(n_m)
     if problem.excluded_muscles:
         upper[model.muscle_index(problem.excluded_muscles)] = 0.0
@@ -190,7 +186,7 @@ def reachable_cme_problem(
     return ReachableCMEProblem(
         residual_matrices=np.array([m for m, _ in pairs]),
         residual_targets=np.array([b for _, b in pairs]),
-        metabolic=metabolic_row_weights(problem.params, problem.weights),
+        cost=cost,
         upper=upper,
         frame_dt=problem.desired.frame_dt,
         substeps=max(substeps, 1),

@@ -18,7 +18,13 @@ from ocp.kinematics import ExactKinematics, KinematicsProvider
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
 from ocp.parameters import MuscleParameters, k_star
-from problems.static_cme import CMEWeights, StaticRows, max_static_torque, static_rows
+from problems.static_cme import (
+    CMEWeights,
+    StaticCMECost,
+    StaticRows,
+    max_static_torque,
+    static_rows,
+)
 
 __all__ = ["MovementCMEProblem", "stiffness_label"]
 
@@ -182,3 +188,10 @@ class MovementCMEProblem:
     def stiffness_scale(self) -> np.ndarray | None:
         """Normalization of the stiffness rows, or None when the level is "any"."""
         return None if self.stiffness is None else self.k_star_reference
+
+    @property
+    def cost(self) -> StaticCMECost:
+        """The static CME cost of every frame (``problems.static_cme.StaticCMECost``)."""
+        return StaticCMECost.declare(
+            self.params, self.max_static_torque, self.stiffness_scale, self.weights
+        )

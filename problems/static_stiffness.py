@@ -16,52 +16,21 @@ and the stiffness row is sum_j (dA_ij/dq_i) a_j + dtau_pass_i/dq_i = -K*_i, i.e.
   ``casadi_stiffness_function`` builds the same quantity by CasADi AD through
   ``PolynomialSet.casadi_expressions`` and the Hill formulas of ``ocp.muscle``; the tests
   check both against each other and against central differences.
-- ``central_difference_rows``: the seed's method (dq_i = 1% of ROM, d tau_inv/dq = 0), for
-  any kinematics provider, vectorised over the batch; per posture it equals
-  ``problems.static_cme.static_rows``.
+- ``problems.static_cme.central_difference_rows``: the seed's method (dq_i = 1% of ROM,
+  d tau_inv/dq = 0), for any kinematics provider; both give ``StaticRows``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ocp.kinematics import KinematicsProvider
 from ocp.muscle import force_length, force_passive
 from ocp.parameters import MuscleParameters
 from ocp.polynomials.fit import normalise_postures
 from ocp.polynomials.sets import PolynomialSet
-from problems.static_cme import STIFFNESS_FD_FRACTION
-
-
-@dataclass(frozen=True)
-class BatchRows:
-    """Rows of N postures in physical units (N m, N m/rad); shapes (N, n_c, n_muscles)
-    for the matrices and (N, n_c) for the vectors. ``stiffness_matrix`` and
-    ``passive_stiffness`` are dA/dq and dtau_pass/dq at the cDOFs (no K* in them)."""
-
-    torque_matrix: np.ndarray
-    torque_target: np.ndarray
-    passive_torque: np.ndarray
-    stiffness_matrix: np.ndarray
-    passive_stiffness: np.ndarray
-    moment_arms: np.ndarray  # (N, n_muscles, n_c): dL/dq at the cDOFs
-
-    def take(self, index: np.ndarray) -> BatchRows:
-        """The rows of the postures ``index``."""
-        return BatchRows(*(getattr(self, f.name)[index] for f in fields(self)))
-
-    def stiffness_target(self, k_target: np.ndarray) -> np.ndarray:
-        """-K* - dtau_pass/dq (N, n_c) for a desired stiffness K* (n_c,) (eq. 3-10)."""
-        return -np.asarray(k_target)[None, :] - self.passive_stiffness
-
-    def measured_stiffness(self, activation: np.ndarray) -> np.ndarray:
-        """K_i = -dtau_i/dq_i at the activations (N, n_muscles) -> (N, n_c)."""
-        return -(
-            np.einsum("nim,nm->ni", self.stiffness_matrix, activation) + self.passive_stiffness
-        )
+from problems.static_cme import StaticRows
 
 
 def _check_batch(name: str, x: np.ndarray) -> None:
@@ -211,7 +180,7 @@ def exact_rows(
     dmoment: np.ndarray,
     tau_inverse: np.ndarray,
     dofs: np.ndarray,
-) -> BatchRows:
+) -> StaticRows:
     """Static rows with the exact stiffness derivative (module docstring).
 
     lengths (N, n_m), moment_arms (N, n_m, n_dofs), dmoment (N, n_m, n_c) as from
@@ -235,50 +204,7 @@ def exact_rows(
         dmoment * (params.f_pass * fp)[:, :, None]
         + m * m * (params.f_pass * _fp_slope(params, lengths))[:, :, None]
     ).sum(axis=1)
-    return BatchRows(a_mat, tau_inverse - tau_pass, tau_pass, s_mat, dpass, m)
-
-
-def _static_torque(params: MuscleParameters, lengths: np.ndarray, m: np.ndarray):
-    fl = force_length(lengths, params.l_min, params.l_max)
-    fp = force_passive(lengths, params.l_pass, params.l_min, params.l_max)
-    a_mat = -np.transpose(m, (0, 2, 1)) * (params.f_max * fl)[:, None, :]
-    return a_mat, -np.einsum("nmi,nm->ni", m, params.f_pass * fp)
-
-
-def central_difference_rows(
-    kinematics: KinematicsProvider,
-    params: MuscleParameters,
-    q: np.ndarray,
-    tau_inverse: np.ndarray,
-    dofs: np.ndarray,
-    range_of_motion: np.ndarray,
-    fraction: float = STIFFNESS_FD_FRACTION,
-) -> BatchRows:
-    """The seed's rows: stiffness by central differences, dq_i = ``fraction`` x ROM_i."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    _check_batch("q", q)
-    _check_batch("tau_inverse", tau_inverse)
-    dofs = np.asarray(dofs)
-    n, n_c = q.shape[0], len(dofs)
-    steps = fraction * np.asarray(range_of_motion)[dofs]
-    shifted = np.repeat(q[:, None, :], 1 + 2 * n_c, axis=1)
-    for i, dof in enumerate(dofs):
-        shifted[:, 1 + 2 * i, dof] += steps[i]
-        shifted[:, 2 + 2 * i, dof] -= steps[i]
-    lengths, moments = kinematics.evaluate(shifted.reshape(-1, q.shape[1]))
-    lengths = lengths.reshape(n, 1 + 2 * n_c, -1)
-    moments = moments.reshape(n, 1 + 2 * n_c, moments.shape[1], moments.shape[2])
-    a_mat, tau_pass = _static_torque(params, lengths[:, 0], moments[:, 0][:, :, dofs])
-    s_mat = np.empty_like(a_mat)
-    dpass = np.empty((n, n_c))
-    for i in range(n_c):
-        a_p, p_p = _static_torque(params, lengths[:, 1 + 2 * i], moments[:, 1 + 2 * i][:, :, dofs])
-        a_m, p_m = _static_torque(params, lengths[:, 2 + 2 * i], moments[:, 2 + 2 * i][:, :, dofs])
-        s_mat[:, i] = (a_p[:, i] - a_m[:, i]) / (2 * steps[i])
-        dpass[:, i] = (p_p[:, i] - p_m[:, i]) / (2 * steps[i])
-    return BatchRows(
-        a_mat, tau_inverse - tau_pass, tau_pass, s_mat, dpass, moments[:, 0][:, :, dofs]
-    )
+    return StaticRows(a_mat, tau_inverse - tau_pass, tau_pass, s_mat, dpass, moment_arms=m)
 
 
 def casadi_stiffness_function(pset: PolynomialSet, params: MuscleParameters, dofs: np.ndarray):

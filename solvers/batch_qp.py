@@ -1,11 +1,11 @@
-"""The fast path for batches of static CME problems (docs/spec.md, section 2, eq. 3-7, 3-10):
+"""The fast path for batches of static CME problems (docs/spec.md section 2.4, eq. 3-7, 3-10):
 box-bounded least squares
 
     minimize ||C a - d||^2   subject to 0 <= a <= upper,
 
-the same problem as ``problems.static_cme.StaticCMEProblem`` (``scaled_rows`` weights and
-normalizes the blocks as it does, ``stack_problems`` stacks them into C and d), solved for
-many postures at once.
+the same problem as ``problems.static_cme.StaticCMEProblem``: C and d (or the blocks U, t,
+w of the native kernel) are made by the one cost declaration,
+``problems.static_cme.StaticCMECost``, for many postures at once.
 
 - ``solve_static_levels``: N postures x L stiffness levels. With ``native`` (the default
   where a C compiler works) all of them go to ``solvers.box_lsq_native`` in one call,
@@ -34,24 +34,57 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from problems.static_cme import CMEWeights, metabolic_diagonal
+from problems.static_cme import StaticCMECost, StaticRows
 
 BATCH_SOLVERS = ("native", "daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
 
 
-def reference_settings(with_stiffness: bool) -> tuple[float, dict[str, float]]:
-    """(alpha, Clarabel options) of the CVXPY reference the fast path is checked against.
+WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
 
-    At the default weights the optimal objective is ~1e-13 without stiffness rows and
-    ~1e-7..1e-5 with them, far below Clarabel's absolute gap tolerance, so the default
-    solve stops up to 2x above the optimum. The reference multiplies every block weight
-    by alpha (same minimizer, objective x alpha^2 ~ O(1)) and tightens the tolerances;
-    these pairs were measured to reach 1e-5 in activations (docs/static_postures.md).
+
+def reference_options(with_stiffness: bool) -> dict[str, float]:
+    """Clarabel options of the CVXPY reference the fast path is checked against.
+
+    ``StaticCMEProblem`` already scales its objective to O(1)
+    (``StaticCMECost.conditioning_scale``); these tolerances, with that scale, were
+    measured to reach 1e-5 in activations without refinement (docs/static_postures.md).
     """
     if with_stiffness:
-        return 1e4, {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
-    return 1e6, {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+        return {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    return {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+
+def problem_sources(
+    posture_source: np.ndarray, multiples: list[float | None], warm_from_posture=WARM_FROM_POSTURE
+) -> np.ndarray:
+    """Warm-start sources of posture-major problems (posture p at level l is p L + l).
+
+    Parameters
+    ----------
+    posture_source : (N,) the position of each posture's grid neighbour among the N
+        postures, or -1 (``problems.static_dataset.PostureGrid.warm_chain``).
+    multiples : the stiffness levels (None = "any").
+    warm_from_posture : the level labels that start from the same level of the posture's
+        neighbour (its active set changes by ~0-4 muscles there); the other levels start
+        from the previous level of the same posture (~0-2 changes from 1 x K* up), the
+        first level of a posture without a neighbour cold.
+
+    Returns
+    -------
+    (N L,) sources for ``solve_static_levels`` (-1: cold).
+    """
+    n_lev = len(multiples)
+    ids = np.arange(len(posture_source) * n_lev).reshape(-1, n_lev)
+    src = np.full(ids.shape, -1, dtype=np.int64)
+    has_nb = np.asarray(posture_source) >= 0
+    for lev, multiple in enumerate(multiples):
+        if lev > 0:
+            src[:, lev] = ids[:, lev - 1]
+        label = "any" if multiple is None else f"{multiple:g}"
+        if label in warm_from_posture or lev == 0:
+            src[has_nb, lev] = ids[posture_source[has_nb], lev]
+    return src.ravel()
 
 
 def check_batch_solver(solver: str) -> str:
@@ -100,68 +133,6 @@ class BatchSolution:
     kkt_residual: np.ndarray
     seconds: float
     state: np.ndarray | None = None
-
-
-def scaled_rows(
-    torque_matrix: np.ndarray,
-    torque_target: np.ndarray,
-    torque_scale: np.ndarray,
-    f_max: np.ndarray,
-    weights: CMEWeights = CMEWeights(),
-    stiffness_matrix: np.ndarray | None = None,
-    stiffness_target: np.ndarray | None = None,
-    stiffness_scale: np.ndarray | None = None,
-):
-    """The weighted, normalized blocks of the static CME objective (spec section 2, eq. 3-7, 3-10):
-    torque rows and target, the metabolic diagonal w (n,), stiffness rows and target (or
-    None). The row index is the last-but-one axis of a matrix and the last of a target,
-    so targets may carry extra leading axes (e.g. one per stiffness level)."""
-    scale = weights.torque / np.asarray(torque_scale)
-    metabolic = metabolic_diagonal(f_max, weights)
-    k_mat = k_tgt = None
-    if stiffness_matrix is not None:
-        if stiffness_target is None or stiffness_scale is None:
-            raise ValueError("stiffness_target: needed with stiffness_matrix (and its scale)")
-        k_scale = weights.stiffness / np.asarray(stiffness_scale)
-        k_mat = stiffness_matrix * k_scale[:, None]
-        k_tgt = stiffness_target * k_scale
-    return torque_matrix * scale[:, None], torque_target * scale, metabolic, k_mat, k_tgt
-
-
-def stack_problems(
-    torque_matrix: np.ndarray,
-    torque_target: np.ndarray,
-    torque_scale: np.ndarray,
-    f_max: np.ndarray,
-    weights: CMEWeights = CMEWeights(),
-    stiffness_matrix: np.ndarray | None = None,
-    stiffness_target: np.ndarray | None = None,
-    stiffness_scale: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """C (B, m, n) and d (B, m): torque rows, metabolic rows, optional stiffness rows,
-    normalized and weighted exactly as ``StaticCMEProblem.set_rows`` does."""
-    b, n_c, n = torque_matrix.shape
-    t_mat, t_tgt, metabolic, k_mat, k_tgt = scaled_rows(
-        torque_matrix,
-        torque_target,
-        torque_scale,
-        f_max,
-        weights,
-        stiffness_matrix,
-        stiffness_target,
-        stiffness_scale,
-    )
-    blocks = [t_mat, np.broadcast_to(np.diag(metabolic), (b, n, n))]
-    targets = [t_tgt, np.zeros((b, n))]
-    if k_mat is not None:
-        blocks.append(k_mat)
-        targets.append(k_tgt)
-    matrix, target = np.concatenate(blocks, axis=1), np.concatenate(targets, axis=1)
-    if not np.all(np.isfinite(matrix)):
-        raise ValueError("matrix: contains NaN or inf")
-    if not np.all(np.isfinite(target)):
-        raise ValueError("target: contains NaN or inf")
-    return matrix, target
 
 
 def _polish(
@@ -307,57 +278,55 @@ def solve_box_lsq_batch(
 
 
 def solve_static_levels(
-    torque_matrix: np.ndarray,
-    torque_target: np.ndarray,
-    torque_scale: np.ndarray,
-    f_max: np.ndarray,
+    rows: StaticRows,
+    cost: StaticCMECost,
     multiples: list[float | None],
-    weights: CMEWeights = CMEWeights(),
-    stiffness_matrix: np.ndarray | None = None,
-    passive_stiffness: np.ndarray | None = None,
-    k_star: np.ndarray | None = None,
     source: np.ndarray | None = None,
     solver: str = "auto",
 ) -> BatchSolution:
     """The static CME problems of N postures at L stiffness levels, posture-major (problem
     p L + l is posture p at ``multiples[l]``; None = "any", no stiffness rows).
 
-    The rows and weights are those of ``stack_problems`` (spec section 2, eq. 3-7, 3-10: stiffness
-    target -multiple K* - dtau_pass/dq). ``native`` solves all N L problems in one C call
-    without stacking C, warm-starting problem i from problem ``source[i]`` (an earlier
-    one, or -1); the other backends solve each level with ``solve_box_lsq_batch`` and
-    ignore ``source``. Problems failing the KKT check are re-solved by BVLS + polish.
+    Parameters
+    ----------
+    rows : StaticRows of N postures (stiffness rows needed for the K* levels).
+    cost : the cost declaration; its ``stiffness_scale`` is the reference K* (N m/rad), and
+        level l's desired stiffness is ``multiples[l]`` K* (eq. 3-10).
+    source : (N L,) warm starts for ``native`` (``problem_sources``): problem i starts from
+        problem ``source[i]`` (an earlier one, or -1); ignored by the other backends, which
+        solve each level with ``solve_box_lsq_batch``.
+
+    Returns
+    -------
+    BatchSolution; problems failing the KKT check are re-solved by BVLS + polish.
+
+    Raises
+    ------
+    ValueError : stiffness rows or K* missing for a K* level, NaN or inf in the blocks.
     """
     solver = check_batch_solver(solver)
-    n_post, _, n = torque_matrix.shape
-    rows = (torque_matrix, torque_target, torque_scale, f_max, weights)
-    rows += (stiffness_matrix, passive_stiffness, k_star)
+    n_post, _, n = rows.torque_matrix.shape
     has_k = np.array([m is not None for m in multiples], dtype=np.int32)
-    if has_k.any() and (stiffness_matrix is None or passive_stiffness is None or k_star is None):
-        raise ValueError("stiffness_matrix: needed (with passive_stiffness, k_star) for K* levels")
+    if has_k.any() and (rows.stiffness_matrix is None or not cost.with_stiffness):
+        raise ValueError("stiffness_matrix: needed (with cost.stiffness_scale) for K* levels")
     if solver != "native":
         parts = []
         for m in multiples:
-            matrix, target = _stack_level(rows, m, np.arange(n_post))
+            matrix, target = _stack_level(rows, cost, m, np.arange(n_post))
             parts.append(solve_box_lsq_batch(matrix, target, solver=solver))
         return _interleave(parts)
     from solvers.box_lsq_native import solve_levels
 
     t0 = time.perf_counter()
-    k_target = None
+    t_mat, t_tgt = cost.torque_block(rows)
+    metabolic = cost.metabolic_diagonal()
+    k_mat = k_tgt = None
     if has_k.any():
+        k_star = np.asarray(cost.stiffness_scale)
         mult = np.array([0.0 if m is None else m for m in multiples])
-        k_target = -mult[:, None] * np.asarray(k_star)[None, :] - passive_stiffness[:, None, :]
-    t_mat, t_tgt, metabolic, k_mat, k_tgt = scaled_rows(
-        torque_matrix,
-        torque_target,
-        torque_scale,
-        f_max,
-        weights,
-        stiffness_matrix if has_k.any() else None,
-        k_target,
-        k_star,
-    )
+        k_target = -mult[:, None] * k_star[None, :] - rows.passive_stiffness[:, None, :]
+        k_scale = cost.stiffness_row_weights()
+        k_mat, k_tgt = rows.stiffness_matrix * k_scale[:, None], k_target * k_scale
     for name, arr in (("torque_matrix", t_mat), ("torque_target", t_tgt), ("stiffness", k_mat)):
         if arr is not None and not np.all(np.isfinite(arr)):
             raise ValueError(f"{name}: contains NaN or inf")
@@ -373,7 +342,7 @@ def solve_static_levels(
         post, lev = np.divmod(bad, len(multiples))
         for level in np.unique(lev):
             sel = bad[lev == level]
-            matrix, target = _stack_level(rows, multiples[level], post[lev == level])
+            matrix, target = _stack_level(rows, cost, multiples[level], post[lev == level])
             xb, _, okb, _ = _bvls(matrix, target, upper)
             xb, kb = _polish(matrix, target, upper, xb, steps=4)
             x[sel], kkt[sel] = xb, kb
@@ -392,15 +361,84 @@ def solve_static_levels(
     )
 
 
-def _stack_level(rows: tuple, multiple: float | None, posture: np.ndarray):
-    """``stack_problems`` for the postures ``posture`` at one stiffness level."""
-    t_mat, t_tgt, t_scale, f_max, weights, k_mat, k_pass, k_star = rows
+def level_problems(
+    rows: StaticRows, cost: StaticCMECost, multiple: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """C (N, m, n), d (N, m) of all postures of ``rows`` at one stiffness level: the cost's
+    ``stacked`` blocks at K* = multiple x ``cost.stiffness_scale`` (None: no stiffness)."""
     if multiple is None:
-        return stack_problems(t_mat[posture], t_tgt[posture], t_scale, f_max, weights)
-    target = -multiple * np.asarray(k_star)[None, :] - k_pass[posture]
-    return stack_problems(
-        t_mat[posture], t_tgt[posture], t_scale, f_max, weights, k_mat[posture], target, k_star
-    )
+        return cost.without_stiffness().stacked(rows)
+    return cost.stacked(rows.at_stiffness(multiple * np.asarray(cost.stiffness_scale)))
+
+
+def _stack_level(rows: StaticRows, cost: StaticCMECost, multiple, posture: np.ndarray):
+    """``level_problems`` for the postures ``posture``."""
+    return level_problems(rows.take(posture), cost, multiple)
+
+
+def refine_box_lsq(
+    matrix: np.ndarray,
+    target: np.ndarray,
+    upper: np.ndarray,
+    start: np.ndarray,
+    max_iter: int | None = None,
+) -> tuple[np.ndarray, int, bool]:
+    """min ||C a - d||^2, 0 <= a <= upper, by a primal active-set method from ``start``.
+
+    The start (e.g. an interior-point or ADMM solution) is clipped into the box; entries
+    within 1e-9 of a bound start fixed there. Each iteration solves the least-squares
+    problem on the free set by QR (``lstsq``) with two rounds of iterative refinement
+    (residuals from C, never from C^T C, whose cond ~1e11 here), steps to the first
+    blocking bound, or frees the bound variable whose multiplier g_j = 2 C_j^T (C a - d)
+    violates its sign by more than 1e-12 (1 + max|2 C^T d|). One iteration when the
+    start's active set is optimal.
+
+    Parameters
+    ----------
+    matrix, target : C (m, n), d (m,).
+    upper : (n,) upper bounds (0 fixes a muscle out).
+    start : (n,) the starting point (NaN taken as 0).
+
+    Returns
+    -------
+    (a, iterations, converged): converged is True when the KKT conditions hold.
+    """
+    n = matrix.shape[1]
+    max_iter = max_iter or 5 * n
+    x = np.clip(np.nan_to_num(np.asarray(start, dtype=float)), 0.0, upper)
+    state = np.where(x <= ACTIVE_TOLERANCE, 0, np.where(x >= upper - ACTIVE_TOLERANCE, 1, 2))
+    state[upper <= 0] = 0
+    x = np.where(state == 0, 0.0, np.where(state == 1, upper, x))
+    tol = 1e-12 * (1.0 + np.abs(2.0 * matrix.T @ target).max())
+    for it in range(1, max_iter + 1):
+        free = state == 2
+        z = x.copy()
+        if free.any():
+            sub = matrix[:, free]
+            rhs = target - matrix[:, ~free] @ x[~free]
+            z[free] = np.linalg.lstsq(sub, rhs, rcond=None)[0]
+            for _ in range(2):
+                z[free] -= np.linalg.lstsq(sub, sub @ z[free] - rhs, rcond=None)[0]
+        out = free & ((z < 0.0) | (z > upper))
+        if out.any():
+            step = z - x
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(step < 0, -x / step, (upper - x) / step)
+            t = np.where(out | (free & (step != 0)), t, np.inf)
+            j = int(np.argmin(np.where(free, t, np.inf)))
+            x = x + min(1.0, max(0.0, float(t[j]))) * step
+            state[j] = 0 if step[j] < 0 else 1
+            x[j] = 0.0 if step[j] < 0 else upper[j]
+            continue
+        x = z
+        grad = 2.0 * matrix.T @ (matrix @ x - target)
+        violation = np.where(state == 0, -grad, np.where(state == 1, grad, 0.0))
+        violation[upper <= 0] = 0.0
+        j = int(np.argmax(violation))
+        if violation[j] <= tol:
+            return x, it, True
+        state[j] = 2
+    return x, max_iter, False
 
 
 def _interleave(parts: list[BatchSolution]) -> BatchSolution:

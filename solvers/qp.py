@@ -1,6 +1,7 @@
 """Solve a static CME problem with Clarabel (default) or OSQP through CVXPY.
 
-One call, one uniform ``SolveResult``, in the spirit of qpsolvers' ``solve_qp``.
+One call, one uniform ``SolveResult``, in the spirit of qpsolvers' ``solve_qp``; the
+backend's point is refined to the optimum of the declared cost (``solve_qp``).
 """
 
 from __future__ import annotations
@@ -13,10 +14,14 @@ import cvxpy as cp
 import numpy as np
 
 from problems.static_cme import StaticCMEProblem
+from solvers.batch_qp import refine_box_lsq
 from solvers.result import SolveResult
 
+__all__ = ["QP_SOLVERS", "check_qp_solver", "default_options", "solve_qp"]
+
 QP_SOLVERS = {"clarabel": cp.CLARABEL, "osqp": cp.OSQP}
-_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
+# Hard torque tracking has no refinement step, so it keeps the tolerances it was tuned at.
+_EQUALITY_OPTIONS: dict[str, dict[str, Any]] = {
     "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000},
 }
@@ -29,12 +34,53 @@ def check_qp_solver(solver: str) -> str:
     return solver
 
 
-def solve_qp(
-    problem: StaticCMEProblem, solver: str = "clarabel", options: dict[str, Any] | None = None
-) -> SolveResult:
-    """Solve the problem at its current parameter values; never raises on a failed solve."""
+def default_options(solver: str, problem: StaticCMEProblem) -> dict[str, Any]:
+    """The backend options ``solve_qp`` uses unless told otherwise: the backend's own
+    defaults for least-squares torque tracking (the refinement makes them sufficient),
+    tight tolerances (1e-9) for hard torque tracking."""
     check_qp_solver(solver)
-    opts = {**_DEFAULT_OPTIONS[solver], **(options or {})}
+    if problem.torque_tracking == "equality":
+        return dict(_EQUALITY_OPTIONS[solver])
+    return {}
+
+
+def solve_qp(
+    problem: StaticCMEProblem,
+    solver: str = "clarabel",
+    options: dict[str, Any] | None = None,
+    refine: bool = True,
+) -> SolveResult:
+    """Solve the problem at its current rows; never raises on a failed solve.
+
+    The CVXPY problem is already well scaled (``StaticCMECost.conditioning_scale``). Its
+    conditioning is not: cond(H) ~ 1e11, and the optimal J is flat to ~1e-14 relative
+    along the muscle directions that only the metabolic rows fix, so an interior-point or
+    ADMM solve that meets its tolerances still leaves activations off by up to ~1e-3.
+    With ``refine`` (least-squares torque tracking only) the backend's point is therefore
+    the start of a primal active-set refinement on the same declared cost
+    (``solvers.batch_qp.refine_box_lsq``, KKT-checked), which reaches the optimum of the
+    fast path to ~1e-10 in activation at every backend's default settings; the backend's
+    own status and iterations are kept in ``extra``.
+
+    Parameters
+    ----------
+    problem : the declared problem, with ``set_rows`` called.
+    solver : ``"clarabel"`` or ``"osqp"``.
+    options : backend options over ``default_options``.
+    refine : False returns the backend's point as it is (e.g. for a reference check).
+
+    Returns
+    -------
+    SolveResult with ``objective`` = J(x) in the cost's own (unscaled) units.
+
+    Raises
+    ------
+    ValueError : unknown solver, or ``set_rows`` not called.
+    """
+    check_qp_solver(solver)
+    if problem.rows is None:
+        raise ValueError("rows: call problem.set_rows before solve_qp")
+    opts = {**default_options(solver, problem), **(options or {})}
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():  # an inaccurate solve is reported in the status
@@ -49,23 +95,44 @@ def solve_qp(
     n = problem.activation.size
     x = np.full(n, np.nan) if x is None else np.asarray(x, dtype=float).copy()
     stats = problem.problem.solver_stats
-    residual = _primal_residual(problem, x)
     solve_seconds = stats.solve_time if stats is not None and stats.solve_time else wall
+    iterations = int(stats.num_iters) if stats is not None and stats.num_iters is not None else -1
+    extra: dict[str, Any] = {"backend_status": str(status), "backend_iterations": iterations}
+    success = status == cp.OPTIMAL
+    if problem.problem.value is not None:
+        objective = float(problem.problem.value) / problem.alpha**2
+    else:
+        objective = float("nan")
+    if refine and problem.torque_tracking == "least_squares" and np.all(np.isfinite(x)):
+        t1 = time.perf_counter()
+        matrix, target = problem.cost.stacked(problem.rows)
+        x_ref, steps, converged = refine_box_lsq(
+            matrix, target, np.asarray(problem.max_activation.value, dtype=float), x
+        )
+        extra["refine_iterations"] = steps
+        extra["refine_seconds"] = time.perf_counter() - t1
+        solve_seconds += extra["refine_seconds"]
+        wall += extra["refine_seconds"]
+        if converged:
+            x, objective = x_ref, problem.objective(x_ref)
+            if not success:
+                message = f"{solver} status {status!r}; refined to the optimum (KKT checked)"
+            status, success = cp.OPTIMAL, True
+        else:
+            message = f"refinement from {solver}'s point failed its KKT check"
+    residual = _primal_residual(problem, x)
     return SolveResult(
         x=x,
         status=str(status),
-        success=status == cp.OPTIMAL,
+        success=bool(success),
         solver=solver,
-        objective=float(problem.problem.value)
-        if problem.problem.value is not None
-        else float("nan"),
+        objective=objective,
         primal_residual=residual,
-        iterations=int(stats.num_iters)
-        if stats is not None and stats.num_iters is not None
-        else -1,
+        iterations=iterations,
         solve_seconds=float(solve_seconds),
         setup_seconds=max(0.0, wall - float(solve_seconds)),
         message=message,
+        extra=extra,
     )
 
 
@@ -78,5 +145,5 @@ def _primal_residual(problem: StaticCMEProblem, x: np.ndarray) -> float:
     residual = float(np.max(np.maximum(0.0, np.maximum(-x, x - upper))))
     if problem.torque_tracking == "equality":
         torque = problem.torque_matrix.value @ x - problem.torque_target.value
-        residual = max(residual, float(np.max(np.abs(torque))))
+        residual = max(residual, float(np.max(np.abs(torque))) / problem.alpha)
     return residual

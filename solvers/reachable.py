@@ -117,7 +117,7 @@ def _stage_functions(decl: ReachableCMEProblem, lay: _Layout, n_p: int):
 
     patterns = [_pattern(m) for m in _matrices(decl)]
     m_mat, b, prior = take(nr, nm, patterns[0]), take(nr), take(nm)
-    cost = ca.sumsqr(r) + ca.sumsqr(ca.DM(decl.metabolic) * a)
+    cost = decl.cost.casadi_cost(a, r)
     cost = cost + decl.prior_weight**2 * ca.sumsqr(a - prior)
     constraint = [r - (ca.mtimes(m_mat, a) - b), -(lo + s * (hi - lo))]
     if nc:

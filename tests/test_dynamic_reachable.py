@@ -7,6 +7,7 @@ import pytest
 
 from ocp.muscle import integrate_activation, integrate_frame
 from problems.dynamic_cme import DriftModel, ReachableCMEProblem, reachable_cme_problem
+from problems.static_cme import CMEWeights, StaticCMECost
 from solvers.nlp import solve_nlp
 from solvers.reachable import _Layout, recover_excitation, solve_reachable, transcribe_reachable
 
@@ -26,7 +27,9 @@ def _tracking(
     return ReachableCMEProblem(
         residual_matrices=np.repeat(np.eye(N_M)[None], t, axis=0),
         residual_targets=target,
-        metabolic=np.full(N_M, 1e-6),
+        cost=StaticCMECost(
+            np.ones(N_M), np.ones(1), weights=CMEWeights(metabolic=1e-6 * np.sqrt(N_M))
+        ),
         upper=np.ones(N_M),
         frame_dt=DT,
         substeps=SUBSTEPS,
