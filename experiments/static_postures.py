@@ -216,6 +216,7 @@ def posture_rows(config: Config, setup: Setup, q: np.ndarray, timing: dict[str, 
     return rows
 
 
+@dataclass
 class StaticSweepTask:
     """One chunk = ``chunk_size`` consecutive entries of the (sorted) posture index list."""
 

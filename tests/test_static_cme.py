@@ -1,5 +1,7 @@
 """The static CME problem and its QP backends."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -63,13 +65,10 @@ def test_stiffness_target_is_met_when_reachable(model, params, kinematics):
     target = k_star(model)
     _, _, rows = _rows(model, params, kinematics, target)
     a_true = np.random.default_rng(7).uniform(0.1, 0.5, model.n_muscles)
-    reachable = type(rows)(
-        rows.torque_matrix,
-        rows.torque_matrix @ a_true,
-        rows.passive_torque,
-        rows.stiffness_matrix,
-        rows.stiffness_matrix @ a_true,
-        rows.passive_stiffness,
+    reachable = replace(  # targets A a_true and S a_true = -K - dtau_pass/dq
+        rows,
+        torque_target=rows.torque_matrix @ a_true,
+        k_target=-(rows.stiffness_matrix @ a_true) - rows.passive_stiffness,
     )
     problem = StaticCMEProblem(params, max_static_torque(params, moment_arms, c), target)
     problem.set_rows(reachable)

@@ -5,14 +5,20 @@ import pytest
 
 from ocp.dynamics import inverse_dynamics
 from ocp.parameters import k_star
-from problems.static_cme import CMEWeights, StaticCMEProblem, max_static_torque, static_rows
+from problems.static_cme import (
+    StaticCMECost,
+    StaticCMEProblem,
+    StaticRows,
+    max_static_torque,
+    static_rows,
+)
 from problems.static_dataset import PostureGrid
 from solvers.batch_qp import (
     check_batch_solver,
-    reference_settings,
+    level_problems,
+    reference_options,
     solve_box_lsq_batch,
     solve_static_levels,
-    stack_problems,
 )
 from solvers.box_lsq_native import load_native
 from solvers.qp import solve_qp
@@ -36,22 +42,18 @@ def batch(model, params, kinematics):
     return rows, scale, ks
 
 
-def _stack(rows, scale, ks, params, stiffness, stiffness_target=None):
-    """C, d of the batch at "any" or (stiffness) at the rows' own target (1 x K*), or at
-    ``stiffness_target``."""
+def _batch(rows: list[StaticRows]) -> StaticRows:
+    """The per-posture rows of the fixture as one batch (their K* target shared)."""
     get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
-    if not stiffness:
-        return stack_problems(get("torque_matrix"), get("torque_target"), scale, params.f_max)
-    return stack_problems(
-        get("torque_matrix"),
-        get("torque_target"),
-        scale,
-        params.f_max,
-        CMEWeights(),
-        get("stiffness_matrix"),
-        get("stiffness_target") if stiffness_target is None else stiffness_target,
-        ks,
-    )
+    names = ("torque_matrix", "torque_target", "passive_torque")
+    names += ("stiffness_matrix", "passive_stiffness")
+    return StaticRows(*(get(n) for n in names), k_target=rows[0].k_target)
+
+
+def _stack(rows, scale, ks, params, stiffness, multiple=1.0):
+    """C, d of the batch at "any" or (stiffness) at ``multiple`` x K*."""
+    cost = StaticCMECost.declare(params, scale, ks)
+    return level_problems(_batch(rows), cost, multiple if stiffness else None)
 
 
 def test_stacked_rows_equal_the_cvxpy_parameters(batch, params):
@@ -59,13 +61,14 @@ def test_stacked_rows_equal_the_cvxpy_parameters(batch, params):
     matrix, target = _stack(rows, scale, ks, params, True)
     prob = StaticCMEProblem(params, scale, ks)
     prob.set_rows(rows[0])
-    np.testing.assert_allclose(matrix[0, :8], prob.torque_matrix.value, rtol=1e-14)
-    np.testing.assert_allclose(matrix[0, -8:], prob.stiffness_matrix.value, rtol=1e-14)
-    np.testing.assert_allclose(target[0, -8:], prob.stiffness_target.value, rtol=1e-14)
+    alpha = prob.alpha  # the CVXPY problem is the same cost scaled by alpha
+    np.testing.assert_allclose(alpha * matrix[0, :8], prob.torque_matrix.value, rtol=1e-14)
+    np.testing.assert_allclose(alpha * matrix[0, -8:], prob.stiffness_matrix.value, rtol=1e-14)
+    np.testing.assert_allclose(alpha * target[0, -8:], prob.stiffness_target.value, rtol=1e-14)
     a = np.random.default_rng(0).random(params.f_max.size)
     prob.activation.value = a
     np.testing.assert_allclose(
-        np.sum((matrix[0] @ a - target[0]) ** 2), prob.problem.objective.value
+        alpha**2 * np.sum((matrix[0] @ a - target[0]) ** 2), prob.problem.objective.value
     )
 
 
@@ -86,18 +89,12 @@ def test_fast_path_equals_reference(batch, params, stiffness, solver):
         pytest.skip("no C compiler")
     fast = solve_box_lsq_batch(matrix, target, solver=solver)
     assert fast.success.all()
-    alpha, options = reference_settings(stiffness)
-    w = CMEWeights()
-    prob = StaticCMEProblem(
-        params,
-        scale,
-        ks if stiffness else None,
-        CMEWeights(alpha * w.torque, alpha * w.metabolic, alpha * w.stiffness),
-    )
+    options = reference_options(stiffness)
+    prob = StaticCMEProblem(params, scale, ks if stiffness else None)
     compared = 0
     for k, r in enumerate(rows):
         prob.set_rows(r)
-        ref = solve_qp(prob, "clarabel", options)
+        ref = solve_qp(prob, "clarabel", options, refine=False)
         if ref.status != "optimal":
             continue
         compared += 1
@@ -160,27 +157,12 @@ MULTIPLES = [None, 0.0, 0.5, 1.0, 1.5, 2.0]
 
 
 def _levels(rows, scale, ks, params, solver, source=None):
-    get = lambda name: np.array([getattr(r, name) for r in rows])  # noqa: E731
-    return solve_static_levels(
-        get("torque_matrix"),
-        get("torque_target"),
-        scale,
-        params.f_max,
-        MULTIPLES,
-        CMEWeights(),
-        get("stiffness_matrix"),
-        -get("stiffness_target") - ks[None, :],  # dtau_pass/dq (rows were built for 1 x K*)
-        ks,
-        source,
-        solver,
-    )
+    cost = StaticCMECost.declare(params, scale, ks)
+    return solve_static_levels(_batch(rows), cost, MULTIPLES, source, solver)
 
 
 def _stacked(rows, scale, ks, params, multiple):
-    if multiple is None:
-        return _stack(rows, scale, ks, params, False)
-    passive = -np.array([r.stiffness_target for r in rows]) - ks[None, :]
-    return _stack(rows, scale, ks, params, True, -multiple * ks[None, :] - passive)
+    return _stack(rows, scale, ks, params, multiple is not None, multiple)
 
 
 @needs_compiler

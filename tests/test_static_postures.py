@@ -98,9 +98,11 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, mo
     assert {p.name: p.read_bytes() for p in folder.glob("*.png")} == pngs
 
 
-def test_coactivation_levels_equals_eq_3_11(model, kinematics):
-    from experiments.static_postures import coactivation_levels
+def test_coactivation_of_levels_equals_eq_3_11_per_level(model, kinematics):
+    """ocp.measures.coactivation on (N, L, n_muscles) equals it level by level, and the
+    per-frame form equals eq. 3-11 written out muscle by muscle."""
     from ocp.measures import coactivation
+    from ocp.parameters import SPAN_THRESHOLD_M
     from problems.static_dataset import PostureGrid
 
     grid = PostureGrid.from_model(model)
@@ -108,13 +110,18 @@ def test_coactivation_levels_equals_eq_3_11(model, kinematics):
     _, moments = kinematics.evaluate(q)
     c = model.controlled_index
     a = np.random.default_rng(0).random((30, 3, model.n_muscles))
-    got = coactivation_levels(a, moments[:, :, c])
+    got = coactivation(a, moments[:, :, c])
     for lev in range(3):
         np.testing.assert_allclose(got[:, lev], coactivation(a[:, lev], moments, c), rtol=1e-13)
+    k, i = 4, 2
+    arm = moments[k, :, c[i]]
+    neg = a[k, 0][arm < -SPAN_THRESHOLD_M].mean()
+    pos = a[k, 0][arm > SPAN_THRESHOLD_M].mean()
+    np.testing.assert_allclose(got[k, 0, i], min(neg, pos), rtol=1e-13)
 
 
 def test_problem_sources():
-    from experiments.static_postures import problem_sources
+    from solvers.batch_qp import problem_sources
 
     src = problem_sources(np.array([-1, 0, -1]), [None, 0.0, 1.0])
     # posture 0: cold, then the previous level; posture 1: "any" and "0" from posture 0
@@ -123,7 +130,7 @@ def test_problem_sources():
 
 
 def test_regression_line_equals_polyfit():
-    from experiments.static_postures import _regress
+    from experiments.static_postures_report import _regress
 
     rng = np.random.default_rng(3)
     x = rng.random(500)

@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 
-from problems.static_cme import static_rows
+from problems.static_cme import central_difference_rows, static_rows
 from problems.static_dataset import PostureGrid
 from problems.static_stiffness import (
     PolynomialDerivatives,
     casadi_stiffness_function,
-    central_difference_rows,
     exact_rows,
 )
 
@@ -64,7 +63,9 @@ def test_batch_central_differences_equal_seed_rows(model, params, kinematics, po
         np.testing.assert_allclose(batch.torque_matrix[k], seed.torque_matrix, atol=1e-13)
         np.testing.assert_allclose(batch.torque_target[k], seed.torque_target, atol=1e-13)
         np.testing.assert_allclose(batch.stiffness_matrix[k], seed.stiffness_matrix, atol=1e-11)
-        np.testing.assert_allclose(batch.stiffness_target(ks)[k], seed.stiffness_target, atol=1e-11)
+        np.testing.assert_allclose(
+            batch.stiffness_target(ks)[k], seed.stiffness_target(), atol=1e-11
+        )
 
 
 def test_measured_stiffness_is_minus_dtau_dq(model, params, pset, postures):
