@@ -44,6 +44,19 @@ class SolveResult:
     message: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def named(self, names: list[str] | tuple[str, ...], name: str = "activation") -> Any:
+        """``x`` as a pandas Series indexed by ``names`` (e.g. the problem's muscle names).
+
+        Raises
+        ------
+        ValueError : ``names`` does not have one entry per element of ``x``.
+        """
+        import pandas as pd
+
+        if len(names) != np.size(self.x):
+            raise ValueError(f"names: {len(names)} given for {np.size(self.x)} values of x")
+        return pd.Series(np.asarray(self.x), index=list(names), name=name)
+
     def summary(self) -> dict[str, Any]:
         """The scalar fields, as one row of a tidy solver-statistics table."""
         return {
