@@ -49,13 +49,14 @@ from experiments.executor import (
     run_sweep,
 )
 from experiments.runner import RunContext
-from experiments.static_postures_report import (
+from experiments.static_postures_analysis import (
     cme_regression,
     coactivation_by_level,
-    report,
     stiffness_regressions,
     summarize,
+    timing_table,
 )
+from experiments.static_postures_report import report
 from problems.static_dataset import (
     STIFFNESS_LEVELS,
     PostureGrid,
@@ -372,7 +373,7 @@ def reference_check(config: Config, setup: Setup, rng: np.random.Generator, back
 def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng) -> pd.DataFrame:
     """Exact vs central-difference stiffness rows on the same kinematics, per cDOF."""
     from problems.static_cme import central_difference_rows
-    from problems.static_stiffness import exact_rows
+    from problems.static_stiffness import compare_stiffness_rows, exact_rows
 
     if setup.derivatives is None:
         return pd.DataFrame()
@@ -389,26 +390,8 @@ def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng
     sol = table[(table["stiffness"] == "1") & table["posture"].isin(idx)].set_index("posture")
     u_cols = [f"u_{m}" for m in setup.model.muscle_names]
     a = sol.loc[idx, u_cols].to_numpy(dtype=float) if len(sol) == n else None
-    rows = []
-    for k, d in enumerate(setup.model.controlled_dofs):
-        diff = np.abs(ex.stiffness_matrix[:, k] - fd.stiffness_matrix[:, k])
-        ref = np.abs(ex.stiffness_matrix[:, k]).max(axis=1)
-        pdiff = np.abs(ex.passive_stiffness[:, k] - fd.passive_stiffness[:, k])
-        row = {
-            "dof": d,
-            "postures": n,
-            "row_rel_diff_median": float(np.median(diff.max(axis=1) / ref)),
-            "row_rel_diff_max": float((diff.max(axis=1) / ref).max()),
-            "passive_diff_median_nm_per_rad": float(np.median(pdiff)),
-            "passive_diff_max_nm_per_rad": float(pdiff.max()),
-        }
-        if a is not None:
-            ke, kf = ex.measured_stiffness(a)[:, k], fd.measured_stiffness(a)[:, k]
-            rel = np.abs(ke - kf) / setup.k_star[k]
-            row["k_measured_diff_median_pct_kstar"] = 100.0 * float(np.median(rel))
-            row["k_measured_diff_max_pct_kstar"] = 100.0 * float(rel.max())
-        rows.append(row)
-    return pd.DataFrame(rows)
+    dofs = setup.model.controlled_dofs
+    return pd.DataFrame(compare_stiffness_rows(ex, fd, dofs, setup.k_star, a))
 
 
 # ----------------------------------------------------------------------------- meta
@@ -439,33 +422,6 @@ def static_meta(setup: Setup, table: pd.DataFrame) -> pd.DataFrame:
             }
         ]
     )
-
-
-def timing_table(
-    config: Config, n_post: int, n_qp: int, cpu: dict[str, float], log, sweep_s: float, grid_n: int
-) -> pd.DataFrame:
-    """``timing``: sweep counts, wall time, throughput and CPU seconds per stage; the
-    ``note`` column names the recomputed chunks and why (wall times and run history live
-    here only, so every other table is reproducible)."""
-    throughput = n_post / sweep_s if log.computed else float("nan")
-    projected = grid_n / throughput if log.computed else float("nan")
-    rows = [
-        {"quantity": "postures", "value": n_post},
-        {"quantity": "qps", "value": n_qp},
-        {"quantity": "chunks_computed", "value": len(log.computed)},
-        {"quantity": "chunks_reused", "value": len(log.reused)},
-        {"quantity": "chunks_recomputed_corrupt", "value": len(log.recomputed)},
-        {"quantity": "workers", "value": config.executor.workers},
-        {"quantity": "sweep_wall_s", "value": sweep_s},
-        {"quantity": "postures_per_s", "value": throughput},
-        {"quantity": "qps_per_s", "value": n_qp / sweep_s},
-        {"quantity": "projected_full_sweep_s", "value": projected},
-        *({"quantity": f"cpu_s_{k}", "value": v} for k, v in cpu.items()),
-    ]
-    out = pd.DataFrame(rows).assign(note="")
-    if log.recomputed:
-        out.loc[out["quantity"] == "chunks_recomputed_corrupt", "note"] = str(log.recomputed)
-    return out
 
 
 # ----------------------------------------------------------------------------- run

@@ -1,9 +1,5 @@
-"""Analysis tables and the report of the ``static_postures`` kind.
-
-The analysis functions turn the ``static_cmes`` table into the summary tables; ``report``
-draws the figures and writes the report text from the saved tables alone
-(``experiments report DIR``), seed Fig. 3-3 to 3-7 and the solver comparison.
-"""
+"""The report of the ``static_postures`` kind: figures and text from the saved tables
+alone (``experiments report DIR``), seed Fig. 3-3 to 3-7 and the solver comparison."""
 
 from __future__ import annotations
 
@@ -16,13 +12,7 @@ from experiments.cpg_common import md_table
 from experiments.runner import RunContext, SavedTables
 from solvers.static_reference import BASELINE, FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
 
-__all__ = [
-    "coactivation_by_level",
-    "cme_regression",
-    "report",
-    "stiffness_regressions",
-    "summarize",
-]
+__all__ = ["report"]
 
 SEED = {  # the seed's published values (chapter 3, static part)
     "torque_error_pct": 0.15,
@@ -33,96 +23,6 @@ SEED = {  # the seed's published values (chapter 3, static part)
 PRONATORS = ("PT_r", "PQ_r")
 SUPINATION_DOF = "pro_sup_r"
 Tables = Mapping[str, pd.DataFrame] | SavedTables  # what report() reads
-
-
-def _regress(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    if len(x) < 3 or np.std(x) == 0 or np.std(y) == 0:
-        return float("nan"), float("nan"), float("nan")
-    dx, dy = x - x.mean(), y - y.mean()  # the least-squares line in closed form
-    sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
-    slope = sxy / sxx
-    return slope, float(y.mean() - slope * x.mean()), sxy / np.sqrt(sxx * syy)
-
-
-def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
-    """``static_summary``: one row per stiffness level."""
-    rows = []
-    for level, g in table.groupby("stiffness", sort=False):
-        ok = g[g["success"]]
-        err = ok["torque_error_max_pct"].to_numpy()
-        u = ok[[c for c in ok.columns if c.startswith("u_")]].to_numpy()
-        u_pct = np.percentile(u, [50, 95]) if u.size else None
-        neg = (ok[[f"k_measured_{d}" for d in dofs]] < 0).to_numpy()
-        rows.append(
-            {
-                "stiffness": level,
-                "solutions": len(g),
-                "failures": int((~g["success"]).sum()),
-                "fallbacks": int((g["status"] == "optimal_fallback").sum()),
-                "torque_error_p50_pct": float(np.percentile(err, 50)) if len(err) else np.nan,
-                "torque_error_p99_pct": float(np.percentile(err, 99)) if len(err) else np.nan,
-                "torque_error_max_pct": float(err.max()) if len(err) else np.nan,
-                "unreachable_postures": int((err >= SEED["torque_error_pct"]).sum()),
-                "cme_mean_pct": 100.0 * float(u.mean(dtype=np.float64)) if u.size else np.nan,
-                "cme_median_pct": 100.0 * float(u_pct[0]) if u.size else np.nan,
-                "cme_p95_pct": 100.0 * float(u_pct[1]) if u.size else np.nan,
-                "cme_max_pct": 100.0 * float(u.max()) if u.size else np.nan,
-                "posture_mean_cme_median_pct": 100.0 * float(ok["cme_mean"].median()),
-                "negative_stiffness_fraction": float(neg.any(axis=1).mean()) if len(neg) else 0.0,
-                "iterations_median": float(ok["iterations"].median()),
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def stiffness_regressions(table: pd.DataFrame, dofs: list[str], k_star: np.ndarray):
-    """Fig. 3-6 and 3-7: measured vs desired stiffness, coactivation vs measured stiffness."""
-    rows = []
-    with_k = table[table["success"] & table["multiple"].notna()]
-    for k, d in enumerate(dofs):
-        slope, intercept, r = _regress(
-            with_k[f"k_desired_{d}"].to_numpy(), with_k[f"k_measured_{d}"].to_numpy()
-        )
-        c_slope, c_int, c_r = _regress(
-            with_k[f"k_measured_{d}"].to_numpy(), with_k[f"coactivation_{d}"].to_numpy()
-        )
-        rows.append(
-            {
-                "dof": d,
-                "k_star_nm_per_rad": float(k_star[k]),
-                "slope": slope,
-                "intercept_nm_per_rad": intercept,
-                "r": r,
-                "coactivation_vs_stiffness_r": c_r,
-                "coactivation_vs_stiffness_slope": c_slope,
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def coactivation_by_level(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
-    rows = []
-    for level, g in table[table["success"]].groupby("stiffness", sort=False):
-        for d in dofs:
-            v = g[f"coactivation_{d}"].to_numpy()
-            rows.append(
-                {
-                    "stiffness": level,
-                    "dof": d,
-                    "coactivation_mean": float(np.nanmean(v)),
-                    "coactivation_median": float(np.nanmedian(v)),
-                }
-            )
-    return pd.DataFrame(rows)
-
-
-def cme_regression(table: pd.DataFrame) -> tuple[float, float, float]:
-    """Fig. 3-4: posture mean CME (%) against the stiffness multiple (slope, intercept, r),
-    over the successful solutions with stiffness rows."""
-    with_k = table[table["success"] & table["multiple"].notna()]
-    return _regress(with_k["multiple"].to_numpy(), 100 * with_k["cme_mean"].to_numpy())
 
 
 def report(config, tables: Tables, ctx: RunContext) -> None:

@@ -229,3 +229,39 @@ def casadi_stiffness_function(pset: PolynomialSet, params: MuscleParameters, dof
         s_rows.append(ca.jacobian(ca.jacobian(tau_a, q[int(dof)]), a))
         d_pass.append(ca.jacobian(tau_p, q[int(dof)]))
     return ca.Function("static_stiffness", [q, a], [ca.vertcat(*s_rows), ca.vertcat(*d_pass)])
+
+
+def compare_stiffness_rows(
+    exact: StaticRows,
+    central: StaticRows,
+    dof_names: list[str],
+    k_star: np.ndarray,
+    activation: np.ndarray | None = None,
+) -> list[dict[str, float | str | int]]:
+    """Exact vs central-difference stiffness rows of the same N postures, per cDOF.
+
+    Per cDOF k: the median and max over postures of max_j |S_kj - S'_kj| / max_j |S_kj|,
+    of |dtau_pass/dq - its difference quotient| (N m/rad) and, with ``activation`` (N,
+    n_muscles), of the measured stiffness K_k (eq. 3-9) of both row sets in % of K*_k.
+    """
+    out = []
+    for k, d in enumerate(dof_names):
+        diff = np.abs(exact.stiffness_matrix[:, k] - central.stiffness_matrix[:, k])
+        ref = np.abs(exact.stiffness_matrix[:, k]).max(axis=1)
+        pdiff = np.abs(exact.passive_stiffness[:, k] - central.passive_stiffness[:, k])
+        row = {
+            "dof": d,
+            "postures": len(diff),
+            "row_rel_diff_median": float(np.median(diff.max(axis=1) / ref)),
+            "row_rel_diff_max": float((diff.max(axis=1) / ref).max()),
+            "passive_diff_median_nm_per_rad": float(np.median(pdiff)),
+            "passive_diff_max_nm_per_rad": float(pdiff.max()),
+        }
+        if activation is not None:
+            ke = exact.measured_stiffness(activation)[:, k]
+            kf = central.measured_stiffness(activation)[:, k]
+            rel = np.abs(ke - kf) / k_star[k]
+            row["k_measured_diff_median_pct_kstar"] = 100.0 * float(np.median(rel))
+            row["k_measured_diff_max_pct_kstar"] = 100.0 * float(rel.max())
+        out.append(row)
+    return out

@@ -130,7 +130,7 @@ def test_problem_sources():
 
 
 def test_regression_line_equals_polyfit():
-    from experiments.static_postures_report import _regress
+    from experiments.static_postures_analysis import _regress
 
     rng = np.random.default_rng(3)
     x = rng.random(500)
