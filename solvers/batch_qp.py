@@ -38,6 +38,7 @@ from problems.static_cme import StaticCMECost, StaticRows
 
 BATCH_SOLVERS = ("native", "daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
+START_TOLERANCE = 1e-6  # refine_box_lsq starts entries this close to a bound fixed there
 
 
 WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
@@ -386,8 +387,9 @@ def refine_box_lsq(
     """min ||C a - d||^2, 0 <= a <= upper, by a primal active-set method from ``start``.
 
     The start (e.g. an interior-point or ADMM solution) is clipped into the box; entries
-    within 1e-9 of a bound start fixed there. Each iteration solves the least-squares
-    problem on the free set by QR (``lstsq``) with two rounds of iterative refinement
+    within ``START_TOLERANCE`` of a bound start fixed there (a wrong guess only costs
+    iterations). Each iteration solves the least-squares problem on the free set
+    (``lstsq``) with one round of iterative refinement
     (residuals from C, never from C^T C, whose cond ~1e11 here), steps to the first
     blocking bound, or frees the bound variable whose multiplier g_j = 2 C_j^T (C a - d)
     violates its sign by more than 1e-12 (1 + max|2 C^T d|). One iteration when the
@@ -406,7 +408,8 @@ def refine_box_lsq(
     n = matrix.shape[1]
     max_iter = max_iter or 5 * n
     x = np.clip(np.nan_to_num(np.asarray(start, dtype=float)), 0.0, upper)
-    state = np.where(x <= ACTIVE_TOLERANCE, 0, np.where(x >= upper - ACTIVE_TOLERANCE, 1, 2))
+    near = START_TOLERANCE
+    state = np.where(x <= near, 0, np.where(x >= upper - near, 1, 2))
     state[upper <= 0] = 0
     x = np.where(state == 0, 0.0, np.where(state == 1, upper, x))
     tol = 1e-12 * (1.0 + np.abs(2.0 * matrix.T @ target).max())
@@ -417,8 +420,7 @@ def refine_box_lsq(
             sub = matrix[:, free]
             rhs = target - matrix[:, ~free] @ x[~free]
             z[free] = np.linalg.lstsq(sub, rhs, rcond=None)[0]
-            for _ in range(2):
-                z[free] -= np.linalg.lstsq(sub, sub @ z[free] - rhs, rcond=None)[0]
+            z[free] -= np.linalg.lstsq(sub, sub @ z[free] - rhs, rcond=None)[0]
         out = free & ((z < 0.0) | (z > upper))
         if out.any():
             step = z - x
