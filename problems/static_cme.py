@@ -28,9 +28,11 @@ from dataclasses import dataclass, field, fields, replace
 import cvxpy as cp
 import numpy as np
 
-from ocp.kinematics import KinematicsProvider
+from ocp.dynamics import inverse_dynamics
+from ocp.kinematics import ExactKinematics, KinematicsProvider
+from ocp.model import MusculoskeletalModel
 from ocp.muscle import force_length, force_passive, force_velocity
-from ocp.parameters import MuscleParameters
+from ocp.parameters import MuscleParameters, k_star, load_muscle_parameters
 
 __all__ = [
     "STIFFNESS_FD_FRACTION",
@@ -501,6 +503,9 @@ class StaticCMEProblem:
         self.torque_scale = self.cost.torque_scale
         self.stiffness_scale = self.cost.stiffness_scale
         self.rows: StaticRows | None = None
+        self.model: MusculoskeletalModel | None = None
+        self.kinematics: KinematicsProvider | None = None
+        self.k_target: np.ndarray | None = None
         n_muscles, n_rows = len(params.f_max), len(torque_scale)
         self.activation = cp.Variable(n_muscles, name="activation")
         self.torque_matrix = cp.Parameter((n_rows, n_muscles), name="torque_matrix")
@@ -523,6 +528,77 @@ class StaticCMEProblem:
             constraints.append(torque_residual == 0)
         self.problem = cp.Problem(cp.Minimize(cost), constraints)
         assert self.problem.is_dpp()
+
+    @classmethod
+    def declare(
+        cls,
+        model: MusculoskeletalModel,
+        stiffness: float | None = 1.0,
+        params: MuscleParameters | None = None,
+        kinematics: KinematicsProvider | None = None,
+        weights: CMEWeights = CMEWeights(),
+        torque_tracking: str = "least_squares",
+    ) -> StaticCMEProblem:
+        """The problem of ``model`` at ``stiffness`` x K* (Table 3-2; None: "any").
+
+        The torque rows are normalized by the maximum static torque at the neutral posture,
+        the stiffness rows by K*. ``params`` default to the model's muscle table and
+        ``kinematics`` to its exact (MuJoCo) kinematics; both are kept for
+        ``posture_rows`` and ``set_posture``.
+
+        Raises
+        ------
+        ValueError : a negative or non-finite ``stiffness``.
+        """
+        if stiffness is not None and not (math.isfinite(stiffness) and stiffness >= 0):
+            raise ValueError(f"stiffness: {stiffness!r}; allowed: None ('any') or a number >= 0")
+        params = params or load_muscle_parameters(model)
+        kinematics = kinematics or ExactKinematics(model)
+        c = model.controlled_index
+        _, arms = kinematics.evaluate(model.neutral_posture[None])
+        reference = k_star(model)
+        problem = cls(
+            params,
+            max_static_torque(params, arms[0], c),
+            None if stiffness is None else reference,
+            weights,
+            torque_tracking,
+        )
+        problem.model, problem.kinematics = model, kinematics
+        problem.k_target = None if stiffness is None else stiffness * reference
+        return problem
+
+    def posture_rows(self, q: np.ndarray, qdot: np.ndarray | None = None) -> StaticRows:
+        """The rows of postures q ((n_dofs,) or (N, n_dofs)) held by inverse dynamics
+        (gravity, qddot = 0) at the declared stiffness (``central_difference_rows``).
+
+        Raises
+        ------
+        ValueError : the problem was not made by ``declare``.
+        """
+        if self.model is None:
+            raise ValueError("model: posture_rows needs a problem made by StaticCMEProblem.declare")
+        single = np.ndim(q) == 1
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        self.model.check_posture(q, field_name="q")
+        qdot = np.zeros_like(q) if qdot is None else np.atleast_2d(np.asarray(qdot, dtype=float))
+        c = self.model.controlled_index
+        tau = inverse_dynamics(self.model, q, qdot, np.zeros_like(q))[:, c]
+        rows = central_difference_rows(
+            self.kinematics,
+            self.params,
+            q,
+            tau,
+            c,
+            self.model.range_of_motion,
+            qdot=qdot,
+            stiffness=self.k_target is not None,
+        ).at_stiffness(self.k_target)
+        return rows.take(0) if single else rows
+
+    def set_posture(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
+        """``set_rows(posture_rows(q, qdot))`` for one posture."""
+        self.set_rows(self.posture_rows(np.asarray(q, dtype=float), qdot))
 
     @property
     def with_stiffness(self) -> bool:

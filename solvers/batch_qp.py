@@ -135,6 +135,15 @@ class BatchSolution:
     seconds: float
     state: np.ndarray | None = None
 
+    def named(self, names: list[str] | tuple[str, ...]):
+        """``x`` as a pandas DataFrame, one row per problem, one column per name (e.g. the
+        problem's muscle names)."""
+        import pandas as pd
+
+        if len(names) != self.x.shape[1]:
+            raise ValueError(f"names: {len(names)} given for {self.x.shape[1]} columns of x")
+        return pd.DataFrame(self.x, columns=list(names))
+
 
 def _polish(
     matrix: np.ndarray,
