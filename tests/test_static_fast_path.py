@@ -78,7 +78,7 @@ def test_fast_path_equals_reference(batch, params, stiffness, solver):
     """Same objective (1e-6 rel), active set and activations (1e-5) as CVXPY + Clarabel.
 
     The reference scales every weight by alpha (the minimizer is unchanged) and runs at
-    tight tolerances (``reference_settings``); problems it does not report optimal are
+    tight tolerances (``reference_options``); problems it does not report optimal are
     not compared, and at least 3 of 4 must be.
     """
     rows, scale, ks = batch
