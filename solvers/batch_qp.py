@@ -392,6 +392,7 @@ def refine_box_lsq(
     upper: np.ndarray,
     start: np.ndarray,
     max_iter: int | None = None,
+    kkt_tolerance: float = 1e-15,
 ) -> tuple[np.ndarray, int, bool]:
     """min ||C a - d||^2, 0 <= a <= upper, by a primal active-set method from ``start``.
 
@@ -401,7 +402,9 @@ def refine_box_lsq(
     (``lstsq``) with one round of iterative refinement
     (residuals from C, never from C^T C, whose cond ~1e11 here), steps to the first
     blocking bound, or frees the bound variable whose multiplier g_j = 2 C_j^T (C a - d)
-    violates its sign by more than 1e-12 (1 + max|2 C^T d|). One iteration when the
+    violates its sign by more than ``kkt_tolerance`` (1 + max|2 C^T d|): the optimal
+    multipliers are ~1e-11 here, and the objective so flat along some muscles that a
+    multiplier of 1e-13 left unfreed moves activations by ~1e-3. One iteration when the
     start's active set is optimal.
 
     Parameters
@@ -421,7 +424,7 @@ def refine_box_lsq(
     state = np.where(x <= near, 0, np.where(x >= upper - near, 1, 2))
     state[upper <= 0] = 0
     x = np.where(state == 0, 0.0, np.where(state == 1, upper, x))
-    tol = 1e-12 * (1.0 + np.abs(2.0 * matrix.T @ target).max())
+    tol = kkt_tolerance * (1.0 + np.abs(2.0 * matrix.T @ target).max())
     for it in range(1, max_iter + 1):
         free = state == 2
         z = x.copy()
