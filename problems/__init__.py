@@ -8,14 +8,14 @@ the bounded least squares min ||W (M a - b)||^2, 0 <= a <= 1, over torque rows (
 T1), metabolic rows (diag(Fmax) a = 0) and stiffness rows (eq. 3-9, 3-10), each block
 normalised and weighted.
 
-``static_cme``: one posture's static CME problem (eq. 3-9, 3-10) in CVXPY
-    ``CMEWeights``, ``StaticRows``, ``StaticCMEProblem``, ``torque_rows``,
-    ``static_rows``, ``max_static_torque``, ``metabolic_row_weights``,
-    ``metabolic_diagonal``, ``weighted_rows``
+``static_cme``: the static CME cost declared once (eq. 3-7, 3-10), its rows and the
+    CVXPY problem built from it
+    ``CMEWeights``, ``StaticCMECost``, ``StaticRows``, ``StaticCMEProblem``,
+    ``torque_rows``, ``static_rows``, ``central_difference_rows``, ``max_static_torque``
 
-``static_stiffness``: stiffness rows (eq. 3-10) for many postures at once
-    ``BatchRows``, ``PolynomialDerivatives``, ``polynomial_derivatives``,
-    ``exact_rows``, ``central_difference_rows``, ``casadi_stiffness_function``
+``static_stiffness``: exact stiffness rows (eq. 3-10) for many postures at once
+    ``PolynomialDerivatives``, ``polynomial_derivatives``, ``exact_rows``,
+    ``casadi_stiffness_function``, ``compare_stiffness_rows``
 
 ``static_dataset``: the static posture grid and its inverse dynamics
     ``PostureGrid``, ``parse_stiffness_level``, ``level_label``,
@@ -72,14 +72,13 @@ from problems.ocp import (
 )
 from problems.static_cme import (
     CMEWeights,
+    StaticCMECost,
     StaticCMEProblem,
     StaticRows,
+    central_difference_rows,
     max_static_torque,
-    metabolic_diagonal,
-    metabolic_row_weights,
     static_rows,
     torque_rows,
-    weighted_rows,
 )
 from problems.static_dataset import (
     PostureGrid,
@@ -89,16 +88,14 @@ from problems.static_dataset import (
     static_inverse_dynamics,
 )
 from problems.static_stiffness import (
-    BatchRows,
     PolynomialDerivatives,
     casadi_stiffness_function,
-    central_difference_rows,
+    compare_stiffness_rows,
     exact_rows,
     polynomial_derivatives,
 )
 
 __all__ = [
-    "BatchRows",
     "CMEWeights",
     "CPGFitNLP",
     "DriftModel",
@@ -111,20 +108,20 @@ __all__ = [
     "PolynomialDerivatives",
     "PostureGrid",
     "ReachableCMEProblem",
+    "StaticCMECost",
     "StaticCMEProblem",
     "StaticRows",
     "Validation",
     "casadi_stiffness_function",
     "central_difference_rows",
     "chunk_bounds",
+    "compare_stiffness_rows",
     "cpg_fit_nlp",
     "dynamic_cme_ocp",
     "exact_rows",
     "fit_pca",
     "level_label",
     "max_static_torque",
-    "metabolic_diagonal",
-    "metabolic_row_weights",
     "parse_stiffness_level",
     "polynomial_derivatives",
     "reachable_cme_problem",
@@ -133,5 +130,4 @@ __all__ = [
     "stiffness_label",
     "torque_rows",
     "validate",
-    "weighted_rows",
 ]

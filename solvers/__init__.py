@@ -10,12 +10,16 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 ``result``: the one result type and the error of a failed solve
     ``SolveResult``, ``SolveError``
 
-``qp``: a declared static CME problem by CVXPY
-    ``solve_qp``, ``check_qp_solver``
+``qp``: a declared static CME problem by CVXPY, refined to the declared cost's optimum
+    ``solve_qp``, ``check_qp_solver``, ``default_options``
 
 ``batch_qp``: many static CME problems at once (the fast path)
-    ``BatchSolution``, ``reference_settings``, ``check_batch_solver``, ``scaled_rows``,
-    ``stack_problems``, ``solve_box_lsq_batch``, ``solve_static_levels``
+    ``BatchSolution``, ``reference_options``, ``check_batch_solver``,
+    ``level_problems``, ``problem_sources``, ``refine_box_lsq``,
+    ``solve_box_lsq_batch``, ``solve_static_levels``
+
+``static_reference``: every static-CME solver on the same problems vs the reference
+    ``reference_check``, ``solver_comparison``, ``meets_criteria``
 
 ``box_lsq_native``: the compiled active-set box least squares
     ``NativeResult``, ``load_native``, ``solve_levels``, ``solve_native``
@@ -68,11 +72,12 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 from solvers.batch_qp import (
     BatchSolution,
     check_batch_solver,
-    reference_settings,
-    scaled_rows,
+    level_problems,
+    problem_sources,
+    reference_options,
+    refine_box_lsq,
     solve_box_lsq_batch,
     solve_static_levels,
-    stack_problems,
 )
 from solvers.box_lsq_native import (
     NativeResult,
@@ -136,6 +141,7 @@ from solvers.nlp import (
 )
 from solvers.qp import (
     check_qp_solver,
+    default_options,
     solve_qp,
 )
 from solvers.reachable import (
@@ -152,6 +158,11 @@ from solvers.sequential import (
 )
 from solvers.stall_watch import (
     StallWatch,
+)
+from solvers.static_reference import (
+    meets_criteria,
+    reference_check,
+    solver_comparison,
 )
 from solvers.transcription import (
     Transcription,
@@ -186,19 +197,24 @@ __all__ = [
     "check_batch_solver",
     "check_qp_solver",
     "check_solves",
+    "decoder_floor",
+    "default_options",
     "fit_by_nlp",
     "fit_by_scipy",
-    "decoder_floor",
     "fit_decoder",
     "forward_check",
+    "level_problems",
     "load_native",
     "measure",
+    "meets_criteria",
     "multistart_nlp",
     "nlp_starts",
+    "problem_sources",
     "recover_excitation",
-    "reference_settings",
+    "reference_check",
+    "reference_options",
+    "refine_box_lsq",
     "regression_variants",
-    "scaled_rows",
     "scipy_route",
     "solve_box_lsq_batch",
     "solve_dynamic",
@@ -211,8 +227,8 @@ __all__ = [
     "solve_regression",
     "solve_sequential",
     "solve_static_levels",
+    "solver_comparison",
     "split_solution",
-    "stack_problems",
     "subject_point",
     "subject_sweep",
     "transcribe",

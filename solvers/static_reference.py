@@ -200,7 +200,7 @@ def _certify_disagreement(row: dict, matrix, target, fast_x, ref_x, allowed: boo
     """Where the reference reports optimal but misses the criteria, decide who is right by
     a 40-digit solve on the fast path's active set (``solvers.kkt_certificate``); fills the
     row's certificate columns and returns whether a certificate was computed."""
-    from solvers import kkt_certificate
+    import solvers.kkt_certificate as kkt_certificate
 
     row["certified_fast_optimal"] = None
     row["certified_fast_x_error"] = np.nan
