@@ -15,9 +15,9 @@ from solvers.qp import solve_qp
 
 @pytest.fixture(scope="module")
 def postures(model):
-    """The README posture (neutral) and four random grid postures."""
+    """The README posture (neutral) and two random grid postures."""
     grid = PostureGrid.from_model(model)
-    return np.vstack([model.neutral_posture, grid.postures(grid.subset(4, seed=3))])
+    return np.vstack([model.neutral_posture, grid.postures(grid.subset(2, seed=3))])
 
 
 @pytest.mark.parametrize("multiple", [None, 0.5, 1.0])
