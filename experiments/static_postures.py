@@ -48,6 +48,7 @@ from experiments.executor import (
     read_sweep,
     run_sweep,
 )
+from experiments.report_tools import write_tables
 from experiments.runner import RunContext
 from experiments.static_postures_analysis import (
     cme_regression,
@@ -449,7 +450,7 @@ def run(config: Config, ctx: RunContext) -> None:
     tables = {"static_cmes": table}
     with ctx.stage("analysis"):
         unreachable = table[table["success"] & (table["torque_error_max_pct"] >= 0.15)]
-        tables |= _write(
+        tables |= write_tables(
             ctx,
             {
                 "static_summary": summarize(table, dofs),
@@ -466,7 +467,7 @@ def run(config: Config, ctx: RunContext) -> None:
         if config.reference_postures:
             ref, timing = reference_check(config, setup, rng, backend)
             if len(ref):
-                tables |= _write(
+                tables |= write_tables(
                     ctx,
                     {
                         "reference_check": ref,
@@ -477,8 +478,8 @@ def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("derivative"):
         deriv = derivative_comparison(config, setup, table, rng)
         if len(deriv):
-            tables |= _write(ctx, {"stiffness_derivative": deriv})
-    tables |= _write(
+            tables |= write_tables(ctx, {"stiffness_derivative": deriv})
+    tables |= write_tables(
         ctx,
         {
             "timing": timing_table(
@@ -488,10 +489,3 @@ def run(config: Config, ctx: RunContext) -> None:
     )
     with ctx.stage("figures"):
         report(config, tables, ctx)
-
-
-def _write(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
-    """Write each table (in this order) and return them for ``report``."""
-    for name, df in tables.items():
-        ctx.write_table(name, df)
-    return tables

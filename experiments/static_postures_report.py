@@ -3,13 +3,11 @@ alone (``experiments report DIR``), seed Fig. 3-3 to 3-7 and the solver comparis
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 import pandas as pd
 
-from experiments.cpg_common import md_table
-from experiments.runner import RunContext, SavedTables
+from experiments.report_tools import Tables, md_table, pyplot
+from experiments.runner import RunContext
 from solvers.static_reference import BASELINE, FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
 
 __all__ = ["report"]
@@ -22,7 +20,6 @@ SEED = {  # the seed's published values (chapter 3, static part)
 }
 PRONATORS = ("PT_r", "PQ_r")
 SUPINATION_DOF = "pro_sup_r"
-Tables = Mapping[str, pd.DataFrame] | SavedTables  # what report() reads
 
 
 def report(config, tables: Tables, ctx: RunContext) -> None:
@@ -64,18 +61,9 @@ def _solved(tables: Tables) -> pd.DataFrame:
     return table[table["success"]]
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _solver_figure(config, tables: Tables, ctx: RunContext) -> None:
     """Bar chart: median µs per QP (log scale) with the IQR, labelled with the speed-up."""
-    plt = _pyplot()
+    plt = pyplot()
     c = tables["solver_comparison"].sort_values("us_per_qp_median")
     fig, ax = plt.subplots(figsize=(9, 0.5 * len(c) + 1.5))
     y = np.arange(len(c))
@@ -100,7 +88,7 @@ def _solver_figure(config, tables: Tables, ctx: RunContext) -> None:
 
 def _torque_error_figure(config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 3-3: histogram of the worst-cDOF torque error per level."""
-    plt = _pyplot()
+    plt = pyplot()
     ok = _solved(tables)
     fig, ax = plt.subplots(figsize=(7, 4))
     for level in tables["static_summary"]["stiffness"]:
@@ -117,7 +105,7 @@ def _torque_error_figure(config, tables: Tables, ctx: RunContext) -> None:
 
 def _cme_figure(config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 3-4: posture mean CMEs per level with the regression on the multiple."""
-    plt = _pyplot()
+    plt = pyplot()
     ok = _solved(tables)
     levels = list(tables["static_summary"]["stiffness"])
     meta = _meta(tables)
@@ -146,7 +134,7 @@ def _cme_figure(config, tables: Tables, ctx: RunContext) -> None:
 
 def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 3-5: pronator vs supinating-group CMEs over pro_sup_r; coactivation vs K*."""
-    plt = _pyplot()
+    plt = pyplot()
     ok = _solved(tables)
     coact = tables["coactivation"]
     supinators = _supinators(tables)
@@ -179,7 +167,7 @@ def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
 def _stiffness_figures(config, tables: Tables, ctx: RunContext) -> None:
     """Fig. 3-6 and 3-7 on a sample of ``figure_sample`` solutions with stiffness rows,
     drawn with the config seed (a rebuilt figure is identical)."""
-    plt = _pyplot()
+    plt = pyplot()
     ok = _solved(tables)
     with_k = ok[ok["multiple"].notna()]
     regress = tables["stiffness_regression"]
