@@ -41,6 +41,8 @@ def kinematics_provider(
     if kind == "exact":
         return ExactKinematics(model)
     if kind == "polynomial":
-        pset = polynomial_set if polynomial_set is not None else cached_polynomial_set(model)
+        pset = (
+            polynomial_set if polynomial_set is not None else cached_polynomial_set(model, "exact")
+        )
         return fast_evaluator(pset) if compiled else pset
     raise ValueError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")
