@@ -56,13 +56,14 @@ def solve_qp(
     conditioning is not: cond(H) ~ 1e11, and the optimal J is flat to ~1e-14 relative
     along the muscle directions that only the metabolic rows fix, so an interior-point or
     ADMM solve that meets its tolerances still leaves activations off by up to ~1e-3.
-    With ``refine`` (least-squares torque tracking only) a backend point reported
-    ``optimal`` or ``optimal_inaccurate`` is therefore the start of a primal active-set
-    refinement on the same declared cost (``solvers.batch_qp.refine_box_lsq``,
-    KKT-checked), which reaches the optimum of the fast path to ~1e-10 in activation at
-    every backend's default settings. ``status`` stays the backend's own word; a backend
-    that stopped otherwise (iteration limit, solver error, infeasible) is not rescued and
-    the solve fails.
+    With ``refine`` (least-squares torque tracking only) the backend's point is therefore
+    the start of a primal active-set refinement on the same declared cost
+    (``solvers.batch_qp.refine_box_lsq``), which reaches the optimum of the fast path to
+    ~1e-10 in activation at every backend's default settings (OSQP at its default
+    iteration limit included, e.g. 1 of 15 problems of ``tests/test_static_backends.py``).
+    ``status`` stays the backend's own word; ``success`` is True when the KKT conditions of
+    the refined point hold (a stopped backend is then named in ``message``), and a solve
+    without a point (solver error) fails.
 
     Parameters
     ----------
@@ -105,8 +106,7 @@ def solve_qp(
         objective = float(problem.problem.value) / problem.alpha**2
     else:
         objective = float("nan")
-    refinable = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and np.all(np.isfinite(x))
-    if refine and problem.torque_tracking == "least_squares" and refinable:
+    if refine and problem.torque_tracking == "least_squares" and np.all(np.isfinite(x)):
         t1 = time.perf_counter()
         matrix, target = problem.cost.stacked(problem.rows)
         x_ref, steps, converged = refine_box_lsq(
@@ -119,7 +119,7 @@ def solve_qp(
         if converged:
             x, objective = x_ref, problem.objective(x_ref)
             if not success:
-                message = f"{solver}'s {status!r} point refined to the optimum (KKT checked)"
+                message = f"{solver} stopped at {status!r}; its point refined to the optimum"
             success = True
         else:
             message = f"refinement from {solver}'s point failed its KKT check"

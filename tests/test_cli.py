@@ -75,11 +75,9 @@ BAD = {
     "negative stiffness": (BASE.replace("[1]", "[-1]"), "field 'stiffness.0"),
     "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
     "unknown movement": (BASE.replace("grasp", "juggle"), "movements: unknown movement 'juggle'"),
-    "failed solve": (
-        BASE + "solver: osqp
-solver_options: {max_iter: 1, eps_abs: 1.0e-12, eps_rel: 1.0e-12}
-",
-        "frames failed",
+    "failed solve": (  # hard torque rows: no refinement, so one OSQP iteration fails
+        BASE + "solver: osqp\ntorque_tracking: equality\nsolver_options: {max_iter: 1}\n",
+        "frames failed: solver 'osqp' returned status 'user_limit'",
     ),
     "infeasible qp": (
         BASE + "torque_tracking: equality\n",
