@@ -15,14 +15,9 @@ from pathlib import Path
 
 from experiments.compare import TIMING, compare_folders
 from experiments.config import ConfigError, describe
+from experiments.experiment_files import bundled_experiments, load_config, resolve_experiment
 from experiments.registry import kind_module
-from experiments.runner import (
-    bundled_experiments,
-    load_config,
-    rebuild_report,
-    resolve_experiment,
-    run_experiment,
-)
+from experiments.runner import rebuild_report, run_experiment
 from ocp.model import ModelError
 from solvers.result import SolveError
 

@@ -30,14 +30,9 @@ from pydantic import (
     model_validator,
 )
 
+from experiments.chunk_store import TableSetStore, config_fingerprint
 from experiments.config import ExperimentConfig, Weights
-from experiments.executor import (
-    ExecutorConfig,
-    TableSetStore,
-    config_fingerprint,
-    make_executor,
-    run_sweep,
-)
+from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
 from experiments.runner import RunContext
 from ocp.kinematics_source import kinematics_provider

@@ -1,26 +1,27 @@
-"""Run one experiment file into one result folder, atomically.
+"""Run one experiment file into one result folder, atomically; rebuild a folder's report.
 
 The folder is built as a hidden temporary sibling (``.<name>.partial-<pid>``) and renamed
 to ``<out>/<name>/`` only after the run succeeded; a failed run removes it, so no
 half-written result folder is ever left behind. Each folder holds ``config.yaml``,
 ``manifest.json``, every table as Parquet and CSV, figures as PNG, ``report.md``, a
 self-contained ``report.html`` (figures embedded) and ``log.txt``.
+
+A kind writes through a ``RunContext``; its ``report()`` reads the tables back from a
+``SavedTables`` when ``rebuild_report`` redraws a folder. Loading an experiment file is in
+``experiments.experiment_files``; the folder mechanics (atomic writes, safe names, the swap
+into place, provenance) are in ``experiments.result_folder``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as dt
-import importlib.metadata
 import json
 import os
 import platform
-import re
 import shutil
-import subprocess
 import sys
 import time
-import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,169 +31,28 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from experiments.config import (
-    NAME_PATTERN,
-    ConfigError,
-    ExperimentConfig,
-    apply_overrides,
-    read_yaml,
-    validate,
-)
-from experiments.executor import process_alive, use_dask_address
+from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
+from experiments.executor import use_dask_address
+from experiments.experiment_files import load_config, resolve_experiment
 from experiments.html_report import markdown_to_html
 from experiments.progress import Progress, track
 from experiments.registry import kind_module
-
-T = TypeVar("T")
-
-BUNDLED_DIR = Path(__file__).parent
-PACKAGES = (
-    "inverse-motor-control",
-    "numpy",
-    "scipy",
-    "pandas",
-    "pyarrow",
-    "casadi",
-    "cvxpy",
-    "clarabel",
-    "osqp",
-    "mujoco",
-    "myo-sim",
-    "pydantic",
-    "matplotlib",
+from experiments.result_folder import (
+    _check_file_name,
+    _check_replaceable,
+    _git_revision,
+    _make_folders,
+    _names_inside,
+    _remove_dead_partials,
+    _remove_empty,
+    _safe_name,
+    _swap_into_place,
+    _versions,
+    _write_atomic,
+    inside,
 )
 
-
-def bundled_experiments() -> list[Path]:
-    """The experiment files shipped inside the package."""
-    return sorted(BUNDLED_DIR.glob("*.yaml"))
-
-
-def resolve_experiment(file: str) -> Path:
-    """A path, or the name of a bundled file such as ``grasp.yaml`` (or ``grasp``)."""
-    path = Path(file)
-    if path.is_file():
-        return path
-    for candidate in (BUNDLED_DIR / file, BUNDLED_DIR / f"{file}.yaml"):
-        if candidate.is_file():
-            return candidate
-    names = ", ".join(p.name for p in bundled_experiments())
-    raise ConfigError(
-        f"{file}: no such file and no bundled experiment of that name; bundled: {names}"
-    )
-
-
-def load_config(path: Path, overrides: list[str] | None = None) -> ExperimentConfig:
-    """Read an experiment file, apply ``--set`` overrides, validate against its kind.
-
-    Raises
-    ------
-    ConfigError
-        One line naming the file and field: malformed YAML, an unknown kind or field, a
-        value out of range, or ``solver_options`` the configured QP solver does not accept.
-    """
-    data = apply_overrides(read_yaml(path), overrides or [])
-    if "kind" not in data:
-        raise ConfigError(f"{path}: missing field 'kind'")
-    module = kind_module(str(data["kind"]))
-    config = validate(module.Config, data, str(path))
-    _check_solver_options(config, str(path))
-    return config
-
-
-def _check_solver_options(config: ExperimentConfig, source: str) -> None:
-    """Reject ``solver_options`` the QP solver does not accept, before anything runs.
-
-    ``solvers.qp.solve_qp`` hands the options to CVXPY, which raises a TypeError deep in the
-    first solve for an unknown setting. The check is made here, at the runner level (the
-    solver module belongs to the solver layer), by solving a one-variable QP with the same
-    solver and options: the solver itself says what it accepts.
-    """
-    options = getattr(config, "solver_options", None)
-    solver = getattr(config, "solver", None)
-    if not options:
-        return
-    import cvxpy as cp
-
-    from solvers.qp import QP_SOLVERS
-
-    if solver not in QP_SOLVERS:
-        return
-    x = cp.Variable(1)
-    probe = cp.Problem(cp.Minimize(cp.sum_squares(x - 1)), [x >= 0])
-    try:
-        with _silenced_output(), warnings.catch_warnings():  # OSQP prints on the C stderr
-            warnings.simplefilter("ignore")  # an inaccurate probe solve is no option error
-            probe.solve(solver=QP_SOLVERS[solver], warm_start=True, **dict(options))
-    except Exception as exc:  # noqa: BLE001 - whatever the solver raises: the options are bad
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        reason = reason if len(reason) > 3 else type(exc).__name__
-        raise ConfigError(
-            f"{source}: field 'solver_options': {dict(options)} rejected by {solver} ({reason})"
-        ) from None
-
-
-@contextlib.contextmanager
-def _silenced_output() -> Iterator[None]:
-    """Send the process's stdout and stderr file descriptors to /dev/null (C libraries
-    write there directly, past ``sys.stdout``)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in saved:
-            os.close(fd)
-
-
-def _write_atomic(path: Path, write) -> None:
-    """``write(tmp)`` then rename to ``path``; a failed write (disk full, no permission)
-    leaves no file and raises one ``OSError`` line naming the file."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise OSError(exc.errno, f"cannot write {path.name} in {path.parent}: {reason}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _git_revision() -> str:
-    root = Path(__file__).resolve().parent.parent
-    try:
-        rev = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
-        )
-        if rev.returncode != 0:
-            return "unknown (not a git checkout)"
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-        ).stdout.strip()
-        return rev.stdout.strip() + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown (git not available)"
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+T = TypeVar("T")
 
 
 @dataclass
@@ -282,12 +142,6 @@ class RunContext:
         """A JSON-serialisable fact about the run kept in ``manifest.json`` (e.g. a sweep's
         executor, chunk counts and scheduling overhead)."""
         self.records[key] = value
-
-
-def _check_file_name(name: str, what: str) -> None:
-    """A table or figure name is one plain file name inside the result folder."""
-    if not re.fullmatch(NAME_PATTERN, name):
-        raise ValueError(f"{what} name {name!r}: not one plain file name inside the folder")
 
 
 def run_experiment(
@@ -388,66 +242,6 @@ def _run_into(
     return ctx
 
 
-def _safe_name(name: str) -> str:
-    """``name`` when it is one path component that is neither ``.`` nor ``..`` (the config
-    schema checks the same; this guards every caller of the runner)."""
-    if (
-        not re.fullmatch(NAME_PATTERN, name)
-        or Path(name).name != name
-        or name in (".", "..")
-        or os.sep in name
-        or (os.altsep and os.altsep in name)
-    ):
-        raise ConfigError(f"field 'name': {name!r} is not one safe folder name")
-    return name
-
-
-def _is_result_folder(folder: Path) -> bool:
-    """A real directory (not a link) holding ``manifest.json`` and ``config.yaml``."""
-    return (
-        folder.is_dir()
-        and not folder.is_symlink()
-        and (folder / "manifest.json").is_file()
-        and (folder / "config.yaml").is_file()
-    )
-
-
-def _check_replaceable(final: Path) -> None:
-    """Refuse, before anything runs, to replace an ``out/<name>`` that is not a result folder
-    (a file, a link, or a folder of the user's own)."""
-    if (final.exists() or final.is_symlink()) and not _is_result_folder(final):
-        raise ConfigError(
-            f"field 'name': {final} exists and is not a result folder; it is never replaced "
-            "(choose another name or --out)"
-        )
-
-
-def _make_folders(out: Path) -> list[Path]:
-    """Create ``out`` and its missing parents; return those created, deepest first."""
-    missing = []
-    folder = out.absolute()
-    while not folder.exists() and folder != folder.parent:
-        missing.append(folder)
-        folder = folder.parent
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        _remove_empty(missing)
-        raise ConfigError(f"--out: cannot create {out} ({exc.strerror})") from None
-    if not out.is_dir():
-        raise ConfigError(f"--out: {out} is not a folder")
-    return missing
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders a failed run created, deepest first, each only while empty."""
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:
-            return
-
-
 def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     """``experiments report DIR``: redraw the figures and rewrite ``report.md`` and
     ``report.html`` of a result folder from its saved config and tables, without
@@ -515,30 +309,6 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     return folder
 
 
-def inside(folder: Path, path: Path) -> bool:
-    """Whether ``path``, with every link resolved, lies inside ``folder`` (resolved)."""
-    try:
-        return path.resolve().is_relative_to(folder.resolve())
-    except (OSError, RuntimeError):  # a link loop
-        return False
-
-
-def _names_inside(folder: Path, names: Any, suffix: str, skipped: list[str]) -> list[str]:
-    """The manifest ``names`` whose ``<name><suffix>`` is a file directly inside ``folder``;
-    each other name is described in ``skipped``."""
-    if not isinstance(names, list):
-        skipped.append(f"manifest.json: {suffix} list is not a list; ignored")
-        return []
-    keep = []
-    for name in names:
-        plain = isinstance(name, str) and Path(name).name == name and name not in ("", ".", "..")
-        if plain and inside(folder, folder / f"{name}{suffix}"):
-            keep.append(name)
-        else:
-            skipped.append(f"manifest.json names {name!r}: outside the folder, not touched")
-    return keep
-
-
 @dataclass
 class SavedTables:
     """The tables of a result folder by name, read from Parquet on first use."""
@@ -572,46 +342,6 @@ def _write_report_files(
         report, folder, config.name, figures=[f"{f}.png" for f in ctx.figures], log=ctx.log
     )
     _write_atomic(folder / "report.html", lambda p: p.write_text(page))
-
-
-def _swap_into_place(partial: Path, final: Path) -> None:
-    """Rename the finished folder ``partial`` (made by this process) to ``final``, replacing
-    an older result folder there (two renames). Anything else at ``final`` (a file, a link, a
-    folder without ``manifest.json`` and ``config.yaml``) is never moved or deleted."""
-    if final.exists() or final.is_symlink():
-        if not _is_result_folder(final):
-            raise ConfigError(
-                f"field 'name': {final} exists and is not a result folder; it is never replaced"
-            )
-        stale = final.parent / f".{final.name}.old-{os.getpid()}"
-        os.replace(final, stale)
-        try:
-            os.replace(partial, final)
-        except OSError:
-            os.replace(stale, final)  # put the old result back
-            raise
-        shutil.rmtree(stale, ignore_errors=True)
-    else:
-        os.replace(partial, final)
-
-
-def _remove_dead_partials(out: Path, name: str) -> None:
-    """Remove this runner's own leftovers of ``name`` whose process is gone: the
-    ``.<name>.partial-<pid>`` folders of killed runs, ``.<name>.report-<pid>`` of killed
-    report rebuilds and ``.<name>.old-<pid>`` of a swap killed between its renames (when no
-    ``<name>`` exists, that one is the result and is put back). Only folders whose whole
-    name matches, never through a link."""
-    pattern = re.compile(rf"\.{re.escape(name)}\.(partial|report|old)-([0-9]+)")
-    for folder in out.iterdir():
-        match = pattern.fullmatch(folder.name)
-        if not match or folder.is_symlink() or not folder.is_dir():
-            continue
-        if process_alive(int(match.group(2))):
-            continue
-        if match.group(1) == "old" and not (out / name).exists():
-            os.replace(folder, out / name)
-            continue
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]) -> str:

@@ -39,15 +39,9 @@ from pydantic import (
     model_validator,
 )
 
+from experiments.chunk_store import ChunkStore, config_fingerprint, read_sweep
 from experiments.config import ExperimentConfig, Weights
-from experiments.executor import (
-    ChunkStore,
-    ExecutorConfig,
-    config_fingerprint,
-    make_executor,
-    read_sweep,
-    run_sweep,
-)
+from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
 from experiments.static_postures_analysis import (

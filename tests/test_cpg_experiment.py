@@ -9,7 +9,8 @@ from pydantic import ValidationError
 from rebuild_check import assert_report_rebuilds
 
 from experiments import cpg_analysis, cpg_fit
-from experiments.runner import bundled_experiments, load_config, run_experiment
+from experiments.experiment_files import bundled_experiments, load_config
+from experiments.runner import run_experiment
 from ocp.cpg.precision import speedups
 
 

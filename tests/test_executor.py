@@ -1,4 +1,5 @@
-"""Chunked sweeps (experiments/executor.py): atomic chunks, resume, worker/chunk invariance."""
+"""Chunked sweeps (experiments/executor.py, experiments/chunk_store.py): atomic chunks, resume,
+worker/chunk invariance."""
 
 from dataclasses import dataclass
 
@@ -7,14 +8,8 @@ import pandas as pd
 import pytest
 from pydantic import ValidationError
 
-from experiments.executor import (
-    ChunkStore,
-    ExecutorConfig,
-    LocalExecutor,
-    make_executor,
-    read_sweep,
-    run_sweep,
-)
+from experiments.chunk_store import ChunkStore, read_sweep
+from experiments.executor import ExecutorConfig, LocalExecutor, make_executor, run_sweep
 
 
 @dataclass
@@ -98,7 +93,7 @@ def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
 
 
 def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
-    from experiments.executor import ChunkStore as Store
+    from experiments.chunk_store import ChunkStore as Store
     from experiments.static_postures import StaticSweepTask, sweep
 
     cfg = _config(polynomial_file, tmp_path / "c", 40, 1)

@@ -25,14 +25,9 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from experiments.chunk_store import ChunkStore, TableSetStore, read_sweep
 from experiments.cli import main
-from experiments.executor import (
-    ChunkStore,
-    LocalExecutor,
-    TableSetStore,
-    read_sweep,
-    run_sweep,
-)
+from experiments.executor import LocalExecutor, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CPG = "name: c1\nkind: cpg_analysis\nanalyses: [phenomenology]\nvelocity_inputs: 3\n"
@@ -74,7 +69,7 @@ def test_a_name_that_is_not_one_folder_fails_before_running(tmp_path, capsys, mo
 
 def test_a_folder_that_is_not_a_result_is_never_replaced(tmp_path, capsys, monkeypatch):
     import experiments.cpg_analysis as kind
-    from experiments.runner import _swap_into_place
+    from experiments.result_folder import _swap_into_place
 
     monkeypatch.setattr(kind, "run", lambda config, ctx: pytest.fail("the experiment ran"))
     mine = tmp_path / "out" / "c1"
