@@ -14,8 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from experiments.figures import finish_angle_panels, panel_grid
-from experiments.report_tools import Tables, md_table, pyplot
+from experiments.report_tools import Tables, finish_angle_panels, md_table, panel_grid, pyplot
 from experiments.runner import RunContext
 from ocp.emg.decoding import RECRUITED, deviation_medians
 from ocp.emg.synthetic import SYNTHETIC_LABEL

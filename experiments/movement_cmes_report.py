@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.config import ExperimentConfig
-from experiments.figures import finish_angle_panels, panel_grid
+from experiments.report_tools import finish_angle_panels, panel_grid
 from experiments.runner import RunContext
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.movements import movement_keys

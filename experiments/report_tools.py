@@ -1,4 +1,5 @@
-"""Report helpers shared by the experiment kinds: Markdown tables, figure setup, tables.
+"""Report helpers shared by the experiment kinds: Markdown tables, figure setup and
+layouts (``panel_grid``, ``finish_angle_panels``), tables.
 
 Every kind's ``report(config, tables, ctx)`` reads its tables either from the run that
 just wrote them or from a result folder (``experiments report DIR``); :data:`Tables` is
@@ -18,7 +19,7 @@ from experiments.runner import RunContext, SavedTables
 #: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
 Tables = Mapping[str, pd.DataFrame] | SavedTables
 
-__all__ = ["Tables", "md_table", "pyplot", "write_tables"]
+__all__ = ["Tables", "finish_angle_panels", "md_table", "panel_grid", "pyplot", "write_tables"]
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -80,3 +81,54 @@ def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, 
     for name, table in tables.items():
         ctx.write_table(name, table)
     return tables
+
+
+def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height: float = 3.0):
+    """A figure of ``n_panels`` axes in rows of ``columns`` (shared x; unused axes hidden).
+
+    Parameters
+    ----------
+    n_panels
+        How many axes are visible; the grid has ``ceil(n_panels / columns)`` rows.
+    columns
+        Axes per row.
+    width, row_height
+        Figure width and the height of one row, in inches.
+
+    Returns
+    -------
+    tuple
+        ``(figure, axes)`` with ``axes`` the list of the ``n_panels`` visible axes.
+    """
+    import matplotlib.pyplot as plt
+
+    rows = -(-n_panels // columns)
+    fig, grid = plt.subplots(
+        rows, columns, figsize=(width, row_height * rows), sharex=True, squeeze=False
+    )
+    axes: list[Any] = list(grid.ravel())
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
+
+
+def finish_angle_panels(ctx: Any, fig: Any, axes: list, title: str, name: str) -> None:
+    """Legend on the first panel, the title, time/angle labels; saved as ``name``.
+
+    Parameters
+    ----------
+    ctx
+        The run's context (``RunContext.add_figure``, which closes the figure).
+    fig, axes
+        A figure of joint-angle panels and its axes (``panel_grid``).
+    title
+        The figure title.
+    name
+        The figure's file name without ``.png``.
+    """
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.supxlabel("time (s)")
+    fig.supylabel("angle (rad)")
+    fig.tight_layout()
+    ctx.add_figure(name, fig)
