@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.config import ExperimentConfig
-from experiments.report_tools import finish_angle_panels, panel_grid
+from experiments.report_tools import finish_angle_panels, panel_grid, pyplot
 from experiments.runner import RunContext
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.movements import movement_keys
@@ -32,9 +32,7 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     """Figures, summary and findings from the saved tables only (``tracking``,
     ``ocp_stats``, ``stiffness``, the first movement's ``trajectories``, ``cmes`` and
     ``torque_error``, and ``diagnostics`` when written)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    pyplot()  # the Agg backend before any figure is made
     for method in dict.fromkeys(m for m, _ in _first_cases(config, tables)):
         _trace_figure(config, tables, ctx, method)
         _heatmap_figure(config, tables, ctx, method)
@@ -335,7 +333,7 @@ def _trace_figure(config: ExperimentConfig, tables, ctx: RunContext, method: str
 
 def _heatmap_figure(config: ExperimentConfig, tables, ctx: RunContext, method: str) -> None:
     """Excitations of the first movement at the method's last stiffness level."""
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     label = [k for m, k in _first_cases(config, tables) if m == method][-1]
     cmes = _case_rows(config, tables["cmes"], method, label)
@@ -354,7 +352,7 @@ def _heatmap_figure(config: ExperimentConfig, tables, ctx: RunContext, method: s
 
 def _deviation_boxplots(tracking: pd.DataFrame, ctx: RunContext) -> None:
     """Mean deviation per cDOF and movement, one box per stiffness level and method."""
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     controlled = tracking[tracking.controlled]
     groups = list(controlled.groupby(["stiffness", "method"], sort=False))
@@ -404,7 +402,7 @@ def _stiffness_findings(stiffness: pd.DataFrame) -> str:
 
 def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame) -> None:
     """Measured stiffness against coactivation per method (seed Fig. 3-6B/3-7B)."""
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     methods = list(dict.fromkeys(stiffness.method))
     fig, axes = plt.subplots(1, len(methods), figsize=(6 * len(methods), 4.5), squeeze=False)
