@@ -131,7 +131,8 @@ def _findings(
         return float(part[column].iloc[0]) if len(part) else float("nan")
 
     best = "seed" if "seed" in set(headline.selection) else "none"
-    row_of = timing.set_index("key")
+    # result folders written before 2026-12-17 spell the exact kinematics "mujoco"
+    row_of = timing.set_index("key").rename(index=lambda k: k.replace("_mujoco", "_exact"))
     loop, forward = row_of.loc["loop_reference"], row_of.loc["forward_reference"]
     loop_rt, forward_rt = row_of.loc["loop_realtime_exact"], row_of.loc["forward_realtime_exact"]
     poly = row_of.loc["forward_realtime_polynomial"]
