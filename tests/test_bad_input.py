@@ -124,6 +124,7 @@ def _kill_after_chunks(command: list[str], chunk_dir: Path, n: int, cwd: Path) -
     return process.wait()
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_sweep_killed_mid_run_resumes_to_identical_tables(tmp_path, polynomial_file, capsys):
     """A real kill (SIGKILL of the ``experiments`` process in mid-sweep), a corrupt chunk,
     then ``--resume``: the tables equal an uninterrupted run's."""

@@ -127,6 +127,7 @@ def test_posture_outside_range_is_rejected(model, params):
         MovementCMEProblem.declare(model, params, traj, 1.0)
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_failed_ocp_is_counted_not_used(tmp_path, capsys):
     text = BASE + "methods: [sequential, ocp]\nocp: {max_iter: 2}\non_failed_solve: count\n"
     code, out = _run(tmp_path, text, capsys)
@@ -142,6 +143,7 @@ def test_failed_ocp_is_counted_not_used(tmp_path, capsys):
     )
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_two_movements_report_rebuilds_and_keeps_the_first_in_detail(tmp_path, capsys):
     """The traces, heatmap and torque errors of the report draw from the first movement's
     per-frame tables: they are written even when detail_movements names another one."""
@@ -215,6 +217,7 @@ def test_errors_give_the_file_line_and_field_path(tmp_path, capsys):
     assert f"{path}, line 5: field 'stiffness.1'" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_diagnosis_starts_from_the_run_as_configured(tmp_path, capsys):
     code, out = _run(tmp_path, BASE.replace("diagnostics: false", "diagnostics: true"), capsys)
     assert code == 0, out.err

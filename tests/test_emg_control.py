@@ -99,6 +99,7 @@ def test_bad_configs(tmp_path):
         )
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     """The real-EMG path: the synthetic recordings written as CSV and read back through
     ``recordings`` give the same decoding and tracking (to the CSV's 9 digits)."""

@@ -82,6 +82,7 @@ def _results(table: pd.DataFrame) -> pd.DataFrame:
     return table[keep].sort_values(["posture", "stiffness"]).reset_index(drop=True)
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
     from experiments.static_postures import sweep
 
@@ -152,6 +153,7 @@ def test_executor_address_is_never_read_from_a_config(monkeypatch):
         make_executor(dask)
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_static_sweep_on_dask_equals_the_local_run(polynomial_file, tmp_path):
     pytest.importorskip("dask.distributed")
     from experiments.static_postures import sweep

@@ -5,6 +5,7 @@ the intact finished cases and recomputes a torn one."""
 import json
 
 import pandas as pd
+import pytest
 from test_cli import _run
 
 from experiments.cli import main
@@ -29,6 +30,7 @@ def _tables(folder):
     return {"ocp_stats": stats, "solves": solves, **others}
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_pool_of_two_equals_in_process(tmp_path, capsys):
     one, two = tmp_path / "one", tmp_path / "two"
     one.mkdir(), two.mkdir()
@@ -42,6 +44,7 @@ def test_pool_of_two_equals_in_process(tmp_path, capsys):
         pd.testing.assert_frame_equal(table, pooled[name], obj=name)
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_failed_solve_in_a_worker_is_one_line(tmp_path, capsys):
     text = TWO + "methods: [sequential, ocp]\nocp: {max_iter: 2}\nexecutor: {workers: 2}\n"
     code, out = _run(tmp_path, text, capsys)
@@ -51,6 +54,7 @@ def test_failed_solve_in_a_worker_is_one_line(tmp_path, capsys):
     assert "Maximum_Iterations_Exceeded" in lines[0]
 
 
+@pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_resume_reuses_finished_cases_and_recomputes_a_torn_one(tmp_path, capsys):
     text = TWO + f"chunk_dir: {tmp_path / 'cases'}\n"
     code, out = _run(tmp_path, text, capsys)
