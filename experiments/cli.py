@@ -9,6 +9,8 @@ Ctrl-C (SIGINT) exits with status 130 and one line.
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib.metadata
 import sys
 import traceback
 from pathlib import Path
@@ -35,15 +37,29 @@ def _repeatable(parser: argparse.ArgumentParser, flag: str, metavar: str, help: 
     )
 
 
+def _version() -> str:
+    """The installed distribution's version (the source tree's when not installed)."""
+    try:
+        return importlib.metadata.version("inverse-motor-control")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="experiments", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines or bars")
+    # the same two flags after the subcommand; SUPPRESS keeps a flag given before it
+    anywhere = argparse.ArgumentParser(add_help=False)
+    anywhere.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    anywhere.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list the bundled experiment files")
-    run = sub.add_parser("run", help="run an experiment file")
+    add = functools.partial(sub.add_parser, parents=[anywhere])
+    add("list", help="list the bundled experiment files")
+    run = add("run", help="run an experiment file")
     run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
     run.add_argument("--out", default="results", help="parent folder of result folders")
-    run.add_argument("--quiet", action="store_true", help="no progress lines or bars")
     run.add_argument(
         "--resume",
         action="store_true",
@@ -57,13 +73,13 @@ def main(argv: list[str] | None = None) -> int:
         "$IMC_DASK_ADDRESS, else a local cluster); never read from a YAML file, because "
         "this process unpickles what the scheduler sends: give only one you trust",
     )
-    check = sub.add_parser("validate", help="check an experiment file without running it")
+    check = add("validate", help="check an experiment file without running it")
     check.add_argument("file")
     for command in (run, check):
         _repeatable(
             command, "--set", "PATH=VALUE", "override a field, e.g. --set ocp.solver=fatrop"
         )
-    compare = sub.add_parser("compare", help="diff two result folders table by table")
+    compare = add("compare", help="diff two result folders table by table")
     compare.add_argument("first")
     compare.add_argument("second")
     _repeatable(
@@ -78,9 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="leave out the wall-time tables and columns (experiments.compare.TIMING)",
     )
-    schema = sub.add_parser("schema", help="print the documented fields of an experiment kind")
+    schema = add("schema", help="print the documented fields of an experiment kind")
     schema.add_argument("kind")
-    report = sub.add_parser("report", help="rebuild a result folder's report from its tables")
+    report = add("report", help="rebuild a result folder's report from its tables")
     report.add_argument("folder")
     args = parser.parse_args(argv)
     try:
@@ -110,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(describe(kind_module(args.kind).Config)))
             return 0
         if args.command == "report":
-            folder = rebuild_report(args.folder)
+            folder = rebuild_report(args.folder, quiet=args.quiet)
             print(f"report: {folder / 'report.html'}")
             return 0
         folder = run_experiment(

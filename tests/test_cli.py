@@ -229,3 +229,19 @@ def test_diagnosis_starts_from_the_run_as_configured(tmp_path, capsys):
     main_run = tracking[tracking.controlled & (tracking.method == "sequential")]
     assert configured.stiffness == "1"
     assert configured.mean_abs_dev_pct_rom == pytest.approx(main_run.mean_abs_dev_pct_rom.mean())
+
+
+def test_debug_and_quiet_work_before_and_after_the_subcommand_and_version_exists(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith("experiments ")
+    for argv in (
+        ["--debug", "validate", "no_such_file.yaml"],
+        ["validate", "no_such_file.yaml", "--debug"],
+    ):
+        assert main(argv) == 2
+        assert "Traceback" in capsys.readouterr().err  # --debug took effect either way
+    assert main(["validate", "no_such_file.yaml"]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+    assert main(["list", "--quiet"]) == 0
