@@ -11,7 +11,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``SolveResult``, ``SolveError``
 
 ``qp``: a declared static CME problem by CVXPY, refined to the declared cost's optimum
-    ``solve_qp``, ``check_qp_solver``, ``default_options``
+    ``solve_qp``, ``check_qp_solver``, ``check_qp_options``, ``default_options``
 
 ``batch_qp``: many static CME problems at once (the fast path)
     ``BatchSolution``, ``reference_options``, ``check_batch_solver``,
@@ -140,6 +140,7 @@ from solvers.nlp import (
     solve_nlp,
 )
 from solvers.qp import (
+    check_qp_options,
     check_qp_solver,
     default_options,
     solve_qp,
@@ -195,6 +196,7 @@ __all__ = [
     "brute_force",
     "certify",
     "check_batch_solver",
+    "check_qp_options",
     "check_qp_solver",
     "check_solves",
     "decoder_floor",

@@ -6,8 +6,12 @@ backend's point is refined to the optimum of the declared cost (``solve_qp``).
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 import cvxpy as cp
@@ -17,7 +21,7 @@ from problems.static_cme import StaticCMEProblem
 from solvers.batch_qp import refine_box_lsq
 from solvers.result import SolveResult
 
-__all__ = ["QP_SOLVERS", "check_qp_solver", "default_options", "solve_qp"]
+__all__ = ["QP_SOLVERS", "check_qp_options", "check_qp_solver", "default_options", "solve_qp"]
 
 QP_SOLVERS = {"clarabel": cp.CLARABEL, "osqp": cp.OSQP}
 # Hard torque tracking has no refinement step, so it keeps the tolerances it was tuned at.
@@ -32,6 +36,51 @@ def check_qp_solver(solver: str) -> str:
     if solver not in QP_SOLVERS:
         raise ValueError(f"solver: unknown QP solver {solver!r}; allowed: {', '.join(QP_SOLVERS)}")
     return solver
+
+
+def check_qp_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Return ``options`` if ``solver`` accepts them, else raise a one-line ValueError.
+
+    CVXPY raises a TypeError for an unknown setting only deep in the first solve, so the
+    backend itself is asked: it solves a one-variable QP with ``options``.
+
+    Raises
+    ------
+    ValueError : ``'solver_options': {...} rejected by <solver> (<reason>)``.
+    """
+    check_qp_solver(solver)
+    x = cp.Variable(1)
+    probe = cp.Problem(cp.Minimize(cp.sum_squares(x - 1)), [x >= 0])
+    try:
+        with _silenced_output(), warnings.catch_warnings():  # OSQP prints on the C stderr
+            warnings.simplefilter("ignore")  # an inaccurate probe solve is no option error
+            probe.solve(solver=QP_SOLVERS[solver], warm_start=True, **dict(options))
+    except Exception as exc:  # noqa: BLE001 - whatever the solver raises: the options are bad
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        reason = reason if len(reason) > 3 else type(exc).__name__
+        raise ValueError(
+            f"'solver_options': {dict(options)} rejected by {solver} ({reason})"
+        ) from None
+    return options
+
+
+@contextlib.contextmanager
+def _silenced_output() -> Iterator[None]:
+    """Send the process's stdout and stderr file descriptors to /dev/null (C libraries
+    write there directly, past ``sys.stdout``)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
 
 
 def default_options(solver: str, problem: StaticCMEProblem) -> dict[str, Any]:
