@@ -33,6 +33,16 @@ class ConfigError(ValueError):
 # would collide with the runner's ``.<name>.partial-<pid>`` siblings).
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
+#: largest ``seed`` (and sub-seed) of a config: what every numpy and C seed takes
+SEED_MAX = 2**32 - 1
+#: largest block weight of the static CME cost. Only the weights' ratios matter (the
+#: minimizer is unchanged by a common factor), and the chosen ones span 1e-4..1 (docs/model.md);
+#: 1e6 keeps every squared, normalized row far from overflow (an unbounded weight gave NaN
+#: objectives, issue 17).
+WEIGHT_MAX = 1e6
+#: the largest stiffness level of every kind, as a multiple of K* (the seed's end at 2)
+MAX_STIFFNESS = 10.0
+
 
 class _StrictLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that rejects a key given twice in one mapping (PyYAML keeps the
@@ -83,7 +93,9 @@ class ExperimentConfig(BaseModel):
         "and '-', starting with a letter or digit (so never '.', '..' or a path)",
     )
     kind: str = Field(description="experiment kind, see `experiments list`")
-    seed: int = Field(0, ge=0, description="random seed for everything stochastic")
+    seed: int = Field(
+        0, ge=0, le=SEED_MAX, description="random seed for everything stochastic, 0 to 2^32 - 1"
+    )
     description: str = ""
 
     @field_validator("name")
@@ -109,11 +121,25 @@ class _WeightsBase(BaseModel):
         return CMEWeights(**self.model_dump())
 
 
+def _weight_range(metadata: Any) -> str:
+    low = f"({metadata['gt']:g}" if "gt" in metadata else f"[{metadata['ge']:g}"
+    return f"{low}, {WEIGHT_MAX:g}]"
+
+
 Weights = create_model(
     "Weights",
     __base__=_WeightsBase,
     **{
-        f.name: (float, Field(f.default, allow_inf_nan=False, **f.metadata))
+        f.name: (
+            float,
+            Field(
+                f.default,
+                allow_inf_nan=False,
+                le=WEIGHT_MAX,
+                description=f"block weight, {_weight_range(f.metadata)}",
+                **f.metadata,
+            ),
+        )
         for f in dataclasses.fields(CMEWeights)
     },
 )
@@ -122,7 +148,12 @@ Weights = create_model(
 def read_yaml(path: Path) -> dict[str, Any]:
     """Parse a YAML mapping; malformed YAML gives a one-line error with the line number."""
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        byte = exc.object[exc.start : exc.start + 1].hex()
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte 0x{byte} at position {exc.start}); save it as UTF-8"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
     try:

@@ -25,13 +25,11 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
-    NonNegativeFloat,
-    PositiveFloat,
     model_validator,
 )
 
 from experiments.chunk_store import TableSetStore, config_fingerprint
-from experiments.config import ExperimentConfig, Weights
+from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
 from experiments.runner import RunContext
@@ -64,37 +62,56 @@ class OCPOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     formulation: Literal["reachable", "shooting"] = _OCP.formulation
-    drift_weight: NonNegativeFloat = Field(
+    drift_weight: float = Field(
         _OCP.drift_weight,
-        description="weight of the linearised drift cost, per unit of ROM (reachable)",
+        ge=0.0,
+        le=1e6,
+        description="weight of the linearised drift cost, per unit of ROM (reachable), 0..1e6",
     )
     drift_at_any: bool = Field(
         _OCP.drift_at_any,
         description="use the drift cost at stiffness 'any' too (reachable; unbounded there)",
     )
-    prior_weight: NonNegativeFloat = Field(
+    prior_weight: float = Field(
         _OCP.prior_weight,
+        ge=0.0,
+        le=1e6,
         description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
-        "per-frame solution where the cost is flat (reachable)",
+        "per-frame solution where the cost is flat (reachable), 0..1e6",
     )
     solver: Literal["ipopt", "fatrop"] = _OCP.solver
     method: Literal["multiple_shooting", "trapezoidal"] = _OCP.method
     integrator: Literal["model", "rk4"] = _OCP.integrator
-    substeps: int = Field(_OCP.substeps, ge=1)
-    smoothing: PositiveFloat = _OCP.smoothing
-    excitation_weight: NonNegativeFloat = _OCP.excitation_weight
-    max_iter: int = Field(
-        _OCP.max_iter, ge=1, description="IPOPT iterations per attempt (converged OCPs took 20-250)"
+    substeps: int = Field(
+        _OCP.substeps, ge=1, le=100, description="integration steps per frame (shooting), 1..100"
     )
-    tol: PositiveFloat = Field(_OCP.tol, description="IPOPT tolerance")
-    fallback_tol: PositiveFloat | None = Field(
+    smoothing: float = Field(
+        _OCP.smoothing,
+        gt=0.0,
+        le=1e6,
+        description="b of the activation branch blend, 1/activation units, (0, 1e6]",
+    )
+    excitation_weight: float = Field(
+        _OCP.excitation_weight, ge=0.0, le=1e6, description="excitation cost weight, 0..1e6"
+    )
+    max_iter: int = Field(
+        _OCP.max_iter,
+        ge=1,
+        le=100_000,
+        description="IPOPT iterations per attempt (converged OCPs took 20-250), 1..1e5",
+    )
+    tol: float = Field(_OCP.tol, ge=1e-14, le=1.0, description="IPOPT tolerance, 1e-14..1")
+    fallback_tol: float | None = Field(
         _OCP.fallback_tol,
+        ge=1e-14,
+        le=1.0,
         description="a stalled reachable solve is re-solved at this tolerance and reported "
-        "with it (ocp_stats.tolerance); null: no second attempt",
+        "with it (ocp_stats.tolerance), 1e-14..1; null: no second attempt",
     )
     stall_window: int = Field(
         _OCP.stall_window,
         ge=0,
+        le=100_000,
         description="stop a reachable solve as 'Stalled' once its objective has settled (1e-6 "
         "relative) over this many feasible iterations; 0: off (solvers/stall_watch.py)",
     )
@@ -118,8 +135,11 @@ class OCPOptions(BaseModel):
 def _stiffness_level(value: object) -> str | float:
     if value == "any":
         return "any"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-        raise ValueError(f"{value!r} is not allowed; use 'any' or a multiple of K* >= 0")
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not number or not 0 <= value <= MAX_STIFFNESS:
+        raise ValueError(
+            f"{value!r} is not allowed; use 'any' or a multiple of K* from 0 to {MAX_STIFFNESS:g}"
+        )
     return float(value)
 
 
@@ -133,7 +153,9 @@ class Config(ExperimentConfig):
     kinematics: Literal["exact", "polynomial"] = Field(
         "exact", description="MuJoCo geometry, or the cached exact-mode polynomial set"
     )
-    joint_damping_scale: NonNegativeFloat = Field(1.0, description="scales the model's dof_damping")
+    joint_damping_scale: float = Field(
+        1.0, ge=0.0, le=100.0, description="scales the model's dof_damping, 0..100"
+    )
     controlled_dofs: list[str] | None = Field(None, min_length=1)
     exclude_muscles: list[str] = Field(default_factory=list)
     movements: list[str] = Field(
@@ -153,7 +175,7 @@ class Config(ExperimentConfig):
     stiffness: list[StiffnessLevel] = Field(
         default_factory=lambda: ["any", 0.0, 1.0],
         min_length=1,
-        description="levels as multiples of K*, or 'any' for no stiffness rows",
+        description="levels as multiples of K* (0 to 10), or 'any' for no stiffness rows",
     )
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     solver: Literal["clarabel", "osqp"] = "clarabel"

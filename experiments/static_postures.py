@@ -40,7 +40,7 @@ from pydantic import (
 )
 
 from experiments.chunk_store import ChunkStore, config_fingerprint, read_sweep
-from experiments.config import ExperimentConfig, Weights
+from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
@@ -52,6 +52,7 @@ from experiments.static_postures_analysis import (
     timing_table,
 )
 from experiments.static_postures_report import report
+from ocp.input_files import InputFileError, read_text_file
 from problems.static_dataset import (
     STIFFNESS_LEVELS,
     PostureGrid,
@@ -63,6 +64,8 @@ from problems.static_dataset import (
 __all__ = ["Config", "report", "run"]
 
 SUPINATION_DOF = "pro_sup_r"
+#: the largest posture grid: 9 levels (``n_levels`` <= 9) on each of MyoHand's 8 cDOFs
+MAX_GRID = 9**8
 
 
 class Config(ExperimentConfig):
@@ -74,29 +77,51 @@ class Config(ExperimentConfig):
         None, description="PolynomialSet JSON (e.g. polynomials_exact.json); default: cached fit"
     )
     stiffness_derivative: Literal["exact", "central_difference"] = "exact"
-    n_levels: int = Field(5, ge=1, le=9, description="levels per cDOF")
-    level_fraction: float = Field(0.9, ge=0.0, le=1.0, description="levels span this of the ROM")
+    n_levels: int = Field(5, ge=1, le=9, description="levels per cDOF, 1..9")
+    level_fraction: float = Field(
+        0.9, ge=0.0, le=1.0, description="levels span this of the ROM, 0..1"
+    )
     levels: dict[str, list[float]] | None = Field(None, description="explicit levels per cDOF")
-    stiffness_levels: list[str | float] = Field(default_factory=lambda: list(STIFFNESS_LEVELS))
+    stiffness_levels: list[str | float] = Field(
+        default_factory=lambda: list(STIFFNESS_LEVELS),
+        description="'any' or multiples of K*, 0 to 10",
+    )
     gravity: bool = Field(True, description="False: unloaded postures (gravity off)")
     full: bool = Field(False, description="all n_levels^8 postures (overrides n_postures)")
-    n_postures: int = Field(20_000, ge=1, description="seeded random subset when not full")
-    chunk_size: int = Field(2_500, ge=1, description="postures per chunk")
+    n_postures: int = Field(
+        20_000,
+        ge=1,
+        le=MAX_GRID,
+        description="seeded random subset when not full; 1 to the grid's size (at most 9^8)",
+    )
+    chunk_size: int = Field(2_500, ge=1, le=100_000, description="postures per chunk, 1..1e5")
     executor: ExecutorConfig = ExecutorConfig()
     solver: Literal["auto", "native", "daqp", "bvls"] = "auto"
     weights: Weights = Weights()
     resume: bool = True
     chunk_dir: str | None = Field(None, description="chunk folder (default: user cache)")
-    reference_postures: int = Field(60, ge=0, description="postures checked against CVXPY")
-    derivative_postures: int = Field(2_000, ge=0, description="exact vs central differences")
-    figure_sample: int = Field(20_000, ge=100, description="points per scatter plot")
+    reference_postures: int = Field(
+        60, ge=0, le=10_000, description="postures checked against CVXPY, 0 (skip) to 10^4"
+    )
+    derivative_postures: int = Field(
+        2_000, ge=0, le=100_000, description="exact vs central differences, 0 (skip) to 10^5"
+    )
+    figure_sample: int = Field(
+        20_000, ge=100, le=1_000_000, description="points per scatter plot, 100..10^6"
+    )
 
     @field_validator("stiffness_levels")
     @classmethod
     def _levels_ok(cls, value: list[str | float]) -> list[str | float]:
         if not value:
             raise ValueError("at least one stiffness level is needed")
-        labels = [level_label(parse_stiffness_level(v)) for v in value]
+        multiples = [parse_stiffness_level(v) for v in value]
+        high = [m for m in multiples if m is not None and m > MAX_STIFFNESS]
+        if high:
+            raise ValueError(
+                f"{high[0]:g} x K* is too stiff; allowed: 'any' or 0 to {MAX_STIFFNESS:g} x K*"
+            )
+        labels = [level_label(m) for m in multiples]
         if len(set(labels)) != len(labels):
             raise ValueError("stiffness levels must be distinct")
         return value
@@ -119,6 +144,7 @@ class Config(ExperimentConfig):
         this module and of every toolkit module it imports."""
         extra = {}
         if self.polynomial_file:
+            read_text_file(self.polynomial_file, "polynomial_file")  # one line when unreadable
             content = Path(self.polynomial_file).read_bytes()
             extra["polynomial_file"] = hashlib.sha256(content).hexdigest()
         exclude = {
@@ -160,6 +186,11 @@ def build_setup(config: Config) -> Setup:
         model.mj_model.opt.gravity[:] = 0.0
     params = load_muscle_parameters(model)
     grid = PostureGrid.from_model(model, config.n_levels, config.level_fraction, config.levels)
+    if not config.full and config.n_postures > grid.n_postures:
+        raise ValueError(
+            f"n_postures: {config.n_postures} is more than the grid's {grid.n_postures} "
+            f"postures; allowed: 1 to {grid.n_postures}, or full: true for all of them"
+        )
     indices = grid.subset(None if config.full else config.n_postures, config.seed)
     c = model.controlled_index
     exact = kinematics_provider(model, "exact")
@@ -167,16 +198,29 @@ def build_setup(config: Config) -> Setup:
     setup = Setup(model, params, grid, indices, k_star(model), scale, kinematics=exact)
     if config.kinematics == "polynomial":
         from ocp.polynomials.cache import cached_polynomial_set
-        from ocp.polynomials.sets import PolynomialSet
         from problems.static_stiffness import PolynomialDerivatives
 
         if config.polynomial_file:
-            pset = PolynomialSet.from_json(Path(config.polynomial_file).read_text())
+            pset = read_polynomial_file(config.polynomial_file)
         else:
             pset = cached_polynomial_set(model, config.polynomial_mode)
         setup.derivatives = PolynomialDerivatives(pset, c)
         setup.kinematics = kinematics_provider(model, "polynomial", pset, compiled=False)
     return setup
+
+
+def read_polynomial_file(path: str):
+    """The ``PolynomialSet`` of a ``polynomial_file``; a file that is missing, not UTF-8,
+    not JSON or not a set is one ``InputFileError`` naming the field and the file."""
+    from ocp.polynomials.sets import PolynomialSet
+
+    text = read_text_file(path, "polynomial_file")
+    try:
+        return PolynomialSet.from_json(text)
+    except ValueError as exc:
+        raise InputFileError(
+            f"polynomial_file: {path}: {str(exc).removeprefix('json: ')}"
+        ) from None
 
 
 def cost(config: Config, setup: Setup):
@@ -370,9 +414,9 @@ def derivative_comparison(config: Config, setup: Setup, table: pd.DataFrame, rng
     from problems.static_cme import central_difference_rows
     from problems.static_stiffness import compare_stiffness_rows, exact_rows
 
-    if setup.derivatives is None:
-        return pd.DataFrame()
     n = min(config.derivative_postures, len(setup.indices))
+    if setup.derivatives is None or n == 0:  # derivative_postures: 0 skips the comparison
+        return pd.DataFrame()
     idx = np.sort(rng.choice(setup.indices, size=n, replace=False))
     q = setup.grid.postures(idx)
     c = setup.model.controlled_index

@@ -38,6 +38,9 @@ toolchain, fingerprints).
 
 ``measures``: coactivation (eq. 3-11) and deviation in % of ROM
     ``coactivation``, ``deviation_pct_rom``
+
+``input_files``: the user's input files, read with one-line errors naming field and file
+    ``InputFileError``, ``read_text_file``, ``read_csv_file``, ``float_columns``
 """
 
 from ocp.dynamics import (
@@ -47,6 +50,12 @@ from ocp.dynamics import (
     hold_uncontrolled,
     inverse_dynamics,
     mass_matrix,
+)
+from ocp.input_files import (
+    InputFileError,
+    float_columns,
+    read_csv_file,
+    read_text_file,
 )
 from ocp.kinematics import (
     ExactKinematics,
@@ -97,6 +106,7 @@ from ocp.parameters import (
 
 __all__ = [
     "ExactKinematics",
+    "InputFileError",
     "KinematicsProvider",
     "ModelError",
     "MuscleDrivenSimulator",
@@ -114,6 +124,7 @@ __all__ = [
     "dof_table",
     "excitation_for_step",
     "excitation_from_activation",
+    "float_columns",
     "force_length",
     "force_passive",
     "force_velocity",
@@ -134,4 +145,6 @@ __all__ = [
     "muscle_force",
     "muscle_table_path",
     "normalized_length",
+    "read_csv_file",
+    "read_text_file",
 ]

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ocp.input_files import float_columns, read_csv_file
 from ocp.kinematics import ExactKinematics
 from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel, dof_table
 
@@ -131,25 +132,25 @@ def load_muscle_parameters(
     if path is not None and not Path(path).is_file():  # a named table is never replaced
         raise ModelError(f"muscle_table: no such file {path}")
     path = Path(path) if path is not None else muscle_table_path(model)
-    table = pd.read_csv(path) if path.is_file() else derive_muscle_table(model)
+    table = read_csv_file(path, "muscle_table") if path.is_file() else derive_muscle_table(model)
     missing = [c for c in ["muscle", *MUSCLE_COLUMNS] if c not in table.columns]
     if missing:
-        raise ModelError(f"muscle table {path}: missing columns {', '.join(missing)}")
+        raise ModelError(f"muscle_table: {path}: missing columns {', '.join(missing)}")
     table = table.set_index("muscle")
     absent = [m for m in model.muscle_names if m not in table.index]
     if absent:
-        raise ModelError(f"muscle table {path}: no row for muscle {absent[0]!r}")
+        raise ModelError(f"muscle_table: {path}: no row for muscle {absent[0]!r}")
     table = table.loc[model.muscle_names]
-    values = table[MUSCLE_COLUMNS].to_numpy(dtype=float)
+    values = float_columns(table, MUSCLE_COLUMNS, f"muscle_table: {path}")
     if not np.all(np.isfinite(values)):
         row, col = np.argwhere(~np.isfinite(values))[0]
         raise ModelError(
-            f"muscle table {path}: {MUSCLE_COLUMNS[col]} of muscle {table.index[row]!r} is "
+            f"muscle_table: {path}: {MUSCLE_COLUMNS[col]} of muscle {table.index[row]!r} is "
             f"{values[row, col]} (allowed: a finite number)"
         )
     if np.any(values[:, 2] <= values[:, 0]):
         bad = table.index[values[:, 2] <= values[:, 0]][0]
-        raise ModelError(f"muscle table {path}: l_max_m <= l_min_m for muscle {bad!r}")
+        raise ModelError(f"muscle_table: {path}: l_max_m <= l_min_m for muscle {bad!r}")
     return MuscleParameters(list(model.muscle_names), *values.T)
 
 

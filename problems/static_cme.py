@@ -241,7 +241,7 @@ def central_difference_rows(
             shifted[:, 1 + 2 * i, dof] += steps[i]
             shifted[:, 2 + 2 * i, dof] -= steps[i]
     lengths, moments = kinematics.evaluate(shifted.reshape(-1, q.shape[1]))
-    lengths = lengths.reshape(n, n_shift, -1)
+    lengths = lengths.reshape(n, n_shift, lengths.shape[-1])  # N = 0 has no -1 to infer
     moments = moments.reshape(n, n_shift, moments.shape[1], moments.shape[2])
 
     def rate(k: int):

@@ -8,7 +8,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 ``forward_check(problem, solution)``.
 
 ``result``: the one result type and the error of a failed solve
-    ``SolveResult``, ``SolveError``
+    ``SolveResult``, ``SolveError``, ``finite_failure``
 
 ``qp``: a declared static CME problem by CVXPY, refined to the declared cost's optimum
     ``solve_qp``, ``check_qp_solver``, ``check_qp_options``, ``default_options``
@@ -153,6 +153,7 @@ from solvers.reachable import (
 from solvers.result import (
     SolveError,
     SolveResult,
+    finite_failure,
 )
 from solvers.sequential import (
     solve_sequential,
@@ -203,6 +204,7 @@ __all__ = [
     "default_options",
     "fit_by_nlp",
     "fit_by_scipy",
+    "finite_failure",
     "fit_decoder",
     "forward_check",
     "level_problems",

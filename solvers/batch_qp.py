@@ -21,8 +21,9 @@ w of the native kernel) are made by the one cost declaration,
   - ``bvls``: SciPy ``lsq_linear(method="bvls")`` per problem, then the same polish.
 
 Every problem gets a status ("optimal", "optimal_fallback" after a BVLS + polish re-solve
-of a problem that failed its KKT check, or "failed"); failures are counted by the caller,
-never dropped. Choices and measurements: docs/static_postures.md.
+of a problem that failed its KKT check, "failed", or "non_finite" when the objective or
+solution is NaN or inf, never a success); failures are counted by the caller, never
+dropped. Choices and measurements: docs/static_postures.md.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from problems.static_cme import StaticCMECost, StaticRows
 BATCH_SOLVERS = ("native", "daqp", "bvls")
 ACTIVE_TOLERANCE = 1e-9  # a is "at a bound" when within this of it
 START_TOLERANCE = 1e-6  # refine_box_lsq starts entries this close to a bound fixed there
+NON_FINITE = "non_finite"  # the status of a problem whose objective or solution is NaN/inf
 
 
 WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
@@ -124,7 +126,11 @@ class BatchSolution:
     """Solutions of B problems: x (B, n), objective ||C x - d||^2 (B,), status (B,) strings,
     success (B,), iterations (B,) of the first backend, kkt_residual (B,) (max violation of
     the sign conditions on the bound multipliers, scaled), seconds (wall time, whole batch),
-    state (B, n): 0 at 0, 1 at the upper bound, 2 free (a warm start for a similar batch)."""
+    state (B, n): 0 at 0, 1 at the upper bound, 2 free (a warm start for a similar batch).
+
+    A problem whose objective or solution is not finite is never a success, whatever the
+    backend said: on construction it gets status "non_finite" and success False (the rule
+    of ``solvers.result.SolveResult``, decided here once for every batch backend)."""
 
     x: np.ndarray
     objective: np.ndarray
@@ -134,6 +140,15 @@ class BatchSolution:
     kkt_residual: np.ndarray
     seconds: float
     state: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        finite = np.isfinite(self.objective) & np.isfinite(self.x).all(axis=1)
+        demote = np.asarray(self.success, dtype=bool) & ~finite
+        if demote.any():
+            status = np.asarray(self.status, dtype=object).copy()
+            status[demote] = NON_FINITE
+            object.__setattr__(self, "status", status.astype(str))
+            object.__setattr__(self, "success", np.asarray(self.success, dtype=bool) & finite)
 
     def named(self, names: list[str] | tuple[str, ...]):
         """``x`` as a pandas DataFrame, one row per problem, one column per name (e.g. the
@@ -337,7 +352,13 @@ def solve_static_levels(
         k_target = -mult[:, None] * k_star[None, :] - rows.passive_stiffness[:, None, :]
         k_scale = cost.stiffness_row_weights()
         k_mat, k_tgt = rows.stiffness_matrix * k_scale[:, None], k_target * k_scale
-    for name, arr in (("torque_matrix", t_mat), ("torque_target", t_tgt), ("stiffness", k_mat)):
+    blocks = (
+        ("torque_matrix", t_mat),
+        ("torque_target", t_tgt),
+        ("stiffness", k_mat),
+        ("metabolic_diagonal", metabolic),
+    )
+    for name, arr in blocks:
         if arr is not None and not np.all(np.isfinite(arr)):
             raise ValueError(f"{name}: contains NaN or inf")
     if k_tgt is not None and not np.all(np.isfinite(k_tgt)):

@@ -2,7 +2,9 @@
 
 A solve never fails silently: ``status`` says what happened in the backend's own words,
 ``success`` says whether the numbers can be trusted, and the timings, iteration count,
-primal residual and objective travel with the solution.
+primal residual and objective travel with the solution. A solve whose objective or
+solution is not finite is never a success, whatever the backend said: ``SolveResult``
+decides that once, for every backend (``finite_failure``).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["SolveError", "SolveResult", "finite_failure"]
 
 @dataclass
 class SolveResult:
@@ -20,7 +23,9 @@ class SolveResult:
     Attributes:
         x: primal solution (flat vector; problems unpack it into named quantities).
         status: the backend's status string, for example ``"optimal"`` or ``"Solve_Succeeded"``.
-        success: True when the status is an accepted optimum.
+        success: True when the status is an accepted optimum and both ``objective`` and
+            every entry of ``x`` are finite (a backend's success with a NaN or inf objective
+            or solution is turned into a failure on construction, and ``message`` says so).
         solver: backend name, for example ``"clarabel"``.
         objective: objective value at ``x`` (``nan`` when unavailable).
         primal_residual: max constraint violation at ``x`` (0 for pure box-bounded problems
@@ -43,6 +48,12 @@ class SolveResult:
     setup_seconds: float = 0.0
     message: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        reason = finite_failure(self.objective, self.x) if self.success else ""
+        if reason:
+            self.success = False
+            self.message = f"{self.message}; {reason}" if self.message else reason
 
     def named(self, names: list[str] | tuple[str, ...], name: str = "activation") -> Any:
         """``x`` as a pandas Series indexed by ``names`` (e.g. the problem's muscle names).
@@ -69,6 +80,26 @@ class SolveResult:
             "solve_seconds": self.solve_seconds,
             "setup_seconds": self.setup_seconds,
         }
+
+
+def finite_failure(objective: float, x: np.ndarray) -> str:
+    """Why a solve with this objective and solution cannot be a success ("" when both are
+    finite).
+
+    Parameters
+    ----------
+    objective : the objective value at ``x``.
+    x : the primal solution.
+
+    Returns
+    -------
+    str : "" when ``objective`` and every entry of ``x`` are finite, else a short reason
+        ("objective is nan", "solution has 3 non-finite entries").
+    """
+    if not np.isfinite(objective):
+        return f"objective is {objective!r}"
+    bad = int(np.size(x) - np.count_nonzero(np.isfinite(x)))
+    return f"solution has {bad} non-finite entries" if bad else ""
 
 
 class SolveError(RuntimeError):

@@ -26,6 +26,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import signal
 
+from ocp.input_files import float_columns, read_csv_file
+
 TIME_COLUMN = "time"
 
 
@@ -341,21 +343,25 @@ def at_times(recording: EMGRecording, times: np.ndarray) -> np.ndarray:
 def read_channel_map(path: str | Path) -> ChannelMap:
     """A mapping CSV with columns ``channel``, ``muscle`` and optionally ``sources``
     (space-separated ``model_muscle:weight`` pairs, used by the synthetic subject)."""
-    table = pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
+    table = read_csv_file(path, "recordings", comment="#", dtype=str, keep_default_na=False)
     missing = {"channel", "muscle"} - set(table.columns)
     if missing:
         raise EMGError(
             f"{path}: mapping needs the columns channel, muscle; missing {sorted(missing)}"
         )
-    sources = tuple(_parse_sources(s) for s in table.get("sources", [""] * len(table)))
+    where = f"recordings: {path}"
+    sources = tuple(_parse_sources(s, where) for s in table.get("sources", [""] * len(table)))
     return ChannelMap(tuple(table.channel), tuple(table.muscle), sources)
 
 
-def _parse_sources(text: str) -> dict[str, float]:
+def _parse_sources(text: str, where: str) -> dict[str, float]:
     out = {}
     for item in text.split():
         name, _, weight = item.partition(":")
-        out[name] = float(weight) if weight else 1.0
+        try:
+            out[name] = float(weight) if weight else 1.0
+        except ValueError:
+            raise EMGError(f"{where}: sources {item!r} is not model_muscle:weight") from None
     return out
 
 
@@ -377,7 +383,7 @@ def read_emg_csv(path: str | Path, mapping: ChannelMap) -> EMGRecording:
     Lines starting with ``#`` are comments. A channel count or names that do not match the
     mapping are one-line errors.
     """
-    table = pd.read_csv(path, comment="#")
+    table = read_csv_file(path, "recordings", comment="#")
     if TIME_COLUMN not in table.columns:
         raise EMGError(f"{path}: no '{TIME_COLUMN}' column; columns are {list(table.columns)}")
     channels = [c for c in table.columns if c != TIME_COLUMN]
@@ -391,9 +397,13 @@ def read_emg_csv(path: str | Path, mapping: ChannelMap) -> EMGRecording:
         raise EMGError(
             f"{path}: channels {unknown} are not in the mapping; allowed: {list(mapping.channels)}"
         )
-    time = table[TIME_COLUMN].to_numpy(float)
-    sampling_rate(time)
-    data = table[list(mapping.channels)].to_numpy(float)
+    where = f"recordings: {path}"
+    time = float_columns(table, [TIME_COLUMN], where)[:, 0]
+    try:
+        sampling_rate(time)
+    except EMGError as exc:
+        raise EMGError(f"{where}: {exc}") from None
+    data = float_columns(table, list(mapping.channels), where)
     check_finite(data, mapping.channels, str(path))
     return EMGRecording(time, data, mapping.channels, Path(path).name)
 
