@@ -33,8 +33,9 @@ class ConfigError(ValueError):
 # would collide with the runner's ``.<name>.partial-<pid>`` siblings).
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
-#: largest ``seed`` (and sub-seed) of a config: what every numpy and C seed takes
-SEED_MAX = 2**32 - 1
+#: largest ``seed`` of a config: kinds derive seeds from it by adding offsets (cpg_fit's
+#: SciPy route: seed + 1000 k + s), and SciPy's legacy RandomState takes at most 2^32 - 1
+SEED_MAX = 2**31 - 1
 #: largest block weight of the static CME cost. Only the weights' ratios matter (the
 #: minimizer is unchanged by a common factor), and the chosen ones span 1e-4..1 (docs/model.md);
 #: 1e6 keeps every squared, normalized row far from overflow (an unbounded weight gave NaN
@@ -94,7 +95,7 @@ class ExperimentConfig(BaseModel):
     )
     kind: str = Field(description="experiment kind, see `experiments list`")
     seed: int = Field(
-        0, ge=0, le=SEED_MAX, description="random seed for everything stochastic, 0 to 2^32 - 1"
+        0, ge=0, le=SEED_MAX, description="random seed for everything stochastic, 0 to 2^31 - 1"
     )
     description: str = ""
 

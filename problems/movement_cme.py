@@ -108,7 +108,8 @@ class MovementCMEProblem:
         Raises
         ------
         ValueError : an unknown ``uncontrolled`` mode, a negative or non-finite stiffness,
-            a non-finite or out-of-range desired trajectory, an unknown muscle name.
+            a non-finite or out-of-range desired trajectory, an unknown muscle name, every
+            muscle excluded.
         """
         if uncontrolled not in UNCONTROLLED_MODES:
             raise ValueError(
@@ -123,6 +124,11 @@ class MovementCMEProblem:
                 raise ValueError(f"desired.{name}: contains NaN or inf")
         model.check_posture(desired.q, field_name="desired.q")
         model.muscle_index(excluded_muscles)  # validates the names
+        if set(excluded_muscles) >= set(model.muscle_names):
+            raise ValueError(
+                f"exclude_muscles: all {len(model.muscle_names)} muscles excluded; allowed: "
+                "at least one muscle left to move the DOFs"
+            )
         kinematics = kinematics or ExactKinematics(model)
         c = model.controlled_index
         tau = inverse_dynamics(model, desired.q, desired.qdot, desired.qddot)[:, c]

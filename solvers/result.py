@@ -16,6 +16,7 @@ import numpy as np
 
 __all__ = ["SolveError", "SolveResult", "finite_failure"]
 
+
 @dataclass
 class SolveResult:
     """Outcome of one solve, uniform across Clarabel, OSQP, IPOPT, fatrop and SciPy.
