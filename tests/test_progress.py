@@ -26,12 +26,16 @@ def test_progress_logs_every_tenth_and_the_end():
     assert console.getvalue().count("\n") == 9
 
 
-def test_progress_eta_uses_the_mean_rate():
-    bar = Progress("fit", 10, lambda _: None, console=None)
+def test_progress_eta_uses_the_mean_rate(monkeypatch):
+    """On a fixed clock: the bound 15.5 < ETA < 16.5 on the real clock failed whenever more
+    than 0.125 s passed between the bar's start and ``eta()`` (a loaded machine)."""
+    now = [100.0]
+    monkeypatch.setattr("experiments.progress.time.perf_counter", lambda: now[0])
+    bar = Progress("fit", 10, lambda _: None, console=None, started=now[0])
     assert bar.eta() is None
-    bar.started -= 4.0  # pretend 4 s went by
+    now[0] += 4.0  # 4 s go by
     bar.advance(2)
-    assert 15.5 < bar.eta() < 16.5  # 2 s per unit, 8 left
+    assert bar.eta() == 16.0  # 2 s per unit, 8 left
 
 
 def test_quiet_progress_writes_nothing_to_the_console(capsys):
