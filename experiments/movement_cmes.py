@@ -308,7 +308,11 @@ class MovementCaseTask:
     def detail(self) -> set[str]:
         """Movements whose per-frame tables are written (the first one always)."""
         config = self.config
-        extra = movement_keys(config.detail_movements) if config.detail_movements else []
+        extra = (
+            movement_keys(config.detail_movements, "detail_movements")
+            if config.detail_movements
+            else []
+        )
         return {movement_keys(config.movements)[0], *extra}
 
     def run_chunk(self, chunk: int) -> dict[str, pd.DataFrame]:

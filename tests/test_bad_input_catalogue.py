@@ -372,3 +372,12 @@ def test_a_batch_whose_objectives_overflow_is_counted_as_failed(solver):
         huge = solve_box_lsq_batch(1e160 * matrix, 1e160 * target, solver=solver)
     assert not huge.success.any()
     assert set(huge.status) == {"non_finite"}
+
+
+def test_an_unknown_detail_movement_names_its_own_field(tmp_path, capsys):
+    """``detail_movements=[juggle]`` was ignored, then blamed on ``movements``."""
+    code = _run(tmp_path, BASE["movement_cmes"], "--set", "detail_movements=[juggle]")
+    line = _one_error_line(capsys.readouterr().err)
+    assert code == 2
+    assert "detail_movements: unknown movement 'juggle'" in line
+    assert _nothing_written(tmp_path)
