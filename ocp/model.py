@@ -142,7 +142,8 @@ def _index(all_names: list[str], names: Sequence[str], kind: str) -> np.ndarray:
 
 
 def dof_table(model_name: str = DEFAULT_MODEL) -> pd.DataFrame:
-    """The DOF table shipped for a model: seed name, K*, controlled flag (``data/``)."""
+    """The DOF table shipped for a model: seed name, K*, controlled flag, a readable
+    ``label`` for figures and reports (``data/``)."""
     path = DATA_DIR / f"dofs_{Path(model_name).stem}.csv"
     if not path.is_file():
         return pd.DataFrame(columns=["dof", "seed_name", "k_star_nm_per_rad", "controlled"])
