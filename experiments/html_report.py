@@ -1,27 +1,38 @@
-"""``report.md`` as a self-contained ``report.html``: figures embedded as base64 PNG.
+"""``report.md`` as a self-contained ``report.html``: Markdown rendered by markdown-it-py
+(CommonMark with pipe tables), figures embedded as base64 PNG.
 
-A deliberately small converter for the markdown the experiment kinds write: headings,
-paragraphs, bullet lists, fenced code blocks, pipe tables and image links.
+Raw HTML in the Markdown is not passed through (a description cannot inject markup), and an
+image is embedded only when it is a figure the run wrote inside its own folder. Each table
+sits in a box that scrolls sideways when the table is wider than the page.
 """
 
 from __future__ import annotations
 
 import base64
 import html
-import re
 from collections.abc import Callable, Collection
 from pathlib import Path
+from typing import Any
 
-_IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
+from markdown_it import MarkdownIt
+
+__all__ = ["markdown_to_html"]
+
+_STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:72em;margin:2em auto;padding:0 1em;"
+    "line-height:1.45;color:#222}"
+    "h1,h2,h3{line-height:1.2}h2{border-bottom:1px solid #ddd;padding-bottom:.2em}"
+    "pre{background:#f4f4f4;padding:.8em;overflow-x:auto}"
+    "code{background:#f4f4f4;padding:0 .2em}pre code{padding:0}"
+    ".table{overflow-x:auto;max-width:100%;margin:.8em 0}"
+    "table{border-collapse:collapse;font-size:.9em;font-variant-numeric:tabular-nums}"
+    "td,th{border:1px solid #ccc;padding:.25em .55em;vertical-align:top}"
+    "th{background:#f0f0f0;text-align:left}tbody tr:nth-child(even){background:#fafafa}"
+    "img{max-width:100%}figure{margin:1em 0}"
+)
 
 
-def _inline(text: str) -> str:
-    text = html.escape(text)
-    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
-
-
-def _image(
+def _image_html(
     folder: Path, alt: str, name: str, figures: Collection[str] | None, log: Callable[[str], None]
 ) -> str:
     """The figure ``name`` embedded as base64 when it is one of ``figures`` (the PNG files
@@ -37,11 +48,33 @@ def _image(
         contained = False
     if not (written and contained):
         log(f"report.html: image {target!r} not embedded (not a figure this run wrote)")
-        return f"<p>[image not embedded: {html.escape(target)}]</p>"
+        return f"<span>[image not embedded: {html.escape(target)}]</span>"
     if not path.is_file():
-        return f"<p>[missing figure {html.escape(target)}]</p>"
+        return f"<span>[missing figure {html.escape(target)}]</span>"
     data = base64.b64encode(path.read_bytes()).decode()
-    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}"></figure>'
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+
+
+def _renderer(
+    folder: Path, figures: Collection[str] | None, log: Callable[[str], None]
+) -> MarkdownIt:
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+
+    def image(self: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
+        token = tokens[idx]
+        alt = self.renderInlineAsText(token.children or [], options, env)
+        return _image_html(folder, alt, str(token.attrGet("src") or ""), figures, log)
+
+    def table_open(self: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
+        return '<div class="table">' + self.renderToken(tokens, idx, options, env)
+
+    def table_close(self: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
+        return self.renderToken(tokens, idx, options, env) + "</div>\n"
+
+    md.add_render_rule("image", image)
+    md.add_render_rule("table_open", table_open)
+    md.add_render_rule("table_close", table_close)
+    return md
 
 
 def markdown_to_html(
@@ -56,7 +89,7 @@ def markdown_to_html(
     Parameters
     ----------
     markdown
-        The report text.
+        The report text (CommonMark and pipe tables; raw HTML is escaped, not passed on).
     folder
         The result folder; an image is embedded only when it lies inside it.
     title
@@ -73,51 +106,11 @@ def markdown_to_html(
     str
         The self-contained HTML page.
     """
-    out: list[str] = []
-    lines = markdown.splitlines()
-    i = 0
-    while i < len(lines):
-        line = lines[i]
-        if line.startswith("```"):
-            block = []
-            i += 1
-            while i < len(lines) and not lines[i].startswith("```"):
-                block.append(lines[i])
-                i += 1
-            out.append("<pre>" + html.escape("\n".join(block)) + "</pre>")
-        elif line.startswith("#"):
-            level = min(len(line) - len(line.lstrip("#")), 6)
-            out.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
-        elif line.startswith("|"):
-            rows = []
-            while i < len(lines) and lines[i].startswith("|"):
-                cells = [c.strip() for c in lines[i].strip().strip("|").split("|")]
-                if not all(set(c) <= set("-: ") for c in cells):
-                    tag = "th" if not rows else "td"
-                    rows.append("".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells))
-                i += 1
-            out.append("<table>" + "".join(f"<tr>{r}</tr>" for r in rows) + "</table>")
-            continue
-        elif line.startswith("- "):
-            items = []
-            while i < len(lines) and lines[i].startswith("- "):
-                items.append(f"<li>{_inline(lines[i][2:])}</li>")
-                i += 1
-            out.append("<ul>" + "".join(items) + "</ul>")
-            continue
-        elif _IMAGE.fullmatch(line.strip()):
-            match = _IMAGE.fullmatch(line.strip())
-            out.append(_image(folder, match.group(1), match.group(2), figures, log))
-        elif line.strip():
-            out.append(f"<p>{_inline(line)}</p>")
-        i += 1
-    style = (
-        "body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em}"
-        "pre{background:#f4f4f4;padding:.8em;overflow-x:auto}"
-        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.2em .5em}"
-        "img{max-width:100%}"
-    )
+    body = _renderer(folder, figures, log).render(markdown)
     return (
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-        f"<style>{style}</style></head><body>\n" + "\n".join(out) + "\n</body></html>\n"
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<meta name='viewport' content='width=device-width, initial-scale=1'>"
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>\n"
+        + body
+        + "</body></html>\n"
     )

@@ -14,14 +14,23 @@ import numpy as np
 import pandas as pd
 
 from experiments.config import ExperimentConfig
-from experiments.report_tools import finish_angle_panels, panel_grid, pyplot
+from experiments.report_tools import (
+    dof_labels,
+    figure_legend,
+    finish_angle_panels,
+    md_table,
+    panel_grid,
+    pyplot,
+)
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution
 
 THUMB = ("cmc_flexion_r", "cmc_abduction_r")
+FINGERS = ("mcp2_flexion_r", "mcp3_flexion_r", "mcp4_flexion_r", "mcp5_flexion_r")
 
 
 def _first_key(config: ExperimentConfig) -> str:
@@ -33,14 +42,127 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     ``ocp_stats``, ``stiffness``, the first movement's ``trajectories``, ``cmes`` and
     ``torque_error``, and ``diagnostics`` when written)."""
     pyplot()  # the Agg backend before any figure is made
+    labels = dof_labels(config.model)
     for method in dict.fromkeys(m for m, _ in _first_cases(config, tables)):
-        _trace_figure(config, tables, ctx, method)
+        _trace_figure(config, tables, ctx, method, labels)
         _heatmap_figure(config, tables, ctx, method)
     _deviation_boxplots(tables["tracking"], ctx)
-    _stiffness_figure(ctx, tables["stiffness"])
-    ctx.summary(_summary(tables["tracking"], tables["ocp_stats"]))
+    _stiffness_figure(ctx, tables["stiffness"], labels)
+    report_targets(ctx, "movement_cmes", target_measurements(config, tables))
+    ctx.summary(
+        _summary(tables["tracking"], tables["ocp_stats"]),
+        markdown=_summary_markdown(tables["tracking"], tables["ocp_stats"], labels),
+    )
     ctx.report(_findings(config, tables))
-    ctx.report(_stiffness_findings(tables["stiffness"]))
+    ctx.report(_stiffness_findings(tables["stiffness"], labels))
+
+
+def _level(label: str) -> str:
+    """A stiffness label as the report writes it: ``"any"``, ``1 x K*``."""
+    return '"any"' if label == "any" else f"{label} x K*"
+
+
+def _diagnostic(tables, variant: str, label: str, column: str) -> float:
+    """One value of the ``diagnostics`` table (NaN when it was not written)."""
+    diagnostics = tables.get("diagnostics")
+    if diagnostics is None:
+        return float("nan")
+    row = diagnostics[(diagnostics.variant == variant) & (diagnostics.stiffness == label)]
+    return float(row[column].iloc[0]) if len(row) else float("nan")
+
+
+def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
+    """The seed targets of ``movement_cmes`` measured on the saved tables, with a reason
+    for each miss from the ``diagnostics`` table (thumb CMC, joint damping).
+
+    Parameters
+    ----------
+    config
+        The run's config.
+    tables
+        ``tracking``, ``torque_error``, ``stiffness`` and, when written, ``diagnostics``.
+
+    Returns
+    -------
+    list of Measurement
+        Mean deviation per method and level (all movements), torque error p99 per method
+        and level (first movement), the stiffness correlations per method.
+    """
+    controlled = tables["tracking"][tables["tracking"].controlled]
+    labels = dof_labels(config.model)
+    out = []
+    for (method, label), part in controlled.groupby(["method", "stiffness"], sort=False):
+        mean = float(part.mean_abs_dev_pct_rom.mean())
+        without = float(part[~part.dof.isin(THUMB)].mean_abs_dev_pct_rom.mean())
+        damped = _diagnostic(tables, "joint damping x 0.1", label, "mean_abs_dev_pct_rom")
+        reason = f"thumb CMC cannot follow: {without:.2f}% without it"
+        if np.isfinite(damped) and method == "sequential" and damped < mean:
+            reason += f"; with joint damping x 0.1 {damped:.2f}% (docs/model.md)"
+        out.append(Measurement("mean_deviation", mean, f"{method}, {_level(label)}", reason))
+    for method, label in _first_cases(config, tables):
+        err = _case_rows(config, tables["torque_error"], method, label)
+        p99 = float(np.percentile(err.error_pct_max_static_torque, 99))
+        rest = err[~err.dof.isin(THUMB)].error_pct_max_static_torque
+        reason = f"thumb CMC torque unreachable: p99 without it {np.percentile(rest, 99):.3f}%"
+        damped = _diagnostic(tables, "joint damping x 0.1", label, "torque_error_p99_pct")
+        if np.isfinite(damped) and method == "sequential" and damped < p99:
+            reason += f"; with joint damping x 0.1 {damped:.3f}% (docs/model.md)"
+        out.append(Measurement("torque_error_p99", p99, f"{method}, {_level(label)}", reason))
+    stiffness = tables["stiffness"]
+    corr = _stiffness_correlation(stiffness)
+    for method, part in corr.groupby("method", sort=False):
+        r = part.dropna(subset=["r"])
+        r = r.assign(dof=[labels.get(d, d) for d in r.dof])
+        spread = (
+            f"r per cDOF from {r.r.min():.2f} ({r.dof.iloc[r.r.argmin()]}) to "
+            f"{r.r.max():.2f} ({r.dof.iloc[r.r.argmax()]}); why it is lower on "
+            "MyoHand is not analysed yet (docs/dynamic_cmes.md)"
+            if len(r)
+            else ""
+        )
+        out.append(
+            Measurement(
+                "coactivation_stiffness_r",
+                float(np.nanmean(part.r)) if len(r) else np.nan,
+                method,
+                spread,
+            )
+        )
+    fingers = _desired_measured(stiffness[stiffness.dof.isin(FINGERS)])
+    for method, part in fingers.groupby("method", sort=False):
+        r = part.dropna(subset=["r"])
+        pairs = zip(r.dof, r.ratio, strict=True)
+        reason = ", ".join(f"{d.removesuffix('_flexion_r').upper()} {v:.2f}" for d, v in pairs)
+        out.append(
+            Measurement(
+                "desired_measured_r",
+                float(r.r.mean()) if len(r) else np.nan,
+                method,
+                f"median measured / desired stiffness at the K* levels: {reason}",
+            )
+        )
+    return out
+
+
+def _desired_measured(stiffness: pd.DataFrame) -> pd.DataFrame:
+    """Per method and cDOF: Pearson r of desired vs measured stiffness over the frames with
+    a desired value (levels with stiffness rows; NaN when the desired value does not vary)
+    and the median ratio measured / desired where desired > 0."""
+    rows = []
+    for (method, dof), part in stiffness.groupby(["method", "dof"], sort=False):
+        part = part[np.isfinite(part.k_desired) & np.isfinite(part.k_measured)]
+        kd, km = part.k_desired.to_numpy(), part.k_measured.to_numpy()
+        varied = len(kd) > 2 and np.std(kd) > 0 and np.std(km) > 0
+        positive = kd > 0
+        rows.append(
+            {
+                "method": method,
+                "dof": dof,
+                "r": np.corrcoef(kd, km)[0, 1] if varied else np.nan,
+                "ratio": np.median(km[positive] / kd[positive]) if positive.any() else np.nan,
+            }
+        )
+    return pd.DataFrame(rows, columns=["method", "dof", "r", "ratio"])
 
 
 def _first_cases(config: ExperimentConfig, tables) -> list[tuple[str, str]]:
@@ -211,7 +333,71 @@ def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
         "clipped_fraction",
         "torque_error_p99_pct",
     ]
-    lines.append(stats[columns].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    lines.append(_frames(stats)[columns].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    return "\n".join(lines)
+
+
+def _frames(stats: pd.DataFrame) -> pd.DataFrame:
+    """``ocp_stats`` with the sequential status (``151 optimal``: QPs, one per frame)
+    written as what it counts: ``151 frames optimal``."""
+    sequential = stats.method == "sequential"
+    status = stats.status.astype(str).where(
+        ~sequential, stats.status.astype(str).str.replace(" optimal", " frames optimal")
+    )
+    return stats.assign(status=status)
+
+
+_STATS_COLUMNS = {
+    "movement": "movement",
+    "stiffness": "stiffness (x K*)",
+    "method": "method",
+    "status": "status",
+    "iterations": "iterations",
+    "wall_seconds": "wall s",
+    "clipped_fraction": "clipped fraction",
+    "torque_error_p99_pct": "torque error p99 (%)",
+}
+
+
+def _summary_markdown(tracking: pd.DataFrame, stats: pd.DataFrame, labels: dict) -> str:
+    """The summary for the report: the same figures as the console's, as real tables."""
+    controlled = tracking[tracking.controlled]
+    first = controlled[controlled.movement == controlled.movement.iloc[0]]
+    lines = []
+    for method, part in first.groupby("method", sort=False):
+        table = part.pivot_table(
+            index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
+        )
+        table.loc["MEAN"] = table.mean()
+        table.index = [labels.get(d, d) if d != "MEAN" else "**mean**" for d in table.index]
+        table.columns = [_level(str(c)) for c in table.columns]
+        lines += [
+            f"Tracking of {part.movement.iloc[0]} by the {method} method: mean |deviation| "
+            "per cDOF, % of ROM:",
+            "",
+            md_table(table.rename_axis("cDOF").reset_index(), floatfmt=".2f"),
+            "",
+        ]
+    if controlled.movement.nunique() > 1:
+        means = controlled.pivot_table(
+            index="movement",
+            columns=["method", "stiffness"],
+            values="mean_abs_dev_pct_rom",
+            sort=False,
+        )
+        means.columns = [f"{m}, {_level(str(k))}" for m, k in means.columns]
+        lines += [
+            "Mean over the cDOFs per movement, % of ROM:",
+            "",
+            md_table(means.reset_index(), floatfmt=".2f"),
+            "",
+        ]
+    shown = _frames(stats)[list(_STATS_COLUMNS)].rename(columns=_STATS_COLUMNS)
+    lines += [
+        "Solves per case (sequential: one QP per frame, `status` counts the optimal frames):",
+        "",
+        md_table(shown, floatfmt=".3g"),
+    ]
     return "\n".join(lines)
 
 
@@ -238,7 +424,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
             "The same split into the cDOFs each movement moves (dynamic) and those it holds "
             "(static), % of ROM:",
             "",
-            "```\n" + by_motion.to_string(float_format=lambda v: f"{v:6.2f}") + "\n```",
+            md_table(by_motion.reset_index(), floatfmt=".2f"),
         ]
     failed = stats[~stats.success]
     lines += ["", f"Failed solves: {len(failed)} of {len(stats)} cases."]
@@ -267,9 +453,19 @@ def _findings(config: ExperimentConfig, tables) -> str:
             "",
             "Each row re-runs the method with one suspected source removed or changed.",
             "",
-            "```\n" + diagnostics.to_string(index=False, float_format="{:.3f}".format) + "\n```",
+            md_table(diagnostics.rename(columns=_DIAGNOSTIC_COLUMNS), floatfmt=".3f"),
         ]
     return "\n".join(lines)
+
+
+#: the ``diagnostics`` columns as the report's table heads them (narrow enough to fit)
+_DIAGNOSTIC_COLUMNS = {
+    "mean_abs_dev_pct_rom": "mean dev (% ROM)",
+    "mean_abs_dev_pct_rom_without_thumb": "without thumb CMC",
+    "clipping_fraction": "clipped fraction",
+    "torque_error_p99_pct": "torque error p99 (%)",
+    "failed_solves": "failed solves",
+}
 
 
 def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
@@ -314,19 +510,21 @@ def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
     return lines
 
 
-def _trace_figure(config: ExperimentConfig, tables, ctx: RunContext, method: str) -> None:
+def _trace_figure(
+    config: ExperimentConfig, tables, ctx: RunContext, method: str, labels: dict
+) -> None:
     """Desired and simulated angles of the first movement's cDOFs, one line per level."""
-    labels = [k for m, k in _first_cases(config, tables) if m == method]
-    traces = {k: _case_rows(config, tables["trajectories"], method, k) for k in labels}
-    first = traces[labels[0]]
-    cdofs = list(pd.unique(_case_rows(config, tables["stiffness"], method, labels[0]).dof))
+    levels = [k for m, k in _first_cases(config, tables) if m == method]
+    traces = {k: _case_rows(config, tables["trajectories"], method, k) for k in levels}
+    first = traces[levels[0]]
+    cdofs = list(pd.unique(_case_rows(config, tables["stiffness"], method, levels[0]).dof))
     time = pd.unique(first.time)
     fig, axes = panel_grid(len(cdofs))
     for ax, name in zip(axes, cdofs, strict=True):
         ax.plot(time, first[first.dof == name].q_desired, "k--", lw=2, label="desired")
         for label, trace in traces.items():
-            ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=f"K = {label}")
-        ax.set_title(name, fontsize=9)
+            ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=_level(label))
+        ax.set_title(labels.get(name, name), fontsize=9)
     title = f"{_first_key(config)}, {method}"
     finish_angle_panels(ctx, fig, axes, title, f"kinematic_traces_{method}")
 
@@ -339,14 +537,17 @@ def _heatmap_figure(config: ExperimentConfig, tables, ctx: RunContext, method: s
     cmes = _case_rows(config, tables["cmes"], method, label)
     muscles, time = list(pd.unique(cmes.muscle)), pd.unique(cmes.time)
     excitation = cmes.excitation.to_numpy().reshape(len(time), len(muscles))
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = plt.subplots(figsize=(8, 8), layout="constrained")
     extent = [time[0], time[-1], len(muscles), 0]
     im = ax.imshow(excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1, extent=extent)
     ax.set_yticks(np.arange(len(muscles)) + 0.5, muscles, fontsize=6)
     ax.set_xlabel("time (s)")
-    ax.set_title(f"CMEs of {_first_key(config)}, {method}, stiffness {label} x K*")
+    levels = [k for m, k in _first_cases(config, tables) if m == method]
+    shown = "" if len(levels) == 1 else f" (the last of the levels {', '.join(levels)})"
+    ax.set_title(
+        f"CMEs of {_first_key(config)}, {method}, at {_level(label)} only{shown}", fontsize=10
+    )
     fig.colorbar(im, ax=ax, label="excitation")
-    fig.tight_layout()
     ctx.add_figure(f"cme_heatmap_{method}", fig)
 
 
@@ -356,14 +557,15 @@ def _deviation_boxplots(tracking: pd.DataFrame, ctx: RunContext) -> None:
 
     controlled = tracking[tracking.controlled]
     groups = list(controlled.groupby(["stiffness", "method"], sort=False))
-    fig, ax = plt.subplots(figsize=(max(6, len(groups)), 4))
+    fig, ax = plt.subplots(figsize=(max(6, len(groups)), 4.5), layout="constrained")
     ax.boxplot([g.mean_abs_dev_pct_rom.to_numpy() for _, g in groups])
-    ax.set_xticks(range(1, len(groups) + 1), [f"{k}\n{m}" for (k, m), _ in groups], fontsize=8)
+    ax.set_xticks(
+        range(1, len(groups) + 1), [f"{_level(k)}\n{m}" for (k, m), _ in groups], fontsize=8
+    )
     ax.axhline(5.0, color="grey", ls=":", label="seed: < 5%")
-    ax.set_ylabel("mean |deviation| per cDOF and movement (% ROM)")
-    ax.set_xlabel("stiffness (x K*) and method")
+    ax.set_ylabel("mean |deviation| (% ROM)\nper cDOF and movement")
+    ax.set_xlabel("stiffness level and method")
     ax.legend()
-    fig.tight_layout()
     ctx.add_figure("deviation_boxplots", fig)
 
 
@@ -380,7 +582,32 @@ def _stiffness_correlation(stiffness: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _stiffness_findings(stiffness: pd.DataFrame) -> str:
+def _negative_stiffness(stiffness: pd.DataFrame, labels: dict) -> str:
+    """One paragraph on the negative measured stiffness: how much, where, and why."""
+    negative = stiffness[stiffness.k_measured < 0]
+    if negative.empty:
+        return "Measured stiffness is positive in every frame and cDOF."
+    worst = negative.loc[negative.k_measured.idxmin()]
+    share = 100 * len(negative) / len(stiffness)
+    with_rows = negative[~negative.stiffness.isin(["any", "0"])]
+    where = ", ".join(labels.get(d, d) for d in dict.fromkeys(with_rows.dof))
+    text = (
+        f"**Negative measured stiffness** ({share:.0f}% of frames x cDOFs; lowest "
+        f"{worst.k_measured:.2f} N m/rad at {labels.get(worst.dof, worst.dof)}, "
+        f"{_level(worst.stiffness)}) is real, not an error: -dtau/dq of the muscle torque "
+        'can be negative where no stiffness row asks for more, i.e. at "any" (no rows) '
+        "and at 0 x K* (rows asking for zero); the muscles' torque then weakens as the "
+        "joint is displaced."
+    )
+    if where:
+        text += (
+            f" At the K* levels it remains only at {where}, where the muscles cannot "
+            "produce K* (too few muscles there, docs/model.md)."
+        )
+    return text
+
+
+def _stiffness_findings(stiffness: pd.DataFrame, labels: dict) -> str:
     corr = _stiffness_correlation(stiffness)
     means = stiffness.groupby(["method", "stiffness"], sort=False)[["k_measured", "coactivation"]]
     lines = [
@@ -395,24 +622,51 @@ def _stiffness_findings(stiffness: pd.DataFrame) -> str:
         "",
         "Mean measured stiffness (N m/rad) and coactivation per method and level:",
         "",
-        "```\n" + means.mean().to_string(float_format="{:.3f}".format) + "\n```",
+        md_table(means.mean().reset_index(), floatfmt=".3f"),
+        "",
+        _negative_stiffness(stiffness, labels),
     ]
     return "\n".join(lines)
 
 
-def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame) -> None:
-    """Measured stiffness against coactivation per method (seed Fig. 3-6B/3-7B)."""
+def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame, labels: dict) -> None:
+    """Measured stiffness against coactivation (seed Fig. 3-6B/3-7B): one panel per method
+    and level, one colour per cDOF, one legend for the figure."""
     plt = pyplot()
 
-    methods = list(dict.fromkeys(stiffness.method))
-    fig, axes = plt.subplots(1, len(methods), figsize=(6 * len(methods), 4.5), squeeze=False)
-    for ax, method in zip(axes[0], methods, strict=True):
-        part = stiffness[stiffness.method == method]
-        for level, group in part.groupby("stiffness", sort=False):
-            ax.scatter(group.coactivation, group.k_measured, s=2, alpha=0.3, label=f"K = {level}")
-        ax.set_title(method)
-        ax.set_xlabel("coactivation (eq. 3-11)")
-        ax.set_ylabel("measured stiffness (N m/rad)")
-        ax.legend(fontsize=7, markerscale=4)
-    fig.tight_layout()
+    cases = list(dict.fromkeys(zip(stiffness.method, stiffness.stiffness, strict=True)))
+    dofs = list(dict.fromkeys(stiffness.dof))
+    colours = dict(zip(dofs, plt.get_cmap("tab10").colors, strict=False))
+    columns = min(len(cases), 3)
+    rows = -(-len(cases) // columns)
+    fig, axes = plt.subplots(
+        rows,
+        columns,
+        figsize=(4.6 * columns + 2.0, 3.6 * rows + 0.6),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+        layout="constrained",
+    )
+    flat = list(axes.ravel())
+    for ax in flat[len(cases) :]:
+        ax.set_visible(False)
+    for ax, (method, level) in zip(flat, cases, strict=False):
+        part = stiffness[(stiffness.method == method) & (stiffness.stiffness == level)]
+        for dof in dofs:
+            group = part[part.dof == dof]
+            ax.scatter(
+                group.coactivation,
+                group.k_measured,
+                s=3,
+                alpha=0.4,
+                color=colours.get(dof),
+                label=labels.get(dof, dof),
+            )
+        ax.axhline(0.0, color="grey", lw=0.6)
+        ax.set_title(f"{method}, {_level(level)}", fontsize=9)
+    fig.supxlabel("coactivation (eq. 3-11)")
+    fig.supylabel("measured stiffness (N m/rad)")
+    fig.suptitle("Measured stiffness against coactivation, per cDOF (below 0: see the text)")
+    figure_legend(fig, flat[0], fontsize=8, markerscale=4)
     ctx.add_figure("stiffness_coactivation", fig)

@@ -1,5 +1,6 @@
 """Report helpers shared by the experiment kinds: Markdown tables, figure setup and
-layouts (``panel_grid``, ``finish_angle_panels``), tables.
+layouts (``panel_grid``, ``finish_angle_panels``, ``figure_legend``), readable DOF names
+(``dof_labels``), tables.
 
 Every kind's ``report(config, tables, ctx)`` reads its tables either from the run that
 just wrote them or from a result folder (``experiments report DIR``); :data:`Tables` is
@@ -15,11 +16,21 @@ import numpy as np
 import pandas as pd
 
 from experiments.runner import RunContext, SavedTables
+from ocp.model import dof_table
 
 #: what ``report()`` reads: the tables a run just wrote, or a result folder's saved ones
 Tables = Mapping[str, pd.DataFrame] | SavedTables
 
-__all__ = ["Tables", "finish_angle_panels", "md_table", "panel_grid", "pyplot", "write_tables"]
+__all__ = [
+    "Tables",
+    "dof_labels",
+    "figure_legend",
+    "finish_angle_panels",
+    "md_table",
+    "panel_grid",
+    "pyplot",
+    "write_tables",
+]
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
@@ -45,6 +56,47 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
 
 def _plain(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
+
+
+def dof_labels(model: str) -> dict[str, str]:
+    """Readable DOF names for figure titles and tables, from the model's DOF table.
+
+    Parameters
+    ----------
+    model
+        The model name of the config (``myohand_r``) or an MJCF path.
+
+    Returns
+    -------
+    dict
+        ``label`` by DOF name (``flexion_r`` -> ``wrist flexion``); a DOF without a label
+        (or a model without a table) is absent: look names up with ``.get(name, name)``.
+    """
+    table = dof_table(str(model))
+    if "label" not in table:
+        return {}
+    labelled = table[table.label.notna()]
+    return dict(zip(labelled.dof.astype(str), labelled.label.astype(str), strict=True))
+
+
+def figure_legend(fig: Any, ax: Any, ncols: int | None = None, **kwargs: Any) -> None:
+    """One legend for the whole figure, right of its panels (constrained layout makes room
+    for it inside the canvas, clear of a suptitle or supxlabel), from the handles of ``ax``.
+
+    Parameters
+    ----------
+    fig
+        A figure made with ``layout="constrained"`` (room for the legend is made there).
+    ax
+        The axes whose labelled artists the legend shows (they are the same in every panel).
+    ncols
+        Legend columns (default: one).
+    **kwargs
+        Passed to ``Figure.legend`` (``fontsize``, ``markerscale``, ...).
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside right upper", ncols=ncols or 1, **kwargs)
 
 
 def pyplot() -> Any:
@@ -84,7 +136,8 @@ def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, 
 
 
 def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height: float = 3.0):
-    """A figure of ``n_panels`` axes in rows of ``columns`` (shared x; unused axes hidden).
+    """A figure of ``n_panels`` axes in rows of ``columns`` (shared x; unused axes hidden;
+    constrained layout, so titles, labels and a figure legend stay inside the canvas).
 
     Parameters
     ----------
@@ -104,7 +157,12 @@ def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height:
 
     rows = -(-n_panels // columns)
     fig, grid = plt.subplots(
-        rows, columns, figsize=(width, row_height * rows), sharex=True, squeeze=False
+        rows,
+        columns,
+        figsize=(width, row_height * rows + 0.8),
+        sharex=True,
+        squeeze=False,
+        layout="constrained",
     )
     axes: list[Any] = list(grid.ravel())
     for ax in axes[n_panels:]:
@@ -113,7 +171,8 @@ def panel_grid(n_panels: int, columns: int = 4, width: float = 14.0, row_height:
 
 
 def finish_angle_panels(ctx: Any, fig: Any, axes: list, title: str, name: str) -> None:
-    """Legend on the first panel, the title, time/angle labels; saved as ``name``.
+    """One legend for the figure (right of the panels), the title, time/angle labels; saved
+    as ``name``.
 
     Parameters
     ----------
@@ -126,9 +185,8 @@ def finish_angle_panels(ctx: Any, fig: Any, axes: list, title: str, name: str) -
     name
         The figure's file name without ``.png``.
     """
-    axes[0].legend(fontsize=7)
     fig.suptitle(title)
+    figure_legend(fig, axes[0], fontsize=8)
     fig.supxlabel("time (s)")
     fig.supylabel("angle (rad)")
-    fig.tight_layout()
     ctx.add_figure(name, fig)

@@ -34,6 +34,7 @@ import yaml
 from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
 from experiments.executor import use_dask_address
 from experiments.experiment_files import load_config, resolve_experiment
+from experiments.glossary import glossary_markdown
 from experiments.html_report import markdown_to_html
 from experiments.progress import Progress, track
 from experiments.registry import kind_module
@@ -67,7 +68,9 @@ class RunContext:
     tables: list[str] = field(default_factory=list)
     figures: list[str] = field(default_factory=list)
     report_parts: list[str] = field(default_factory=list)
+    top_parts: list[str] = field(default_factory=list)
     summary_parts: list[str] = field(default_factory=list)
+    summary_markdown: list[str] = field(default_factory=list)
     records: dict[str, Any] = field(default_factory=dict)
 
     @contextlib.contextmanager
@@ -130,13 +133,16 @@ class RunContext:
         plt.close(figure)
         self.figures.append(name)
 
-    def report(self, markdown: str) -> None:
-        """Append a markdown section to ``report.md``."""
-        self.report_parts.append(markdown.strip())
+    def report(self, markdown: str, top: bool = False) -> None:
+        """Append a markdown section to ``report.md`` (``top``: to the block at the top,
+        under the title, before the summary: the targets block)."""
+        (self.top_parts if top else self.report_parts).append(markdown.strip())
 
-    def summary(self, text: str) -> None:
-        """Text printed on the console at the end of the run (and kept in the report)."""
+    def summary(self, text: str, markdown: str | None = None) -> None:
+        """Text printed on the console at the end of the run, kept in the report's
+        summary; ``markdown`` (e.g. with real tables) replaces it there when given."""
         self.summary_parts.append(text.rstrip())
+        self.summary_markdown.append((text if markdown is None else markdown).rstrip())
 
     def record(self, key: str, value: Any) -> None:
         """A JSON-serialisable fact about the run kept in ``manifest.json`` (e.g. a sweep's
@@ -297,6 +303,7 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             ctx.log(f"[{config.name}] {line}")
         module.report(config, tables, ctx)
         manifest["figures"] = ctx.figures
+        manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
         manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
         _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder)
@@ -349,14 +356,27 @@ def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, 
     if config.description:
         lines += [config.description.strip(), ""]
     lines += [
-        f"Kind `{config.kind}`, seed {config.seed}, git `{manifest['git_revision']}`, "
+        f"Kind `{config.kind}`, random seed {config.seed}, git `{manifest['git_revision']}`, "
         f"{manifest['wall_seconds']:.1f} s wall.",
         "",
     ]
+    lines += [part + "\n" for part in ctx.top_parts]
     if ctx.summary_parts:
-        lines += ["## Summary", "", "```", *ctx.summary_parts, "```", ""]
-    lines += [*ctx.report_parts, ""]
+        lines += ["## Summary", ""]
+        plain: list[str] = []  # console text without a Markdown form keeps its layout
+        for text, markdown in zip(ctx.summary_parts, ctx.summary_markdown, strict=True):
+            if text == markdown:
+                plain.append(text)
+                continue
+            lines += ["```", *plain, "```", ""] if plain else []
+            lines += [markdown, ""]
+            plain = []
+        lines += ["```", *plain, "```", ""] if plain else []
+    lines += [part + "\n" for part in ctx.report_parts]
     if ctx.figures:
         lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in ctx.figures] + [""]
-    lines += ["## Tables", ""] + [f"- `{t}` (`{t}.parquet`, `{t}.csv`)" for t in ctx.tables]
-    return "\n".join(lines) + "\n"
+    tables = list(dict.fromkeys(ctx.tables))
+    lines += ["## Tables", ""] + [f"- `{t}` (`{t}.parquet`, `{t}.csv`)" for t in tables]
+    text = "\n".join(lines) + "\n"
+    glossary = glossary_markdown(text)
+    return text + ("\n" + glossary if glossary else "")
