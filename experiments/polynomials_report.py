@@ -14,6 +14,7 @@ from scipy.spatial.distance import squareform
 
 from experiments.report_tools import Tables, md_table, pyplot
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 
 THUMB = ("EPL_r", "EPB_r", "FPL_r", "APL_r", "OP_r")
 
@@ -22,6 +23,7 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     """Figures, report text and summary from the saved tables only (``run`` ends with it,
     ``experiments report DIR`` calls it on a result folder)."""
     _figures(config, tables, ctx)
+    report_targets(ctx, "polynomials", target_measurements(tables))
     ctx.report(
         "\n".join(
             _fit_section(config, tables)
@@ -34,6 +36,81 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     _summary(config, tables, ctx)
     if "structure_muscles" in tables:
         _structure_report(config, tables, ctx)
+
+
+_MODES = {"constrained": "CP", "unconstrained": "UP"}
+
+
+def target_measurements(tables: Tables) -> list[Measurement]:
+    """The seed targets of ``polynomials`` (Tables 2-2, 2-3, Fig. 2-7) measured on the saved
+    tables, per polynomial mode the seed published (CP, UP).
+
+    Parameters
+    ----------
+    tables
+        ``fit_summary``, ``benchmark``, ``targets`` (generation seconds) and, when written,
+        ``structure_meta``.
+
+    Returns
+    -------
+    list of Measurement
+        Mean test RMSE of lengths and moment arms (CP, UP), generation minutes, evaluation
+        time and coefficient memory of the compiled CP set, the variance of PC1 + PC2; a miss of the
+        accuracy targets names the muscles off their smooth branch and the value without
+        those postures.
+    """
+    poly = _polynomial_rows(tables)
+    issue = tables["targets"].set_index("metric").measured
+    bench = tables["benchmark"].set_index(["method", "call"])
+    out = []
+    for mode, short in _MODES.items():
+        f = poly[poly.method == mode]
+        if f.empty:
+            continue
+        off = sorted(set(f.muscle[(f.off_branch_fit > 0) | (f.off_branch_test > 0)]))
+        for name, column in (
+            ("rmse_length", "rmse_length_test_pct"),
+            ("rmse_moment_arm", "rmse_moment_arm_test_pct"),
+        ):
+            main = float(f[column.replace("_pct", "_main_branch_pct")].mean())
+            reason = (
+                f"path jumps of {', '.join(off)} (off-branch postures): {main:.3g}% without them"
+                if off
+                else f"median over the muscles {float(f[column].median()):.3g}%"
+            )
+            out.append(Measurement(name, float(f[column].mean()), short, reason))
+        if mode != "constrained":  # the seed's Table 2-3 times and memory are CP's
+            continue
+        generation = issue.get(f"{mode}: generation seconds (all muscles)", np.nan)
+        out.append(Measurement("generation_minutes", float(generation) / 60, short))
+        key = (f"polynomial_{mode}_compiled", "single")
+        if key in bench.index:
+            row = bench.loc[key]
+            coefficients = 1000 * float(row.memory_kb) / 8
+            inside = bench.loc[(key[0], "inside_c")] if (key[0], "inside_c") in bench.index else row
+            out.append(
+                Measurement(
+                    "eval_us",
+                    float(row.median_us_per_posture),
+                    f"{short} compiled",
+                    f"{float(inside.median_us_per_posture):.3g} us inside C, "
+                    f"{float(row.speedup_vs_mujoco):.3g}x mj_fwdPosition",
+                )
+            )
+            out.append(
+                Measurement(
+                    "memory_kb",
+                    float(row.memory_kb),
+                    f"{short} compiled",
+                    f"{coefficients:.0f} coefficients: the default sampling admits more "
+                    "terms than the `full` one (docs/polynomials.md)",
+                )
+            )
+    if "structure_meta" in tables:
+        meta = tables["structure_meta"].iloc[0]
+        pcs = 100 * float(meta.explained_variance_pc1 + meta.explained_variance_pc2)
+        out.append(Measurement("pca_two_components", pcs, "CP lengths"))
+    return out
 
 
 def _figures(config: Any, tables: Tables, ctx: RunContext) -> None:

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from experiments.report_tools import Tables, md_table, pyplot
+from experiments.report_tools import Tables, dof_labels, md_table, pyplot
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from solvers.static_reference import BASELINE, FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
 
 __all__ = ["report"]
@@ -30,6 +31,7 @@ def report(config, tables: Tables, ctx: RunContext) -> None:
     _cme_figure(config, tables, ctx)
     _pronation_figure(config, tables, ctx)
     _stiffness_figures(config, tables, ctx)
+    report_targets(ctx, "static_postures", target_measurements(config, tables))
     sections = (
         _setup_text,
         _throughput_text,
@@ -40,6 +42,88 @@ def report(config, tables: Tables, ctx: RunContext) -> None:
     )
     ctx.report("\n".join(line for section in sections for line in section(config, tables)))
     ctx.summary(_summary_line(tables))
+
+
+def _range_text(values: pd.Series, names: pd.Series, labels: dict) -> str:
+    """``from -0.12 (wrist flexion) to 0.73 (...)`` over the finite values."""
+    ok = values.notna().to_numpy()
+    v, n = values.to_numpy()[ok], names.to_numpy()[ok]
+    if not len(v):
+        return ""
+    lo, hi = int(np.argmin(v)), int(np.argmax(v))
+    return (
+        f"from {v[lo]:.2f} ({labels.get(n[lo], n[lo])}) to {v[hi]:.2f} ({labels.get(n[hi], n[hi])})"
+    )
+
+
+def target_measurements(config, tables: Tables) -> list[Measurement]:
+    """The seed targets of ``static_postures`` (Fig. 3-3 to 3-7) measured on the saved
+    tables ``static_summary``, ``static_meta`` and ``stiffness_regression``.
+
+    Parameters
+    ----------
+    config
+        The run's config (its model names the DOF labels).
+    tables
+        The run's tables.
+
+    Returns
+    -------
+    list of Measurement
+        Torque error p99 (worst level), the largest CME at "any", the median posture-mean
+        CME at 2 x K*, the CME slope on K*, and the stiffness correlations; each with the
+        reason shown when it is missed.
+    """
+    summary, regress, meta = tables["static_summary"], tables["stiffness_regression"], _meta(tables)
+    labels = dof_labels(config.model)
+    nan = float("nan")
+    any_row = summary[summary["stiffness"] == "any"]
+    two = summary[summary["stiffness"] == "2"]
+    fingers = regress[regress["dof"].str.startswith("mcp")]
+    return [
+        Measurement(
+            "torque_error_p99",
+            float(summary["torque_error_p99_pct"].max()),
+            "worst level",
+            f"{int(summary['unreachable_postures'].sum())} solutions >= 0.15% "
+            "(table `unreachable`)",
+        ),
+        Measurement(
+            "cme_max_any",
+            _first(any_row, "cme_max_pct"),
+            '"any"',
+            f"p95 {_first(any_row, 'cme_p95_pct'):.1f}%: a few postures saturate one weak muscle",
+        ),
+        Measurement(
+            "cme_median_2k",
+            _first(two, "posture_mean_cme_median_pct") if len(two) else nan,
+            "2 x K*",
+            f"median single excitation {_first(two, 'cme_median_pct'):.1f}% (the metabolic "
+            "rows switch most muscles off); MyoHand's 39 muscles and their Fmax differ from "
+            "the seed's (not checked, docs/static_postures.md)",
+        ),
+        Measurement(
+            "cme_slope",
+            float(meta["cme_slope_pct_per_kstar"]),
+            "",
+            f"r = {float(meta['cme_r']):.2f}",
+        ),
+        Measurement(
+            "desired_measured_r",
+            float(fingers["r"].mean()) if len(fingers) else nan,
+            "MCP2-5",
+            "measured follows the desired stiffness more closely than in the seed: r per "
+            f"finger {_range_text(fingers['r'], fingers['dof'], labels)}, slopes "
+            f"{fingers['slope'].min():.2f}-{fingers['slope'].max():.2f}",
+        ),
+        Measurement(
+            "coactivation_stiffness_r",
+            float(regress["coactivation_vs_stiffness_r"].mean()),
+            "",
+            "r per cDOF "
+            + _range_text(regress["coactivation_vs_stiffness_r"], regress["dof"], labels),
+        ),
+    ]
 
 
 def _timing(tables: Tables) -> dict[str, float]:
@@ -138,6 +222,7 @@ def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
     ok = _solved(tables)
     coact = tables["coactivation"]
     supinators = _supinators(tables)
+    labels = dof_labels(config.model)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     qcol = f"q_{SUPINATION_DOF}"
     for level in tables["static_summary"]["stiffness"]:
@@ -154,7 +239,7 @@ def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
     axes[0].legend(fontsize=6, ncol=2)
     for d in tables["stiffness_regression"]["dof"]:
         sub = coact[coact["dof"] == d]
-        axes[1].plot(sub["stiffness"], sub["coactivation_mean"], "-o", label=d)
+        axes[1].plot(sub["stiffness"], sub["coactivation_mean"], "-o", label=labels.get(d, d))
     axes[1].set_xlabel("stiffness level (x K*)")
     axes[1].set_ylabel("mean coactivation (eq. 3-11)")
     axes[1].set_title("coactivation vs K*")
@@ -172,6 +257,7 @@ def _stiffness_figures(config, tables: Tables, ctx: RunContext) -> None:
     with_k = ok[ok["multiple"].notna()]
     regress = tables["stiffness_regression"]
     dofs = list(regress["dof"])
+    labels = dof_labels(config.model)
     rng = np.random.default_rng(config.seed)
     sample = with_k.iloc[rng.permutation(len(with_k))[: config.figure_sample]]
     fig, axes = plt.subplots(2, 4, figsize=(13, 6))
@@ -181,7 +267,8 @@ def _stiffness_figures(config, tables: Tables, ctx: RunContext) -> None:
         ax.plot(kd, kd, "k:", lw=1)
         ax.plot(kd, reg["intercept_nm_per_rad"] + reg["slope"] * kd, "r-")
         ax.set_title(
-            f"{d}\nslope {reg['slope']:.2f}, b {reg['intercept_nm_per_rad']:.3f}, r {reg['r']:.2f}",
+            f"{labels.get(d, d)}\nslope {reg['slope']:.2f}, "
+            f"b {reg['intercept_nm_per_rad']:.3f}, r {reg['r']:.2f}",
             fontsize=8,
         )
         ax.set_xlabel("desired K (N m/rad)", fontsize=7)
@@ -193,7 +280,9 @@ def _stiffness_figures(config, tables: Tables, ctx: RunContext) -> None:
     fig, axes = plt.subplots(2, 4, figsize=(13, 6))
     for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
         ax.scatter(sample[f"k_measured_{d}"], sample[f"coactivation_{d}"], s=2, alpha=0.3)
-        ax.set_title(f"{d}\nr = {reg['coactivation_vs_stiffness_r']:.2f}", fontsize=8)
+        ax.set_title(
+            f"{labels.get(d, d)}\nr = {reg['coactivation_vs_stiffness_r']:.2f}", fontsize=8
+        )
         ax.set_xlabel("measured K (N m/rad)", fontsize=7)
         ax.set_ylabel("coactivation", fontsize=7)
     fig.suptitle("Fig. 3-7: coactivation vs stiffness (seed: mean r ~ 0.60)")

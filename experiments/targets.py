@@ -110,10 +110,13 @@ class Target:
         }[self.rule]
 
     def rule_text(self) -> str:
-        """The rule as the report prints it, e.g. ``< 5`` or ``~ 0.77 (+- 0.1)``."""
+        """The rule as the report prints it: ``< 5``, ``~ 0.77 (+- 0.1)``, or the seed's
+        value and the bound where they differ, ``0.0382 (target <= 0.04)``."""
         if self.rule == "~":
             return f"~ {self.seed:g} (+- {self.tolerance:g})"
-        return f"{self.rule} {self.threshold:g}"
+        if self.bound is not None and self.bound != self.seed:
+            return f"{self.seed:g} (target {self.rule} {self.bound:g})"
+        return f"{self.rule} {self.seed:g}"
 
 
 @dataclass(frozen=True)
