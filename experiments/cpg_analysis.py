@@ -28,9 +28,16 @@ import pandas as pd
 from pydantic import Field
 
 from experiments.config import ExperimentConfig
-from experiments.cpg_report import SEED_R2, gait_figure, params_line, table1_jc
+from experiments.cpg_report import (
+    SEED_R2,
+    gait_figure,
+    gait_measurements,
+    params_line,
+    table1_jc,
+)
 from experiments.report_tools import Tables, md_table, pyplot, write_tables
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from ocp.cpg.gait import (
     first_cycle_phases,
     gait_statistics,
@@ -114,12 +121,53 @@ def run(config: Config, ctx: RunContext) -> None:
 
 def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     """Figures and report text from the tables only (``experiments report DIR``)."""
+    report_targets(ctx, "cpg_analysis", target_measurements(tables))
     ctx.report(
         "## Model\n\nSeed Table 1 (`ocp/data/cpg_params.csv`): "
         f"{params_line(tables['table1_params'].iloc[0])}."
     )
     for name in config.analyses:
         globals()[f"_report_{name}"](config, tables, ctx)
+
+
+def target_measurements(tables: Tables) -> list[Measurement]:
+    """The seed targets of ``cpg_analysis`` measured on the tables of the analyses run:
+    Fig. 4-2/4-5 on the Table 1 sweep (``gait_seed``), Fig. 4-6/4-7 on
+    ``asymmetry_summary`` (the largest alpha and the smallest turn over the families).
+
+    Parameters
+    ----------
+    tables
+        The run's tables; an analysis not run leaves its targets not measured.
+
+    Returns
+    -------
+    list of Measurement
+        One per target and case.
+    """
+    out = []
+    if "gait_seed" in tables:
+        out += gait_measurements("Table 1", tables["gait_seed"])
+    if "asymmetry_summary" in tables:
+        summary = tables["asymmetry_summary"]
+        if len(summary):
+            top = summary.loc[summary.alpha_max.idxmax()]
+            tight = summary.loc[summary.min_turn_diameter_m.idxmin()]
+            out += [
+                Measurement(
+                    "alpha_max",
+                    float(top.alpha_max),
+                    f"{top.family}",
+                    f"over the grid points with Jc <= 0.1 ({int(top.points)} in this family)",
+                ),
+                Measurement(
+                    "turn_diameter",
+                    float(tight.min_turn_diameter_m),
+                    f"{tight.family}",
+                    f"heading change up to {float(tight.max_heading_deg):.1f} deg per step",
+                ),
+            ]
+    return out
 
 
 def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:

@@ -26,9 +26,16 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from experiments.config import ExperimentConfig
-from experiments.cpg_report import SEED_R2, gait_figure, params_line, table1_jc
+from experiments.cpg_report import (
+    SEED_R2,
+    gait_figure,
+    gait_measurements,
+    params_line,
+    table1_jc,
+)
 from experiments.report_tools import Tables, md_table, pyplot, write_tables
 from experiments.runner import RunContext
+from experiments.targets import report_targets
 from ocp.cpg.cost import BOUNDS, FIT_NAMES, CostWeights
 from ocp.cpg.gait import gait_statistics, gait_sweep, table1_tables
 from ocp.cpg.oscillator import CPGParams
@@ -115,6 +122,18 @@ def run(config: Config, ctx: RunContext) -> None:
 
 def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     """Figures and report text from the tables only (``experiments report DIR``)."""
+    phases = tables["fit_phases"]
+    cases = {NLP: "NLP optimum", "scipy": "SciPy best"}
+    report_targets(
+        ctx,
+        "cpg_fit",
+        [
+            m
+            for route, case in cases.items()
+            if route in set(phases.parameters)
+            for m in gait_measurements(case, phases[phases.parameters == route])
+        ],
+    )
     _report_model(config, tables, ctx)
     _report_fit(config, tables, ctx)
     _spread_figure(config, tables, ctx)

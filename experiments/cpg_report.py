@@ -8,6 +8,7 @@ import pandas as pd
 
 from experiments.report_tools import Tables, pyplot
 from experiments.runner import RunContext
+from experiments.targets import Measurement
 from ocp.cpg.gait import gait_statistics
 from ocp.cpg.oscillator import PARAM_NAMES
 from ocp.cpg.phenomenology import (
@@ -19,6 +20,52 @@ from ocp.cpg.phenomenology import (
 
 #: the seed's published figures (Fig. 4-2, 4-5 text): R^2 of phases and of V(u)
 SEED_R2 = 0.999
+
+
+def gait_measurements(case: str, df: pd.DataFrame) -> list[Measurement]:
+    """The seed's Fig. 4-2 and 4-5 figures measured on one gait sweep: R^2 of swing and
+    stance against Halbertsma over the walking range, r^2 of V = a u + b.
+
+    Parameters
+    ----------
+    case
+        The parameters the sweep ran (``Table 1``, ``NLP optimum``, ...).
+    df
+        A gait sweep (``ocp.cpg.gait.gait_sweep``: ``u``, ``swing``, ``stance``,
+        ``halbertsma_*``, ``speed``, ``walking_range``).
+
+    Returns
+    -------
+    list of Measurement
+        Targets ``r2_swing``, ``r2_stance``, ``r2_velocity``; a miss says where the sweep
+        departs most (the largest phase error and its Tc, or the fitted line).
+    """
+    stats = gait_statistics(df)
+    walking = df[df["walking_range"]]
+    out = []
+    for name, phase, r2 in (
+        ("r2_swing", "swing", stats.r2_swing),
+        ("r2_stance", "stance", stats.r2_stance),
+    ):
+        error = (walking[phase] - walking[f"halbertsma_{phase}"]).abs()
+        reason = (
+            f"{phase} off Halbertsma by up to {error.max():.3f} s (at Tc = "
+            f"{walking['cycle_duration'].loc[error.idxmax()]:.2f} s), over "
+            f"{stats.n_walking} inputs in the walking range"
+            if len(error)
+            else "no input in the walking range"
+        )
+        out.append(Measurement(name, r2, case, reason))
+    out.append(
+        Measurement(
+            "r2_velocity",
+            stats.r2_velocity,
+            case,
+            f"V = {stats.velocity_slope:.3f} u + {stats.velocity_intercept:.3f}: the speed is "
+            "not linear in u over the whole range (docs/cpg.md)",
+        )
+    )
+    return out
 
 
 def params_line(row: pd.Series) -> str:

@@ -14,12 +14,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from experiments.report_tools import Tables, finish_angle_panels, md_table, panel_grid, pyplot
+from experiments.report_tools import (
+    Tables,
+    dof_labels,
+    figure_legend,
+    finish_angle_panels,
+    md_table,
+    panel_grid,
+    pyplot,
+)
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from ocp.emg.decoding import RECRUITED, deviation_medians
 from ocp.emg.synthetic import SYNTHETIC_LABEL
 
-__all__ = ["SEED", "TARGET_LOOP_MS", "emg_source", "report"]
+__all__ = ["SEED", "TARGET_LOOP_MS", "emg_source", "report", "target_measurements"]
 
 SEED = {  # the seed's published values (chapter 3, EMG part, Fig. 3-10)
     "static_median_pct_rom": 9.77,
@@ -56,6 +65,7 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     failed = [key for key in str(meta.failed_movements).split(", ") if key]
     headline = _headline(tables["emg_tracking"], tables["emg_reconstruction"])
     timing, decoders = tables["loop_timing"], tables["decoder"]
+    report_targets(ctx, "emg_control", target_measurements(config, tables, headline))
     ctx.summary(_summary(headline, timing, decoders, failed, emg_source(config)))
     ctx.report(
         _findings(
@@ -72,6 +82,73 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
             int(meta.movements),
         )
     )
+
+
+def target_measurements(config: Any, tables: Tables, headline: pd.DataFrame) -> list[Measurement]:
+    """The seed targets of ``emg_control`` (Fig. 3-10) measured on the saved tables.
+
+    Parameters
+    ----------
+    config
+        The run's config (SYNTHETIC or recorded EMG, named in each case).
+    tables
+        ``decoder``, ``loop_timing`` and, when written, ``decoder_floor``.
+    headline
+        Per selection and split: the medians of :func:`ocp.emg.decoding.deviation_medians`.
+
+    Returns
+    -------
+    list of Measurement
+        Deviations and reconstruction error for the seed selection (train: the seed's
+        analogue, and test), PCs, the reference loop time; a missed deviation says what the
+        CMEs alone and an ideal subject give (``decoder_floor``).
+    """
+    source = emg_source(config)
+    best = "seed" if "seed" in set(headline.selection) else "none"
+    floor = tables.get("decoder_floor")
+    floor = floor.set_index("case") if floor is not None else None
+
+    def stage(case: str, column: str) -> str:
+        if floor is None or case not in floor.index:
+            return ""
+        return f"{case}: {float(floor.loc[case, column]):.1f}"
+
+    out = []
+    for split in ("train", "test"):
+        row = headline[(headline.selection == best) & (headline.split == split)]
+        if row.empty:
+            continue
+        case = f"{source}, {best} selection, {split}"
+        for name, column in (
+            ("static_median", "static_median_pct_rom"),
+            ("dynamic_median", "dynamic_median_pct_rom"),
+            ("reconstruction_mean", "reconstruction_mean_pct"),
+        ):
+            parts = [stage(c, column) for c in ("CMEs (no decoding)", "ideal subject")]
+            reason = "; ".join(p for p in parts if p)
+            reason = f"the chain's floor (sweep movements), {reason}" if reason else ""
+            out.append(Measurement(name, float(row[column].iloc[0]), case, reason))
+    decoders = tables["decoder"].set_index("selection")
+    if best in decoders.index:
+        for name in ("emg_pcs", "cme_pcs"):
+            out.append(
+                Measurement(
+                    name,
+                    float(decoders.loc[best, f"n_{name}"]),
+                    f"{source}, {best} selection",
+                    "the synthetic subject's 16 channels and 39 muscles, not the seed's"
+                    if config.recordings is None
+                    else "",
+                )
+            )
+    timing = tables["loop_timing"].set_index("key")
+    if "loop_reference" in timing.index:
+        out.append(
+            Measurement(
+                "loop_ms", float(timing.loc["loop_reference", "ms_per_frame_median"]), "reference"
+            )
+        )
+    return out
 
 
 def _headline(tracking: pd.DataFrame, reconstruction: pd.DataFrame) -> pd.DataFrame:
@@ -258,7 +335,9 @@ def _figures(config: Any, tables: Tables, ctx: RunContext) -> None:
 
     source = emg_source(config)
     if "trace_kinematics" in tables:
-        _trace_figures(ctx, plt, tables["trace_kinematics"], tables["trace_excitation"], source)
+        _trace_figures(
+            ctx, plt, tables["trace_kinematics"], tables["trace_excitation"], source, config.model
+        )
     best = str(tables["emg_meta"].best.iloc[0])
     _histograms(ctx, plt, tables["emg_tracking"], best, source)
     if "noise_sweep" in tables:
@@ -269,10 +348,11 @@ def _figures(config: Any, tables: Tables, ctx: RunContext) -> None:
 
 
 def _trace_figures(
-    ctx, plt, kinematics: pd.DataFrame, excitation: pd.DataFrame, source: str
+    ctx, plt, kinematics: pd.DataFrame, excitation: pd.DataFrame, source: str, model: str
 ) -> None:
     """Fig. 3-10A (kinematic traces) and the CME reconstruction of the busiest muscles."""
     first = kinematics.iloc[0]
+    labels = dof_labels(model)
     key, which = first.movement, f"repetition {first.repetition}, {first.selection}"
     dofs = list(dict.fromkeys(kinematics.dof))
     fig, axes = panel_grid(len(dofs))
@@ -281,28 +361,29 @@ def _trace_figures(
         ax.plot(part.time, part.q_desired, "k", lw=2, label="desired")
         ax.plot(part.time, part.q_cme, color="grey", ls="--", label="CMEs")
         ax.plot(part.time, part.q_emg, "r", label=f"{source} EMG -> CMEs")
-        ax.set_title(dof, fontsize=9)
+        ax.set_title(labels.get(dof, dof), fontsize=9)
     title = f"Fig. 3-10A: {key} ({which} selection), driven by {source} EMG"
     finish_angle_panels(ctx, fig, axes, title, "fig3_10a_trace")
 
     peak = excitation.groupby("muscle", sort=False).cme.max()
     top = peak.index[np.argsort(peak.to_numpy())[::-1][:8]]
-    fig, axes = plt.subplots(2, 4, figsize=(14, 5), sharex=True)
-    for ax, muscle in zip(axes.ravel(), top, strict=True):
+    fig, axes = plt.subplots(2, 4, figsize=(14, 5.5), sharex=True, layout="constrained")
+    for ax, muscle in zip(axes.ravel(), top, strict=False):
         part = excitation[excitation.muscle == muscle]
         ax.plot(part.time, part.cme, "k", label="CME")
         ax.plot(part.time, part.decoded, "r", label="decoded")
         ax.set_title(muscle, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+    for ax in axes.ravel()[len(top) :]:
+        ax.set_visible(False)
     fig.suptitle(f"CME reconstruction from {source} EMG: {key} ({which} selection)")
+    figure_legend(fig, axes[0, 0], fontsize=8)
     fig.supxlabel("time (s)")
-    fig.tight_layout()
     ctx.add_figure("cme_reconstruction_trace", fig)
 
 
 def _histograms(ctx, plt, tracking: pd.DataFrame, best: str, source: str) -> None:
     """Fig. 3-10B/C: per-DOF mean deviation, static and dynamic, with and without selection."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.3), layout="constrained")
     for ax, kind, seed_key in zip(
         axes,
         ("static", "dynamic"),
@@ -324,7 +405,6 @@ def _histograms(ctx, plt, tracking: pd.DataFrame, best: str, source: str) -> Non
         ax.legend(fontsize=8)
     axes[0].set_ylabel("DOF x movement x repetition")
     fig.suptitle(f"Fig. 3-10B/C: static and dynamic DOFs, {source} EMG (train + test)")
-    fig.tight_layout()
     ctx.add_figure("fig3_10bc_deviation_histograms", fig)
 
 

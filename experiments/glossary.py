@@ -146,11 +146,11 @@ GLOSSARY: tuple[Term, ...] = (
     Term("p99", r"\bp(?:99|95|90)\b", "p99, p95, p90: the 99th, 95th, 90th percentile."),
     Term(
         "CMC, MCP, PIP, DIP, IP",
-        r"\b(?:CMC|MCP\d?|PIP|DIP)\b",
+        r"\b(?:CMC|MCP\d?|PIP|DIP|IP)\b",
         "finger and thumb joints: carpometacarpal, metacarpophalangeal, proximal and "
         "distal interphalangeal, interphalangeal (thumb).",
     ),
-    Term("r", r"\br = |\bmean r\b", "Pearson's correlation coefficient."),
+    Term("r", r"\br = |\bmean r\b|\br per\b|\br of\b", "Pearson's correlation coefficient."),
     Term(
         "R^2",
         r"\b[Rr]\^2",
