@@ -411,7 +411,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
         "Mean deviation over the controlled DOFs and movements (% of ROM; seed: < 5% on "
         "most DOFs):",
     ]
-    lines += [f"- {m}, stiffness {k}: {v:.2f}%" for (m, k), v in means.items()]
+    lines += [f"- {m}, {_level(k)}: {v:.2f}%" for (m, k), v in means.items()]
     if "motion" in controlled:  # result folders written before the column existed lack it
         by_motion = controlled.pivot_table(
             index=["method", "stiffness"],
@@ -441,7 +441,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
         non_thumb = err[~err.dof.isin(THUMB)].error_pct_max_static_torque.to_numpy()
         clipped = _case_rows(config, stats, method, label).clipped_fraction.iloc[0]
         lines.append(
-            f"- {method}, stiffness {label}: all cDOFs {np.percentile(values, 99):.3f}%, without "
+            f"- {method}, {_level(label)}: all cDOFs {np.percentile(values, 99):.3f}%, without "
             f"the thumb CMC {np.percentile(non_thumb, 99):.4f}%; clipped excitations "
             f"{100 * clipped:.1f}%"
         )

@@ -265,7 +265,12 @@ def _off_branch_section(config: Any, tables: Tables) -> list[str]:
 
 
 def _targets_section(config: Any, tables: Tables) -> list[str]:
-    return ["## Targets against the seed", "", md_table(tables["targets"]), ""]
+    return [
+        "## All targets (table `targets`: the issue's targets and the seed's values)",
+        "",
+        md_table(tables["targets"]),
+        "",
+    ]
 
 
 def _benchmark_section(config: Any, tables: Tables) -> list[str]:

@@ -34,7 +34,8 @@ __all__ = [
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
-    """A Markdown (pipe) table of ``df`` without its index, by ``DataFrame.to_markdown``.
+    """A Markdown (pipe) table of ``df`` without its index, by ``tabulate`` (as
+    ``DataFrame.to_markdown``, but missing values stay empty in every column).
 
     Parameters
     ----------
@@ -49,12 +50,18 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
     str
         The table, one line per row after the header and separator lines.
     """
-    cells = df.astype(object).where(df.notna(), None)
-    cells = cells.apply(lambda column: column.map(_plain))  # numpy scalars as Python ones
-    return cells.to_markdown(index=False, floatfmt=floatfmt, missingval="")
+    from tabulate import tabulate
+
+    rows = [[_plain(v) for v in row] for row in df.itertuples(index=False, name=None)]
+    headers = [str(c) for c in df.columns]
+    return tabulate(rows, headers=headers, tablefmt="pipe", floatfmt=floatfmt, missingval="")
 
 
 def _plain(value: Any) -> Any:
+    """A cell as tabulate takes it: numpy scalars as Python ones, NaN / None / NA as None
+    (an empty cell)."""
+    if value is None or (not isinstance(value, str) and pd.isna(value) is True):
+        return None
     return value.item() if isinstance(value, np.generic) else value
 
 

@@ -378,6 +378,8 @@ def _seed_text(config, tables: Tables) -> list[str]:
         if len(any_row)
         else "",
         "",
+        _negative_text(summary),
+        "",
         "MyoHand has no supinator (SUP and the biceps are in myoarm only). Fig. 3-5 uses "
         "instead the *supinating group*: every muscle whose torque on `pro_sup_r` opposes "
         f"PT/PQ at the neutral posture ({', '.join(_supinators(tables))}). The pronators "
@@ -385,6 +387,20 @@ def _seed_text(config, tables: Tables) -> list[str]:
         "",
     ]
     return lines
+
+
+def _negative_text(summary: pd.DataFrame) -> str:
+    """The comment on negative measured stiffness, with the share of postures per level."""
+    shares = ", ".join(
+        f"{lv} {100 * float(f):.0f}%"
+        for lv, f in zip(summary["stiffness"], summary["negative_stiffness_fraction"], strict=True)
+    )
+    return (
+        "Negative measured stiffness (postures with some cDOF at K < 0, per level: "
+        f"{shares}) is real, not an error: -dtau/dq of the muscle torque is negative where "
+        'no stiffness row asks for more ("any" has none, 0 x K* asks for zero), and at the '
+        "K* levels where the muscles cannot reach K* (the thumb CMC, Fig. 3-6)."
+    )
 
 
 def _tables_text(config, tables: Tables) -> list[str]:
