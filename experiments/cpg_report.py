@@ -51,7 +51,8 @@ def gait_measurements(case: str, df: pd.DataFrame) -> list[Measurement]:
         reason = (
             f"{phase} off Halbertsma by up to {error.max():.3f} s (at Tc = "
             f"{walking['cycle_duration'].loc[error.idxmax()]:.2f} s), over "
-            f"{stats.n_walking} inputs in the walking range"
+            f"{stats.n_walking} inputs in the walking range, where Halbertsma's {phase} spans "
+            f"{np.ptp(walking[f'halbertsma_{phase}']):.3f} s"
             if len(error)
             else "no input in the walking range"
         )
@@ -61,8 +62,9 @@ def gait_measurements(case: str, df: pd.DataFrame) -> list[Measurement]:
             "r2_velocity",
             stats.r2_velocity,
             case,
-            f"V = {stats.velocity_slope:.3f} u + {stats.velocity_intercept:.3f}: the speed is "
-            "not linear in u over the whole range (docs/cpg.md)",
+            f"V = {stats.velocity_slope:.3f} u {'-' if stats.velocity_intercept < 0 else '+'} "
+            f"{abs(stats.velocity_intercept):.3f}: the speed is not linear in u over the whole "
+            "range (docs/cpg.md)",
         )
     )
     return out

@@ -344,21 +344,20 @@ TARGETS: dict[str, tuple[Target, ...]] = {
         ),
         Target(
             "alpha_max",
-            "largest speed ratio alpha = V_left / V_right (Jc <= 0.1)",
+            "largest speed ratio alpha = V_left / V_right reached (Jc <= 0.1; seed: up to 1.1-1.2)",
             1.15,
-            "~",
+            ">=",
             "",
             "Fig. 4-6",
-            tolerance=0.05,
+            bound=1.1,
         ),
         Target(
             "turn_diameter",
-            "smallest turn diameter (Jc <= 0.1)",
+            "smallest turn diameter reached (Jc <= 0.1; seed: about 10 m)",
             10.0,
-            "~",
+            "<=",
             "m",
             "Fig. 4-7",
-            tolerance=5.0,
         ),
     ),
     "emg_control": (
@@ -485,7 +484,7 @@ def targets_table(kind: str, measurements: Iterable[Measurement]) -> pd.DataFram
 def _number(value: float) -> str:
     if not math.isfinite(value):
         return "-"
-    return f"{value:.3g}" if abs(value) < 1e4 else f"{value:.4g}"
+    return f"{value:.4g}"
 
 
 def targets_markdown(table: pd.DataFrame) -> str:
