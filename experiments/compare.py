@@ -29,6 +29,7 @@ TIMING = (
     "fit_wall",
     "throughput",
     "precision_speedup",
+    "seed_targets_timing",
     "*.*seconds",
     "*.*_ms",
     "*.*cpu*",

@@ -24,6 +24,7 @@ from experiments.runner import RunContext
 __all__ = [
     "TARGETS",
     "TARGETS_TABLE",
+    "TIMING_TARGETS_TABLE",
     "Measurement",
     "Target",
     "report_targets",
@@ -35,6 +36,9 @@ __all__ = [
 #: the name of the result table every kind writes (``polynomials`` already has a
 #: ``targets`` table of its own issue targets, so this one is ``seed_targets``)
 TARGETS_TABLE = "seed_targets"
+#: the rows of wall-time targets (evaluation, generation, loop times), kept apart so that
+#: ``experiments compare --ignore-timing`` leaves them out and still checks the others
+TIMING_TARGETS_TABLE = "seed_targets_timing"
 
 Rule = Literal["<", "<=", ">", ">=", "~"]
 
@@ -62,6 +66,9 @@ class Target:
         The threshold of an inequality rule (default: ``seed``).
     tolerance
         The half-width of a ``~`` rule.
+    timing
+        A wall-time figure (it differs between any two runs): its rows go to the table
+        ``seed_targets_timing``.
     """
 
     name: str
@@ -72,6 +79,7 @@ class Target:
     source: str
     bound: float | None = None
     tolerance: float = 0.0
+    timing: bool = False
 
     def __post_init__(self) -> None:
         if self.rule not in ("<", "<=", ">", ">=", "~"):
@@ -262,6 +270,7 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             "<=",
             "min",
             "Table 2-3",
+            timing=True,
         ),
         Target(
             "eval_us",
@@ -271,6 +280,7 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             "us",
             "Table 2-3",
             bound=10.0,
+            timing=True,
         ),
         Target(
             "memory_kb",
@@ -410,6 +420,7 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             "<",
             "ms",
             "section 3.5",
+            timing=True,
         ),
     ),
 }
@@ -447,8 +458,8 @@ def targets_table(kind: str, measurements: Iterable[Measurement]) -> pd.DataFram
     -------
     pandas.DataFrame
         target, case, quantity, source, measured, seed, rule, unit, status (``met``,
-        ``missed`` or ``not measured``) and reason (empty unless missed), in the order
-        the targets are declared.
+        ``missed`` or ``not measured``), reason (empty unless missed) and timing (a
+        wall-time target), in the order the targets are declared.
 
     Raises
     ------
@@ -476,6 +487,7 @@ def targets_table(kind: str, measurements: Iterable[Measurement]) -> pd.DataFram
                     "unit": t.unit,
                     "status": status,
                     "reason": m.reason if status == "missed" else "",
+                    "timing": t.timing,
                 }
             )
     return pd.DataFrame(rows)
@@ -533,7 +545,8 @@ def targets_markdown(table: pd.DataFrame) -> str:
 
 
 def report_targets(ctx: RunContext, kind: str, measurements: Sequence[Measurement]) -> None:
-    """Write the table ``seed_targets`` and put the targets block at the top of the report.
+    """Write the table ``seed_targets`` (and ``seed_targets_timing`` for the wall-time
+    targets) and put the targets block, all of them, at the top of the report.
 
     Parameters
     ----------
@@ -545,7 +558,10 @@ def report_targets(ctx: RunContext, kind: str, measurements: Sequence[Measuremen
         What the run measured (:func:`targets_table`).
     """
     table = targets_table(kind, measurements)
-    if TARGETS_TABLE in ctx.tables:  # a rebuilt report rewrites the table it derives
-        ctx.tables.remove(TARGETS_TABLE)
-    ctx.write_table(TARGETS_TABLE, table)
+    parts = {TARGETS_TABLE: table[~table.timing], TIMING_TARGETS_TABLE: table[table.timing]}
+    for name, part in parts.items():
+        if name in ctx.tables:  # a rebuilt report rewrites the table it derives
+            ctx.tables.remove(name)
+        if len(part) or name == TARGETS_TABLE:
+            ctx.write_table(name, part.drop(columns="timing"))
     ctx.report(targets_markdown(table), top=True)

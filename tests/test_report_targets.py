@@ -17,6 +17,7 @@ import pytest
 
 from experiments import registry
 from experiments.cli import main
+from experiments.compare import TIMING
 from experiments.config import ExperimentConfig
 from experiments.experiment_files import load_config, resolve_experiment
 from experiments.glossary import GLOSSARY, glossary_markdown, terms_used
@@ -243,7 +244,8 @@ def _toy_kind() -> types.ModuleType:
         from experiments.targets import report_targets
 
         value = float(tables["values"].x.mean())
-        report_targets(ctx, "toy_targets", [Measurement("mean_x", value, "all", "x is big")])
+        measured = [Measurement("mean_x", value, "all", "x is big"), Measurement("loop", 1.0)]
+        report_targets(ctx, "toy_targets", measured)
         ctx.summary("console line")
         ctx.report("## Findings\n\nDeviation in % of ROM.")
 
@@ -260,7 +262,12 @@ def test_a_run_writes_the_targets_table_and_block_at_the_top(tmp_path, monkeypat
     monkeypatch.setitem(sys.modules, "toy_targets_kind", _toy_kind())
     monkeypatch.setitem(registry.KINDS, "toy_targets", "toy_targets_kind")
     monkeypatch.setitem(
-        TARGETS, "toy_targets", (Target("mean_x", "mean of x", 3.0, "<", "", "Fig. 1-1"),)
+        TARGETS,
+        "toy_targets",
+        (
+            Target("mean_x", "mean of x", 3.0, "<", "", "Fig. 1-1"),
+            Target("loop", "loop time", 2.0, "<", "ms", "Fig. 1-2", timing=True),
+        ),
     )
     (tmp_path / "toy.yaml").write_text("name: toy\nkind: toy_targets\ndescription: a\n  b\n")
     assert main(["run", str(tmp_path / "toy.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
@@ -268,12 +275,15 @@ def test_a_run_writes_the_targets_table_and_block_at_the_top(tmp_path, monkeypat
     table = pd.read_parquet(folder / f"{TARGETS_TABLE}.parquet")
     assert table.status.tolist() == ["missed"] and table.measured.tolist() == [4.0]
     assert (folder / f"{TARGETS_TABLE}.csv").is_file()
+    timing = pd.read_parquet(folder / "seed_targets_timing.parquet")  # wall time: apart
+    assert timing.target.tolist() == ["loop"] and "seed_targets_timing" in TIMING
     report = (folder / "report.md").read_text()
     heads = [line for line in report.splitlines() if line.startswith("## ")]
     assert heads[:3] == ["## Targets against the seed", "## Summary", "## Findings"]
     assert heads[-1] == "## Glossary" and "- `ROM`:" in report and "`FV`" not in report
     page = (folder / "report.html").read_text()
     assert page.count("<table>") == 1 and "<strong>missed</strong>" in page
+    assert "| loop time (Fig. 1-2) |  | 1 | < 2 | ms | met |  |" in report  # shown with all
 
     # the rebuilt report derives the table again and lists it once
     pd.DataFrame({"x": [0.0, 1.0]}).to_parquet(folder / "values.parquet")
