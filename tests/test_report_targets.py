@@ -423,3 +423,35 @@ def test_static_and_cpg_targets_are_measured_on_small_tables():
 def test_the_bundled_docs_describe_the_targets_block_and_glossary():
     docs = (Path(__file__).parents[1] / "docs" / "experiments.md").read_text()
     assert "seed_targets" in docs and "Glossary" in docs
+
+
+def test_emg_targets_name_the_floor_of_the_chain_where_missed():
+    from experiments.emg_control_report import target_measurements
+
+    config = load_config(resolve_experiment("emg_control.yaml"), [])
+    columns = ["static_median_pct_rom", "dynamic_median_pct_rom", "reconstruction_mean_pct"]
+    headline = pd.DataFrame(
+        [
+            {"selection": "seed", "split": "train", **dict(zip(columns, (8, 25, 12), strict=True))},
+            {"selection": "seed", "split": "test", **dict(zip(columns, (11, 30, 14), strict=True))},
+        ]
+    )
+    tables = {
+        "decoder": pd.DataFrame({"selection": ["seed"], "n_emg_pcs": [12], "n_cme_pcs": [35]}),
+        "loop_timing": pd.DataFrame({"key": ["loop_reference"], "ms_per_frame_median": [0.9]}),
+        "decoder_floor": pd.DataFrame(
+            {"case": ["CMEs (no decoding)", "ideal subject"], **dict.fromkeys(columns, [5.0, 7.0])}
+        ),
+    }
+    table = targets_table("emg_control", target_measurements(config, tables, headline))
+    status = dict(zip(table.target + "|" + table.case, table.status, strict=True))
+    assert status["static_median|SYNTHETIC, seed selection, train"] == "met"
+    assert status["static_median|SYNTHETIC, seed selection, test"] == "missed"
+    assert status["dynamic_median|SYNTHETIC, seed selection, train"] == "missed"
+    assert status["emg_pcs|SYNTHETIC, seed selection"] == "met"
+    assert status["cme_pcs|SYNTHETIC, seed selection"] == "missed"  # 35 vs 22 +- 6
+    assert status["loop_ms|reference"] == "met"
+    missed = table[(table.target == "dynamic_median") & (table.status == "missed")]
+    assert "CMEs (no decoding): 5.0" in missed.reason.iloc[0]
+    assert "ideal subject: 7.0" in missed.reason.iloc[0]
+    assert table.set_index("target").loc["loop_ms", "timing"]  # goes to seed_targets_timing
