@@ -631,10 +631,14 @@ def _stiffness_findings(stiffness: pd.DataFrame, labels: dict) -> str:
 
 def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame, labels: dict) -> None:
     """Measured stiffness against coactivation (seed Fig. 3-6B/3-7B): one panel per method
-    and level, one colour per cDOF, one legend for the figure."""
+    and level (a method's levels together), one colour per cDOF, one legend for the figure."""
     plt = pyplot()
 
-    cases = list(dict.fromkeys(zip(stiffness.method, stiffness.stiffness, strict=True)))
+    methods = list(dict.fromkeys(stiffness.method))
+    cases = sorted(  # each method's levels in run order, one method after the other
+        dict.fromkeys(zip(stiffness.method, stiffness.stiffness, strict=True)),
+        key=lambda case: methods.index(case[0]),
+    )
     dofs = list(dict.fromkeys(stiffness.dof))
     colours = dict(zip(dofs, plt.get_cmap("tab10").colors, strict=False))
     columns = min(len(cases), 3)
