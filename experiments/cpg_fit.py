@@ -296,7 +296,7 @@ counted in `solved`.
 
 {md_table(tables["fit_summary"])}
 
-### Targets
+### The fit's own targets (table `fit_targets`)
 
 {md_table(tables["fit_targets"])}
 

@@ -496,6 +496,8 @@ def targets_table(kind: str, measurements: Iterable[Measurement]) -> pd.DataFram
 def _number(value: float) -> str:
     if not math.isfinite(value):
         return "-"
+    if 0 < abs(1 - value) < 0.01:  # an R^2 of 0.99999 is not 1
+        return f"{value:.6g}"
     return f"{value:.4g}"
 
 
