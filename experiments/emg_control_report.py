@@ -108,10 +108,23 @@ def target_measurements(config: Any, tables: Tables, headline: pd.DataFrame) -> 
     floor = tables.get("decoder_floor")
     floor = floor.set_index("case") if floor is not None else None
 
-    def stage(case: str, column: str) -> str:
-        if floor is None or case not in floor.index:
+    stages = {
+        "CMEs (no decoding)": "CMEs alone",
+        "CMEs through their PCA": "through their PCA",
+        "ideal subject": "ideal subject",
+        "configured subject": "configured subject",
+    }
+
+    def chain(column: str) -> str:
+        """The medians along the decoding chain (``decoder_floor``), or ``""``."""
+        if floor is None:
             return ""
-        return f"{case}: {float(floor.loc[case, column]):.1f}"
+        parts = [
+            f"{short} {float(floor.loc[case, column]):.1f}"
+            for case, short in stages.items()
+            if case in floor.index
+        ]
+        return "along the chain (sweep movements): " + ", ".join(parts) if parts else ""
 
     out = []
     for split in ("train", "test"):
@@ -124,10 +137,7 @@ def target_measurements(config: Any, tables: Tables, headline: pd.DataFrame) -> 
             ("dynamic_median", "dynamic_median_pct_rom"),
             ("reconstruction_mean", "reconstruction_mean_pct"),
         ):
-            parts = [stage(c, column) for c in ("CMEs (no decoding)", "ideal subject")]
-            reason = "; ".join(p for p in parts if p)
-            reason = f"the chain's floor (sweep movements), {reason}" if reason else ""
-            out.append(Measurement(name, float(row[column].iloc[0]), case, reason))
+            out.append(Measurement(name, float(row[column].iloc[0]), case, chain(column)))
     decoders = tables["decoder"].set_index("selection")
     if best in decoders.index:
         for name in ("emg_pcs", "cme_pcs"):
@@ -141,13 +151,25 @@ def target_measurements(config: Any, tables: Tables, headline: pd.DataFrame) -> 
                     else "",
                 )
             )
-    timing = tables["loop_timing"].set_index("key")
-    if "loop_reference" in timing.index:
-        out.append(
-            Measurement(
-                "loop_ms", float(timing.loc["loop_reference", "ms_per_frame_median"]), "reference"
-            )
+    timing = (
+        tables["loop_timing"]
+        .set_index("key")
+        .rename(
+            index=lambda k: k.replace("_mujoco", "_exact")  # folders before 2026-12-17
         )
+    )
+    ms = timing.ms_per_frame_median
+    load = f"; 1-min load {float(timing.load_1min.iloc[0]):.1f}" if "load_1min" in timing else ""
+    for key, forward, case in (
+        ("loop_reference", "forward_reference", "reference step"),
+        ("loop_realtime_exact", "forward_realtime_exact", "real-time step"),
+    ):
+        if key in timing.index and forward in timing.index:
+            reason = (
+                f"the forward step takes {float(ms[forward]):.2f} ms of it, the decoder "
+                f"{float(ms.get('decoder', np.nan)):.3f} ms{load}"
+            )
+            out.append(Measurement("loop_ms", float(ms[key]), case, reason))
     return out
 
 

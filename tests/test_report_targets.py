@@ -438,7 +438,12 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
     )
     tables = {
         "decoder": pd.DataFrame({"selection": ["seed"], "n_emg_pcs": [12], "n_cme_pcs": [35]}),
-        "loop_timing": pd.DataFrame({"key": ["loop_reference"], "ms_per_frame_median": [0.9]}),
+        "loop_timing": pd.DataFrame(
+            {
+                "key": ["loop_reference", "forward_reference", "decoder"],
+                "ms_per_frame_median": [2.5, 2.4, 0.04],
+            }
+        ),
         "decoder_floor": pd.DataFrame(
             {"case": ["CMEs (no decoding)", "ideal subject"], **dict.fromkeys(columns, [5.0, 7.0])}
         ),
@@ -450,8 +455,8 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
     assert status["dynamic_median|SYNTHETIC, seed selection, train"] == "missed"
     assert status["emg_pcs|SYNTHETIC, seed selection"] == "met"
     assert status["cme_pcs|SYNTHETIC, seed selection"] == "missed"  # 35 vs 22 +- 6
-    assert status["loop_ms|reference"] == "met"
+    assert status["loop_ms|reference step"] == "missed"
+    assert "forward step takes 2.40 ms" in table[table.target == "loop_ms"].reason.iloc[0]
     missed = table[(table.target == "dynamic_median") & (table.status == "missed")]
-    assert "CMEs (no decoding): 5.0" in missed.reason.iloc[0]
-    assert "ideal subject: 7.0" in missed.reason.iloc[0]
+    assert "CMEs alone 5.0, ideal subject 7.0" in missed.reason.iloc[0]
     assert table.set_index("target").loc["loop_ms", "timing"]  # goes to seed_targets_timing
