@@ -94,7 +94,9 @@ def test_every_kind_declares_targets_and_its_report_writes_the_block():
         assert any(f'"{kind}"' in s and "report_targets(" in s for s in sources), kind
         names = [t.name for t in TARGETS[kind]]
         assert len(names) == len(set(names)), kind
-        assert all(re.search(r"(Fig|Table|section)\.? ?\d", t.source) for t in TARGETS[kind])
+        assert all(
+            re.search(r"(Fig\.|Table|eq\.) \d|docs/spec\.md \d", t.source) for t in TARGETS[kind]
+        )
 
 
 def test_the_targets_table_computes_met_and_missed_from_the_measurements():
