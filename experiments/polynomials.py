@@ -30,8 +30,7 @@ from experiments.config import ExperimentConfig
 from experiments.polynomials_report import report
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
-from ocp.kinematics import ExactKinematics
-from ocp.model import load_model
+from ocp.kinematics_source import exact_source
 from ocp.polynomials.benchmark import benchmark_evaluators
 from ocp.polynomials.evaluation import (
     accuracy_row,
@@ -74,7 +73,10 @@ class Config(ExperimentConfig):
     """A ``polynomials`` experiment: model, muscles, modes, powers, sampling, benchmark."""
 
     kind: Literal["polynomials"]
-    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
+    model: str = Field(
+        "myohand_r",
+        description="myo_sim model name, MJCF path, or OpenSim .osim path (docs/opensim.md)",
+    )
     muscles: list[str] | None = Field(
         None, min_length=1, description="subset of muscles (default all)"
     )
@@ -104,11 +106,10 @@ def run(config: Config, ctx: RunContext) -> None:
     """Sample, fit, spline baseline, benchmark, structure; then :func:`report`."""
     lp, mp = config.max_power_length, config.max_power_moment_arm
     with ctx.stage("sample"):
-        model = load_model(config.model)
-        exact = ExactKinematics(model)
+        model, exact, sampling = exact_source(config.model, sampling_config(config), config.muscles)
         datasets = sample_muscles(
             model,
-            sampling_config(config),
+            sampling,
             config.muscles,
             config.cache,
             exact,

@@ -15,6 +15,7 @@ from scipy.spatial.distance import squareform
 from experiments.report_tools import Tables, md_table, pyplot
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
+from ocp.polynomials.benchmark import reference_row
 
 THUMB = ("EPL_r", "EPB_r", "FPL_r", "APL_r", "OP_r")
 
@@ -61,6 +62,8 @@ def target_measurements(tables: Tables) -> list[Measurement]:
     """
     poly = _polynomial_rows(tables)
     issue = tables["targets"].set_index("metric").measured
+    _, speedup = reference_row(tables["benchmark"])
+    reference = "mj_fwdPosition" if speedup == "speedup_vs_mujoco" else "OpenSim L and M"
     bench = tables["benchmark"].set_index(["method", "call"])
     out = []
     for mode, short in _MODES.items():
@@ -94,7 +97,7 @@ def target_measurements(tables: Tables) -> list[Measurement]:
                     float(row.median_us_per_posture),
                     f"{short} compiled",
                     f"{float(inside.median_us_per_posture):.3g} us inside C, "
-                    f"{float(row.speedup_vs_mujoco):.3g}x mj_fwdPosition",
+                    f"{float(row[speedup]):.3g}x {reference}",
                 )
             )
             out.append(
@@ -317,11 +320,12 @@ def _summary(config: Any, tables: Tables, ctx: RunContext) -> None:
             f"{best.loc[method, 'fit_seconds']:.1f} s"
         )
     bench = tables["benchmark"]
+    method, column = reference_row(bench)
+    label = "mj_fwdPosition" if column == "speedup_vs_mujoco" else "OpenSim L and M"
     single = bench[bench.call.isin(["single", "inside_c"])]
     for _, r in single.iterrows():
         ctx.summary(
-            f"{r.method} [{r.call}]: {r.median_us_per_posture:.3g} us "
-            f"(x{r.speedup_vs_mujoco:.3g} vs mj_fwdPosition)"
+            f"{r.method} [{r.call}]: {r.median_us_per_posture:.3g} us (x{r[column]:.3g} vs {label})"
         )
 
 

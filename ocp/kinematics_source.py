@@ -1,18 +1,27 @@
-"""Choose where muscle kinematics come from: MuJoCo, or the model's polynomial set.
+"""Choose where muscle kinematics come from: MuJoCo, OpenSim, or the model's polynomial set.
 
 This sits above both ``ocp.kinematics`` (exact) and ``ocp.polynomials`` (which samples the
-exact kinematics to fit), so neither imports the other through it.
+exact kinematics to fit), so neither imports the other through it. ``exact_source`` is
+the one place that dispatches on a model file's kind: an ``.osim`` file is sampled in the
+OpenSim worker (``ocp.opensim``), anything else is loaded by ``ocp.model.load_model``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
 from ocp.kinematics import ExactKinematics, KinematicsProvider
-from ocp.model import MusculoskeletalModel
+from ocp.model import MusculoskeletalModel, load_model
+from ocp.opensim.kinematics import OpenSimKinematics
+from ocp.opensim.model import is_osim, load_osim
 from ocp.polynomials.cache import cached_polynomial_set
 from ocp.polynomials.codegen import fast_evaluator
+from ocp.polynomials.sampling import SamplingConfig
 from ocp.polynomials.sets import PolynomialSet
 
-__all__ = ["KINEMATICS_KINDS", "kinematics_provider"]
+__all__ = ["KINEMATICS_KINDS", "exact_source", "kinematics_provider"]
 
 KINEMATICS_KINDS = ("exact", "polynomial")
 
@@ -46,3 +55,36 @@ def kinematics_provider(
         )
         return fast_evaluator(pset) if compiled else pset
     raise ValueError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")
+
+
+def exact_source(
+    source: str, sampling: SamplingConfig, muscles: Sequence[str] | None = None
+) -> tuple[Any, Any, SamplingConfig]:
+    """The model, its exact kinematics and the sampling to fit polynomials on.
+
+    Parameters
+    ----------
+    source : a MuJoCo model name or MJCF path (``ocp.model.load_model``), or an OpenSim
+        ``.osim`` path (``ocp.opensim.load_osim``).
+    sampling : the posture sampling.
+    muscles : the muscles to fit (default all); an OpenSim model keeps only these.
+
+    Returns
+    -------
+    (model, exact, sampling)
+        For MuJoCo: ``MusculoskeletalModel``, ``ExactKinematics`` and ``sampling``
+        unchanged. For OpenSim: ``OpenSimModel`` with ``sampling.hold_dofs`` held at
+        neutral and left out of its DOFs, ``OpenSimKinematics`` (moment arms dL/dq by
+        central differences, in the worker process) and ``sampling`` without
+        ``hold_dofs`` (they are no DOFs of that model any more; the same postures).
+
+    Raises
+    ------
+    ModelError : an unknown model, muscle or held DOF.
+    OpenSimError : an ``.osim`` file without opensim installed.
+    """
+    if not is_osim(source):
+        model = load_model(source)
+        return model, ExactKinematics(model), sampling
+    model = load_osim(source, held_dofs=sampling.hold_dofs, muscles=muscles)
+    return model, OpenSimKinematics(model), replace(sampling, hold_dofs=())

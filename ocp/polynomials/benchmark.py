@@ -26,7 +26,16 @@ __all__ = [
     "time_batch",
     "time_inside_c",
     "benchmark_evaluators",
+    "reference_row",
 ]
+
+
+def reference_row(table: pd.DataFrame) -> tuple[str, str]:
+    """(method, speed-up column) of the exact reference of a benchmark table: MuJoCo's
+    ``mj_fwdPosition``, or OpenSim's lengths and moment arms for an ``.osim`` model."""
+    if "speedup_vs_mujoco" in table:
+        return "mujoco_mj_fwdPosition", "speedup_vs_mujoco"
+    return "opensim_lengths_and_moment_arms", "speedup_vs_opensim"
 
 
 def timing_row(method: str, samples_us: np.ndarray, kind: str, memory_kb: float) -> dict:
@@ -153,7 +162,9 @@ def benchmark_evaluators(
     """Evaluation time of all muscles' kinematics at one posture and in batch.
 
     Evaluators: MuJoCo's ``mj_fwdPosition`` (with the dense moment-arm matrix), the exact
-    kinematics (single and batch), and per polynomial set its numpy evaluation (single,
+    kinematics (single and batch) or, for an OpenSim model, its lengths and
+    ``computeMomentArm`` about the structurally spanned DOFs timed inside the worker on
+    ``OPENSIM_POSTURES`` postures, and per polynomial set its numpy evaluation (single,
     batch), its CasADi function (single) and, where a C compiler is found, its compiled
     library (single call from Python, batch, and the timing loop inside C, with the
     largest difference from numpy).
@@ -180,30 +191,26 @@ def benchmark_evaluators(
     -------
     pandas.DataFrame
         One row per evaluator and call (``timing_row``), with ``speedup_vs_mujoco``
-        against single calls of ``mj_fwdPosition``.
+        against single calls of ``mj_fwdPosition`` (``speedup_vs_opensim`` against
+        OpenSim's lengths and moment arms for an OpenSim model).
     """
     rng = model.dof_range
     u = np.random.default_rng(seed).random((n_postures, model.n_dofs))
     postures = rng[:, 0] + u * (rng[:, 1] - rng[:, 0])
     reps = repeats
-    mj, data = model.mj_model, mujoco.MjData(model.mj_model)
-    dense = np.zeros((mj.nu, mj.nv))
-
-    def fwd(q: np.ndarray) -> None:
-        data.qpos[:] = q
-        mujoco.mj_fwdPosition(mj, data)
-        mujoco.mju_sparse2dense(
-            dense, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind
-        )
-        data.actuator_length.copy()
-
-    rows = [timing_row("mujoco_mj_fwdPosition", time_single(fwd, postures, reps), "single", 0.0)]
-    rows.append(
-        timing_row("mujoco_exact_kinematics", time_single(exact.at, postures, reps), "single", 0.0)
-    )
-    rows.append(
-        timing_row("mujoco_exact_kinematics", time_batch(exact.evaluate, postures, 3), "batch", 0.0)
-    )
+    if getattr(model, "mj_model", None) is None:  # OpenSim: timed inside its worker
+        times = exact.time_single(postures[:OPENSIM_POSTURES])
+        rows = [
+            timing_row(
+                "opensim_lengths_and_moment_arms",
+                times["lengths_and_moment_arms_us"],
+                "single",
+                0.0,
+            ),
+            timing_row("opensim_lengths", times["lengths_us"], "single", 0.0),
+        ]
+    else:
+        rows = _mujoco_rows(model, exact, postures, reps)
     for mode, pset in sets.items():
         kb = pset.coefficient_kilobytes
         rows.append(
@@ -263,9 +270,39 @@ def benchmark_evaluators(
             row["max_abs_diff_vs_numpy"] = float(agree)
             rows.append(row)
     table = pd.DataFrame(rows)
+    method = rows[0]["method"]
     ref = table.loc[
-        (table.method == "mujoco_mj_fwdPosition") & (table.call == "single"),
-        "median_us_per_posture",
+        (table.method == method) & (table.call == "single"), "median_us_per_posture"
     ].iloc[0]
-    table["speedup_vs_mujoco"] = ref / table["median_us_per_posture"]
+    column = "speedup_vs_mujoco" if method == "mujoco_mj_fwdPosition" else "speedup_vs_opensim"
+    table[column] = ref / table["median_us_per_posture"]
     return table
+
+
+#: postures timed on an OpenSim model (milliseconds each on AAH)
+OPENSIM_POSTURES = 20
+
+
+def _mujoco_rows(
+    model: MusculoskeletalModel, exact: ExactKinematics, postures: np.ndarray, reps: int
+) -> list[dict]:
+    """MuJoCo's ``mj_fwdPosition`` and the exact kinematics, single and batch."""
+    mj, data = model.mj_model, mujoco.MjData(model.mj_model)
+    dense = np.zeros((mj.nu, mj.nv))
+
+    def fwd(q: np.ndarray) -> None:
+        data.qpos[:] = q
+        mujoco.mj_fwdPosition(mj, data)
+        mujoco.mju_sparse2dense(
+            dense, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind
+        )
+        data.actuator_length.copy()
+
+    rows = [timing_row("mujoco_mj_fwdPosition", time_single(fwd, postures, reps), "single", 0.0)]
+    rows.append(
+        timing_row("mujoco_exact_kinematics", time_single(exact.at, postures, reps), "single", 0.0)
+    )
+    rows.append(
+        timing_row("mujoco_exact_kinematics", time_batch(exact.evaluate, postures, 3), "batch", 0.0)
+    )
+    return rows

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import RegularGridInterpolator
 
+from ocp.polynomials.benchmark import reference_row
 from ocp.polynomials.cache import fit_dataset
 from ocp.polynomials.fit import MusclePolynomial, normalised_errors
 from ocp.polynomials.sampling import MuscleDataset
@@ -353,7 +354,9 @@ def seed_targets(
             seed_s["eval_us"],
             None,
         )
-    ref = bench[(bench.method == "mujoco_mj_fwdPosition")].median_us_per_posture.iloc[0]
+    ref_method, _ = reference_row(bench)
+    ref = bench[(bench.method == ref_method)].median_us_per_posture.iloc[0]
+    ref_label = "mj_fwdPosition" if ref_method.startswith("mujoco") else "OpenSim L and M"
     for _, r in bench[bench.method.str.endswith("_compiled")].iterrows():
         if r.call == "inside_c":
             add(
@@ -372,7 +375,7 @@ def seed_targets(
                 r.median_us_per_posture <= 10,
             )
             add(
-                f"{r.method}: speed-up vs mj_fwdPosition (single, Python)",
+                f"{r.method}: speed-up vs {ref_label} (single, Python)",
                 ref / r.median_us_per_posture,
                 ">= 20",
                 None,

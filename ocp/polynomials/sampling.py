@@ -436,6 +436,10 @@ class KinematicsSampler:
         evaluate: batch exact kinematics q (N, n_dofs) -> (L (N, n_m), M (N, n_m, n_dofs)).
         config: the sampling configuration.
         cache_dir: where ``.npz`` datasets go; None disables the cache.
+        evaluate_muscles: optional q (N, n_dofs), muscle indices -> (L (N, k), M (N, k,
+            n_dofs)) for those muscles only; when given, each spanned-DOF group is sampled
+            for its own muscles (OpenSim, where every muscle costs a path computation).
+            The model may give ``cache_key`` to key the datasets instead of its name.
     """
 
     model: Any
@@ -443,6 +447,9 @@ class KinematicsSampler:
     config: SamplingConfig = field(default_factory=SamplingConfig)
     cache_dir: Path | None = field(default_factory=lambda: cache_root("datasets"))
     _spans: np.ndarray | None = None
+    evaluate_muscles: (
+        Callable[[np.ndarray, Sequence[int]], tuple[np.ndarray, np.ndarray]] | None
+    ) = None
 
     def spans(self) -> np.ndarray:
         """(n_muscles, n_dofs) span mask, held DOFs removed."""
@@ -462,7 +469,9 @@ class KinematicsSampler:
             self._spans = mask
         return self._spans
 
-    def _sample_group(self, dof_index: np.ndarray) -> tuple[dict[str, np.ndarray], str, int, bool]:
+    def _sample_group(
+        self, dof_index: np.ndarray, members: Sequence[int] = ()
+    ) -> tuple[dict[str, np.ndarray], str, int, bool]:
         import time
 
         cfg = self.config
@@ -472,7 +481,10 @@ class KinematicsSampler:
         names = [self.model.dof_names[j] for j in dof_index]
         path = None
         if self.cache_dir is not None:
-            key = _key(str(self.model.name), names, neutral, cfg, design, points)
+            model_name = str(getattr(self.model, "cache_key", self.model.name))
+            if self.evaluate_muscles is not None:
+                model_name += "|" + ",".join(self.model.muscle_names[k] for k in members)
+            key = _key(model_name, names, neutral, cfg, design, points)
             path = Path(self.cache_dir) / f"{key}.npz"
             cached = _load(path)
             if cached is not None:
@@ -487,7 +499,15 @@ class KinematicsSampler:
         for tag, qs in (("fit", q_fit), ("test", q_test)):
             full = np.tile(neutral, (qs.shape[0], 1))
             full[:, dof_index] = qs
-            length, moments = self.evaluate(full)
+            if self.evaluate_muscles is None:
+                length, moments = self.evaluate(full)
+            else:  # only the group's muscles; the other columns stay NaN (never read)
+                n_m = len(self.model.muscle_names)
+                length = np.full((len(full), n_m), np.nan)
+                moments = np.full((len(full), n_m, full.shape[1]), np.nan)
+                length[:, list(members)], moments[:, list(members)] = self.evaluate_muscles(
+                    full, list(members)
+                )
             arrays[f"q_{tag}"] = qs
             arrays[f"l_{tag}"] = length
             arrays[f"m_{tag}"] = moments[:, :, dof_index]
@@ -524,7 +544,7 @@ class KinematicsSampler:
             if not ix:
                 continue  # spans nothing: a constant length, no polynomial needed
             dof_index = np.array(ix, dtype=int)
-            arrays, design, points, cached = self._sample_group(dof_index)
+            arrays, design, points, cached = self._sample_group(dof_index, members)
             lo, hi = rng[dof_index, 0], rng[dof_index, 1]
             for k in members:
                 parts = {}

@@ -50,7 +50,9 @@ def sample_muscles(
     cache
         Keep the sampled datasets under the user cache directory (``datasets``).
     exact
-        The model's exact kinematics (built when omitted).
+        The model's exact kinematics (built when omitted): ``ExactKinematics`` or any
+        evaluator with the same ``evaluate``; one with ``evaluate_muscles`` (OpenSim) is
+        sampled group by group for each group's muscles only.
     progress
         Optional wrapper of the list of spanned-DOF groups (one sampling each).
 
@@ -66,7 +68,11 @@ def sample_muscles(
     """
     exact = exact or ExactKinematics(model)
     sampler = KinematicsSampler(
-        model, exact.evaluate, sampling, cache_dir=cache_root("datasets") if cache else None
+        model,
+        exact.evaluate,
+        sampling,
+        cache_dir=cache_root("datasets") if cache else None,
+        evaluate_muscles=getattr(exact, "evaluate_muscles", None),
     )
     return sampler.datasets(muscles, progress=progress)
 

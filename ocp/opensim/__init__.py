@@ -1,0 +1,33 @@
+"""OpenSim interop (the ``opensim`` extra): ``.osim`` models as a kinematics source for the
+polynomials, and fitted polynomials exported back as OpenSim paths (docs/opensim.md).
+
+OpenSim itself runs only in a worker process (``worker.py``, started by ``client``):
+OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casadi``.
+
+``client``: the worker process
+    ``OpenSimError``, ``OpenSimWorker``, ``opensim_available``, ``opensim_python``
+
+``model``: an ``.osim`` file's DOFs (independent coordinates) and muscles
+    ``AAH_MODEL``, ``OpenSimModel``, ``load_osim``, ``is_osim``, ``resolve_osim``
+
+``kinematics``: lengths and moment arms dL/dq (central differences) in the worker
+    ``OpenSimKinematics``, ``moment_arm_discrepancy``
+"""
+
+from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
+from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
+from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
+
+__all__ = [
+    "AAH_MODEL",
+    "OpenSimError",
+    "OpenSimKinematics",
+    "OpenSimModel",
+    "OpenSimWorker",
+    "is_osim",
+    "load_osim",
+    "moment_arm_discrepancy",
+    "opensim_available",
+    "opensim_python",
+    "resolve_osim",
+]
