@@ -1,0 +1,192 @@
+"""Fitted muscle polynomials written back into an ``.osim`` model as OpenSim paths.
+
+Each exported muscle's path becomes a ``FunctionBasedPath`` over the coordinates its
+polynomial spans, with a ``MultivariatePolynomialFunction`` as the length function and,
+by default, one per coordinate as moment-arm functions, so that OpenSim and Moco users
+get our paths.
+
+The conversion is exact in real arithmetic; in floating point the expanded sum carries a
+round-off of about 1e-16 x sum_t |c_t| |q|^t (well below 1e-12 m on AAH's joint ranges,
+more for narrow ranges far from q = 0, where the expansion cancels). Our polynomials act on
+normalised postures x_i = a_i q_i + b_i (a_i = 2 / (q_max,i - q_min,i),
+b_i = -1 - a_i q_min,i) and give L = L_min + (L_max - L_min) sum_t c_t x^t
+(``ocp.polynomials.fit.MusclePolynomial``); OpenSim's functions take the coordinates
+themselves. Each monomial x^t is expanded by the binomial theorem,
+prod_i (a_i q_i + b_i)^(t_i) = prod_i sum_k C(t_i, k) a_i^k b_i^(t_i - k) q_i^k, into
+monomials of q of the same or lower total degree, which OpenSim's dense basis of order
+p = max total degree holds. ``MultivariatePolynomialFunction``'s coefficient order is
+read off OpenSim itself (``getTermValues`` at prime arguments, in the worker), not assumed.
+
+Signs: OpenSim's moment arm is -dL/dq; the exported moment-arm functions are -M_i, so
+that OpenSim's ``computeMomentArm`` gives -(our dL/dq). For ``exact``-mode polynomials
+M_i = dL/dq term by term and the functions equal the length function's derivatives; for
+UP and CP they are our separately fitted moment arms (``moment_arms=False`` leaves them
+out, and OpenSim then differentiates the length function).
+Outside the fitted range OpenSim extrapolates the polynomial; ours refuses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ocp.opensim.client import worker
+from ocp.opensim.model import resolve_osim
+from ocp.polynomials.fit import MusclePolynomial
+from ocp.polynomials.sets import PolynomialSet
+
+__all__ = ["coordinate_polynomial", "export_paths", "opensim_kinematics"]
+
+Terms = dict[tuple[int, ...], float]
+
+
+def coordinate_polynomial(
+    terms: Sequence[tuple[int, ...]],
+    coefficients: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    scale: float = 1.0,
+    offset: float = 0.0,
+) -> Terms:
+    """``offset + scale * sum_t c_t x^t`` with x = 2 (q - q_min)/(q_max - q_min) - 1,
+    as a polynomial in q: {exponents: coefficient}.
+
+    Parameters
+    ----------
+    terms : exponent tuples t (each of length d).
+    coefficients : their coefficients c_t.
+    q_min, q_max : (d,) the normalisation range.
+    scale, offset : the output's de-normalisation.
+
+    Returns
+    -------
+    dict
+        Exponent tuple of q -> coefficient; the polynomial is equal for every q.
+
+    Raises
+    ------
+    ValueError : q_max <= q_min somewhere, or terms and coefficients differ in length.
+    """
+    q_min, q_max = np.asarray(q_min, dtype=float), np.asarray(q_max, dtype=float)
+    if np.any(q_max <= q_min):
+        raise ValueError("q_max: must exceed q_min for every DOF")
+    if len(terms) != len(coefficients):
+        raise ValueError(f"coefficients: expected {len(terms)}, got {len(coefficients)}")
+    a = 2.0 / (q_max - q_min)
+    b = -1.0 - a * q_min
+    d = len(q_min)
+    out: Terms = {(0,) * d: float(offset)}
+    for t, c in zip(terms, coefficients, strict=True):
+        parts: Terms = {(): scale * float(c)}
+        for i, e in enumerate(t):
+            grown: Terms = {}
+            for exps, v in parts.items():
+                for k in range(e + 1):
+                    w = math.comb(e, k) * a[i] ** k * b[i] ** (e - k)
+                    key = (*exps, k)
+                    grown[key] = grown.get(key, 0.0) + v * w
+            parts = grown
+        for exps, v in parts.items():
+            out[exps] = out.get(exps, 0.0) + v
+    return out
+
+
+def _spec(poly: MusclePolynomial, moment_arms: bool) -> dict:
+    length = coordinate_polynomial(
+        poly.length_terms,
+        poly.length_coefficients,
+        poly.q_min,
+        poly.q_max,
+        poly.length_scale,
+        poly.length_offset,
+    )
+    functions = [length]
+    if moment_arms:
+        for i in range(poly.d):
+            functions.append(
+                coordinate_polynomial(
+                    poly.moment_arm_terms[i],
+                    poly.moment_arm_coefficients[i],
+                    poly.q_min,
+                    poly.q_max,
+                    -float(poly.moment_arm_scale[i]),  # OpenSim's sign: -dL/dq
+                )
+            )
+    order = max(1, max(sum(t) for f in functions for t in f))
+
+    def pairs(f: Terms) -> list:
+        return [[list(t), v] for t, v in f.items() if v != 0.0]
+
+    return {
+        "muscle": poly.name,
+        "coordinates": list(poly.dof_names),
+        "order": order,
+        "length": pairs(length),
+        "moment_arms": [pairs(f) for f in functions[1:]] if moment_arms else [],
+    }
+
+
+def export_paths(
+    model: str | Path,
+    polynomials: PolynomialSet | Sequence[MusclePolynomial],
+    output: str | Path,
+    moment_arms: bool = True,
+) -> Path:
+    """Write ``model`` with each polynomial's muscle on a ``FunctionBasedPath``.
+
+    Parameters
+    ----------
+    model : the ``.osim`` file the polynomials were fitted on (or a bundled name).
+    polynomials : a ``PolynomialSet`` or muscles; their ``name`` is the path actuator's,
+        their ``dof_names`` the coordinates' names.
+    output : the ``.osim`` file to write.
+    moment_arms : also write the moment-arm functions (-M_i, OpenSim's sign).
+
+    Returns
+    -------
+    Path : ``output``.
+
+    Raises
+    ------
+    ModelError : the model file does not exist.
+    OpenSimError : a muscle or coordinate is not in the model (OpenSim's message).
+    """
+    muscles = polynomials.muscles if isinstance(polynomials, PolynomialSet) else polynomials
+    specs = [_spec(p, moment_arms) for p in muscles]
+    out = Path(output).resolve()
+    worker().request("export", model=str(resolve_osim(model)), output=str(out), paths=specs)
+    return out
+
+
+def opensim_kinematics(
+    model: str | Path, muscles: Sequence[str], dof_names: Sequence[str], q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Lengths and moment arms of ``muscles`` as OpenSim computes them on a whole model.
+
+    Parameters
+    ----------
+    model : an ``.osim`` file (e.g. one written by ``export_paths``).
+    muscles : path actuator names.
+    dof_names : the coordinates q sets (the others keep their defaults; couplers apply).
+    q : (N, len(dof_names)) coordinate values.
+
+    Returns
+    -------
+    (lengths (N, n_muscles), moment_arms (N, n_muscles, n_dofs), path classes)
+        ``moment_arms`` are -``computeMomentArm`` (dL/dq, the toolkit's sign).
+    """
+    w = worker()
+    out = str(w.file("lengths"))
+    reply = w.request(
+        "lengths",
+        model=str(resolve_osim(model)),
+        muscles=list(muscles),
+        dofs=list(dof_names),
+        postures=w.save("postures", q=np.atleast_2d(np.asarray(q, dtype=float))),
+        output=out,
+    )
+    arrays = w.load(out)
+    return arrays["lengths"], -arrays["moment_arms"], reply["path_classes"]
