@@ -12,9 +12,13 @@ OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casad
 
 ``kinematics``: lengths and moment arms dL/dq (central differences) in the worker
     ``OpenSimKinematics``, ``moment_arm_discrepancy``
+
+``export``: fitted polynomials as ``FunctionBasedPath``s, and OpenSim's own evaluation
+    ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``
 """
 
 from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
+from ocp.opensim.export import coordinate_polynomial, export_paths, opensim_kinematics
 from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
 from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
 
@@ -24,10 +28,13 @@ __all__ = [
     "OpenSimKinematics",
     "OpenSimModel",
     "OpenSimWorker",
+    "coordinate_polynomial",
+    "export_paths",
     "is_osim",
     "load_osim",
     "moment_arm_discrepancy",
     "opensim_available",
+    "opensim_kinematics",
     "opensim_python",
     "resolve_osim",
 ]
