@@ -221,7 +221,8 @@ def _off_branch_section(config: Any, tables: Tables) -> list[str]:
     text = []
     if jumps or len(off):
         text += [
-            f"Exact MuJoCo lengths jump between grid neighbours for: {', '.join(jumps) or '-'} "
+            f"Exact {'OpenSim' if str(config.model).endswith('.osim') else 'MuJoCo'} lengths "
+            f"jump between grid neighbours for: {', '.join(jumps) or '-'} "
             "(`path_jumps` > 0: the change of L between neighbours differs from the integral "
             "of M by more than 2% of the range; -1 for random designs). `smooth_branches` "
             "applies the same test to the 2d nearest neighbours of every posture (any design) "
