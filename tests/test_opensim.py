@@ -253,3 +253,13 @@ def test_aah_wrist_coupler_and_dofs():
     assert {"ra_wr_e_f", "ra_mcp2_e_f", "ra_pip2_e_f", "ra_dip2_e_f"} <= set(
         model.structural_dofs["RA_FDP2"]
     )
+
+
+def test_aah_names_map_to_the_seeds_functional_groups():
+    from ocp.polynomials.structure import functional_group
+
+    assert functional_group("RA_FDP3") == "finger flexors"
+    assert functional_group("RA_ED4") == functional_group("EDC4_r") == "finger extensors"
+    assert functional_group("RA_EPL") == "thumb"
+    assert functional_group("RA_PT") == "wrist pronators"
+    assert functional_group("RA_BIClong") == "other"

@@ -174,7 +174,9 @@ FUNCTIONAL_GROUPS = {
     **dict.fromkeys(["ECRL", "ECRB", "ECU"], "wrist extensors"),
     **dict.fromkeys(["FCR", "FCU", "PL"], "wrist flexors"),
     **dict.fromkeys([f"FD{s}{k}" for s in "SP" for k in range(2, 6)], "finger flexors"),
-    **dict.fromkeys(["EDM", "EIP"] + [f"EDC{k}" for k in range(2, 6)], "finger extensors"),
+    **dict.fromkeys(
+        ["EDM", "EIP"] + [f"ED{c}{k}" for c in ("C", "") for k in range(2, 6)], "finger extensors"
+    ),
     **dict.fromkeys(["EPL", "EPB", "FPL", "APL", "OP"], "thumb"),
     **dict.fromkeys(
         [f"{m}{k}" for m in ("RI", "LU_RB", "UI_UB") for k in range(2, 6)], "intrinsic hand"
@@ -183,12 +185,13 @@ FUNCTIONAL_GROUPS = {
 
 
 def functional_group(muscle: str) -> str:
-    """The seed's functional group of a MyoHand muscle name (``_r``/``_l`` suffix dropped).
+    """The seed's functional group of a MyoHand muscle name (``_r``/``_l`` suffix dropped)
+    or an AAH one (``RA_``/``LA_`` prefix dropped; AAH's ``ED2``..``ED5`` are EDC2..EDC5).
 
     Parameters
     ----------
     muscle
-        A MyoHand muscle name, e.g. ``"FDP3_r"``.
+        A MyoHand muscle name, e.g. ``"FDP3_r"``, or an AAH one, e.g. ``"RA_FDP3"``.
 
     Returns
     -------
@@ -197,6 +200,7 @@ def functional_group(muscle: str) -> str:
         "finger extensors", "thumb", "intrinsic hand", or "other".
     """
     base = muscle[:-2] if muscle[-2:] in ("_r", "_l") else muscle
+    base = base[3:] if base[:3] in ("RA_", "LA_") else base
     return FUNCTIONAL_GROUPS.get(base, "other")
 
 
