@@ -128,7 +128,9 @@ class OpenSimWorker:
             except subprocess.TimeoutExpired:
                 self._process.kill()
                 self._process.wait()
-        self._stderr.close()
+        for stream in (self._process.stdin, self._process.stdout, self._stderr):
+            if stream is not None and not stream.closed:
+                stream.close()
         shutil.rmtree(self.folder, ignore_errors=True)
 
     def __enter__(self) -> OpenSimWorker:
