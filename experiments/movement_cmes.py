@@ -31,12 +31,16 @@ from pydantic import (
 from experiments.chunk_store import TableSetStore, config_fingerprint
 from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
+from experiments.model_fields import (
+    ModelFields,
+    configured_k_star_table,
+    load_configured_model,
+    load_configured_parameters,
+)
 from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
 from experiments.runner import RunContext
 from ocp.kinematics_source import kinematics_provider
-from ocp.model import load_model
 from ocp.movements import build_movement, movement_keys
-from ocp.parameters import load_muscle_parameters
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
 from solvers.movement import OCPOptions as OCPSettings
@@ -146,17 +150,14 @@ def _stiffness_level(value: object) -> str | float:
 StiffnessLevel = Annotated[str | float, BeforeValidator(_stiffness_level)]
 
 
-class Config(ExperimentConfig):
+class Config(ModelFields, ExperimentConfig):
     kind: Literal["movement_cmes"]
-    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
-    muscle_table: str | None = Field(None, description="muscle-parameter CSV (default: shipped)")
     kinematics: Literal["exact", "polynomial"] = Field(
         "exact", description="MuJoCo geometry, or the cached exact-mode polynomial set"
     )
     joint_damping_scale: float = Field(
         1.0, ge=0.0, le=100.0, description="scales the model's dof_damping, 0..100"
     )
-    controlled_dofs: list[str] | None = Field(None, min_length=1)
     exclude_muscles: list[str] = Field(default_factory=list)
     movements: list[str] = Field(
         default_factory=lambda: ["grasp/neutral"],
@@ -290,11 +291,11 @@ class MovementCaseTask:
         if self.state is not None:
             return
         config = self.config
-        model = load_model(config.model, config.controlled_dofs)
+        model = load_configured_model(config)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
         self.state = _CaseState(
             model=model,
-            params=load_muscle_parameters(model, config.muscle_table),
+            params=load_configured_parameters(config, model),
             kinematics=kinematics_provider(model, config.kinematics),
             trajectories={
                 k: build_movement(model, *k.split("/", 1)) for k in movement_keys(config.movements)
@@ -407,6 +408,7 @@ def run(config: Config, ctx: RunContext) -> None:
             )
     else:
         written.pop("diagnostics", None)
+    written["k_star"] = configured_k_star_table(task.state.model)
     with ctx.stage("write tables"):
         for name, table in written.items():  # per-frame tables only where a detail movement ran
             ctx.write_table(name, table)
@@ -422,7 +424,7 @@ def _diagnose(
     The rows "as configured" (``configured``) come from the main sequential runs of the
     first movement.
     """
-    low_damping = load_model(config.model, config.controlled_dofs)
+    low_damping = load_configured_model(config)
     low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
     no_passive = replace(params, f_pass=np.zeros_like(params.f_pass))
     variants = [

@@ -8,8 +8,10 @@ docs/spec.md with the dissertation's equation numbers. Subpackages by wing:
 ``ocp.emg`` (EMG processing, synthetic subject), ``ocp.native`` (cache root, C
 toolchain, fingerprints).
 
-``model``: MuJoCo models with their DOF and muscle names
-    ``ModelError``, ``MusculoskeletalModel``, ``dof_table``, ``load_model``
+``model``: MuJoCo models with their DOF and muscle names and DOF roles
+    ``ModelError``, ``MusculoskeletalModel``, ``JointCoupling``, ``dof_table``,
+    ``derive_dof_table``,
+    ``load_model``, ``myo_sim_model_names``
 
 ``kinematics``: muscle lengths and moment arms dL/dq from MuJoCo
     ``KinematicsProvider``, ``ExactKinematics``
@@ -18,8 +20,9 @@ toolchain, fingerprints).
     ``kinematics_provider``
 
 ``parameters``: the muscle table (Fmax, lengths, passive force) and K* (Table 3-2)
-    ``MuscleParameters``, ``derive_muscle_table``, ``k_star``,
-    ``load_muscle_parameters``, ``muscle_table_path``
+    ``MuscleParameters``, ``derive_muscle_table``, ``k_star``, ``k_star_table``,
+    ``k_star_rule_sums``, ``calibrate_k_star_rule``, ``load_muscle_parameters``,
+    ``muscle_table_path``
 
 ``muscle``: Hill model (FL, FV, Fpass, eq. 3-2 to 3-5) and ECC (eq. 3-1, inverse eq.
     3-8)
@@ -33,7 +36,8 @@ toolchain, fingerprints).
     ``movement_names``, ``minimum_jerk``
 
 ``dynamics``: inverse dynamics and the muscle-driven forward simulation
-    ``inverse_dynamics``, ``mass_matrix``, ``hold_uncontrolled``, ``SimulationResult``,
+    ``inverse_dynamics``, ``mass_matrix``, ``hold_uncontrolled``, ``lock_held``,
+    ``SimulationResult``,
     ``MuscleDrivenSimulator``, ``RealTimeSimulator``
 
 ``measures``: coactivation (eq. 3-11) and deviation in % of ROM
@@ -49,6 +53,7 @@ from ocp.dynamics import (
     SimulationResult,
     hold_uncontrolled,
     inverse_dynamics,
+    lock_held,
     mass_matrix,
 )
 from ocp.input_files import (
@@ -69,10 +74,13 @@ from ocp.measures import (
     deviation_pct_rom,
 )
 from ocp.model import (
+    JointCoupling,
     ModelError,
     MusculoskeletalModel,
+    derive_dof_table,
     dof_table,
     load_model,
+    myo_sim_model_names,
 )
 from ocp.movements import (
     Trajectory,
@@ -98,8 +106,11 @@ from ocp.muscle import (
 )
 from ocp.parameters import (
     MuscleParameters,
+    calibrate_k_star_rule,
     derive_muscle_table,
     k_star,
+    k_star_rule_sums,
+    k_star_table,
     load_muscle_parameters,
     muscle_table_path,
 )
@@ -107,6 +118,7 @@ from ocp.parameters import (
 __all__ = [
     "ExactKinematics",
     "InputFileError",
+    "JointCoupling",
     "KinematicsProvider",
     "ModelError",
     "MuscleDrivenSimulator",
@@ -119,6 +131,7 @@ __all__ = [
     "build_movement",
     "clip_excitation",
     "coactivation",
+    "derive_dof_table",
     "derive_muscle_table",
     "deviation_pct_rom",
     "dof_table",
@@ -133,10 +146,14 @@ __all__ = [
     "integrate_activation",
     "integrate_frame",
     "inverse_dynamics",
+    "calibrate_k_star_rule",
     "k_star",
+    "k_star_rule_sums",
+    "k_star_table",
     "kinematics_provider",
     "library_movements",
     "load_model",
+    "lock_held",
     "load_muscle_parameters",
     "mass_matrix",
     "minimum_jerk",
@@ -144,6 +161,7 @@ __all__ = [
     "movement_names",
     "muscle_force",
     "muscle_table_path",
+    "myo_sim_model_names",
     "normalized_length",
     "read_csv_file",
     "read_text_file",

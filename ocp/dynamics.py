@@ -15,6 +15,9 @@ What the non-controlled DOFs do is a choice (``UncontrolledMode``):
 - ``free``: every DOF is integrated under muscle, passive, gravity and joint-limit forces;
   only the cDOFs are tracked by the inverse problem.
 
+Held DOFs (``MusculoskeletalModel.held_dofs``, ``lock_held``) are prescribed at their
+held posture in every mode: their qpos and qvel are reset each step (a kinematic lock).
+
 The integrator is MuJoCo's semi-implicit Euler at the model's timestep (joint damping
 implicit), with excitations held constant over each frame of the desired trajectory.
 
@@ -78,6 +81,44 @@ def mass_matrix(
     return out
 
 
+def lock_held(model: MusculoskeletalModel, trajectory: Trajectory) -> Trajectory:
+    """The trajectory with the model's held DOFs locked at ``model.held_posture``.
+
+    q[:, held] = held_posture[held], qdot = qddot = 0 there. The forward simulation keeps
+    them there exactly: held DOFs are always in the prescribed partition of
+    ``MuscleDrivenSimulator`` (their qpos and qvel are reset to the desired values at every
+    step, in every ``uncontrolled`` mode), and they are never cDOFs, so the CMEs have no
+    torque or stiffness row for them.
+
+    Parameters
+    ----------
+    model : the loaded model (``held_dofs``, ``held_posture``).
+    trajectory : the desired trajectory.
+
+    Returns
+    -------
+    Trajectory : ``trajectory`` itself when the model holds no DOF, else a locked copy.
+
+    Raises
+    ------
+    ValueError : the trajectory moves a held DOF.
+    """
+    held = model.held_index
+    if held.size == 0:
+        return trajectory
+    moved = [d for d in trajectory.moving_dofs if model.resolve_dof(d) in model.held_dofs]
+    if moved:
+        raise ValueError(
+            f"held_dofs: DOF {model.resolve_dof(moved[0])!r} is held but movement "
+            f"{trajectory.name!r} moves it; leave it out of held_dofs"
+        )
+    q, qdot, qddot = trajectory.q.copy(), trajectory.qdot.copy(), trajectory.qddot.copy()
+    q[:, held] = model.held_posture[held]
+    qdot[:, held] = 0.0
+    qddot[:, held] = 0.0
+    return Trajectory(trajectory.name, trajectory.time, q, qdot, qddot, trajectory.moving_dofs)
+
+
 def hold_uncontrolled(model: MusculoskeletalModel, trajectory: Trajectory) -> Trajectory:
     """The trajectory with every non-controlled DOF locked at its first value (mode ``held``)."""
     free = np.setdiff1d(np.arange(model.n_dofs), model.controlled_index)
@@ -117,8 +158,19 @@ class MuscleDrivenSimulator:
         m = model.mj_model
         self._m = m
         self._d = mujoco.MjData(m)
-        self._controlled = model.controlled_index
-        self._others = np.setdiff1d(np.arange(model.n_dofs), self._controlled)
+        # The partition of the step: ``_others`` follow the desired trajectory exactly
+        # (every non-controlled DOF, or only the held ones when ``free``); ``_controlled``
+        # are integrated (the cDOFs, or every DOF but the held ones when ``free``).
+        everything = np.arange(model.n_dofs)
+        if uncontrolled == "free":
+            self._others = np.sort(model.held_index)
+        else:
+            self._others = np.setdiff1d(everything, model.controlled_index)
+        self._controlled = (
+            model.controlled_index
+            if uncontrolled != "free"
+            else np.setdiff1d(everything, self._others)
+        )
         self._dense_moment = np.zeros((m.nu, m.nv))
         self._full_mass = np.zeros((m.nv, m.nv))
 
@@ -190,7 +242,7 @@ class MuscleDrivenSimulator:
         mujoco.mj_fwdActuation(m, d)
         mujoco.mj_fwdAcceleration(m, d)
         mujoco.mj_fwdConstraint(m, d)
-        if self.uncontrolled == "free" or self._others.size == 0:
+        if self._others.size == 0:
             mujoco.mj_Euler(m, d)
             return
         # Partitioned dynamics: the other DOFs follow the desired trajectory exactly.

@@ -1,16 +1,38 @@
-"""Load a musculoskeletal model and expose its DOFs, muscles and controlled DOFs.
+"""Load a musculoskeletal model and expose its DOFs, muscles and DOF roles.
 
 The default is MyoHand from the ``myo-sim`` package (23 DOFs, 39 muscle-tendon units).
-Any MJCF file whose actuators are tendon- or joint-driven muscles can be loaded by path.
-Loading is quiet: MuJoCo's compile warning is captured (so no ``MUJOCO_LOG.TXT`` lands in
-the user's working directory) and kept in ``MusculoskeletalModel.load_warnings``.
+Any other ``myo-sim`` model name (``myoarm_r``: 38 DOFs, 63 muscles; ``myoelbow``: 1 DOF,
+6 muscles) or any MJCF file whose actuators are tendon- or joint-driven muscles can be
+loaded. Loading is quiet: MuJoCo's compile warning is captured (so no ``MUJOCO_LOG.TXT``
+lands in the user's working directory) and kept in ``MusculoskeletalModel.load_warnings``.
+
+The DOF table (``derive_dof_table``; ``dof_table`` reads a shipped one) is derived for any
+model by these rules (docs/model.md):
+
+- a DOF maps to a seed DOF (Table 3-2, ``data/seed_dofs_ch3.csv``) when its joint name
+  without the side suffix (``_r``/``_l``) is the seed DOF's MyoHand joint
+  (``pro_sup_r`` and ``pro_sup`` -> ``ra_wr_s_p``); it then carries the seed's K* and cDOF
+  flag;
+- controlled DOFs default to the seed cDOFs present in the model, or to every DOF that
+  is neither held nor driven by an equality constraint when there is none;
+- held DOFs default to every DOF outside the kinematic subtree of the most proximal seed
+  DOF (on ``myoarm_r``: the 14 shoulder DOFs and the elbow), none when the model has no
+  seed DOF. They are locked at ``held_posture`` (``neutral``, a keyframe of the model, or a
+  mapping of DOF values);
+- a shipped ``data/dofs_<model>.csv`` or a user CSV (``dof_table=``) overrides the
+  derived values row by row (columns ``dof`` plus any of ``seed_name``,
+  ``k_star_nm_per_rad``, ``controlled``, ``held``).
+
+DOF names given by the user resolve exactly, or by their name without side suffix
+(``cmc_flexion_r`` on ``myoarm_r`` is its ``cmc_flexion``), so the bundled movement
+library, written in MyoHand names, applies to every model carrying the same hand.
 """
 
 from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +42,16 @@ import pandas as pd
 
 DEFAULT_MODEL = "myohand_r"
 DATA_DIR = Path(__file__).parent / "data"
+SEED_DOFS = DATA_DIR / "seed_dofs_ch3.csv"
+DOF_COLUMNS = [
+    "dof",
+    "seed_id",
+    "seed_name",
+    "seed_description",
+    "k_star_nm_per_rad",
+    "controlled",
+    "held",
+]
 
 
 class ModelError(ValueError):
@@ -50,7 +82,7 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
             return mujoco.MjModel.from_xml_path(str(path)), messages
     import myo_sim
 
-    known = sorted(set(myo_sim.FRAGMENT_SPEC_BUILDERS) | set(myo_sim.REGISTRY))
+    known = myo_sim_model_names()
     if source not in known:
         raise ModelError(
             f"model: unknown model {source!r}; allowed: a path to an MJCF .xml file or one of "
@@ -58,6 +90,76 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
         )
     with _captured_mujoco_warnings(messages):
         return myo_sim.load_model(source), messages
+
+
+def myo_sim_model_names() -> list[str]:
+    """Every model name ``myo_sim.load_model`` accepts: its static registry, its composed
+    models (``myoarm_r``, ``myohand_r``, ...) and their aliases.
+
+    Returns
+    -------
+    list of str : sorted names.
+    """
+    import myo_sim
+    from myo_sim.build.compose import ALIASES, MODEL_REGISTRY
+
+    names = set(myo_sim.FRAGMENT_SPEC_BUILDERS) | set(myo_sim.REGISTRY)
+    return sorted(names | set(MODEL_REGISTRY) | set(ALIASES))
+
+
+def base_name(name: str) -> str:
+    """A joint or muscle name without its side suffix: ``pro_sup_r`` -> ``pro_sup``.
+
+    Parameters
+    ----------
+    name : the name.
+
+    Returns
+    -------
+    str : ``name`` less a trailing ``_r`` or ``_l``.
+    """
+    return name[:-2] if name.endswith(("_r", "_l")) else name
+
+
+@dataclass(frozen=True)
+class JointCoupling:
+    """A MuJoCo joint equality: q[dependent] = q0_d + sum_k c_k (q[independent] - q0_i)^k.
+
+    Attributes
+    ----------
+    dependent, independent : DOF indices (independent is None for a fixed joint).
+    coefficients : the five polynomial coefficients ``eq_data[:5]``.
+    reference : (q0_dependent, q0_independent) from ``qpos0``.
+    """
+
+    dependent: int
+    independent: int | None
+    coefficients: tuple[float, ...]
+    reference: tuple[float, float]
+
+    def value(self, q_independent: np.ndarray | float) -> np.ndarray:
+        """The dependent DOF's value for the independent one's (same shape)."""
+        x = np.asarray(q_independent, dtype=float) - self.reference[1]
+        if self.independent is None:
+            x = np.zeros_like(x)
+        return self.reference[0] + sum(c * x**k for k, c in enumerate(self.coefficients))
+
+
+def _couplings(mj_model: mujoco.MjModel) -> list[JointCoupling]:
+    out = []
+    for e in range(mj_model.neq):
+        if int(mj_model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_JOINT) or not mj_model.eq_active0[e]:
+            continue
+        dep, ind = int(mj_model.eq_obj1id[e]), int(mj_model.eq_obj2id[e])
+        dep_adr = int(mj_model.jnt_qposadr[dep])
+        ind_adr = int(mj_model.jnt_qposadr[ind]) if ind >= 0 else None
+        ref = (
+            float(mj_model.qpos0[dep_adr]),
+            float(mj_model.qpos0[ind_adr]) if ind_adr is not None else 0.0,
+        )
+        coefficients = tuple(float(c) for c in mj_model.eq_data[e, :5])
+        out.append(JointCoupling(dep, ind if ind >= 0 else None, coefficients, ref))
+    return out
 
 
 @dataclass
@@ -75,6 +177,12 @@ class MusculoskeletalModel:
         f_max: (n_muscles,) peak isometric force from ``actuator_gainprm[:, 2]`` (N).
         controlled_dofs: names of the controlled DOFs (cDOFs).
         load_warnings: warnings MuJoCo printed while compiling.
+        held_dofs: names of the DOFs locked at ``held_posture`` (never controlled).
+        held_posture: (n_dofs,) the posture held DOFs are locked at (``neutral_posture``
+            unless a keyframe or values were named).
+        couplings: the model's joint equality constraints (``JointCoupling``).
+        dofs: the DOF table (``derive_dof_table``), one row per DOF in model order.
+        derived: memo of derived quantities (the K* rule's sums), filled on demand.
     """
 
     name: str
@@ -86,6 +194,15 @@ class MusculoskeletalModel:
     f_max: np.ndarray
     controlled_dofs: list[str]
     load_warnings: list[str] = field(default_factory=list)
+    held_dofs: list[str] = field(default_factory=list)
+    held_posture: np.ndarray | None = None
+    couplings: list[JointCoupling] = field(default_factory=list)
+    dofs: pd.DataFrame | None = field(default=None, repr=False)
+    derived: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.held_posture is None:
+            self.held_posture = self.neutral_posture.copy()
 
     @property
     def n_dofs(self) -> int:
@@ -105,9 +222,34 @@ class MusculoskeletalModel:
         """Indices of the cDOFs in ``dof_names``."""
         return self.dof_index(self.controlled_dofs)
 
+    @property
+    def held_index(self) -> np.ndarray:
+        """Indices of the held DOFs in ``dof_names``."""
+        return self.dof_index(self.held_dofs)
+
     def dof_index(self, names: Sequence[str]) -> np.ndarray:
-        """Indices of DOFs by name; a one-line error lists the allowed names."""
-        return _index(self.dof_names, names, "dof")
+        """Indices of DOFs by name, exact or without side suffix (``cmc_flexion_r`` finds
+        ``cmc_flexion``); a one-line error lists the allowed names."""
+        return _index(self.dof_names, [self.resolve_dof(n) for n in names], "dof")
+
+    def resolve_dof(self, name: str) -> str:
+        """The model's DOF name for ``name``: itself, or the unique DOF with the same
+        name without side suffix; ``name`` unchanged when there is none (so that
+        ``dof_index`` reports it)."""
+        if name in self.dof_names:
+            return name
+        matches = [d for d in self.dof_names if base_name(d) == base_name(name)]
+        return matches[0] if len(matches) == 1 else name
+
+    def apply_couplings(self, q: np.ndarray) -> np.ndarray:
+        """``q`` (..., n_dofs) with every coupled DOF set from its independent DOF by the
+        model's joint equalities (``JointCoupling.value``) and clipped into its range."""
+        q = np.array(q, dtype=float, copy=True)
+        for c in self.couplings:
+            source = q[..., c.independent] if c.independent is not None else 0.0
+            lo, hi = self.dof_range[c.dependent]
+            q[..., c.dependent] = np.clip(c.value(source), lo, hi)
+        return q
 
     def muscle_index(self, names: Sequence[str]) -> np.ndarray:
         """Indices of muscles by name; a one-line error lists the allowed names."""
@@ -150,13 +292,185 @@ def dof_table(model_name: str = DEFAULT_MODEL) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
+def _seed_rows(dof_names: list[str]) -> pd.DataFrame:
+    """The seed mapping of ``dof_names`` (one row per DOF, NaN where there is no seed DOF)."""
+    seed = pd.read_csv(SEED_DOFS)
+    by_joint = {str(r.myohand_joint): r for r in seed.itertuples()}
+    rows = []
+    for d in dof_names:
+        r = by_joint.get(base_name(d))
+        rows.append(
+            {
+                "dof": d,
+                "seed_id": float(r.id) if r is not None else np.nan,
+                "seed_name": r.name if r is not None else "",
+                "seed_description": r.description if r is not None else "",
+                "k_star_nm_per_rad": float(r.k_star_nm_per_rad) if r is not None else np.nan,
+                "controlled": bool(r is not None and r.controlled == "yes"),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _subtree_dofs(mj_model: mujoco.MjModel, root_body: int) -> set[int]:
+    """Joint indices whose body lies in the subtree rooted at ``root_body``."""
+    inside = set()
+    for j in range(mj_model.njnt):
+        b = int(mj_model.jnt_bodyid[j])
+        while b > 0 and b != root_body:
+            b = int(mj_model.body_parentid[b])
+        if b == root_body:
+            inside.add(j)
+    return inside
+
+
+def _flag(value: object, where: str) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in ("true", "yes", "1", "1.0"):
+        return True
+    if text in ("false", "no", "0", "0.0", "", "nan"):
+        return False
+    raise ModelError(f"{where}: {value!r} is not allowed; use true/false or yes/no")
+
+
+def derive_dof_table(
+    mj_model: mujoco.MjModel, source: str, path: str | Path | None = None
+) -> pd.DataFrame:
+    """The DOF table of a compiled model by the rules of the module doc.
+
+    Parameters
+    ----------
+    mj_model : the compiled model.
+    source : the name or path it was loaded from (picks ``data/dofs_<stem>.csv``).
+    path : a user DOF CSV overriding the derived and shipped values row by row.
+
+    Returns
+    -------
+    pandas.DataFrame : columns ``DOF_COLUMNS`` plus ``k_star_from``
+        (``seed table 3-2``, ``table`` for a shipped/user value, or ``rule`` where
+        ``k_star_nm_per_rad`` is NaN and ``ocp.parameters.k_star`` applies the rule).
+
+    Raises
+    ------
+    ModelError : a named ``path`` that is not a file, a row for an unknown DOF, a bad
+        flag or a non-positive K*.
+    """
+    names = [
+        mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(mj_model.njnt)
+    ]
+    table = _seed_rows(names)
+    table["k_star_from"] = np.where(table["k_star_nm_per_rad"].notna(), "seed table 3-2", "rule")
+    coupled = {c.dependent for c in _couplings(mj_model)}
+    seeded = table.index[table["seed_name"] != ""].tolist()
+    if seeded:
+        proximal = min(seeded, key=lambda j: _depth(mj_model, int(mj_model.jnt_bodyid[j])))
+        inside = _subtree_dofs(mj_model, int(mj_model.jnt_bodyid[proximal]))
+        table["held"] = [j not in inside for j in range(len(names))]
+    else:
+        table["held"] = False
+        table["controlled"] = [j not in coupled for j in range(len(names))]
+    table.loc[table["held"], "controlled"] = False
+    if path is not None and not Path(path).is_file():
+        raise ModelError(f"dof_table: no such file {path}")
+    shipped = DATA_DIR / f"dofs_{Path(source).stem}.csv"
+    for override in [shipped if shipped.is_file() else None, path]:
+        if override is not None:
+            table = _override(table, Path(override))
+    return table
+
+
+def _depth(mj_model: mujoco.MjModel, body: int) -> int:
+    depth = 0
+    while body > 0:
+        body, depth = int(mj_model.body_parentid[body]), depth + 1
+    return depth
+
+
+def _override(table: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """``table`` with the values of the CSV at ``path`` written over it row by row."""
+    user = pd.read_csv(path)
+    if "dof" not in user.columns:
+        raise ModelError(f"dof_table {path}: missing column 'dof'")
+    table = table.set_index("dof")
+    for row in user.to_dict("records"):
+        d = str(row["dof"])
+        if d not in table.index:
+            raise ModelError(
+                f"dof_table {path}: unknown dof {d!r}; allowed: {', '.join(table.index)}"
+            )
+        for col in ("seed_name", "seed_description", "label"):
+            if col in row and isinstance(row[col], str):
+                table.loc[d, col] = row[col]
+        if "k_star_nm_per_rad" in row and pd.notna(row["k_star_nm_per_rad"]):
+            value = float(row["k_star_nm_per_rad"])
+            if not (np.isfinite(value) and value > 0):
+                raise ModelError(
+                    f"dof_table {path}: k_star_nm_per_rad of {d!r} is {value}; allowed: > 0"
+                )
+            if table.loc[d, "k_star_nm_per_rad"] != value or table.loc[d, "k_star_from"] != (
+                "seed table 3-2"
+            ):
+                table.loc[d, "k_star_from"] = "table"
+            table.loc[d, "k_star_nm_per_rad"] = value
+        for col in ("controlled", "held"):
+            if col in row and pd.notna(row[col]):
+                table.loc[d, col] = _flag(row[col], f"dof_table {path}: {col} of {d!r}")
+    return table.reset_index()
+
+
+def _held_posture(model: MusculoskeletalModel, posture: str | Mapping[str, float]) -> np.ndarray:
+    """The posture named by ``posture``: ``neutral``, a keyframe name, or DOF values."""
+    mj_model, neutral = model.mj_model, model.neutral_posture
+    if isinstance(posture, Mapping):
+        q = neutral.copy()
+        for d, v in posture.items():
+            name = model.resolve_dof(str(d))
+            if name not in model.dof_names:
+                raise ModelError(
+                    f"held_posture: unknown dof {d!r}; allowed: {', '.join(model.dof_names)}"
+                )
+            q[model.dof_names.index(name)] = float(v)
+        return q
+    if posture == "neutral":
+        return neutral.copy()
+    keys = [mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_KEY, k) for k in range(mj_model.nkey)]
+    if posture not in keys:
+        raise ModelError(
+            f"held_posture: unknown posture {posture!r}; allowed: neutral, a mapping of DOF "
+            "values" + ("".join(f", {k}" for k in keys if k))
+        )
+    return np.array(mj_model.key_qpos[keys.index(posture)], dtype=float)
+
+
 def load_model(
-    source: str = DEFAULT_MODEL, controlled_dofs: Sequence[str] | None = None
+    source: str = DEFAULT_MODEL,
+    controlled_dofs: Sequence[str] | None = None,
+    held_dofs: Sequence[str] | None = None,
+    held_posture: str | Mapping[str, float] = "neutral",
+    dof_table_path: str | Path | None = None,
 ) -> MusculoskeletalModel:
     """Load MyoHand (default), another ``myo_sim`` model, or an MJCF file by path.
 
-    ``controlled_dofs`` defaults to the cDOFs marked in the model's DOF table (the 8 of
-    docs/spec.md, section 0.3, for MyoHand), or all DOFs when the model has no table.
+    Parameters
+    ----------
+    source : a ``myo_sim`` model name (``myo_sim_model_names``) or a path to an ``.xml``.
+    controlled_dofs : the cDOFs (default: the DOF table's, the 8 of docs/spec.md,
+        section 0.3, for MyoHand and myoarm_r; every free DOF for a model without seed DOF).
+    held_dofs : DOFs locked at ``held_posture`` (default: the DOF table's; on myoarm_r
+        the shoulder and elbow). An explicit list replaces the default.
+    held_posture : ``"neutral"``, a keyframe name of the model, or {dof: value}.
+    dof_table_path : a user DOF CSV (``derive_dof_table``).
+
+    Returns
+    -------
+    MusculoskeletalModel
+
+    Raises
+    ------
+    ModelError : an unknown model, DOF or posture; a DOF both controlled and held; a
+        controlled DOF driven by an equality constraint; a held posture out of range.
     """
     mj_model, messages = _compile(str(source))
     jnt_types = set(int(t) for t in mj_model.jnt_type)
@@ -175,16 +489,7 @@ def load_model(
     muscle_names = [
         mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(mj_model.nu)
     ]
-    table = dof_table(str(source))
-    if controlled_dofs is None:
-        controlled = (
-            table.loc[table["controlled"].astype(bool), "dof"].tolist() if len(table) else []
-        )
-        controlled = controlled or list(dof_names)
-    else:
-        controlled = list(controlled_dofs)
-        if not controlled:
-            raise ModelError("controlled_dofs: empty list; give at least one DOF name")
+    table = derive_dof_table(mj_model, str(source), dof_table_path)
     model = MusculoskeletalModel(
         name=str(source),
         mj_model=mj_model,
@@ -193,8 +498,41 @@ def load_model(
         neutral_posture=neutral,
         muscle_names=muscle_names,
         f_max=np.array(mj_model.actuator_gainprm[:, 2], dtype=float).copy(),
-        controlled_dofs=controlled,
+        controlled_dofs=[],
         load_warnings=messages,
+        couplings=_couplings(mj_model),
     )
-    model.dof_index(controlled)  # validates the names
+    model.neutral_posture = model.apply_couplings(neutral)
+    if held_dofs is None:
+        held = table.loc[table["held"].astype(bool), "dof"].tolist()
+    else:
+        held = [dof_names[i] for i in model.dof_index(held_dofs)]
+    if controlled_dofs is None:
+        controlled = table.loc[table["controlled"].astype(bool), "dof"].tolist()
+        controlled = [d for d in controlled if d not in held]
+        if not controlled:
+            coupled = {dof_names[c.dependent] for c in model.couplings}
+            controlled = [d for d in dof_names if d not in held and d not in coupled]
+    else:
+        if not list(controlled_dofs):
+            raise ModelError("controlled_dofs: empty list; give at least one DOF name")
+        controlled = [dof_names[i] for i in model.dof_index(controlled_dofs)]
+    both = [d for d in controlled if d in held]
+    if both:
+        raise ModelError(f"held_dofs: DOF {both[0]!r} is also controlled; a DOF has one role")
+    coupled = [
+        dof_names[c.dependent] for c in model.couplings if dof_names[c.dependent] in controlled
+    ]
+    if coupled:
+        raise ModelError(
+            f"controlled_dofs: DOF {coupled[0]!r} follows another by an equality constraint; "
+            "it cannot be controlled"
+        )
+    model.controlled_dofs, model.held_dofs = controlled, held
+    posture = model.apply_couplings(_held_posture(model, held_posture))
+    model.check_posture(posture, field_name="held_posture")
+    model.held_posture = posture
+    table["controlled"] = table["dof"].isin(controlled)
+    table["held"] = table["dof"].isin(held)
+    model.dofs = table
     return model

@@ -206,4 +206,5 @@ def build_movement(
             active = inside & (time <= t0 + length + 1e-12)
             qdot[active, j] = delta * ds[active] / length
             qddot[active, j] = delta * dds[active] / length**2
-    return Trajectory(f"{movement}/{variant}", time, q, qdot, qddot, tuple(moving))
+    moving_dofs = tuple(model.resolve_dof(d) for d in moving)  # the model's own names
+    return Trajectory(f"{movement}/{variant}", time, q, qdot, qddot, moving_dofs)

@@ -1,18 +1,32 @@
-"""The per-model muscle-parameter table (Lmin, Lpass, Lmax, Fpass, Fmax) and the K* table.
+"""The per-model muscle-parameter table (Lmin, Lpass, Lmax, Fpass, Fmax) and K* per DOF.
 
-Both are user-editable CSV files in ``ocp/data/`` (``muscles_<model>.csv`` and
-``dofs_<model>.csv``). ``derive_muscle_table`` regenerates the muscle table by this rule:
+Both tables exist for any model: shipped CSV files in ``ocp/data/`` (``muscles_<model>.csv``,
+``dofs_<model>.csv``) where present, derived otherwise, and a user CSV overrides either
+(``load_muscle_parameters(model, path)``, ``load_model(..., dof_table_path=...)``).
+``derive_muscle_table`` derives the muscle table by this rule:
 
 - Lmin, Lmax: the smallest and largest musculotendon length over ``n_samples`` uniform
-  random postures plus every corner of the box of the DOFs the muscle spans (MuJoCo's
-  ``actuator_lengthrange`` is not used: on MyoHand it misses up to 5 cm for FDS/FDP).
+  random postures plus every corner of the box of the (independent) DOFs the muscle spans
+  (MuJoCo's ``actuator_lengthrange`` is not used: on MyoHand it misses up to 5 cm for
+  FDS/FDP). DOFs driven by a joint equality (myoarm_r's shoulder rhythm) follow their
+  independent DOF in every sample (``MusculoskeletalModel.apply_couplings``).
 - Fmax: the model's own ``actuator_gainprm[:, 2]`` (consistent with its masses).
 - Where the muscle matches a seed muscle (Table 3-3, ``seed_muscles_ch3.csv``): the seed's
   *relative* values are carried over, since the seed's absolute lengths belong to another
   geometry: Lpass sits at the seed's fraction (Lpass - Lmin)/(Lmax - Lmin) of the range,
   and Fpass is the seed's ratio Fpass/Fmax times the model's Fmax.
-- Elsewhere (PL, the intrinsic RI/LU_RB/UI_UB muscles): the median of the seed's
-  fractions (0.81) and ratios (0.10).
+- Elsewhere (PL, the intrinsic RI/LU_RB/UI_UB muscles, myoarm_r's shoulder and elbow
+  muscles): the median of the seed's fractions (0.81) and ratios (0.10).
+
+K* (``k_star``, ``k_star_table``): the seed's Table 3-2 value where the DOF maps to a seed
+DOF (or a value from a shipped/user DOF table); for any other DOF the rule
+
+    K*_j = c * S_j,   S_j = sum_i Fmax_i max_{q_j} |dL_i/dq_j|
+
+with the maximum over 51 evenly spaced values of q_j across its range, every other DOF at
+the neutral posture, and c = ``K_STAR_RULE_C`` = 0.01251 rad^-1, the geometric mean of
+K*_seed / S_j over the 18 seed DOFs of MyoHand (``calibrate_k_star_rule``; log-std 0.43,
+power-law slope 0.96: K* grows in proportion to S; docs/model.md).
 """
 
 from __future__ import annotations
@@ -26,8 +40,10 @@ import pandas as pd
 
 from ocp.input_files import float_columns, read_csv_file
 from ocp.kinematics import ExactKinematics
-from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel, dof_table
+from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel
 
+K_STAR_RULE_C = 0.01251  # rad^-1, calibrated on MyoHand's seed DOFs (calibrate_k_star_rule)
+K_STAR_RULE_POINTS = 51  # grid points across a DOF's range for max |dL/dq|
 SPAN_THRESHOLD_M = 1e-4  # docs/spec.md, section 0.3: a muscle spans a DOF when |dL/dq| > 1e-4 m
 SEED_MUSCLES = DATA_DIR / "seed_muscles_ch3.csv"
 MUSCLE_COLUMNS = ["l_min_m", "l_pass_m", "l_max_m", "f_pass_n", "f_max_n"]
@@ -51,12 +67,13 @@ class MuscleParameters:
 
 
 def _seed_name_map() -> dict[str, str]:
-    """MyoHand muscle base name -> seed name, from the seed table's ``myohand_name``."""
+    """Model muscle base name -> seed name, from the seed table's ``myohand_name``
+    (myoarm_r's SUP, BIClong and BICshort included)."""
     seed = pd.read_csv(SEED_MUSCLES)
     out = {}
     for row in seed.itertuples():
-        target = str(row.myohand_name)
-        if "(" not in target:
+        target = str(row.myohand_name).split(" (")[0]  # "SUP (myoarm_r only)" -> SUP
+        if target and "(" not in target:
             out[target] = row.name
     out["PL"] = "PL"  # in the seed's chapter 2 set, absent from Table 3-3
     return out
@@ -80,16 +97,17 @@ def derive_muscle_table(
     kin = ExactKinematics(model)
     rng = np.random.default_rng(seed)
     lo, rom = model.dof_range[:, 0], model.range_of_motion
-    q = lo + rng.random((n_samples, model.n_dofs)) * rom
+    q = model.apply_couplings(lo + rng.random((n_samples, model.n_dofs)) * rom)
     lengths, moment_arms = kin.evaluate(q)
     spans = spanned_dofs(moment_arms)
     l_min, l_max = lengths.min(axis=0), lengths.max(axis=0)
+    coupled = {c.dependent for c in model.couplings}
     for j in range(model.n_muscles):
-        dofs = np.nonzero(spans[j])[0]
+        dofs = np.array([i for i in np.nonzero(spans[j])[0] if i not in coupled], dtype=int)
         corners = np.tile(model.neutral_posture, (2 ** len(dofs), 1))
         for k, bits in enumerate(itertools.product((0, 1), repeat=len(dofs))):
             corners[k, dofs] = model.dof_range[dofs, list(bits)]
-        corner_lengths, _ = kin.evaluate(corners)
+        corner_lengths, _ = kin.evaluate(model.apply_couplings(corners))
         l_min[j] = min(l_min[j], corner_lengths[:, j].min())
         l_max[j] = max(l_max[j], corner_lengths[:, j].max())
 
@@ -154,13 +172,116 @@ def load_muscle_parameters(
     return MuscleParameters(list(model.muscle_names), *values.T)
 
 
+def k_star_rule_sums(model: MusculoskeletalModel) -> np.ndarray:
+    """S_j = sum_i Fmax_i max_{q_j} |dL_i/dq_j| per DOF (N m), the K* rule's sum.
+
+    The maximum is over ``K_STAR_RULE_POINTS`` evenly spaced values of q_j across its
+    range with every other DOF at the neutral posture; Fmax is the model's. Memoized on
+    ``model.derived``.
+
+    Parameters
+    ----------
+    model : the loaded model.
+
+    Returns
+    -------
+    numpy.ndarray : (n_dofs,) sums in model order.
+    """
+    if "k_star_rule_sums" not in model.derived:
+        kin = ExactKinematics(model)
+        sums = np.empty(model.n_dofs)
+        for j in range(model.n_dofs):
+            q = np.tile(model.neutral_posture, (K_STAR_RULE_POINTS, 1))
+            q[:, j] = np.linspace(*model.dof_range[j], K_STAR_RULE_POINTS)
+            _, moment_arms = kin.evaluate(q)
+            sums[j] = float(model.f_max @ np.abs(moment_arms[:, :, j]).max(axis=0))
+        model.derived["k_star_rule_sums"] = sums
+    return model.derived["k_star_rule_sums"]
+
+
+def calibrate_k_star_rule(model: MusculoskeletalModel) -> float:
+    """c of the K* rule: the geometric mean of K*_seed / S_j over the model's DOFs that
+    carry the seed's Table 3-2 value (on MyoHand: 18 DOFs, c = 0.01251 rad^-1).
+
+    Parameters
+    ----------
+    model : a model with seed DOFs.
+
+    Returns
+    -------
+    float : c in rad^-1.
+
+    Raises
+    ------
+    ModelError : the model has no seed DOF with K*.
+    """
+    table = model.dofs
+    seeded = (table["k_star_from"] == "seed table 3-2").to_numpy()
+    if not seeded.any():
+        raise ModelError(f"model: {model.name!r} has no seed DOF to calibrate the K* rule on")
+    ratio = (
+        table["k_star_nm_per_rad"].to_numpy(dtype=float)[seeded] / k_star_rule_sums(model)[seeded]
+    )
+    return float(np.exp(np.log(ratio).mean()))
+
+
+def k_star_table(model: MusculoskeletalModel, dofs: list[str] | None = None) -> pd.DataFrame:
+    """K* per DOF with its source, the table a result folder carries (``k_star``).
+
+    Parameters
+    ----------
+    model : the loaded model.
+    dofs : DOF names (default: every DOF of the model).
+
+    Returns
+    -------
+    pandas.DataFrame : columns dof, seed_name, role (controlled/held/other),
+        k_star_nm_per_rad (the value used), source (``seed table 3-2``, ``table`` for a
+        shipped or user DOF-table value, ``rule``), rule_sum_nm (S_j) and
+        rule_k_star_nm_per_rad (c S_j, beside the seed value where both exist).
+    """
+    names = [model.dof_names[i] for i in model.dof_index(model.dof_names if dofs is None else dofs)]
+    table = model.dofs.set_index("dof").loc[names]
+    sums = k_star_rule_sums(model)[model.dof_index(names)]
+    rule = K_STAR_RULE_C * sums
+    given = table["k_star_nm_per_rad"].to_numpy(dtype=float)
+    has = np.isfinite(given)
+    role = np.where(table["controlled"], "controlled", np.where(table["held"], "held", "other"))
+    return pd.DataFrame(
+        {
+            "dof": names,
+            "seed_name": table["seed_name"].fillna("").to_numpy(),
+            "role": role,
+            "k_star_nm_per_rad": np.where(has, given, rule),
+            "source": np.where(has, table["k_star_from"].to_numpy(), "rule"),
+            "rule_sum_nm": sums,
+            "rule_k_star_nm_per_rad": rule,
+        }
+    )
+
+
 def k_star(model: MusculoskeletalModel, dofs: list[str] | None = None) -> np.ndarray:
-    """Desired stiffness K* (N m/rad) of the given DOFs (default: the cDOFs), Table 3-2."""
+    """Desired stiffness K* (N m/rad) of the given DOFs (default: the cDOFs): the seed's
+    Table 3-2 value or a DOF-table value where there is one, else the rule
+    K*_j = c S_j of the module doc.
+
+    Parameters
+    ----------
+    model : the loaded model.
+    dofs : DOF names (default: ``model.controlled_dofs``).
+
+    Returns
+    -------
+    numpy.ndarray : (len(dofs),) K* in N m/rad.
+
+    Raises
+    ------
+    ModelError : an unknown DOF name.
+    """
     dofs = list(model.controlled_dofs if dofs is None else dofs)
-    table = dof_table(model.name).set_index("dof")
-    out = []
-    for d in dofs:
-        if d not in table.index or not np.isfinite(table.loc[d, "k_star_nm_per_rad"]):
-            raise ModelError(f"k_star: no K* for DOF {d!r} in the DOF table of {model.name!r}")
-        out.append(float(table.loc[d, "k_star_nm_per_rad"]))
-    return np.asarray(out)
+    table = model.dofs.set_index("dof")
+    names = [model.dof_names[i] for i in model.dof_index(dofs)]
+    given = table.loc[names, "k_star_nm_per_rad"].to_numpy(dtype=float)
+    if np.all(np.isfinite(given)):
+        return given
+    return k_star_table(model, names)["k_star_nm_per_rad"].to_numpy(dtype=float)

@@ -13,7 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ocp.dynamics import UNCONTROLLED_MODES, UncontrolledMode, hold_uncontrolled, inverse_dynamics
+from ocp.dynamics import (
+    UNCONTROLLED_MODES,
+    UncontrolledMode,
+    hold_uncontrolled,
+    inverse_dynamics,
+    lock_held,
+)
 from ocp.kinematics import ExactKinematics, KinematicsProvider
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
@@ -109,7 +115,8 @@ class MovementCMEProblem:
         ------
         ValueError : an unknown ``uncontrolled`` mode, a negative or non-finite stiffness,
             a non-finite or out-of-range desired trajectory, an unknown muscle name, every
-            muscle excluded.
+            muscle excluded, a desired trajectory that moves a held DOF
+            (``model.held_dofs`` are locked at ``model.held_posture`` and have no torque row).
         """
         if uncontrolled not in UNCONTROLLED_MODES:
             raise ValueError(
@@ -117,6 +124,7 @@ class MovementCMEProblem:
             )
         if stiffness is not None and not (np.isfinite(stiffness) and stiffness >= 0):
             raise ValueError(f"stiffness: {stiffness!r}; allowed: 'any' or a multiple of K* >= 0")
+        desired = lock_held(model, desired)  # the model's held DOFs (ocp.dynamics.lock_held)
         if uncontrolled == "held":
             desired = hold_uncontrolled(model, desired)
         for name in ("q", "qdot", "qddot"):

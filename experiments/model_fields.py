@@ -1,0 +1,87 @@
+"""The model fields every kind that uses a model shares, and loading the model from them.
+
+``model`` (a ``myo_sim`` name or an MJCF path), the user tables that override the derived
+ones (``muscle_table``, ``dof_table``), and the DOF roles: ``controlled_dofs`` (the cDOFs,
+with torque and stiffness rows) and ``held_dofs`` (locked at ``held_posture`` in the
+inverse problem and the forward check, no rows). Defaults come from the model's DOF table
+(``ocp.model.dof_table``; on myoarm_r the shoulder and elbow are held). See docs/model.md.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+from pydantic import BaseModel, ConfigDict, Field
+
+from ocp.model import MusculoskeletalModel, load_model
+from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameters
+
+__all__ = [
+    "ModelFields",
+    "configured_k_star_table",
+    "load_configured_model",
+    "load_configured_parameters",
+]
+
+
+class ModelFields(BaseModel):
+    """The model and its DOF roles as configured (mixed into a kind's ``Config``, before
+    ``ExperimentConfig`` so that its fields come after ``name`` and ``kind``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
+    muscle_table: str | None = Field(
+        None, description="muscle-parameter CSV (default: shipped, else derived)"
+    )
+    dof_table: str | None = Field(
+        None,
+        description="DOF CSV overriding the derived table row by row (columns dof and any of "
+        "k_star_nm_per_rad, controlled, held)",
+    )
+    controlled_dofs: list[str] | None = Field(
+        None, min_length=1, description="the cDOFs (default: the DOF table's)"
+    )
+    held_dofs: list[str] | None = Field(
+        None,
+        description="DOFs locked at held_posture (default: the DOF table's; myoarm_r: shoulder "
+        "and elbow); [] holds none",
+    )
+    held_posture: str | dict[str, float] = Field(
+        "neutral", description="'neutral', a keyframe name of the model, or {dof: value}"
+    )
+
+
+def load_configured_model(config: ModelFields) -> MusculoskeletalModel:
+    """``ocp.model.load_model`` with the configured model, DOF table and roles.
+
+    Parameters
+    ----------
+    config : a kind's config carrying the ``ModelFields``.
+
+    Returns
+    -------
+    MusculoskeletalModel
+
+    Raises
+    ------
+    ocp.model.ModelError : an unknown model, DOF or posture, or conflicting roles.
+    """
+    return load_model(
+        config.model,
+        config.controlled_dofs,
+        config.held_dofs,
+        config.held_posture,
+        config.dof_table,
+    )
+
+
+def load_configured_parameters(
+    config: ModelFields, model: MusculoskeletalModel
+) -> MuscleParameters:
+    """The muscle table of ``model`` as configured (``muscle_table`` or the default)."""
+    return load_muscle_parameters(model, config.muscle_table)
+
+
+def configured_k_star_table(model: MusculoskeletalModel) -> pd.DataFrame:
+    """The ``k_star`` result table: K* of every DOF with its source (``k_star_table``)."""
+    return k_star_table(model)
