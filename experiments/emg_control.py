@@ -38,6 +38,11 @@ from pydantic import (
 import solvers.movement
 from experiments.config import ExperimentConfig, Weights
 from experiments.emg_control_report import SEED, TARGET_LOOP_MS, emg_source, report
+from experiments.model_fields import (
+    ModelFields,
+    load_configured_model,
+    load_configured_parameters,
+)
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
 from ocp.dynamics import MuscleDrivenSimulator
@@ -55,9 +60,7 @@ from ocp.emg.loop_timing import time_control_loop
 from ocp.emg.processing import EMGRecording, ProcessingConfig, read_recording_set
 from ocp.emg.synthetic import SubjectConfig, VirtualSubject
 from ocp.kinematics_source import kinematics_provider
-from ocp.model import load_model
 from ocp.movements import build_movement, movement_keys
-from ocp.parameters import load_muscle_parameters
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights
@@ -146,11 +149,10 @@ class TimingOptions(BaseModel):
     repeats: int = Field(5, ge=1, le=100, description="timed repeats per component, 1 to 100")
 
 
-class Config(ExperimentConfig):
+class Config(ModelFields, ExperimentConfig):
     """The ``emg_control`` YAML: CMEs, subject or recordings, processing, decoder, checks."""
 
     kind: Literal["emg_control"]
-    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     movements: list[str] = Field(
         default_factory=lambda: ["all"],
         min_length=1,
@@ -247,8 +249,8 @@ class _Pass(NamedTuple):
 def run(config: Config, ctx: RunContext) -> None:
     """All stages of the experiment; writes the tables and the report."""
     with ctx.stage("load"):
-        model = load_model(config.model)
-        params = load_muscle_parameters(model)
+        model = load_configured_model(config)
+        params = load_configured_parameters(config, model)
         kinematics = kinematics_provider(model, "exact")
     cases: dict[str, MovementCase] = {}
     failed = []

@@ -29,10 +29,13 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from experiments.config import ExperimentConfig
+from experiments.model_fields import ModelFields, load_configured_model
 from experiments.polynomials_report import report
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
+from ocp.kinematics import ExactKinematics
 from ocp.kinematics_source import exact_source
+from ocp.opensim.model import is_osim
 from ocp.polynomials.benchmark import benchmark_evaluators
 from ocp.polynomials.evaluation import (
     accuracy_row,
@@ -71,7 +74,7 @@ class Sampling(BaseModel):
 FULL_SAMPLING = {"max_grid_size": 60_000, "n_samples": 8192, "n_test_samples": 4096}
 
 
-class Config(ExperimentConfig):
+class Config(ModelFields, ExperimentConfig):
     """A ``polynomials`` experiment: model, muscles, modes, powers, sampling, benchmark."""
 
     kind: Literal["polynomials"]
@@ -108,7 +111,14 @@ def run(config: Config, ctx: RunContext) -> None:
     """Sample, fit, spline baseline, benchmark, structure; then :func:`report`."""
     lp, mp = config.max_power_length, config.max_power_moment_arm
     with ctx.stage("sample"):
-        model, exact, sampling = exact_source(config.model, sampling_config(config), config.muscles)
+        if is_osim(config.model):  # OpenSim: its own loader and kinematics (docs/opensim.md)
+            model, exact, sampling = exact_source(
+                config.model, sampling_config(config), config.muscles
+            )
+        else:
+            model = load_configured_model(config)
+            exact = ExactKinematics(model)
+            sampling = sampling_config(config)
         datasets = sample_muscles(
             model,
             sampling,

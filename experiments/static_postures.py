@@ -42,6 +42,12 @@ from pydantic import (
 from experiments.chunk_store import ChunkStore, config_fingerprint, read_sweep
 from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
+from experiments.model_fields import (
+    ModelFields,
+    configured_k_star_table,
+    load_configured_model,
+    load_configured_parameters,
+)
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
 from experiments.static_postures_analysis import (
@@ -68,9 +74,8 @@ SUPINATION_DOF = "pro_sup_r"
 MAX_GRID = 9**8
 
 
-class Config(ExperimentConfig):
+class Config(ModelFields, ExperimentConfig):
     kind: Literal["static_postures"]
-    model: str = Field("myohand_r", description="myo_sim model name or MJCF path")
     kinematics: Literal["polynomial", "exact"] = "polynomial"
     polynomial_mode: Literal["exact", "constrained", "unconstrained"] = "exact"
     polynomial_file: str | None = Field(
@@ -177,14 +182,13 @@ class Setup:
 def build_setup(config: Config) -> Setup:
     """Load the model and everything the chunks need (deterministic from the config)."""
     from ocp.kinematics_source import kinematics_provider
-    from ocp.model import load_model
-    from ocp.parameters import k_star, load_muscle_parameters
+    from ocp.parameters import k_star
     from problems.static_cme import max_static_torque
 
-    model = load_model(config.model)
+    model = load_configured_model(config)
     if not config.gravity:
         model.mj_model.opt.gravity[:] = 0.0
-    params = load_muscle_parameters(model)
+    params = load_configured_parameters(config, model)
     grid = PostureGrid.from_model(model, config.n_levels, config.level_fraction, config.levels)
     if not config.full and config.n_postures > grid.n_postures:
         raise ValueError(
@@ -498,6 +502,7 @@ def run(config: Config, ctx: RunContext) -> None:
                     ["posture", "stiffness", "torque_error_max_pct"] + [f"q_{d}" for d in dofs]
                 ],
                 "static_meta": static_meta(setup, table),
+                "k_star": configured_k_star_table(setup.model),
             },
         )
     rng = np.random.default_rng(config.seed + 1)

@@ -178,8 +178,8 @@ class MusculoskeletalModel:
         controlled_dofs: names of the controlled DOFs (cDOFs).
         load_warnings: warnings MuJoCo printed while compiling.
         held_dofs: names of the DOFs locked at ``held_posture`` (never controlled).
-        held_posture: (n_dofs,) the posture held DOFs are locked at (``neutral_posture``
-            unless a keyframe or values were named).
+        held_posture: (n_dofs,) ``neutral_posture`` with the held DOFs at the posture
+            they are locked at (a keyframe's or the named values, else neutral).
         couplings: the model's joint equality constraints (``JointCoupling``).
         dofs: the DOF table (``derive_dof_table``), one row per DOF in model order.
         derived: memo of derived quantities (the K* rule's sums), filled on demand.
@@ -529,7 +529,15 @@ def load_model(
             "it cannot be controlled"
         )
     model.controlled_dofs, model.held_dofs = controlled, held
-    posture = model.apply_couplings(_held_posture(model, held_posture))
+    named = _held_posture(model, held_posture)
+    if isinstance(held_posture, Mapping):
+        loose = [model.resolve_dof(str(d)) for d in held_posture]
+        loose = [d for d in loose if d not in held]
+        if loose:
+            raise ModelError(f"held_posture: DOF {loose[0]!r} is not held; name held DOFs only")
+    posture = model.neutral_posture.copy()
+    posture[model.dof_index(held)] = named[model.dof_index(held)]
+    posture = model.apply_couplings(posture)
     model.check_posture(posture, field_name="held_posture")
     model.held_posture = posture
     table["controlled"] = table["dof"].isin(controlled)

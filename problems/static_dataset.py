@@ -93,7 +93,8 @@ class PostureGrid:
             if row.shape != (n_levels,):
                 raise ValueError(f"levels.{name}: expected {n_levels} values, got {row.size}")
             grid[model.controlled_dofs.index(name)] = row
-        out = cls(tuple(model.dof_names), np.asarray(c), grid, model.neutral_posture.copy())
+        # every other DOF at neutral, held DOFs at their held posture (ocp.model)
+        out = cls(tuple(model.dof_names), np.asarray(c), grid, model.held_posture.copy())
         out.check(model)
         return out
 
