@@ -25,12 +25,14 @@ from experiments.report_tools import (
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
 from ocp.measures import coactivation, deviation_pct_rom
+from ocp.model import base_name
 from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution
 
-THUMB = ("cmc_flexion_r", "cmc_abduction_r")
-FINGERS = ("mcp2_flexion_r", "mcp3_flexion_r", "mcp4_flexion_r", "mcp5_flexion_r")
+# base names (ocp.model.base_name), so that any hand model matches (myoarm_r's cmc_flexion)
+THUMB = ("cmc_flexion", "cmc_abduction")
+FINGERS = ("mcp2_flexion", "mcp3_flexion", "mcp4_flexion", "mcp5_flexion")
 
 
 def _first_key(config: ExperimentConfig) -> str:
@@ -93,7 +95,7 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     out = []
     for (method, label), part in controlled.groupby(["method", "stiffness"], sort=False):
         mean = float(part.mean_abs_dev_pct_rom.mean())
-        without = float(part[~part.dof.isin(THUMB)].mean_abs_dev_pct_rom.mean())
+        without = float(part[~part.dof.map(base_name).isin(THUMB)].mean_abs_dev_pct_rom.mean())
         damped = _diagnostic(tables, "joint damping x 0.1", label, "mean_abs_dev_pct_rom")
         reason = f"thumb CMC cannot follow: {without:.2f}% without it"
         if np.isfinite(damped) and method == "sequential" and damped < mean:
@@ -102,7 +104,7 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     for method, label in _first_cases(config, tables):
         err = _case_rows(config, tables["torque_error"], method, label)
         p99 = float(np.percentile(err.error_pct_max_static_torque, 99))
-        rest = err[~err.dof.isin(THUMB)].error_pct_max_static_torque
+        rest = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque
         reason = f"thumb CMC torque unreachable: p99 without it {np.percentile(rest, 99):.3f}%"
         damped = _diagnostic(tables, "joint damping x 0.1", label, "torque_error_p99_pct")
         if np.isfinite(damped) and method == "sequential" and damped < p99:
@@ -128,7 +130,7 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
                 spread,
             )
         )
-    fingers = _desired_measured(stiffness[stiffness.dof.isin(FINGERS)])
+    fingers = _desired_measured(stiffness[stiffness.dof.map(base_name).isin(FINGERS)])
     for method, part in fingers.groupby("method", sort=False):
         r = part.dropna(subset=["r"])
         pairs = zip(r.dof, r.ratio, strict=True)
@@ -278,7 +280,7 @@ def collect(tables, model, problem, solution: MovementSolution, sim, detail: boo
 
 
 def _mean_dev(model, problem, sim, exclude=()) -> float:
-    c = [i for i in model.controlled_index if model.dof_names[i] not in exclude]
+    c = [i for i in model.controlled_index if base_name(model.dof_names[i]) not in exclude]
     dev = deviation_pct_rom(sim.q, problem.desired.q, model.range_of_motion)
     return float(np.nanmean(dev[:, c]))
 
@@ -438,7 +440,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
     for method, label in _first_cases(config, tables):
         err = _case_rows(config, tables["torque_error"], method, label)
         values = err.error_pct_max_static_torque.to_numpy()
-        non_thumb = err[~err.dof.isin(THUMB)].error_pct_max_static_torque.to_numpy()
+        non_thumb = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque.to_numpy()
         clipped = _case_rows(config, stats, method, label).clipped_fraction.iloc[0]
         lines.append(
             f"- {method}, {_level(label)}: all cDOFs {np.percentile(values, 99):.3f}%, without "
