@@ -227,7 +227,13 @@ def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
     qcol = f"q_{SUPINATION_DOF}"
     for level in tables["static_summary"]["stiffness"]:
         g = ok[ok["stiffness"] == level].groupby(qcol)
-        pro = g[[f"u_{m}" for m in PRONATORS]].mean().mean(axis=1) * 100
+        pronators = [
+            c
+            for c in ok.columns
+            if c.startswith("u_")
+            and c[2:].removesuffix("_r") in {m.removesuffix("_r") for m in PRONATORS}
+        ]  # PT_r (MyoHand), PT (myoarm_r)
+        pro = g[pronators].mean().mean(axis=1) * 100
         sup = g[[f"u_{m}" for m in supinators]].mean().mean(axis=1) * 100
         (line,) = axes[0].plot(pro.index, pro.values, "-o", label=f"pronators {level}")
         axes[0].plot(

@@ -218,3 +218,22 @@ def test_the_equality_constraints_hold_at_the_neutral_posture(arm):
     mujoco.mj_forward(arm.mj_model, d)
     eq_rows = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
     np.testing.assert_allclose(d.efc_pos[eq_rows], 0.0, atol=1e-12)
+
+
+def test_every_library_movement_builds_on_myoarm_r_with_the_arm_held(arm):
+    from ocp.movements import library_movements
+
+    for key in library_movements():
+        name, variant = key.split("/")
+        desired = lock_held(arm, build_movement(arm, name, variant))
+        arm.check_posture(desired.q, field_name=key)
+        assert set(desired.moving_dofs) <= set(arm.dof_names)
+
+
+def test_the_synthetic_emg_channels_find_myoarm_r_muscles(arm):
+    from ocp.emg.synthetic import SubjectConfig, VirtualSubject
+
+    subject = VirtualSubject.create(SubjectConfig(), arm.muscle_names)
+    row, column = subject.mapping.channels.index("FCU"), arm.muscle_names.index("FCU")
+    assert subject.sources[row, column] == 1.0  # channel FCU <- FCU (FCU_r on MyoHand)
+    assert (subject.sources.sum(axis=1) > 0).sum() == 15  # all but BIC (no source, as on MyoHand)

@@ -44,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy import signal
 
 from ocp.emg.processing import ChannelMap, EMGError, EMGRecording
+from ocp.model import base_name
 from ocp.movements import minimum_jerk
 
 SYNTHETIC_LABEL = "SYNTHETIC EMG (virtual subject, ocp/emg/synthetic.py), not a recording"
@@ -179,11 +180,16 @@ def crosstalk_matrix(channels: tuple[str, ...], fraction: float) -> np.ndarray:
 
 
 def source_matrix(mapping: ChannelMap, muscle_names: list[str]) -> np.ndarray:
-    """S (n_channels x n_muscles): which model muscles drive each electrode."""
+    """S (n_channels x n_muscles): which model muscles drive each electrode.
+
+    A source muscle is found by its name, or by its name without side suffix (the MyoHand
+    ``FCU_r`` is myoarm_r's ``FCU``, ``ocp.model.base_name``)."""
     s = np.zeros((len(mapping.channels), len(muscle_names)))
-    column = {m: j for j, m in enumerate(muscle_names)}
+    column = {base_name(m): j for j, m in enumerate(muscle_names)}
+    column |= {m: j for j, m in enumerate(muscle_names)}
     for i, sources in enumerate(mapping.sources):
         for muscle, weight in sources.items():
+            muscle = muscle if muscle in column else base_name(muscle)
             if muscle not in column:
                 raise EMGError(f"channel {mapping.channels[i]}: unknown model muscle {muscle!r}")
             s[i, column[muscle]] = weight
