@@ -23,6 +23,7 @@ evaluator), ``targets`` (issue targets, measured against the seed's published va
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Literal
 
 import pandas as pd
@@ -119,6 +120,10 @@ def run(config: Config, ctx: RunContext) -> None:
             model = load_configured_model(config)
             exact = ExactKinematics(model)
             sampling = sampling_config(config)
+            if model.held_dofs:  # the model's held DOFs are never sampled (myoarm_r's arm)
+                held = tuple(d for d in model.held_dofs if d not in sampling.hold_dofs)
+                sampling = replace(sampling, hold_dofs=sampling.hold_dofs + held)
+                ctx.log(f"held DOFs not sampled: {', '.join(held)}")
         datasets = sample_muscles(
             model,
             sampling,
