@@ -78,10 +78,34 @@ def load_configured_model(config: ModelFields) -> MusculoskeletalModel:
 def load_configured_parameters(
     config: ModelFields, model: MusculoskeletalModel
 ) -> MuscleParameters:
-    """The muscle table of ``model`` as configured (``muscle_table`` or the default)."""
+    """The muscle table of ``model`` as configured.
+
+    Parameters
+    ----------
+    config : a kind's config carrying the ``ModelFields``.
+    model : the model loaded from it.
+
+    Returns
+    -------
+    MuscleParameters : the user ``muscle_table`` if given, else the shipped or derived one.
+
+    Raises
+    ------
+    ocp.model.ModelError : a named table that is missing or malformed.
+    """
     return load_muscle_parameters(model, config.muscle_table)
 
 
 def configured_k_star_table(model: MusculoskeletalModel) -> pd.DataFrame:
-    """The ``k_star`` result table: K* of every DOF with its source (``k_star_table``)."""
+    """The ``k_star`` result table: K* of every DOF with its source.
+
+    Parameters
+    ----------
+    model : the loaded model.
+
+    Returns
+    -------
+    pandas.DataFrame : ``ocp.parameters.k_star_table`` of every DOF (source ``seed table
+        3-2``, ``table`` or ``rule``).
+    """
     return k_star_table(model)
