@@ -254,7 +254,9 @@ def _off_branch_section(config: Any, tables: Tables) -> list[str]:
                 "extensor (+4 to +7 mm), which an interosseus is not.",
                 "",
             ]
-    thumb = poly[poly.muscle.isin(THUMB) & (poly.method == "constrained")]
+    thumb_names = {m.removesuffix("_r") for m in THUMB}  # MyoHand EPL_r, myoarm_r EPL
+    is_thumb = poly.muscle.map(lambda m: m.removesuffix("_r")).isin(thumb_names)
+    thumb = poly[is_thumb & (poly.method == "constrained")]
     if len(thumb):
         text += [
             "Thumb muscles (CP), the seed's hard case: "
