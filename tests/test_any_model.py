@@ -237,3 +237,29 @@ def test_the_synthetic_emg_channels_find_myoarm_r_muscles(arm):
     row, column = subject.mapping.channels.index("FCU"), arm.muscle_names.index("FCU")
     assert subject.sources[row, column] == 1.0  # channel FCU <- FCU (FCU_r on MyoHand)
     assert (subject.sources.sum(axis=1) > 0).sum() == 15  # all but BIC (no source, as on MyoHand)
+
+
+@pytest.mark.parametrize(
+    "module", ["movement_cmes", "static_postures", "emg_control", "polynomials"]
+)
+def test_every_kind_with_a_model_takes_the_dof_roles(module):
+    import importlib
+
+    from experiments.model_fields import load_configured_model
+
+    config_class = importlib.import_module(f"experiments.{module}").Config
+    fields = config_class.model_fields
+    for name in ("model", "muscle_table", "dof_table", "controlled_dofs", "held_dofs"):
+        assert name in fields, name
+    config = config_class.model_validate(
+        {
+            "name": "x",
+            "kind": module,
+            "model": "myohand_r",
+            "held_dofs": ["deviation_r"],
+            "controlled_dofs": ["flexion_r", "pro_sup_r"],
+        }
+    )
+    model = load_configured_model(config)
+    assert model.held_dofs == ["deviation_r"]
+    assert model.controlled_dofs == ["flexion_r", "pro_sup_r"]
