@@ -263,3 +263,22 @@ def test_every_kind_with_a_model_takes_the_dof_roles(module):
     model = load_configured_model(config)
     assert model.held_dofs == ["deviation_r"]
     assert model.controlled_dofs == ["flexion_r", "pro_sup_r"]
+
+
+def test_the_declared_problem_on_myoarm_r_has_no_rows_for_held_dofs(arm):
+    from problems.movement_cme import MovementCMEProblem
+
+    params = load_muscle_parameters(arm)
+    time = np.arange(4) * 0.01
+    q = np.tile(arm.neutral_posture, (4, 1))
+    q[:, arm.dof_index(["shoulder_elv_r"])] = 0.5  # the held shoulder is put back to neutral
+    problem = MovementCMEProblem.declare(
+        arm, params, Trajectory("rest", time, q, 0 * q, 0 * q, ()), 1.0
+    )
+    assert problem.tau_inverse.shape == (4, 8)
+    assert problem.controlled_dofs == tuple(arm.controlled_dofs)
+    held = arm.held_index
+    np.testing.assert_array_equal(
+        problem.desired.q[:, held], np.tile(arm.held_posture[held], (4, 1))
+    )
+    np.testing.assert_allclose(problem.k_star_reference, k_star(arm))
