@@ -152,6 +152,8 @@ def test_every_numeric_field_of_every_kind_is_bounded_both_ways():
             "sweep.levels",
         },
     }
+    for kind in BASE:  # {dof: value}: checked against the model's joint ranges at load
+        checked_by_validators.setdefault(kind, set()).add("held_posture")
 
     def numeric(ann) -> bool:  # int or float anywhere in the annotation (list[float], ...)
         return ann in (int, float) or any(numeric(a) for a in typing.get_args(ann))
