@@ -125,6 +125,8 @@ def test_a_named_held_posture_locks_there():
     assert arm.neutral_posture[j] == 0.0
     with pytest.raises(ModelError, match="^held_posture: DOF 'flexion_r' is not held"):
         load_model("myoarm_r", held_posture={"flexion_r": 0.1})
+    with pytest.raises(ModelError, match="^held_posture: DOF 'elbow_flexion_r' = 5 is outside"):
+        load_model("myoarm_r", held_posture={"elbow_flexion_r": 5.0})
 
 
 def test_myoelbow_has_k_star_for_every_dof_by_the_rule(elbow):
