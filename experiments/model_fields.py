@@ -4,7 +4,7 @@
 ones (``muscle_table``, ``dof_table``), and the DOF roles: ``controlled_dofs`` (the cDOFs,
 with torque and stiffness rows) and ``held_dofs`` (locked at ``held_posture`` in the
 inverse problem and the forward check, no rows). Defaults come from the model's DOF table
-(``ocp.model.dof_table``; on myoarm_r the shoulder and elbow are held). See docs/model.md.
+(``ocp.model.derive_dof_table``; on myoarm_r the shoulder and elbow are held). See docs/model.md.
 """
 
 from __future__ import annotations
