@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 from pydantic import BaseModel
 
 from experiments.processes import process_alive
-from ocp.native.fingerprint import code_fingerprint
+from ocp.native.cache import cache_key
 
 _META_KEY = b"imc_chunk"
 
@@ -235,13 +235,12 @@ def _check_stamped(path: Path, chunk: int, fingerprint: str) -> str:
 def config_fingerprint(
     config: BaseModel, exclude: set[str], module: str, extra: dict | None = None
 ) -> str:
-    """Hash of what determines a sweep's chunks: the config less the fields in ``exclude``
-    (those that only say how or where to run), ``extra`` values, and the source of
-    ``module`` and of every toolkit module it imports (``ocp.native.fingerprint``)."""
+    """``ocp.native.cache.cache_key`` of what determines a sweep's chunks: the config less
+    the fields in ``exclude`` (those that only say how or where to run), ``extra`` values,
+    and the source of ``module`` and of every toolkit module it imports."""
     keep = config.model_dump(mode="json", exclude=exclude)
     keep.update(extra or {})
-    keep["code"] = code_fingerprint(module)
-    return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+    return cache_key(keep, code=(module,))
 
 
 def read_sweep(store: ChunkStore, chunks: Iterable[int]) -> pd.DataFrame:

@@ -15,6 +15,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from experiments import cache_command
 from experiments.compare import TIMING, compare_folders
 from experiments.config import ConfigError, describe
 from experiments.experiment_files import bundled_experiments, load_config, resolve_experiment
@@ -98,8 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     schema.add_argument("kind")
     report = add("report", help="rebuild a result folder's report from its tables")
     report.add_argument("folder")
+    cache_command.add_parser(add)
     args = parser.parse_args(argv)
     try:
+        if args.command == "cache":
+            return cache_command.run(args)
         if args.command == "list":
             for path in bundled_experiments():
                 try:

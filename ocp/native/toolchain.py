@@ -3,9 +3,9 @@
 The toolkit generates C for two hot paths, the polynomial kinematics
 (``ocp.polynomials.codegen``) and the static-CME active-set solver
 (``solvers.box_lsq_native``). Both build through ``build_library``: the library is keyed
-by a hash of its source, flags, compiler and CPU (a ``-march=native`` library never moves
-machines), compiled in a temporary folder, moved into the cache atomically
-(``os.replace``), and rebuilt when the cached file cannot be loaded.
+by ``ocp.native.cache.cache_key`` of its source, flags, compiler and CPU (a
+``-march=native`` library never moves machines), compiled in a temporary folder, moved
+into the cache atomically (``os.replace``), and rebuilt when the cached file cannot be loaded.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from ocp.native.cache import cache_root
+from ocp.native.cache import cache_key, cache_root
 
 __all__ = [
     "CFLAGS",
@@ -107,8 +107,8 @@ def build_library(
     cc = compiler or find_compiler()
     if cc is None:
         raise RuntimeError("compiler: no C compiler found ($CC, gcc or cc)")
-    spec = " ".join((source, *flags, cc, key_extra, cpu_signature()))
-    name = f"{prefix}_{hashlib.sha256(spec.encode()).hexdigest()[:20]}"
+    source_sha = hashlib.sha256(source.encode()).hexdigest()
+    name = f"{prefix}_{cache_key([source_sha, list(flags), cc, key_extra, cpu_signature()])}"
     out_dir = Path(directory) if directory is not None else cache_root("native")
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"{name}.so"

@@ -3,23 +3,21 @@
 ``cached_polynomial_set(model, mode)`` fits every muscle with ``ocp.polynomials.fit_muscle``
 on the default sampling of the ``polynomials`` experiment (``experiments/polynomials.yaml``)
 and stores the resulting ``PolynomialSet`` as JSON under
-``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or ``~/.cache``). The key hashes
-the model name, mode, powers, sampling and the source of the fitting modules, so a change
-of any of them refits. Files are written atomically; a corrupt file is refitted.
+``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or ``~/.cache``). The key
+(``ocp.native.cache.cache_key``) hashes the model name, mode, powers, sampling and the source
+of the fitting modules, so a change of any of them refits. Files are written atomically;
+a corrupt file is refitted.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import os
 from pathlib import Path
 
 from ocp.kinematics import ExactKinematics
 from ocp.model import MusculoskeletalModel
-from ocp.native.cache import cache_root
-from ocp.native.fingerprint import code_fingerprint
+from ocp.native.cache import cache_key, cache_root
 from ocp.polynomials.fit import MODES, MusclePolynomial, fit_muscle
 from ocp.polynomials.sampling import (
     KinematicsSampler,
@@ -40,11 +38,8 @@ def polynomial_cache_dir() -> Path:
 
 
 def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, powers: tuple) -> str:
-    spec = json.dumps(
-        [model.name, mode, dataclasses.asdict(sampling), list(powers), code_fingerprint(__name__)],
-        sort_keys=True,
-    ).encode()
-    return hashlib.sha256(spec).hexdigest()[:16]
+    inputs = [model.name, mode, dataclasses.asdict(sampling), list(powers)]
+    return cache_key(inputs, code=(__name__,))
 
 
 def fit_dataset(

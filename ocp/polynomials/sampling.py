@@ -5,16 +5,14 @@ grid over them (9 points per DOF by default) with test data at the midpoints bet
 points, every other DOF at its neutral value. Muscles that span many DOFs get a coarser
 grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
 held at neutral. Muscles spanning the same DOFs share one batch of postures. Datasets are
-cached on disk as ``.npz`` keyed by a hash of the model name and the configuration, written
-atomically; a corrupt cache file is regenerated with a warning. ``smooth_branches`` marks
-the postures that sit across a jump of the exact path (a wrap-side switch), so that the
-experiments can report errors with and without them.
+cached on disk as ``.npz`` keyed by ``ocp.native.cache.cache_key`` (model name,
+configuration, code), written atomically; a corrupt cache file is regenerated with a
+warning. ``smooth_branches`` marks the postures that sit across a jump of the exact path (a
+wrap-side switch), so that the experiments can report errors with and without them.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import tempfile
 import warnings
@@ -27,11 +25,10 @@ from typing import Any, Literal
 import numpy as np
 from scipy.stats import qmc
 
-from ocp.native.cache import cache_root
+from ocp.native.cache import cache_key, cache_root
 from ocp.polynomials.terms import design_matrix, monomials
 
 Design = Literal["auto", "grid", "sobol", "lhs"]
-CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -379,22 +376,18 @@ def _key(
     design: str,
     points: int,
 ) -> str:
-    payload = json.dumps(
-        {
-            "version": CACHE_VERSION,
-            "model": model_name,
-            "dofs": list(dof_names),
-            "held": np.round(held, 12).tolist(),
-            "config": {
-                k: v for k, v in asdict(cfg).items() if k not in ("outlier_z", "outlier_abs")
-            },
-            "design": design,
-            "points": points,
-        },
-        sort_keys=True,
-        default=list,
-    )
-    return hashlib.sha256(payload.encode()).hexdigest()[:24]
+    """``ocp.native.cache.cache_key`` of a dataset: model, DOFs, held posture, sampling
+    (less the outlier thresholds, applied after loading), design, and the source of this
+    module and of the exact kinematics it samples."""
+    inputs = {
+        "model": model_name,
+        "dofs": list(dof_names),
+        "held": np.round(held, 12).tolist(),
+        "config": {k: v for k, v in asdict(cfg).items() if k not in ("outlier_z", "outlier_abs")},
+        "design": design,
+        "points": points,
+    }
+    return cache_key(inputs, code=(__name__, "ocp.kinematics"))
 
 
 def _save_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:

@@ -1,0 +1,73 @@
+"""``experiments cache info`` and ``experiments cache clear [--kind KIND ...]``.
+
+``info`` prints the cache folder (``ocp.native.cache.cache_root``), then one line per kind
+(``ocp.native.cache.CACHE_KINDS``) with its entry count and size, and the total. ``clear``
+removes every kind, or those named by ``--kind``, and prints one line per kind removed. An
+unknown kind is bad input: ``ValueError`` (the CLI's exit 2 with one line naming the allowed
+kinds), raised before anything is removed.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from ocp.native.cache import CACHE_KINDS, CacheUsage, cache_root, cache_usage, clear_cache
+
+__all__ = ["add_parser", "format_bytes", "info_lines", "run"]
+
+
+def format_bytes(size: int) -> str:
+    """``1536`` -> ``'1.5 KB'`` (powers of 1024; bytes below 1 KB as ``'512 B'``)."""
+    value = float(size)
+    for unit in ("B", "KB", "MB", "GB"):
+        if value < 1024 or unit == "GB":
+            return f"{int(value)} B" if unit == "B" else f"{value:.1f} {unit}"
+        value /= 1024
+    raise AssertionError("unreachable")
+
+
+def add_parser(add: Callable[..., argparse.ArgumentParser]) -> None:
+    """Add the ``cache`` subcommand through the CLI's ``add(name, help=...)``."""
+    cache = add("cache", help="show or clear the on-disk cache (location, size per kind)")
+    action = cache.add_subparsers(dest="cache_action", required=True)
+    action.add_parser("info", help="location, entry count and size per kind")
+    clear = action.add_parser("clear", help="remove the cache, or only some kinds of it")
+    clear.add_argument(
+        "--kind",
+        action="append",
+        default=[],
+        metavar="KIND",
+        help=f"a kind to remove (repeatable; default: all): {', '.join(CACHE_KINDS)}",
+    )
+
+
+def info_lines(usage: list[CacheUsage]) -> list[str]:
+    """The lines of ``experiments cache info`` for ``usage`` (``cache_usage()``)."""
+    lines = [f"cache: {cache_root()}", f"{'kind':16s} {'entries':>8s} {'size':>10s}  holds"]
+    for item in usage:
+        lines.append(
+            f"{item.kind:16s} {item.entries:8d} {format_bytes(item.bytes):>10s}  "
+            f"{CACHE_KINDS[item.kind]}"
+        )
+    total_entries = sum(u.entries for u in usage)
+    total = format_bytes(sum(u.bytes for u in usage))
+    lines.append(f"{'total':16s} {total_entries:8d} {total:>10s}")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    """Carry out ``experiments cache ACTION``; return the exit status (0).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``--kind`` (nothing is removed then).
+    """
+    if args.cache_action == "info":
+        print("\n".join(info_lines(cache_usage())))
+        return 0
+    for item in clear_cache(args.kind or None):
+        size = format_bytes(item.bytes)
+        print(f"removed {item.kind}: {item.entries} entries, {size} ({item.path})")
+    return 0
