@@ -8,11 +8,13 @@ and the sweep's fingerprint (a hash of everything that determines the results,
 it. With ``resume`` a chunk file is reused only when it reads back with that chunk number,
 row count and fingerprint and its bytes still have that checksum (a flipped bit that
 Parquet reads back without complaint is caught); a corrupt or stale file is recomputed and
-reported. Opening a store removes the temporaries of writers that were killed.
+reported. Opening a store removes the temporaries of writers that were killed;
+``remove`` deletes a store's chunks once its run's result folder is written.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -44,6 +46,8 @@ class ChunkStore:
 
     folder: Path
     fingerprint: str
+    _CHUNK = re.compile(r"chunk_[0-9]{6}\.(parquet|sha256)")  # class constants, not fields
+    _CHUNK_FOLDER = re.compile(r"(?!)")  # a ChunkStore has no chunk folders
 
     def __post_init__(self) -> None:
         self.folder = Path(self.folder)
@@ -86,6 +90,30 @@ class ChunkStore:
     def read(self, chunk: int) -> pd.DataFrame:
         return pq.read_table(self.path(chunk)).to_pandas()
 
+    def remove(self) -> list[Path]:
+        """Remove the store's chunk files (and the dead writers' temporaries), then its
+        folder when that is left empty; return what was removed. Nothing else in the folder
+        is touched (a ``chunk_dir`` may hold the user's own files), links are not followed.
+        """
+        removed = remove_dead_temporaries(self.folder)
+        try:
+            entries = sorted(self.folder.iterdir())
+        except OSError:
+            return removed
+        for entry in entries:
+            if self._CHUNK.fullmatch(entry.name) and not entry.is_dir():
+                entry.unlink(missing_ok=True)
+                removed.append(entry)
+            elif self._CHUNK_FOLDER.fullmatch(entry.name) and entry.is_dir():
+                if entry.is_symlink():
+                    entry.unlink()
+                else:
+                    shutil.rmtree(entry, ignore_errors=True)
+                removed.append(entry)
+        with contextlib.suppress(OSError):
+            self.folder.rmdir()  # only when empty
+        return removed
+
 
 SUMS_FILE = "SHA256SUMS"
 
@@ -96,6 +124,9 @@ class TableSetStore(ChunkStore):
     (``sha256sum`` format: the SHA-256 of each Parquet file's bytes). A chunk is written
     into a temporary folder that is renamed into place when complete, so a killed run
     leaves whole chunks or none."""
+
+    _CHUNK = re.compile(r"(?!)")  # no chunk files, only chunk folders
+    _CHUNK_FOLDER = re.compile(r"chunk_[0-9]{6}")
 
     def path(self, chunk: int) -> Path:
         return self.folder / f"chunk_{chunk:06d}"

@@ -67,6 +67,12 @@ def main(argv: list[str] | None = None) -> int:
         help="reuse the finished, intact chunks of an interrupted sweep",
     )
     run.add_argument(
+        "--keep-chunks",
+        action="store_true",
+        help="keep the finished sweep chunks in the cache (default: removed once the result "
+        "folder is written)",
+    )
+    run.add_argument(
         "--dask-address",
         metavar="URL",
         default=None,
@@ -140,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             overrides=args.set,
             resume=args.resume,
             dask_address=args.dask_address,
+            keep_chunks=args.keep_chunks,
         )
         print(f"results: {folder}")
         return 0

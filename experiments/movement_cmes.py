@@ -201,11 +201,14 @@ class Config(ModelFields, ExperimentConfig):
         False, description="reuse the finished cases of an earlier run of the same config"
     )
     chunk_dir: str | None = Field(None, description="case folder (default: user cache)")
+    keep_chunks: bool = Field(
+        False, description="keep the finished cases once the result folder is written"
+    )
 
     def fingerprint(self) -> str:
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
-        exclude = {"name", "description", "executor", "resume", "chunk_dir"}
+        exclude = {"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"}
         return config_fingerprint(self, exclude, __name__)
 
 
@@ -375,7 +378,11 @@ def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[
             task, range(len(cases)), store, make_executor(config.executor), config.resume, progress
         )
         bar.advance(len(cases) - bar.done)  # reused cases count as done
-    ctx.record("sweep", log.as_dict())
+    ctx.record(
+        "sweep", log.as_dict() | {"chunk_dir": str(folder), "chunks_kept": config.keep_chunks}
+    )
+    if not config.keep_chunks:
+        ctx.after_success(store.remove)
     if log.recomputed:
         ctx.log(f"  recomputed cases: {log.recomputed}")
     merged: dict[str, list[pd.DataFrame]] = {}

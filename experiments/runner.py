@@ -22,7 +22,7 @@ import platform
 import shutil
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -72,6 +72,12 @@ class RunContext:
     summary_parts: list[str] = field(default_factory=list)
     summary_markdown: list[str] = field(default_factory=list)
     records: dict[str, Any] = field(default_factory=dict)
+    on_success: list[Callable[[], Any]] = field(default_factory=list)
+
+    def after_success(self, action: Callable[[], Any]) -> None:
+        """Call ``action()`` once the result folder is in place (a failed or interrupted run
+        never calls it): e.g. removing the finished chunks of its sweep."""
+        self.on_success.append(action)
 
     @contextlib.contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -157,11 +163,14 @@ def run_experiment(
     overrides: list[str] | None = None,
     resume: bool = False,
     dask_address: str | None = None,
+    keep_chunks: bool = False,
 ) -> Path:
     """Validate, run and write one experiment; return its result folder.
 
     ``resume`` (``--resume``) reuses the finished, intact chunks of a killed sweep; it is
-    allowed for kinds with a ``resume`` field only. ``dask_address`` (``--dask-address``;
+    allowed for kinds with a ``resume`` field only. ``keep_chunks`` (``--keep-chunks``, or
+    the config field) keeps the finished chunks of a sweep, which are otherwise removed once
+    the result folder is in place. ``dask_address`` (``--dask-address``;
     else the environment variable ``IMC_DASK_ADDRESS``) is the Dask scheduler a sweep with
     ``executor.kind: dask`` connects to; it is never read from a YAML file.
 
@@ -182,7 +191,13 @@ def run_experiment(
     if resume:
         if "resume" not in type(config).model_fields:
             raise ConfigError(f"--resume: kind {config.kind!r} has no chunked sweep to resume")
-        config = load_config(path, [*overrides, "resume=true"])
+        overrides.append("resume=true")
+    if keep_chunks:
+        if "keep_chunks" not in type(config).model_fields:
+            raise ConfigError(f"--keep-chunks: kind {config.kind!r} has no chunked sweep")
+        overrides.append("keep_chunks=true")
+    if resume or keep_chunks:
+        config = load_config(path, overrides)
     if dask_address is not None:
         executor = getattr(config, "executor", None)
         if getattr(executor, "kind", None) != "dask":
@@ -212,6 +227,8 @@ def run_experiment(
     except BaseException:
         _remove_empty(created)
         raise
+    for action in ctx.on_success:
+        action()
     for text in ctx.summary_parts:
         print(text)
     return final

@@ -105,6 +105,9 @@ class Config(ModelFields, ExperimentConfig):
     weights: Weights = Weights()
     resume: bool = True
     chunk_dir: str | None = Field(None, description="chunk folder (default: user cache)")
+    keep_chunks: bool = Field(
+        False, description="keep the finished chunks once the result folder is written"
+    )
     reference_postures: int = Field(
         60, ge=0, le=10_000, description="postures checked against CVXPY, 0 (skip) to 10^4"
     )
@@ -158,6 +161,7 @@ class Config(ModelFields, ExperimentConfig):
             "executor",
             "resume",
             "chunk_dir",
+            "keep_chunks",
             "reference_postures",
             "derivative_postures",
             "figure_sample",
@@ -382,7 +386,11 @@ def sweep(
         log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
         progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
     if ctx is not None:
-        ctx.record("sweep", log.as_dict())
+        ctx.record(
+            "sweep", log.as_dict() | {"chunk_dir": str(folder), "chunks_kept": config.keep_chunks}
+        )
+        if not config.keep_chunks:
+            ctx.after_success(store.remove)
         if log.recomputed:
             ctx.log(f"  recomputed chunks: {log.recomputed}")
     return read_sweep(store, range(n)), log, task

@@ -56,7 +56,7 @@ def test_failed_solve_in_a_worker_is_one_line(tmp_path, capsys):
 
 @pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_resume_reuses_finished_cases_and_recomputes_a_torn_one(tmp_path, capsys):
-    text = TWO + f"chunk_dir: {tmp_path / 'cases'}\n"
+    text = TWO + f"chunk_dir: {tmp_path / 'cases'}\nkeep_chunks: true\n"  # as if interrupted
     code, out = _run(tmp_path, text, capsys)
     assert code == 0, out.err
     folder = tmp_path / "out" / "tiny"
