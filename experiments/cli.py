@@ -19,6 +19,7 @@ from experiments import cache_command
 from experiments.compare import TIMING, compare_folders
 from experiments.config import ConfigError, describe
 from experiments.experiment_files import bundled_experiments, load_config, resolve_experiment
+from experiments.logs import configure_console
 from experiments.registry import kind_module
 from experiments.runner import rebuild_report, run_experiment
 from ocp.model import ModelError
@@ -107,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("folder")
     cache_command.add_parser(add)
     args = parser.parse_args(argv)
+    configure_console(quiet=args.quiet, debug=args.debug)
     try:
         if args.command == "cache":
             return cache_command.run(args)

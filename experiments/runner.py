@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import json
+import logging
 import os
 import platform
 import shutil
@@ -36,6 +37,7 @@ from experiments.executor import use_dask_address
 from experiments.experiment_files import load_config, resolve_experiment
 from experiments.glossary import glossary_markdown
 from experiments.html_report import markdown_to_html
+from experiments.logs import FILE_ONLY, log_file
 from experiments.progress import Progress, track
 from experiments.registry import kind_module
 from experiments.result_folder import (
@@ -54,6 +56,7 @@ from experiments.result_folder import (
 )
 
 T = TypeVar("T")
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass
@@ -90,15 +93,13 @@ class RunContext:
             self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
 
     def log(self, message: str) -> None:
-        """A progress line on the console (unless quiet) and in ``log.txt`` of the folder."""
-        self._log_file(message)
-        if not self.quiet:
-            print(message, flush=True)
+        """An INFO record of this module's logger: a line in ``log.txt`` of the folder and,
+        under the CLI, on the console unless ``--quiet`` (``experiments.logs``)."""
+        _LOG.info(message)
 
     def _log_file(self, message: str) -> None:
-        stamp = dt.datetime.now(dt.timezone.utc).strftime("%H:%M:%S")
-        with open(self.folder / "log.txt", "a") as log_file:
-            log_file.write(f"{stamp} {message}\n")
+        """A line for ``log.txt`` only (progress lines: the console shows the bar)."""
+        _LOG.info(message, extra=FILE_ONLY)
 
     @contextlib.contextmanager
     def progress_bar(self, label: str, total: int | None) -> Iterator[Progress]:
@@ -218,7 +219,7 @@ def run_experiment(
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir()
         try:
-            with use_dask_address(dask_address):
+            with use_dask_address(dask_address), log_file(partial / "log.txt"):
                 ctx = _run_into(partial, path, config, module, quiet)
             _swap_into_place(partial, final)
         except BaseException:
@@ -315,14 +316,15 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             (partial / name).unlink(missing_ok=True)
         ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
         ctx.tables = list(tables.names)
-        ctx.log(f"[{config.name}] report rebuilt from saved tables")
-        for line in skipped:
-            ctx.log(f"[{config.name}] {line}")
-        module.report(config, tables, ctx)
-        manifest["figures"] = ctx.figures
-        manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
-        manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
-        _write_report_files(partial, config, ctx, manifest)
+        with log_file(partial / "log.txt"):
+            ctx.log(f"[{config.name}] report rebuilt from saved tables")
+            for line in skipped:
+                ctx.log(f"[{config.name}] {line}")
+            module.report(config, tables, ctx)
+            manifest["figures"] = ctx.figures
+            manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
+            manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
+            _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)

@@ -1,4 +1,5 @@
-"""Progress bars: lines at each tenth, an ETA from the mean rate, a final line, quiet mode."""
+"""Progress bars (tqdm): plain lines at each tenth off a terminal, a bar redrawn in place on
+one, an ETA from the mean rate, a final line, quiet mode."""
 
 from __future__ import annotations
 
@@ -19,11 +20,28 @@ def test_progress_logs_every_tenth_and_the_end():
     items = list(track(range(20), Progress("sweep", 20, lines.append, console=console)))
     assert items == list(range(20))
     assert lines[0] == "sweep: started (20 units)"
-    bars = [line for line in lines if "[" in line]
+    bars = [line for line in lines if "|" in line]
     assert len(bars) == 9  # 2/20, 4/20, ..., 18/20; the end is the closing line
-    assert bars[0].startswith("sweep [##") and "2/20" in bars[0] and "ETA" in bars[0]
+    assert bars[0].startswith("sweep:  10%|##") and "2/20" in bars[0] and "ETA" in bars[0]
+    assert bars[4].startswith("sweep:  50%|" + "#" * 12 + " " * 12 + "|")
     assert lines[-1].startswith("sweep: 20 units in")
-    assert console.getvalue().count("\n") == 9
+    assert console.getvalue().count("\n") == 9 and "\r" not in console.getvalue()
+    assert console.getvalue().splitlines() == bars  # the console gets the log's lines
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_on_a_terminal_the_bar_is_redrawn_in_place():
+    lines: list[str] = []
+    console = Terminal()
+    list(track(range(20), Progress("fit", 20, lines.append, console=console)))
+    text = console.getvalue()
+    assert text.count("\r") >= 2 and "20/20" in text and "ETA" in text
+    assert len([line for line in lines if "|" in line]) == 9  # the log still gets its lines
+    assert lines[-1].startswith("fit: 20 units in")
 
 
 def test_progress_eta_uses_the_mean_rate(monkeypatch):
@@ -36,6 +54,13 @@ def test_progress_eta_uses_the_mean_rate(monkeypatch):
     now[0] += 4.0  # 4 s go by
     bar.advance(2)
     assert bar.eta() == 16.0  # 2 s per unit, 8 left
+
+
+def test_eta_of_the_plain_line_is_the_mean_rate():
+    bar = Progress("fit", 10, lambda _: None, console=None)
+    bar.started -= 4.0
+    bar.advance(2)
+    assert "ETA 00:16" in bar.line() and "2/10" in bar.line()
 
 
 def test_quiet_progress_writes_nothing_to_the_console(capsys):
