@@ -41,16 +41,16 @@ class _UTCFormatter(logging.Formatter):
     converter = time.gmtime
 
 
-class _ConsoleHandler(logging.StreamHandler):
-    """Writes through ``tqdm.write`` (a running bar is cleared and redrawn below the line)
-    and drops records marked ``FILE_ONLY``."""
+class _ConsoleHandler(logging.Handler):
+    """Writes to ``sys.stderr`` as it is at each record, through ``tqdm.write`` (a running
+    bar is cleared and redrawn below the line), and drops records marked ``FILE_ONLY``."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         return getattr(record, "console", True) and super().filter(record)
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            tqdm.write(self.format(record), file=self.stream)
+            tqdm.write(self.format(record), file=sys.stderr)
         except Exception:  # noqa: BLE001 - logging's own contract: never raise from emit
             self.handleError(record)
 
@@ -68,10 +68,11 @@ def configure_console(quiet: bool = False, debug: bool = False) -> logging.Handl
     Returns
     -------
     logging.Handler
-        The handler (stderr as it is now, so a test's captured stderr works).
+        The handler; it writes to ``sys.stderr`` as it is when a record comes (so a
+        redirected or captured stderr works).
     """
     level = logging.DEBUG if debug else logging.WARNING if quiet else logging.INFO
-    handler = _ConsoleHandler(sys.stderr)
+    handler = _ConsoleHandler()
     handler.setLevel(level)
     handler.setFormatter(logging.Formatter("%(message)s"))
     for name in PACKAGES:
