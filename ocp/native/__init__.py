@@ -1,7 +1,8 @@
-"""The toolkit's native side: the one cache root, the C toolchain, BLAS threads, fingerprints.
+"""The toolkit's native side: the one cache, the C toolchain, BLAS threads, fingerprints.
 
-``cache``: where every cache lives
-    ``cache_root``
+``cache``: the one on-disk cache: where it lives, its kinds, the one key rule, its size
+    ``CacheUsage``, ``cache_key``, ``cache_root``, ``cache_usage``, ``check_cache_kinds``,
+    ``clear_cache`` (the kinds: ``ocp.native.cache.CACHE_KINDS``)
 
 ``toolchain``: find a C compiler, build and load a shared library once per source
     ``find_compiler``, ``cpu_signature``, ``python_include``, ``build_library``,
@@ -18,7 +19,12 @@ from ocp.native.blas import (
     blas_threads,
 )
 from ocp.native.cache import (
+    CacheUsage,
+    cache_key,
     cache_root,
+    cache_usage,
+    check_cache_kinds,
+    clear_cache,
 )
 from ocp.native.fingerprint import (
     code_fingerprint,
@@ -34,9 +40,14 @@ from ocp.native.toolchain import (
 )
 
 __all__ = [
+    "CacheUsage",
     "blas_threads",
     "build_library",
+    "cache_key",
     "cache_root",
+    "cache_usage",
+    "check_cache_kinds",
+    "clear_cache",
     "code_fingerprint",
     "cpu_signature",
     "direct_imports",
