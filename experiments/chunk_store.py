@@ -46,8 +46,6 @@ class ChunkStore:
 
     folder: Path
     fingerprint: str
-    _CHUNK = re.compile(r"chunk_[0-9]{6}\.(parquet|sha256)")  # class constants, not fields
-    _CHUNK_FOLDER = re.compile(r"(?!)")  # a ChunkStore has no chunk folders
 
     def __post_init__(self) -> None:
         self.folder = Path(self.folder)
@@ -101,18 +99,21 @@ class ChunkStore:
         except OSError:
             return removed
         for entry in entries:
-            if self._CHUNK.fullmatch(entry.name) and not entry.is_dir():
+            if not self._is_chunk(entry):
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
                 entry.unlink(missing_ok=True)
-                removed.append(entry)
-            elif self._CHUNK_FOLDER.fullmatch(entry.name) and entry.is_dir():
-                if entry.is_symlink():
-                    entry.unlink()
-                else:
-                    shutil.rmtree(entry, ignore_errors=True)
-                removed.append(entry)
+            removed.append(entry)
         with contextlib.suppress(OSError):
             self.folder.rmdir()  # only when empty
         return removed
+
+    def _is_chunk(self, entry: Path) -> bool:
+        """Whether ``entry`` is one of this store's files (``chunk_<n>.parquet|.sha256``)."""
+        name = re.fullmatch(r"chunk_[0-9]{6}\.(parquet|sha256)", entry.name)
+        return name is not None and not entry.is_dir()
 
 
 SUMS_FILE = "SHA256SUMS"
@@ -124,9 +125,6 @@ class TableSetStore(ChunkStore):
     (``sha256sum`` format: the SHA-256 of each Parquet file's bytes). A chunk is written
     into a temporary folder that is renamed into place when complete, so a killed run
     leaves whole chunks or none."""
-
-    _CHUNK = re.compile(r"(?!)")  # no chunk files, only chunk folders
-    _CHUNK_FOLDER = re.compile(r"chunk_[0-9]{6}")
 
     def path(self, chunk: int) -> Path:
         return self.folder / f"chunk_{chunk:06d}"
@@ -164,6 +162,10 @@ class TableSetStore(ChunkStore):
         if set(listed) != {f.name for f in files}:
             return f"corrupt ({SUMS_FILE} does not list the chunk's tables)"
         return _check_sums(path, listed)
+
+    def _is_chunk(self, entry: Path) -> bool:
+        """Whether ``entry`` is one of this store's case folders (``chunk_<n>/``)."""
+        return entry.is_dir() and re.fullmatch(r"chunk_[0-9]{6}", entry.name) is not None
 
     def read(self, chunk: int) -> dict[str, pd.DataFrame]:  # type: ignore[override]
         return {
