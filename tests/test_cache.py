@@ -15,6 +15,7 @@ import pytest
 from experiments import static_postures
 from experiments.chunk_store import ChunkStore, TableSetStore
 from experiments.cli import main
+from experiments.experiment_files import load_config
 from experiments.runner import run_experiment
 from ocp.native.cache import (
     CACHE_KINDS,
@@ -157,21 +158,21 @@ def _tiny(tmp_path, polynomial_file, extra=""):
 
 def test_finished_chunks_are_removed_unless_kept(cache, tmp_path, polynomial_file, capsys):
     path = _tiny(tmp_path, polynomial_file)
-    folder = run_experiment(str(path), tmp_path / "out", quiet=True)
-    sweep = json.loads((folder / "manifest.json").read_text())["sweep"]
-    assert sweep["chunks_computed"] == 2 and sweep["chunks_kept"] is False
-    assert not os.path.exists(sweep["chunk_dir"])
-    assert sweep["chunk_dir"].startswith(str(cache / "static_postures"))
     code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--keep-chunks"])
     assert code == 0, capsys.readouterr().err
+    folder = tmp_path / "out" / "tiny"
     sweep = json.loads((folder / "manifest.json").read_text())["sweep"]
-    assert sweep["chunks_kept"] is True
-    assert sorted(p.name for p in os.scandir(sweep["chunk_dir"]) if p.name.endswith(".parquet"))
+    assert sweep["chunks_computed"] == 2 and sweep["chunks_kept"] is True
+    assert sweep["chunk_dir"].startswith(str(cache / "static_postures"))
+    assert len([p for p in os.listdir(sweep["chunk_dir"]) if p.endswith(".parquet")]) == 2
     assert cache_usage(["static_postures"])[0].entries == 1
-    kept = _tiny(tmp_path, polynomial_file, "keep_chunks: true\n")  # the config field
-    folder = run_experiment(str(kept), tmp_path / "out", quiet=True)
+    run_experiment(str(path), tmp_path / "out", quiet=True)  # not kept this time
     sweep = json.loads((folder / "manifest.json").read_text())["sweep"]
-    assert sweep["chunks_reused"] == 2 and os.path.isdir(sweep["chunk_dir"])
+    assert sweep["chunks_reused"] == 2 and sweep["chunks_kept"] is False
+    assert not os.path.exists(sweep["chunk_dir"])
+    assert cache_usage(["static_postures"])[0].entries == 0
+    kept = _tiny(tmp_path, polynomial_file, "keep_chunks: true\n")  # the config field
+    assert load_config(kept).keep_chunks and "keep_chunks" in static_postures.Config.model_fields
 
 
 def test_interrupted_run_keeps_its_chunks_and_resumes(
