@@ -63,3 +63,24 @@ def test_console_honours_quiet_and_debug(tmp_path, capsys, clean_loggers, quiet,
     assert capsys.readouterr().err.splitlines() == shown
     in_file = [line[9:] for line in (tmp_path / "log.txt").read_text().splitlines()]
     assert in_file == ["info", "progress", "warning"]  # the file does not depend on the flags
+
+
+def test_the_cache_logs_a_fit_once_then_a_reuse(model, tmp_path, caplog):
+    from ocp.polynomials.cache import cached_polynomial_set
+    from ocp.polynomials.sampling import SamplingConfig
+
+    small = SamplingConfig(  # the sampling of conftest's small_polynomial_set: its datasets
+        grid_points=4, min_grid_points=3, max_grid_size=200, n_samples=150, n_test_samples=30
+    )
+    with caplog.at_level(logging.DEBUG, logger="ocp"):
+        first = cached_polynomial_set(model, "exact", small, 3, 2, cache_dir=tmp_path)
+        again = cached_polynomial_set(model, "exact", small, 3, 2, cache_dir=tmp_path)
+    messages = [
+        (r.levelno, r.name, r.getMessage())
+        for r in caplog.records
+        if r.name.startswith("ocp.polynomials.cache")
+    ]
+    assert [m[0] for m in messages] == [logging.INFO, logging.DEBUG]
+    assert messages[0][2].startswith("fitting the exact polynomial set of myohand_r once")
+    assert messages[1][2] == f"cache: reused {next(tmp_path.glob('*.json'))}"
+    assert again.to_json() == first.to_json()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import importlib.machinery
 import importlib.util
+import logging
 import os
 import platform
 import shutil
@@ -38,6 +39,7 @@ __all__ = [
 CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
 
 Handle = TypeVar("Handle")
+_LOG = logging.getLogger(__name__)
 
 
 def find_compiler() -> str | None:
@@ -114,9 +116,13 @@ def build_library(
     lib = out_dir / f"{name}.so"
     if lib.is_file():
         try:
-            return load(lib, name), False
+            handle = load(lib, name)
+            _LOG.debug("cache: reused %s", lib)
+            return handle, False
         except OSError:
+            _LOG.warning("cache: %s cannot be loaded; rebuilding it", lib)
             lib.unlink(missing_ok=True)  # corrupt cache entry: rebuild it
+    _LOG.info("compiling %s (cached in %s)", lib.name, out_dir)
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(source)

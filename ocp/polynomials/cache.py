@@ -12,6 +12,7 @@ a corrupt file is refitted.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 from pathlib import Path
 
@@ -25,6 +26,8 @@ from ocp.polynomials.sampling import (
     SamplingConfig,
 )
 from ocp.polynomials.sets import PolynomialSet
+
+_LOG = logging.getLogger(__name__)
 
 # The default sampling of experiments/polynomials.yaml (50,587 fitting postures on MyoHand).
 DEFAULT_SAMPLING = SamplingConfig(
@@ -76,9 +79,13 @@ def cached_polynomial_set(
     path = folder / f"{Path(model.name).stem}_{mode}_{_key(model, mode, sampling, powers)}.json"
     if path.is_file():
         try:
-            return PolynomialSet.from_json(path.read_text())
+            pset = PolynomialSet.from_json(path.read_text())
+            _LOG.debug("cache: reused %s", path)
+            return pset
         except (ValueError, KeyError, TypeError):
+            _LOG.warning("cache: %s is corrupt; refitting it", path)
             path.unlink(missing_ok=True)  # corrupt: refit below
+    _LOG.info("fitting the %s polynomial set of %s once (cached in %s)", mode, model.name, folder)
     exact = ExactKinematics(model)
     sampler = KinematicsSampler(model, exact.evaluate, sampling, cache_dir=cache_root("datasets"))
     fits = [
