@@ -1,5 +1,7 @@
 """``experiments cache info`` and ``experiments cache clear [--kind KIND ...]``.
 
+The toolkit is imported only when the command runs, so adding the parser costs nothing.
+
 ``info`` prints the cache folder (``ocp.native.cache.cache_root``), then one line per kind
 (``ocp.native.cache.CACHE_KINDS``) with its entry count and size, and the total. ``clear``
 removes every kind, or those named by ``--kind``, and prints one line per kind removed. An
@@ -11,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from ocp.native.cache import CACHE_KINDS, CacheUsage, cache_root, cache_usage, clear_cache
+if TYPE_CHECKING:
+    from ocp.native.cache import CacheUsage
 
 __all__ = ["add_parser", "format_bytes", "info_lines", "run"]
 
@@ -38,12 +42,14 @@ def add_parser(add: Callable[..., argparse.ArgumentParser]) -> None:
         action="append",
         default=[],
         metavar="KIND",
-        help=f"a kind to remove (repeatable; default: all): {', '.join(CACHE_KINDS)}",
+        help="a kind to remove (repeatable; default: all; the kinds: experiments cache info)",
     )
 
 
 def info_lines(usage: list[CacheUsage]) -> list[str]:
     """The lines of ``experiments cache info`` for ``usage`` (``cache_usage()``)."""
+    from ocp.native.cache import CACHE_KINDS, cache_root
+
     lines = [f"cache: {cache_root()}", f"{'kind':16s} {'entries':>8s} {'size':>10s}  holds"]
     for item in usage:
         lines.append(
@@ -64,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
     ValueError
         An unknown ``--kind`` (nothing is removed then).
     """
+    from ocp.native.cache import cache_usage, clear_cache  # lazily: ocp is a heavy import
+
     if args.cache_action == "info":
         print("\n".join(info_lines(cache_usage())))
         return 0

@@ -26,8 +26,6 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from tqdm import tqdm
-
 __all__ = ["FILE_ONLY", "PACKAGES", "configure_console", "log_file"]
 
 #: the loggers the handlers are attached to: every toolkit package
@@ -49,6 +47,8 @@ class _ConsoleHandler(logging.Handler):
         return getattr(record, "console", True) and super().filter(record)
 
     def emit(self, record: logging.LogRecord) -> None:
+        from tqdm import tqdm  # lazily: the CLI configures logging before it knows the command
+
         try:
             tqdm.write(self.format(record), file=sys.stderr)
         except Exception:  # noqa: BLE001 - logging's own contract: never raise from emit
