@@ -54,7 +54,7 @@ def info_lines(usage: list[CacheUsage]) -> list[str]:
     for item in usage:
         lines.append(
             f"{item.kind:16s} {item.entries:8d} {format_bytes(item.bytes):>10s}  "
-            f"{CACHE_KINDS[item.kind]}"
+            f"{CACHE_KINDS.get(item.kind, 'not a documented kind')}"
         )
     total_entries = sum(u.entries for u in usage)
     total = format_bytes(sum(u.bytes for u in usage))

@@ -39,8 +39,10 @@ def test_root_follows_xdg_cache_home_else_home(cache, monkeypatch, tmp_path):
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert cache_root("datasets") == tmp_path / "home/.cache/inverse-motor-control/datasets"
-    with pytest.raises(ValueError, match="unknown cache kind 'chunks'; allowed: native"):
-        cache_root("chunks")
+    assert cache_root("a_new_kind") == tmp_path / "home/.cache/inverse-motor-control/a_new_kind"
+    for bad in ("../x", "", ".", "Native", "a/b"):
+        with pytest.raises(ValueError, match="not a cache kind name"):
+            cache_root(bad)
 
 
 def test_key_is_sha256_of_inputs_and_code():
@@ -99,6 +101,17 @@ def test_clear_removes_only_the_named_kinds_and_never_follows_links(cache, tmp_p
     assert (cache / "static_postures" / "0123abcd").is_dir()
     clear_cache()
     assert all(u.entries == 0 for u in cache_usage())
+
+
+def test_a_kind_folder_of_another_module_is_measured_and_cleared(cache, capsys):
+    (cache / "opensim").mkdir(parents=True)
+    (cache / "opensim" / "q.npz").write_bytes(b"z" * 10)
+    assert cache_usage()[-1] == cache_usage(["opensim"])[0]
+    assert (cache_usage()[-1].kind, cache_usage()[-1].bytes) == ("opensim", 10)
+    assert main(["cache", "info"]) == 0
+    assert "opensim                 1       10 B  not a documented kind" in capsys.readouterr().out
+    assert main(["cache", "clear", "--kind", "opensim"]) == 0
+    assert not (cache / "opensim").exists()
 
 
 def test_cli_cache_info_and_clear(cache, capsys):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -56,25 +57,34 @@ KEY_LENGTH = 20
 
 
 def cache_root(kind: str | None = None) -> Path:
-    """The cache folder, or its subfolder for ``kind`` (one of ``CACHE_KINDS``).
+    """The cache folder, or its subfolder for ``kind`` (one of ``CACHE_KINDS``, or a new
+    kind a module keeps: lower-case letters, digits and ``_``).
 
     The folder is not created; writers create it when they first store something.
 
     Raises
     ------
     ValueError
-        ``kind`` is not one of ``CACHE_KINDS``.
+        ``kind`` is not one plain lower-case name (so never a path).
     """
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     root = Path(base) / "inverse-motor-control"
     if kind is None:
         return root
-    check_cache_kinds([kind])
+    if not re.fullmatch(r"[a-z0-9_]+", kind):
+        raise ValueError(f"kind: {kind!r} is not a cache kind name (lower-case letters, digits, _)")
     return root / kind
 
 
+def _kinds() -> list[str]:
+    """``CACHE_KINDS``, then any other kind folder found in the cache (a module's own)."""
+    root = cache_root()
+    found = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    return [*CACHE_KINDS, *(k for k in found if k not in CACHE_KINDS)]
+
+
 def check_cache_kinds(kinds: Iterable[str]) -> list[str]:
-    """``kinds`` as a list when each is one of ``CACHE_KINDS``.
+    """``kinds`` as a list when each is one of ``CACHE_KINDS`` or a kind folder in the cache.
 
     Raises
     ------
@@ -82,10 +92,10 @@ def check_cache_kinds(kinds: Iterable[str]) -> list[str]:
         One line naming the first unknown kind and the allowed ones.
     """
     kinds = list(kinds)
+    allowed = _kinds()
     for kind in kinds:
-        if kind not in CACHE_KINDS:
-            allowed = ", ".join(CACHE_KINDS)
-            raise ValueError(f"kind: unknown cache kind {kind!r}; allowed: {allowed}")
+        if kind not in allowed:
+            raise ValueError(f"kind: unknown cache kind {kind!r}; allowed: {', '.join(allowed)}")
     return kinds
 
 
@@ -150,17 +160,20 @@ def _size(path: Path) -> int:
 
 
 def cache_usage(kinds: Iterable[str] | None = None) -> list[CacheUsage]:
-    """Entries and bytes of each kind (every kind when ``kinds`` is None), in
-    ``CACHE_KINDS`` order; a kind whose folder does not exist has 0 of both.
+    """Entries and bytes of each kind (every kind when ``kinds`` is None: ``CACHE_KINDS``
+    in order, then any other kind folder found); a kind whose folder does not exist has 0
+    of both.
 
     Raises
     ------
     ValueError
         An unknown kind (``check_cache_kinds``).
     """
-    wanted = set(check_cache_kinds(kinds if kinds is not None else CACHE_KINDS))
+    wanted = set(check_cache_kinds(kinds)) if kinds is not None else None
     usage = []
-    for kind in (k for k in CACHE_KINDS if k in wanted):
+    for kind in _kinds():
+        if wanted is not None and kind not in wanted:
+            continue
         folder = cache_root(kind)
         children = list(folder.iterdir()) if folder.is_dir() else []
         usage.append(CacheUsage(kind, folder, len(children), sum(_size(c) for c in children)))
