@@ -13,8 +13,8 @@ Why not ``joblib.Memory``: it keys a call by the pickled arguments and the sourc
 one decorated function (not of the modules it calls), stores results as pickles (loading
 one runs whatever code it names), and has no room for the entries that are not a function's
 return value: compiled libraries that are loaded by path, and sweep chunks written one by
-one as they finish, checksummed and resumed. One small module with one key rule serves all
-five kinds.
+one as they finish, checksummed and resumed. One small module with one key rule serves every
+kind.
 """
 
 from __future__ import annotations
