@@ -77,5 +77,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     for item in clear_cache(args.kind or None):
         size = format_bytes(item.bytes)
-        print(f"removed {item.kind}: {item.entries} entries, {size} ({item.path})")
+        entries = "1 entry" if item.entries == 1 else f"{item.entries} entries"
+        print(f"removed {item.kind}: {entries}, {size} ({item.path})")
     return 0
