@@ -56,11 +56,13 @@ def test_progress_eta_uses_the_mean_rate(monkeypatch):
     assert bar.eta() == 16.0  # 2 s per unit, 8 left
 
 
-def test_eta_of_the_plain_line_is_the_mean_rate():
-    bar = Progress("fit", 10, lambda _: None, console=None)
-    bar.started -= 4.0
+def test_eta_of_the_plain_line_is_the_mean_rate(monkeypatch):
+    now = [100.0]  # a fixed clock, as above
+    monkeypatch.setattr("experiments.progress.time.perf_counter", lambda: now[0])
+    bar = Progress("fit", 10, lambda _: None, console=None, started=now[0])
+    now[0] += 4.0
     bar.advance(2)
-    assert "ETA 00:16" in bar.line() and "2/10" in bar.line()
+    assert "2/10 [00:04, ETA 00:16]" in bar.line()  # tqdm's format: 2 s per unit, 8 left
 
 
 def test_quiet_progress_writes_nothing_to_the_console(capsys):
