@@ -104,14 +104,14 @@ def test_clear_removes_only_the_named_kinds_and_never_follows_links(cache, tmp_p
 
 
 def test_a_kind_folder_of_another_module_is_measured_and_cleared(cache, capsys):
-    (cache / "opensim").mkdir(parents=True)
-    (cache / "opensim" / "q.npz").write_bytes(b"z" * 10)
-    assert cache_usage()[-1] == cache_usage(["opensim"])[0]
-    assert (cache_usage()[-1].kind, cache_usage()[-1].bytes) == ("opensim", 10)
+    (cache / "other_kind").mkdir(parents=True)
+    (cache / "other_kind" / "q.npz").write_bytes(b"z" * 10)
+    assert cache_usage()[-1] == cache_usage(["other_kind"])[0]
+    assert (cache_usage()[-1].kind, cache_usage()[-1].bytes) == ("other_kind", 10)
     assert main(["cache", "info"]) == 0
-    assert "opensim                 1       10 B  not a documented kind" in capsys.readouterr().out
-    assert main(["cache", "clear", "--kind", "opensim"]) == 0
-    assert not (cache / "opensim").exists()
+    assert "other_kind              1       10 B  not a documented kind" in capsys.readouterr().out
+    assert main(["cache", "clear", "--kind", "other_kind"]) == 0
+    assert not (cache / "other_kind").exists()
 
 
 def test_cli_cache_info_and_clear(cache, capsys):

@@ -50,6 +50,7 @@ CACHE_KINDS: dict[str, str] = {
     "static_postures": "finished sweep chunks of static_postures runs (one folder per config)",
     "movement_cmes": "finished movement x stiffness cases of movement_cmes runs (one folder "
     "per config)",
+    "opensim": "kinematics sampled by the OpenSim worker (ocp/opensim; the opensim extra)",
 }
 
 #: hex digits of a ``cache_key``
