@@ -83,7 +83,11 @@ class OCPOptions(BaseModel):
         description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
         "per-frame solution where the cost is flat (reachable), 0..1e6",
     )
-    solver: Literal["ipopt", "fatrop"] = _OCP.solver
+    solver: Literal["ipopt", "fatrop", "sqp_hpipm"] = Field(
+        _OCP.solver,
+        description="ipopt (the reference), fatrop (shooting only) or sqp_hpipm (reachable "
+        "only: Gauss-Newton SQP on HPIPM, slower on MyoHand, docs/dynamic_cmes.md)",
+    )
     method: Literal["multiple_shooting", "trapezoidal"] = _OCP.method
     integrator: Literal["model", "rk4"] = _OCP.integrator
     substeps: int = Field(
@@ -119,6 +123,9 @@ class OCPOptions(BaseModel):
         description="stop a reachable solve as 'Stalled' once its objective has settled (1e-6 "
         "relative) over this many feasible iterations; 0: off (solvers/stall_watch.py)",
     )
+    sqp_max_iter: int = Field(
+        _OCP.sqp_max_iter, ge=1, description="SQP iterations of solver sqp_hpipm"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -129,6 +136,9 @@ class OCPOptions(BaseModel):
             if data.get("formulation", "shooting") != "shooting":
                 raise ValueError("ocp.solver 'fatrop' needs ocp.formulation: shooting")
             data = {**data, "formulation": "shooting"}
+        if isinstance(data, dict) and data.get("solver") == "sqp_hpipm":
+            if data.get("formulation", "reachable") != "reachable":
+                raise ValueError("ocp.solver 'sqp_hpipm' needs ocp.formulation: reachable")
         return data
 
     def options(self) -> OCPSettings:

@@ -13,6 +13,7 @@ KINDS: dict[str, str] = {
     "cpg_fit": "experiments.cpg_fit",
     "emg_control": "experiments.emg_control",
     "movement_cmes": "experiments.movement_cmes",
+    "ocp_solvers": "experiments.ocp_solvers",
     "polynomials": "experiments.polynomials",
     "static_postures": "experiments.static_postures",
 }

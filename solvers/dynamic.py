@@ -4,7 +4,8 @@ sequential solution.
 Two formulations (docs/dynamic_cmes.md compares them):
 - ``"reachable"`` (default): excitations eliminated, activations constrained to their
   reachable interval under the exact ECC step (``problems.dynamic_cme.ReachableCMEProblem``,
-  ``solvers/reachable.py``), optionally with the linearised drift cost; IPOPT only.
+  ``solvers/reachable.py``), optionally with the linearised drift cost; IPOPT (the
+  reference) or ``"sqp_hpipm"``, a Gauss-Newton SQP on HPIPM (``solvers/reachable_sqp.py``).
 - ``"shooting"``: states a, controls u and the smoothed ECC (``dynamic_cme_ocp``),
   transcribed by ``solvers/transcription.py``; IPOPT or fatrop.
 """
@@ -25,12 +26,14 @@ from problems.dynamic_cme import (
 )
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution, measure
-from solvers.nlp import solve_nlp
+from solvers.nlp import NLP_SOLVERS, solve_nlp
 from solvers.reachable import solve_reachable
+from solvers.reachable_sqp import solve_reachable_sqp
 from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription, split_solution, transcribe
 
 FORMULATIONS = ("reachable", "shooting")
+REACHABLE_SOLVERS = ("ipopt", "sqp_hpipm")
 
 
 def solve_dynamic(
@@ -56,12 +59,25 @@ def solve_dynamic(
     ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
     ``drift_weight``, ``prior_weight`` and ``drift_at_any`` to ``"reachable"``
     (``problems.dynamic_cme.reachable_cme_problem``), as do ``fallback_tol`` and
-    ``stall_window`` (``solvers.reachable.solve_reachable``).
+    ``stall_window`` (``solvers.reachable.solve_reachable``; IPOPT only). ``solver``
+    ``"sqp_hpipm"`` (reachable only) takes ``options["sqp_hpipm"]`` as the keyword
+    arguments of ``solvers.reachable_sqp.solve_reachable_sqp`` (``max_iter``, ``tol``).
+
+    Raises
+    ------
+    ValueError : an unknown ``formulation``, or a ``solver`` the formulation does not take.
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
-    if formulation == "reachable" and solver != "ipopt":
-        raise ValueError(f"solver: {solver!r} with formulation 'reachable'; allowed: ipopt")
+    if formulation == "reachable" and solver not in REACHABLE_SOLVERS:
+        raise ValueError(
+            f"solver: {solver!r} with formulation 'reachable'; allowed: "
+            + ", ".join(REACHABLE_SOLVERS)
+        )
+    if formulation == "shooting" and solver not in NLP_SOLVERS:
+        raise ValueError(
+            f"solver: {solver!r} with formulation 'shooting'; allowed: {', '.join(NLP_SOLVERS)}"
+        )
     t0 = time.perf_counter()
     rows = problem.frame_rows()
     if warm_start is None:
@@ -70,9 +86,13 @@ def solve_dynamic(
         decl = reachable_cme_problem(
             problem, rows, warm_start.activation, drift_weight, prior_weight, drift_at_any
         )
-        activation, excitation, clipped, result = solve_reachable(
-            decl, options, fallback_tol, stall_window
-        )
+        if solver == "sqp_hpipm":
+            sqp = (options or {}).get("sqp_hpipm", {})
+            activation, excitation, clipped, result = solve_reachable_sqp(decl, **sqp)
+        else:
+            activation, excitation, clipped, result = solve_reachable(
+                decl, options, fallback_tol, stall_window
+            )
         return measure(
             problem, rows, activation, method="ocp", excitation=excitation, clipped=clipped,
             solves=[result], wall_seconds=time.perf_counter() - t0,

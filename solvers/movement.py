@@ -75,18 +75,23 @@ class OCPOptions:
 
     Attributes
     ----------
-    max_iter, tol : IPOPT iterations per attempt and tolerance (fatrop: ``max_iter`` only).
+    solver : ``"ipopt"`` (the reference), ``"fatrop"`` (shooting only) or ``"sqp_hpipm"``
+        (reachable only: the Gauss-Newton SQP on HPIPM, ``solvers.reachable_sqp``;
+        measured slower than IPOPT on MyoHand, docs/dynamic_cmes.md).
+    max_iter, tol : IPOPT iterations per attempt and tolerance (fatrop: ``max_iter`` only;
+        sqp_hpipm: ``tol`` is its primal and dual tolerance).
     fallback_tol : a stalled reachable solve is re-solved at this tolerance (None: no
         second attempt).
     stall_window : stop a reachable solve once its objective has settled over this many
         feasible iterations (0: off, ``solvers.stall_watch``).
+    sqp_max_iter : SQP iterations of ``solver="sqp_hpipm"`` (converged solves took 3-15).
     """
 
     formulation: Literal["reachable", "shooting"] = "reachable"
     drift_weight: float = DEFAULT_DRIFT_WEIGHT
     drift_at_any: bool = False
     prior_weight: float = DEFAULT_PRIOR_WEIGHT
-    solver: Literal["ipopt", "fatrop"] = "ipopt"
+    solver: Literal["ipopt", "fatrop", "sqp_hpipm"] = "ipopt"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
     integrator: Literal["model", "rk4"] = "model"
     substeps: int = 5
@@ -96,10 +101,13 @@ class OCPOptions:
     tol: float = IPOPT_TOL
     fallback_tol: float | None = 1e-6
     stall_window: int = 50
+    sqp_max_iter: int = 60
 
     def solver_options(self) -> dict[str, dict[str, float | int]]:
         """The backend options ``solve_dynamic`` passes on: ``{solver: {max_iter, tol}}``
-        (``tol`` for IPOPT only)."""
+        (``tol`` for IPOPT and the SQP only; the SQP's ``max_iter`` is ``sqp_max_iter``)."""
+        if self.solver == "sqp_hpipm":
+            return {self.solver: {"max_iter": self.sqp_max_iter, "tol": self.tol}}
         tol = {"tol": self.tol} if self.solver == "ipopt" else {}
         return {self.solver: {"max_iter": self.max_iter, **tol}}
 
