@@ -244,8 +244,11 @@ def solve_reachable_sqp(
     Returns
     -------
     tuple : activation (T, m), excitation (T, m), clipped (T, m), SolveResult with
-        ``solver="sqp-hpipm"``, the sqpmethod status, iterations, objective, the primal
-        residual (max constraint and bound violation) and ``extra["qp_iterations"]``.
+        ``solver="sqp_hpipm"``, the sqpmethod status (``"Solve_Succeeded"`` is success;
+        else e.g. ``"Maximum_Iterations_Exceeded"``, or ``"error"`` with the backend's
+        message), iterations, the objective (the cost, unscaled), the primal residual
+        (max constraint and bound violation), and in ``extra`` the tolerance, casadi's stats
+        and the multipliers ``lam_g``, ``lam_x`` of the unscaled problem (OCP order).
     """
     t0 = time.perf_counter()
     scale = objective_scale(decl)
@@ -282,9 +285,11 @@ def solve_reachable_sqp(
         status = str(stats.get("return_status", "unknown"))
         objective = float(out["f"]) / scale
         g = np.asarray(out["g"]).ravel()
+        multipliers = {k: np.asarray(out[k]).ravel() / scale for k in ("lam_g", "lam_x")}
         message = ""
     except RuntimeError as exc:  # a backend crash is reported, never swallowed
         x, g, stats, objective = np.full(lay.n_variables, np.nan), np.zeros(0), {}, np.nan
+        multipliers = {}
         status, message = "error", str(exc).splitlines()[0] if str(exc) else "backend error"
     t2 = time.perf_counter()
     args = prog["args"]
@@ -294,14 +299,14 @@ def solve_reachable_sqp(
         x=x,
         status=status,
         success=status in _ACCEPTED and bool(stats.get("success", False)),
-        solver="sqp-hpipm",
+        solver="sqp_hpipm",
         objective=objective,
         primal_residual=residual,
         iterations=int(stats.get("iter_count", -1)),
         solve_seconds=t2 - t1,
         setup_seconds=t1 - t0,
         message=message,
-        extra={"tolerance": tol, "stats": stats},
+        extra={"tolerance": tol, "stats": stats, **multipliers},
     )
     full = np.concatenate([x, np.zeros(lay.nu)]).reshape(lay.n + 1, lay.width)
     activation = np.clip(full[:, lay.a], 0.0, decl.upper)

@@ -1,0 +1,157 @@
+"""The Gauss-Newton SQP on HPIPM (solvers/reachable_sqp.py) against IPOPT on the same
+reachable-activation problems, and its derivatives against CasADi's AD of the whole NLP."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ocp.muscle import integrate_activation, integrate_frame
+from problems.dynamic_cme import DriftModel, ReachableCMEProblem
+from problems.static_cme import CMEWeights, StaticCMECost
+from solvers.reachable import solve_reachable
+from solvers.reachable_sqp import (
+    FREE_ACTIVATION_BOUNDS,
+    objective_scale,
+    solve_reachable_sqp,
+    transcribe_reachable_ocp,
+)
+
+DT, SUBSTEPS, N_M = 0.01, 5, 3
+
+
+def _problem(t: int, drift: bool, seed: int = 0) -> ReachableCMEProblem:
+    """min sum_k ||a_k - target_k||^2 (+ metabolic, prior, drift): a target that jumps from
+    0 to 1, unreachable in one frame, so the reach constraints are active."""
+    a, u, h = ca.SX.sym("a", N_M), ca.SX.sym("u", N_M), ca.SX.sym("h")
+    target = np.zeros((t, N_M))
+    target[t // 2 :] = [1.0, 0.6, 0.8]
+    model = None
+    if drift:
+        rng = np.random.default_rng(seed)
+        mass = np.array([[2.0, 0.3], [0.3, 1.0]])
+        implicit = np.linalg.inv(mass + DT * np.diag([0.5, 0.2]))
+        model = DriftModel(
+            torque_matrix=rng.normal(size=(t, 2, N_M)),
+            torque_target=rng.normal(size=(t, 2)),
+            stiffness_matrix=rng.normal(size=(t, 2, N_M)),
+            passive_stiffness=rng.normal(size=(t, 2)),
+            velocity_gain=np.repeat((implicit @ mass)[None], t, axis=0),
+            torque_gain=np.repeat((DT * implicit)[None], t, axis=0),
+            range_of_motion=np.array([1.5, 2.0]),
+            weight=0.7,
+        )
+    return ReachableCMEProblem(
+        residual_matrices=np.repeat(np.eye(N_M)[None], t, axis=0),
+        residual_targets=target,
+        cost=StaticCMECost(np.ones(N_M), np.ones(1), weights=CMEWeights(metabolic=0.01)),
+        upper=np.ones(N_M),
+        frame_dt=DT,
+        substeps=SUBSTEPS,
+        activation_guess=np.full_like(target, 0.5),
+        step=ca.Function("step", [a, u, h], [integrate_activation(a, u, h)]),
+        drift=model,
+        prior_weight=0.1,
+    )
+
+
+@pytest.mark.parametrize("drift", [False, True])
+def test_the_sqp_optimum_equals_ipopts_to_1e_6(drift):
+    decl = _problem(16, drift)
+    _, _, _, reference = solve_reachable(decl, {"ipopt": {"tol": 1e-12, "max_iter": 500}})
+    assert reference.success, reference.status
+    activation, excitation, clipped, result = solve_reachable_sqp(decl, tol=1e-10)
+    assert result.success, (result.status, result.iterations)
+    assert abs(result.objective - reference.objective) <= 1e-6 * abs(reference.objective)
+    assert result.primal_residual < 1e-9
+    assert not clipped.any() and np.all((excitation >= 0) & (excitation <= 1))
+    a = activation[0]
+    for k in range(len(activation) - 1):  # the forward integrator reproduces it
+        a = integrate_frame(a, excitation[k], DT, SUBSTEPS)
+        np.testing.assert_allclose(a, activation[k + 1], atol=1e-6)
+
+
+def test_the_kkt_conditions_hold_by_automatic_differentiation_of_the_whole_nlp():
+    decl = _problem(12, True, seed=3)
+    _, _, _, result = solve_reachable_sqp(decl, tol=1e-9)
+    assert result.success
+    prog = transcribe_reachable_ocp(decl)  # scale 1: the unscaled problem
+    nlp, args = prog["nlp"], prog["args"]
+    lagrangian = nlp["f"] + ca.dot(ca.DM(result.extra["lam_g"]), nlp["g"])
+    grad = ca.Function("grad", [nlp["x"], nlp["p"]], [ca.gradient(lagrangian, nlp["x"])])
+    stationarity = np.array(grad(result.x, args["p"])).ravel() + result.extra["lam_x"]
+    assert np.abs(stationarity).max() < 1e-7
+    lam_x, x = result.extra["lam_x"], result.x
+    # casadi's sign: lam_x < 0 at an active lower bound, > 0 at an active upper one
+    assert np.all(lam_x[x > args["lbx"] + 1e-6] >= -1e-7)
+    assert np.all(lam_x[x < args["ubx"] - 1e-6] <= 1e-7)
+    lo, hi = FREE_ACTIVATION_BOUNDS  # the boxes added for HPIPM are never active
+    width = 2 * N_M + 4
+    a = np.concatenate([x, np.zeros(N_M)]).reshape(-1, width)[:, :N_M]
+    assert lo < a.min() and a.max() < hi
+
+
+@pytest.mark.parametrize("drift", [False, True])
+def test_assembled_jacobian_and_gauss_newton_hessian_equal_automatic_differentiation(drift):
+    decl = _problem(6, drift, seed=5)
+    prog = transcribe_reachable_ocp(decl, scale=3.0)
+    nlp, p = prog["nlp"], prog["args"]["p"]
+    x = np.random.default_rng(6).uniform(0.1, 0.9, nlp["x"].numel())
+    f, grad, g, jac = prog["jac_fg"](x, p)
+    ad = ca.Function(
+        "ad", [nlp["x"], nlp["p"]],
+        [nlp["f"], ca.gradient(nlp["f"], nlp["x"]), nlp["g"], ca.jacobian(nlp["g"], nlp["x"]),
+         ca.hessian(nlp["f"], nlp["x"])[0]],
+    )  # fmt: skip
+    f_ad, grad_ad, g_ad, jac_ad, hess_ad = ad(x, p)
+    np.testing.assert_allclose(float(f), float(f_ad), rtol=1e-12)
+    np.testing.assert_allclose(np.array(grad), np.array(grad_ad), atol=1e-10)
+    np.testing.assert_allclose(np.array(g), np.array(g_ad), atol=1e-12)
+    np.testing.assert_allclose(np.array(jac), np.array(jac_ad), atol=1e-10)
+    lam = np.random.default_rng(7).normal(size=nlp["g"].numel())
+    hess = np.array(prog["hess_lag"](x, p, 0.5, lam))
+    np.testing.assert_allclose(hess, 0.5 * np.array(hess_ad), atol=1e-10)  # no constraint term
+    np.testing.assert_allclose(hess, hess.T)
+
+
+def test_the_initial_point_is_feasible_and_the_structure_is_hpipms():
+    decl = _problem(10, True, seed=8)
+    prog = transcribe_reachable_ocp(decl)
+    nlp, args, s = prog["nlp"], prog["args"], prog["structure"]
+    g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(args["x0"], args["p"])
+    assert np.abs(np.array(g)).max() < 1e-9
+    assert s["N"] == 9 and s["nx"] == [N_M + 4] * 10 and s["nu"] == [N_M] * 9 + [0]
+    assert sum(s["nx"]) + sum(s["nu"]) == nlp["x"].numel()
+    assert sum(s["nx"][1:]) + sum(s["ng"]) == nlp["g"].numel()
+
+
+def test_objective_scale_is_the_inverse_node_cost_of_the_guess():
+    decl = _problem(8, False)
+    r = decl.activation_guess - decl.residual_targets
+    cost = np.sum(r**2) + np.sum((decl.cost.metabolic_diagonal() * decl.activation_guess) ** 2)
+    assert objective_scale(decl) == pytest.approx(1.0 / cost, rel=1e-12)
+
+
+def test_a_failed_solve_reports_its_status_iterations_and_residual():
+    decl = _problem(16, True)
+    _, _, _, result = solve_reachable_sqp(decl, max_iter=1)
+    assert not result.success
+    assert result.status == "Maximum_Iterations_Exceeded"
+    assert result.iterations == 1
+    assert np.isfinite(result.primal_residual) and result.primal_residual > 1e-9
+    assert np.isfinite(result.objective)
+
+
+def test_sqp_is_for_the_reachable_formulation_only(model, params):
+    from pydantic import ValidationError
+
+    from experiments.movement_cmes import OCPOptions
+    from ocp.movements import build_movement
+    from problems.movement_cme import MovementCMEProblem
+    from solvers.dynamic import solve_dynamic
+
+    assert OCPOptions(solver="sqp_hpipm").formulation == "reachable"
+    with pytest.raises(ValidationError, match="needs ocp.formulation: reachable"):
+        OCPOptions(solver="sqp_hpipm", formulation="shooting")
+    problem = MovementCMEProblem.declare(model, params, build_movement(model, "grasp"), 1.0)
+    with pytest.raises(ValueError, match="^solver"):
+        solve_dynamic(problem, solver="sqp_hpipm", formulation="shooting")
