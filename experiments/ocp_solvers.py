@@ -12,16 +12,15 @@ of ROM, with the machine's load average at the start and end of the run.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from typing import Literal
 
 import pandas as pd
-from dataclasses import replace
-
 from pydantic import Field, PositiveFloat
 
 from experiments.config import ExperimentConfig
 from experiments.movement_cmes import OCPOptions, StiffnessLevel
-from experiments.report_tools import Tables, md_table, write_tables
+from experiments.report_tools import Tables, md_table
 from experiments.runner import RunContext
 from ocp.kinematics_source import kinematics_provider
 from ocp.model import load_model
@@ -89,17 +88,19 @@ def run(config: Config, ctx: RunContext) -> None:
         for s in config.stiffness
     ]
     load_before = _load()
-    rows = []
+    rows: list[dict] = []
     for key, level in ctx.progress(cases, "movements x levels"):
         trajectory = build_movement(model, *key.split("/", 1))
-        problem = MovementCMEProblem.declare(model, params, trajectory, level, kinematics=kinematics)
+        problem = MovementCMEProblem.declare(
+            model, params, trajectory, level, kinematics=kinematics
+        )
         for row in compare_ocp_solvers(problem, *_runs(config)):
             rows.append({"movement": key, "stiffness": stiffness_label(level), **row})
-    table = pd.DataFrame(rows)
-    table["load_average_start_seconds"] = load_before  # '*seconds': a timing column
-    table["load_average_end_seconds"] = _load()
-    tables = write_tables(ctx, {"ocp_solver_comparison": table})
-    report(config, tables, ctx)
+        table = pd.DataFrame(rows)  # rewritten after every case: an interrupted run keeps
+        table["load_average_start_seconds"] = load_before  # its finished cases
+        table["load_average_end_seconds"] = _load()  # '*seconds': a timing column
+        ctx.write_table("ocp_solver_comparison", table)
+    report(config, {"ocp_solver_comparison": table}, ctx)
 
 
 def report(config: Config, tables: Tables, ctx: RunContext) -> None:
@@ -117,7 +118,8 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     )
     ctx.report(
         "## OCP solvers side by side\n\n"
-        f"Reference of objective_rel_diff: {_runs(config)[1]}; {load}.\n\n" + md_table(solved[columns], ".4g")
+        f"Reference of objective_rel_diff: {_runs(config)[1]}; {load}.\n\n"
+        + md_table(solved[columns], ".4g")
     )
     ctx.report(
         "## Sequential tracking (the warm start)\n\n"
