@@ -42,6 +42,12 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 ``reachable``: the reachable-activation NLP of the dynamic CMEs by IPOPT
     ``transcribe_reachable``, ``recover_excitation``, ``solve_reachable``
 
+``reachable_sqp``: the same NLP by a Gauss-Newton SQP on HPIPM (OCP form)
+    ``solve_reachable_sqp``, ``transcribe_reachable_ocp``, ``objective_scale``, ``SQP_TOL``
+
+``ocp_comparison``: the OCP of one movement by several solvers side by side
+    ``compare_ocp_solvers``
+
 ``sequential``: the seed's sequential method (per-frame QP, inverse ECC eq. 3-8)
     ``solve_sequential``
 
@@ -139,6 +145,7 @@ from solvers.multistart import (
 from solvers.nlp import (
     solve_nlp,
 )
+from solvers.ocp_comparison import compare_ocp_solvers
 from solvers.qp import (
     check_qp_options,
     check_qp_solver,
@@ -149,6 +156,12 @@ from solvers.reachable import (
     recover_excitation,
     solve_reachable,
     transcribe_reachable,
+)
+from solvers.reachable_sqp import (
+    SQP_TOL,
+    objective_scale,
+    solve_reachable_sqp,
+    transcribe_reachable_ocp,
 )
 from solvers.result import (
     SolveError,
@@ -173,6 +186,11 @@ from solvers.transcription import (
 )
 
 __all__ = [
+    "SQP_TOL",
+    "compare_ocp_solvers",
+    "objective_scale",
+    "solve_reachable_sqp",
+    "transcribe_reachable_ocp",
     "BatchSolution",
     "Certificate",
     "DecodingSetup",
