@@ -53,9 +53,11 @@ class Config(ExperimentConfig):
     )
     reference_tol: PositiveFloat | None = Field(
         1e-10,
-        description="also solve by IPOPT at this tolerance (max_iter 1000, no fallback): "
-        "the reference optimum of objective_rel_diff (IPOPT's default 1e-8 is absolute and "
-        "stops early on small objectives); null: the first solver is the reference",
+        description="also solve by IPOPT at this tolerance (max_iter 1000, no fallback; the "
+        "stall watch stops it as 'Stalled' once its objective has settled to 1e-6 over "
+        "ocp.stall_window iterations): the reference optimum of objective_rel_diff "
+        "(IPOPT's default 1e-8 is absolute and stops early on small objectives); null: the "
+        "first solver is the reference",
     )
     ocp: OCPOptions = OCPOptions()
 
