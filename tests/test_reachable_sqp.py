@@ -155,3 +155,28 @@ def test_sqp_is_for_the_reachable_formulation_only(model, params):
     problem = MovementCMEProblem.declare(model, params, build_movement(model, "grasp"), 1.0)
     with pytest.raises(ValueError, match="^solver"):
         solve_dynamic(problem, solver="sqp_hpipm", formulation="shooting")
+
+
+def test_the_solver_comparison_names_bad_runs_and_reference():
+    from solvers.movement import OCPOptions
+    from solvers.ocp_comparison import compare_ocp_solvers
+
+    with pytest.raises(ValueError, match="^runs: empty"):
+        compare_ocp_solvers(None, {})
+    with pytest.raises(ValueError, match="^reference: 'tight'; allowed: ipopt"):
+        compare_ocp_solvers(None, {"ipopt": OCPOptions()}, "tight")
+
+
+def test_the_ocp_solvers_experiment_adds_the_tight_ipopt_reference():
+    from experiments.ocp_solvers import Config, _runs
+
+    config = Config(name="x", kind="ocp_solvers", ocp={"tol": 1e-8})
+    runs, reference = _runs(config)
+    assert (
+        list(runs) == ["ipopt", "sqp_hpipm", "ipopt_tol_1e-10"] and reference == "ipopt_tol_1e-10"
+    )
+    assert runs["sqp_hpipm"].solver == "sqp_hpipm" and runs["ipopt"].tol == 1e-8
+    tight = runs[reference]
+    assert (tight.solver, tight.tol, tight.fallback_tol) == ("ipopt", 1e-10, None)
+    runs, reference = _runs(Config(name="x", kind="ocp_solvers", reference_tol=None))
+    assert list(runs) == ["ipopt", "sqp_hpipm"] and reference == "ipopt"
