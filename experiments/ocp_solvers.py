@@ -16,7 +16,7 @@ from dataclasses import replace
 from typing import Literal
 
 import pandas as pd
-from pydantic import Field, PositiveFloat
+from pydantic import Field
 
 from experiments.config import ExperimentConfig
 from experiments.movement_cmes import OCPOptions, StiffnessLevel
@@ -51,13 +51,15 @@ class Config(ExperimentConfig):
         description="OCP solvers of the reachable formulation; the first is the reference "
         "of objective_rel_diff",
     )
-    reference_tol: PositiveFloat | None = Field(
+    reference_tol: float | None = Field(
         1e-10,
+        ge=1e-14,
+        le=1.0,
         description="also solve by IPOPT at this tolerance (max_iter 1000, no fallback; the "
         "stall watch stops it as 'Stalled' once its objective has settled to 1e-6 over "
         "ocp.stall_window iterations): the reference optimum of objective_rel_diff "
         "(IPOPT's default 1e-8 is absolute and stops early on small objectives); null: the "
-        "first solver is the reference",
+        "first solver is the reference; 1e-14..1",
     )
     ocp: OCPOptions = OCPOptions()
 
