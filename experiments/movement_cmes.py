@@ -124,7 +124,10 @@ class OCPOptions(BaseModel):
         "relative) over this many feasible iterations; 0: off (solvers/stall_watch.py)",
     )
     sqp_max_iter: int = Field(
-        _OCP.sqp_max_iter, ge=1, description="SQP iterations of solver sqp_hpipm"
+        _OCP.sqp_max_iter,
+        ge=1,
+        le=100_000,
+        description="SQP iterations of solver sqp_hpipm (converged solves took 3-25), 1..1e5",
     )
 
     @model_validator(mode="before")
