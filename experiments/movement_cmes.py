@@ -15,7 +15,10 @@ the report (``report(config, tables, ctx)``, from the saved tables alone, so
 
 from __future__ import annotations
 
+import hashlib
+import warnings
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -40,7 +43,14 @@ from experiments.model_fields import (
 from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
 from experiments.runner import RunContext
 from ocp.kinematics_source import kinematics_provider
-from ocp.movements import build_movement, movement_keys
+from ocp.movement_entries import (
+    MovementEntry,
+    build_movements,
+    file_controlled_dofs,
+    movement_entry_keys,
+    parse_movement_entry,
+)
+from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
 from solvers.movement import OCPOptions as OCPSettings
@@ -172,10 +182,12 @@ class Config(ModelFields, ExperimentConfig):
         1.0, ge=0.0, le=100.0, description="scales the model's dof_damping, 0..100"
     )
     exclude_muscles: list[str] = Field(default_factory=list)
-    movements: list[str] = Field(
+    movements: list[Annotated[MovementEntry, BeforeValidator(parse_movement_entry)]] = Field(
         default_factory=lambda: ["grasp/neutral"],
         min_length=1,
-        description="'name' or 'name/variant' from the movement library, or 'all' (17)",
+        description="'name' or 'name/variant' from the movement library, or 'all' (17), or a "
+        "joint-angle file: a .mot/.sto/.csv path or {file, columns, windows, out_of_range, "
+        "...} (docs/joint_angle_files.md)",
     )
     methods: list[Literal["sequential", "ocp"]] = Field(
         default_factory=lambda: ["sequential"], min_length=1
@@ -222,7 +234,17 @@ class Config(ModelFields, ExperimentConfig):
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
         exclude = {"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"}
-        return config_fingerprint(self, exclude, __name__)
+        return config_fingerprint(self, exclude, __name__, _file_hashes(self))
+
+
+def _file_hashes(config: Config) -> dict[str, str]:
+    """SHA-256 of every joint-angle file among the movements (their contents, not their
+    names, determine the cases); empty for library movements only, so their fingerprint
+    is unchanged."""
+    files = sorted({e.file for e in config.movements if not isinstance(e, str)})
+    if not files:
+        return {}
+    return {"movement_files": {f: hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in files}}
 
 
 def _levels(config: Config) -> list[float | None]:
@@ -238,6 +260,22 @@ def sequential_options(config: Config) -> SequentialOptions:
         inverse_ecc=config.inverse_ecc,
         torque_tracking=config.torque_tracking,
     )
+
+
+def _file_model(model, moving: list[str], held_configured: bool):
+    """The model a joint-angle file's movement runs on: its moving columns are the cDOFs,
+    less DOFs that follow another by an equality constraint and, when ``held_dofs`` is
+    configured, the held ones (which then stay locked); by default a DOF the file moves
+    is not held. Shares ``model``'s compiled MuJoCo model."""
+    dependents = {model.dof_names[c.dependent] for c in model.couplings}
+    held = model.held_dofs if held_configured else [d for d in model.held_dofs if d not in moving]
+    controlled = [d for d in moving if d not in dependents and d not in held]
+    if not controlled:
+        raise ValueError(
+            f"controlled_dofs: the joint-angle file moves only held or coupled DOFs "
+            f"({', '.join(moving)}); give controlled_dofs"
+        )
+    return replace(model, controlled_dofs=controlled, held_dofs=list(held))
 
 
 def run_one(config: Config, model, params, kinematics, trajectory, level, **overrides):
@@ -275,12 +313,17 @@ def check_solution(config: Config, solution: MovementSolution, context: str) -> 
 
 @dataclass
 class _CaseState:
-    """What every case of a run shares: built once per process."""
+    """What every case of a run shares: built once per process. ``models`` holds, per
+    movement, the model with that movement's cDOFs (the same object for every library
+    movement; a view with the moving columns of a joint-angle file unless
+    ``controlled_dofs`` is configured); ``warnings`` the joint-angle files' warnings."""
 
     model: Any
     params: Any
     kinematics: Any
     trajectories: dict[str, Any]
+    models: dict[str, Any]
+    warnings: list[str]
 
 
 TABLES = ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
@@ -309,34 +352,41 @@ class MovementCaseTask:
         config = self.config
         model = load_configured_model(config)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            trajectories = build_movements(model, config.movements)
+        models = dict.fromkeys(trajectories, model)
+        if config.controlled_dofs is None:
+            for key, dofs in file_controlled_dofs(model, config.movements, trajectories).items():
+                models[key] = _file_model(model, dofs, config.held_dofs is not None)
         self.state = _CaseState(
             model=model,
             params=load_configured_parameters(config, model),
             kinematics=kinematics_provider(model, config.kinematics),
-            trajectories={
-                k: build_movement(model, *k.split("/", 1)) for k in movement_keys(config.movements)
-            },
+            trajectories=trajectories,
+            models=models,
+            warnings=[str(w.message) for w in caught],
         )
 
     def cases(self) -> list[tuple[str, float | None]]:
-        keys = movement_keys(self.config.movements)
+        keys = movement_entry_keys(self.config.movements)
         return [(key, level) for key in keys for level in _levels(self.config)]
 
     def detail(self) -> set[str]:
         """Movements whose per-frame tables are written (the first one always)."""
         config = self.config
-        extra = (
-            movement_keys(config.detail_movements, "detail_movements")
-            if config.detail_movements
-            else []
-        )
-        return {movement_keys(config.movements)[0], *extra}
+        keys = movement_entry_keys(config.movements)
+        extra = [
+            d if d in keys else movement_keys([d], "detail_movements")[0]
+            for d in config.detail_movements or []
+        ]
+        return {keys[0], *extra}
 
     def run_chunk(self, chunk: int) -> dict[str, pd.DataFrame]:
         self.setup()
         config, state = self.config, self.state
-        model = state.model
         key, level = self.cases()[chunk]
+        model = state.models[key]
         context = f"{key} stiffness {stiffness_label(level)}"
         problem, sequential, sim = run_one(
             config, model, state.params, state.kinematics, state.trajectories[key], level
@@ -363,7 +413,7 @@ class MovementCaseTask:
                 collect(tables, model, case_problem, solution, case_sim, detail)
         out = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
         out["ocp_stats"] = pd.DataFrame([stats_row(*case) for case in cases])
-        if key == movement_keys(config.movements)[0] and config.diagnostics:
+        if key == movement_entry_keys(config.movements)[0] and config.diagnostics:
             out["diagnostics"] = pd.DataFrame(
                 [diagnostic_row("as configured", model, problem, sequential, sim)]
             )
@@ -409,6 +459,8 @@ def run(config: Config, ctx: RunContext) -> None:
     task = MovementCaseTask(config)
     with ctx.stage("load"):
         task.setup()
+        for line in task.state.warnings:
+            ctx.log(f"[{config.name}] warning: {line}")
     with ctx.stage("cases"):
         parts = _run_cases(config, task, ctx)
     if not parts.get("tracking"):
@@ -417,12 +469,13 @@ def run(config: Config, ctx: RunContext) -> None:
     if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):
             state = task.state
+            first = movement_entry_keys(config.movements)[0]
             written["diagnostics"] = _diagnose(
                 config,
-                state.model,
+                state.models[first],
                 state.params,
                 state.kinematics,
-                state.trajectories[movement_keys(config.movements)[0]],
+                state.trajectories[first],
                 written.get("diagnostics", pd.DataFrame()),
                 lambda grid: ctx.progress(grid, "diagnosis variants x levels"),
             )
@@ -444,7 +497,11 @@ def _diagnose(
     The rows "as configured" (``configured``) come from the main sequential runs of the
     first movement.
     """
-    low_damping = load_configured_model(config)
+    low_damping = replace(
+        load_configured_model(config),
+        controlled_dofs=model.controlled_dofs,
+        held_dofs=model.held_dofs,
+    )
     low_damping.mj_model.dof_damping[:] *= 0.1 * config.joint_damping_scale
     no_passive = replace(params, f_pass=np.zeros_like(params.f_pass))
     variants = [

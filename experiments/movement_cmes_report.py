@@ -26,7 +26,7 @@ from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import base_name
-from ocp.movements import movement_keys
+from ocp.movement_entries import movement_entry_keys
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution
 
@@ -36,7 +36,7 @@ FINGERS = ("mcp2_flexion", "mcp3_flexion", "mcp4_flexion", "mcp5_flexion")
 
 
 def _first_key(config: ExperimentConfig) -> str:
-    return movement_keys(config.movements)[0]
+    return movement_entry_keys(config.movements)[0]
 
 
 def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:

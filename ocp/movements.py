@@ -88,6 +88,22 @@ def _segments(pattern: str, duration: float, mid_hold: float, end_hold: float):
     raise ModelError(f"movement pattern: {pattern!r}; allowed: out_and_back, two_sided")
 
 
+def library_rate_hz(path: Path = MOVEMENTS_FILE) -> float:
+    """The frame rate of the movement library (``defaults.rate_hz``: 100 frames/s).
+
+    Parameters
+    ----------
+    path : Path
+        The movement library.
+
+    Returns
+    -------
+    float
+        Frames per second of every library movement built without ``rate_hz``.
+    """
+    return float(yaml.safe_load(path.read_text())["defaults"]["rate_hz"])
+
+
 def library_movements() -> list[str]:
     """The 17 movements of seed Table 3-1 as 'name/variant' keys."""
     import pandas as pd
