@@ -44,11 +44,10 @@ from experiments.movement_cmes_report import collect, diagnostic_row, report, st
 from experiments.runner import RunContext
 from ocp.kinematics_source import kinematics_provider
 from ocp.movement_entries import (
-    MovementEntry,
+    MovementEntryField,
     build_movements,
     file_controlled_dofs,
     movement_entry_keys,
-    parse_movement_entry,
 )
 from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem, stiffness_label
@@ -182,7 +181,7 @@ class Config(ModelFields, ExperimentConfig):
         1.0, ge=0.0, le=100.0, description="scales the model's dof_damping, 0..100"
     )
     exclude_muscles: list[str] = Field(default_factory=list)
-    movements: list[Annotated[MovementEntry, BeforeValidator(parse_movement_entry)]] = Field(
+    movements: list[MovementEntryField] = Field(
         default_factory=lambda: ["grasp/neutral"],
         min_length=1,
         description="'name' or 'name/variant' from the movement library, or 'all' (17), or a "

@@ -10,7 +10,9 @@ library's ``name/variant``, or the file's ``name`` / ``name/window``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import BeforeValidator, Discriminator, Tag
 
 from ocp.joint_angles import JointAngleError, JointAngleFile, is_joint_angle_path
 from ocp.model import ModelError, MusculoskeletalModel
@@ -18,6 +20,7 @@ from ocp.movements import Trajectory, build_movement, movement_keys
 
 __all__ = [
     "MovementEntry",
+    "MovementEntryField",
     "build_movements",
     "file_controlled_dofs",
     "movement_entry_keys",
@@ -45,6 +48,19 @@ def parse_movement_entry(value: Any) -> Any:
     if isinstance(value, str) and is_joint_angle_path(value):
         return {"file": value}
     return value
+
+
+def _entry_kind(value: Any) -> str:
+    return "file" if isinstance(value, (dict, JointAngleFile)) else "library"
+
+
+MovementEntryField = Annotated[
+    Annotated[str, Tag("library")] | Annotated[JointAngleFile, Tag("file")],
+    Discriminator(_entry_kind),
+    BeforeValidator(parse_movement_entry),
+]
+"""A ``movements:`` entry in a pydantic config: a library name (str), or a file path or
+mapping validated as ``JointAngleFile`` (its errors are named ``movements.<i>.file.<field>``)."""
 
 
 def _split(entries: list[MovementEntry]) -> tuple[list[str], list[JointAngleFile]]:

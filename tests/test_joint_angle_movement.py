@@ -1,0 +1,53 @@
+"""A tiny ``.mot`` written by the test runs end to end through ``experiments run``
+(issue 14 item 5): one flexion out and back in 2 s, written at 10 frames/s and run at 20,
+the sequential method at 1 x K*; the default cDOFs are the file's moving column and it
+tracks within 5% of ROM; a second file past the joint limit is clipped with a logged
+warning."""
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from experiments.cli import main
+from ocp.joint_angles import write_joint_angles
+from ocp.model import load_model
+
+MODEL, DOF, PEAK_DEG = "myohand_r", "flexion_r", 30.0
+
+
+def _flexion_mot(path, model, rate_hz=10, overshoot=0.0):
+    """0 -> PEAK_DEG -> 0 in 2 s (a raised cosine), ``overshoot`` rad past the upper
+    limit at the peak when asked."""
+    time = np.arange(0, 2 * rate_hz + 1) / rate_hz
+    angle = math.radians(PEAK_DEG) * 0.5 * (1 - np.cos(math.pi * time))
+    j = model.dof_names.index(DOF)
+    if overshoot:
+        angle = angle * (model.dof_range[j, 1] + overshoot) / angle.max()
+    return write_joint_angles(path, model, time, angle[:, None], [DOF])
+
+
+def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
+    model = load_model(MODEL)
+    _flexion_mot(tmp_path / "flexion.mot", model)
+    _flexion_mot(tmp_path / "over.mot", model, overshoot=0.02)
+    (tmp_path / "exp.yaml").write_text(
+        f"name: tiny\nkind: movement_cmes\nmodel: {MODEL}\n"
+        "movements: [{file: flexion.mot, rate_hz: 20},\n"
+        "  {file: over.mot, out_of_range: clip, rate_hz: 20}]\n"
+        "stiffness: [1]\ndiagnostics: false\n"
+    )
+    code = main(["run", "exp.yaml", "--out", "out", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    folder = tmp_path / "out" / "tiny"
+    tracking = pd.read_parquet(folder / "tracking.parquet")
+    assert list(tracking.movement.unique()) == ["flexion", "over"]
+    assert set(tracking.dof) == {DOF} and tracking.controlled.all()
+    assert (tracking.motion == "dynamic").all()
+    assert tracking.mean_abs_dev_pct_rom.max() < 5, tracking
+    trajectories = pd.read_parquet(folder / "trajectories.parquet")
+    first = trajectories[(trajectories.movement == "flexion") & (trajectories.dof == DOF)]
+    assert len(first) == 41  # 2 s at 20 frames/s
+    assert abs(math.degrees(first.q_desired.max()) - PEAK_DEG) < 0.5
+    log = (folder / "log.txt").read_text()
+    assert "over.mot: column 'flexion_r'" in log and "clipped into it" in log
