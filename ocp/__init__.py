@@ -32,8 +32,18 @@ toolchain, fingerprints).
     ``integrate_frame``, ``excitation_for_step``
 
 ``movements``: the movement library (seed Table 3-1) as desired trajectories
-    ``Trajectory``, ``build_movement``, ``library_movements``, ``movement_keys``,
-    ``movement_names``, ``minimum_jerk``
+    ``Trajectory``, ``build_movement``, ``library_movements``, ``library_rate_hz``,
+    ``movement_keys``, ``movement_names``, ``minimum_jerk``
+
+``joint_angles``: recorded joint angles (OpenSim .mot/.sto, CSV) as desired trajectories,
+    derivatives from a smoothing spline with a cut-off in Hz
+    ``JointAngleError``, ``JointAngleFile``, ``JointAngleWarning``, ``JointAngles``,
+    ``movement_from_file``, ``read_joint_angles``, ``smooth_derivatives``,
+    ``smoothing_lambda``, ``write_joint_angles``
+
+``movement_entries``: ``movements:`` entries (library names and joint-angle files)
+    ``build_movements``, ``file_controlled_dofs``, ``movement_entry_keys``,
+    ``parse_movement_entry``
 
 ``dynamics``: inverse dynamics and the muscle-driven forward simulation
     ``inverse_dynamics``, ``mass_matrix``, ``hold_uncontrolled``, ``lock_held``,
@@ -62,6 +72,17 @@ from ocp.input_files import (
     read_csv_file,
     read_text_file,
 )
+from ocp.joint_angles import (
+    JointAngleError,
+    JointAngleFile,
+    JointAngles,
+    JointAngleWarning,
+    movement_from_file,
+    read_joint_angles,
+    smooth_derivatives,
+    smoothing_lambda,
+    write_joint_angles,
+)
 from ocp.kinematics import (
     ExactKinematics,
     KinematicsProvider,
@@ -82,10 +103,17 @@ from ocp.model import (
     load_model,
     myo_sim_model_names,
 )
+from ocp.movement_entries import (
+    build_movements,
+    file_controlled_dofs,
+    movement_entry_keys,
+    parse_movement_entry,
+)
 from ocp.movements import (
     Trajectory,
     build_movement,
     library_movements,
+    library_rate_hz,
     minimum_jerk,
     movement_keys,
     movement_names,
@@ -119,6 +147,10 @@ __all__ = [
     "ExactKinematics",
     "InputFileError",
     "JointCoupling",
+    "JointAngleError",
+    "JointAngleFile",
+    "JointAngleWarning",
+    "JointAngles",
     "KinematicsProvider",
     "ModelError",
     "MuscleDrivenSimulator",
@@ -129,6 +161,7 @@ __all__ = [
     "Trajectory",
     "activation_rate",
     "build_movement",
+    "build_movements",
     "clip_excitation",
     "coactivation",
     "derive_dof_table",
@@ -138,6 +171,7 @@ __all__ = [
     "excitation_for_step",
     "excitation_from_activation",
     "float_columns",
+    "file_controlled_dofs",
     "force_length",
     "force_passive",
     "force_velocity",
@@ -152,11 +186,14 @@ __all__ = [
     "k_star_table",
     "kinematics_provider",
     "library_movements",
+    "library_rate_hz",
     "load_model",
     "lock_held",
     "load_muscle_parameters",
     "mass_matrix",
     "minimum_jerk",
+    "movement_entry_keys",
+    "movement_from_file",
     "movement_keys",
     "movement_names",
     "muscle_force",
@@ -165,4 +202,9 @@ __all__ = [
     "normalized_length",
     "read_csv_file",
     "read_text_file",
+    "parse_movement_entry",
+    "read_joint_angles",
+    "smooth_derivatives",
+    "smoothing_lambda",
+    "write_joint_angles",
 ]
