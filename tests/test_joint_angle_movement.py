@@ -51,3 +51,28 @@ def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
     assert abs(math.degrees(first.q_desired.max()) - PEAK_DEG) < 0.5
     log = (folder / "log.txt").read_text()
     assert "over.mot: column 'flexion_r'" in log and "clipped into it" in log
+
+
+def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
+    """A library movement keeps the model's cDOFs, a file movement gets its moving
+    column; the fingerprint follows the file's contents, not only its name."""
+    from experiments.experiment_files import load_config
+    from experiments.movement_cmes import MovementCaseTask
+
+    model = load_model(MODEL)
+    path = _flexion_mot(tmp_path / "flexion.mot", model)
+    (tmp_path / "exp.yaml").write_text(
+        "name: mix\nkind: movement_cmes\nmovements: [grasp, flexion.mot]\nstiffness: [1]\n"
+    )
+    config = load_config(tmp_path / "exp.yaml")
+    task = MovementCaseTask(config)
+    task.setup()
+    assert [key for key, _ in task.cases()] == ["grasp/neutral", "flexion"]
+    assert task.state.models["grasp/neutral"].controlled_dofs == model.controlled_dofs
+    assert task.state.models["flexion"].controlled_dofs == [DOF]
+    assert task.state.models["flexion"].mj_model is task.state.model.mj_model
+    assert task.detail() == {"grasp/neutral"}
+    before = config.fingerprint()
+    assert before == config.fingerprint()
+    path.write_text(path.read_text().replace("inDegrees=yes", "inDegrees=no"))
+    assert config.fingerprint() != before
