@@ -20,6 +20,7 @@ report. Beyond the result tables the report needs ``trace_kinematics`` and
 
 from __future__ import annotations
 
+import warnings
 from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
@@ -31,6 +32,7 @@ from pydantic import (
     PositiveInt,
     TypeAdapter,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -60,7 +62,8 @@ from ocp.emg.loop_timing import time_control_loop
 from ocp.emg.processing import EMGRecording, ProcessingConfig, read_recording_set
 from ocp.emg.synthetic import SubjectConfig, VirtualSubject
 from ocp.kinematics_source import kinematics_provider
-from ocp.movements import build_movement, movement_keys
+from ocp.movement_entries import MovementEntryField, build_movements, movement_entry_keys
+from ocp.movements import movement_keys
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights
@@ -96,6 +99,7 @@ class SweepOptions(BaseModel):
             "fist_fe/neutral",
         ],
         min_length=1,
+        description="library movements (the subject sweep runs on library movements only)",
     )
     levels: dict[str, list[float]] = Field(
         default_factory=lambda: {
@@ -153,10 +157,11 @@ class Config(ModelFields, ExperimentConfig):
     """The ``emg_control`` YAML: CMEs, subject or recordings, processing, decoder, checks."""
 
     kind: Literal["emg_control"]
-    movements: list[str] = Field(
+    movements: list[MovementEntryField] = Field(
         default_factory=lambda: ["all"],
         min_length=1,
-        description="'name' or 'name/variant' from the movement library, or 'all' (17)",
+        description="'name' or 'name/variant' from the movement library, or 'all' (17), or a "
+        "joint-angle file (docs/joint_angle_files.md); every movement uses the model's cDOFs",
     )
     stiffness: float = Field(
         1.0, ge=0.0, le=10.0, description="CMEs at this multiple of K*, 0 to 10"
@@ -184,10 +189,18 @@ class Config(ModelFields, ExperimentConfig):
         "grasp/neutral", description="movement of the Fig. 3-10A trace, one of movements"
     )
 
-    @field_validator("movements", "trace_movement")
+    @field_validator("movements")
     @classmethod
-    def _check_movements(cls, value: list[str] | str) -> list[str] | str:
-        movement_keys(value if isinstance(value, list) else [value], None)
+    def _check_movements(cls, value: list) -> list:
+        movement_entry_keys(value, None)
+        return value
+
+    @field_validator("trace_movement")
+    @classmethod
+    def _check_trace(cls, value: str, info: ValidationInfo) -> str:
+        """A movement key of a joint-angle file among ``movements``, or a library name."""
+        if value not in movement_entry_keys(info.data.get("movements", []), None):
+            movement_keys([value], None)
         return value
 
     @model_validator(mode="after")
@@ -198,7 +211,7 @@ class Config(ModelFields, ExperimentConfig):
             raise ValueError(f"test_repetitions: {bad} exceed subject.repetitions = {n}")
         if len(set(self.test_repetitions)) >= n:
             raise ValueError("test_repetitions: at least one repetition must be left to train")
-        keys = movement_keys(self.movements)
+        keys = movement_entry_keys(self.movements)
         if self.trace_key() not in keys:
             raise ValueError(f"trace_movement: {self.trace_movement!r} is not in movements")
         unknown = sorted(set(self.selection.drop_movements or []) - set(keys))
@@ -207,7 +220,10 @@ class Config(ModelFields, ExperimentConfig):
         return self
 
     def trace_key(self) -> str:
-        """``trace_movement`` as a library key ``name/variant``."""
+        """``trace_movement`` as a movement key: a joint-angle file's key as it is, a
+        library name as ``name/variant``."""
+        if self.trace_movement in movement_entry_keys(self.movements):
+            return self.trace_movement
         return movement_keys([self.trace_movement], "trace_movement")[0]
 
 
@@ -255,8 +271,13 @@ def run(config: Config, ctx: RunContext) -> None:
     cases: dict[str, MovementCase] = {}
     failed = []
     with ctx.stage("cmes"):
-        for key in ctx.progress(movement_keys(config.movements), "CMEs at K* (sequential)"):
-            desired = build_movement(model, *key.split("/", 1))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            trajectories = build_movements(model, config.movements)
+        for line in caught:
+            ctx.log(f"[{config.name}] warning: {line.message}")
+        for key in ctx.progress(list(trajectories), "CMEs at K* (sequential)"):
+            desired = trajectories[key]
             _, solution, sim = solve_movement(
                 config, model, params, kinematics, desired, config.stiffness
             )

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from experiments.cli import main
 from ocp.joint_angles import write_joint_angles
@@ -76,3 +77,40 @@ def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
     assert before == config.fingerprint()
     path.write_text(path.read_text().replace("inDegrees=yes", "inDegrees=no"))
     assert config.fingerprint() != before
+
+
+EMG = """name: emg_file
+kind: emg_control
+movements: [grasp, {file: flexion.mot, rate_hz: 20}]
+trace_movement: flexion
+subject: {repetitions: 3}
+test_repetitions: [3]
+selection: {drop_worst_movements: 0, drop_worst_repetitions: 0}
+sweep: {enabled: false}
+timing: {decoder_frames: 100, repeats: 1}
+"""
+
+
+def test_emg_control_takes_file_movements(tmp_path):
+    """emg_control validates a file entry and a file movement as trace_movement, and
+    rejects a trace_movement that is neither a file key nor a library movement."""
+    from experiments.config import ConfigError
+    from experiments.experiment_files import load_config
+
+    (tmp_path / "emg.yaml").write_text(EMG)
+    config = load_config(tmp_path / "emg.yaml")
+    assert config.trace_key() == "flexion"
+    (tmp_path / "emg.yaml").write_text(EMG.replace("trace_movement: flexion", "trace_movement: x"))
+    with pytest.raises(ConfigError, match="field 'trace_movement': unknown movement 'x'"):
+        load_config(tmp_path / "emg.yaml")
+
+
+@pytest.mark.slow  # an emg_control run; python -m pytest -m slow
+def test_emg_control_runs_a_file_movement(tmp_path, capsys):
+    _flexion_mot(tmp_path / "flexion.mot", load_model(MODEL))
+    (tmp_path / "emg.yaml").write_text(EMG)
+    assert main(["run", "emg.yaml", "--out", "out", "--quiet"]) == 0, capsys.readouterr().err
+    tracking = pd.read_csv(tmp_path / "out" / "emg_file" / "emg_tracking.csv")
+    assert set(tracking.movement) == {"grasp/neutral", "flexion"}
+    flexion = tracking[tracking.movement == "flexion"]
+    assert set(flexion[flexion.dof_kind == "dynamic"].dof) == {DOF}
