@@ -673,8 +673,11 @@ def movement_from_file(
     Raises
     ------
     JointAngleError
-        A bad file. ``pydantic.ValidationError`` for an unknown option.
+        A bad file. ``pydantic.ValidationError`` for an unknown option, ValueError for
+        ``windows``.
     """
+    if "windows" in options:
+        raise ValueError("windows: use JointAngleFile(...).trajectories(model) for windows")
     entry = JointAngleFile(file=str(file), **options)
     return next(iter(entry.trajectories(model).values()))
 
