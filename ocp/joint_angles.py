@@ -501,7 +501,7 @@ def _trajectory(
     qdot[:, index] = np.where(moving, qdot_file, 0.0)
     qddot[:, index] = np.where(moving, qddot_file, 0.0)
     moving_dofs = tuple(d for d in model.dof_names if d in set(np.array(angles.dofs)[moving]))
-    return Trajectory(name, at - at[0], q, qdot, qddot, moving_dofs)
+    return Trajectory(name, np.arange(len(at)) / rate_hz, q, qdot, qddot, moving_dofs)
 
 
 class JointAngleFile(BaseModel):
