@@ -34,7 +34,7 @@ from typing import Literal
 
 import mujoco
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.interpolate import make_smoothing_spline
 
 from ocp.model import ModelError, MusculoskeletalModel
@@ -534,15 +534,19 @@ class JointAngleFile(BaseModel):
         description="units of a CSV's rotational columns (default radians); an OpenSim "
         "file's inDegrees header decides",
     )
-    cutoff_hz: PositiveFloat = Field(
-        DEFAULT_CUTOFF_HZ, description="smoothing-spline cut-off (half gain), Hz"
+    cutoff_hz: float = Field(
+        DEFAULT_CUTOFF_HZ, gt=0, le=1000, description="smoothing-spline cut-off (half gain), Hz"
     )
-    rate_hz: PositiveFloat | None = Field(
-        None, description="frame rate of the movement (default: the movement library's, 100)"
+    rate_hz: float | None = Field(
+        None,
+        gt=0,
+        le=10_000,
+        description="frame rate of the movement (default: the movement library's, 100)",
     )
     moving_threshold_pct_rom: float = Field(
         MOVING_THRESHOLD_PCT_ROM,
         ge=0,
+        le=100,
         description="a column moves when its range over the movement exceeds this % of ROM; "
         "others are held at their first value",
     )
