@@ -1,8 +1,9 @@
 """A tiny ``.mot`` written by the test runs end to end through ``experiments run``
-(issue 14 item 5): one flexion out and back in 2 s, written at 10 frames/s and run at 20,
-the sequential method at 1 x K*; the default cDOFs are the file's moving column and it
-tracks within 5% of ROM; a second file past the joint limit is clipped with a logged
-warning."""
+(issue 14 item 5): one wrist flexion on MyoHand, 0 to 30 deg and back in 2 s, written at
+10 frames/s, run at the library's 100 frames/s by the sequential method at 1 x K*; the
+default cDOF is the file's moving column and it tracks within 5% of ROM. A second file
+past the joint limit is clipped with a logged warning. (myoelbow's elbow flexion replaces
+the wrist once the K* rule for DOFs outside Table 3-2 is in main.)"""
 
 import math
 
@@ -13,28 +14,30 @@ import pytest
 from experiments.cli import main
 from ocp.joint_angles import write_joint_angles
 from ocp.model import load_model
+from ocp.movements import minimum_jerk
 
-MODEL, DOF, PEAK_DEG = "myohand_r", "flexion_r", 30.0
+HAND = ("myohand_r", "flexion_r", 30.0)
 
 
-def _flexion_mot(path, model, rate_hz=10, overshoot=0.0):
-    """0 -> PEAK_DEG -> 0 in 2 s (a raised cosine), ``overshoot`` rad past the upper
-    limit at the peak when asked."""
+def _flexion_mot(path, model, dof, peak_deg, rate_hz=10, overshoot=0.0):
+    """``dof`` 0 -> ``peak_deg`` -> 0 in 2 s (minimum jerk each way, at rest at both
+    ends), ``overshoot`` rad past the upper limit at the peak when asked."""
     time = np.arange(0, 2 * rate_hz + 1) / rate_hz
-    angle = math.radians(PEAK_DEG) * 0.5 * (1 - np.cos(math.pi * time))
-    j = model.dof_names.index(DOF)
+    angle = math.radians(peak_deg) * minimum_jerk(np.where(time <= 1, time, 2 - time))[0]
+    j = model.dof_names.index(dof)
     if overshoot:
         angle = angle * (model.dof_range[j, 1] + overshoot) / angle.max()
-    return write_joint_angles(path, model, time, angle[:, None], [DOF])
+    return write_joint_angles(path, model, time, angle[:, None], [dof])
 
 
 def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
-    model = load_model(MODEL)
-    _flexion_mot(tmp_path / "flexion.mot", model)
-    _flexion_mot(tmp_path / "over.mot", model, overshoot=0.02)
+    model_name, dof, peak_deg = HAND
+    model = load_model(model_name)
+    _flexion_mot(tmp_path / "flexion.mot", model, dof, peak_deg)
+    _flexion_mot(tmp_path / "over.mot", model, dof, peak_deg, overshoot=0.02)
     (tmp_path / "exp.yaml").write_text(
-        f"name: tiny\nkind: movement_cmes\nmodel: {MODEL}\n"
-        "movements: [{file: flexion.mot, rate_hz: 20},\n"
+        f"name: tiny\nkind: movement_cmes\nmodel: {model_name}\n"
+        "movements: [flexion.mot,\n"
         "  {file: over.mot, out_of_range: clip, rate_hz: 20}]\n"
         "stiffness: [1]\ndiagnostics: false\n"
     )
@@ -43,15 +46,16 @@ def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
     folder = tmp_path / "out" / "tiny"
     tracking = pd.read_parquet(folder / "tracking.parquet")
     assert list(tracking.movement.unique()) == ["flexion", "over"]
-    assert set(tracking.dof) == {DOF} and tracking.controlled.all()
+    assert set(tracking.dof) == {dof} and tracking.controlled.all()
     assert (tracking.motion == "dynamic").all()
-    assert tracking.mean_abs_dev_pct_rom.max() < 5, tracking
+    flexion = tracking[tracking.movement == "flexion"]
+    assert flexion.mean_abs_dev_pct_rom.max() < 5, tracking
     trajectories = pd.read_parquet(folder / "trajectories.parquet")
-    first = trajectories[(trajectories.movement == "flexion") & (trajectories.dof == DOF)]
-    assert len(first) == 41  # 2 s at 20 frames/s
-    assert abs(math.degrees(first.q_desired.max()) - PEAK_DEG) < 0.5
+    first = trajectories[(trajectories.movement == "flexion") & (trajectories.dof == dof)]
+    assert len(first) == 201  # 2 s at the library's 100 frames/s
+    assert abs(math.degrees(first.q_desired.max()) - peak_deg) < 0.5
     log = (folder / "log.txt").read_text()
-    assert "over.mot: column 'flexion_r'" in log and "clipped into it" in log
+    assert f"over.mot: column '{dof}'" in log and "clipped into it" in log
 
 
 def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
@@ -60,8 +64,9 @@ def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
     from experiments.experiment_files import load_config
     from experiments.movement_cmes import MovementCaseTask
 
-    model = load_model(MODEL)
-    path = _flexion_mot(tmp_path / "flexion.mot", model)
+    model_name, dof, peak_deg = HAND
+    model = load_model(model_name)
+    path = _flexion_mot(tmp_path / "flexion.mot", model, dof, peak_deg)
     (tmp_path / "exp.yaml").write_text(
         "name: mix\nkind: movement_cmes\nmovements: [grasp, flexion.mot]\nstiffness: [1]\n"
     )
@@ -70,7 +75,7 @@ def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
     task.setup()
     assert [key for key, _ in task.cases()] == ["grasp/neutral", "flexion"]
     assert task.state.models["grasp/neutral"].controlled_dofs == model.controlled_dofs
-    assert task.state.models["flexion"].controlled_dofs == [DOF]
+    assert task.state.models["flexion"].controlled_dofs == [dof]
     assert task.state.models["flexion"].mj_model is task.state.model.mj_model
     assert task.detail() == {"grasp/neutral"}
     before = config.fingerprint()
@@ -107,10 +112,11 @@ def test_emg_control_takes_file_movements(tmp_path):
 
 @pytest.mark.slow  # an emg_control run; python -m pytest -m slow
 def test_emg_control_runs_a_file_movement(tmp_path, capsys):
-    _flexion_mot(tmp_path / "flexion.mot", load_model(MODEL))
+    model_name, dof, peak_deg = HAND
+    _flexion_mot(tmp_path / "flexion.mot", load_model(model_name), dof, peak_deg)
     (tmp_path / "emg.yaml").write_text(EMG)
     assert main(["run", "emg.yaml", "--out", "out", "--quiet"]) == 0, capsys.readouterr().err
     tracking = pd.read_csv(tmp_path / "out" / "emg_file" / "emg_tracking.csv")
     assert set(tracking.movement) == {"grasp/neutral", "flexion"}
     flexion = tracking[tracking.movement == "flexion"]
-    assert set(flexion[flexion.dof_kind == "dynamic"].dof) == {DOF}
+    assert set(flexion[flexion.dof_kind == "dynamic"].dof) == {dof}
