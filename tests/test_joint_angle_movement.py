@@ -1,9 +1,8 @@
 """A tiny ``.mot`` written by the test runs end to end through ``experiments run``
-(issue 14 item 5): one wrist flexion on MyoHand, 0 to 30 deg and back in 2 s, written at
-10 frames/s, run at the library's 100 frames/s by the sequential method at 1 x K*; the
-default cDOF is the file's moving column and it tracks within 5% of ROM. A second file
-past the joint limit is clipped with a logged warning. (myoelbow's elbow flexion replaces
-the wrist once the K* rule for DOFs outside Table 3-2 is in main.)"""
+(issue 14 item 5): one elbow flexion on myoelbow, 0 to 90 deg and back in 2 s, written at
+10 frames/s, run at the library's 100 frames/s by the sequential method at 1 x K* (the K*
+rule of ocp/parameters.py); the default cDOF is the file's moving column and it tracks
+within 5% of ROM. A second file past the joint limit is clipped with a logged warning."""
 
 import math
 
@@ -16,6 +15,7 @@ from ocp.joint_angles import write_joint_angles
 from ocp.model import load_model
 from ocp.movements import minimum_jerk
 
+ELBOW = ("myoelbow", "r_elbow_flex", 90.0)  # issue 14 item 5
 HAND = ("myohand_r", "flexion_r", 30.0)
 
 
@@ -31,7 +31,7 @@ def _flexion_mot(path, model, dof, peak_deg, rate_hz=10, overshoot=0.0):
 
 
 def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
-    model_name, dof, peak_deg = HAND
+    model_name, dof, peak_deg = ELBOW
     model = load_model(model_name)
     _flexion_mot(tmp_path / "flexion.mot", model, dof, peak_deg)
     _flexion_mot(tmp_path / "over.mot", model, dof, peak_deg, overshoot=0.02)
@@ -49,7 +49,7 @@ def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
     assert set(tracking.dof) == {dof} and tracking.controlled.all()
     assert (tracking.motion == "dynamic").all()
     flexion = tracking[tracking.movement == "flexion"]
-    assert flexion.mean_abs_dev_pct_rom.max() < 5, tracking
+    assert flexion.mean_abs_dev_pct_rom.max() < 5, tracking  # measured 4.62
     trajectories = pd.read_parquet(folder / "trajectories.parquet")
     first = trajectories[(trajectories.movement == "flexion") & (trajectories.dof == dof)]
     assert len(first) == 201  # 2 s at the library's 100 frames/s
