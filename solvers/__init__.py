@@ -43,7 +43,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``transcribe_reachable``, ``recover_excitation``, ``solve_reachable``
 
 ``reachable_sqp``: the same NLP by a Gauss-Newton SQP on HPIPM (OCP form)
-    ``solve_reachable_sqp``, ``transcribe_reachable_ocp``, ``objective_scale``, ``SQP_TOL``
+    ``solve_reachable_sqp``, ``transcribe_reachable_ocp``, ``objective_scale``
 
 ``ocp_comparison``: the OCP of one movement by several solvers side by side
     ``compare_ocp_solvers``
@@ -158,7 +158,6 @@ from solvers.reachable import (
     transcribe_reachable,
 )
 from solvers.reachable_sqp import (
-    SQP_TOL,
     objective_scale,
     solve_reachable_sqp,
     transcribe_reachable_ocp,
@@ -186,7 +185,6 @@ from solvers.transcription import (
 )
 
 __all__ = [
-    "SQP_TOL",
     "compare_ocp_solvers",
     "objective_scale",
     "solve_reachable_sqp",
