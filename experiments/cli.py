@@ -1,31 +1,41 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
-[--resume] [--quiet]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
-report from saved tables) and ``compare DIR1 DIR2`` (exit 1 when they differ).
+[--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
+report from saved tables) and ``compare DIR1 DIR2``.
 
-Bad input exits with status 2 and one line on stderr (``--debug`` shows the traceback);
-Ctrl-C (SIGINT) exits with status 130 and one line.
+Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
+shows the traceback; ``compare`` also exits 1 when the folders differ, as ``diff`` does),
+2 bad input (one line naming the field, before anything runs where it can be seen
+beforehand), 3 a solve that failed (unless ``on_failed_solve: count``), 130 interrupted
+by Ctrl-C (SIGINT; one line). Every command imports what it needs when it runs, so
+``list`` and ``--help`` answer without loading the solver stack.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import importlib.metadata
+import re
 import sys
+import textwrap
 import traceback
 from pathlib import Path
 
 from experiments import cache_command
-from experiments.compare import TIMING, compare_folders
-from experiments.config import ConfigError, describe
-from experiments.experiment_files import bundled_experiments, load_config, resolve_experiment
 from experiments.logs import configure_console
-from experiments.registry import kind_module
-from experiments.runner import rebuild_report, run_experiment
-from ocp.model import ModelError
-from solvers.result import SolveError
 
-USER_ERRORS = (ConfigError, ModelError, SolveError, ValueError, OSError)
+__all__ = ["EXIT_CODES", "exit_code", "main"]
+
+#: exit status of the command by outcome
+EXIT_CODES = {"ok": 0, "internal error": 1, "bad input": 2, "solve failed": 3, "interrupted": 130}
+
+DESCRIPTION = """\
+Run the bundled experiments (or your own YAML files) into result folders, and inspect them.
+
+exit status: 0 success; 1 internal error (a bug; --debug shows the traceback), or for
+compare: the folders differ; 2 bad input (one line naming the field); 3 a solve failed
+(set on_failed_solve: count to count failures instead); 130 interrupted by Ctrl-C.
+"""
+
 INTERRUPTED = (
     "interrupted: no result folder written; finished sweep chunks are kept (run again "
     "with --resume to reuse them)"
@@ -47,8 +57,65 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="experiments", description=__doc__)
+def exit_code(exc: BaseException) -> int:
+    """The exit status for an exception that ended a command (``EXIT_CODES``).
+
+    A ``solvers.result.SolveError`` is a failed solve (3); a ``ValueError`` (a
+    ``ConfigError``, ``ModelError`` or another one-line message about the input) or an
+    ``OSError`` (a file that cannot be read or written) is bad input (2); anything else is
+    an internal error (1). ``solvers.result`` is looked up only when it was imported: no
+    solve can have failed otherwise.
+
+    Parameters
+    ----------
+    exc
+        The exception.
+
+    Returns
+    -------
+    int
+        2, 3 or 1.
+    """
+    solve_error = getattr(sys.modules.get("solvers.result"), "SolveError", None)
+    if solve_error is not None and isinstance(exc, solve_error):
+        return EXIT_CODES["solve failed"]
+    if isinstance(exc, (ValueError, OSError)):
+        return EXIT_CODES["bad input"]
+    return EXIT_CODES["internal error"]
+
+
+def _first_sentence(text: str) -> str:
+    """The first sentence of a description, whole (lines joined): up to the first ``.``,
+    ``!`` or ``?`` followed by a space and a capital letter, or the end."""
+    flat = " ".join(text.split())
+    return re.split(r"(?<=[.!?])\s+(?=[A-Z])", flat, maxsplit=1)[0] if flat else ""
+
+
+def _list() -> int:
+    """``experiments list``: each bundled file, its kind and the first sentence of its
+    description, read from the YAML alone (no kind module is imported)."""
+    from experiments.config import ConfigError, read_yaml
+    from experiments.experiment_files import bundled_experiments
+
+    for path in bundled_experiments():
+        try:
+            data = read_yaml(path)
+        except ConfigError as exc:
+            print(f"{path.name:24s} (invalid: {str(exc).splitlines()[0]})")
+            continue
+        print(f"{path.name:24s} {data.get('kind', '?')}")
+        sentence = _first_sentence(str(data.get("description") or ""))
+        if sentence:
+            print(textwrap.fill(sentence, 96, initial_indent="    ", subsequent_indent="    "))
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="experiments",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--quiet", action="store_true", help="no progress lines or bars")
@@ -57,11 +124,20 @@ def main(argv: list[str] | None = None) -> int:
     anywhere.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     anywhere.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS)
     sub = parser.add_subparsers(dest="command", required=True)
-    add = functools.partial(sub.add_parser, parents=[anywhere])
-    add("list", help="list the bundled experiment files")
-    run = add("run", help="run an experiment file")
+
+    def add(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, parents=[anywhere], help=help, description=help)
+
+    add("list", "list the bundled experiment files")
+    run = add("run", "run an experiment file into DIR/<name>/")
     run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
     run.add_argument("--out", default="results", help="parent folder of result folders")
+    run.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing result folder DIR/<name> (without it the run stops "
+        "before it starts, exit 2)",
+    )
     run.add_argument(
         "--resume",
         action="store_true",
@@ -81,13 +157,16 @@ def main(argv: list[str] | None = None) -> int:
         "$IMC_DASK_ADDRESS, else a local cluster); never read from a YAML file, because "
         "this process unpickles what the scheduler sends: give only one you trust",
     )
-    check = add("validate", help="check an experiment file without running it")
-    check.add_argument("file")
+    check = add(
+        "validate",
+        "check an experiment file (and overrides) as run would, without running it",
+    )
+    check.add_argument("file", help="a path, or the name of a bundled file")
     for command in (run, check):
         _repeatable(
             command, "--set", "PATH=VALUE", "override a field, e.g. --set ocp.solver=fatrop"
         )
-    compare = add("compare", help="diff two result folders table by table")
+    compare = add("compare", "diff two result folders table by table (exit 1 if they differ)")
     compare.add_argument("first")
     compare.add_argument("second")
     _repeatable(
@@ -102,67 +181,96 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="leave out the wall-time tables and columns (experiments.compare.TIMING)",
     )
-    schema = add("schema", help="print the documented fields of an experiment kind")
+    schema = add("schema", "print the fields of an experiment kind: type, bounds, default")
     schema.add_argument("kind")
-    report = add("report", help="rebuild a result folder's report from its tables")
+    report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
     cache_command.add_parser(add)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _command(args: argparse.Namespace) -> int:
+    """Run the parsed command; return its exit status (exceptions propagate)."""
+    if args.command == "cache":
+        return cache_command.run(args)
+    if args.command == "list":
+        return _list()
+    if args.command == "validate":
+        from experiments.experiment_files import load_config, resolve_experiment
+
+        config = load_config(resolve_experiment(args.file), args.set)
+        print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
+        return 0
+    if args.command == "compare":
+        from experiments.compare import TIMING, compare_folders, format_comparison
+
+        ignore = [*args.ignore, *(TIMING if args.ignore_timing else ())]
+        result = compare_folders(Path(args.first), Path(args.second), ignore)
+        print(format_comparison(result))
+        return 0 if result.identical else 1
+    if args.command == "schema":
+        from experiments.config import describe
+        from experiments.registry import kind_module
+
+        print("\n".join(describe(kind_module(args.kind).Config)))
+        return 0
+    if args.command == "report":
+        from experiments.runner import rebuild_report
+
+        folder = rebuild_report(args.folder, quiet=args.quiet)
+        print(f"report: {folder / 'report.html'}")
+        return 0
+    from experiments.runner import run_experiment
+
+    folder = run_experiment(
+        args.file,
+        args.out,
+        quiet=args.quiet,
+        overrides=args.set,
+        resume=args.resume,
+        dask_address=args.dask_address,
+        overwrite=args.overwrite,
+        keep_chunks=args.keep_chunks,
+    )
+    print(f"results: {folder}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``experiments`` command line.
+
+    Parameters
+    ----------
+    argv
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (``EXIT_CODES``); errors are one line on stderr.
+    """
+    args = _parser().parse_args(argv)
     configure_console(quiet=args.quiet, debug=args.debug)
     try:
-        if args.command == "cache":
-            return cache_command.run(args)
-        if args.command == "list":
-            for path in bundled_experiments():
-                try:
-                    config = load_config(path)
-                except USER_ERRORS as exc:
-                    print(f"{path.name:24s} (invalid: {str(exc).splitlines()[0]})")
-                    continue
-                first = config.description.strip().splitlines()[0] if config.description else ""
-                print(f"{path.name:24s} {config.kind:16s} {first}")
-            return 0
-        if args.command == "validate":
-            config = load_config(resolve_experiment(args.file), args.set)
-            print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
-            return 0
-        if args.command == "compare":
-            ignore = [*args.ignore, *(TIMING if args.ignore_timing else ())]
-            result = compare_folders(Path(args.first), Path(args.second), ignore)
-            print(result.tables.drop(columns="ignored_columns").to_string(index=False))
-            if len(result.columns):
-                print("\ndiffering columns:")
-                print(result.columns.to_string(index=False))
-            return 0 if result.identical else 1
-        if args.command == "schema":
-            print("\n".join(describe(kind_module(args.kind).Config)))
-            return 0
-        if args.command == "report":
-            folder = rebuild_report(args.folder, quiet=args.quiet)
-            print(f"report: {folder / 'report.html'}")
-            return 0
-        folder = run_experiment(
-            args.file,
-            args.out,
-            quiet=args.quiet,
-            overrides=args.set,
-            resume=args.resume,
-            dask_address=args.dask_address,
-            keep_chunks=args.keep_chunks,
-        )
-        print(f"results: {folder}")
-        return 0
+        return _command(args)
     except KeyboardInterrupt:
         if args.debug:
             traceback.print_exc()
         print(INTERRUPTED, file=sys.stderr)
-        return 130
-    except USER_ERRORS as exc:
+        return EXIT_CODES["interrupted"]
+    except Exception as exc:  # noqa: BLE001 - every failure is one line and an exit status
         if args.debug:
             traceback.print_exc()
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        code = exit_code(exc)
+        text = str(exc).strip()
+        message = text.splitlines()[0] if text else type(exc).__name__
+        if code == EXIT_CODES["internal error"]:
+            message = (
+                f"internal error ({type(exc).__name__}: {message}); this is a bug: run again "
+                "with --debug for the traceback and report it"
+            )
         print(f"error: {message}", file=sys.stderr)
-        return 2
+        return code
 
 
 if __name__ == "__main__":

@@ -19,7 +19,10 @@ import pandas as pd
 
 from experiments.config import ConfigError
 
-__all__ = ["TIMING", "Comparison", "compare_folders"]
+__all__ = ["TIMING", "Comparison", "compare_folders", "format_comparison"]
+
+#: the fields of ``Comparison.columns``
+COLUMN_FIELDS = ["table", "column", "differing_rows", "first_row", "max_abs_diff", "detail"]
 
 #: wall-time tables and columns of the bundled kinds (``--ignore-timing``)
 TIMING = (
@@ -50,8 +53,10 @@ class Comparison:
         only_first, only_second), ``rows_first``, ``rows_second``, ``differing_columns``
         and ``ignored_columns`` (comma-separated).
     columns : one row per differing column: ``table``, ``column``, ``differing_rows``
-        (``-1`` when the tables' rows do not align), ``max_abs_diff`` (numeric columns),
-        ``first_row`` (index of the first differing row).
+        (``-1`` when the tables' rows do not align), ``first_row`` (index of the first
+        differing row, ``-1`` when none aligns), ``max_abs_diff`` (numeric columns, NaN
+        otherwise) and ``detail`` (what differs: the row count, the dtype, or the two values
+        at the first differing row).
     """
 
     tables: pd.DataFrame
@@ -75,15 +80,27 @@ def _column_difference(table: str, column: str, a: pd.Series, b: pd.Series) -> d
     except AssertionError:
         pass
     row = {"table": table, "column": column, "differing_rows": -1, "max_abs_diff": np.nan}
-    row["first_row"] = -1
+    row |= {"first_row": -1, "detail": ""}
     if len(a) != len(b):
-        return row
-    same = (a.to_numpy() == b.to_numpy()) | (a.isna().to_numpy() & b.isna().to_numpy())
+        return row | {"detail": f"{len(a)} rows vs {len(b)}"}
+    if a.dtype != b.dtype:
+        row["detail"] = f"dtype {a.dtype} vs {b.dtype}"
+    values_a, values_b = a.to_numpy(), b.to_numpy()
+    with np.errstate(invalid="ignore"):
+        same = np.asarray(values_a == values_b, dtype=bool) | (
+            a.isna().to_numpy() & b.isna().to_numpy()
+        )
     row["differing_rows"] = int((~same).sum())
-    row["first_row"] = int(np.argmax(~same)) if (~same).any() else -1
-    if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b):
+    if (~same).any():
+        first = int(np.argmax(~same))
+        row["first_row"] = first
+        shown = f"row {first}: {values_a[first]!r} vs {values_b[first]!r}"
+        row["detail"] = f"{row['detail']}; {shown}" if row["detail"] else shown
+    numeric = pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b)
+    if numeric and not pd.api.types.is_bool_dtype(a):
         diff = np.abs(a.to_numpy(float) - b.to_numpy(float))
-        row["max_abs_diff"] = float(np.nanmax(diff)) if np.isfinite(diff).any() else np.nan
+        finite = diff[np.isfinite(diff)]
+        row["max_abs_diff"] = float(finite.max()) if finite.size else np.nan
     return row
 
 
@@ -126,7 +143,11 @@ def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Co
             c for c in b.columns if c not in skipped and c not in a.columns
         ]:
             if column not in a.columns or column not in b.columns:
-                columns.append({"table": name, "column": column, "differing_rows": -1})
+                where = "only in the first" if column in a.columns else "only in the second"
+                columns.append(
+                    {"table": name, "column": column, "differing_rows": -1, "first_row": -1}
+                    | {"max_abs_diff": np.nan, "detail": where}
+                )
                 differing.append(column)
                 continue
             detail = _column_difference(name, column, a[column], b[column])
@@ -144,7 +165,39 @@ def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Co
         )
     order = ["table", "status", "rows_first", "rows_second", "differing_columns"]
     table_frame = pd.DataFrame(tables, columns=[*order, "ignored_columns"])
-    column_frame = pd.DataFrame(
-        columns, columns=["table", "column", "differing_rows", "first_row", "max_abs_diff"]
-    )
+    column_frame = pd.DataFrame(columns, columns=COLUMN_FIELDS)
+    column_frame["detail"] = column_frame["detail"].fillna("")
+    table_frame = table_frame.astype({"rows_first": int, "rows_second": int})
+    column_frame = column_frame.astype({"differing_rows": int, "first_row": int})
     return Comparison(table_frame, column_frame)
+
+
+def format_comparison(result: Comparison) -> str:
+    """The text ``experiments compare`` prints: one line per table (status, row counts,
+    differing columns) and, when any differ, one line per differing column (rows that
+    differ, the first of them, the largest absolute difference, and what differs: the row
+    count, the dtype, or the values at the first differing row).
+
+    Parameters
+    ----------
+    result
+        What ``compare_folders`` returned.
+
+    Returns
+    -------
+    str
+        The report, without a trailing newline.
+    """
+    tables = result.tables.drop(columns="ignored_columns").copy()
+    for column in ("rows_first", "rows_second"):
+        tables[column] = [str(n) if n >= 0 else "-" for n in tables[column]]
+    lines = [tables.to_string(index=False)]
+    if len(result.columns):
+        columns = result.columns.copy()
+        columns["differing_rows"] = [str(n) if n >= 0 else "all" for n in columns["differing_rows"]]
+        columns["first_row"] = [str(n) if n >= 0 else "-" for n in columns["first_row"]]
+        columns["max_abs_diff"] = [
+            f"{v:.6g}" if np.isfinite(v) else "-" for v in columns["max_abs_diff"]
+        ]
+        lines += ["", "differing columns:", columns.to_string(index=False)]
+    return "\n".join(lines)

@@ -1,14 +1,23 @@
 """Loading and validating experiment YAML files.
 
 Every experiment kind defines a pydantic model derived from ``ExperimentConfig``
-(unknown keys are rejected). Errors come out as one line naming the file and the field.
+(unknown keys are rejected) and may override ``ExperimentConfig.check`` with the semantic
+checks the schema cannot make (names that must exist in the model or a library, files
+that must exist and parse). Errors come out as one line naming where the value came from
+(the file and line, or the ``--set`` override) and the field.
+
+This module imports no solver stack (only yaml and pydantic), so that ``experiments list``
+and ``validate`` of a malformed file answer at once.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import contextlib
 import difflib
 import re
+import types
+import typing
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,15 +27,58 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
-    create_model,
     field_validator,
 )
-
-from problems.static_cme import CMEWeights
 
 
 class ConfigError(ValueError):
     """A malformed or invalid experiment file; the message is one line naming the field."""
+
+
+class FieldError(ConfigError):
+    """A value the schema accepts but a semantic check rejects (``ExperimentConfig.check``):
+    the dotted ``field`` path and the ``reason``; the loader prefixes where the value came
+    from (``experiment_files.check_config``)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        self.field = field
+        self.reason = reason
+        super().__init__(f"field '{field}': {reason}")
+
+
+@contextlib.contextmanager
+def checking(field: str) -> Iterator[None]:
+    """Run a semantic check of ``field``: a ``ValueError`` (``ModelError`` and pandas'
+    parser errors included) or an ``OSError`` raised inside becomes a ``FieldError`` of
+    that field.
+
+    A leading ``"<word>: "`` of the message is dropped when ``<word>`` is one word or the
+    field itself (``"dof: unknown dof 'wrist'"`` under ``controlled_dofs``), and a leading
+    ``"<field>.<key>: "`` becomes the field (``levels.mcp2_flexion_r``).
+
+    Raises
+    ------
+    FieldError
+        The check failed.
+    """
+    try:
+        yield
+    except FieldError:
+        raise
+    except OSError as exc:  # a file that cannot be read
+        name = exc.filename if exc.filename is not None else "file"
+        raise FieldError(field, f"cannot read {name} ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        text = str(exc).strip()
+        message = text.splitlines()[0] if text else type(exc).__name__
+        name = field
+        head, sep, rest = message.partition(": ")
+        if sep and " " not in head:
+            if head.startswith(f"{field}."):
+                name, message = head, rest
+            elif head == field or head == field.rsplit(".", 1)[-1] or "." not in head:
+                message = rest
+        raise FieldError(name, message) from None
 
 
 # One safe path component: no separator, never "." or ".." and never hidden (a leading dot
@@ -99,6 +151,20 @@ class ExperimentConfig(BaseModel):
     )
     description: str = ""
 
+    def check(self) -> None:
+        """Semantic checks run before anything is written, by ``validate`` and by ``run``
+        alike (``experiment_files.check_config``): whatever the schema cannot see and
+        ``run`` would otherwise reject later (a model, DOF, muscle or movement name that does
+        not exist, a file that is missing or does not parse, a posture outside the range).
+        Cheap: name lists and small files, never a solve. A kind overrides this; the base
+        checks nothing more than the schema.
+
+        Raises
+        ------
+        FieldError
+            One line naming the field (wrap each check in ``with checking("field"):``).
+        """
+
     @field_validator("name")
     @classmethod
     def _one_path_component(cls, name: str) -> str:
@@ -108,42 +174,6 @@ class ExperimentConfig(BaseModel):
                 "and '-', starting with a letter or digit; never '.', '..' or a path)"
             )
         return name
-
-
-class _WeightsBase(BaseModel):
-    """Block weights of the static CME cost after normalization, shared by every CME
-    experiment kind: generated field by field from ``problems.static_cme.CMEWeights``
-    (names, defaults and ranges), so a weight added there is configurable here."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    def cme(self) -> CMEWeights:
-        """The library's ``CMEWeights`` of these values."""
-        return CMEWeights(**self.model_dump())
-
-
-def _weight_range(metadata: Any) -> str:
-    low = f"({metadata['gt']:g}" if "gt" in metadata else f"[{metadata['ge']:g}"
-    return f"{low}, {WEIGHT_MAX:g}]"
-
-
-Weights = create_model(
-    "Weights",
-    __base__=_WeightsBase,
-    **{
-        f.name: (
-            float,
-            Field(
-                f.default,
-                allow_inf_nan=False,
-                le=WEIGHT_MAX,
-                description=f"block weight, {_weight_range(f.metadata)}",
-                **f.metadata,
-            ),
-        )
-        for f in dataclasses.fields(CMEWeights)
-    },
-)
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
@@ -193,34 +223,136 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
 
 
 def describe(config_type: type[BaseModel], prefix: str = "") -> list[str]:
-    """One line per field: dotted name, type, default and description (``schema KIND``)."""
+    """One line per field for ``experiments schema KIND``: the dotted name, the type in
+    words with its bounds (``human_type``), the default and the description; a nested
+    model's fields follow under its dotted name.
+
+    Parameters
+    ----------
+    config_type
+        The kind's ``Config`` (or a nested model).
+    prefix
+        Prepended to every field name (``"ocp."`` for the fields of ``ocp``).
+
+    Returns
+    -------
+    list of str
+        ``"name: type = default  # description"`` per field.
+    """
     lines = []
     for name, field in config_type.model_fields.items():
         annotation = field.annotation
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
             lines += describe(annotation, f"{prefix}{name}.")
             continue
-        plain = isinstance(annotation, type)
-        kind = annotation.__name__ if plain else str(annotation).replace("typing.", "")
         default = (
             "required"
             if field.is_required()
-            else repr(field.get_default(call_default_factory=True))
+            else _literal(field.get_default(call_default_factory=True))
         )
-        text = f"{prefix}{name}: {kind} = {default}"
+        text = f"{prefix}{name}: {human_type(annotation, field.metadata)} = {default}"
         lines.append(text + (f"  # {field.description}" if field.description else ""))
     return lines
 
 
-def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: str) -> Any:
-    """Build ``config_type`` from ``data``; the first error becomes a one-line ConfigError."""
+def human_type(annotation: Any, metadata: Sequence[Any] = ()) -> str:
+    """A field's type in words, with the bounds of its pydantic / annotated-types
+    constraints: ``float >= 0``, ``int in [1, 9]``, ``finite float > 0``, ``list of str,
+    at least 1``, ``one of: clarabel, osqp``, ``str or null``, ``mapping of str to list of
+    float``. Validators and other pydantic internals are left out.
+
+    Parameters
+    ----------
+    annotation
+        The field's annotation (``FieldInfo.annotation``).
+    metadata
+        Its constraints (``FieldInfo.metadata``: ``Ge``, ``Le``, ``MinLen``, ...).
+
+    Returns
+    -------
+    str
+        The description of the type.
+    """
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return human_type(args[0], [*args[1:], *metadata])
+    if origin in (typing.Union, types.UnionType):
+        options = [a for a in args if a is not type(None)]
+        text = " or ".join(human_type(a) for a in options)
+        text = _bounded(text, metadata) if len(options) == 1 else text
+        return text + (" or null" if len(options) < len(args) else "")
+    if origin is typing.Literal:
+        return "one of: " + ", ".join(str(a) for a in args)
+    if origin in (list, tuple, set, frozenset):
+        item = human_type(args[0]) if args else "any"
+        return _bounded(f"list of {f'({item})' if ' ' in item else item}", metadata)
+    if origin is dict:
+        key, value = (human_type(a) for a in args) if args else ("str", "any")
+        return _bounded(f"mapping of {key} to {value}", metadata)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return f"{annotation.__name__} (fields: {', '.join(annotation.model_fields)})"
+    if annotation is Any:
+        return "any"
+    name = annotation.__name__ if isinstance(annotation, type) else str(annotation)
+    return _bounded(name.replace("typing.", ""), metadata)
+
+
+def _bounded(text: str, metadata: Sequence[Any]) -> str:
+    """``text`` with the bounds and length limits found in ``metadata`` (any object with
+    ``gt``/``ge``/``lt``/``le``/``min_length``/``max_length``/``allow_inf_nan``)."""
+    bounds: dict[str, Any] = {}
+    for item in metadata:
+        for key in ("gt", "ge", "lt", "le", "min_length", "max_length", "allow_inf_nan"):
+            value = getattr(item, key, None)
+            if value is not None:
+                bounds[key] = value
+    if bounds.get("allow_inf_nan") is False:
+        text = f"finite {text}"
+    low = next(((sign, bounds[k]) for k, sign in (("gt", ">"), ("ge", ">=")) if k in bounds), None)
+    high = next(((sign, bounds[k]) for k, sign in (("lt", "<"), ("le", "<=")) if k in bounds), None)
+    if low and high:
+        left, right = "(" if low[0] == ">" else "[", ")" if high[0] == "<" else "]"
+        text += f" in {left}{_number(low[1])}, {_number(high[1])}{right}"
+    elif low or high:
+        sign, value = low or high
+        text += f" {sign} {_number(value)}"
+    lengths = [f"at least {bounds['min_length']}"] if "min_length" in bounds else []
+    lengths += [f"at most {bounds['max_length']}"] if "max_length" in bounds else []
+    if lengths:
+        unit = "item" if text.startswith(("list", "mapping")) else "character"
+        plural = "" if lengths == ["at least 1"] or lengths == ["at most 1"] else "s"
+        text += f" of {' and '.join(lengths)} {unit}{plural}"
+    return text
+
+
+def _number(value: Any) -> str:
+    """A bound as a short number: ``0``, ``0.5``, ``1e-08``."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _literal(value: Any) -> str:
+    """A default or a bound as written in YAML (``null``, ``true``, ``0.5``, ``[any, 0]``)."""
+    if isinstance(value, BaseModel):
+        value = value.model_dump(mode="json")
+    text = yaml.safe_dump(value, default_flow_style=True, width=10_000).strip()
+    return text.removesuffix("\n...").removesuffix("...").strip()
+
+
+def validate(
+    config_type: type[ExperimentConfig],
+    data: dict[str, Any],
+    source: str,
+    overrides: Sequence[str] = (),
+) -> Any:
+    """Build ``config_type`` from ``data``; the first error becomes a one-line ConfigError
+    that starts with where the value came from (``origin``): the ``--set`` override of
+    that field, else the file and line."""
     try:
         return config_type.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        line = field_line(source, err["loc"])
-        where = f"{source}, line {line}" if line else source
+        where = origin(source, err["loc"], overrides)
         if err["type"] == "extra_forbidden":
             allowed = _allowed_fields(config_type, err["loc"][:-1])
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
@@ -230,6 +362,25 @@ def validate(config_type: type[ExperimentConfig], data: dict[str, Any], source: 
             ) from None
         message = str(err["msg"]).removeprefix("Value error, ")
         raise ConfigError(f"{where}: field '{field}': {message}") from None
+
+
+def origin(source: str, loc: Sequence[str | int], overrides: Sequence[str] = ()) -> str:
+    """Where the value at ``loc`` (a field path) came from, as a message prefix.
+
+    The last ``--set PATH=VALUE`` whose path and ``loc`` agree as far as both go
+    (``--set stiffness=[-1]`` for ``stiffness.0``, ``--set ocp.solver=fatrop`` for
+    ``ocp``) gives ``"--set PATH=VALUE"``; else ``"FILE, line N"`` of the node in the
+    file (``field_line``), or ``"FILE"`` when the field is not written there.
+    """
+    path = [str(p) for p in loc]
+    for item in reversed(list(overrides)):
+        keys = item.partition("=")[0].split(".")
+        n = min(len(keys), len(path))
+        if n and keys[:n] == path[:n]:
+            return f"--set {item}"
+    parts = [int(p) if isinstance(p, str) and p.isdigit() else p for p in loc]
+    line = field_line(source, tuple(parts))
+    return f"{source}, line {line}" if line else source
 
 
 def field_line(source: str, loc: tuple) -> int | None:

@@ -21,6 +21,7 @@ report. Beyond the result tables the report needs ``trace_kinematics`` and
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
@@ -38,7 +39,7 @@ from pydantic import (
 )
 
 import solvers.movement
-from experiments.config import ExperimentConfig, Weights
+from experiments.config import ExperimentConfig, checking
 from experiments.emg_control_report import SEED, TARGET_LOOP_MS, emg_source, report
 from experiments.model_fields import (
     ModelFields,
@@ -47,6 +48,7 @@ from experiments.model_fields import (
 )
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
+from experiments.weights import Weights
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.emg.decoding import (
     Dataset,
@@ -59,7 +61,13 @@ from ocp.emg.decoding import (
     synthetic_recordings,
 )
 from ocp.emg.loop_timing import time_control_loop
-from ocp.emg.processing import EMGRecording, ProcessingConfig, read_recording_set
+from ocp.emg.processing import (
+    MAPPING_FILE,
+    EMGRecording,
+    ProcessingConfig,
+    read_channel_map,
+    read_recording_set,
+)
 from ocp.emg.synthetic import SubjectConfig, VirtualSubject
 from ocp.kinematics_source import kinematics_provider
 from ocp.movement_entries import MovementEntryField, build_movements, movement_entry_keys
@@ -218,6 +226,26 @@ class Config(ModelFields, ExperimentConfig):
         if unknown:
             raise ValueError(f"selection.drop_movements: {unknown} are not in movements {keys}")
         return self
+
+    def check(self) -> None:
+        """The model, and the ``recordings`` folder (a folder with a readable
+        ``mapping.csv``): what ``run`` would reject, before it solves.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            load_model(self.model)
+        if self.recordings is not None:
+            with checking("recordings"):
+                folder = Path(self.recordings)
+                if not folder.is_dir():
+                    raise ValueError(f"{folder} is not a folder")
+                if not (folder / MAPPING_FILE).is_file():
+                    raise ValueError(f"{folder} has no {MAPPING_FILE} (columns channel, muscle)")
+                read_channel_map(folder / MAPPING_FILE)
 
     def trace_key(self) -> str:
         """``trace_movement`` as a movement key: a joint-angle file's key as it is, a

@@ -1,6 +1,8 @@
 """Experiment files: the bundled YAML files, a name resolved to a file, and one file loaded
-and validated against its kind (``--set`` overrides applied, ``solver_options`` probed with
-the configured QP solver before anything runs).
+and validated against its kind in one pass that ``validate`` and ``run`` share
+(``load_config``): the schema with ``--set`` overrides applied, then the kind's semantic
+``check()`` and the ``solver_options`` probe (``check_config``), all before anything is
+written.
 """
 
 from __future__ import annotations
@@ -10,7 +12,10 @@ from pathlib import Path
 from experiments.config import (
     ConfigError,
     ExperimentConfig,
+    FieldError,
     apply_overrides,
+    checking,
+    origin,
     read_yaml,
     validate,
 )
@@ -38,25 +43,50 @@ def resolve_experiment(file: str) -> Path:
     )
 
 
-def load_config(path: Path, overrides: list[str] | None = None) -> ExperimentConfig:
-    """Read an experiment file, apply ``--set`` overrides, validate against its kind.
+def load_config(
+    path: Path, overrides: list[str] | None = None, check: bool = True
+) -> ExperimentConfig:
+    """Read an experiment file, apply ``--set`` overrides, validate against its kind and
+    (``check``) run the semantic checks of ``check_config``: the one validation pass of
+    ``experiments validate`` and ``experiments run``.
 
     Raises
     ------
     ConfigError
-        One line naming the file and field: malformed YAML, an unknown kind or field, a
-        value out of range, or ``solver_options`` the configured QP solver does not accept.
+        One line naming where the value came from (the file and line, or the ``--set``
+        override) and the field: malformed YAML, an unknown kind or field, a value out of
+        range, a name the model or the movement library does not have, a missing or
+        malformed file, or ``solver_options`` the configured QP solver does not accept.
     """
-    data = apply_overrides(read_yaml(path), overrides or [])
+    overrides = list(overrides or [])
+    data = apply_overrides(read_yaml(path), overrides)
     if "kind" not in data:
         raise ConfigError(f"{path}: missing field 'kind'")
     module = kind_module(str(data["kind"]))
-    config = validate(module.Config, data, str(path))
-    _check_solver_options(config, str(path))
+    config = validate(module.Config, data, str(path), overrides)
+    if check:
+        check_config(config, path, overrides)
     return config
 
 
-def _check_solver_options(config: ExperimentConfig, source: str) -> None:
+def check_config(config: ExperimentConfig, path: Path, overrides: list[str] | None = None) -> None:
+    """The semantic checks of a validated config: the kind's ``config.check()`` and the
+    ``solver_options`` probe; cheap (name lists, small files, a one-variable QP).
+
+    Raises
+    ------
+    ConfigError
+        One line: where the value came from (``config.origin``) and the field.
+    """
+    try:
+        config.check()
+        _check_solver_options(config)
+    except FieldError as exc:
+        where = origin(str(path), exc.field.split("."), overrides or [])
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _check_solver_options(config: ExperimentConfig) -> None:
     """Reject ``solver_options`` the QP solver does not accept, before anything runs."""
     options = getattr(config, "solver_options", None)
     solver = getattr(config, "solver", None)
@@ -66,7 +96,5 @@ def _check_solver_options(config: ExperimentConfig, source: str) -> None:
 
     if solver not in QP_SOLVERS:
         return
-    try:
+    with checking("solver_options"):
         check_qp_options(solver, options)
-    except ValueError as exc:
-        raise ConfigError(f"{source}: field {exc}") from None

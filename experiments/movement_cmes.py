@@ -32,7 +32,7 @@ from pydantic import (
 )
 
 from experiments.chunk_store import TableSetStore, config_fingerprint
-from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
+from experiments.config import MAX_STIFFNESS, ExperimentConfig, FieldError, checking
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
@@ -42,6 +42,7 @@ from experiments.model_fields import (
 )
 from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
 from experiments.runner import RunContext
+from experiments.weights import Weights
 from ocp.kinematics_source import kinematics_provider
 from ocp.movement_entries import (
     MovementEntryField,
@@ -228,6 +229,39 @@ class Config(ModelFields, ExperimentConfig):
     keep_chunks: bool = Field(
         False, description="keep the finished cases once the result folder is written"
     )
+
+    def check(self) -> None:
+        """The model, the controlled DOFs, the excluded muscles, the muscle table, and the
+        movements (names in the library, every frame inside the joint ranges), and the
+        detail movements among them: what ``run`` would reject, before it solves.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            model = load_model(self.model)
+        if self.controlled_dofs is not None:
+            with checking("controlled_dofs"):
+                model.dof_index(self.controlled_dofs)
+        with checking("exclude_muscles"):
+            model.muscle_index(self.exclude_muscles)
+        with checking("muscle_table"):
+            load_muscle_parameters(model, self.muscle_table)
+        with checking("movements"):
+            keys = movement_keys(self.movements, None)
+            for key in keys:
+                trajectory = build_movement(model, *key.split("/", 1))
+                model.check_posture(trajectory.q, field_name=f"movement {key}")
+        if self.detail_movements:
+            with checking("detail_movements"):
+                detail = movement_keys(self.detail_movements, None)
+            absent = [k for k in detail if k not in keys]
+            if absent:
+                raise FieldError(
+                    "detail_movements", f"{absent[0]!r} is not in movements ({', '.join(keys)})"
+                )
 
     def fingerprint(self) -> str:
         """What determines a case's tables: the config less how and where it runs, and the

@@ -29,7 +29,7 @@ from typing import Literal
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from experiments.config import ExperimentConfig
+from experiments.config import ExperimentConfig, checking
 from experiments.model_fields import ModelFields, load_configured_model
 from experiments.polynomials_report import report
 from experiments.report_tools import write_tables
@@ -97,6 +97,23 @@ class Config(ModelFields, ExperimentConfig):
     benchmark_postures: int = Field(1000, ge=1, le=100_000, description="postures, 1..100000")
     benchmark_repeats: int = Field(7, ge=1, le=1000, description="repeats per timing, 1..1000")
     structure: bool = True
+
+    def check(self) -> None:
+        """The model, the ``muscles`` and the ``sampling.hold_dofs`` names in it: what
+        ``run`` would reject, before it samples.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            model = load_model(self.model)
+        if self.muscles is not None:
+            with checking("muscles"):
+                model.muscle_index(self.muscles)
+        with checking("sampling.hold_dofs"):
+            model.dof_index(self.sampling.hold_dofs)
 
 
 def sampling_config(config: Config) -> SamplingConfig:

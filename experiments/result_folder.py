@@ -117,13 +117,21 @@ def _is_result_folder(folder: Path) -> bool:
     )
 
 
-def _check_replaceable(final: Path) -> None:
+def _check_replaceable(final: Path, overwrite: bool = False) -> None:
     """Refuse, before anything runs, to replace an ``out/<name>`` that is not a result folder
-    (a file, a link, or a folder of the user's own)."""
-    if (final.exists() or final.is_symlink()) and not _is_result_folder(final):
+    (a file, a link, or a folder of the user's own), or a result folder without
+    ``overwrite`` (``--overwrite``)."""
+    if not (final.exists() or final.is_symlink()):
+        return
+    if not _is_result_folder(final):
         raise ConfigError(
             f"field 'name': {final} exists and is not a result folder; it is never replaced "
             "(choose another name or --out)"
+        )
+    if not overwrite:
+        raise ConfigError(
+            f"{final} exists (an earlier result folder); give --overwrite to replace it, or "
+            "another --out or --set name=..."
         )
 
 
@@ -177,15 +185,13 @@ def _names_inside(folder: Path, names: Any, suffix: str, skipped: list[str]) -> 
     return keep
 
 
-def _swap_into_place(partial: Path, final: Path) -> None:
+def _swap_into_place(partial: Path, final: Path, overwrite: bool = False) -> None:
     """Rename the finished folder ``partial`` (made by this process) to ``final``, replacing
-    an older result folder there (two renames). Anything else at ``final`` (a file, a link, a
-    folder without ``manifest.json`` and ``config.yaml``) is never moved or deleted."""
+    an older result folder there (two renames) only with ``overwrite``. Anything else at
+    ``final`` (a file, a link, a folder without ``manifest.json`` and ``config.yaml``) is
+    never moved or deleted."""
     if final.exists() or final.is_symlink():
-        if not _is_result_folder(final):
-            raise ConfigError(
-                f"field 'name': {final} exists and is not a result folder; it is never replaced"
-            )
+        _check_replaceable(final, overwrite)
         stale = final.parent / f".{final.name}.old-{os.getpid()}"
         os.replace(final, stale)
         try:

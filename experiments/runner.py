@@ -34,7 +34,7 @@ import yaml
 
 from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
 from experiments.executor import use_dask_address
-from experiments.experiment_files import load_config, resolve_experiment
+from experiments.experiment_files import check_config, load_config, resolve_experiment
 from experiments.glossary import glossary_markdown
 from experiments.html_report import markdown_to_html
 from experiments.logs import FILE_ONLY, log_file
@@ -164,30 +164,36 @@ def run_experiment(
     overrides: list[str] | None = None,
     resume: bool = False,
     dask_address: str | None = None,
+    overwrite: bool = False,
     keep_chunks: bool = False,
 ) -> Path:
     """Validate, run and write one experiment; return its result folder.
 
-    ``resume`` (``--resume``) reuses the finished, intact chunks of a killed sweep; it is
-    allowed for kinds with a ``resume`` field only. ``keep_chunks`` (``--keep-chunks``, or
-    the config field) keeps the finished chunks of a sweep, which are otherwise removed once
-    the result folder is in place. ``dask_address`` (``--dask-address``;
-    else the environment variable ``IMC_DASK_ADDRESS``) is the Dask scheduler a sweep with
-    ``executor.kind: dask`` connects to; it is never read from a YAML file.
+    The config goes through the same validation pass as ``experiments validate``
+    (``experiment_files.load_config``: schema, overrides, the kind's ``check()``) before
+    anything is written. ``resume`` (``--resume``) reuses the finished, intact chunks of a
+    killed sweep; it is allowed for kinds with a ``resume`` field only. ``keep_chunks``
+    (``--keep-chunks``, or the config field) keeps the finished chunks of a sweep, which are
+    otherwise removed once the result folder is in place. ``dask_address``
+    (``--dask-address``; else the environment variable ``IMC_DASK_ADDRESS``) is the Dask
+    scheduler a sweep with ``executor.kind: dask`` connects to; it is never read from a
+    YAML file.
 
     Nothing is created in ``out`` before the configuration is valid, and a run that fails
     removes every folder it created (``out`` itself included when the run made it and it is
-    empty). An existing ``out/<name>`` is replaced only when it is a result folder.
+    empty). An existing ``out/<name>`` is replaced only when it is a result folder and
+    ``overwrite`` (``--overwrite``) is given; otherwise the run stops before it starts (and,
+    should a concurrent run have written it meanwhile, before the swap).
 
     Raises
     ------
     ConfigError
-        Invalid configuration, an unusable ``--out``, or an ``out/<name>`` in the way that is
-        not a result folder.
+        Invalid configuration, an unusable ``--out``, an ``out/<name>`` in the way that is
+        not a result folder, or a result folder there without ``overwrite``.
     """
     path = resolve_experiment(file)
     overrides = list(overrides or [])
-    config = load_config(path, overrides)
+    config = load_config(path, overrides, check=False)
     module = kind_module(config.kind)
     if resume:
         if "resume" not in type(config).model_fields:
@@ -198,7 +204,7 @@ def run_experiment(
             raise ConfigError(f"--keep-chunks: kind {config.kind!r} has no chunked sweep")
         overrides.append("keep_chunks=true")
     if resume or keep_chunks:
-        config = load_config(path, overrides)
+        config = load_config(path, overrides, check=False)
     if dask_address is not None:
         executor = getattr(config, "executor", None)
         if getattr(executor, "kind", None) != "dask":
@@ -209,7 +215,8 @@ def run_experiment(
     name = _safe_name(config.name)
     out = Path(out)
     final = out / name
-    _check_replaceable(final)
+    _check_replaceable(final, overwrite)
+    check_config(config, path, overrides)
     created = _make_folders(out)
     try:
         if not os.access(out, os.W_OK):
@@ -221,7 +228,7 @@ def run_experiment(
         try:
             with use_dask_address(dask_address), log_file(partial / "log.txt"):
                 ctx = _run_into(partial, path, config, module, quiet)
-            _swap_into_place(partial, final)
+            _swap_into_place(partial, final, overwrite)
         except BaseException:
             shutil.rmtree(partial, ignore_errors=True)
             raise
@@ -325,7 +332,7 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
             _write_report_files(partial, config, ctx, manifest)
-        _swap_into_place(partial, folder)
+        _swap_into_place(partial, folder, overwrite=True)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

@@ -40,7 +40,7 @@ from pydantic import (
 )
 
 from experiments.chunk_store import ChunkStore, config_fingerprint, read_sweep
-from experiments.config import MAX_STIFFNESS, ExperimentConfig, Weights
+from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
@@ -58,6 +58,7 @@ from experiments.static_postures_analysis import (
     timing_table,
 )
 from experiments.static_postures_report import report
+from experiments.weights import Weights
 from ocp.input_files import InputFileError, read_text_file
 from problems.static_dataset import (
     STIFFNESS_LEVELS,
@@ -142,6 +143,35 @@ class Config(ModelFields, ExperimentConfig):
                 "second derivative); use 'central_difference'"
             )
         return self
+
+    def check(self) -> None:
+        """The model, the explicit ``levels`` (cDOF names, count, inside the ranges) and the
+        ``polynomial_file`` (readable, a PolynomialSet of this model's DOFs and muscles):
+        what ``run`` would reject, before it sweeps.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        from ocp.model import load_model
+
+        with checking("model"):
+            model = load_model(self.model)
+        with checking("levels"):
+            PostureGrid.from_model(model, self.n_levels, self.level_fraction, self.levels)
+        if self.polynomial_file and self.kinematics == "polynomial":
+            with checking("polynomial_file"):
+                pset = read_polynomial_file(self.polynomial_file)
+                if list(pset.dof_names) != list(model.dof_names):
+                    raise ValueError(
+                        f"{self.polynomial_file}: a set for other DOFs than model {self.model!r}"
+                    )
+                absent = sorted(set(model.muscle_names) - set(pset.muscle_names))
+                if absent:
+                    raise ValueError(
+                        f"{self.polynomial_file}: no polynomial of muscle {absent[0]!r}"
+                    )
 
     def multiples(self) -> list[float | None]:
         return [parse_stiffness_level(v) for v in self.stiffness_levels]

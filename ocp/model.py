@@ -35,6 +35,7 @@ import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import overload
 
 import mujoco
 import numpy as np
@@ -227,9 +228,18 @@ class MusculoskeletalModel:
         """Indices of the held DOFs in ``dof_names``."""
         return self.dof_index(self.held_dofs)
 
-    def dof_index(self, names: Sequence[str]) -> np.ndarray:
-        """Indices of DOFs by name, exact or without side suffix (``cmc_flexion_r`` finds
-        ``cmc_flexion``); a one-line error lists the allowed names."""
+    @overload
+    def dof_index(self, names: str) -> int: ...
+
+    @overload
+    def dof_index(self, names: Sequence[str]) -> np.ndarray: ...
+
+    def dof_index(self, names: str | Sequence[str]) -> int | np.ndarray:
+        """Index of one DOF by name (``"flexion_r"``: an int), or indices of several (a list:
+        an int array), exact or without side suffix (``cmc_flexion_r`` finds
+        ``cmc_flexion``); a one-line ``ModelError`` lists the allowed names."""
+        if isinstance(names, str):
+            return int(_index(self.dof_names, [self.resolve_dof(names)], "dof")[0])
         return _index(self.dof_names, [self.resolve_dof(n) for n in names], "dof")
 
     def resolve_dof(self, name: str) -> str:
@@ -251,8 +261,15 @@ class MusculoskeletalModel:
             q[..., c.dependent] = np.clip(c.value(source), lo, hi)
         return q
 
-    def muscle_index(self, names: Sequence[str]) -> np.ndarray:
-        """Indices of muscles by name; a one-line error lists the allowed names."""
+    @overload
+    def muscle_index(self, names: str) -> int: ...
+
+    @overload
+    def muscle_index(self, names: Sequence[str]) -> np.ndarray: ...
+
+    def muscle_index(self, names: str | Sequence[str]) -> int | np.ndarray:
+        """Index of one muscle by name (an int), or indices of several (a list: an int
+        array); a one-line ``ModelError`` lists the allowed names."""
         return _index(self.muscle_names, names, "muscle")
 
     def check_posture(self, q: np.ndarray, tolerance: float = 1e-9, field_name: str = "q") -> None:
@@ -273,7 +290,11 @@ class MusculoskeletalModel:
             )
 
 
-def _index(all_names: list[str], names: Sequence[str], kind: str) -> np.ndarray:
+def _index(all_names: list[str], names: str | Sequence[str], kind: str) -> int | np.ndarray:
+    """The index of ``names`` (one name) or the int array of indices (a sequence) in
+    ``all_names``; a name not there raises ``ModelError`` listing the allowed ones."""
+    if isinstance(names, str):
+        return int(_index(all_names, [names], kind)[0])
     lookup = {n: i for i, n in enumerate(all_names)}
     out = []
     for n in names:

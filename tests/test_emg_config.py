@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from pydantic import BaseModel
 
-from experiments.config import ConfigError, ExperimentConfig, Weights, read_yaml, validate
+from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
 from experiments.emg_control import Config
+from experiments.weights import Weights
 from ocp.emg.processing import (
     EMGError,
     EMGNaNError,
