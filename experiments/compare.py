@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from experiments.config import ConfigError
 
@@ -72,6 +73,11 @@ def _ignored(name: str, patterns: Sequence[str]) -> bool:
     return any(fnmatch(name, p) for p in patterns)
 
 
+def _plain(value: object) -> object:
+    """A numpy scalar as the Python value it holds (so it prints as ``2.5``)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 def _column_difference(table: str, column: str, a: pd.Series, b: pd.Series) -> dict | None:
     """None when equal, else the detail row of a differing column."""
     try:
@@ -94,7 +100,7 @@ def _column_difference(table: str, column: str, a: pd.Series, b: pd.Series) -> d
     if (~same).any():
         first = int(np.argmax(~same))
         row["first_row"] = first
-        shown = f"row {first}: {values_a[first]!r} vs {values_b[first]!r}"
+        shown = f"row {first}: {_plain(values_a[first])!r} vs {_plain(values_b[first])!r}"
         row["detail"] = f"{row['detail']}; {shown}" if row["detail"] else shown
     numeric = pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b)
     if numeric and not pd.api.types.is_bool_dtype(a):
@@ -133,7 +139,9 @@ def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Co
             tables.append(row | {"status": "ignored"})
             continue
         if not (a_path.is_file() and b_path.is_file()):
-            tables.append(row | {"status": "only_first" if a_path.is_file() else "only_second"})
+            side = "first" if a_path.is_file() else "second"
+            rows = pq.ParquetFile(a_path if side == "first" else b_path).metadata.num_rows
+            tables.append(row | {"status": f"only_{side}", f"rows_{side}": rows})
             continue
         a, b = pd.read_parquet(a_path), pd.read_parquet(b_path)
         row |= {"rows_first": len(a), "rows_second": len(b)}

@@ -222,10 +222,14 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-def describe(config_type: type[BaseModel], prefix: str = "") -> list[str]:
+def describe(
+    config_type: type[BaseModel], prefix: str = "", defaults: BaseModel | None = None
+) -> list[str]:
     """One line per field for ``experiments schema KIND``: the dotted name, the type in
     words with its bounds (``human_type``), the default and the description; a nested
-    model's fields follow under its dotted name.
+    model's fields follow under its dotted name, with the defaults of the enclosing
+    field's default (``executor: ExecutorConfig(workers=1)`` shows ``executor.workers``
+    ``= 1``).
 
     Parameters
     ----------
@@ -233,6 +237,8 @@ def describe(config_type: type[BaseModel], prefix: str = "") -> list[str]:
         The kind's ``Config`` (or a nested model).
     prefix
         Prepended to every field name (``"ocp."`` for the fields of ``ocp``).
+    defaults
+        An instance whose values are the defaults shown (None: the fields' own).
 
     Returns
     -------
@@ -242,14 +248,16 @@ def describe(config_type: type[BaseModel], prefix: str = "") -> list[str]:
     lines = []
     for name, field in config_type.model_fields.items():
         annotation = field.annotation
+        if defaults is not None:
+            value, required = getattr(defaults, name), False
+        else:
+            required = field.is_required()
+            value = None if required else field.get_default(call_default_factory=True)
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            lines += describe(annotation, f"{prefix}{name}.")
+            inner = value if isinstance(value, annotation) else None
+            lines += describe(annotation, f"{prefix}{name}.", inner)
             continue
-        default = (
-            "required"
-            if field.is_required()
-            else _literal(field.get_default(call_default_factory=True))
-        )
+        default = "required" if required else _literal(value)
         text = f"{prefix}{name}: {human_type(annotation, field.metadata)} = {default}"
         lines.append(text + (f"  # {field.description}" if field.description else ""))
     return lines
@@ -301,7 +309,10 @@ def _bounded(text: str, metadata: Sequence[Any]) -> str:
     """``text`` with the bounds and length limits found in ``metadata`` (any object with
     ``gt``/``ge``/``lt``/``le``/``min_length``/``max_length``/``allow_inf_nan``)."""
     bounds: dict[str, Any] = {}
-    for item in metadata:
+    flat = []
+    for item in metadata:  # a FieldInfo inside Annotated[...] carries its own metadata
+        flat += [item, *getattr(item, "metadata", [])]
+    for item in flat:
         for key in ("gt", "ge", "lt", "le", "min_length", "max_length", "allow_inf_nan"):
             value = getattr(item, key, None)
             if value is not None:

@@ -67,14 +67,24 @@ BAD = {
     "malformed yaml": ("name: x\nkind: [movement_cmes\n", "malformed YAML at line"),
     "unknown kind": ("name: x\nkind: dance\n", "unknown experiment kind 'dance'"),
     "unknown key": (BASE + "stifness: [1]\n", "unknown field 'stifness'; did you mean 'stiffness'"),
-    "unknown model": (BASE + "model: myohand_q\n", "model: unknown model 'myohand_q'"),
-    "unknown dof": (BASE + "controlled_dofs: [wrist]\n", "dof: unknown dof 'wrist'"),
+    "unknown model": (BASE + "model: myohand_q\n", "field 'model': unknown model 'myohand_q'"),
+    "unknown dof": (BASE + "controlled_dofs: [wrist]\n", "'controlled_dofs': unknown dof 'wrist'"),
     "empty dof list": (BASE + "controlled_dofs: []\n", "field 'controlled_dofs'"),
-    "unknown muscle": (BASE + "exclude_muscles: [FCX_r]\n", "muscle: unknown muscle 'FCX_r'"),
+    "unknown muscle": (
+        BASE + "exclude_muscles: [FCX_r]\n",
+        "field 'exclude_muscles': unknown muscle 'FCX_r'",
+    ),
     "unknown solver": (BASE + "solver: gurobi\n", "field 'solver'"),
     "negative stiffness": (BASE.replace("[1]", "[-1]"), "field 'stiffness.0"),
     "wrong type": (BASE + "seed: abc\n", "field 'seed'"),
-    "unknown movement": (BASE.replace("grasp", "juggle"), "movements: unknown movement 'juggle'"),
+    "unknown movement": (
+        BASE.replace("grasp", "juggle"),
+        "field 'movements': unknown movement 'juggle'",
+    ),
+}
+
+#: solves that fail: exit 3, one line (``on_failed_solve: error``, the default)
+FAILED = {
     "failed solve": (  # hard torque rows: no refinement, so one OSQP iteration fails
         BASE + "solver: osqp\ntorque_tracking: equality\nsolver_options: {max_iter: 1}\n",
         "frames failed: solver 'osqp' returned status 'user_limit'",
@@ -97,6 +107,32 @@ def test_bad_input_exits_with_one_line_naming_the_field(tmp_path, capsys, case):
     assert expected in lines[0]
     out_dir = tmp_path / "out"
     assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+@pytest.mark.parametrize("case", list(FAILED))
+def test_a_failed_solve_exits_3_with_one_line(tmp_path, capsys, case):
+    text, expected = FAILED[case]
+    code, out = _run(tmp_path, text, capsys)
+    assert code == 3, out.err
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert expected in lines[0]
+    out_dir = tmp_path / "out"
+    assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_a_failed_qp_solve_is_counted_with_on_failed_solve_count(tmp_path, capsys):
+    """The same infeasible frames as ``FAILED["infeasible qp"]``: exit 0, and the failures
+    are in the tables (``solves.success``, ``ocp_stats.status``)."""
+    code, out = _run(tmp_path, FAILED["infeasible qp"][0] + "on_failed_solve: count\n", capsys)
+    assert code == 0, out.err
+    folder = tmp_path / "out" / "tiny"
+    solves = pd.read_parquet(folder / "solves.parquet")
+    failed = int((~solves.success).sum())
+    assert 0 < failed < len(solves)
+    assert set(solves.status[~solves.success]) == {"infeasible"}
+    stats = pd.read_parquet(folder / "ocp_stats.parquet")
+    assert stats.status.iloc[0] == f"{len(solves) - failed} optimal"
 
 
 def test_unwritable_output_directory(tmp_path, capsys):
@@ -191,7 +227,7 @@ def test_set_overrides_a_field_and_bad_overrides_name_it(tmp_path, capsys):
 def test_schema_lists_documented_fields(capsys):
     assert main(["schema", "movement_cmes"]) == 0
     out = capsys.readouterr().out
-    assert "ocp.solver: Literal['ipopt', 'fatrop', 'sqp_hpipm'] = 'ipopt'" in out
+    assert "ocp.solver: one of: ipopt, fatrop, sqp_hpipm = ipopt" in out
     assert main(["schema", "dance"]) == 2
 
 
