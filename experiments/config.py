@@ -378,10 +378,22 @@ def validate(
 def origin(source: str, loc: Sequence[str | int], overrides: Sequence[str] = ()) -> str:
     """Where the value at ``loc`` (a field path) came from, as a message prefix.
 
-    The last ``--set PATH=VALUE`` whose path and ``loc`` agree as far as both go
-    (``--set stiffness=[-1]`` for ``stiffness.0``, ``--set ocp.solver=fatrop`` for
-    ``ocp``) gives ``"--set PATH=VALUE"``; else ``"FILE, line N"`` of the node in the
-    file (``field_line``), or ``"FILE"`` when the field is not written there.
+    Parameters
+    ----------
+    source
+        The experiment file.
+    loc
+        The field path (keys and list indices), e.g. ``("stiffness", 0)``.
+    overrides
+        The ``--set PATH=VALUE`` items, in order.
+
+    Returns
+    -------
+    str
+        ``"--set PATH=VALUE"`` for the last override whose path and ``loc`` agree as far
+        as both go (``--set stiffness=[-1]`` for ``stiffness.0``, ``--set
+        ocp.solver=fatrop`` for ``ocp``); else ``"FILE, line N"`` of the node in the file
+        (``field_line``), or ``"FILE"`` when the field is not written there.
     """
     path = [str(p) for p in loc]
     for item in reversed(list(overrides)):

@@ -50,6 +50,21 @@ def load_config(
     (``check``) run the semantic checks of ``check_config``: the one validation pass of
     ``experiments validate`` and ``experiments run``.
 
+    Parameters
+    ----------
+    path
+        The experiment file.
+    overrides
+        ``--set PATH=VALUE`` items, applied in order.
+    check
+        Run the semantic checks too (False: the schema only, as ``run`` does before it
+        adds ``resume=true``).
+
+    Returns
+    -------
+    ExperimentConfig
+        The kind's validated ``Config``.
+
     Raises
     ------
     ConfigError
@@ -73,10 +88,19 @@ def check_config(config: ExperimentConfig, path: Path, overrides: list[str] | No
     """The semantic checks of a validated config: the kind's ``config.check()`` and the
     ``solver_options`` probe; cheap (name lists, small files, a one-variable QP).
 
+    Parameters
+    ----------
+    config
+        The validated config.
+    path
+        Its experiment file (for the line of a failing field).
+    overrides
+        The ``--set`` items it was loaded with (a failing field they set is named by them).
+
     Raises
     ------
     ConfigError
-        One line: where the value came from (``config.origin``) and the field.
+        One line: where the value came from (``experiments.config.origin``) and the field.
     """
     try:
         config.check()

@@ -61,7 +61,7 @@ def test_posture_outside_the_joint_range(tmp_path, capsys, polynomial_file):
     )
     code, err = _run(tmp_path, text, capsys)
     assert code == 2
-    assert "levels.mcp2_flexion_r: 0..3 is outside the range" in _one_error_line(err)
+    assert "field 'levels.mcp2_flexion_r': 0..3 is outside the range" in _one_error_line(err)
     assert _nothing_left(tmp_path)
 
 

@@ -64,7 +64,10 @@ def test_resume_reuses_finished_cases_and_recomputes_a_torn_one(tmp_path, capsys
     torn = tmp_path / "cases" / "chunk_000001" / "tracking.parquet"
     torn.write_bytes(torn.read_bytes()[:40])  # as a kill mid-write would leave it
     path = tmp_path / "exp.yaml"
-    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--resume"]) == 0
+    again = ["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--resume"]
+    assert main(again) == 2  # the finished folder is kept without --overwrite
+    assert "--overwrite" in capsys.readouterr().err
+    assert main([*again, "--overwrite"]) == 0
     sweep = json.loads((folder / "manifest.json").read_text())["sweep"]
     assert sweep["chunks_reused"] == 1 and sweep["chunks_computed"] == 1
     assert sweep["chunks_recomputed"]["1"].startswith("corrupt")

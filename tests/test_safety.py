@@ -87,13 +87,14 @@ def test_a_folder_that_is_not_a_result_is_never_replaced(tmp_path, capsys, monke
 
 
 def test_a_failed_run_leaves_no_out_folder_and_a_missing_muscle_table_fails(tmp_path, capsys):
-    """A runtime failure (the muscle table is read only once the run started) removes the
-    ``--out`` folders it created; a missing named muscle table is an error, not a silent
-    fall-back to the derived table."""
+    """A missing named muscle table is an error, not a silent fall-back to the derived
+    table, and it is caught before the run creates ``--out`` (a failure after the run
+    started removes the ``--out`` folders it created too:
+    ``test_cli_conventions.py::test_exit_codes_tell_the_failure_kinds_apart``)."""
     (tmp_path / "g.yaml").write_text(GRASP + "muscle_table: /nope/muscles.csv\n")
     out = tmp_path / "new" / "deeper" / "out"
     assert main(["run", "g.yaml", "--out", str(out), "--quiet"]) == 2
-    assert "muscle_table: no such file /nope/muscles.csv" in _one_error_line(
+    assert "field 'muscle_table': no such file /nope/muscles.csv" in _one_error_line(
         capsys.readouterr().err
     )
     assert not (tmp_path / "new").exists()

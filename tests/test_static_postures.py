@@ -38,7 +38,7 @@ def test_unknown_dof_in_levels(tmp_path, polynomial_file):
         "name: bad\nkind: static_postures\nlevels: {wrist_twist: [0, 0, 0, 0, 0]}\n"
         f"polynomial_file: {polynomial_file}\n"
     )
-    with pytest.raises(ValueError, match="levels: unknown DOF 'wrist_twist'"):
+    with pytest.raises(ValueError, match="line 3: field 'levels': unknown DOF 'wrist_twist'"):
         run_experiment(str(path), tmp_path / "out", quiet=True)
     assert not (tmp_path / "out" / "bad").exists()
 
