@@ -121,8 +121,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress lines or bars")
     # the same two flags after the subcommand; SUPPRESS keeps a flag given before it
     anywhere = argparse.ArgumentParser(add_help=False)
-    anywhere.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
-    anywhere.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS)
+    anywhere.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks"
+    )
+    anywhere.add_argument(
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="no progress lines or bars",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     def add(name: str, help: str) -> argparse.ArgumentParser:
@@ -131,7 +138,12 @@ def _parser() -> argparse.ArgumentParser:
     add("list", "list the bundled experiment files")
     run = add("run", "run an experiment file into DIR/<name>/")
     run.add_argument("file", help="a path, or the name of a bundled file such as grasp.yaml")
-    run.add_argument("--out", default="results", help="parent folder of result folders")
+    run.add_argument(
+        "--out",
+        metavar="DIR",
+        default="results",
+        help="parent folder of result folders (default: ./results)",
+    )
     run.add_argument(
         "--overwrite",
         action="store_true",

@@ -52,9 +52,15 @@ def checking(field: str) -> Iterator[None]:
     parser errors included) or an ``OSError`` raised inside becomes a ``FieldError`` of
     that field.
 
-    A leading ``"<word>: "`` of the message is dropped when ``<word>`` is one word or the
-    field itself (``"dof: unknown dof 'wrist'"`` under ``controlled_dofs``), and a leading
-    ``"<field>.<key>: "`` becomes the field (``levels.mcp2_flexion_r``).
+    A leading ``"<word>: "`` of the message is dropped when ``<word>`` is a lower-case
+    field-like word (``"dof: unknown dof 'wrist'"`` under ``controlled_dofs``) or the
+    field itself, and a leading ``"<field>.<key>: "`` becomes the field
+    (``levels.mcp2_flexion_r``).
+
+    Parameters
+    ----------
+    field
+        The dotted path of the field being checked (``"sampling.hold_dofs"``).
 
     Raises
     ------
@@ -76,7 +82,7 @@ def checking(field: str) -> Iterator[None]:
         if sep and " " not in head:
             if head.startswith(f"{field}."):
                 name, message = head, rest
-            elif head == field or head == field.rsplit(".", 1)[-1] or "." not in head:
+            elif head in (field, field.rsplit(".", 1)[-1]) or re.fullmatch(r"'?[a-z_]+'?", head):
                 message = rest
         raise FieldError(name, message) from None
 
