@@ -466,3 +466,27 @@ def test_dof_index_and_muscle_index_take_one_name_or_a_list(model):
     assert isinstance(m, int) and model.muscle_names[m] == "FDS2_r"
     with pytest.raises(ModelError, match="unknown muscle 'FDS2'"):
         model.muscle_index("FDS2")
+
+
+def test_checking_names_the_field_and_keeps_what_the_message_says():
+    from experiments.config import FieldError, checking
+
+    cases = {
+        ("controlled_dofs", "dof: unknown dof 'w'"): "field 'controlled_dofs': unknown dof 'w'",
+        ("levels", "levels.mcp2: 0..3 is out"): "field 'levels.mcp2': 0..3 is out",
+        ("muscles", "muscles: unknown muscle 'Z'"): "field 'muscles': unknown muscle 'Z'",
+        ("x", "FDS2_r: too weak"): "field 'x': FDS2_r: too weak",  # a name is kept
+        ("x", "/a/b.csv: no rows"): "field 'x': /a/b.csv: no rows",
+        ("x", "first line\nsecond"): "field 'x': first line",
+    }
+    for (field, message), expected in cases.items():
+        with pytest.raises(FieldError) as caught, checking(field):
+            raise ValueError(message)
+        assert str(caught.value) == expected
+    with pytest.raises(FieldError, match=r"field 'f': cannot read /nope \(No such file"):
+        with checking("f"):
+            Path("/nope").read_text()
+    with checking("f"):  # nothing raised, nothing changed
+        pass
+    with pytest.raises(TypeError), checking("f"):  # not about the input: a bug, unchanged
+        raise TypeError("bug")
