@@ -21,7 +21,7 @@ from experiments.cli import main
 
 BASE = {
     "static_postures": "name: sp\nkind: static_postures\nn_postures: 10\n"
-    "polynomial_file: never_read.json\n",
+    "kinematics: exact\nstiffness_derivative: central_difference\n",  # no polynomial fit
     "movement_cmes": "name: mv\nkind: movement_cmes\nmovements: [grasp]\nstiffness: [1]\n",
     "polynomials": "name: po\nkind: polynomials\n",
     "cpg_analysis": "name: ca\nkind: cpg_analysis\nanalyses: [asymmetry]\n",
@@ -381,5 +381,5 @@ def test_an_unknown_detail_movement_names_its_own_field(tmp_path, capsys):
     code = _run(tmp_path, BASE["movement_cmes"], "--set", "detail_movements=[juggle]")
     line = _one_error_line(capsys.readouterr().err)
     assert code == 2
-    assert "detail_movements: unknown movement 'juggle'" in line
+    assert "field 'detail_movements': unknown movement 'juggle'" in line
     assert _nothing_written(tmp_path)

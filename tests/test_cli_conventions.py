@@ -87,7 +87,7 @@ def test_validate_checks_files_exist_and_parse(tmp_path, capsys):
     (tmp_path / "bad.csv").write_text("muscle,nothing\nFDS2_r,1\n")
     cases = {
         "static_postures.yaml": [
-            ("polynomial_file=/nope.json", "field 'polynomial_file': cannot read /nope.json"),
+            ("polynomial_file=/nope.json", "field 'polynomial_file': no such file /nope.json"),
             (f"polynomial_file={tmp_path / 'list.json'}", "expected a PolynomialSet object"),
         ],
         "grasp.yaml": [(f"muscle_table={tmp_path / 'bad.csv'}", "missing columns")],
@@ -329,7 +329,7 @@ def test_schema_shows_human_types_without_pydantic_internals(capsys, kind):
     ):
         assert internal not in out, (kind, internal)
     assert f"kind: one of: {kind} = required" in out
-    assert "seed: int >= 0 = 0" in out
+    assert "seed: int in [0, 2147483647] = 0" in out
 
 
 def test_schema_renders_the_bounds_and_defaults_of_the_kinds(capsys):
@@ -337,12 +337,12 @@ def test_schema_renders_the_bounds_and_defaults_of_the_kinds(capsys):
     out = capsys.readouterr().out
     for line in (
         "solver: one of: clarabel, osqp = clarabel",
-        "joint_damping_scale: float >= 0 = 1.0",
+        "joint_damping_scale: float in [0, 100] = 1.0",
         "exclude_muscles: list of str = []",
         "movements: list of str of at least 1 item = [grasp/neutral]",
-        "ocp.max_iter: int >= 1 = 300",
-        "ocp.fallback_tol: float > 0 or null = 1.0e-06",
-        "weights.torque: finite float > 0 = 1.0",
+        "ocp.max_iter: int in [1, 100000] = 300",
+        "ocp.fallback_tol: float in [1e-14, 1] or null = 1.0e-06",
+        "weights.torque: finite float in (0, 1e+06] = 1.0",
         "executor.workers: int in [1, 256] = 1",
     ):
         assert line in out, line
