@@ -100,13 +100,19 @@ class Config(ModelFields, ExperimentConfig):
 
     def check(self) -> None:
         """The model, the ``muscles`` and the ``sampling.hold_dofs`` names in it: what
-        ``run`` would reject, before it samples.
+        ``run`` would reject, before it samples. An OpenSim ``.osim`` model is checked by
+        its worker process when the run loads it (not here: that needs the opensim extra).
 
         Raises
         ------
         FieldError
             The first field that fails.
         """
+        from ocp.model import load_model
+        from ocp.opensim.model import is_osim
+
+        if is_osim(self.model):
+            return
         with checking("model"):
             model = load_model(self.model)
         if self.muscles is not None:
