@@ -236,8 +236,11 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
+        from ocp.model import load_model
+
         with checking("model"):
             load_model(self.model)
+        load_configured_model(self)  # its ModelError names the DOF-role field
         if self.recordings is not None:
             with checking("recordings"):
                 folder = Path(self.recordings)

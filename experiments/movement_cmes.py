@@ -240,8 +240,12 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
+        from ocp.model import load_model
+        from ocp.parameters import load_muscle_parameters
+
         with checking("model"):
-            model = load_model(self.model)
+            load_model(self.model)
+        model = load_configured_model(self)  # its ModelError names the DOF-role field
         if self.controlled_dofs is not None:
             with checking("controlled_dofs"):
                 model.dof_index(self.controlled_dofs)
