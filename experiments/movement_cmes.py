@@ -244,13 +244,13 @@ class Config(ModelFields, ExperimentConfig):
         from ocp.parameters import load_muscle_parameters
 
         with checking("model"):
-            load_model(self.model)
-        model = load_configured_model(self)  # its ModelError names the DOF-role field
+            named = load_model(self.model)
         if self.controlled_dofs is not None:
             with checking("controlled_dofs"):
-                model.dof_index(self.controlled_dofs)
+                named.dof_index(self.controlled_dofs)
         with checking("exclude_muscles"):
-            model.muscle_index(self.exclude_muscles)
+            named.muscle_index(self.exclude_muscles)
+        model = load_configured_model(self)  # its ModelError names the DOF-role field
         with checking("muscle_table"):
             load_muscle_parameters(model, self.muscle_table)
         with checking("movements"):
