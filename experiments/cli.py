@@ -106,7 +106,15 @@ def _list() -> int:
         print(f"{path.name:24s} {data.get('kind', '?')}")
         sentence = _first_sentence(str(data.get("description") or ""))
         if sentence:
-            print(textwrap.fill(sentence, 96, initial_indent="    ", subsequent_indent="    "))
+            print(
+                textwrap.fill(
+                    sentence,
+                    96,
+                    initial_indent="    ",
+                    subsequent_indent="    ",
+                    break_on_hyphens=False,
+                )
+            )
     return 0
 
 

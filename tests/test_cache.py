@@ -179,7 +179,7 @@ def test_finished_chunks_are_removed_unless_kept(cache, tmp_path, polynomial_fil
     assert sweep["chunk_dir"].startswith(str(cache / "static_postures"))
     assert len([p for p in os.listdir(sweep["chunk_dir"]) if p.endswith(".parquet")]) == 2
     assert cache_usage(["static_postures"])[0].entries == 1
-    run_experiment(str(path), tmp_path / "out", quiet=True)  # not kept this time
+    run_experiment(str(path), tmp_path / "out", quiet=True, overwrite=True)  # not kept now
     sweep = json.loads((folder / "manifest.json").read_text())["sweep"]
     assert sweep["chunks_reused"] == 2 and sweep["chunks_kept"] is False
     assert not os.path.exists(sweep["chunk_dir"])
