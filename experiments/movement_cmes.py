@@ -254,13 +254,15 @@ class Config(ModelFields, ExperimentConfig):
         with checking("muscle_table"):
             load_muscle_parameters(model, self.muscle_table)
         with checking("movements"):
-            keys = movement_keys(self.movements, None)
-            for key in keys:
-                trajectory = build_movement(model, *key.split("/", 1))
+            trajectories = build_movements(model, self.movements, None)
+            for key, trajectory in trajectories.items():
                 model.check_posture(trajectory.q, field_name=f"movement {key}")
+        keys = list(trajectories)
         if self.detail_movements:
             with checking("detail_movements"):
-                detail = movement_keys(self.detail_movements, None)
+                detail = [
+                    d if d in keys else movement_keys([d], None)[0] for d in self.detail_movements
+                ]
             absent = [k for k in detail if k not in keys]
             if absent:
                 raise FieldError(
