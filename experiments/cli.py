@@ -1,6 +1,7 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
 [--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
-report from saved tables) and ``compare DIR1 DIR2``.
+report from saved tables), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
+--format opensim [--out DIR]`` (a movement_cmes result as OpenSim .mot/.sto files).
 
 Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
 shows the traceback; ``compare`` also exits 1 when the folders differ, as ``diff`` does),
@@ -206,6 +207,10 @@ def _parser() -> argparse.ArgumentParser:
     report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
     cache_command.add_parser(add)
+    export = add("export", "write a movement_cmes result as OpenSim .mot/.sto files")
+    export.add_argument("folder")
+    export.add_argument("--format", choices=["opensim"], required=True)
+    export.add_argument("--out", default=None, help="folder to write (default DIR/opensim)")
     return parser
 
 
@@ -239,6 +244,11 @@ def _command(args: argparse.Namespace) -> int:
 
         folder = rebuild_report(args.folder, quiet=args.quiet)
         print(f"report: {folder / 'report.html'}")
+        return 0
+    if args.command == "export":
+        from experiments.opensim_export import export_opensim
+
+        print(f"exported: {export_opensim(args.folder, args.out)}")
         return 0
     from experiments.runner import run_experiment
 
