@@ -14,6 +14,7 @@ KINDS: dict[str, str] = {
     "emg_control": "experiments.emg_control",
     "movement_cmes": "experiments.movement_cmes",
     "ocp_solvers": "experiments.ocp_solvers",
+    "opensim_fitter": "experiments.opensim_fitter",
     "polynomials": "experiments.polynomials",
     "static_postures": "experiments.static_postures",
 }

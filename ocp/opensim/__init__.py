@@ -14,11 +14,17 @@ OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casad
     ``OpenSimKinematics``, ``moment_arm_discrepancy``
 
 ``export``: fitted polynomials as ``FunctionBasedPath``s, and OpenSim's own evaluation
-    ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``
+    ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``,
+    ``opensim_path_fitter`` (OpenSim's ``PolynomialPathFitter`` on one muscle)
 """
 
 from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
-from ocp.opensim.export import coordinate_polynomial, export_paths, opensim_kinematics
+from ocp.opensim.export import (
+    coordinate_polynomial,
+    export_paths,
+    opensim_kinematics,
+    opensim_path_fitter,
+)
 from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
 from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
 
@@ -35,6 +41,7 @@ __all__ = [
     "moment_arm_discrepancy",
     "opensim_available",
     "opensim_kinematics",
+    "opensim_path_fitter",
     "opensim_python",
     "resolve_osim",
 ]

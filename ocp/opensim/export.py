@@ -190,3 +190,65 @@ def opensim_kinematics(
     )
     arrays = w.load(out)
     return arrays["lengths"], -arrays["moment_arms"], reply["path_classes"]
+
+
+def opensim_path_fitter(
+    model: str | Path,
+    muscle: str,
+    dof_names: Sequence[str],
+    held: dict[str, float],
+    q_train: np.ndarray,
+    q_test: np.ndarray,
+    order: int,
+) -> dict:
+    """Fit one muscle's path with OpenSim's ``PolynomialPathFitter`` (4.6), in the worker.
+
+    It runs on the worker's reduced model (the muscle alone, the joints of held
+    coordinates welded), trains on exactly ``q_train`` (one sample per frame, sampling
+    bounds +-1e-9 deg), with the polynomial order fixed to ``order`` and one thread; its
+    length function and that function's derivatives are evaluated at ``q_test``.
+
+    Parameters
+    ----------
+    model : an ``.osim`` file or a bundled name.
+    muscle : the path actuator.
+    dof_names : the coordinates ``q_train``/``q_test`` set (N, len(dof_names)).
+    held : values of the model's other DOFs.
+    q_train, q_test : training and test postures.
+    order : the polynomial order, 1..9 (OpenSim's maximum).
+
+    Returns
+    -------
+    dict
+        ``lengths`` (M,), ``moment_arms`` (M, n_dofs) (dL/dq, our sign), ``terms`` (its
+        dense coefficient count), ``coordinates`` (the function's arguments),
+        ``fit_seconds`` (``run()``, which includes OpenSim's own sampling of lengths and
+        moment arms) and ``evaluation_us`` (``calcValue`` from Python in the worker).
+
+    Raises
+    ------
+    ValueError
+        ``order`` outside 1..9.
+    OpenSimError
+        The fitter failed.
+    """
+    if not 1 <= int(order) <= 9:
+        raise ValueError(f"order: {order}; allowed: 1..9 (OpenSim's PolynomialPathFitter)")
+    w = worker()
+    out = str(w.file("ppf"))
+    reply = w.request(
+        "fit_opensim_paths",
+        model=str(resolve_osim(model)),
+        muscle=muscle,
+        dofs=list(dof_names),
+        held={k: float(v) for k, v in held.items()},
+        postures=w.save(
+            "ppf_postures",
+            train=np.asarray(q_train, dtype=float),
+            test=np.asarray(q_test, dtype=float),
+        ),
+        output=out,
+        order=int(order),
+    )
+    arrays = w.load(out)
+    return {**reply, "lengths": arrays["lengths"], "moment_arms": arrays["moment_arms"]}

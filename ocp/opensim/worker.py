@@ -685,6 +685,144 @@ def time_kinematics(model: str, muscles: list[str], dofs: list[str], postures: s
     return {"lengths_us": only, "lengths_and_moment_arms_us": both, "pairs": len(pairs)}
 
 
+def fit_opensim_paths(
+    model: str,
+    muscle: str,
+    dofs: list[str],
+    held: dict,
+    postures: str,
+    output: str,
+    order: int,
+) -> dict:
+    """Run OpenSim's ``PolynomialPathFitter`` on one muscle of the reduced model.
+
+    ``postures`` is an .npz with ``train`` (N, len(dofs)) and ``test`` (M, len(dofs)).
+    The fitter trains on exactly the ``train`` postures: one Latin-hypercube sample per
+    frame inside sampling bounds of +-1e-9 degrees (so each posture counts twice, which
+    leaves least squares unchanged), order fixed to ``order`` (minimum = maximum), one
+    thread. Its length function and its derivatives (dL/dq, our sign) are evaluated at
+    ``test``; ``output`` gets ``lengths`` (M,) and ``moment_arms`` (M, len(dofs)).
+    """
+    import xml.etree.ElementTree as ET
+
+    with np.load(postures) as data:
+        train, test = np.array(data["train"], float), np.array(data["test"], float)
+    ev = _Evaluator(model, [muscle], dofs, held)
+    folder = tempfile.mkdtemp(prefix="ppf-")
+    reduced_file = os.path.join(folder, "reduced.osim")
+    ev.model.printToXML(reduced_file)
+    m = osim.Model(reduced_file)
+    dependents = {c["dependent"] for c in ev.couplers}
+    # held coordinates that the reduced model keeps (they share a joint with a moving
+    # one): tied to their held value by a constant coupler, so the fitter treats them as
+    # coupled coordinates and leaves them out of the polynomial's arguments
+    # (the constant coupler's independent coordinate is a pin of a massless-free dummy
+    # body on ground, which no path spans: tying to a moving DOF makes OpenSim's
+    # computeMomentArm about that DOF vanish)
+    cs = m.getCoordinateSet()
+    held_names = [
+        cs.get(i).getName()
+        for i in range(cs.getSize())
+        if cs.get(i).getName() not in dofs
+        and cs.get(i).getName() not in dependents
+        and not cs.get(i).get_locked()
+    ]
+    if held_names:
+        anchor = osim.Body("held_anchor", 1.0, osim.Vec3(0), osim.Inertia(1.0))
+        m.addBody(anchor)
+        pin = osim.PinJoint(
+            "held_anchor_pin",
+            m.getGround(),
+            osim.Vec3(0),
+            osim.Vec3(0),
+            anchor,
+            osim.Vec3(0),
+            osim.Vec3(0),
+        )
+        pin.upd_coordinates(0).setName("held_anchor_q")
+        m.addJoint(pin)
+        m.finalizeConnections()
+    cs = m.getCoordinateSet()
+    for name in held_names:
+        c = cs.get(name)
+        tie = osim.CoordinateCouplerConstraint()
+        tie.setName(f"held_{name}")
+        names = osim.ArrayStr()
+        names.append("held_anchor_q")
+        tie.setIndependentCoordinateNames(names)
+        tie.setDependentCoordinateName(name)
+        tie.setFunction(osim.Constant(float(held.get(name, c.getDefaultValue()))))
+        m.addConstraint(tie)
+        dependents.add(name)
+    m.finalizeConnections()
+    m.initSystem()
+    table = osim.TimeSeriesTable()
+    labels, columns = [], []
+    for i in range(cs.getSize()):
+        c = cs.get(i)
+        if c.getName() in dependents or c.get_locked():
+            continue
+        labels.append(c.getAbsolutePathString() + "/value")
+        if c.getName() in dofs:
+            columns.append(train[:, dofs.index(c.getName())])
+        else:
+            columns.append(np.full(len(train), float(held.get(c.getName(), c.getDefaultValue()))))
+    table.setColumnLabels(labels)
+    values = np.column_stack(columns)
+    for k, row in enumerate(values):
+        table.appendRow(0.01 * k, osim.RowVector(row.tolist()))
+    table.addTableMetaDataString("inDegrees", "no")
+    fitter = osim.PolynomialPathFitter()
+    fitter.setModel(osim.ModelProcessor(m))
+    fitter.setCoordinateValues(osim.TableProcessor(table))
+    fitter.setOutputDirectory(folder)
+    fitter.setMinimumPolynomialOrder(int(order))
+    fitter.setMaximumPolynomialOrder(int(order))
+    fitter.setNumSamplesPerFrame(1)
+    fitter.setGlobalCoordinateSamplingBounds(osim.Vec2(-1e-9, 1e-9))
+    fitter.setNumParallelThreads(1)
+    t0 = time.perf_counter()
+    fitter.run()
+    seconds = time.perf_counter() - t0
+    xml_files = [f for f in os.listdir(folder) if f.endswith("_FunctionBasedPathSet.xml")]
+    root = ET.parse(os.path.join(folder, xml_files[0])).getroot()
+    fbp = next(root.iter("FunctionBasedPath"))
+    coordinate_paths = fbp.find("coordinate_paths").text.split()
+    mpf = fbp.find("length_function").find("MultivariatePolynomialFunction")
+    coefs = [float(x) for x in mpf.find("coefficients").text.split()]
+    dimension, fit_order = int(mpf.find("dimension").text), int(mpf.find("order").text)
+    f = osim.MultivariatePolynomialFunction()
+    f.setDimension(dimension)
+    f.setOrder(fit_order)
+    f.setCoefficients(osim.Vector(coefs))
+    names = [p.rstrip("/").split("/")[-1] for p in coordinate_paths]
+    at = [dofs.index(n) if n in dofs else None for n in names]
+    lengths = np.empty(len(test))
+    moments = np.zeros((len(test), len(dofs)))
+    vectors = []
+    for i, q in enumerate(test):
+        args = zip(at, names, strict=True)
+        x = osim.Vector([float(q[j]) if j is not None else float(held[n]) for j, n in args])
+        vectors.append(x)
+        lengths[i] = f.calcValue(x)
+        for k, j in enumerate(at):
+            if j is not None:
+                moments[i, j] = f.calcDerivative(osim.StdVectorInt([k]), x)
+    t0 = time.perf_counter()
+    for x in vectors:
+        f.calcValue(x)
+    evaluation_us = (time.perf_counter() - t0) / len(vectors) * 1e6
+    np.savez(output, lengths=lengths, moment_arms=moments)
+    return {
+        "fit_seconds": seconds,
+        "terms": len(coefs),
+        "order": fit_order,
+        "coordinates": names,
+        "evaluation_us": evaluation_us,
+        "coordinates_in_reduced_model": cs.getSize(),
+    }
+
+
 COMMANDS = {
     "describe": describe,
     "sample": sample,
@@ -693,6 +831,7 @@ COMMANDS = {
     "term_order": term_order,
     "export": export,
     "time_kinematics": time_kinematics,
+    "fit_opensim_paths": fit_opensim_paths,
 }
 
 
