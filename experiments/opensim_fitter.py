@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from experiments.config import ExperimentConfig
 from experiments.report_tools import md_table
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from ocp.opensim import OpenSimKinematics, load_osim, opensim_path_fitter
 from ocp.polynomials.cache import fit_dataset
 from ocp.polynomials.codegen import compile_set
@@ -34,7 +35,7 @@ from ocp.polynomials.sampling import SamplingConfig
 from ocp.polynomials.sets import PolynomialSet
 from ocp.polynomials.whole_model import sample_muscles
 
-__all__ = ["Config", "OurFit", "run"]
+__all__ = ["Config", "OurFit", "run", "target_measurements"]
 
 DEFAULT_MUSCLES = {
     "RA_FDP2": ["ra_mcp2_e_f", "ra_pip2_e_f", "ra_dip2_e_f"],
@@ -88,6 +89,43 @@ def _our_evaluation_us(poly, ds, repeats: int = 5) -> float:
             compiled.evaluate_one(x)
         best = min(best, (time.perf_counter() - t0) / len(q) * 1e6)
     return float(best)
+
+
+def target_measurements(table: pd.DataFrame, ours: str, order: int = 6) -> list[Measurement]:
+    """Issue 15 item 3's goal: our fit ``ours`` (a ``method`` label) against OpenSim's
+    ``order`` on every muscle (ratios, the worst muscle; fit seconds summed)."""
+    mine = table[table.method == ours].set_index("muscle")
+    label = f"PolynomialPathFitter order {order} "
+    theirs = table[table.method.str.startswith(label)].set_index("muscle")
+    both = mine.index.intersection(theirs.index)
+    if not len(both):
+        return []
+    mine, theirs = mine.loc[both], theirs.loc[both]
+    terms = mine.terms.str.split("/").str[0].astype(float) / theirs.terms.astype(float)
+    case = f"{ours} vs order {order}"
+    return [
+        Measurement(
+            "length_vs_opensim6",
+            float((mine.rmse_length_test_pct / theirs.rmse_length_test_pct).max()),
+            case,
+        ),
+        Measurement(
+            "moment_arm_vs_opensim6",
+            float(
+                (
+                    mine.rmse_moment_arm_worst_dof_test_pct
+                    / theirs.rmse_moment_arm_worst_dof_test_pct
+                ).max()
+            ),
+            case,
+        ),
+        Measurement("terms_vs_opensim6", float(terms.max()), case),
+        Measurement(
+            "fit_speedup_vs_opensim6",
+            float(theirs.fit_seconds.sum() / mine.fit_seconds.sum()),
+            case,
+        ),
+    ]
 
 
 def run(config: Config, ctx: RunContext) -> None:
@@ -154,6 +192,9 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.log(f"[{config.name}] {muscle} OpenSim order {order}: {rows[-1]}")
     table = pd.DataFrame(rows)
     ctx.write_table("comparison", table)
+    last = config.ours[-1]
+    ours_label = f"{last.mode} {last.max_power_length}/{last.max_power_moment_arm}"
+    report_targets(ctx, "opensim_fitter", target_measurements(table, ours_label))
     shown = table[
         [
             "muscle",

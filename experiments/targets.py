@@ -301,6 +301,41 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             tolerance=10.0,
         ),
     ),
+    "opensim_fitter": (  # issue 15 item 3's goal against OpenSim's order 6
+        Target(
+            "length_vs_opensim6",
+            "our last fit's test RMSE of the length / OpenSim order 6's (worst muscle)",
+            1.0,
+            "<=",
+            "",
+            "issue 15 item 3, against the seed's Table 2-2 errors",
+        ),
+        Target(
+            "moment_arm_vs_opensim6",
+            "our last fit's worst-DOF moment-arm test RMSE / OpenSim order 6's (worst muscle)",
+            1.0,
+            "<=",
+            "",
+            "issue 15 item 3, against the seed's Table 2-2 errors",
+        ),
+        Target(
+            "terms_vs_opensim6",
+            "our last fit's length terms / OpenSim order 6's (worst muscle)",
+            0.5,
+            "<=",
+            "",
+            "issue 15 item 3, terms as in Table 2-3",
+        ),
+        Target(
+            "fit_speedup_vs_opensim6",
+            "OpenSim order 6's run() seconds / our last fit's seconds, all muscles",
+            100.0,
+            ">=",
+            "x",
+            "issue 15 item 3, generation time as in Table 2-3",
+            timing=True,
+        ),
+    ),
     "cpg_fit": (
         Target(
             "r2_swing",
