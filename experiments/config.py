@@ -26,6 +26,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    TypeAdapter,
     ValidationError,
     field_validator,
 )
@@ -349,8 +350,7 @@ def _number(value: Any) -> str:
 
 def _literal(value: Any) -> str:
     """A default or a bound as written in YAML (``null``, ``true``, ``0.5``, ``[any, 0]``)."""
-    if isinstance(value, BaseModel):
-        value = value.model_dump(mode="json")
+    value = TypeAdapter(Any).dump_python(value, mode="json")  # models in lists too
     text = yaml.safe_dump(value, default_flow_style=True, width=10_000).strip()
     return text.removesuffix("\n...").removesuffix("...").strip()
 

@@ -22,6 +22,7 @@ from experiments.config import ExperimentConfig
 from experiments.movement_cmes import OCPOptions, StiffnessLevel
 from experiments.report_tools import Tables, md_table
 from experiments.runner import RunContext
+from experiments.targets import Measurement, report_targets
 from ocp.kinematics_source import kinematics_provider
 from ocp.model import load_model
 from ocp.movements import build_movement, movement_keys
@@ -29,7 +30,7 @@ from ocp.parameters import load_muscle_parameters
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from solvers.ocp_comparison import compare_ocp_solvers
 
-__all__ = ["Config", "report", "run"]
+__all__ = ["Config", "report", "run", "target_measurements"]
 
 
 class Config(ExperimentConfig):
@@ -132,6 +133,7 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     by_solver = solved.groupby("run", sort=False)
     summary = by_solver.agg(
         converged=("success", "sum"),
+        n=("success", "size"),
         iterations=("iterations", "median"),
         ms_per_iteration=("ms_per_iteration", "median"),
         wall_seconds=("wall_seconds", "sum"),
@@ -141,3 +143,39 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     ).reset_index()
     ctx.report("## Per solver (medians, sums)\n\n" + md_table(summary))
     ctx.summary(md_table(summary))
+    reference = _runs(config)[1]
+    report_targets(ctx, "ocp_solvers", target_measurements(summary, reference))
+
+
+def target_measurements(summary: pd.DataFrame, reference: str) -> list[Measurement]:
+    """Issue 16 item 1's goal per solver run (the reference run left out): the same optima
+    (``max_abs_objective_rel_diff``) and every solve converged.
+
+    Parameters
+    ----------
+    summary
+        One row per run: ``run``, ``converged``, ``n`` (solves) and
+        ``max_abs_objective_rel_diff``.
+    reference
+        The run whose optimum the others are measured against.
+
+    Returns
+    -------
+    list of Measurement
+        Two per run.
+    """
+    rows = summary[summary["run"] != reference]
+    return [
+        measurement
+        for _, row in rows.iterrows()
+        for measurement in (
+            Measurement(
+                "objective_vs_reference",
+                float(row.max_abs_objective_rel_diff),
+                row.run,
+                "see the side-by-side table: an objective below the reference's means the "
+                "reference stopped early",
+            ),
+            Measurement("converged_fraction", float(row.converged / row.n), row.run),
+        )
+    ]

@@ -336,6 +336,24 @@ TARGETS: dict[str, tuple[Target, ...]] = {
             timing=True,
         ),
     ),
+    "ocp_solvers": (  # issue 16 item 1's goal for a structure-exploiting solve
+        Target(
+            "objective_vs_reference",
+            "largest relative difference of the objective from the reference run's",
+            1e-6,
+            "<=",
+            "",
+            "issue 16 item 1 (same optima as the reference), eq. 3-7 to 3-10",
+        ),
+        Target(
+            "converged_fraction",
+            "solves that converged",
+            1.0,
+            ">=",
+            "",
+            "issue 16 item 1, the OCP of docs/spec.md 3",
+        ),
+    ),
     "cpg_fit": (
         Target(
             "r2_swing",

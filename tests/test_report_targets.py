@@ -462,3 +462,31 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
     missed = table[(table.target == "dynamic_median") & (table.status == "missed")]
     assert "CMEs alone 5.0, ideal subject 7.0" in missed.reason.iloc[0]
     assert table.set_index("target").loc["loop_ms", "timing"]  # goes to seed_targets_timing
+
+
+def test_ocp_solvers_targets_measure_every_run_but_the_reference():
+    from experiments.ocp_solvers import target_measurements
+
+    summary = pd.DataFrame(
+        {
+            "run": ["ipopt", "sqp_hpipm", "ipopt_tol_1e-10"],
+            "converged": [7, 6, 7],
+            "n": [7, 7, 7],
+            "max_abs_objective_rel_diff": [1.5e-2, 1.9e-4, 0.0],
+        }
+    )
+    got = {(m.case, m.target): m.measured for m in target_measurements(summary, "ipopt_tol_1e-10")}
+    assert got == {
+        ("ipopt", "objective_vs_reference"): 1.5e-2,
+        ("ipopt", "converged_fraction"): 1.0,
+        ("sqp_hpipm", "objective_vs_reference"): 1.9e-4,
+        ("sqp_hpipm", "converged_fraction"): 6 / 7,
+    }
+    table = targets_table("ocp_solvers", target_measurements(summary, "ipopt_tol_1e-10"))
+    status = dict(zip(table.case + "|" + table.target, table.status, strict=True))
+    assert status == {
+        "ipopt|objective_vs_reference": "missed",
+        "ipopt|converged_fraction": "met",
+        "sqp_hpipm|objective_vs_reference": "missed",
+        "sqp_hpipm|converged_fraction": "missed",
+    }
