@@ -39,6 +39,7 @@ from scipy.interpolate import make_smoothing_spline
 
 from ocp.model import ModelError, MusculoskeletalModel
 from ocp.movements import Trajectory, library_rate_hz
+from ocp.storage_files import write_storage
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
@@ -736,23 +737,12 @@ def write_joint_angles(
     hinge = model.mj_model.jnt_type[index] == int(mujoco.mjtJoint.mjJNT_HINGE)
     if in_degrees:
         q[:, hinge] = np.degrees(q[:, hinge])
-    table = np.column_stack([time, q])
     suffix = path.suffix.lower()
-    if suffix == ".csv":
-        body = [",".join(["time", *dofs])]
-        body += [",".join(repr(float(v)) for v in row) for row in table]
-    elif suffix in (".mot", ".sto"):
-        body = [
-            path.stem,
-            "version=1",
-            f"nRows={time.size}",
-            f"nColumns={len(dofs) + 1}",
-            f"inDegrees={'yes' if in_degrees else 'no'}",
-            "endheader",
-            "\t".join(["time", *dofs]),
-        ]
-        body += ["\t".join(repr(float(v)) for v in row) for row in table]
-    else:
+    if suffix in (".mot", ".sto"):
+        return write_storage(path, time, dofs, q, in_degrees=in_degrees)
+    if suffix != ".csv":
         raise ValueError(f"path: {path.name!r}; allowed: a .mot, .sto or .csv file")
+    body = [",".join(["time", *dofs])]
+    body += [",".join(repr(float(v)) for v in row) for row in np.column_stack([time, q])]
     path.write_text("\n".join(body) + "\n", encoding="utf-8")
     return path
