@@ -169,6 +169,7 @@ def _tiny(tmp_path, polynomial_file, extra=""):
     return path
 
 
+@pytest.mark.slow  # end to end; moved out of the default run (< 4 min on 2 cores)
 def test_finished_chunks_are_removed_unless_kept(cache, tmp_path, polynomial_file, capsys):
     path = _tiny(tmp_path, polynomial_file)
     code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--keep-chunks"])
@@ -188,6 +189,7 @@ def test_finished_chunks_are_removed_unless_kept(cache, tmp_path, polynomial_fil
     assert load_config(kept).keep_chunks and "keep_chunks" in static_postures.Config.model_fields
 
 
+@pytest.mark.slow  # end to end; moved out of the default run (< 4 min on 2 cores)
 def test_interrupted_run_keeps_its_chunks_and_resumes(
     cache, tmp_path, polynomial_file, monkeypatch
 ):

@@ -121,6 +121,7 @@ def test_a_failed_solve_exits_3_with_one_line(tmp_path, capsys, case):
     assert not out_dir.exists() or not any(out_dir.iterdir())
 
 
+@pytest.mark.slow  # end to end; moved out of the default run (< 4 min on 2 cores)
 def test_a_failed_qp_solve_is_counted_with_on_failed_solve_count(tmp_path, capsys):
     """The same infeasible frames as ``FAILED["infeasible qp"]``: exit 0, and the failures
     are in the tables (``solves.success``, ``ocp_stats.status``)."""

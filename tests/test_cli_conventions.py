@@ -82,6 +82,7 @@ def test_a_posture_outside_the_range_is_caught_by_validate(tmp_path, capsys, pol
     assert "field 'levels': unknown DOF 'flexion_x'" in _one_error_line(capsys.readouterr().err)
 
 
+@pytest.mark.slow  # end to end; moved out of the default run (< 4 min on 2 cores)
 def test_validate_checks_files_exist_and_parse(tmp_path, capsys):
     (tmp_path / "list.json").write_text("[1, 2]")
     (tmp_path / "bad.csv").write_text("muscle,nothing\nFDS2_r,1\n")

@@ -58,6 +58,7 @@ def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
     assert f"over.mot: column '{dof}'" in log and "clipped into it" in log
 
 
+@pytest.mark.slow  # end to end; moved out of the default run (< 4 min on 2 cores)
 def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
     """A library movement keeps the model's cDOFs, a file movement gets its moving
     column; the fingerprint follows the file's contents, not only its name."""
