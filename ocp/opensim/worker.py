@@ -390,6 +390,23 @@ def describe_point_coordinates(pp) -> list[str]:
     return out
 
 
+def _coupler_objects(m, couplers: list[dict]) -> list:
+    """(dependent coordinate, independent coordinates, function, scale factor) per
+    coupler of ``m``, in dependency order (:func:`_ordered`)."""
+    cs, cset = m.getCoordinateSet(), m.getConstraintSet()
+    return _ordered(
+        [
+            (
+                cs.get(c["dependent"]),
+                [cs.get(x) for x in c["independent"]],
+                osim.CoordinateCouplerConstraint.safeDownCast(cset.get(c["name"])).getFunction(),
+                c["scale_factor"],
+            )
+            for c in couplers
+        ]
+    )
+
+
 def _ordered(objs: list) -> list:
     """Couplers in dependency order (a coupler after those that set its independents)."""
     done, out, pending = set(), [], list(objs)
@@ -496,18 +513,7 @@ def moment_arm_check(
     m.finalizeConnections()
     state = m.initSystem()
     couplers = _couplers(m)
-    cset = m.getConstraintSet()
-    objs = _ordered(
-        [
-            (
-                cs.get(c["dependent"]),
-                [cs.get(x) for x in c["independent"]],
-                osim.CoordinateCouplerConstraint.safeDownCast(cset.get(c["name"])).getFunction(),
-                c["scale_factor"],
-            )
-            for c in couplers
-        ]
-    )
+    objs = _coupler_objects(m, couplers)
     coords = [cs.get(n) for n in dofs]
     pas = [osim.PathActuator.safeDownCast(m.getForceSet().get(n)) for n in muscles]
 
@@ -551,18 +557,7 @@ def lengths(model: str, muscles: list[str], dofs: list[str], postures: str, outp
     couplers = _couplers(m)
     coords = [cs.get(n) for n in dofs]
     pas = [osim.PathActuator.safeDownCast(m.getForceSet().get(n)) for n in muscles]
-    cset = m.getConstraintSet()
-    objs = _ordered(
-        [
-            (
-                cs.get(c["dependent"]),
-                [cs.get(x) for x in c["independent"]],
-                osim.CoordinateCouplerConstraint.safeDownCast(cset.get(c["name"])).getFunction(),
-                c["scale_factor"],
-            )
-            for c in couplers
-        ]
-    )
+    objs = _coupler_objects(m, couplers)
     out = np.empty((len(q), len(muscles)))
     r = np.empty((len(q), len(muscles), len(dofs)))
     for i, qi in enumerate(q):
@@ -653,18 +648,7 @@ def time_kinematics(model: str, muscles: list[str], dofs: list[str], postures: s
     structural = _structural_dofs(m, couplers)
     state = m.initSystem()
     cs = m.getCoordinateSet()
-    cset = m.getConstraintSet()
-    objs = _ordered(
-        [
-            (
-                cs.get(c["dependent"]),
-                [cs.get(x) for x in c["independent"]],
-                osim.CoordinateCouplerConstraint.safeDownCast(cset.get(c["name"])).getFunction(),
-                c["scale_factor"],
-            )
-            for c in couplers
-        ]
-    )
+    objs = _coupler_objects(m, couplers)
     coords = [cs.get(n) for n in dofs]
     pas = [osim.PathActuator.safeDownCast(m.getForceSet().get(n)) for n in muscles]
     pairs = [(pa, cs.get(n)) for pa in pas for n in structural[pa.getName()] if n in dofs]
