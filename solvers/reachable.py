@@ -55,6 +55,35 @@ class _Layout:
         return self.n * self.ng + self.nr
 
 
+def _reachable_range(decl, a: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The activations reachable in one frame from ``a``: the ECC ODE stepped with
+    excitation 0 (``lo``) and 1 (``hi``) over the frame's substeps (eq. 3-1)."""
+    h = decl.frame_dt / decl.substeps
+    lo, hi = a, a
+    for _ in range(decl.substeps):
+        lo = decl.step(lo, 0.0, h)
+        hi = decl.step(hi, 1.0, h)
+    return lo, hi
+
+
+def _parameter_reader(p: ca.SX):
+    """``take(rows, cols=1, pattern=None)``: the next block of the parameter vector ``p``
+    as a (sparse, by ``pattern``) matrix, in the order ``_parameters`` packs them."""
+    offset = 0
+
+    def take(rows: int, cols: int = 1, pattern: np.ndarray | None = None) -> ca.SX:
+        nonlocal offset
+        if pattern is None:
+            pattern = np.ones((rows, cols), dtype=bool)
+        col_idx, row_idx = np.nonzero(pattern.T)  # column-major, as CasADi stores nonzeros
+        sparsity = ca.Sparsity.triplet(rows, cols, row_idx.tolist(), col_idx.tolist())
+        block = ca.SX(sparsity, p[offset : offset + sparsity.nnz()])
+        offset += sparsity.nnz()
+        return block if cols > 1 else ca.densify(block)
+
+    return take
+
+
 def _pattern(matrices: np.ndarray) -> np.ndarray:
     """The union over frames of the nonzeros of (T, rows, cols) matrices (muscles that do not
     span a DOF have zero moment arm in every frame: about half of the entries)."""
@@ -98,22 +127,8 @@ def _stage_functions(decl: ReachableCMEProblem, lay: _Layout, n_p: int):
     nm, nr, nc = lay.nm, lay.nr, lay.nc
     z, p = ca.SX.sym("z", lay.nz), ca.SX.sym("p", n_p)
     a, s, r, dq, dv = z[lay.a], z[lay.s], z[lay.r], z[lay.dq], z[lay.dv]
-    h = decl.frame_dt / decl.substeps
-    lo, hi = a, a
-    for _ in range(decl.substeps):
-        lo = decl.step(lo, 0.0, h)
-        hi = decl.step(hi, 1.0, h)
-    offset = 0
-
-    def take(rows: int, cols: int = 1, pattern: np.ndarray | None = None) -> ca.SX:
-        nonlocal offset
-        if pattern is None:
-            pattern = np.ones((rows, cols), dtype=bool)
-        col_idx, row_idx = np.nonzero(pattern.T)  # column-major, as CasADi stores nonzeros
-        sparsity = ca.Sparsity.triplet(rows, cols, row_idx.tolist(), col_idx.tolist())
-        block = ca.SX(sparsity, p[offset : offset + sparsity.nnz()])
-        offset += sparsity.nnz()
-        return block if cols > 1 else ca.densify(block)
+    lo, hi = _reachable_range(decl, a)
+    take = _parameter_reader(p)
 
     patterns = [_pattern(m) for m in _matrices(decl)]
     m_mat, b, prior = take(nr, nm, patterns[0]), take(nr), take(nm)

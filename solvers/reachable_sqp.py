@@ -34,8 +34,10 @@ from solvers.reachable import (
     _bounds_and_guess,
     _Layout,
     _matrices,
+    _parameter_reader,
     _parameters,
     _pattern,
+    _reachable_range,
     recover_excitation,
 )
 from solvers.result import SolveResult
@@ -77,22 +79,8 @@ def _stage_functions(decl: ReachableCMEProblem, lay: _OCPLayout, n_p: int):
     nm, nc = lay.nm, lay.nc
     w, p = ca.SX.sym("w", lay.width), ca.SX.sym("p", n_p)
     a, dq, dv, s = w[lay.a], w[lay.dq], w[lay.dv], w[lay.s]
-    h = decl.frame_dt / decl.substeps
-    lo, hi = a, a
-    for _ in range(decl.substeps):
-        lo = decl.step(lo, 0.0, h)
-        hi = decl.step(hi, 1.0, h)
-    offset = 0
-
-    def take(rows: int, cols: int = 1, pattern: np.ndarray | None = None) -> ca.SX:
-        nonlocal offset
-        if pattern is None:
-            pattern = np.ones((rows, cols), dtype=bool)
-        col_idx, row_idx = np.nonzero(pattern.T)  # column-major, as CasADi stores nonzeros
-        sparsity = ca.Sparsity.triplet(rows, cols, row_idx.tolist(), col_idx.tolist())
-        block = ca.SX(sparsity, p[offset : offset + sparsity.nnz()])
-        offset += sparsity.nnz()
-        return block if cols > 1 else ca.densify(block)
+    lo, hi = _reachable_range(decl, a)
+    take = _parameter_reader(p)
 
     patterns = [_pattern(m) for m in _matrices(decl)]
     nr = decl.residual_matrices.shape[1]
