@@ -298,28 +298,40 @@ def diagnostic_row(variant: str, model, problem, solution, sim) -> dict:
     }
 
 
-def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
+def _tracking_tables(
+    tracking: pd.DataFrame,
+) -> tuple[list[tuple[str, str, pd.DataFrame]], pd.DataFrame | None]:
+    """The summaries' tracking figures: per method, the first movement's mean |deviation|
+    per cDOF x stiffness (with a MEAN row); and, over several movements, the mean over the
+    cDOFs per movement x (method, stiffness) (None for one movement)."""
     controlled = tracking[tracking.controlled]
     first = controlled[controlled.movement == controlled.movement.iloc[0]]
-    lines = []
+    per_method = []
     for method, part in first.groupby("method", sort=False):
         table = part.pivot_table(
             index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
         )
         table.loc["MEAN"] = table.mean()
+        per_method.append((method, part.movement.iloc[0], table))
+    if controlled.movement.nunique() < 2:
+        return per_method, None
+    means = controlled.pivot_table(
+        index="movement", columns=["method", "stiffness"], values="mean_abs_dev_pct_rom", sort=False
+    )
+    return per_method, means
+
+
+def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
+    per_method, means = _tracking_tables(tracking)
+    lines = []
+    for method, movement, table in per_method:
         lines += [
-            f"Tracking of {part.movement.iloc[0]} by the {method} method: mean |deviation| per "
+            f"Tracking of {movement} by the {method} method: mean |deviation| per "
             "controlled DOF, % of ROM (columns: stiffness x K*)",
             table.to_string(float_format=lambda v: f"{v:7.2f}"),
             "",
         ]
-    if controlled.movement.nunique() > 1:
-        means = controlled.pivot_table(
-            index="movement",
-            columns=["method", "stiffness"],
-            values="mean_abs_dev_pct_rom",
-            sort=False,
-        )
+    if means is not None:
         lines += [
             "Mean over the cDOFs per movement, % of ROM",
             means.to_string(float_format=lambda v: f"{v:6.2f}"),
@@ -363,30 +375,18 @@ _STATS_COLUMNS = {
 
 def _summary_markdown(tracking: pd.DataFrame, stats: pd.DataFrame, labels: dict) -> str:
     """The summary for the report: the same figures as the console's, as real tables."""
-    controlled = tracking[tracking.controlled]
-    first = controlled[controlled.movement == controlled.movement.iloc[0]]
+    per_method, means = _tracking_tables(tracking)
     lines = []
-    for method, part in first.groupby("method", sort=False):
-        table = part.pivot_table(
-            index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
-        )
-        table.loc["MEAN"] = table.mean()
+    for method, movement, table in per_method:
         table.index = [labels.get(d, d) if d != "MEAN" else "**mean**" for d in table.index]
         table.columns = [_level(str(c)) for c in table.columns]
         lines += [
-            f"Tracking of {part.movement.iloc[0]} by the {method} method: mean |deviation| "
-            "per cDOF, % of ROM:",
+            f"Tracking of {movement} by the {method} method: mean |deviation| per cDOF, % of ROM:",
             "",
             md_table(table.rename_axis("cDOF").reset_index(), floatfmt=".2f"),
             "",
         ]
-    if controlled.movement.nunique() > 1:
-        means = controlled.pivot_table(
-            index="movement",
-            columns=["method", "stiffness"],
-            values="mean_abs_dev_pct_rom",
-            sort=False,
-        )
+    if means is not None:
         means.columns = [f"{m}, {_level(str(k))}" for m, k in means.columns]
         lines += [
             "Mean over the cDOFs per movement, % of ROM:",
