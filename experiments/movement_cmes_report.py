@@ -14,29 +14,30 @@ import numpy as np
 import pandas as pd
 
 from experiments.config import ExperimentConfig
+from experiments.movement_cmes_figures import (
+    _case_rows,
+    _first_cases,
+    _level,
+    deviation_boxplots,
+    heatmap_figure,
+    stiffness_figure,
+    trace_figure,
+)
 from experiments.report_tools import (
     dof_labels,
-    figure_legend,
-    finish_angle_panels,
     md_table,
-    panel_grid,
     pyplot,
 )
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
 from ocp.measures import coactivation, deviation_pct_rom
 from ocp.model import base_name
-from ocp.movement_entries import movement_entry_keys
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution
 
 # base names (ocp.model.base_name), so that any hand model matches (myoarm_r's cmc_flexion)
 THUMB = ("cmc_flexion", "cmc_abduction")
 FINGERS = ("mcp2_flexion", "mcp3_flexion", "mcp4_flexion", "mcp5_flexion")
-
-
-def _first_key(config: ExperimentConfig) -> str:
-    return movement_entry_keys(config.movements)[0]
 
 
 def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
@@ -46,10 +47,10 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     pyplot()  # the Agg backend before any figure is made
     labels = dof_labels(config.model)
     for method in dict.fromkeys(m for m, _ in _first_cases(config, tables)):
-        _trace_figure(config, tables, ctx, method, labels)
-        _heatmap_figure(config, tables, ctx, method)
-    _deviation_boxplots(tables["tracking"], ctx)
-    _stiffness_figure(ctx, tables["stiffness"], labels)
+        trace_figure(config, tables, ctx, method, labels)
+        heatmap_figure(config, tables, ctx, method)
+    deviation_boxplots(tables["tracking"], ctx)
+    stiffness_figure(ctx, tables["stiffness"], labels)
     report_targets(ctx, "movement_cmes", target_measurements(config, tables))
     ctx.summary(
         _summary(tables["tracking"], tables["ocp_stats"]),
@@ -57,11 +58,6 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     )
     ctx.report(_findings(config, tables))
     ctx.report(_stiffness_findings(tables["stiffness"], labels))
-
-
-def _level(label: str) -> str:
-    """A stiffness label as the report writes it: ``"any"``, ``1 x K*``."""
-    return '"any"' if label == "any" else f"{label} x K*"
 
 
 def _diagnostic(tables, variant: str, label: str, column: str) -> float:
@@ -165,21 +161,6 @@ def _desired_measured(stiffness: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows, columns=["method", "dof", "r", "ratio"])
-
-
-def _first_cases(config: ExperimentConfig, tables) -> list[tuple[str, str]]:
-    """(method, stiffness) of the first movement's simulated cases, in run order."""
-    tracking = tables["tracking"]
-    first = tracking[tracking.movement == _first_key(config)]
-    return list(dict.fromkeys(zip(first.method, first.stiffness, strict=True)))
-
-
-def _case_rows(
-    config: ExperimentConfig, table: pd.DataFrame, method: str, label: str
-) -> pd.DataFrame:
-    """The rows of one case of the first movement in a per-frame table."""
-    key = _first_key(config)
-    return table[(table.movement == key) & (table.method == method) & (table.stiffness == label)]
 
 
 def stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> dict:
@@ -512,65 +493,6 @@ def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
     return lines
 
 
-def _trace_figure(
-    config: ExperimentConfig, tables, ctx: RunContext, method: str, labels: dict
-) -> None:
-    """Desired and simulated angles of the first movement's cDOFs, one line per level."""
-    levels = [k for m, k in _first_cases(config, tables) if m == method]
-    traces = {k: _case_rows(config, tables["trajectories"], method, k) for k in levels}
-    first = traces[levels[0]]
-    cdofs = list(pd.unique(_case_rows(config, tables["stiffness"], method, levels[0]).dof))
-    time = pd.unique(first.time)
-    fig, axes = panel_grid(len(cdofs))
-    for ax, name in zip(axes, cdofs, strict=True):
-        ax.plot(time, first[first.dof == name].q_desired, "k--", lw=2, label="desired")
-        for label, trace in traces.items():
-            ax.plot(time, trace[trace.dof == name].q_simulated, lw=1.2, label=_level(label))
-        ax.set_title(labels.get(name, name), fontsize=9)
-    title = f"{_first_key(config)}, {method}"
-    finish_angle_panels(ctx, fig, axes, title, f"kinematic_traces_{method}")
-
-
-def _heatmap_figure(config: ExperimentConfig, tables, ctx: RunContext, method: str) -> None:
-    """Excitations of the first movement at the method's last stiffness level."""
-    plt = pyplot()
-
-    label = [k for m, k in _first_cases(config, tables) if m == method][-1]
-    cmes = _case_rows(config, tables["cmes"], method, label)
-    muscles, time = list(pd.unique(cmes.muscle)), pd.unique(cmes.time)
-    excitation = cmes.excitation.to_numpy().reshape(len(time), len(muscles))
-    fig, ax = plt.subplots(figsize=(8, 8), layout="constrained")
-    extent = [time[0], time[-1], len(muscles), 0]
-    im = ax.imshow(excitation.T, aspect="auto", cmap="viridis", vmin=0, vmax=1, extent=extent)
-    ax.set_yticks(np.arange(len(muscles)) + 0.5, muscles, fontsize=6)
-    ax.set_xlabel("time (s)")
-    levels = [k for m, k in _first_cases(config, tables) if m == method]
-    shown = "" if len(levels) == 1 else f" (the last of the levels {', '.join(levels)})"
-    ax.set_title(
-        f"CMEs of {_first_key(config)}, {method}, at {_level(label)} only{shown}", fontsize=10
-    )
-    fig.colorbar(im, ax=ax, label="excitation")
-    ctx.add_figure(f"cme_heatmap_{method}", fig)
-
-
-def _deviation_boxplots(tracking: pd.DataFrame, ctx: RunContext) -> None:
-    """Mean deviation per cDOF and movement, one box per stiffness level and method."""
-    plt = pyplot()
-
-    controlled = tracking[tracking.controlled]
-    groups = list(controlled.groupby(["stiffness", "method"], sort=False))
-    fig, ax = plt.subplots(figsize=(max(6, len(groups)), 4.5), layout="constrained")
-    ax.boxplot([g.mean_abs_dev_pct_rom.to_numpy() for _, g in groups])
-    ax.set_xticks(
-        range(1, len(groups) + 1), [f"{_level(k)}\n{m}" for (k, m), _ in groups], fontsize=8
-    )
-    ax.axhline(5.0, color="grey", ls=":", label="seed: < 5%")
-    ax.set_ylabel("mean |deviation| (% ROM)\nper cDOF and movement")
-    ax.set_xlabel("stiffness level and method")
-    ax.legend()
-    ctx.add_figure("deviation_boxplots", fig)
-
-
 def _stiffness_correlation(stiffness: pd.DataFrame) -> pd.DataFrame:
     """Pearson r between measured stiffness and coactivation (eq. 3-11) per method and cDOF,
     over every frame, movement and level (seed Fig. 3-6B/3-7B: mean r about 0.77)."""
@@ -629,50 +551,3 @@ def _stiffness_findings(stiffness: pd.DataFrame, labels: dict) -> str:
         _negative_stiffness(stiffness, labels),
     ]
     return "\n".join(lines)
-
-
-def _stiffness_figure(ctx: RunContext, stiffness: pd.DataFrame, labels: dict) -> None:
-    """Measured stiffness against coactivation (seed Fig. 3-6B/3-7B): one panel per method
-    and level (a method's levels together), one colour per cDOF, one legend for the figure."""
-    plt = pyplot()
-
-    methods = list(dict.fromkeys(stiffness.method))
-    cases = sorted(  # each method's levels in run order, one method after the other
-        dict.fromkeys(zip(stiffness.method, stiffness.stiffness, strict=True)),
-        key=lambda case: methods.index(case[0]),
-    )
-    dofs = list(dict.fromkeys(stiffness.dof))
-    colours = dict(zip(dofs, plt.get_cmap("tab10").colors, strict=False))
-    columns = min(len(cases), 3)
-    rows = -(-len(cases) // columns)
-    fig, axes = plt.subplots(
-        rows,
-        columns,
-        figsize=(4.6 * columns + 2.0, 3.6 * rows + 0.6),
-        squeeze=False,
-        sharex=True,
-        sharey=True,
-        layout="constrained",
-    )
-    flat = list(axes.ravel())
-    for ax in flat[len(cases) :]:
-        ax.set_visible(False)
-    for ax, (method, level) in zip(flat, cases, strict=False):
-        part = stiffness[(stiffness.method == method) & (stiffness.stiffness == level)]
-        for dof in dofs:
-            group = part[part.dof == dof]
-            ax.scatter(
-                group.coactivation,
-                group.k_measured,
-                s=3,
-                alpha=0.4,
-                color=colours.get(dof),
-                label=labels.get(dof, dof),
-            )
-        ax.axhline(0.0, color="grey", lw=0.6)
-        ax.set_title(f"{method}, {_level(level)}", fontsize=9)
-    fig.supxlabel("coactivation (eq. 3-11)")
-    fig.supylabel("measured stiffness (N m/rad)")
-    fig.suptitle("Measured stiffness against coactivation, per cDOF (below 0: see the text)")
-    figure_legend(fig, flat[0], fontsize=8, markerscale=4)
-    ctx.add_figure("stiffness_coactivation", fig)

@@ -330,21 +330,21 @@ def test_angle_panels_have_one_figure_legend_clear_of_the_titles():
 
 
 def test_movement_figures_label_dofs_colour_by_dof_and_stay_inside_the_canvas():
-    from experiments.movement_cmes_report import (
-        _deviation_boxplots,
-        _heatmap_figure,
-        _stiffness_figure,
+    from experiments.movement_cmes_figures import (
+        deviation_boxplots,
+        heatmap_figure,
+        stiffness_figure,
     )
 
     tables = _movement_tables()
     sink = FigureSink()
-    _deviation_boxplots(tables["tracking"], sink)
+    deviation_boxplots(tables["tracking"], sink)
     box = sink.figures["deviation_boxplots"]
     ax = box.axes[0]
     _inside_canvas(box, [ax.yaxis.label, ax.xaxis.label, *ax.get_xticklabels()])
 
     labels = dof_labels("myohand_r")
-    _stiffness_figure(sink, tables["stiffness"], labels)
+    stiffness_figure(sink, tables["stiffness"], labels)
     scatter = sink.figures["stiffness_coactivation"]
     panels = [a for a in scatter.axes if a.get_visible()]
     assert len(panels) == 2 and len(scatter.legends) == 1
@@ -360,7 +360,7 @@ def test_movement_figures_label_dofs_colour_by_dof_and_stay_inside_the_canvas():
         {"time": np.repeat([0.0, 0.01], 2), "movement": "grasp/neutral", "method": "sequential",
          "stiffness": "1", "muscle": ["A", "B"] * 2, "excitation": [0.1, 0.2, 0.3, 0.4]}
     )  # fmt: skip
-    _heatmap_figure(_grasp_config(), {**tables, "cmes": cmes}, sink, "sequential")
+    heatmap_figure(_grasp_config(), {**tables, "cmes": cmes}, sink, "sequential")
     title = sink.figures["cme_heatmap_sequential"].axes[0].get_title()
     assert "at 1 x K* only" in title and "any, 1" in title  # says which level it shows
     for fig in sink.figures.values():
