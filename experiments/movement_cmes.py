@@ -40,7 +40,8 @@ from experiments.model_fields import (
     load_configured_model,
     load_configured_parameters,
 )
-from experiments.movement_cmes_report import collect, diagnostic_row, report, stats_row
+from experiments.movement_cmes_report import report
+from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
 from experiments.runner import RunContext
 from experiments.weights import Weights
 from ocp.kinematics_source import kinematics_provider
