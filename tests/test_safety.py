@@ -324,6 +324,14 @@ def _sweep_yaml(polynomial_file: str, chunk_dir: Path, workers: int) -> str:
     )
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT at its default, as for a terminal's foreground job.
+    A runner that starts the tests in the background (a non-interactive shell's ``&``) hands
+    SIGINT down ignored, and Python then installs no KeyboardInterrupt handler, so without
+    this the run would ignore the Ctrl-C this test sends."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_sweep(tmp_path: Path, polynomial_file: str, workers: int) -> subprocess.Popen:
     """Start a chunked sweep in a new session (its own process group, as from a terminal)
     and return once a chunk is on disk, so the pool workers are busy."""
@@ -339,6 +347,7 @@ def _start_sweep(tmp_path: Path, polynomial_file: str, workers: int) -> subproce
             stdout=subprocess.DEVNULL,
             stderr=err,
             start_new_session=True,
+            preexec_fn=_default_sigint,
         )
     deadline = time.monotonic() + 300
     while not list(chunks.glob("chunk_*.parquet")):
