@@ -22,6 +22,7 @@ from experiments.movement_cmes_figures import (
     stiffness_figure,
     trace_figure,
 )
+from experiments.movement_cmes_stiffness import correlations, desired_measured, stiffness_findings
 from experiments.movement_cmes_tables import FINGERS, THUMB
 from experiments.report_tools import (
     dof_labels,
@@ -52,7 +53,7 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
         markdown=_summary_markdown(tables["tracking"], tables["ocp_stats"], labels),
     )
     ctx.report(_findings(config, tables))
-    ctx.report(_stiffness_findings(tables["stiffness"], labels))
+    ctx.report(stiffness_findings(tables["stiffness"], tables["tracking"], labels))
 
 
 def _diagnostic(tables, variant: str, label: str, column: str) -> float:
@@ -102,26 +103,28 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
             reason += f"; with joint damping x 0.1 {damped:.3f}% (docs/model.md)"
         out.append(Measurement("torque_error_p99", p99, f"{method}, {_level(label)}", reason))
     stiffness = tables["stiffness"]
-    corr = _stiffness_correlation(stiffness)
+    corr = correlations(stiffness)
     for method, part in corr.groupby("method", sort=False):
-        r = part.dropna(subset=["r"])
+        r = part.dropna(subset=["r_frames"])
         r = r.assign(dof=[labels.get(d, d) for d in r.dof])
         spread = (
-            f"r per cDOF from {r.r.min():.2f} ({r.dof.iloc[r.r.argmin()]}) to "
-            f"{r.r.max():.2f} ({r.dof.iloc[r.r.argmax()]}); why it is lower on "
-            "MyoHand is not analysed yet (docs/dynamic_cmes.md)"
+            f"r per cDOF from {r.r_frames.min():.2f} ({r.dof.iloc[r.r_frames.argmin()]}) to "
+            f"{r.r_frames.max():.2f} ({r.dof.iloc[r.r_frames.argmax()]}); within one level "
+            f"{np.nanmean(part.r_within_level):.2f}: along a movement the coactivation follows "
+            "the torque demand, and K* levels span little stiffness on the fingers "
+            "(docs/dynamic_cmes.md)"
             if len(r)
             else ""
         )
         out.append(
             Measurement(
                 "coactivation_stiffness_r",
-                float(np.nanmean(part.r)) if len(r) else np.nan,
+                float(np.nanmean(part.r_frames)) if len(r) else np.nan,
                 method,
                 spread,
             )
         )
-    fingers = _desired_measured(stiffness[stiffness.dof.map(base_name).isin(FINGERS)])
+    fingers = desired_measured(stiffness[stiffness.dof.map(base_name).isin(FINGERS)])
     for method, part in fingers.groupby("method", sort=False):
         r = part.dropna(subset=["r"])
         pairs = zip(r.dof, r.ratio, strict=True)
@@ -135,27 +138,6 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
             )
         )
     return out
-
-
-def _desired_measured(stiffness: pd.DataFrame) -> pd.DataFrame:
-    """Per method and cDOF: Pearson r of desired vs measured stiffness over the frames with
-    a desired value (levels with stiffness rows; NaN when the desired value does not vary)
-    and the median ratio measured / desired where desired > 0."""
-    rows = []
-    for (method, dof), part in stiffness.groupby(["method", "dof"], sort=False):
-        part = part[np.isfinite(part.k_desired) & np.isfinite(part.k_measured)]
-        kd, km = part.k_desired.to_numpy(), part.k_measured.to_numpy()
-        varied = len(kd) > 2 and np.std(kd) > 0 and np.std(km) > 0
-        positive = kd > 0
-        rows.append(
-            {
-                "method": method,
-                "dof": dof,
-                "r": np.corrcoef(kd, km)[0, 1] if varied else np.nan,
-                "ratio": np.median(km[positive] / kd[positive]) if positive.any() else np.nan,
-            }
-        )
-    return pd.DataFrame(rows, columns=["method", "dof", "r", "ratio"])
 
 
 def _tracking_tables(
@@ -370,63 +352,3 @@ def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
             for m, r in worse.iterrows()
         ]
     return lines
-
-
-def _stiffness_correlation(stiffness: pd.DataFrame) -> pd.DataFrame:
-    """Pearson r between measured stiffness and coactivation (eq. 3-11) per method and cDOF,
-    over every frame, movement and level (seed Fig. 3-6B/3-7B: mean r about 0.77)."""
-    rows = []
-    for (method, dof), part in stiffness.groupby(["method", "dof"], sort=False):
-        k, omega = part.k_measured.to_numpy(), part.coactivation.to_numpy()
-        ok = np.isfinite(k) & np.isfinite(omega)
-        varied = ok.sum() > 2 and np.std(omega[ok]) > 0 and np.std(k[ok]) > 0
-        r = np.corrcoef(k[ok], omega[ok])[0, 1] if varied else np.nan
-        rows.append({"method": method, "dof": dof, "r": r})
-    return pd.DataFrame(rows)
-
-
-def _negative_stiffness(stiffness: pd.DataFrame, labels: dict) -> str:
-    """One paragraph on the negative measured stiffness: how much, where, and why."""
-    negative = stiffness[stiffness.k_measured < 0]
-    if negative.empty:
-        return "Measured stiffness is positive in every frame and cDOF."
-    worst = negative.loc[negative.k_measured.idxmin()]
-    share = 100 * len(negative) / len(stiffness)
-    with_rows = negative[~negative.stiffness.isin(["any", "0"])]
-    where = ", ".join(labels.get(d, d) for d in dict.fromkeys(with_rows.dof))
-    text = (
-        f"**Negative measured stiffness** ({share:.0f}% of frames x cDOFs; lowest "
-        f"{worst.k_measured:.2f} N m/rad at {labels.get(worst.dof, worst.dof)}, "
-        f"{_level(worst.stiffness)}) is real, not an error: -dtau/dq of the muscle torque "
-        'can be negative where no stiffness row asks for more, i.e. at "any" (no rows) '
-        "and at 0 x K* (rows asking for zero); the muscles' torque then weakens as the "
-        "joint is displaced."
-    )
-    if where:
-        text += (
-            f" At the K* levels it remains only at {where}, where the muscles cannot "
-            "produce K* (too few muscles there, docs/model.md)."
-        )
-    return text
-
-
-def _stiffness_findings(stiffness: pd.DataFrame, labels: dict) -> str:
-    corr = _stiffness_correlation(stiffness)
-    means = stiffness.groupby(["method", "stiffness"], sort=False)[["k_measured", "coactivation"]]
-    lines = [
-        "### Stiffness and coactivation during the movements (seed Fig. 3-6B, 3-7B)",
-        "",
-        "Correlation of measured stiffness with coactivation over frames, movements and "
-        "levels, mean over the cDOFs (seed: mean r = 0.77):",
-    ]
-    for method, part in corr.groupby("method", sort=False):
-        lines.append(f"- {method}: r = {np.nanmean(part.r):.2f}")
-    lines += [
-        "",
-        "Mean measured stiffness (N m/rad) and coactivation per method and level:",
-        "",
-        md_table(means.mean().reset_index(), floatfmt=".3f"),
-        "",
-        _negative_stiffness(stiffness, labels),
-    ]
-    return "\n".join(lines)

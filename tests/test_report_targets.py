@@ -182,12 +182,14 @@ def test_movement_targets_are_measured_on_the_tables_with_reasons_from_diagnosti
     torque = table[table.target == "torque_error_p99"].iloc[0]
     assert torque.measured == pytest.approx(3.0) and torque.status == "missed"
     assert "p99 without it 0.010%" in torque.reason
-    r = table[table.target == "coactivation_stiffness_r"].iloc[0]  # +1 at 1 x K*, -1 at any
+    # +1 at 1 x K*, -1 at "any": the seed pools the levels with stiffness rows only
+    r = table[table.target == "coactivation_stiffness_r"].iloc[0]
+    stiffness = _movement_tables()["stiffness"]
     pooled = [
         np.corrcoef(part.coactivation, part.k_measured)[0, 1]
-        for _, part in _movement_tables()["stiffness"].groupby("dof")
+        for _, part in stiffness[stiffness.stiffness != "any"].groupby("dof")
     ]
-    assert r.measured == pytest.approx(np.mean(pooled))
+    assert r.measured == pytest.approx(np.mean(pooled)) and r.measured == pytest.approx(1.0)
 
 
 # ----------------------------------------------------------------------------- glossary
@@ -368,7 +370,8 @@ def test_movement_figures_label_dofs_colour_by_dof_and_stay_inside_the_canvas():
 
 
 def test_the_report_comments_on_negative_stiffness_and_counts_frames():
-    from experiments.movement_cmes_report import _frames, _negative_stiffness
+    from experiments.movement_cmes_report import _frames
+    from experiments.movement_cmes_stiffness import _negative_stiffness
 
     tables = _movement_tables()
     text = _negative_stiffness(tables["stiffness"], dof_labels("myohand_r"))
