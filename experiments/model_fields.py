@@ -9,14 +9,18 @@ inverse problem and the forward check, no rows). Defaults come from the model's 
 
 from __future__ import annotations
 
+from typing import Literal
+
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from ocp.model import MusculoskeletalModel, load_model
-from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameters
+from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameters, uniform_k_star
 
 __all__ = [
     "ModelFields",
+    "StiffnessUnit",
+    "stiffness_unit_field",
     "configured_k_star_table",
     "load_configured_model",
     "load_configured_parameters",
@@ -51,12 +55,30 @@ class ModelFields(BaseModel):
     )
 
 
-def load_configured_model(config: ModelFields) -> MusculoskeletalModel:
+#: the unit of a kind's stiffness levels (``stiffness_unit``)
+StiffnessUnit = Literal["k_star", "nm_per_rad"]
+
+
+def stiffness_unit_field() -> StiffnessUnit:
+    """The ``stiffness_unit`` field of the kinds with stiffness levels."""
+    return Field(
+        "k_star",
+        description="the unit of the stiffness levels: k_star (multiples of each cDOF's K*, "
+        "Table 3-2) or nm_per_rad (K* = 1 N m/rad for every cDOF: the seed's protocol for "
+        "Figs. 3-4 to 3-7, levels 0 to 2 N m/rad)",
+    )
+
+
+def load_configured_model(
+    config: ModelFields, stiffness_unit: StiffnessUnit = "k_star"
+) -> MusculoskeletalModel:
     """``ocp.model.load_model`` with the configured model, DOF table and roles.
 
     Parameters
     ----------
     config : a kind's config carrying the ``ModelFields``.
+    stiffness_unit : ``"nm_per_rad"`` sets K* = 1 N m/rad on every cDOF
+        (``ocp.parameters.uniform_k_star``), so that stiffness levels are in N m/rad.
 
     Returns
     -------
@@ -66,13 +88,14 @@ def load_configured_model(config: ModelFields) -> MusculoskeletalModel:
     ------
     ocp.model.ModelError : an unknown model, DOF or posture, or conflicting roles.
     """
-    return load_model(
+    model = load_model(
         config.model,
         config.controlled_dofs,
         config.held_dofs,
         config.held_posture,
         config.dof_table,
     )
+    return uniform_k_star(model) if stiffness_unit == "nm_per_rad" else model
 
 
 def load_configured_parameters(

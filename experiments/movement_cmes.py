@@ -36,9 +36,11 @@ from experiments.config import MAX_STIFFNESS, ExperimentConfig, FieldError, chec
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
+    StiffnessUnit,
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
+    stiffness_unit_field,
 )
 from experiments.movement_cmes_report import report
 from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
@@ -204,6 +206,7 @@ class Config(ModelFields, ExperimentConfig):
         min_length=1,
         description="levels as multiples of K* (0 to 10), or 'any' for no stiffness rows",
     )
+    stiffness_unit: StiffnessUnit = stiffness_unit_field()
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     solver: Literal["clarabel", "osqp"] = "clarabel"
     torque_tracking: Literal["least_squares", "equality"] = Field(
@@ -390,7 +393,7 @@ class MovementCaseTask:
         if self.state is not None:
             return
         config = self.config
-        model = load_configured_model(config)
+        model = load_configured_model(config, config.stiffness_unit)
         model.mj_model.dof_damping[:] *= config.joint_damping_scale
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -538,7 +541,7 @@ def _diagnose(
     first movement.
     """
     low_damping = replace(
-        load_configured_model(config),
+        load_configured_model(config, config.stiffness_unit),
         controlled_dofs=model.controlled_dofs,
         held_dofs=model.held_dofs,
     )

@@ -44,9 +44,11 @@ from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
+    StiffnessUnit,
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
+    stiffness_unit_field,
 )
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
@@ -92,6 +94,7 @@ class Config(ModelFields, ExperimentConfig):
         default_factory=lambda: list(STIFFNESS_LEVELS),
         description="'any' or multiples of K*, 0 to 10",
     )
+    stiffness_unit: StiffnessUnit = stiffness_unit_field()
     gravity: bool = Field(True, description="False: unloaded postures (gravity off)")
     full: bool = Field(False, description="all n_levels^8 postures (overrides n_postures)")
     n_postures: int = Field(
@@ -219,7 +222,7 @@ def build_setup(config: Config) -> Setup:
     from ocp.parameters import k_star
     from problems.static_cme import max_static_torque
 
-    model = load_configured_model(config)
+    model = load_configured_model(config, config.stiffness_unit)
     if not config.gravity:
         model.mj_model.opt.gravity[:] = 0.0
     params = load_configured_parameters(config, model)

@@ -21,7 +21,7 @@ toolchain, fingerprints).
 
 ``parameters``: the muscle table (Fmax, lengths, passive force) and K* (Table 3-2)
     ``MuscleParameters``, ``derive_muscle_table``, ``k_star``, ``k_star_table``,
-    ``k_star_rule_sums``, ``calibrate_k_star_rule``, ``load_muscle_parameters``,
+    ``k_star_rule_sums``, ``calibrate_k_star_rule``, ``uniform_k_star``, ``load_muscle_parameters``,
     ``muscle_table_path``
 
 ``muscle``: Hill model (FL, FV, Fpass, eq. 3-2 to 3-5) and ECC (eq. 3-1, inverse eq.
@@ -141,6 +141,7 @@ from ocp.parameters import (
     k_star_table,
     load_muscle_parameters,
     muscle_table_path,
+    uniform_k_star,
 )
 
 __all__ = [
@@ -184,6 +185,7 @@ __all__ = [
     "k_star",
     "k_star_rule_sums",
     "k_star_table",
+    "uniform_k_star",
     "kinematics_provider",
     "library_movements",
     "library_rate_hz",

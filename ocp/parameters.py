@@ -32,7 +32,7 @@ power-law slope 0.96: K* grows in proportion to S; docs/model.md).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -258,6 +258,36 @@ def k_star_table(model: MusculoskeletalModel, dofs: list[str] | None = None) -> 
             "rule_k_star_nm_per_rad": rule,
         }
     )
+
+
+def uniform_k_star(model: MusculoskeletalModel, value: float = 1.0) -> MusculoskeletalModel:
+    """A copy of ``model`` whose cDOFs all have K* = ``value`` N m/rad.
+
+    Stiffness levels are multiples of K* (eq. 3-9), so with ``value = 1`` they are in
+    N m/rad for every cDOF. That is the seed's protocol for Figs. 3-4 to 3-7 ("the range of
+    desired stiffness for all DOFs was set to be from 0 to 2 Nm/rad with 0.5 Nm/rad
+    increments"), as against Table 3-2's K*, which scales with the distal segment mass.
+
+    Parameters
+    ----------
+    model : the loaded model (not changed; the copy shares its ``mj_model``).
+    value : K* of every cDOF, N m/rad (> 0).
+
+    Returns
+    -------
+    MusculoskeletalModel : the copy; its DOF table's ``k_star_from`` says ``uniform``.
+
+    Raises
+    ------
+    ValueError : ``value`` is not a positive finite number.
+    """
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"K*: {value!r} is not allowed; a positive number of N m/rad")
+    dofs = model.dofs.copy()
+    controlled = dofs["dof"].isin(model.controlled_dofs)
+    dofs.loc[controlled, "k_star_nm_per_rad"] = float(value)
+    dofs.loc[controlled, "k_star_from"] = "uniform"
+    return replace(model, dofs=dofs, derived=dict(model.derived))
 
 
 def k_star(model: MusculoskeletalModel, dofs: list[str] | None = None) -> np.ndarray:

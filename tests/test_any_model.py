@@ -284,3 +284,23 @@ def test_the_declared_problem_on_myoarm_r_has_no_rows_for_held_dofs(arm):
         problem.desired.q[:, held], np.tile(arm.held_posture[held], (4, 1))
     )
     np.testing.assert_allclose(problem.k_star_reference, k_star(arm))
+
+
+def test_uniform_k_star_puts_the_levels_in_nm_per_rad():
+    """stiffness_unit nm_per_rad (the seed's protocol for Figs. 3-4 to 3-7): K* = 1 N m/rad
+    on every cDOF, so a level's desired stiffness is the level itself in N m/rad; the
+    original model keeps Table 3-2's K*, and the K* table says where the value came from."""
+    from ocp import build_movement, k_star, k_star_table, load_muscle_parameters, uniform_k_star
+    from problems import MovementCMEProblem
+
+    hand = load_model("myohand_r")
+    table_k = k_star(hand).copy()
+    uniform = uniform_k_star(hand)
+    assert np.all(k_star(uniform) == 1.0) and np.array_equal(k_star(hand), table_k)
+    sources = k_star_table(uniform).set_index("dof").loc[hand.controlled_dofs, "source"]
+    assert set(sources) == {"uniform"}
+    grasp = build_movement(uniform, "grasp", rate_hz=20)
+    problem = MovementCMEProblem.declare(uniform, load_muscle_parameters(uniform), grasp, 1.5)
+    assert np.all(problem.k_star_target == 1.5)
+    with pytest.raises(ValueError, match="K\\*"):
+        uniform_k_star(hand, 0.0)

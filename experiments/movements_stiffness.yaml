@@ -1,0 +1,23 @@
+name: movements_stiffness
+kind: movement_cmes
+description: |
+  Seed Fig. 3-6B and 3-7B as the seed ran them: the 17 movements of Table 3-1 at desired
+  stiffness 0 to 2 N m/rad in steps of 0.5 on every cDOF (stiffness_unit: nm_per_rad,
+  not multiples of Table 3-2's K*), both methods. The report's stiffness section gives r
+  of measured stiffness against coactivation per cDOF beside the seed's 0.77 and the
+  slopes of measured against desired stiffness; docs/dynamic_cmes.md compares it with
+  movements.yaml (levels in multiples of K*).
+seed: 0
+model: myohand_r
+movements: [all]
+methods: [sequential, ocp]
+stiffness: [0, 0.5, 1, 1.5, 2]
+stiffness_unit: nm_per_rad
+uncontrolled_dofs: prescribed
+solver: clarabel
+weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
+ocp: {drift_weight: 1.0, prior_weight: 0.01}
+executor: {workers: 2}
+diagnostics: false
+on_failed_solve: count
+detail_movements: [grasp/neutral]
