@@ -56,6 +56,7 @@ from ocp.movement_entries import (
 from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
+from solvers.forward_spread import forward_spread
 from solvers.movement import OCPOptions as OCPSettings
 from solvers.movement import (
     SequentialOptions,
@@ -66,6 +67,16 @@ from solvers.movement import (
 from solvers.movement_solution import MovementSolution
 
 _OCP = OCPSettings()  # the defaults, defined once in the library
+
+
+class ForwardSpreadOptions(BaseModel):
+    """``forward_spread``: perturbed forward checks per case (``solvers.forward_spread``),
+    which show how much of a tracking difference 1% of excitation noise alone makes."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    noise: float = Field(0.01, ge=0.0, le=1.0, description="relative std of the perturbation")
+    repeats: int = Field(0, ge=0, le=100, description="perturbed checks per case (0: none)")
 
 
 class OCPOptions(BaseModel):
@@ -196,6 +207,7 @@ class Config(ModelFields, ExperimentConfig):
         default_factory=lambda: ["sequential"], min_length=1
     )
     ocp: OCPOptions = OCPOptions()
+    forward_spread: ForwardSpreadOptions = ForwardSpreadOptions()
     detail_movements: list[str] | None = Field(
         None,
         description="movements whose per-frame tables are written; the first movement is "
@@ -456,6 +468,18 @@ class MovementCaseTask:
                 collect(tables, model, case_problem, solution, case_sim, detail)
         out = {name: pd.concat(parts, ignore_index=True) for name, parts in tables.items() if parts}
         out["ocp_stats"] = pd.DataFrame([stats_row(*case) for case in cases])
+        spread = config.forward_spread
+        if spread.repeats:
+            out["forward_spread"] = pd.concat(
+                [
+                    forward_spread(
+                        case_problem, solution, spread.noise, spread.repeats, config.seed
+                    ).assign(movement=key, stiffness=case_problem.label, method=solution.method)
+                    for case_problem, solution, case_sim in cases
+                    if case_sim is not None
+                ],
+                ignore_index=True,
+            )
         if key == movement_entry_keys(config.movements)[0] and config.diagnostics:
             out["diagnostics"] = pd.DataFrame(
                 [diagnostic_row("as configured", model, problem, sequential, sim)]

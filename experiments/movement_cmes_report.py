@@ -22,7 +22,12 @@ from experiments.movement_cmes_figures import (
     stiffness_figure,
     trace_figure,
 )
-from experiments.movement_cmes_stiffness import correlations, desired_measured, stiffness_findings
+from experiments.movement_cmes_stiffness import (
+    correlations,
+    desired_measured,
+    spread_findings,
+    stiffness_findings,
+)
 from experiments.movement_cmes_tables import FINGERS, THUMB
 from experiments.report_tools import (
     dof_labels,
@@ -56,10 +61,13 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     if getattr(config, "stiffness_unit", "k_star") == "nm_per_rad":
         ctx.report(
             "Stiffness levels are in N m/rad (`stiffness_unit: nm_per_rad`): K* = 1 N m/rad "
-            "on every cDOF, so \"1 x K*\" below is 1 N m/rad (the seed's protocol for Figs. "
+            'on every cDOF, so "1 x K*" below is 1 N m/rad (the seed\'s protocol for Figs. '
             "3-4 to 3-7; the `k_star` table lists the values)."
         )
     ctx.report(stiffness_findings(tables["stiffness"], tables["tracking"], labels))
+    if tables.get("forward_spread") is not None:
+        noise = config.forward_spread.noise
+        ctx.report(spread_findings(tables["tracking"], tables["forward_spread"], noise))
 
 
 def _diagnostic(tables, variant: str, label: str, column: str) -> float:

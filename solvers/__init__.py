@@ -61,6 +61,9 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``SequentialOptions``, ``OCPOptions``, ``solve_movement``, ``check_solves``,
     ``ForwardCheck``, ``forward_check``
 
+``forward_spread``: how sensitive the open-loop forward check is to the excitations
+    ``forward_spread``
+
 ``emg_regression``: the EMG decoder's regression (seed eq. 3-12)
     ``RegressionSettings``, ``solve_regression``, ``fit_decoder``, ``regression_variants``
 
@@ -120,6 +123,9 @@ from solvers.emg_sweep import (
     decoder_floor,
     subject_point,
     subject_sweep,
+)
+from solvers.forward_spread import (
+    forward_spread,
 )
 from solvers.kkt_certificate import (
     Certificate,
@@ -223,6 +229,7 @@ __all__ = [
     "finite_failure",
     "fit_decoder",
     "forward_check",
+    "forward_spread",
     "level_problems",
     "load_native",
     "measure",
