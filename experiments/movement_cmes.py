@@ -24,11 +24,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import pandas as pd
 from pydantic import (
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
-    model_validator,
 )
 
 from experiments.chunk_store import TableSetStore, config_fingerprint
@@ -44,6 +41,7 @@ from experiments.model_fields import (
 )
 from experiments.movement_cmes_report import report
 from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
+from experiments.movement_options import ForwardSpreadOptions, OCPOptions
 from experiments.runner import RunContext
 from experiments.weights import Weights
 from ocp.kinematics_source import kinematics_provider
@@ -57,7 +55,6 @@ from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
 from solvers.forward_spread import forward_spread
-from solvers.movement import OCPOptions as OCPSettings
 from solvers.movement import (
     SequentialOptions,
     check_solves,
@@ -65,112 +62,6 @@ from solvers.movement import (
     solve_movement,
 )
 from solvers.movement_solution import MovementSolution
-
-_OCP = OCPSettings()  # the defaults, defined once in the library
-
-
-class ForwardSpreadOptions(BaseModel):
-    """``forward_spread``: perturbed forward checks per case (``solvers.forward_spread``),
-    which show how much of a tracking difference 1% of excitation noise alone makes."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    noise: float = Field(0.01, ge=0.0, le=1.0, description="relative std of the perturbation")
-    repeats: int = Field(0, ge=0, le=100, description="perturbed checks per case (0: none)")
-
-
-class OCPOptions(BaseModel):
-    """The trajectory optimisation of dynamic CMEs as configured: the fields and defaults
-    of ``solvers.movement.OCPOptions`` (``options()``), validated (docs/dynamic_cmes.md).
-
-    ``formulation: reachable`` (excitations eliminated, exact ECC, IPOPT) uses
-    ``drift_weight``, ``drift_at_any`` and ``prior_weight``; ``shooting`` uses solver,
-    method, integrator, substeps, smoothing and excitation_weight.
-    """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    formulation: Literal["reachable", "shooting"] = _OCP.formulation
-    drift_weight: float = Field(
-        _OCP.drift_weight,
-        ge=0.0,
-        le=1e6,
-        description="weight of the linearised drift cost, per unit of ROM (reachable), 0..1e6",
-    )
-    drift_at_any: bool = Field(
-        _OCP.drift_at_any,
-        description="use the drift cost at stiffness 'any' too (reachable; unbounded there)",
-    )
-    prior_weight: float = Field(
-        _OCP.prior_weight,
-        ge=0.0,
-        le=1e6,
-        description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
-        "per-frame solution where the cost is flat (reachable), 0..1e6",
-    )
-    solver: Literal["ipopt", "fatrop", "sqp_hpipm"] = Field(
-        _OCP.solver,
-        description="ipopt (the reference), fatrop (shooting only) or sqp_hpipm (reachable "
-        "only: Gauss-Newton SQP on HPIPM, slower on MyoHand, docs/dynamic_cmes.md)",
-    )
-    method: Literal["multiple_shooting", "trapezoidal"] = _OCP.method
-    integrator: Literal["model", "rk4"] = _OCP.integrator
-    substeps: int = Field(
-        _OCP.substeps, ge=1, le=100, description="integration steps per frame (shooting), 1..100"
-    )
-    smoothing: float = Field(
-        _OCP.smoothing,
-        gt=0.0,
-        le=1e6,
-        description="b of the activation branch blend, 1/activation units, (0, 1e6]",
-    )
-    excitation_weight: float = Field(
-        _OCP.excitation_weight, ge=0.0, le=1e6, description="excitation cost weight, 0..1e6"
-    )
-    max_iter: int = Field(
-        _OCP.max_iter,
-        ge=1,
-        le=100_000,
-        description="IPOPT iterations per attempt (converged OCPs took 20-250), 1..1e5",
-    )
-    tol: float = Field(_OCP.tol, ge=1e-14, le=1.0, description="IPOPT tolerance, 1e-14..1")
-    fallback_tol: float | None = Field(
-        _OCP.fallback_tol,
-        ge=1e-14,
-        le=1.0,
-        description="a stalled reachable solve is re-solved at this tolerance and reported "
-        "with it (ocp_stats.tolerance), 1e-14..1; null: no second attempt",
-    )
-    stall_window: int = Field(
-        _OCP.stall_window,
-        ge=0,
-        le=100_000,
-        description="stop a reachable solve as 'Stalled' once its objective has settled (1e-6 "
-        "relative) over this many feasible iterations; 0: off (solvers/stall_watch.py)",
-    )
-    sqp_max_iter: int = Field(
-        _OCP.sqp_max_iter,
-        ge=1,
-        le=100_000,
-        description="SQP iterations of solver sqp_hpipm (converged solves took 3-25), 1..1e5",
-    )
-
-    @model_validator(mode="before")
-    @classmethod
-    def _fatrop_shoots(cls, data: Any) -> Any:
-        """fatrop solves the shooting formulation only: choosing it implies that
-        formulation unless another one is written (which is then an error)."""
-        if isinstance(data, dict) and data.get("solver") == "fatrop":
-            if data.get("formulation", "shooting") != "shooting":
-                raise ValueError("ocp.solver 'fatrop' needs ocp.formulation: shooting")
-            data = {**data, "formulation": "shooting"}
-        if isinstance(data, dict) and data.get("solver") == "sqp_hpipm":
-            if data.get("formulation", "reachable") != "reachable":
-                raise ValueError("ocp.solver 'sqp_hpipm' needs ocp.formulation: reachable")
-        return data
-
-    def options(self) -> OCPSettings:
-        """These options as the library's ``solvers.movement.OCPOptions``."""
-        return OCPSettings(**self.model_dump())
 
 
 def _stiffness_level(value: object) -> str | float:

@@ -19,7 +19,8 @@ import pandas as pd
 from pydantic import Field
 
 from experiments.config import ExperimentConfig
-from experiments.movement_cmes import OCPOptions, StiffnessLevel
+from experiments.movement_cmes import StiffnessLevel
+from experiments.movement_options import OCPOptions
 from experiments.report_tools import Tables, md_table
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets

@@ -144,7 +144,7 @@ def test_a_failed_solve_reports_its_status_iterations_and_residual():
 def test_sqp_is_for_the_reachable_formulation_only(model, params):
     from pydantic import ValidationError
 
-    from experiments.movement_cmes import OCPOptions
+    from experiments.movement_options import OCPOptions
     from ocp.movements import build_movement
     from problems.movement_cme import MovementCMEProblem
     from solvers.dynamic import solve_dynamic
