@@ -256,7 +256,10 @@ def stiffness_findings(stiffness: pd.DataFrame, tracking: pd.DataFrame, labels: 
         "",
         "Mean measured stiffness (N m/rad) and coactivation per method and level:",
         "",
-        md_table(means.mean().reset_index(), floatfmt=".3f"),
+        md_table(
+            means.mean().reset_index().assign(stiffness=lambda t: t.stiffness.map(_level)),
+            floatfmt=".3f",
+        ),
         "",
         _negative_stiffness(stiffness, labels),
     ]
