@@ -9,7 +9,7 @@ inverse problem and the forward check, no rows). Defaults come from the model's 
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
@@ -20,7 +20,7 @@ from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameter
 __all__ = [
     "ModelFields",
     "StiffnessUnit",
-    "stiffness_unit_field",
+    "StiffnessUnitField",
     "configured_k_star_table",
     "load_configured_model",
     "load_configured_parameters",
@@ -55,18 +55,18 @@ class ModelFields(BaseModel):
     )
 
 
-#: the unit of a kind's stiffness levels (``stiffness_unit``)
+#: the unit of a kind's stiffness levels
 StiffnessUnit = Literal["k_star", "nm_per_rad"]
 
-
-def stiffness_unit_field() -> StiffnessUnit:
-    """The ``stiffness_unit`` field of the kinds with stiffness levels."""
-    return Field(
-        "k_star",
+#: the ``stiffness_unit`` field of the kinds with stiffness levels (default ``"k_star"``)
+StiffnessUnitField = Annotated[
+    StiffnessUnit,
+    Field(
         description="the unit of the stiffness levels: k_star (multiples of each cDOF's K*, "
         "Table 3-2) or nm_per_rad (K* = 1 N m/rad for every cDOF: the seed's protocol for "
         "Figs. 3-4 to 3-7, levels 0 to 2 N m/rad)",
-    )
+    ),
+]
 
 
 def load_configured_model(

@@ -33,11 +33,10 @@ from experiments.config import MAX_STIFFNESS, ExperimentConfig, FieldError, chec
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
-    StiffnessUnit,
+    StiffnessUnitField,
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
-    stiffness_unit_field,
 )
 from experiments.movement_cmes_report import report
 from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
@@ -109,7 +108,7 @@ class Config(ModelFields, ExperimentConfig):
         min_length=1,
         description="levels as multiples of K* (0 to 10), or 'any' for no stiffness rows",
     )
-    stiffness_unit: StiffnessUnit = stiffness_unit_field()
+    stiffness_unit: StiffnessUnitField = "k_star"
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
     solver: Literal["clarabel", "osqp"] = "clarabel"
     torque_tracking: Literal["least_squares", "equality"] = Field(

@@ -44,11 +44,10 @@ from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
-    StiffnessUnit,
+    StiffnessUnitField,
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
-    stiffness_unit_field,
 )
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
@@ -94,7 +93,7 @@ class Config(ModelFields, ExperimentConfig):
         default_factory=lambda: list(STIFFNESS_LEVELS),
         description="'any' or multiples of K*, 0 to 10",
     )
-    stiffness_unit: StiffnessUnit = stiffness_unit_field()
+    stiffness_unit: StiffnessUnitField = "k_star"
     gravity: bool = Field(True, description="False: unloaded postures (gravity off)")
     full: bool = Field(False, description="all n_levels^8 postures (overrides n_postures)")
     n_postures: int = Field(
