@@ -31,6 +31,7 @@ library, written in MyoHand names, applies to every model carrying the same hand
 from __future__ import annotations
 
 import contextlib
+import copy
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -73,7 +74,13 @@ def _captured_mujoco_warnings(sink: list[str]) -> Iterator[None]:
         mujoco.set_mju_user_warning(previous)
 
 
+_COMPILED: dict[str, tuple[mujoco.MjModel, list[str]]] = {}  # myo_sim name -> model, warnings
+
+
 def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
+    """The compiled model of ``source`` and MuJoCo's compile warnings. A ``myo_sim`` model
+    is composed and compiled once per process (about 0.8 s for MyoHand) and every call
+    gets its own copy (``mj_copyModel``), so a caller may change its copy."""
     messages: list[str] = []
     path = Path(source)
     if path.suffix == ".xml":
@@ -89,8 +96,11 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
             f"model: unknown model {source!r}; allowed: a path to an MJCF .xml file or one of "
             + ", ".join(known)
         )
-    with _captured_mujoco_warnings(messages):
-        return myo_sim.load_model(source), messages
+    if source not in _COMPILED:
+        with _captured_mujoco_warnings(messages):
+            _COMPILED[source] = (myo_sim.load_model(source), messages)
+    compiled, messages = _COMPILED[source]
+    return copy.copy(compiled), list(messages)
 
 
 def myo_sim_model_names() -> list[str]:

@@ -23,6 +23,30 @@ def test_myohand_has_23_dofs_39_muscles_and_8_cdofs(model):
     assert np.all(model.neutral_posture <= model.dof_range[:, 1])
 
 
+def test_every_load_is_its_own_copy_of_the_compiled_model(model):
+    """``load_model`` compiles a myo_sim model once per process; each call gets a copy equal
+    to a fresh compile, and changing one copy (as ``joint_damping_scale`` does) changes no
+    other."""
+    import mujoco
+    import myo_sim
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)  # no MUJOCO_LOG.TXT
+    try:
+        with pytest.warns(UserWarning, match="empty prefix"):
+            fresh = myo_sim.load_model("myohand_r")
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    first, second = load_model("myohand_r"), load_model("myohand_r")
+    assert first.mj_model is not second.mj_model is not model.mj_model
+    for name in ("dof_damping", "jnt_range", "actuator_gainprm", "tendon_lengthspring", "qpos0"):
+        np.testing.assert_array_equal(getattr(first.mj_model, name), getattr(fresh, name))
+    assert first.load_warnings == second.load_warnings
+    first.mj_model.dof_damping[:] *= 0.1
+    np.testing.assert_array_equal(second.mj_model.dof_damping, fresh.dof_damping)
+    np.testing.assert_array_equal(load_model("myohand_r").mj_model.dof_damping, fresh.dof_damping)
+
+
 def test_seed_names_map_as_spec_says():
     assert seed_muscle_name("ECRL_r") == "ECR_LO"
     assert seed_muscle_name("EDC3_r") == "ED3"
