@@ -2,10 +2,25 @@ import os
 import sys
 from pathlib import Path
 
-import pytest
+# One OpenBLAS thread per test process, inherited by the xdist workers and by every
+# subprocess a test starts: two test processes share the 2 cores of the CI machine, and
+# OpenBLAS threads competing for busy cores spin (ocp/native/blas.py: the small polynomial
+# fit of a fixture took 4-9 s with 2 threads per process, 0.65 s with 1).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_blas_thread():
+    """The same limit where numpy was imported before this file set the variable."""
+    from ocp.native.blas import blas_threads
+
+    with blas_threads(1):
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -255,10 +255,14 @@ def test_blas_threads_are_limited_and_restored(library):
     if funcs is None:
         pytest.skip(f"{library}: OpenBLAS not found")
     get, put = funcs
+    before = int(get())
     put(2)  # so that limiting to 1 is a change whatever the machine's default
-    with polynomial_blas.blas_threads(1):
-        assert get() == 1
-    assert get() == 2
+    try:
+        with polynomial_blas.blas_threads(1):
+            assert get() == 1
+        assert get() == 2
+    finally:
+        put(before)  # the test session runs with one thread (conftest.py)
 
 
 @pytest.mark.parametrize("mode", ["unconstrained", "constrained"])
