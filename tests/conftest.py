@@ -71,3 +71,17 @@ def polynomial_file(small_polynomial_set, tmp_path_factory):
     path = tmp_path_factory.getbasetemp() / "static_pset" / "small_exact.json"
     path.write_text(small_polynomial_set.to_json())
     return str(path)
+
+
+@pytest.fixture
+def small_default_set(monkeypatch, small_polynomial_set):
+    """``kinematics_provider(model, "polynomial")`` (RealTimeSimulator, emg_control's loop
+    timing) takes ``small_polynomial_set`` instead of the model's default set, whose first
+    fit on a clean cache (as on CI) takes 20-90 s on 2 cores: the tests using this check
+    the polynomial route, not the default set's accuracy."""
+    import ocp.kinematics_source
+
+    monkeypatch.setattr(
+        ocp.kinematics_source, "cached_polynomial_set", lambda model, mode: small_polynomial_set
+    )
+    return small_polynomial_set

@@ -139,7 +139,9 @@ def test_real_time_step_with_the_reference_substeps_reproduces_the_reference(mod
 
 
 @pytest.mark.parametrize("kinematics", ["exact", "polynomial"])
-def test_real_time_step_flexor_flexes_and_stays_close_to_the_reference(model, params, kinematics):
+def test_real_time_step_flexor_flexes_and_stays_close_to_the_reference(
+    model, params, kinematics, small_default_set
+):
     from ocp.dynamics import RealTimeSimulator
 
     desired = _rest(model)
@@ -159,7 +161,7 @@ def test_real_time_step_flexor_flexes_and_stays_close_to_the_reference(model, pa
     assert not flexed.unstable
 
 
-def test_real_time_step_results_do_not_depend_on_buffer_reuse(model, params):
+def test_real_time_step_results_do_not_depend_on_buffer_reuse(model, params, small_default_set):
     from ocp.dynamics import RealTimeSimulator
 
     desired = _grasp_part(model, 21)

@@ -28,7 +28,7 @@ def _write(tmp_path, dropout=0.0, policy="interpolate"):
     return path
 
 
-def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path):
+def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path, small_default_set):
     folder = run_experiment(str(_write(tmp_path, 0.25, "reject")), tmp_path / "out", quiet=True)
     report = (folder / "report.md").read_text()
     assert "synthetic" in report.lower() and "9.77" in report and "18.99" in report
