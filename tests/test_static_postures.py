@@ -51,6 +51,11 @@ def test_mujoco_needs_central_differences(tmp_path):
 
 
 def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, monkeypatch):
+    import solvers.static_reference
+
+    # two 40-digit certificates of the reference's disagreements (0.4 s each) instead of
+    # up to 40; tests/test_static_fast_path.py checks the certificate itself
+    monkeypatch.setattr(solvers.static_reference, "CERTIFY_MAX", 2)
     path = tmp_path / "tiny.yaml"
     path.write_text(
         "name: tiny\nkind: static_postures\nn_postures: 60\nchunk_size: 30\n"
@@ -71,6 +76,7 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, mo
     assert 0.5 < ratio < 1.5
     ref = pd.read_parquet(folder / "reference_check.parquet")
     assert {"cvxpy+clarabel (reference)", "cvxpy+osqp (default)"} <= set(ref["solver"])
+    assert ref["certified_fast_optimal"].notna().sum() == 2
     for name in (
         "fig3_3_torque_error",
         "fig3_4_cme_vs_kstar",
