@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -74,7 +75,16 @@ def _captured_mujoco_warnings(sink: list[str]) -> Iterator[None]:
         mujoco.set_mju_user_warning(previous)
 
 
-_COMPILED: dict[str, tuple[mujoco.MjModel, list[str]]] = {}  # myo_sim name -> model, warnings
+@functools.cache
+def _compiled_myo_sim(source: str) -> tuple[mujoco.MjModel, tuple[str, ...]]:
+    """A ``myo_sim`` model composed and compiled (about 0.8 s for MyoHand), memoised per
+    process; callers take a copy."""
+    import myo_sim
+
+    messages: list[str] = []
+    with _captured_mujoco_warnings(messages):
+        model = myo_sim.load_model(source)
+    return model, tuple(messages)
 
 
 def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
@@ -88,7 +98,6 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
             raise ModelError(f"model: MJCF file {source!r} does not exist")
         with _captured_mujoco_warnings(messages):
             return mujoco.MjModel.from_xml_path(str(path)), messages
-    import myo_sim
 
     known = myo_sim_model_names()
     if source not in known:
@@ -96,11 +105,8 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
             f"model: unknown model {source!r}; allowed: a path to an MJCF .xml file or one of "
             + ", ".join(known)
         )
-    if source not in _COMPILED:
-        with _captured_mujoco_warnings(messages):
-            _COMPILED[source] = (myo_sim.load_model(source), messages)
-    compiled, messages = _COMPILED[source]
-    return copy.copy(compiled), list(messages)
+    compiled, compile_warnings = _compiled_myo_sim(source)
+    return copy.copy(compiled), list(compile_warnings)
 
 
 def myo_sim_model_names() -> list[str]:
