@@ -23,11 +23,10 @@ from experiments.experiment_files import load_config, resolve_experiment
 from experiments.glossary import GLOSSARY, glossary_markdown, terms_used
 from experiments.html_report import markdown_to_html
 from experiments.report_tools import dof_labels, finish_angle_panels, panel_grid, pyplot
+from experiments.seed_targets import TARGETS, Target
 from experiments.targets import (
-    TARGETS,
     TARGETS_TABLE,
     Measurement,
-    Target,
     targets_markdown,
     targets_table,
 )
