@@ -58,7 +58,7 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
         markdown=_summary_markdown(tables["tracking"], tables["ocp_stats"], labels),
     )
     ctx.report(_findings(config, tables))
-    if getattr(config, "stiffness_unit", "k_star") == "nm_per_rad":
+    if config.stiffness_unit == "nm_per_rad":
         ctx.report(
             "Stiffness levels are in N m/rad (`stiffness_unit: nm_per_rad`): K* = 1 N m/rad "
             'on every cDOF, so "1 x K*" below is 1 N m/rad (the seed\'s protocol for Figs. '
