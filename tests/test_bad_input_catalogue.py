@@ -274,7 +274,7 @@ def test_bad_emg_recordings_name_the_file_and_the_cell(tmp_path):
     ],
 )
 def test_a_bad_polynomial_file_names_the_field(tmp_path, content, expected):
-    from experiments.static_postures import read_polynomial_file
+    from experiments.static_postures_config import read_polynomial_file
     from ocp.input_files import InputFileError
 
     path = tmp_path / "p.json"
