@@ -33,6 +33,7 @@ from experiments.report_tools import (
     dof_labels,
     md_table,
     pyplot,
+    range_text,
 )
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
@@ -120,10 +121,8 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     corr = correlations(stiffness)
     for method, part in corr.groupby("method", sort=False):
         r = part.dropna(subset=["r_frames"])
-        r = r.assign(dof=[labels.get(d, d) for d in r.dof])
         spread = (
-            f"r per cDOF from {r.r_frames.min():.2f} ({r.dof.iloc[r.r_frames.argmin()]}) to "
-            f"{r.r_frames.max():.2f} ({r.dof.iloc[r.r_frames.argmax()]}); within one level "
+            f"r per cDOF {range_text(r.r_frames, r.dof, labels)}; within one level "
             f"{np.nanmean(part.r_within_level):.2f}: along a movement the coactivation follows "
             "the torque demand, and K* levels span little stiffness on the fingers "
             "(docs/dynamic_cmes.md)"

@@ -28,6 +28,7 @@ __all__ = [
     "finish_angle_panels",
     "md_table",
     "panel_grid",
+    "range_text",
     "pyplot",
     "write_tables",
 ]
@@ -55,6 +56,20 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
     rows = [[_plain(v) for v in row] for row in df.itertuples(index=False, name=None)]
     headers = [str(c) for c in df.columns]
     return tabulate(rows, headers=headers, tablefmt="pipe", floatfmt=floatfmt, missingval="")
+
+
+def range_text(values: pd.Series, names: pd.Series, labels: Mapping[str, str]) -> str:
+    """``from -0.12 (wrist flexion) to 0.73 (...)``: the lowest and highest of ``values``
+    (the finite ones) with the name beside each, readable by ``labels``; ``""`` when none
+    is finite."""
+    ok = values.notna().to_numpy()
+    v, n = values.to_numpy()[ok], names.to_numpy()[ok]
+    if not len(v):
+        return ""
+    lo, hi = int(np.argmin(v)), int(np.argmax(v))
+    return (
+        f"from {v[lo]:.2f} ({labels.get(n[lo], n[lo])}) to {v[hi]:.2f} ({labels.get(n[hi], n[hi])})"
+    )
 
 
 def _plain(value: Any) -> Any:

@@ -6,21 +6,16 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from experiments.report_tools import Tables, dof_labels, md_table, pyplot
+from experiments.report_tools import Tables, dof_labels, md_table, pyplot, range_text
 from experiments.runner import RunContext
+from experiments.seed_targets import target
+from experiments.static_postures_config import SUPINATION_DOF
 from experiments.targets import Measurement, report_targets
 from solvers.static_reference import BASELINE, FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
 
 __all__ = ["report"]
 
-SEED = {  # the seed's published values (chapter 3, static part)
-    "torque_error_pct": 0.15,
-    "cme_max_unloaded_pct": 50.0,
-    "cme_median_2k_pct": 20.0,
-    "coactivation_stiffness_r": 0.60,
-}
 PRONATORS = ("PT_r", "PQ_r")
-SUPINATION_DOF = "pro_sup_r"
 
 
 def report(config, tables: Tables, ctx: RunContext) -> None:
@@ -42,18 +37,6 @@ def report(config, tables: Tables, ctx: RunContext) -> None:
     )
     ctx.report("\n".join(line for section in sections for line in section(config, tables)))
     ctx.summary(_summary_line(tables))
-
-
-def _range_text(values: pd.Series, names: pd.Series, labels: dict) -> str:
-    """``from -0.12 (wrist flexion) to 0.73 (...)`` over the finite values."""
-    ok = values.notna().to_numpy()
-    v, n = values.to_numpy()[ok], names.to_numpy()[ok]
-    if not len(v):
-        return ""
-    lo, hi = int(np.argmin(v)), int(np.argmax(v))
-    return (
-        f"from {v[lo]:.2f} ({labels.get(n[lo], n[lo])}) to {v[hi]:.2f} ({labels.get(n[hi], n[hi])})"
-    )
 
 
 def target_measurements(config, tables: Tables) -> list[Measurement]:
@@ -113,7 +96,7 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
             float(fingers["r"].mean()) if len(fingers) else nan,
             "MCP2-5",
             "measured follows the desired stiffness more closely than in the seed: r per "
-            f"finger {_range_text(fingers['r'], fingers['dof'], labels)}, slopes "
+            f"finger {range_text(fingers['r'], fingers['dof'], labels)}, slopes "
             f"{fingers['slope'].min():.2f}-{fingers['slope'].max():.2f}",
         ),
         Measurement(
@@ -121,7 +104,7 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
             float(regress["coactivation_vs_stiffness_r"].mean()),
             "",
             "r per cDOF "
-            + _range_text(regress["coactivation_vs_stiffness_r"], regress["dof"], labels),
+            + range_text(regress["coactivation_vs_stiffness_r"], regress["dof"], labels),
         ),
     ]
 
@@ -178,7 +161,8 @@ def _torque_error_figure(config, tables: Tables, ctx: RunContext) -> None:
     for level in tables["static_summary"]["stiffness"]:
         e = ok.loc[ok["stiffness"] == level, "torque_error_max_pct"].to_numpy()
         ax.hist(np.log10(np.maximum(e, 1e-12)), bins=60, histtype="step", label=f"{level}")
-    ax.axvline(np.log10(SEED["torque_error_pct"]), color="k", ls="--", label="seed bound 0.15%")
+    bound = target("static_postures", "torque_error_p99").seed
+    ax.axvline(np.log10(bound), color="k", ls="--", label=f"seed bound {bound:g}%")
     ax.set_xlabel("log10 torque error (% of max static torque, worst cDOF)")
     ax.set_ylabel("postures")
     ax.set_title("Fig. 3-3: torque error")
