@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["SPEC", "TARGETS", "Rule", "Target", "target"]
+__all__ = ["SPEC_DOC", "TARGETS", "Rule", "Target", "target"]
 
 Rule = Literal["<", "<=", ">", ">=", "~"]
 
@@ -102,7 +102,7 @@ class Target:
 
 
 #: where the seed figures are restated
-SPEC = "docs/spec.md"
+SPEC_DOC = "docs/spec.md"
 
 
 def _halbertsma(durations: str) -> tuple[Target, ...]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from experiments.runner import RunContext
-from experiments.seed_targets import SPEC, TARGETS, target
+from experiments.seed_targets import SPEC_DOC, TARGETS, target
 
 __all__ = [
     "TARGETS_TABLE",
@@ -142,7 +142,7 @@ def targets_markdown(table: pd.DataFrame) -> str:
             else ""
         )
         + " of the seed's published figures this run reproduces (seed: the dissertation, "
-        f"as restated in {SPEC}; terms in the glossary at the end).",
+        f"as restated in {SPEC_DOC}; terms in the glossary at the end).",
         "",
         header,
         "| --- | --- | --- | --- | --- | --- | --- |",
