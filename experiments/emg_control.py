@@ -74,7 +74,7 @@ from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights
 from solvers.emg_regression import RegressionSettings, fit_decoder, regression_variants
 from solvers.emg_sweep import DecodingSetup, decoder_floor, subject_sweep
-from solvers.result import SolveResult
+from solvers.result import NoSolution, SolveResult
 
 __all__ = ["Config", "report", "run", "solve_movement"]
 
@@ -235,7 +235,7 @@ def run(config: Config, ctx: RunContext) -> None:
                 continue
             cases[key] = MovementCase(key, desired, solution.excitation, sim.q)
     if not cases:
-        raise ValueError("movements: every CME solve failed, nothing to decode")
+        raise NoSolution("movements: every CME solve failed, nothing to decode")
     keys = list(cases)
     with ctx.stage("emg"):
         if config.recordings is None:

@@ -61,6 +61,7 @@ from solvers.movement import (
     solve_movement,
 )
 from solvers.movement_solution import MovementSolution
+from solvers.result import NoSolution
 
 
 def _stiffness_level(value: object) -> str | float:
@@ -421,7 +422,7 @@ def run(config: Config, ctx: RunContext) -> None:
     with ctx.stage("cases"):
         parts = _run_cases(config, task, ctx)
     if not parts.get("tracking"):
-        raise ValueError("methods: no case could be simulated, every solve failed")
+        raise NoSolution("methods: no case could be simulated, every solve failed")
     written = {name: pd.concat(tables, ignore_index=True) for name, tables in parts.items()}
     if config.diagnostics and "sequential" in config.methods:
         with ctx.stage("diagnose"):

@@ -8,7 +8,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 ``forward_check(problem, solution)``.
 
 ``result``: the one result type and the error of a failed solve
-    ``SolveResult``, ``SolveError``, ``finite_failure``
+    ``SolveResult``, ``SolveError``, ``NoSolution``, ``finite_failure``
 
 ``qp``: a declared static CME problem by CVXPY, refined to the declared cost's optimum
     ``solve_qp``, ``check_qp_solver``, ``check_qp_options``, ``default_options``
@@ -169,6 +169,7 @@ from solvers.reachable_sqp import (
     transcribe_reachable_ocp,
 )
 from solvers.result import (
+    NoSolution,
     SolveError,
     SolveResult,
     finite_failure,
@@ -206,6 +207,7 @@ __all__ = [
     "RegressionSettings",
     "ScipyRouteOptions",
     "SequentialOptions",
+    "NoSolution",
     "SolveError",
     "SolveResult",
     "StallWatch",

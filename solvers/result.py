@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SolveError", "SolveResult", "finite_failure"]
+__all__ = ["NoSolution", "SolveError", "SolveResult", "finite_failure"]
 
 
 @dataclass
@@ -116,3 +116,17 @@ class SolveError(RuntimeError):
 
     def __reduce__(self):  # rebuilt from its parts when it crosses a process boundary
         return type(self), (self.result, self.context)
+
+
+class NoSolution(SolveError):
+    """Raised when every solve of a run failed (each one counted, as ``on_failed_solve:
+    count`` asks), so that nothing is left to report: a failed solve, not bad input.
+
+    ``result`` is None; the message says what was left without a solution."""
+
+    def __init__(self, message: str) -> None:
+        RuntimeError.__init__(self, message)
+        self.result, self.context = None, message
+
+    def __reduce__(self):
+        return type(self), (self.context,)

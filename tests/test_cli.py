@@ -94,6 +94,11 @@ FAILED = {
         "frames failed: solver 'clarabel' returned status 'infeasible'",
     ),
     "ipopt failure": (BASE + "methods: [ocp]\nocp: {max_iter: 2}\n", "ocp: 1 of 1 solves failed"),
+    # every solve counted and failed, nothing left to report: still a failed solve, not input
+    "all counted": (
+        BASE + "methods: [ocp]\nocp: {max_iter: 2, fallback_tol: null}\non_failed_solve: count\n",
+        "methods: no case could be simulated, every solve failed",
+    ),
 }
 
 
