@@ -21,6 +21,7 @@ import pytest
 
 from experiments.cli import main
 
+ROOT = Path(__file__).resolve().parent.parent
 GRASP = "name: tiny\nkind: movement_cmes\nmovements: [grasp]\nstiffness: [1]\ndiagnostics: false\n"
 
 
@@ -112,8 +113,9 @@ def _sweep_yaml(polynomial_file: str, chunk_dir: Path) -> str:
 
 def _kill_after_chunks(command: list[str], chunk_dir: Path, n: int, cwd: Path) -> int:
     """Start ``command``, SIGKILL it once ``n`` chunk files exist; return its exit code."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout, not an installed copy
     process = subprocess.Popen(
-        command, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        command, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and process.poll() is None:
