@@ -101,10 +101,7 @@ class ChunkStore:
         for entry in entries:
             if not self._is_chunk(entry):
                 continue
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry, ignore_errors=True)
-            else:
-                entry.unlink(missing_ok=True)
+            _remove_entry(entry)
             removed.append(entry)
         with contextlib.suppress(OSError):
             self.folder.rmdir()  # only when empty
@@ -232,10 +229,7 @@ def remove_dead_temporaries(folder: Path) -> list[Path]:
         match = _TEMPORARY.fullmatch(entry.name)
         if not match or process_alive(int(match.group(2))):
             continue
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.rmtree(entry, ignore_errors=True)
-        else:
-            entry.unlink(missing_ok=True)
+        _remove_entry(entry)
         removed.append(entry)
     return removed
 
@@ -279,3 +273,12 @@ def config_fingerprint(
 def read_sweep(store: ChunkStore, chunks: Iterable[int]) -> pd.DataFrame:
     """All chunks, concatenated in chunk order."""
     return pd.concat([store.read(c) for c in chunks], ignore_index=True)
+
+
+def _remove_entry(entry: Path) -> None:
+    """Remove a file, a symlink (not what it points to) or a whole folder, ignoring what
+    is already gone."""
+    if entry.is_dir() and not entry.is_symlink():
+        shutil.rmtree(entry, ignore_errors=True)
+    else:
+        entry.unlink(missing_ok=True)

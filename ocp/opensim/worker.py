@@ -190,18 +190,7 @@ def _structural_dofs(m, couplers: list[dict]) -> dict[str, list[str]]:
         for i in range(pps.getSize()):
             pp = pps.get(i)
             bodies.add(pp.getParentFrame().findBaseFrame().getAbsolutePathString())
-            mpp = osim.MovingPathPoint.safeDownCast(pp)
-            if mpp is not None:
-                for has, get in (
-                    (mpp.hasXCoordinate, mpp.getXCoordinate),
-                    (mpp.hasYCoordinate, mpp.getYCoordinate),
-                    (mpp.hasZCoordinate, mpp.getZCoordinate),
-                ):
-                    if has():
-                        extra.add(get().getName())
-            cpp = osim.ConditionalPathPoint.safeDownCast(pp)
-            if cpp is not None and cpp.hasCoordinate():
-                extra.add(cpp.getCoordinate().getName())
+            extra.update(describe_point_coordinates(pp))
         ws = gp.getWrapSet()
         for i in range(ws.getSize()):
             frame = ws.get(i).getWrapObject().getFrame()
