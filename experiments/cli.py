@@ -21,8 +21,8 @@ import textwrap
 import traceback
 from pathlib import Path
 
-from experiments import cache_command
-from experiments.logs import configure_console
+from experiments.core import cache_command
+from experiments.core.logs import configure_console
 
 __all__ = ["EXIT_CODES", "exit_code", "main"]
 
@@ -95,8 +95,8 @@ def _first_sentence(text: str) -> str:
 def _list() -> int:
     """``experiments list``: each bundled file, its kind and the first sentence of its
     description, read from the YAML alone (no kind module is imported)."""
-    from experiments.config import ConfigError, read_yaml
-    from experiments.experiment_files import bundled_experiments
+    from experiments.core.config import ConfigError, read_yaml
+    from experiments.core.experiment_files import bundled_experiments
 
     for path in bundled_experiments():
         try:
@@ -200,7 +200,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--ignore-timing",
         action="store_true",
-        help="leave out the wall-time tables and columns (experiments.compare.TIMING)",
+        help="leave out the wall-time tables and columns (experiments.reporting.compare.TIMING)",
     )
     schema = add("schema", "print the fields of an experiment kind: type, bounds, default")
     schema.add_argument("kind")
@@ -221,36 +221,36 @@ def _command(args: argparse.Namespace) -> int:
     if args.command == "list":
         return _list()
     if args.command == "validate":
-        from experiments.experiment_files import load_config, resolve_experiment
+        from experiments.core.experiment_files import load_config, resolve_experiment
 
         config = load_config(resolve_experiment(args.file), args.set)
         print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
         return 0
     if args.command == "compare":
-        from experiments.compare import TIMING, compare_folders, format_comparison
+        from experiments.reporting.compare import TIMING, compare_folders, format_comparison
 
         ignore = [*args.ignore, *(TIMING if args.ignore_timing else ())]
         result = compare_folders(Path(args.first), Path(args.second), ignore)
         print(format_comparison(result))
         return 0 if result.identical else 1
     if args.command == "schema":
-        from experiments.config import describe
-        from experiments.registry import kind_module
+        from experiments.core.config import describe
+        from experiments.core.kinds import kind_config
 
-        print("\n".join(describe(kind_module(args.kind).Config)))
+        print("\n".join(describe(kind_config(args.kind))))
         return 0
     if args.command == "report":
-        from experiments.runner import rebuild_report
+        from experiments.core.runner import rebuild_report
 
         folder = rebuild_report(args.folder, quiet=args.quiet)
         print(f"report: {folder / 'report.html'}")
         return 0
     if args.command == "export":
-        from experiments.opensim_export import export_opensim
+        from experiments.kinds.movement_cmes.export import export_opensim
 
         print(f"exported: {export_opensim(args.folder, args.out)}")
         return 0
-    from experiments.runner import run_experiment
+    from experiments.core.runner import run_experiment
 
     folder = run_experiment(
         args.file,

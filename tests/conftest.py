@@ -85,3 +85,30 @@ def small_default_set(monkeypatch, small_polynomial_set):
         ocp.kinematics_source, "cached_polynomial_set", lambda model, mode: small_polynomial_set
     )
     return small_polynomial_set
+
+
+@pytest.fixture
+def install_kind(tmp_path, monkeypatch):
+    """Install an in-memory module as an experiment kind, found by listing as a real one is:
+    a folder ``<tmp>/kinds/<name>/run.py`` on ``IMC_KINDS_PATH``, whose package, ``run``,
+    ``config`` and ``targets`` modules are the given module (``TARGETS`` defaults to ``()``)."""
+    import types
+
+    from experiments.core.kinds import KINDS_PATH_ENV
+
+    root = tmp_path / "kinds"
+
+    def install(name: str, module: types.ModuleType) -> None:
+        folder = root / name
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "run.py").write_text("# an in-memory kind of the tests\n")
+        monkeypatch.setenv(KINDS_PATH_ENV, str(root))
+        package = types.ModuleType(f"experiments.kinds.{name}")
+        package.__path__ = [str(folder)]
+        if not hasattr(module, "TARGETS"):
+            module.TARGETS = ()
+        monkeypatch.setitem(sys.modules, package.__name__, package)
+        for sub in ("run", "config", "targets"):
+            monkeypatch.setitem(sys.modules, f"{package.__name__}.{sub}", module)
+
+    return install

@@ -247,7 +247,7 @@ def test_the_synthetic_emg_channels_find_myoarm_r_muscles(arm):
 def test_every_kind_with_a_model_takes_the_dof_roles(module):
     import importlib
 
-    from experiments.model_fields import load_configured_model
+    from experiments.fields.model import load_configured_model
 
     config_class = importlib.import_module(f"experiments.{module}").Config
     fields = config_class.model_fields

@@ -140,7 +140,7 @@ def test_every_numeric_field_of_every_kind_is_bounded_both_ways():
     import annotated_types as at
     from pydantic import BaseModel
 
-    from experiments.registry import kind_module
+    from experiments.core.kinds import kind_module
 
     checked_by_validators = {
         "static_postures": {"levels", "stiffness_levels"},
@@ -274,7 +274,7 @@ def test_bad_emg_recordings_name_the_file_and_the_cell(tmp_path):
     ],
 )
 def test_a_bad_polynomial_file_names_the_field(tmp_path, content, expected):
-    from experiments.static_postures_config import read_polynomial_file
+    from experiments.kinds.static_postures.config import read_polynomial_file
     from ocp.input_files import InputFileError
 
     path = tmp_path / "p.json"

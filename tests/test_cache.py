@@ -12,11 +12,11 @@ import subprocess
 import pandas as pd
 import pytest
 
-from experiments import static_postures
-from experiments.chunk_store import ChunkStore, TableSetStore
 from experiments.cli import main
-from experiments.experiment_files import load_config
-from experiments.runner import run_experiment
+from experiments.core.experiment_files import load_config
+from experiments.core.runner import run_experiment
+from experiments.kinds.static_postures import run as static_postures
+from experiments.sweep.chunk_store import ChunkStore, TableSetStore
 from ocp.native.cache import (
     CACHE_KINDS,
     KEY_LENGTH,

@@ -207,7 +207,7 @@ def test_validate_and_set_work_on_bundled_files(name, capsys):
 
 
 def test_every_bundled_file_validates_with_an_override(capsys):
-    from experiments.experiment_files import bundled_experiments, load_config
+    from experiments.core.experiment_files import bundled_experiments, load_config
 
     files = bundled_experiments()
     assert len(files) >= 7
@@ -219,7 +219,7 @@ def test_every_bundled_file_validates_with_an_override(capsys):
 
 
 def test_set_overrides_a_field_and_bad_overrides_name_it(tmp_path, capsys):
-    from experiments.experiment_files import load_config, resolve_experiment
+    from experiments.core.experiment_files import load_config, resolve_experiment
 
     config = load_config(resolve_experiment("grasp.yaml"), ["stiffness=[0.5]", "ocp.max_iter=9"])
     assert config.stiffness == [0.5] and config.ocp.max_iter == 9

@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 from pydantic import BaseModel, Field
 
-from experiments import registry
 from experiments.cli import EXIT_CODES, main
-from experiments.config import ExperimentConfig, describe, human_type
+from experiments.core import kinds as registry
+from experiments.core.config import ExperimentConfig, describe, human_type
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASP = "name: tiny\nkind: movement_cmes\nmovements: [grasp]\nstiffness: [1]\ndiagnostics: false\n"
@@ -54,7 +54,7 @@ def test_validate_rejects_what_run_rejects_with_the_same_line(tmp_path, capsys, 
     """``validate`` used to say "valid" for an unknown model, movement, DOF or muscle, and
     ``run`` failed 7-10 s later. Now both run the same pass first: the same line, exit 2,
     and ``run`` never starts the kind (nor creates ``--out``)."""
-    import experiments.movement_cmes as kind
+    import experiments.kinds.movement_cmes.run as kind
 
     monkeypatch.setattr(kind, "run", lambda config, ctx: pytest.fail("the experiment ran"))
     override, expected = NAME_CASES[case]
@@ -158,12 +158,11 @@ def _toy_kind(body=None) -> types.ModuleType:
 
 
 @pytest.fixture
-def toy(tmp_path, monkeypatch):
+def toy(tmp_path, install_kind):
     """Install a toy kind; returns a function that installs another body."""
 
     def install(body=None):
-        monkeypatch.setitem(sys.modules, "toy_cli_kind", _toy_kind(body))
-        monkeypatch.setitem(registry.KINDS, "toy", "toy_cli_kind")
+        install_kind("toy", _toy_kind(body))
 
     install()
     (tmp_path / "toy.yaml").write_text("name: toy\nkind: toy\nn: 4\n")
@@ -313,7 +312,7 @@ def test_main_help_documents_the_exit_codes(capsys):
 # ------------------------------------------------------------ schema
 
 
-@pytest.mark.parametrize("kind", sorted(registry.KINDS))
+@pytest.mark.parametrize("kind", registry.kind_names())
 def test_schema_shows_human_types_without_pydantic_internals(capsys, kind):
     assert main(["schema", kind]) == 0
     out = capsys.readouterr().out
@@ -419,7 +418,7 @@ def test_compare_prints_integer_row_counts_and_what_differs(tmp_path, capsys):
 
 
 def test_compare_names_a_column_in_one_folder_only(tmp_path):
-    from experiments.compare import compare_folders
+    from experiments.reporting.compare import compare_folders
 
     a = pd.DataFrame({"k": [1, 2]})
     result = compare_folders(
@@ -471,7 +470,7 @@ def test_dof_index_and_muscle_index_take_one_name_or_a_list(model):
 
 
 def test_checking_names_the_field_and_keeps_what_the_message_says():
-    from experiments.config import FieldError, checking
+    from experiments.core.config import FieldError, checking
 
     cases = {
         ("controlled_dofs", "dof: unknown dof 'w'"): "field 'controlled_dofs': unknown dof 'w'",

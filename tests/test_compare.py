@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.cli import main
-from experiments.compare import TIMING, compare_folders
+from experiments.reporting.compare import TIMING, compare_folders
 
 
 def _folder(path, **tables):

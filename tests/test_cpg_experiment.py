@@ -8,9 +8,10 @@ import pytest
 from pydantic import ValidationError
 from rebuild_check import assert_report_rebuilds
 
-from experiments import cpg_analysis, cpg_fit
-from experiments.experiment_files import bundled_experiments, load_config
-from experiments.runner import run_experiment
+from experiments.core.experiment_files import bundled_experiments, load_config
+from experiments.core.runner import run_experiment
+from experiments.kinds.cpg_analysis import run as cpg_analysis
+from experiments.kinds.cpg_fit import run as cpg_fit
 from ocp.cpg.precision import speedups
 
 

@@ -213,7 +213,7 @@ def test_bad_formulation_and_solver_pairing_name_the_field(model, params):
 def test_fatrop_in_a_config_implies_shooting_and_rejects_reachable():
     from pydantic import ValidationError
 
-    from experiments.movement_options import OCPOptions
+    from experiments.fields.ocp import OCPOptions
 
     assert OCPOptions(solver="fatrop").formulation == "shooting"
     assert OCPOptions().formulation == "reachable"

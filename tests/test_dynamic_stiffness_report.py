@@ -6,7 +6,7 @@ import pandas as pd
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from experiments.movement_cmes_stiffness import correlations, slopes, stiffness_gain
+from experiments.kinds.movement_cmes.stiffness import correlations, slopes, stiffness_gain
 
 
 def _frames(method, dof, level, movement, k, omega, k_desired=np.nan):

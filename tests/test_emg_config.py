@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from pydantic import BaseModel
 
-from experiments.config import ConfigError, ExperimentConfig, read_yaml, validate
-from experiments.emg_control import Config
-from experiments.weights import Weights
+from experiments.core.config import ConfigError, ExperimentConfig, read_yaml, validate
+from experiments.fields.weights import Weights
+from experiments.kinds.emg_control.run import Config
 from ocp.emg.processing import (
     EMGError,
     EMGNaNError,

@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 from rebuild_check import assert_report_rebuilds
 
-from experiments.config import ConfigError
-from experiments.runner import run_experiment
+from experiments.core.config import ConfigError
+from experiments.core.runner import run_experiment
 
 TINY = """name: tiny_emg
 kind: emg_control
@@ -118,7 +118,7 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     cmes = pd.read_parquet(synthetic / "emg_reconstruction.parquet")
     assert len(cmes) > 0
     # regenerate the same recordings (same seed, same CMEs) and write them as CSV
-    from experiments.emg_control import Config, solve_movement
+    from experiments.kinds.emg_control.run import Config, solve_movement
     from ocp.kinematics_source import kinematics_provider
     from ocp.parameters import load_muscle_parameters
 

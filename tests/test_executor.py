@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 from pydantic import ValidationError
 
-from experiments.chunk_store import ChunkStore, read_sweep
-from experiments.executor import ExecutorConfig, LocalExecutor, make_executor, run_sweep
+from experiments.sweep.chunk_store import ChunkStore, read_sweep
+from experiments.sweep.executor import ExecutorConfig, LocalExecutor, make_executor, run_sweep
 
 
 @dataclass
@@ -63,7 +63,7 @@ def test_executor_config():
 
 
 def _config(polynomial_file, chunk_dir, chunk_size, workers):
-    from experiments.static_postures import Config
+    from experiments.kinds.static_postures.run import Config
 
     return Config(
         name="t",
@@ -84,7 +84,7 @@ def _results(table: pd.DataFrame) -> pd.DataFrame:
 
 @pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
-    from experiments.static_postures import sweep
+    from experiments.kinds.static_postures.run import sweep
 
     one, log1, _ = sweep(_config(polynomial_file, tmp_path / "a", 120, 1))
     many, log2, _ = sweep(_config(polynomial_file, tmp_path / "b", 25, 2))
@@ -94,8 +94,8 @@ def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
 
 
 def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
-    from experiments.chunk_store import ChunkStore as Store
-    from experiments.static_postures import StaticSweepTask, sweep
+    from experiments.kinds.static_postures.run import StaticSweepTask, sweep
+    from experiments.sweep.chunk_store import ChunkStore as Store
 
     cfg = _config(polynomial_file, tmp_path / "c", 40, 1)
     store = Store(tmp_path / "c", cfg.fingerprint())
@@ -109,7 +109,7 @@ def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
 
 def test_dask_local_cluster_equals_the_local_pool(tmp_path):
     pytest.importorskip("dask.distributed")
-    from experiments.executor import DaskExecutor
+    from experiments.sweep.executor import DaskExecutor
 
     local = ChunkStore(tmp_path / "local", "fp")
     dask = ChunkStore(tmp_path / "dask", "fp")
@@ -124,7 +124,7 @@ def test_dask_local_cluster_equals_the_local_pool(tmp_path):
 
 
 def test_sweep_log_overhead():
-    from experiments.executor import SweepLog
+    from experiments.sweep.executor import SweepLog
 
     log = SweepLog(computed=[0, 1, 2, 3], seconds=10.0, chunk_seconds=18.0, workers=2)
     assert log.overhead_fraction == pytest.approx(0.1)
@@ -135,7 +135,7 @@ def test_sweep_log_overhead():
 def test_executor_address_is_never_read_from_a_config(monkeypatch):
     """A shared YAML must not be able to point this process at a Dask scheduler (which can
     make it unpickle anything): the address comes from --dask-address or the environment."""
-    from experiments.executor import DASK_ADDRESS_ENV, use_dask_address
+    from experiments.sweep.executor import DASK_ADDRESS_ENV, use_dask_address
 
     for kind in ("local", "dask"):
         with pytest.raises(ValidationError, match="give it as --dask-address or IMC_DASK"):
@@ -156,7 +156,7 @@ def test_executor_address_is_never_read_from_a_config(monkeypatch):
 @pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_static_sweep_on_dask_equals_the_local_run(polynomial_file, tmp_path):
     pytest.importorskip("dask.distributed")
-    from experiments.static_postures import sweep
+    from experiments.kinds.static_postures.run import sweep
 
     local, _, _ = sweep(_config(polynomial_file, tmp_path / "local", 40, 1))
     config = _config(polynomial_file, tmp_path / "dask", 40, 2)

@@ -62,8 +62,8 @@ def test_tiny_mot_runs_end_to_end(tmp_path, capsys):
 def test_cases_mix_library_and_file_movements_with_their_own_cdofs(tmp_path):
     """A library movement keeps the model's cDOFs, a file movement gets its moving
     column; the fingerprint follows the file's contents, not only its name."""
-    from experiments.experiment_files import load_config
-    from experiments.movement_cmes import MovementCaseTask
+    from experiments.core.experiment_files import load_config
+    from experiments.kinds.movement_cmes.run import MovementCaseTask
 
     model_name, dof, peak_deg = HAND
     model = load_model(model_name)
@@ -100,8 +100,8 @@ timing: {decoder_frames: 100, repeats: 1}
 def test_emg_control_takes_file_movements(tmp_path):
     """emg_control validates a file entry and a file movement as trace_movement, and
     rejects a trace_movement that is neither a file key nor a library movement."""
-    from experiments.config import ConfigError
-    from experiments.experiment_files import load_config
+    from experiments.core.config import ConfigError
+    from experiments.core.experiment_files import load_config
 
     (tmp_path / "emg.yaml").write_text(EMG)
     config = load_config(tmp_path / "emg.yaml")

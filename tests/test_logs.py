@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from experiments.logs import FILE_ONLY, PACKAGES, configure_console, log_file
+from experiments.core.logs import FILE_ONLY, PACKAGES, configure_console, log_file
 
 
 @pytest.fixture
@@ -27,12 +27,12 @@ def test_log_file_gets_every_package_and_nothing_after_the_block(tmp_path, clean
     levels = [logging.getLogger(n).level for n in PACKAGES]
     with log_file(path):
         assert not path.exists()  # opened at the first record only
-        logging.getLogger("experiments.runner").info("stage one")
+        logging.getLogger("experiments.core.runner").info("stage one")
         logging.getLogger("ocp.model").info("from the model layer")
-        logging.getLogger("experiments.runner").info("bar 2/4", extra=FILE_ONLY)
-        logging.getLogger("experiments.runner").debug("not at INFO")
+        logging.getLogger("experiments.core.runner").info("bar 2/4", extra=FILE_ONLY)
+        logging.getLogger("experiments.core.runner").debug("not at INFO")
         logging.getLogger("elsewhere").warning("not a toolkit logger")
-    logging.getLogger("experiments.runner").info("after the run")
+    logging.getLogger("experiments.core.runner").info("after the run")
     lines = path.read_text().splitlines()
     assert [line[9:] for line in lines] == ["stage one", "from the model layer", "bar 2/4"]
     assert all(re.fullmatch(r"\d\d:\d\d:\d\d", line[:8]) for line in lines)

@@ -8,8 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from experiments import cpg_analysis, cpg_fit, polynomials
-from experiments.config import ConfigError, validate
+from experiments.core.config import ConfigError, validate
+from experiments.kinds.cpg_analysis import run as cpg_analysis
+from experiments.kinds.cpg_fit import run as cpg_fit
+from experiments.kinds.polynomials import run as polynomials
 
 CASES = [
     (cpg_analysis, {"asym_span": 5}, "asym_span"),

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from experiments.polynomials import Config
+from experiments.kinds.polynomials.run import Config
 from ocp.polynomials.structure import functional_group
 
 SMALL = {
@@ -42,7 +42,7 @@ def test_functional_groups():
 
 
 def test_small_run_writes_tables(tmp_path, monkeypatch):
-    from experiments.runner import run_experiment
+    from experiments.core.runner import run_experiment
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     path = tmp_path / "small.yaml"

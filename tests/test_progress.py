@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import io
 
-from experiments.progress import Progress, format_seconds, track
+from experiments.core.progress import Progress, format_seconds, track
 
 
 def test_format_seconds():
@@ -48,7 +48,7 @@ def test_progress_eta_uses_the_mean_rate(monkeypatch):
     """On a fixed clock: the bound 15.5 < ETA < 16.5 on the real clock failed whenever more
     than 0.125 s passed between the bar's start and ``eta()`` (a loaded machine)."""
     now = [100.0]
-    monkeypatch.setattr("experiments.progress.time.perf_counter", lambda: now[0])
+    monkeypatch.setattr("experiments.core.progress.time.perf_counter", lambda: now[0])
     bar = Progress("fit", 10, lambda _: None, console=None, started=now[0])
     assert bar.eta() is None
     now[0] += 4.0  # 4 s go by
@@ -58,7 +58,7 @@ def test_progress_eta_uses_the_mean_rate(monkeypatch):
 
 def test_eta_of_the_plain_line_is_the_mean_rate(monkeypatch):
     now = [100.0]  # a fixed clock, as above
-    monkeypatch.setattr("experiments.progress.time.perf_counter", lambda: now[0])
+    monkeypatch.setattr("experiments.core.progress.time.perf_counter", lambda: now[0])
     bar = Progress("fit", 10, lambda _: None, console=None, started=now[0])
     now[0] += 4.0
     bar.advance(2)

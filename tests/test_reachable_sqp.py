@@ -144,7 +144,7 @@ def test_a_failed_solve_reports_its_status_iterations_and_residual():
 def test_sqp_is_for_the_reachable_formulation_only(model, params):
     from pydantic import ValidationError
 
-    from experiments.movement_options import OCPOptions
+    from experiments.fields.ocp import OCPOptions
     from ocp.movements import build_movement
     from problems.movement_cme import MovementCMEProblem
     from solvers.dynamic import solve_dynamic
@@ -168,7 +168,7 @@ def test_the_solver_comparison_names_bad_runs_and_reference():
 
 
 def test_the_ocp_solvers_experiment_adds_the_tight_ipopt_reference():
-    from experiments.ocp_solvers import Config, _runs
+    from experiments.kinds.ocp_solvers.run import Config, _runs
 
     config = Config(name="x", kind="ocp_solvers", ocp={"tol": 1e-8})
     runs, reference = _runs(config)

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 import types
 from typing import Literal
 
 import pandas as pd
 
-from experiments import registry
 from experiments.cli import main
-from experiments.config import ExperimentConfig
+from experiments.core.config import ExperimentConfig
 
 
 def _toy_kind() -> types.ModuleType:
@@ -39,9 +37,9 @@ def _toy_kind() -> types.ModuleType:
     return module
 
 
-def test_report_is_rebuilt_from_saved_tables(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "toy_kind_for_tests", _toy_kind())
-    monkeypatch.setitem(registry.KINDS, "toy", "toy_kind_for_tests")
+def test_report_is_rebuilt_from_saved_tables(tmp_path, monkeypatch, capsys, install_kind):
+    toy = _toy_kind()
+    install_kind("toy", toy)
     (tmp_path / "toy.yaml").write_text("name: toy\nkind: toy\nn: 4\n")
     assert main(["run", str(tmp_path / "toy.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
     folder = tmp_path / "toy"
@@ -49,7 +47,7 @@ def test_report_is_rebuilt_from_saved_tables(tmp_path, monkeypatch, capsys):
 
     # edit the saved table: the rebuilt report must follow it, without running the kind
     pd.DataFrame({"x": [0, 1], "y": [10.0, 20.0]}).to_parquet(folder / "squares.parquet")
-    monkeypatch.setattr(sys.modules["toy_kind_for_tests"], "run", None)
+    monkeypatch.setattr(toy, "run", None)
     assert main(["report", str(folder)]) == 0
     assert "mean y = 15.00" in (folder / "report.md").read_text()
     page = (folder / "report.html").read_text()

@@ -15,21 +15,21 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from experiments import registry
 from experiments.cli import main
-from experiments.compare import TIMING
-from experiments.config import ExperimentConfig
-from experiments.experiment_files import load_config, resolve_experiment
-from experiments.glossary import GLOSSARY, glossary_markdown, terms_used
-from experiments.html_report import markdown_to_html
-from experiments.report_tools import dof_labels, finish_angle_panels, panel_grid, pyplot
-from experiments.seed_targets import TARGETS, Target
-from experiments.targets import (
+from experiments.core import kinds as registry
+from experiments.core.config import ExperimentConfig
+from experiments.core.experiment_files import load_config, resolve_experiment
+from experiments.reporting.compare import TIMING
+from experiments.reporting.glossary import GLOSSARY, glossary_markdown, terms_used
+from experiments.reporting.html import markdown_to_html
+from experiments.reporting.targets import (
     TARGETS_TABLE,
     Measurement,
+    Target,
     targets_markdown,
     targets_table,
 )
+from experiments.reporting.tools import dof_labels, finish_angle_panels, panel_grid, pyplot
 from ocp.model import dof_table
 
 plt = pyplot()
@@ -81,21 +81,20 @@ def test_bad_targets_are_refused_in_one_line():
 
 
 def test_every_kind_declares_targets_and_its_report_writes_the_block():
-    assert set(TARGETS) == set(registry.KINDS)
-    for kind, module_name in registry.KINDS.items():
-        module = registry.kind_module(kind)
-        sources = [inspect.getsource(module)]
-        sources += [
-            inspect.getsource(sys.modules[m])
-            for m in (f"{module_name}_report", "experiments.cpg_report")
-            if m in sys.modules
-        ]
-        assert any(f'"{kind}"' in s and "report_targets(" in s for s in sources), kind
-        names = [t.name for t in TARGETS[kind]]
+    for kind in registry.kind_names():
+        registry.kind_module(kind)
+        targets = registry.kind_targets(kind)
+        assert targets and all(isinstance(t, Target) for t in targets), kind
+        report = inspect.getsource(sys.modules[f"experiments.kinds.{kind}.report"])
+        assert "report_targets(ctx, TARGETS" in report or (
+            "report_targets(" in report and "TARGETS," in report
+        ), kind
+        names = [t.name for t in targets]
         assert len(names) == len(set(names)), kind
         assert all(
-            re.search(r"(Fig\.|Table|eq\.) \d|docs/spec\.md \d", t.source) for t in TARGETS[kind]
-        )
+            re.search(r"(Fig\.|Table|eq\.) \d|docs/spec\.md \d|issue \d+", t.source)
+            for t in targets
+        ), kind
 
 
 def test_the_targets_table_computes_met_and_missed_from_the_measurements():
@@ -105,7 +104,7 @@ def test_the_targets_table_computes_met_and_missed_from_the_measurements():
         Measurement("torque_error_p99", 0.1, "sequential, 1 x K*"),
         Measurement("coactivation_stiffness_r", 0.2, "sequential", "why"),
     ]
-    table = targets_table("movement_cmes", measurements)
+    table = targets_table(registry.kind_targets("movement_cmes"), measurements)
     status = dict(zip(table.target + "|" + table.case, table.status, strict=True))
     assert status["mean_deviation|sequential, 1 x K*"] == "missed"
     assert status["mean_deviation|ocp, 1 x K*"] == "met"
@@ -115,9 +114,9 @@ def test_the_targets_table_computes_met_and_missed_from_the_measurements():
     reasons = dict(zip(table.case + table.target, table.reason, strict=True))
     assert reasons["sequential, 1 x K*mean_deviation"] == "thumb CMC"
     assert reasons["ocp, 1 x K*mean_deviation"] == ""  # a reason only where missed
-    assert list(table.target.drop_duplicates()) == [t.name for t in TARGETS["movement_cmes"]]
+    assert list(table.target.drop_duplicates()) == [t.name for t in registry.kind_targets("movement_cmes")]
     with pytest.raises(ValueError, match="no target 'nope'"):
-        targets_table("movement_cmes", [Measurement("nope", 1.0)])
+        targets_table(registry.kind_targets("movement_cmes"), [Measurement("nope", 1.0)])
     block = targets_markdown(table)
     assert block.startswith("## Targets against the seed")
     assert "2 met, 2 missed, 1 not measured" in block
@@ -170,9 +169,9 @@ def _movement_tables(levels=("any", "1")) -> dict[str, pd.DataFrame]:
 
 
 def test_movement_targets_are_measured_on_the_tables_with_reasons_from_diagnostics():
-    from experiments.movement_cmes_report import target_measurements
+    from experiments.kinds.movement_cmes.report import target_measurements
 
-    table = targets_table("movement_cmes", target_measurements(_grasp_config(), _movement_tables()))
+    table = targets_table(registry.kind_targets("movement_cmes"), target_measurements(_grasp_config(), _movement_tables()))
     deviation = table[table.target == "mean_deviation"].set_index("case")
     assert deviation.measured.to_dict() == {'sequential, "any"': 7.0, "sequential, 1 x K*": 7.0}
     assert set(deviation.status) == {"missed"}
@@ -244,11 +243,11 @@ def _toy_kind() -> types.ModuleType:
         kind: Literal["toy_targets"]
 
     def report(config, tables, ctx) -> None:
-        from experiments.targets import report_targets
+        from experiments.reporting.targets import report_targets
 
         value = float(tables["values"].x.mean())
         measured = [Measurement("mean_x", value, "all", "x is big"), Measurement("loop", 1.0)]
-        report_targets(ctx, "toy_targets", measured)
+        report_targets(ctx, module.TARGETS, measured)
         ctx.summary("console line")
         ctx.report("## Findings\n\nDeviation in % of ROM.")
 
@@ -258,20 +257,17 @@ def _toy_kind() -> types.ModuleType:
         report(config, {"values": table}, ctx)
 
     module.Config, module.run, module.report = Config, run, report
+    module.TARGETS = (
+        Target("mean_x", "mean of x", 3.0, "<", "", "Fig. 1-1"),
+        Target("loop", "loop time", 2.0, "<", "ms", "Fig. 1-2", timing=True),
+    )
     return module
 
 
-def test_a_run_writes_the_targets_table_and_block_at_the_top(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "toy_targets_kind", _toy_kind())
-    monkeypatch.setitem(registry.KINDS, "toy_targets", "toy_targets_kind")
-    monkeypatch.setitem(
-        TARGETS,
-        "toy_targets",
-        (
-            Target("mean_x", "mean of x", 3.0, "<", "", "Fig. 1-1"),
-            Target("loop", "loop time", 2.0, "<", "ms", "Fig. 1-2", timing=True),
-        ),
-    )
+def test_a_run_writes_the_targets_table_and_block_at_the_top(
+    tmp_path, monkeypatch, capsys, install_kind
+):
+    install_kind("toy_targets", _toy_kind())
     (tmp_path / "toy.yaml").write_text("name: toy\nkind: toy_targets\ndescription: a\n  b\n")
     assert main(["run", str(tmp_path / "toy.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
     folder = tmp_path / "toy"
@@ -331,7 +327,7 @@ def test_angle_panels_have_one_figure_legend_clear_of_the_titles():
 
 
 def test_movement_figures_label_dofs_colour_by_dof_and_stay_inside_the_canvas():
-    from experiments.movement_cmes_figures import (
+    from experiments.kinds.movement_cmes.figures import (
         deviation_boxplots,
         heatmap_figure,
         stiffness_figure,
@@ -369,8 +365,8 @@ def test_movement_figures_label_dofs_colour_by_dof_and_stay_inside_the_canvas():
 
 
 def test_the_report_comments_on_negative_stiffness_and_counts_frames():
-    from experiments.movement_cmes_report import _frames
-    from experiments.movement_cmes_stiffness import _negative_stiffness
+    from experiments.kinds.movement_cmes.report import _frames
+    from experiments.kinds.movement_cmes.stiffness import _negative_stiffness
 
     tables = _movement_tables()
     text = _negative_stiffness(tables["stiffness"], dof_labels("myohand_r"))
@@ -383,8 +379,8 @@ def test_the_report_comments_on_negative_stiffness_and_counts_frames():
 
 
 def test_static_and_cpg_targets_are_measured_on_small_tables():
-    from experiments.cpg_report import gait_measurements
-    from experiments.static_postures_report import target_measurements
+    from experiments.kinds.static_postures.report import target_measurements
+    from experiments.reporting.cpg import gait_measurements
 
     config = load_config(resolve_experiment("static_postures.yaml"), [])
     tables = {
@@ -400,7 +396,7 @@ def test_static_and_cpg_targets_are_measured_on_small_tables():
              "slope": [0.7, 0.8, 0.9], "coactivation_vs_stiffness_r": [0.4, 0.6, 0.8]}
         ),
     }  # fmt: skip
-    table = targets_table("static_postures", target_measurements(config, tables))
+    table = targets_table(registry.kind_targets("static_postures"), target_measurements(config, tables))
     got = dict(zip(table.target, zip(table.measured, table.status, strict=True), strict=True))
     assert got["torque_error_p99"] == (0.2, "missed")
     assert got["cme_max_any"] == (100.0, "missed")
@@ -417,7 +413,7 @@ def test_static_and_cpg_targets_are_measured_on_small_tables():
     )  # fmt: skip
     gait["swing"] = gait.halbertsma_swing + 0.01 * np.arange(8)  # off by up to 0.07 s
     gait["halbertsma_stance"] = gait.stance
-    cpg = targets_table("cpg_fit", gait_measurements("NLP optimum", gait)).set_index("target")
+    cpg = targets_table(registry.kind_targets("cpg_fit"), gait_measurements("NLP optimum", gait)).set_index("target")
     assert cpg.loc["r2_stance", "status"] == "met" and cpg.loc["r2_velocity", "status"] == "met"
     assert cpg.loc["r2_swing", "status"] == "missed"
     assert "0.070 s" in cpg.loc["r2_swing", "reason"]  # the largest swing error
@@ -430,7 +426,7 @@ def test_the_bundled_docs_describe_the_targets_block_and_glossary():
 
 
 def test_emg_targets_name_the_floor_of_the_chain_where_missed():
-    from experiments.emg_control_report import target_measurements
+    from experiments.kinds.emg_control.report import target_measurements
 
     config = load_config(resolve_experiment("emg_control.yaml"), [])
     columns = ["static_median_pct_rom", "dynamic_median_pct_rom", "reconstruction_mean_pct"]
@@ -452,7 +448,7 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
             {"case": ["CMEs (no decoding)", "ideal subject"], **dict.fromkeys(columns, [5.0, 7.0])}
         ),
     }
-    table = targets_table("emg_control", target_measurements(config, tables, headline))
+    table = targets_table(registry.kind_targets("emg_control"), target_measurements(config, tables, headline))
     status = dict(zip(table.target + "|" + table.case, table.status, strict=True))
     assert status["static_median|SYNTHETIC, seed selection, train"] == "met"
     assert status["static_median|SYNTHETIC, seed selection, test"] == "missed"
@@ -467,7 +463,7 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
 
 
 def test_ocp_solvers_targets_measure_every_run_but_the_reference():
-    from experiments.ocp_solvers import target_measurements
+    from experiments.kinds.ocp_solvers.run import target_measurements
 
     summary = pd.DataFrame(
         {
@@ -484,7 +480,7 @@ def test_ocp_solvers_targets_measure_every_run_but_the_reference():
         ("sqp_hpipm", "objective_vs_reference"): 1.9e-4,
         ("sqp_hpipm", "converged_fraction"): 6 / 7,
     }
-    table = targets_table("ocp_solvers", target_measurements(summary, "ipopt_tol_1e-10"))
+    table = targets_table(registry.kind_targets("ocp_solvers"), target_measurements(summary, "ipopt_tol_1e-10"))
     status = dict(zip(table.case + "|" + table.target, table.status, strict=True))
     assert status == {
         "ipopt|objective_vs_reference": "missed",

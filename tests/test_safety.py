@@ -25,9 +25,9 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from experiments.chunk_store import ChunkStore, TableSetStore, read_sweep
 from experiments.cli import main
-from experiments.executor import LocalExecutor, run_sweep
+from experiments.sweep.chunk_store import ChunkStore, TableSetStore, read_sweep
+from experiments.sweep.executor import LocalExecutor, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CPG = "name: c1\nkind: cpg_analysis\nanalyses: [phenomenology]\nvelocity_inputs: 3\n"
@@ -52,7 +52,7 @@ def _tree(folder: Path) -> dict[str, bytes]:
 @pytest.mark.parametrize("name", [".", "..", "a/b", ".hidden", "../escape"])
 def test_a_name_that_is_not_one_folder_fails_before_running(tmp_path, capsys, monkeypatch, name):
     """``--set name=.`` used to run the whole experiment and then rename ``--out`` away."""
-    import experiments.cpg_analysis as kind
+    import experiments.kinds.cpg_analysis.run as kind
 
     monkeypatch.setattr(kind, "run", lambda config, ctx: pytest.fail("the experiment ran"))
     out = tmp_path / "results"
@@ -68,8 +68,8 @@ def test_a_name_that_is_not_one_folder_fails_before_running(tmp_path, capsys, mo
 
 
 def test_a_folder_that_is_not_a_result_is_never_replaced(tmp_path, capsys, monkeypatch):
-    import experiments.cpg_analysis as kind
-    from experiments.result_folder import _swap_into_place
+    import experiments.kinds.cpg_analysis.run as kind
+    from experiments.core.result_folder import _swap_into_place
 
     monkeypatch.setattr(kind, "run", lambda config, ctx: pytest.fail("the experiment ran"))
     mine = tmp_path / "out" / "c1"

@@ -5,12 +5,12 @@ import pandas as pd
 import pytest
 from rebuild_check import assert_report_rebuilds
 
-from experiments.config import ConfigError, validate
-from experiments.runner import run_experiment
+from experiments.core.config import ConfigError, validate
+from experiments.core.runner import run_experiment
 
 
 def _config(**overrides):
-    from experiments.static_postures import Config
+    from experiments.kinds.static_postures.run import Config
 
     return validate(Config, {"name": "sp", "kind": "static_postures", **overrides}, "sp.yaml")
 
@@ -91,7 +91,7 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, mo
     assert meta["grid_postures"].tolist() == [5**8] and "ECRL" in meta["supinating_group"][0]
 
     # the rebuild reads tables only: no model, no sweep, no solver
-    import experiments.static_postures as kind
+    import experiments.kinds.static_postures.run as kind
 
     def refuse(*args, **kwargs):
         raise AssertionError("report() must not recompute")
@@ -136,7 +136,7 @@ def test_problem_sources():
 
 
 def test_regression_line_equals_polyfit():
-    from experiments.static_postures_analysis import _regress
+    from experiments.kinds.static_postures.analysis import _regress
 
     rng = np.random.default_rng(3)
     x = rng.random(500)
@@ -151,7 +151,7 @@ def test_regression_line_equals_polyfit():
 def test_full_grid_warm_starts_do_not_depend_on_the_chunking(polynomial_file, tmp_path):
     """On a full grid every posture but 0 is warm-started from its grid neighbour, often
     from another chunk (solved again there): the tables must still be identical."""
-    from experiments.static_postures import Config, sweep
+    from experiments.kinds.static_postures.run import Config, sweep
 
     def run(chunk_size, folder):
         cfg = Config(

@@ -1,0 +1,143 @@
+"""``experiments export DIR --format opensim``: a movement_cmes result as OpenSim files.
+
+From the saved tables of a ``movement_cmes`` result folder (``trajectories`` and
+``cmes``; only the movements whose per-frame tables were written, ``detail_movements``):
+
+- ``<movement>.mot``: the desired kinematics ``q_desired``, one column per DOF named as
+  in the model (``inDegrees=no``: rad for hinges, m for slides, as the toolkit stores them);
+- ``<movement>_<method>_<level>_controls.sto``: the CMEs (excitations), an OpenSim
+  controls file with one column per muscle named as in the model;
+- ``<movement>_<method>_<level>_activations.sto``: the activations, same layout.
+
+``/`` in a movement name becomes ``-``. The files are written into a new folder that is
+renamed into place (``DIR/opensim`` or ``--out``), so a failed export leaves nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pandas as pd
+
+from experiments.core.config import ConfigError
+from ocp.storage_files import write_storage
+
+__all__ = ["MARKER", "export_opensim"]
+
+MARKER = "export.json"
+_TABLES = ("trajectories", "cmes")
+
+
+def _read(folder: Path) -> dict[str, pd.DataFrame]:
+    manifest_file = folder / "manifest.json"
+    if not folder.is_dir() or not manifest_file.is_file() or not (folder / "config.yaml").is_file():
+        raise ConfigError(f"{folder}: not a result folder (needs manifest.json and config.yaml)")
+    try:
+        manifest = json.loads(manifest_file.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{manifest_file}: not valid JSON ({exc.msg})") from None
+    if not isinstance(manifest, dict) or manifest.get("kind") != "movement_cmes":
+        kind = manifest.get("kind") if isinstance(manifest, dict) else None
+        raise ConfigError(f"{folder}: kind {kind!r}; export --format opensim needs movement_cmes")
+    tables = {}
+    for name in _TABLES:
+        file = folder / f"{name}.parquet"
+        if name not in manifest.get("tables", []) or not file.is_file():
+            raise ConfigError(f"{folder}: no {name} table (movement_cmes writes it)")
+        tables[name] = pd.read_parquet(file)
+    needed = {
+        "trajectories": {"time", "movement", "method", "stiffness", "dof", "q_desired"},
+        "cmes": {"time", "movement", "method", "stiffness", "muscle", "excitation", "activation"},
+    }
+    for name, columns in needed.items():
+        missing = sorted(columns - set(tables[name].columns))
+        if missing:
+            raise ConfigError(f"{folder}: table {name} lacks columns {', '.join(missing)}")
+    return tables
+
+
+def _wide(table: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
+    """time x ``column`` (in order of first appearance) of ``value``."""
+    order = list(dict.fromkeys(table[column]))
+    wide = table.pivot(index="time", columns=column, values=value)
+    return wide[order].sort_index()
+
+
+def _files(tables: dict[str, pd.DataFrame], out: Path) -> list[str]:
+    written = []
+    trajectories, cmes = tables["trajectories"], tables["cmes"]
+    for movement, rows in trajectories.groupby("movement", sort=False):
+        first = rows[["method", "stiffness"]].iloc[0]
+        case = rows[(rows["method"] == first["method"]) & (rows["stiffness"] == first["stiffness"])]
+        q = _wide(case, "dof", "q_desired")
+        name = f"{str(movement).replace('/', '-')}.mot"
+        write_storage(out / name, q.index.to_numpy(), list(q.columns), q.to_numpy(), name=name)
+        written.append(name)
+    for (movement, method, level), rows in cmes.groupby(
+        ["movement", "method", "stiffness"], sort=False
+    ):
+        stem = f"{str(movement).replace('/', '-')}_{method}_{level}"
+        for what, column in (("controls", "excitation"), ("activations", "activation")):
+            wide = _wide(rows, "muscle", column)
+            name = f"{stem}_{what}.sto"
+            write_storage(
+                out / name, wide.index.to_numpy(), list(wide.columns), wide.to_numpy(), name=name
+            )
+            written.append(name)
+    return written
+
+
+def export_opensim(folder: str | Path, out: str | Path | None = None) -> Path:
+    """Export a movement_cmes result folder's kinematics and CMEs as OpenSim files.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A ``movement_cmes`` result folder (``manifest.json``, ``config.yaml``, the
+        ``trajectories`` and ``cmes`` tables).
+    out : str or Path, optional
+        The folder to create (default ``folder/opensim``). An existing one is replaced
+        only if an earlier export wrote it (it holds ``export.json``).
+
+    Returns
+    -------
+    Path
+        The export folder: one ``.mot`` per movement, one controls and one activations
+        ``.sto`` per movement x method x stiffness level, and ``export.json`` listing them.
+
+    Raises
+    ------
+    ConfigError
+        ``folder`` is not a movement_cmes result folder, a table or column is missing, or
+        ``out`` exists and is not an earlier export. Nothing is written then.
+    """
+    folder = Path(folder).resolve()
+    tables = _read(folder)
+    final = Path(out).resolve() if out is not None else folder / "opensim"
+    if (final.exists() or final.is_symlink()) and not (
+        final.is_dir() and not final.is_symlink() and (final / MARKER).is_file()
+    ):
+        raise ConfigError(f"--out: {final} exists and is not an earlier export; not replaced")
+    final.parent.mkdir(parents=True, exist_ok=True)
+    partial = final.parent / f".{final.name}.partial-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir()
+    try:
+        written = _files(tables, partial)
+        (partial / MARKER).write_text(
+            json.dumps({"source": str(folder), "format": "opensim", "files": written}, indent=1)
+        )
+        if final.exists():
+            stale = final.parent / f".{final.name}.old-{os.getpid()}"
+            os.replace(final, stale)
+            os.replace(partial, final)
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            os.replace(partial, final)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    return final

@@ -1,0 +1,368 @@
+"""The report of ``movement_cmes`` (the rows of its tables are made in ``tables.py`` of
+this package, its figures in ``figures.py``).
+
+``report`` draws the figures and writes the summary and findings from the saved tables
+alone (``tracking``, ``ocp_stats``, ``stiffness``, the first movement's ``trajectories``,
+``cmes`` and ``torque_error``, and ``diagnostics`` when written), so ``experiments report
+DIR`` rebuilds exactly what a run wrote.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from experiments.core.config import ExperimentConfig
+from experiments.core.context import RunContext
+from experiments.kinds.movement_cmes.figures import (
+    _case_rows,
+    _first_cases,
+    _level,
+    deviation_boxplots,
+    heatmap_figure,
+    stiffness_figure,
+    trace_figure,
+)
+from experiments.kinds.movement_cmes.stiffness import (
+    correlations,
+    desired_measured,
+    spread_findings,
+    stiffness_findings,
+)
+from experiments.kinds.movement_cmes.tables import FINGERS, THUMB
+from experiments.kinds.movement_cmes.targets import TARGETS
+from experiments.reporting.targets import Measurement, report_targets
+from experiments.reporting.tools import (
+    dof_labels,
+    md_table,
+    pyplot,
+    range_text,
+)
+from ocp.model import base_name
+
+# base names (ocp.model.base_name), so that any hand model matches (myoarm_r's cmc_flexion)
+
+
+def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
+    """Figures, summary and findings from the saved tables only (``tracking``,
+    ``ocp_stats``, ``stiffness``, the first movement's ``trajectories``, ``cmes`` and
+    ``torque_error``, and ``diagnostics`` when written)."""
+    pyplot()  # the Agg backend before any figure is made
+    labels = dof_labels(config.model)
+    for method in dict.fromkeys(m for m, _ in _first_cases(config, tables)):
+        trace_figure(config, tables, ctx, method, labels)
+        heatmap_figure(config, tables, ctx, method)
+    deviation_boxplots(tables["tracking"], ctx)
+    stiffness_figure(ctx, tables["stiffness"], labels)
+    report_targets(ctx, TARGETS, target_measurements(config, tables))
+    ctx.summary(
+        _summary(tables["tracking"], tables["ocp_stats"]),
+        markdown=_summary_markdown(tables["tracking"], tables["ocp_stats"], labels),
+    )
+    ctx.report(_findings(config, tables))
+    if config.stiffness_unit == "nm_per_rad":
+        ctx.report(
+            "Stiffness levels are in N m/rad (`stiffness_unit: nm_per_rad`): K* = 1 N m/rad "
+            'on every cDOF, so "1 x K*" below is 1 N m/rad (the seed\'s protocol for Figs. '
+            "3-4 to 3-7; the `k_star` table lists the values)."
+        )
+    ctx.report(stiffness_findings(tables["stiffness"], tables["tracking"], labels))
+    if tables.get("forward_spread") is not None:
+        noise = config.forward_spread.noise
+        ctx.report(spread_findings(tables["tracking"], tables["forward_spread"], noise))
+
+
+def _diagnostic(tables, variant: str, label: str, column: str) -> float:
+    """One value of the ``diagnostics`` table (NaN when it was not written)."""
+    diagnostics = tables.get("diagnostics")
+    if diagnostics is None:
+        return float("nan")
+    row = diagnostics[(diagnostics.variant == variant) & (diagnostics.stiffness == label)]
+    return float(row[column].iloc[0]) if len(row) else float("nan")
+
+
+def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
+    """The seed targets of ``movement_cmes`` measured on the saved tables, with a reason
+    for each miss from the ``diagnostics`` table (thumb CMC, joint damping).
+
+    Parameters
+    ----------
+    config
+        The run's config.
+    tables
+        ``tracking``, ``torque_error``, ``stiffness`` and, when written, ``diagnostics``.
+
+    Returns
+    -------
+    list of Measurement
+        Mean deviation per method and level (all movements), torque error p99 per method
+        and level (first movement), the stiffness correlations per method.
+    """
+    controlled = tables["tracking"][tables["tracking"].controlled]
+    labels = dof_labels(config.model)
+    out = []
+    for (method, label), part in controlled.groupby(["method", "stiffness"], sort=False):
+        mean = float(part.mean_abs_dev_pct_rom.mean())
+        without = float(part[~part.dof.map(base_name).isin(THUMB)].mean_abs_dev_pct_rom.mean())
+        damped = _diagnostic(tables, "joint damping x 0.1", label, "mean_abs_dev_pct_rom")
+        reason = f"thumb CMC cannot follow: {without:.2f}% without it"
+        if np.isfinite(damped) and method == "sequential" and damped < mean:
+            reason += f"; with joint damping x 0.1 {damped:.2f}% (docs/model.md)"
+        out.append(Measurement("mean_deviation", mean, f"{method}, {_level(label)}", reason))
+    for method, label in _first_cases(config, tables):
+        err = _case_rows(config, tables["torque_error"], method, label)
+        p99 = float(np.percentile(err.error_pct_max_static_torque, 99))
+        rest = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque
+        reason = f"thumb CMC torque unreachable: p99 without it {np.percentile(rest, 99):.3f}%"
+        damped = _diagnostic(tables, "joint damping x 0.1", label, "torque_error_p99_pct")
+        if np.isfinite(damped) and method == "sequential" and damped < p99:
+            reason += f"; with joint damping x 0.1 {damped:.3f}% (docs/model.md)"
+        out.append(Measurement("torque_error_p99", p99, f"{method}, {_level(label)}", reason))
+    stiffness = tables["stiffness"]
+    corr = correlations(stiffness)
+    for method, part in corr.groupby("method", sort=False):
+        r = part.dropna(subset=["r_frames"])
+        spread = (
+            f"r per cDOF {range_text(r.r_frames, r.dof, labels)}; within one level "
+            f"{np.nanmean(part.r_within_level):.2f}: along a movement the coactivation follows "
+            "the torque demand, and K* levels span little stiffness on the fingers "
+            "(docs/dynamic_cmes.md)"
+            if len(r)
+            else ""
+        )
+        out.append(
+            Measurement(
+                "coactivation_stiffness_r",
+                float(np.nanmean(part.r_frames)) if len(r) else np.nan,
+                method,
+                spread,
+            )
+        )
+    fingers = desired_measured(stiffness[stiffness.dof.map(base_name).isin(FINGERS)])
+    for method, part in fingers.groupby("method", sort=False):
+        r = part.dropna(subset=["r"])
+        pairs = zip(r.dof, r.ratio, strict=True)
+        reason = ", ".join(f"{d.removesuffix('_flexion_r').upper()} {v:.2f}" for d, v in pairs)
+        out.append(
+            Measurement(
+                "desired_measured_r",
+                float(r.r.mean()) if len(r) else np.nan,
+                method,
+                f"median measured / desired stiffness at the K* levels: {reason}",
+            )
+        )
+    return out
+
+
+def _tracking_tables(
+    tracking: pd.DataFrame,
+) -> tuple[list[tuple[str, str, pd.DataFrame]], pd.DataFrame | None]:
+    """The summaries' tracking figures: per method, the first movement's mean |deviation|
+    per cDOF x stiffness (with a MEAN row); and, over several movements, the mean over the
+    cDOFs per movement x (method, stiffness) (None for one movement)."""
+    controlled = tracking[tracking.controlled]
+    first = controlled[controlled.movement == controlled.movement.iloc[0]]
+    per_method = []
+    for method, part in first.groupby("method", sort=False):
+        table = part.pivot_table(
+            index="dof", columns="stiffness", values="mean_abs_dev_pct_rom", sort=False
+        )
+        table.loc["MEAN"] = table.mean()
+        per_method.append((method, part.movement.iloc[0], table))
+    if controlled.movement.nunique() < 2:
+        return per_method, None
+    means = controlled.pivot_table(
+        index="movement", columns=["method", "stiffness"], values="mean_abs_dev_pct_rom", sort=False
+    )
+    return per_method, means
+
+
+def _summary(tracking: pd.DataFrame, stats: pd.DataFrame) -> str:
+    per_method, means = _tracking_tables(tracking)
+    lines = []
+    for method, movement, table in per_method:
+        lines += [
+            f"Tracking of {movement} by the {method} method: mean |deviation| per "
+            "controlled DOF, % of ROM (columns: stiffness x K*)",
+            table.to_string(float_format=lambda v: f"{v:7.2f}"),
+            "",
+        ]
+    if means is not None:
+        lines += [
+            "Mean over the cDOFs per movement, % of ROM",
+            means.to_string(float_format=lambda v: f"{v:6.2f}"),
+            "",
+        ]
+    columns = [
+        "movement",
+        "stiffness",
+        "method",
+        "status",
+        "iterations",
+        "wall_seconds",
+        "clipped_fraction",
+        "torque_error_p99_pct",
+    ]
+    lines.append(_frames(stats)[columns].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    return "\n".join(lines)
+
+
+def _frames(stats: pd.DataFrame) -> pd.DataFrame:
+    """``ocp_stats`` with the sequential status (``151 optimal``: QPs, one per frame)
+    written as what it counts: ``151 frames optimal``."""
+    sequential = stats.method == "sequential"
+    status = stats.status.astype(str).where(
+        ~sequential, stats.status.astype(str).str.replace(" optimal", " frames optimal")
+    )
+    return stats.assign(status=status)
+
+
+_STATS_COLUMNS = {
+    "movement": "movement",
+    "stiffness": "stiffness (x K*)",
+    "method": "method",
+    "status": "status",
+    "iterations": "iterations",
+    "wall_seconds": "wall s",
+    "clipped_fraction": "clipped fraction",
+    "torque_error_p99_pct": "torque error p99 (%)",
+}
+
+
+def _summary_markdown(tracking: pd.DataFrame, stats: pd.DataFrame, labels: dict) -> str:
+    """The summary for the report: the same figures as the console's, as real tables."""
+    per_method, means = _tracking_tables(tracking)
+    lines = []
+    for method, movement, table in per_method:
+        table.index = [labels.get(d, d) if d != "MEAN" else "**mean**" for d in table.index]
+        table.columns = [_level(str(c)) for c in table.columns]
+        lines += [
+            f"Tracking of {movement} by the {method} method: mean |deviation| per cDOF, % of ROM:",
+            "",
+            md_table(table.rename_axis("cDOF").reset_index(), floatfmt=".2f"),
+            "",
+        ]
+    if means is not None:
+        means.columns = [f"{m}, {_level(str(k))}" for m, k in means.columns]
+        lines += [
+            "Mean over the cDOFs per movement, % of ROM:",
+            "",
+            md_table(means.reset_index(), floatfmt=".2f"),
+            "",
+        ]
+    shown = _frames(stats)[list(_STATS_COLUMNS)].rename(columns=_STATS_COLUMNS)
+    lines += [
+        "Solves per case (sequential: one QP per frame, `status` counts the optimal frames):",
+        "",
+        md_table(shown, floatfmt=".3g"),
+    ]
+    return "\n".join(lines)
+
+
+def _findings(config: ExperimentConfig, tables) -> str:
+    tracking, stats = tables["tracking"], tables["ocp_stats"]
+    controlled = tracking[tracking.controlled]
+    means = controlled.groupby(["method", "stiffness"], sort=False).mean_abs_dev_pct_rom.mean()
+    lines = [
+        "## Findings",
+        "",
+        "Mean deviation over the controlled DOFs and movements (% of ROM; seed: < 5% on "
+        "most DOFs):",
+    ]
+    lines += [f"- {m}, {_level(k)}: {v:.2f}%" for (m, k), v in means.items()]
+    if "motion" in controlled:  # result folders written before the column existed lack it
+        by_motion = controlled.pivot_table(
+            index=["method", "stiffness"],
+            columns="motion",
+            values="mean_abs_dev_pct_rom",
+            sort=False,
+        )
+        lines += [
+            "",
+            "The same split into the cDOFs each movement moves (dynamic) and those it holds "
+            "(static), % of ROM:",
+            "",
+            md_table(by_motion.reset_index(), floatfmt=".2f"),
+        ]
+    failed = stats[~stats.success]
+    lines += ["", f"Failed solves: {len(failed)} of {len(stats)} cases."]
+    lines += [f"- {r.movement} {r.stiffness} {r.method}: {r.status}" for r in failed.itertuples()]
+    lines += _ocp_targets(controlled, stats)
+    lines += [
+        "",
+        "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
+        "torque; seed: < 0.15%), first movement:",
+    ]
+    for method, label in _first_cases(config, tables):
+        err = _case_rows(config, tables["torque_error"], method, label)
+        values = err.error_pct_max_static_torque.to_numpy()
+        non_thumb = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque.to_numpy()
+        clipped = _case_rows(config, stats, method, label).clipped_fraction.iloc[0]
+        lines.append(
+            f"- {method}, {_level(label)}: all cDOFs {np.percentile(values, 99):.3f}%, without "
+            f"the thumb CMC {np.percentile(non_thumb, 99):.4f}%; clipped excitations "
+            f"{100 * clipped:.1f}%"
+        )
+    diagnostics = tables.get("diagnostics")
+    if diagnostics is not None:
+        lines += [
+            "",
+            "### Where the deviation of the sequential method comes from",
+            "",
+            "Each row re-runs the method with one suspected source removed or changed.",
+            "",
+            md_table(diagnostics.rename(columns=_DIAGNOSTIC_COLUMNS), floatfmt=".3f"),
+        ]
+    return "\n".join(lines)
+
+
+#: the ``diagnostics`` columns as the report's table heads them (narrow enough to fit)
+_DIAGNOSTIC_COLUMNS = {
+    "mean_abs_dev_pct_rom": "mean dev (% ROM)",
+    "mean_abs_dev_pct_rom_without_thumb": "without thumb CMC",
+    "clipping_fraction": "clipped fraction",
+    "torque_error_p99_pct": "torque error p99 (%)",
+    "failed_solves": "failed solves",
+}
+
+
+def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:
+    """The issue's OCP targets measured on this run (nothing when no OCP ran)."""
+    ocp = stats[stats.method == "ocp"]
+    if ocp.empty:
+        return []
+    wall = ocp.wall_seconds
+    lines = [
+        "",
+        "### The trajectory optimisation against its targets",
+        "",
+        f"- Converged: {int(ocp.success.sum())} of {len(ocp)} OCPs.",
+    ]
+    if "message" in ocp:
+        retried = ocp[ocp.message.fillna("").str.contains("re-solved")]
+        lines += [f"  - {r.movement} {r.stiffness}: {r.message}" for r in retried.itertuples()]
+    lines += [
+        f"- OCP wall seconds (build, solve, recovery; one core each): median {wall.median():.1f},"
+        f" p90 {wall.quantile(0.9):.1f}, max {wall.max():.1f}, sum {wall.sum():.0f} "
+        f"(target: <= 2 s per second of movement).",
+        f"- Clipped excitations: OCP max {100 * ocp.clipped_fraction.max():.2f}%, sequential "
+        f"{100 * stats[stats.method == 'sequential'].clipped_fraction.min():.1f}-"
+        f"{100 * stats[stats.method == 'sequential'].clipped_fraction.max():.1f}%.",
+    ]
+    per_movement = controlled.pivot_table(
+        index=["stiffness", "movement"], columns="method", values="mean_abs_dev_pct_rom"
+    )
+    if {"ocp", "sequential"} <= set(per_movement.columns) and "1" in per_movement.index:
+        at_k = per_movement.loc["1"].dropna(subset=["ocp"])
+        n = controlled[controlled.stiffness == "1"].movement.nunique()
+        below = at_k.index[at_k.ocp < 5].tolist()
+        worse = at_k[at_k.ocp > at_k.sequential]
+        lines += [
+            f"- At 1 x K*: OCP mean deviation < 5% of ROM on {len(below)} of {n} movements; "
+            f"at least as good as the sequential method on {len(at_k) - len(worse)} of {n}.",
+        ]
+        lines += [
+            f"  - worse: {m} (OCP {r.ocp:.2f}%, sequential {r.sequential:.2f}%)"
+            for m, r in worse.iterrows()
+        ]
+    return lines
