@@ -94,9 +94,11 @@ def _first_sentence(text: str) -> str:
 
 def _list() -> int:
     """``experiments list``: each bundled file, its kind and the first sentence of its
-    description, read from the YAML alone (no kind module is imported)."""
+    description, read from the YAML alone, then every experiment kind found (by listing
+    their folders: no kind module is imported)."""
     from experiments.core.config import ConfigError, read_yaml
     from experiments.core.experiment_files import bundled_experiments
+    from experiments.core.kinds import kind_names
 
     for path in bundled_experiments():
         try:
@@ -116,6 +118,7 @@ def _list() -> int:
                     break_on_hyphens=False,
                 )
             )
+    print(f"kinds: {', '.join(kind_names())}")
     return 0
 
 

@@ -249,7 +249,7 @@ def test_every_kind_with_a_model_takes_the_dof_roles(module):
 
     from experiments.fields.model import load_configured_model
 
-    config_class = importlib.import_module(f"experiments.{module}").Config
+    config_class = importlib.import_module(f"experiments.kinds.{module}.config").Config
     fields = config_class.model_fields
     for name in ("model", "muscle_table", "dof_table", "controlled_dofs", "held_dofs"):
         assert name in fields, name

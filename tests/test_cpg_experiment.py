@@ -47,8 +47,18 @@ def test_tiny_fit_run_writes_both_routes_and_targets(tmp_path):
     nlp = runs[runs.route == "nlp_ipopt"]
     assert len(nlp) == 2 and nlp.valid.any()
     assert set(runs.method) >= {"IPOPT", "COBYLA", "L-BFGS-B", "Powell", "TNC"}
-    targets = pd.read_csv(folder / "fit_targets.csv")
-    assert len(targets) == 4 and set(targets.status) <= {"met", "**missed**"}
+    # the route comparison is a declared target, measured from fit_runs: recompute it here
+    assert not (folder / "fit_targets.csv").exists()  # no Markdown stored in a table
+    targets = pd.read_csv(folder / "seed_targets.csv").set_index("target")
+    ok = nlp[nlp.valid & nlp.stable]
+    ratio = ok.validated_jc.min() / runs[runs.route == "scipy"].validated_jc.min()
+    assert targets.loc["nlp_vs_scipy_jc", "measured"] == pytest.approx(ratio, rel=1e-12)
+    assert targets.loc["nlp_vs_scipy_jc", "status"] == ("met" if ratio <= 1 else "missed")
+    timing = pd.read_csv(folder / "seed_targets_timing.csv").set_index("target")
+    wall = pd.read_csv(folder / "fit_wall.csv").set_index("route").wall_seconds
+    assert timing.loc["nlp_vs_scipy_wall", "measured"] == pytest.approx(
+        wall["nlp_ipopt"] / wall["scipy"], rel=1e-12
+    )
     stats = pd.read_csv(folder / "fit_phase_statistics.csv")
     assert {"table1", "nlp_ipopt", "scipy"} <= set(stats.parameters)
     assert_report_rebuilds(folder)

@@ -49,7 +49,7 @@ def test_opensim_fitter_refuses_an_order_it_does_not_have():
 def test_target_measurements_are_the_worst_muscle_ratios():
     import pandas as pd
 
-    from experiments.kinds.opensim_fitter.run import target_measurements
+    from experiments.kinds.opensim_fitter.report import target_measurements
 
     table = pd.DataFrame(
         {

@@ -44,7 +44,7 @@ CASES = [
 
 @pytest.mark.parametrize(("module", "fields", "field"), CASES)
 def test_bad_numbers_give_one_line_naming_the_field(module, fields, field):
-    kind = module.__name__.rsplit(".", 1)[1]
+    kind = module.__name__.split(".")[2]  # experiments.kinds.<kind>.run
     with pytest.raises(ConfigError) as err:
         validate(module.Config, {"name": "x", "kind": kind, **fields}, "x.yaml")
     message = str(err.value)
@@ -53,7 +53,7 @@ def test_bad_numbers_give_one_line_naming_the_field(module, fields, field):
 
 @pytest.mark.parametrize("module", [cpg_analysis, cpg_fit, polynomials])
 def test_defaults_stay_valid(module):
-    kind = module.__name__.rsplit(".", 1)[1]
+    kind = module.__name__.split(".")[2]  # experiments.kinds.<kind>.run
     assert validate(module.Config, {"name": "x", "kind": kind}, "x.yaml").kind == kind
 
 

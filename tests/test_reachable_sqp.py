@@ -168,15 +168,15 @@ def test_the_solver_comparison_names_bad_runs_and_reference():
 
 
 def test_the_ocp_solvers_experiment_adds_the_tight_ipopt_reference():
-    from experiments.kinds.ocp_solvers.run import Config, _runs
+    from experiments.kinds.ocp_solvers.config import Config, solver_runs
 
     config = Config(name="x", kind="ocp_solvers", ocp={"tol": 1e-8})
-    runs, reference = _runs(config)
+    runs, reference = solver_runs(config)
     assert (
         list(runs) == ["ipopt", "sqp_hpipm", "ipopt_tol_1e-10"] and reference == "ipopt_tol_1e-10"
     )
     assert runs["sqp_hpipm"].solver == "sqp_hpipm" and runs["ipopt"].tol == 1e-8
     tight = runs[reference]
     assert (tight.solver, tight.tol, tight.fallback_tol) == ("ipopt", 1e-10, None)
-    runs, reference = _runs(Config(name="x", kind="ocp_solvers", reference_tol=None))
+    runs, reference = solver_runs(Config(name="x", kind="ocp_solvers", reference_tol=None))
     assert list(runs) == ["ipopt", "sqp_hpipm"] and reference == "ipopt"

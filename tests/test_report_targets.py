@@ -114,7 +114,8 @@ def test_the_targets_table_computes_met_and_missed_from_the_measurements():
     reasons = dict(zip(table.case + table.target, table.reason, strict=True))
     assert reasons["sequential, 1 x K*mean_deviation"] == "thumb CMC"
     assert reasons["ocp, 1 x K*mean_deviation"] == ""  # a reason only where missed
-    assert list(table.target.drop_duplicates()) == [t.name for t in registry.kind_targets("movement_cmes")]
+    declared = [t.name for t in registry.kind_targets("movement_cmes")]
+    assert list(table.target.drop_duplicates()) == declared
     with pytest.raises(ValueError, match="no target 'nope'"):
         targets_table(registry.kind_targets("movement_cmes"), [Measurement("nope", 1.0)])
     block = targets_markdown(table)
@@ -171,7 +172,10 @@ def _movement_tables(levels=("any", "1")) -> dict[str, pd.DataFrame]:
 def test_movement_targets_are_measured_on_the_tables_with_reasons_from_diagnostics():
     from experiments.kinds.movement_cmes.report import target_measurements
 
-    table = targets_table(registry.kind_targets("movement_cmes"), target_measurements(_grasp_config(), _movement_tables()))
+    table = targets_table(
+        registry.kind_targets("movement_cmes"),
+        target_measurements(_grasp_config(), _movement_tables()),
+    )
     deviation = table[table.target == "mean_deviation"].set_index("case")
     assert deviation.measured.to_dict() == {'sequential, "any"': 7.0, "sequential, 1 x K*": 7.0}
     assert set(deviation.status) == {"missed"}
@@ -396,7 +400,9 @@ def test_static_and_cpg_targets_are_measured_on_small_tables():
              "slope": [0.7, 0.8, 0.9], "coactivation_vs_stiffness_r": [0.4, 0.6, 0.8]}
         ),
     }  # fmt: skip
-    table = targets_table(registry.kind_targets("static_postures"), target_measurements(config, tables))
+    table = targets_table(
+        registry.kind_targets("static_postures"), target_measurements(config, tables)
+    )
     got = dict(zip(table.target, zip(table.measured, table.status, strict=True), strict=True))
     assert got["torque_error_p99"] == (0.2, "missed")
     assert got["cme_max_any"] == (100.0, "missed")
@@ -413,7 +419,9 @@ def test_static_and_cpg_targets_are_measured_on_small_tables():
     )  # fmt: skip
     gait["swing"] = gait.halbertsma_swing + 0.01 * np.arange(8)  # off by up to 0.07 s
     gait["halbertsma_stance"] = gait.stance
-    cpg = targets_table(registry.kind_targets("cpg_fit"), gait_measurements("NLP optimum", gait)).set_index("target")
+    cpg = targets_table(
+        registry.kind_targets("cpg_fit"), gait_measurements("NLP optimum", gait)
+    ).set_index("target")
     assert cpg.loc["r2_stance", "status"] == "met" and cpg.loc["r2_velocity", "status"] == "met"
     assert cpg.loc["r2_swing", "status"] == "missed"
     assert "0.070 s" in cpg.loc["r2_swing", "reason"]  # the largest swing error
@@ -448,7 +456,9 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
             {"case": ["CMEs (no decoding)", "ideal subject"], **dict.fromkeys(columns, [5.0, 7.0])}
         ),
     }
-    table = targets_table(registry.kind_targets("emg_control"), target_measurements(config, tables, headline))
+    table = targets_table(
+        registry.kind_targets("emg_control"), target_measurements(config, tables, headline)
+    )
     status = dict(zip(table.target + "|" + table.case, table.status, strict=True))
     assert status["static_median|SYNTHETIC, seed selection, train"] == "met"
     assert status["static_median|SYNTHETIC, seed selection, test"] == "missed"
@@ -463,7 +473,7 @@ def test_emg_targets_name_the_floor_of_the_chain_where_missed():
 
 
 def test_ocp_solvers_targets_measure_every_run_but_the_reference():
-    from experiments.kinds.ocp_solvers.run import target_measurements
+    from experiments.kinds.ocp_solvers.report import target_measurements
 
     summary = pd.DataFrame(
         {
@@ -480,7 +490,9 @@ def test_ocp_solvers_targets_measure_every_run_but_the_reference():
         ("sqp_hpipm", "objective_vs_reference"): 1.9e-4,
         ("sqp_hpipm", "converged_fraction"): 6 / 7,
     }
-    table = targets_table(registry.kind_targets("ocp_solvers"), target_measurements(summary, "ipopt_tol_1e-10"))
+    table = targets_table(
+        registry.kind_targets("ocp_solvers"), target_measurements(summary, "ipopt_tol_1e-10")
+    )
     status = dict(zip(table.case + "|" + table.target, table.status, strict=True))
     assert status == {
         "ipopt|objective_vs_reference": "missed",
