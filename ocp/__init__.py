@@ -1,8 +1,9 @@
-"""Physics and optimal-control building blocks of inverse motor control on MyoHand.
+"""Physics and optimal-control building blocks of inverse motor control, on any muscle model.
 
-The bottom layer (it imports nothing above it): model loading, exact muscle kinematics,
-the muscle table, Hill-type muscle physics and excitation-contraction coupling (ECC),
-library movements, inverse and forward dynamics, derived measures. The equations are in
+The bottom layer (it imports nothing above it): model loading (any myo-sim model, an MJCF
+path or an OpenSim ``.osim`` file; MyoHand is the default), exact muscle kinematics, the
+muscle table, Hill-type muscle physics and excitation-contraction coupling (ECC), desired
+movements, inverse and forward dynamics, derived measures. The equations are in
 docs/spec.md with the dissertation's equation numbers. Subpackages by wing:
 ``ocp.polynomials`` (muscle-kinematics polynomials), ``ocp.cpg`` (the Brown-type CPG),
 ``ocp.emg`` (EMG processing, synthetic subject), ``ocp.native`` (cache root, C
@@ -31,19 +32,19 @@ toolchain, fingerprints).
     ``excitation_from_activation``, ``clip_excitation``, ``integrate_activation``,
     ``integrate_frame``, ``excitation_for_step``
 
-``movements``: the movement library (seed Table 3-1) as desired trajectories
+``movements`` (a package): desired movements
+    ``movements.library``: the movement library (seed Table 3-1) as desired trajectories
     ``Trajectory``, ``build_movement``, ``library_movements``, ``library_rate_hz``,
-    ``movement_keys``, ``movement_names``, ``minimum_jerk``
-
-``joint_angles``: recorded joint angles (OpenSim .mot/.sto, CSV) as desired trajectories,
-    derivatives from a smoothing spline with a cut-off in Hz
+    ``movement_keys``, ``movement_names``, ``minimum_jerk``;
+    ``movements.joint_angles``: recorded joint angles (OpenSim .mot/.sto, CSV) as desired
+    trajectories, derivatives from a smoothing spline with a cut-off in Hz
     ``JointAngleError``, ``JointAngleFile``, ``JointAngleWarning``, ``JointAngles``,
     ``movement_from_file``, ``read_joint_angles``, ``smooth_derivatives``,
-    ``smoothing_lambda``, ``write_joint_angles``
-
-``movement_entries``: ``movements:`` entries (library names and joint-angle files)
+    ``smoothing_lambda``, ``write_joint_angles``;
+    ``movements.entries``: ``movements:`` entries (library names and joint-angle files)
     ``build_movements``, ``file_controlled_dofs``, ``movement_entry_keys``,
-    ``parse_movement_entry``
+    ``parse_movement_entry``;
+    ``movements.storage_files``: OpenSim Storage files (``read_storage``, ``write_storage``)
 
 ``dynamics``: inverse dynamics and the muscle-driven forward simulation
     ``inverse_dynamics``, ``mass_matrix``, ``hold_uncontrolled``, ``lock_held``,
@@ -72,17 +73,6 @@ from ocp.input_files import (
     read_csv_file,
     read_text_file,
 )
-from ocp.joint_angles import (
-    JointAngleError,
-    JointAngleFile,
-    JointAngles,
-    JointAngleWarning,
-    movement_from_file,
-    read_joint_angles,
-    smooth_derivatives,
-    smoothing_lambda,
-    write_joint_angles,
-)
 from ocp.kinematics import (
     ExactKinematics,
     KinematicsProvider,
@@ -103,12 +93,6 @@ from ocp.model import (
     load_model,
     myo_sim_model_names,
 )
-from ocp.movement_entries import (
-    build_movements,
-    file_controlled_dofs,
-    movement_entry_keys,
-    parse_movement_entry,
-)
 from ocp.movements import (
     Trajectory,
     build_movement,
@@ -117,6 +101,23 @@ from ocp.movements import (
     minimum_jerk,
     movement_keys,
     movement_names,
+)
+from ocp.movements.entries import (
+    build_movements,
+    file_controlled_dofs,
+    movement_entry_keys,
+    parse_movement_entry,
+)
+from ocp.movements.joint_angles import (
+    JointAngleError,
+    JointAngleFile,
+    JointAngles,
+    JointAngleWarning,
+    movement_from_file,
+    read_joint_angles,
+    smooth_derivatives,
+    smoothing_lambda,
+    write_joint_angles,
 )
 from ocp.muscle import (
     activation_rate,

@@ -1,4 +1,4 @@
-"""Chunked sweeps (experiments/executor.py, experiments/chunk_store.py): atomic chunks, resume,
+"""Chunked sweeps (experiments/sweep/executor.py and chunk_store.py): atomic chunks, resume,
 worker/chunk invariance."""
 
 from dataclasses import dataclass

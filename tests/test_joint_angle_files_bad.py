@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from experiments.cli import main
-from ocp.joint_angles import JointAngleError, JointAngleWarning, read_joint_angles
+from ocp.movements.joint_angles import JointAngleError, JointAngleWarning, read_joint_angles
 
 HEADER = "trial\nversion=1\nnRows={rows}\nnColumns=2\ninDegrees=yes\nendheader\n"
 

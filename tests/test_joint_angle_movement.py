@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
-from ocp.joint_angles import write_joint_angles
 from ocp.model import load_model
 from ocp.movements import minimum_jerk
+from ocp.movements.joint_angles import write_joint_angles
 
 ELBOW = ("myoelbow", "r_elbow_flex", 90.0)  # issue 14 item 5
 HAND = ("myohand_r", "flexion_r", 30.0)

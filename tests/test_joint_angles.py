@@ -1,4 +1,4 @@
-"""Joint-angle files (``ocp/joint_angles.py``): the smoothing spline's derivatives against
+"""Joint-angle files (``ocp/movements/joint_angles.py``): the smoothing spline's derivatives against
 an analytic signal (with and without noise) and its gain law, the inDegrees round trip,
 column mapping, time windows, held DOFs, and the round trip bundled movement -> .mot ->
 trajectory -> tracking."""
@@ -10,7 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ocp.joint_angles import (
+from ocp.movements import build_movement
+from ocp.movements.entries import build_movements, movement_entry_keys, parse_movement_entry
+from ocp.movements.joint_angles import (
     JointAngleFile,
     movement_from_file,
     read_joint_angles,
@@ -18,8 +20,6 @@ from ocp.joint_angles import (
     smoothing_lambda,
     write_joint_angles,
 )
-from ocp.movement_entries import build_movements, movement_entry_keys, parse_movement_entry
-from ocp.movements import build_movement
 
 TIME = np.arange(0, 401) / 100  # 4 s at 100 Hz
 INNER = (TIME > 0.5) & (TIME < 3.5)  # a natural spline pulls f'' to 0 at the two ends

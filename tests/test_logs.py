@@ -1,4 +1,4 @@
-"""Run logging (experiments/logs.py): log.txt by a per-run handler, the console handler of the
+"""Run logging (experiments/core/logs.py): log.txt by a per-run handler, the console handler of the
 CLI honouring --quiet and --debug, progress lines in log.txt only, nothing left behind."""
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments.cli import main
+from ocp.movements.storage_files import read_storage, write_storage
 from ocp.opensim.client import opensim_available, opensim_python
-from ocp.storage_files import read_storage, write_storage
 
 needs_opensim = pytest.mark.skipif(
     not opensim_available(), reason="opensim is not installed (pip install '.[opensim]')"

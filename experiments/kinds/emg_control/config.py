@@ -26,8 +26,8 @@ from ocp.emg.processing import (
     read_channel_map,
 )
 from ocp.emg.synthetic import SubjectConfig
-from ocp.movement_entries import MovementEntryField, movement_entry_keys
 from ocp.movements import movement_keys
+from ocp.movements.entries import MovementEntryField, movement_entry_keys
 from solvers.emg_regression import RegressionSettings
 
 

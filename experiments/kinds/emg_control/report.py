@@ -4,7 +4,7 @@
 and the config alone (``experiments report DIR``): the result tables plus
 ``trace_kinematics`` and ``trace_excitation`` (the Fig. 3-10A repetition),
 ``emg_example_processed`` and ``emg_meta`` (movement count, failed movements, the selection
-shown, the example's label), written by ``experiments/emg_control.py``.
+shown, the example's label), written by ``experiments/kinds/emg_control/run.py``.
 """
 
 from __future__ import annotations

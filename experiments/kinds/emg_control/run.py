@@ -1,6 +1,6 @@
 """Experiment kind ``emg_control``: EMG-driven offline control through CMEs (seed Fig. 3-10).
 
-Config and run; the report is ``experiments/emg_control_report.py``. CMEs of the movement
+Config and run; the report is ``experiments/kinds/emg_control/report.py``. CMEs of the movement
 set at K* = 1 (the seed's sequential method, through ``solvers.movement``), a
 SYNTHETIC subject made from them (``ocp/emg/synthetic.py``; the seed's recordings are not
 public), the seed's processing (``ocp/emg/processing.py``), PCA + linear regression
@@ -53,8 +53,8 @@ from ocp.emg.processing import (
 )
 from ocp.emg.synthetic import VirtualSubject
 from ocp.kinematics_source import kinematics_provider
-from ocp.movement_entries import build_movements
 from ocp.movements import movement_keys
+from ocp.movements.entries import build_movements
 from problems.emg_decoder import EMGDecoder, EMGDecoderProblem
 from problems.movement_cme import MovementCMEProblem
 from problems.static_cme import CMEWeights

@@ -22,11 +22,11 @@ from experiments.fields.weights import Weights
 from experiments.kinds.movement_cmes.options import ForwardSpreadOptions
 from experiments.sweep.chunk_store import config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
-from ocp.movement_entries import (
+from ocp.movements import movement_keys
+from ocp.movements.entries import (
     MovementEntryField,
     build_movements,
 )
-from ocp.movements import movement_keys
 
 
 class Config(ModelFields, ExperimentConfig):

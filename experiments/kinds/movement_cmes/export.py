@@ -23,7 +23,7 @@ from pathlib import Path
 import pandas as pd
 
 from experiments.core.config import ConfigError
-from ocp.storage_files import write_storage
+from ocp.movements.storage_files import write_storage
 
 __all__ = ["MARKER", "export_opensim"]
 

@@ -14,7 +14,7 @@ from experiments.reporting.tools import (
     panel_grid,
     pyplot,
 )
-from ocp.movement_entries import movement_entry_keys
+from ocp.movements.entries import movement_entry_keys
 
 __all__ = ["deviation_boxplots", "heatmap_figure", "stiffness_figure", "trace_figure"]
 

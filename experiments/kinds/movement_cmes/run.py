@@ -10,7 +10,7 @@ report. The science is the library's: ``problems.MovementCMEProblem.declare``,
 maps the config onto them and runs the movement x stiffness cases. The tables' rows and
 the report (``report(config, tables, ctx)``, from the saved tables alone, so
 ``experiments report DIR`` rebuilds exactly what a run wrote) are in
-``experiments/movement_cmes_report.py``.
+``experiments/kinds/movement_cmes/report.py``.
 """
 
 from __future__ import annotations
@@ -34,12 +34,12 @@ from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stat
 from experiments.sweep.chunk_store import TableSetStore
 from experiments.sweep.executor import make_executor, run_sweep
 from ocp.kinematics_source import kinematics_provider
-from ocp.movement_entries import (
+from ocp.movements import movement_keys
+from ocp.movements.entries import (
     build_movements,
     file_controlled_dofs,
     movement_entry_keys,
 )
-from ocp.movements import movement_keys
 from problems.movement_cme import MovementCMEProblem, stiffness_label
 from problems.static_cme import CMEWeights
 from solvers.forward_spread import forward_spread

@@ -16,6 +16,18 @@ import yaml
 
 from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel
 
+__all__ = [
+    "MOVEMENTS_FILE",
+    "ROM_MARGIN",
+    "Trajectory",
+    "build_movement",
+    "library_movements",
+    "library_rate_hz",
+    "minimum_jerk",
+    "movement_keys",
+    "movement_names",
+]
+
 MOVEMENTS_FILE = DATA_DIR / "movements.yaml"
 ROM_MARGIN = 0.05  # 90% of ROM: 5% in from each end
 

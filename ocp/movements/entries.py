@@ -3,7 +3,7 @@
 An entry is a library movement (``grasp``, ``grasp/pronated``, or ``all`` alone, see
 ``ocp.movements.movement_keys``), the path of a joint-angle file (``elbow.mot``,
 ``trial.sto``, ``angles.csv``), or a mapping with the fields of
-``ocp.joint_angles.JointAngleFile`` (columns, time windows, out-of-range choice, ...).
+``ocp.movements.joint_angles.JointAngleFile`` (columns, time windows, out-of-range choice, ...).
 Every entry becomes one or more desired ``ocp.movements.Trajectory`` by its key: the
 library's ``name/variant``, or the file's ``name`` / ``name/window``.
 """
@@ -14,9 +14,9 @@ from typing import Annotated, Any
 
 from pydantic import BeforeValidator, Discriminator, Tag
 
-from ocp.joint_angles import JointAngleError, JointAngleFile, is_joint_angle_path
 from ocp.model import ModelError, MusculoskeletalModel
-from ocp.movements import Trajectory, build_movement, movement_keys
+from ocp.movements.joint_angles import JointAngleError, JointAngleFile, is_joint_angle_path
+from ocp.movements.library import Trajectory, build_movement, movement_keys
 
 __all__ = [
     "MovementEntry",

@@ -38,8 +38,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.interpolate import make_smoothing_spline
 
 from ocp.model import ModelError, MusculoskeletalModel
-from ocp.movements import Trajectory, library_rate_hz
-from ocp.storage_files import write_storage
+from ocp.movements.library import Trajectory, library_rate_hz
+from ocp.movements.storage_files import write_storage
 
 __all__ = [
     "DEFAULT_CUTOFF_HZ",
