@@ -40,7 +40,7 @@ dL/dq of that polynomial. A set holds one polynomial per muscle and evaluates li
     ``fit_model``, ``sample_muscles``, ``fit_muscles``, ``polynomial_set``
 
 ``evaluation``: accuracy against exact kinematics, spline baseline, the seed's targets
-    ``accuracy_row``, ``main_branch_accuracy``, ``spline_baseline_row``, ``seed_targets``
+    ``accuracy_row``, ``main_branch_accuracy``, ``spline_baseline_row``
 
 ``benchmark``: evaluation time of MuJoCo, exact kinematics and polynomial evaluators
     ``benchmark_evaluators``, ``timing_row``, ``time_single``, ``time_batch``,
@@ -72,7 +72,6 @@ from ocp.polynomials.codegen import (
 from ocp.polynomials.evaluation import (
     accuracy_row,
     main_branch_accuracy,
-    seed_targets,
     spline_baseline_row,
 )
 from ocp.polynomials.fit import (
@@ -172,7 +171,6 @@ __all__ = [
     "power_signatures",
     "random_postures",
     "sample_muscles",
-    "seed_targets",
     "similarity_index",
     "smooth_branches",
     "spanned_dofs",

@@ -1,10 +1,10 @@
-"""Accuracy of fitted muscle polynomials against exact kinematics, and the seed's targets.
+"""Accuracy of fitted muscle polynomials against exact kinematics.
 
 Per muscle: RMSE, Chebyshev MEE and the largest error on fitting and test postures in
 normalised units (``ocp.polynomials.fit.normalised_errors``), with the postures off the
-main smooth branch excluded (refitted) as a second figure; the tensor-product cubic
-spline baseline of the seed's Table 2-3; and the targets against the seed's published
-Tables 2-2/2-3.
+main smooth branch excluded (refitted) as a second figure; and the tensor-product cubic
+spline baseline of the seed's Table 2-3. The targets against the seed's published Tables
+2-2/2-3 are the ``polynomials`` experiment kind's (``experiments/kinds/polynomials/``).
 """
 
 from __future__ import annotations
@@ -12,47 +12,17 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pandas as pd
 from scipy.interpolate import RegularGridInterpolator
 
-from ocp.polynomials.benchmark import reference_row
 from ocp.polynomials.cache import fit_dataset
 from ocp.polynomials.fit import MusclePolynomial, normalised_errors
 from ocp.polynomials.sampling import MuscleDataset
 
 __all__ = [
-    "SEED",
     "accuracy_row",
     "main_branch_accuracy",
     "spline_baseline_row",
-    "seed_targets",
 ]
-
-#: the seed's Tables 2-2/2-3 (docs/spec.md, section 1.7), by our mode names
-SEED = {
-    "constrained": {
-        "rmse_length_pct": 0.0382,
-        "rmse_moment_arm_pct": 0.757,
-        "eval_us": 9.9,
-        "generation_min": 74.0,
-        "memory_kb": 73.0,
-    },
-    "unconstrained": {
-        "rmse_length_pct": 0.0383,
-        "rmse_moment_arm_pct": 0.757,
-        "eval_us": 9.7,
-        "generation_min": 243.0,
-        "memory_kb": 69.0,
-    },
-    "cubic_spline": {
-        "rmse_length_pct": 1.34e-5,
-        "rmse_moment_arm_pct": 1.84e-6,
-        "eval_us": 7.8e4,
-        "generation_min": 32.0,
-        "memory_kb": 20.6e6,
-    },
-}
-
 
 def _pct(x: float) -> float:
     """A fraction in percent."""
@@ -229,163 +199,3 @@ def spline_baseline_row(ds: MuscleDataset, max_dofs: int) -> dict:
         "outliers_fit": ds.outliers_fit,
         "outliers_test": ds.outliers_test,
     }
-
-
-def seed_targets(
-    fit: pd.DataFrame, bench: pd.DataFrame, generation_s: dict[str, float]
-) -> pd.DataFrame:
-    """The accuracy, speed and memory targets, measured beside the seed's published values.
-
-    Targets per polynomial mode: mean test RMSE <= 0.04% (length) and <= 0.76% (moment
-    arm), worst muscle < 5% (all postures and with off-branch postures excluded),
-    generation <= 300 s; per compiled evaluator: <= 2 us per posture in C, <= 10 us per
-    call from Python, >= 20x mj_fwdPosition, <= 75 kB of coefficients. The cubic-spline
-    rows carry the seed's Table 2-3 values without a target.
-
-    Parameters
-    ----------
-    fit
-        Rows of :func:`accuracy_row` (with the ``*_main_branch_pct`` columns of
-        :func:`main_branch_accuracy`) and :func:`spline_baseline_row`.
-    bench
-        The table of ``ocp.polynomials.benchmark.benchmark_evaluators``.
-    generation_s
-        Seconds to fit all muscles, per mode.
-
-    Returns
-    -------
-    pandas.DataFrame
-        metric, measured, target, seed, met (None where there is no target).
-    """
-    rows = []
-
-    def add(metric: str, measured: float, target: str, seed_value, met: bool | None) -> None:
-        rows.append(
-            {
-                "metric": metric,
-                "measured": measured,
-                "target": target,
-                "seed": seed_value,
-                "met": met,
-            }
-        )
-
-    for method in sorted(set(fit.method) - {"cubic_spline"}):
-        f = fit[fit.method == method]
-        ml, mm = f.rmse_length_test_pct.mean(), f.rmse_moment_arm_test_pct.mean()
-        worst = max(f.rmse_length_test_pct.max(), f.rmse_moment_arm_test_pct.max())
-        add(
-            f"{method}: mean test RMSE length %",
-            ml,
-            "<= 0.04",
-            SEED.get(method, {}).get("rmse_length_pct"),
-            ml <= 0.04,
-        )
-        add(
-            f"{method}: mean test RMSE moment arm %",
-            mm,
-            "<= 0.76",
-            SEED.get(method, {}).get("rmse_moment_arm_pct"),
-            mm <= 0.76,
-        )
-        add(f"{method}: worst muscle test RMSE %", worst, "< 5", None, worst < 5)
-        add(
-            f"{method}: median test RMSE length % (no target)",
-            f.rmse_length_test_pct.median(),
-            "",
-            None,
-            None,
-        )
-        add(
-            f"{method}: median test RMSE moment arm % (no target)",
-            f.rmse_moment_arm_test_pct.median(),
-            "",
-            None,
-            None,
-        )
-        off = f[(f.off_branch_fit > 0) | (f.off_branch_test > 0)]
-        rule = (
-            f"off-branch postures excluded ({int(off.off_branch_fit.sum())} fit, "
-            f"{int(off.off_branch_test.sum())} test, {len(off)} muscles)"
-        )
-        ml_s = f.rmse_length_test_main_branch_pct.mean()
-        mm_s = f.rmse_moment_arm_test_main_branch_pct.mean()
-        worst_s = max(
-            f.rmse_length_test_main_branch_pct.max(), f.rmse_moment_arm_test_main_branch_pct.max()
-        )
-        add(f"{method}: mean test RMSE length %, {rule}", ml_s, "<= 0.04", None, ml_s <= 0.04)
-        add(f"{method}: mean test RMSE moment arm %, {rule}", mm_s, "<= 0.76", None, mm_s <= 0.76)
-        add(f"{method}: worst muscle test RMSE %, {rule}", worst_s, "< 5", None, worst_s < 5)
-        add(
-            f"{method}: muscles at or above 5%",
-            float(np.sum(np.maximum(f.rmse_length_test_pct, f.rmse_moment_arm_test_pct) >= 5)),
-            "0",
-            None,
-            None,
-        )
-        add(
-            f"{method}: generation seconds (all muscles)",
-            generation_s.get(method, np.nan),
-            "<= 300",
-            60 * SEED.get(method, {}).get("generation_min", np.nan),
-            generation_s.get(method, np.inf) <= 300,
-        )
-    spl = fit[(fit.method == "cubic_spline") & fit.design.astype(str).str.startswith("grid")]
-    if len(spl):
-        seed_s = SEED["cubic_spline"]
-        add(
-            f"cubic_spline (<= {int(spl.n_dofs.max())} DOFs): mean test RMSE length %",
-            spl.rmse_length_test_pct.mean(),
-            "",
-            seed_s["rmse_length_pct"],
-            None,
-        )
-        add(
-            f"cubic_spline (<= {int(spl.n_dofs.max())} DOFs): mean test RMSE moment arm %",
-            spl.rmse_moment_arm_test_pct.mean(),
-            "",
-            seed_s["rmse_moment_arm_pct"],
-            None,
-        )
-        add(
-            "cubic_spline: median us per posture for one muscle (seed: all, <= 6 DOFs)",
-            spl.eval_us_per_posture.median(),
-            "",
-            seed_s["eval_us"],
-            None,
-        )
-    ref_method, _ = reference_row(bench)
-    ref = bench[(bench.method == ref_method)].median_us_per_posture.iloc[0]
-    ref_label = "mj_fwdPosition" if ref_method.startswith("mujoco") else "OpenSim L and M"
-    for _, r in bench[bench.method.str.endswith("_compiled")].iterrows():
-        if r.call == "inside_c":
-            add(
-                f"{r.method}: us per posture in compiled code",
-                r.median_us_per_posture,
-                "<= 2",
-                SEED["constrained"]["eval_us"],
-                r.median_us_per_posture <= 2,
-            )
-        if r.call == "single":
-            add(
-                f"{r.method}: us per call from Python",
-                r.median_us_per_posture,
-                "<= 10",
-                None,
-                r.median_us_per_posture <= 10,
-            )
-            add(
-                f"{r.method}: speed-up vs {ref_label} (single, Python)",
-                ref / r.median_us_per_posture,
-                ">= 20",
-                None,
-                ref / r.median_us_per_posture >= 20,
-            )
-            add(
-                f"{r.method}: coefficient memory KB",
-                r.memory_kb,
-                "<= 75",
-                SEED["constrained"]["memory_kb"],
-                r.memory_kb <= 75,
-            )
-    return pd.DataFrame(rows)

@@ -13,7 +13,7 @@ from scipy.cluster.hierarchy import dendrogram, linkage
 from scipy.spatial.distance import squareform
 
 from experiments.core.context import RunContext
-from experiments.kinds.polynomials.targets import TARGETS
+from experiments.kinds.polynomials.targets import SPLINE_SEED, TARGETS
 from experiments.reporting.targets import Measurement, report_targets
 from experiments.reporting.tools import Tables, md_table, pyplot
 from ocp.polynomials.benchmark import reference_row
@@ -30,7 +30,6 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
         "\n".join(
             _fit_section(config, tables)
             + _off_branch_section(config, tables)
-            + _targets_section(config, tables)
             + _benchmark_section(config, tables)
             + _spline_section(config, tables)
         )
@@ -40,32 +39,48 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
         _structure_report(config, tables, ctx)
 
 
-_MODES = {"constrained": "CP", "unconstrained": "UP"}
+_MODES = {"constrained": "CP", "unconstrained": "UP", "exact": "exact"}
+#: the modes whose times and memory the seed published (Table 2-3: CP)
+_TIMED = ("constrained",)
+
+
+def generation_seconds(tables: Tables) -> dict[str, float]:
+    """Seconds to fit all muscles, per mode: the ``generation`` table (a folder written
+    before it existed: the ``targets`` table of that time)."""
+    if "generation" in tables:
+        g = tables["generation"]
+        return dict(zip(g["mode"], g["seconds"].astype(float), strict=True))
+    if "targets" in tables:  # result folders written before the generation table
+        old = tables["targets"].set_index("metric").measured
+        suffix = ": generation seconds (all muscles)"
+        return {m[: -len(suffix)]: float(v) for m, v in old.items() if m.endswith(suffix)}
+    return {}
 
 
 def target_measurements(tables: Tables) -> list[Measurement]:
-    """The seed targets of ``polynomials`` (Tables 2-2, 2-3, Fig. 2-7) measured on the saved
-    tables, per polynomial mode the seed published (CP, UP).
+    """The targets of ``polynomials`` (Tables 2-2, 2-3, Fig. 2-7 and the issue's goals)
+    measured on the saved tables, per polynomial mode and compiled evaluator.
 
     Parameters
     ----------
     tables
-        ``fit_summary``, ``benchmark``, ``targets`` (generation seconds) and, when written,
+        ``fit_summary``, ``benchmark``, ``generation`` and, when written,
         ``structure_meta``.
 
     Returns
     -------
     list of Measurement
-        Mean test RMSE of lengths and moment arms (CP, UP), generation minutes, evaluation
-        time and coefficient memory of the compiled CP set, the variance of PC1 + PC2; a miss of the
-        accuracy targets names the muscles off their smooth branch and the value without
-        those postures.
+        Per mode: mean test RMSE of lengths and moment arms over all test postures and with
+        the off-branch postures excluded, the worst muscle, the muscles at or above 5%,
+        the generation minutes (CP); per compiled evaluator: the evaluation time from
+        Python and inside C, the speed-up over the exact kinematics and the coefficient
+        memory; the variance of PC1 + PC2. A miss of the accuracy targets names the
+        muscles off their smooth branch and the value without those postures.
     """
     poly = _polynomial_rows(tables)
-    issue = tables["targets"].set_index("metric").measured
+    generation = generation_seconds(tables)
     _, speedup = reference_row(tables["benchmark"])
     reference = "mj_fwdPosition" if speedup == "speedup_vs_mujoco" else "OpenSim L and M"
-    bench = tables["benchmark"].set_index(["method", "call"])
     out = []
     for mode, short in _MODES.items():
         f = poly[poly.method == mode]
@@ -76,40 +91,46 @@ def target_measurements(tables: Tables) -> list[Measurement]:
             ("rmse_length", "rmse_length_test_pct"),
             ("rmse_moment_arm", "rmse_moment_arm_test_pct"),
         ):
-            main = float(f[column.replace("_pct", "_main_branch_pct")].mean())
+            main = column.replace("_pct", "_main_branch_pct")
             reason = (
-                f"path jumps of {', '.join(off)} (off-branch postures): {main:.3g}% without them"
+                f"path jumps of {', '.join(off)} (off-branch postures): "
+                f"{float(f[main].mean()):.3g}% without them"
                 if off
                 else f"median over the muscles {float(f[column].median()):.3g}%"
             )
             out.append(Measurement(name, float(f[column].mean()), short, reason))
-        if mode != "constrained":  # the seed's Table 2-3 times and memory are CP's
+            out.append(Measurement(f"{name}_main_branch", float(f[main].mean()), short))
+        worst = np.maximum(f.rmse_length_test_pct, f.rmse_moment_arm_test_pct)
+        top = f.muscle.iloc[int(np.argmax(worst.to_numpy()))]
+        out.append(Measurement("worst_muscle_rmse", float(worst.max()), short, f"{top}"))
+        above = sorted(f.muscle[worst >= 5])
+        out.append(
+            Measurement("muscles_at_or_above_5", float(len(above)), short, ", ".join(above))
+        )
+        if mode in _TIMED and mode in generation:
+            out.append(Measurement("generation_minutes", generation[mode] / 60, short))
+    bench = tables["benchmark"].set_index(["method", "call"])
+    for mode, short in _MODES.items():
+        method = f"polynomial_{mode}_compiled"
+        if (method, "single") not in bench.index:
             continue
-        generation = issue.get(f"{mode}: generation seconds (all muscles)", np.nan)
-        out.append(Measurement("generation_minutes", float(generation) / 60, short))
-        key = (f"polynomial_{mode}_compiled", "single")
-        if key in bench.index:
-            row = bench.loc[key]
-            coefficients = 1000 * float(row.memory_kb) / 8
-            inside = bench.loc[(key[0], "inside_c")] if (key[0], "inside_c") in bench.index else row
-            out.append(
-                Measurement(
-                    "eval_us",
-                    float(row.median_us_per_posture),
-                    f"{short} compiled",
-                    f"{float(inside.median_us_per_posture):.3g} us inside C, "
-                    f"{float(row[speedup]):.3g}x {reference}",
-                )
+        row = bench.loc[(method, "single")]
+        case = f"{short} compiled"
+        out.append(Measurement("eval_us", float(row.median_us_per_posture), case))
+        if (method, "inside_c") in bench.index:
+            inside = bench.loc[(method, "inside_c")]
+            out.append(Measurement("eval_us_inside_c", float(inside.median_us_per_posture), case))
+        out.append(Measurement("speedup_vs_exact", float(row[speedup]), f"{case}, {reference}"))
+        coefficients = 1000 * float(row.memory_kb) / 8
+        out.append(
+            Measurement(
+                "memory_kb",
+                float(row.memory_kb),
+                case,
+                f"{coefficients:.0f} coefficients: the default sampling admits more "
+                "terms than the `full` one (docs/polynomials.md)",
             )
-            out.append(
-                Measurement(
-                    "memory_kb",
-                    float(row.memory_kb),
-                    f"{short} compiled",
-                    f"{coefficients:.0f} coefficients: the default sampling admits more "
-                    "terms than the `full` one (docs/polynomials.md)",
-                )
-            )
+        )
     if "structure_meta" in tables:
         meta = tables["structure_meta"].iloc[0]
         pcs = 100 * float(meta.explained_variance_pc1 + meta.explained_variance_pc2)
@@ -271,15 +292,6 @@ def _off_branch_section(config: Any, tables: Tables) -> list[str]:
     return text
 
 
-def _targets_section(config: Any, tables: Tables) -> list[str]:
-    return [
-        "## All targets (table `targets`: the issue's targets and the seed's values)",
-        "",
-        md_table(tables["targets"]),
-        "",
-    ]
-
-
 def _benchmark_section(config: Any, tables: Tables) -> list[str]:
     bench = tables["benchmark"]
     shown = bench.drop(columns=[c for c in ("max_abs_diff_vs_numpy",) if c in bench])
@@ -310,6 +322,16 @@ def _spline_section(config: Any, tables: Tables) -> list[str]:
             "memory_kb",
         ]
         text += [md_table(done[cols]), ""]
+        s = SPLINE_SEED
+        text += [
+            f"Mean test RMSE {done.rmse_length_test_pct.mean():.3g}% (length) and "
+            f"{done.rmse_moment_arm_test_pct.mean():.3g}% (moment arm), median "
+            f"{done.eval_us_per_posture.median():.3g} us per posture for one muscle; the "
+            f"seed's spline (Table 2-3, all muscles, <= 6 DOFs): {s['rmse_length_pct']:g}% and "
+            f"{s['rmse_moment_arm_pct']:g}%, {s['eval_us']:g} us, {s['memory_kb']:g} kB, "
+            f"{s['generation_min']:g} min.",
+            "",
+        ]
     return text
 
 

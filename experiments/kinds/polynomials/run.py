@@ -39,7 +39,6 @@ from ocp.polynomials.benchmark import benchmark_evaluators
 from ocp.polynomials.evaluation import (
     accuracy_row,
     main_branch_accuracy,
-    seed_targets,
     spline_baseline_row,
 )
 from ocp.polynomials.structure import structure_tables
@@ -111,7 +110,9 @@ def run(config: Config, ctx: RunContext) -> None:
             config.seed,
             ctx.log,
         )
-    written["targets"] = seed_targets(written["fit_summary"], written["benchmark"], generation_s)
+    written["generation"] = pd.DataFrame(
+        {"mode": list(generation_s), "seconds": list(generation_s.values())}
+    )
     if config.structure and {"unconstrained", "constrained"} <= set(fits):
         with ctx.stage("structure"):
             written |= structure_tables(fits["unconstrained"], fits["constrained"])
