@@ -237,8 +237,8 @@ def _command(args: argparse.Namespace) -> int:
         print(format_comparison(result))
         return 0 if result.identical else 1
     if args.command == "schema":
-        from experiments.core.config import describe
         from experiments.core.kinds import kind_config
+        from experiments.core.schema import describe
 
         print("\n".join(describe(kind_config(args.kind))))
         return 0

@@ -18,7 +18,8 @@ from pydantic import BaseModel, Field
 
 from experiments.cli import EXIT_CODES, main
 from experiments.core import kinds as registry
-from experiments.core.config import ExperimentConfig, describe, human_type
+from experiments.core.config import ExperimentConfig
+from experiments.core.schema import describe, human_type
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASP = "name: tiny\nkind: movement_cmes\nmovements: [grasp]\nstiffness: [1]\ndiagnostics: false\n"

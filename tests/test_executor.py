@@ -84,7 +84,7 @@ def _results(table: pd.DataFrame) -> pd.DataFrame:
 
 @pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
-    from experiments.kinds.static_postures.run import sweep
+    from experiments.kinds.static_postures.sweep import sweep
 
     one, log1, _ = sweep(_config(polynomial_file, tmp_path / "a", 120, 1))
     many, log2, _ = sweep(_config(polynomial_file, tmp_path / "b", 25, 2))
@@ -94,7 +94,7 @@ def test_chunks_and_workers_do_not_change_results(polynomial_file, tmp_path):
 
 
 def test_static_sweep_resumes_to_identical_tables(polynomial_file, tmp_path):
-    from experiments.kinds.static_postures.run import StaticSweepTask, sweep
+    from experiments.kinds.static_postures.sweep import StaticSweepTask, sweep
     from experiments.sweep.chunk_store import ChunkStore as Store
 
     cfg = _config(polynomial_file, tmp_path / "c", 40, 1)
@@ -156,7 +156,7 @@ def test_executor_address_is_never_read_from_a_config(monkeypatch):
 @pytest.mark.slow  # long end-to-end run; python -m pytest -m slow
 def test_static_sweep_on_dask_equals_the_local_run(polynomial_file, tmp_path):
     pytest.importorskip("dask.distributed")
-    from experiments.kinds.static_postures.run import sweep
+    from experiments.kinds.static_postures.sweep import sweep
 
     local, _, _ = sweep(_config(polynomial_file, tmp_path / "local", 40, 1))
     config = _config(polynomial_file, tmp_path / "dask", 40, 2)

@@ -151,7 +151,8 @@ def test_regression_line_equals_polyfit():
 def test_full_grid_warm_starts_do_not_depend_on_the_chunking(polynomial_file, tmp_path):
     """On a full grid every posture but 0 is warm-started from its grid neighbour, often
     from another chunk (solved again there): the tables must still be identical."""
-    from experiments.kinds.static_postures.run import Config, sweep
+    from experiments.kinds.static_postures.config import Config
+    from experiments.kinds.static_postures.sweep import sweep
 
     def run(chunk_size, folder):
         cfg = Config(

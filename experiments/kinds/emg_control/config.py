@@ -126,3 +126,9 @@ class Config(ModelFields, ExperimentConfig):
         if self.trace_movement in movement_entry_keys(self.movements):
             return self.trace_movement
         return movement_keys([self.trace_movement], "trace_movement")[0]
+
+
+def emg_source(config: Config) -> str:
+    """What the EMG is, for every title and table: ``SYNTHETIC`` unless the config (an
+    ``emg_control`` Config) gives ``recordings``, then ``recorded``."""
+    return "SYNTHETIC" if config.recordings is None else "recorded"

@@ -32,8 +32,9 @@ from experiments.fields.model import (
     load_configured_model,
     load_configured_parameters,
 )
-from experiments.kinds.emg_control.config import Config
-from experiments.kinds.emg_control.report import SEED, TARGET_LOOP_MS, emg_source, report
+from experiments.kinds.emg_control.config import Config, emg_source
+from experiments.kinds.emg_control.report import report
+from experiments.kinds.emg_control.targets import LOOP_MS_GOAL, SEED
 from experiments.reporting.tools import write_tables
 from ocp.dynamics import MuscleDrivenSimulator
 from ocp.emg.decoding import (
@@ -276,7 +277,7 @@ def _loop_timing(config: Config, model, simulator, decoder, cases, data: Dataset
         t.repeats,
     )
     at = table.columns.get_loc("load_1min")
-    table.insert(at, "target_ms", TARGET_LOOP_MS)
+    table.insert(at, "target_ms", LOOP_MS_GOAL)
     table.insert(at + 1, "seed_ms", SEED["loop_ms"])
     table.insert(at + 2, "ratio_to_seed", table.ms_per_frame_median / SEED["loop_ms"])
     return table

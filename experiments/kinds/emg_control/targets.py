@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from experiments.reporting.targets import Target
 
-__all__ = ["TARGETS"]
+__all__ = ["LOOP_MS_GOAL", "SEED", "TARGETS"]
 
 #: measured by this kind's report (``report_targets``); docs/spec.md restates the seed
 TARGETS: tuple[Target, ...] = (
@@ -56,7 +56,27 @@ TARGETS: tuple[Target, ...] = (
         2.0,
         "<",
         "ms",
-        "Fig. 3-10 text",
+        "Fig. 3-10 text (our goal: 0.2 ms)",
+        bound=0.2,
         timing=True,
     ),
 )
+
+
+def _seed(name: str) -> float:
+    return next(t.seed for t in TARGETS if t.name == name)
+
+
+#: the seed's Fig. 3-10 values by the columns of this kind's tables: those of ``TARGETS``,
+#: and the reconstruction error's SD (Fig. 3-10 text), which has no target of its own
+SEED = {
+    "static_median_pct_rom": _seed("static_median"),
+    "dynamic_median_pct_rom": _seed("dynamic_median"),
+    "reconstruction_mean_pct": _seed("reconstruction_mean"),
+    "reconstruction_sd_pct": 15.0,
+    "loop_ms": _seed("loop_ms"),
+    "emg_pcs": _seed("emg_pcs"),
+    "cme_pcs": _seed("cme_pcs"),
+}
+#: our goal for the control loop per 10 ms frame, ms (the ``loop_ms`` target's bound)
+LOOP_MS_GOAL = next(t.threshold for t in TARGETS if t.name == "loop_ms")

@@ -31,6 +31,7 @@ from experiments.kinds.movement_cmes.stiffness import (
 )
 from experiments.kinds.movement_cmes.tables import FINGERS, THUMB
 from experiments.kinds.movement_cmes.targets import TARGETS
+from experiments.reporting.seed_figures import TORQUE_ERROR_PCT
 from experiments.reporting.targets import Measurement, report_targets
 from experiments.reporting.tools import (
     dof_labels,
@@ -291,7 +292,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
     lines += [
         "",
         "Torque reconstruction error at the cDOFs, 99th percentile (% of max static "
-        "torque; seed: < 0.15%), first movement:",
+        f"torque; seed: < {TORQUE_ERROR_PCT:g}%), first movement:",
     ]
     for method, label in _first_cases(config, tables):
         err = _case_rows(config, tables["torque_error"], method, label)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from experiments.reporting.seed_figures import TORQUE_ERROR_PCT
 from experiments.reporting.targets import Target
 
 __all__ = ["TARGETS"]
@@ -19,7 +20,7 @@ TARGETS: tuple[Target, ...] = (
     Target(
         "torque_error_p99",
         "torque reconstruction error at the cDOFs, 99th percentile",
-        0.15,
+        TORQUE_ERROR_PCT,
         "<",
         "% max static torque",
         "Fig. 3-3",

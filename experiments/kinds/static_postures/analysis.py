@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from experiments.reporting.seed_figures import TORQUE_ERROR_PCT
+
 __all__ = [
     "cme_regression",
     "coactivation_by_level",
@@ -15,7 +17,6 @@ __all__ = [
     "timing_table",
 ]
 
-TORQUE_ERROR_SEED_PCT = 0.15  # the seed's bound on the torque error (Fig. 3-3)
 
 
 def _regress(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -47,7 +48,7 @@ def summarize(table: pd.DataFrame, dofs: list[str]) -> pd.DataFrame:
                 "torque_error_p50_pct": float(np.percentile(err, 50)) if len(err) else np.nan,
                 "torque_error_p99_pct": float(np.percentile(err, 99)) if len(err) else np.nan,
                 "torque_error_max_pct": float(err.max()) if len(err) else np.nan,
-                "unreachable_postures": int((err >= TORQUE_ERROR_SEED_PCT).sum()),
+                "unreachable_postures": int((err >= TORQUE_ERROR_PCT).sum()),
                 "cme_mean_pct": 100.0 * float(u.mean(dtype=np.float64)) if u.size else np.nan,
                 "cme_median_pct": 100.0 * float(u_pct[0]) if u.size else np.nan,
                 "cme_p95_pct": 100.0 * float(u_pct[1]) if u.size else np.nan,

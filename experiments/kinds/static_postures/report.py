@@ -7,25 +7,32 @@ import numpy as np
 import pandas as pd
 
 from experiments.core.context import RunContext
-from experiments.kinds.static_postures.config import SUPINATION_DOF
+from experiments.kinds.static_postures.figures import (
+    cme_figure,
+    pronation_figure,
+    solver_figure,
+    stiffness_figures,
+    torque_error_figure,
+)
+from experiments.kinds.static_postures.tables import first, meta_row, supinating_muscles, timing
 from experiments.kinds.static_postures.targets import TARGETS
-from experiments.reporting.targets import Measurement, find_target, report_targets
-from experiments.reporting.tools import Tables, dof_labels, md_table, pyplot, range_text
-from solvers.static_reference import BASELINE, FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
+from experiments.reporting.seed_figures import TORQUE_ERROR_PCT
+from experiments.reporting.targets import Measurement, report_targets
+from experiments.reporting.tools import Tables, dof_labels, md_table, range_text
+from solvers.static_reference import FAST_PATH, REFERENCE, TIMING_BATCH, meets_criteria
 
 __all__ = ["report"]
 
-PRONATORS = ("PT_r", "PQ_r")
 
 
 def report(config, tables: Tables, ctx: RunContext) -> None:
     """Figures and report text from the tables only (``experiments report DIR``)."""
     if "solver_comparison" in tables:
-        _solver_figure(config, tables, ctx)
-    _torque_error_figure(config, tables, ctx)
-    _cme_figure(config, tables, ctx)
-    _pronation_figure(config, tables, ctx)
-    _stiffness_figures(config, tables, ctx)
+        solver_figure(config, tables, ctx)
+    torque_error_figure(config, tables, ctx)
+    cme_figure(config, tables, ctx)
+    pronation_figure(config, tables, ctx)
+    stiffness_figures(config, tables, ctx)
     report_targets(ctx, TARGETS, target_measurements(config, tables))
     sections = (
         _setup_text,
@@ -57,7 +64,8 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
         CME at 2 x K*, the CME slope on K*, and the stiffness correlations; each with the
         reason shown when it is missed.
     """
-    summary, regress, meta = tables["static_summary"], tables["stiffness_regression"], _meta(tables)
+    summary, regress = tables["static_summary"], tables["stiffness_regression"]
+    meta = meta_row(tables)
     labels = dof_labels(config.model)
     nan = float("nan")
     any_row = summary[summary["stiffness"] == "any"]
@@ -68,20 +76,20 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
             "torque_error_p99",
             float(summary["torque_error_p99_pct"].max()),
             "worst level",
-            f"{int(summary['unreachable_postures'].sum())} solutions >= 0.15% "
+            f"{int(summary['unreachable_postures'].sum())} solutions >= {TORQUE_ERROR_PCT:g}% "
             "(table `unreachable`)",
         ),
         Measurement(
             "cme_max_any",
-            _first(any_row, "cme_max_pct"),
+            first(any_row, "cme_max_pct"),
             '"any"',
-            f"p95 {_first(any_row, 'cme_p95_pct'):.1f}%: a few postures saturate one weak muscle",
+            f"p95 {first(any_row, 'cme_p95_pct'):.1f}%: a few postures saturate one weak muscle",
         ),
         Measurement(
             "cme_median_2k",
-            _first(two, "posture_mean_cme_median_pct") if len(two) else nan,
+            first(two, "posture_mean_cme_median_pct") if len(two) else nan,
             "2 x K*",
-            f"median single excitation {_first(two, 'cme_median_pct'):.1f}% (the metabolic "
+            f"median single excitation {first(two, 'cme_median_pct'):.1f}% (the metabolic "
             "rows switch most muscles off); MyoHand's 39 muscles and their Fmax differ from "
             "the seed's (not checked, docs/static_postures.md)",
         ),
@@ -109,190 +117,35 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
     ]
 
 
-def _timing(tables: Tables) -> dict[str, float]:
-    t = tables["timing"]
-    return dict(zip(t["quantity"], t["value"], strict=True))
 
 
-def _meta(tables: Tables) -> pd.Series:
-    return tables["static_meta"].iloc[0]
 
 
-def _supinators(tables: Tables) -> list[str]:
-    return [m for m in str(_meta(tables)["supinating_group"]).split(",") if m]
 
 
-def _solved(tables: Tables) -> pd.DataFrame:
-    """The successful solutions of ``static_cmes``."""
-    table = tables["static_cmes"]
-    return table[table["success"]]
 
 
-def _solver_figure(config, tables: Tables, ctx: RunContext) -> None:
-    """Bar chart: median µs per QP (log scale) with the IQR, labelled with the speed-up."""
-    plt = pyplot()
-    c = tables["solver_comparison"].sort_values("us_per_qp_median")
-    fig, ax = plt.subplots(figsize=(9, 0.5 * len(c) + 1.5))
-    y = np.arange(len(c))
-    med = c["us_per_qp_median"].to_numpy()
-    err = [med - c["us_per_qp_p25"].to_numpy(), c["us_per_qp_p75"].to_numpy() - med]
-    colors = ["tab:green" if s == FAST_PATH else "tab:gray" for s in c["solver"]]
-    colors = [
-        "tab:red" if s == BASELINE else col for s, col in zip(c["solver"], colors, strict=True)
-    ]
-    ax.barh(y, med, xerr=err, color=colors, capsize=3)
-    ax.set_yticks(y, c["solver"])
-    ax.set_xscale("log")
-    right = c["us_per_qp_p75"].to_numpy()
-    for k, (m, sp) in enumerate(zip(med, c["speedup_vs_cvxpy_clarabel"], strict=True)):
-        ax.text(right[k] * 1.4, k, f"{m:.3g} µs ({sp:.3g}x)", va="center", fontsize=8)
-    ax.set_xlim(med.min() / 2, right.max() * 40)
-    ax.set_xlabel("µs per QP (median, IQR whiskers; log scale)")
-    ax.set_title("Static CME solvers, same problems: µs per QP (x speed-up vs CVXPY + Clarabel)")
-    fig.tight_layout()
-    ctx.add_figure("solver_comparison", fig)
 
 
-def _torque_error_figure(config, tables: Tables, ctx: RunContext) -> None:
-    """Fig. 3-3: histogram of the worst-cDOF torque error per level."""
-    plt = pyplot()
-    ok = _solved(tables)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for level in tables["static_summary"]["stiffness"]:
-        e = ok.loc[ok["stiffness"] == level, "torque_error_max_pct"].to_numpy()
-        ax.hist(np.log10(np.maximum(e, 1e-12)), bins=60, histtype="step", label=f"{level}")
-    bound = find_target(TARGETS, "torque_error_p99").seed
-    ax.axvline(np.log10(bound), color="k", ls="--", label=f"seed bound {bound:g}%")
-    ax.set_xlabel("log10 torque error (% of max static torque, worst cDOF)")
-    ax.set_ylabel("postures")
-    ax.set_title("Fig. 3-3: torque error")
-    ax.legend(fontsize=7, title="x K*")
-    fig.tight_layout()
-    ctx.add_figure("fig3_3_torque_error", fig)
 
 
-def _cme_figure(config, tables: Tables, ctx: RunContext) -> None:
-    """Fig. 3-4: posture mean CMEs per level with the regression on the multiple."""
-    plt = pyplot()
-    ok = _solved(tables)
-    levels = list(tables["static_summary"]["stiffness"])
-    meta = _meta(tables)
-    slope, intercept, r = (
-        meta[k] for k in ("cme_slope_pct_per_kstar", "cme_intercept_pct", "cme_r")
-    )
-    fig, ax = plt.subplots(figsize=(7, 4))
-    data = [100 * ok.loc[ok["stiffness"] == lv, "cme_mean"].to_numpy() for lv in levels]
-    ax.boxplot(data, tick_labels=levels, showfliers=False)
-    pos = {lv: i + 1 for i, lv in enumerate(levels)}
-    k_levels = [lv for lv in levels if lv != "any"]
-    xs = np.array([float(lv) for lv in k_levels])
-    ax.plot(
-        [pos[lv] for lv in k_levels],
-        intercept + slope * xs,
-        "r-",
-        label=f"regression: {slope:.2f}%/K*, r = {r:.2f}",
-    )
-    ax.set_xlabel("stiffness level (x K*)")
-    ax.set_ylabel("mean CME per posture (%)")
-    ax.set_title("Fig. 3-4: CME level vs K* (seed: < 50% unloaded, median ~20% at 2K*)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    ctx.add_figure("fig3_4_cme_vs_kstar", fig)
 
 
-def _pronation_figure(config, tables: Tables, ctx: RunContext) -> None:
-    """Fig. 3-5: pronator vs supinating-group CMEs over pro_sup_r; coactivation vs K*."""
-    plt = pyplot()
-    ok = _solved(tables)
-    coact = tables["coactivation"]
-    supinators = _supinators(tables)
-    labels = dof_labels(config.model)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    qcol = f"q_{SUPINATION_DOF}"
-    for level in tables["static_summary"]["stiffness"]:
-        g = ok[ok["stiffness"] == level].groupby(qcol)
-        pronators = [
-            c
-            for c in ok.columns
-            if c.startswith("u_")
-            and c[2:].removesuffix("_r") in {m.removesuffix("_r") for m in PRONATORS}
-        ]  # PT_r (MyoHand), PT (myoarm_r)
-        pro = g[pronators].mean().mean(axis=1) * 100
-        sup = g[[f"u_{m}" for m in supinators]].mean().mean(axis=1) * 100
-        (line,) = axes[0].plot(pro.index, pro.values, "-o", label=f"pronators {level}")
-        axes[0].plot(
-            sup.index, sup.values, "--s", color=line.get_color(), label=f"supinating group {level}"
-        )
-    axes[0].set_xlabel(f"{SUPINATION_DOF} (rad; pronators pull toward +)")
-    axes[0].set_ylabel("mean CME (%)")
-    axes[0].set_title("pronator (PT, PQ) vs supinating-group CMEs")
-    axes[0].legend(fontsize=6, ncol=2)
-    for d in tables["stiffness_regression"]["dof"]:
-        sub = coact[coact["dof"] == d]
-        axes[1].plot(sub["stiffness"], sub["coactivation_mean"], "-o", label=labels.get(d, d))
-    axes[1].set_xlabel("stiffness level (x K*)")
-    axes[1].set_ylabel("mean coactivation (eq. 3-11)")
-    axes[1].set_title("coactivation vs K*")
-    axes[1].legend(fontsize=6)
-    fig.suptitle("Fig. 3-5")
-    fig.tight_layout()
-    ctx.add_figure("fig3_5_pronation_coactivation", fig)
 
 
-def _stiffness_figures(config, tables: Tables, ctx: RunContext) -> None:
-    """Fig. 3-6 and 3-7 on a sample of ``figure_sample`` solutions with stiffness rows,
-    drawn with the config seed (a rebuilt figure is identical)."""
-    plt = pyplot()
-    ok = _solved(tables)
-    with_k = ok[ok["multiple"].notna()]
-    regress = tables["stiffness_regression"]
-    dofs = list(regress["dof"])
-    labels = dof_labels(config.model)
-    rng = np.random.default_rng(config.seed)
-    sample = with_k.iloc[rng.permutation(len(with_k))[: config.figure_sample]]
-    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
-    for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
-        ax.scatter(sample[f"k_desired_{d}"], sample[f"k_measured_{d}"], s=2, alpha=0.3)
-        kd = np.array([0, sample[f"k_desired_{d}"].max()])
-        ax.plot(kd, kd, "k:", lw=1)
-        ax.plot(kd, reg["intercept_nm_per_rad"] + reg["slope"] * kd, "r-")
-        ax.set_title(
-            f"{labels.get(d, d)}\nslope {reg['slope']:.2f}, "
-            f"b {reg['intercept_nm_per_rad']:.3f}, r {reg['r']:.2f}",
-            fontsize=8,
-        )
-        ax.set_xlabel("desired K (N m/rad)", fontsize=7)
-        ax.set_ylabel("measured K", fontsize=7)
-    fig.suptitle("Fig. 3-6: measured vs desired stiffness (seed: wrist and thumb steeper)")
-    fig.tight_layout()
-    ctx.add_figure("fig3_6_stiffness", fig)
-
-    fig, axes = plt.subplots(2, 4, figsize=(13, 6))
-    for ax, d, (_, reg) in zip(axes.ravel(), dofs, regress.iterrows(), strict=True):
-        ax.scatter(sample[f"k_measured_{d}"], sample[f"coactivation_{d}"], s=2, alpha=0.3)
-        ax.set_title(
-            f"{labels.get(d, d)}\nr = {reg['coactivation_vs_stiffness_r']:.2f}", fontsize=8
-        )
-        ax.set_xlabel("measured K (N m/rad)", fontsize=7)
-        ax.set_ylabel("coactivation", fontsize=7)
-    fig.suptitle("Fig. 3-7: coactivation vs stiffness (seed: mean r ~ 0.60)")
-    fig.tight_layout()
-    ctx.add_figure("fig3_7_coactivation_stiffness", fig)
 
 
-def _first(df: pd.DataFrame, column: str) -> float:
-    return float(df[column].iloc[0]) if len(df) else float("nan")
 
 
 def _setup_text(config, tables: Tables) -> list[str]:
-    t = _timing(tables)
+    t = timing(tables)
     recomputed = tables["timing"].set_index("quantity").loc["chunks_recomputed_corrupt", "note"]
     return [
         "## Setup",
         "",
         f"- {t['postures']:.0f} postures ("
         + ("all" if config.full else f"seeded random subset, seed {config.seed}")
-        + f" of {_meta(tables)['grid_postures']} = {config.n_levels}^8; levels evenly over "
+        + f" of {meta_row(tables)['grid_postures']} = {config.n_levels}^8; levels evenly over "
         f"{100 * config.level_fraction:.0f}% of each cDOF's ROM, other DOFs at neutral), "
         f"{len(config.stiffness_levels)} stiffness levels, {t['qps']:.0f} QPs.",
         f"- Kinematics `{config.kinematics}`"
@@ -314,8 +167,8 @@ def _setup_text(config, tables: Tables) -> list[str]:
 
 
 def _throughput_text(config, tables: Tables) -> list[str]:
-    t = _timing(tables)
-    grid_n = _meta(tables)["grid_postures"]
+    t = timing(tables)
+    grid_n = meta_row(tables)["grid_postures"]
     return [
         "## Throughput",
         "",
@@ -333,7 +186,8 @@ def _throughput_text(config, tables: Tables) -> list[str]:
 
 
 def _seed_text(config, tables: Tables) -> list[str]:
-    summary, regress, meta = tables["static_summary"], tables["stiffness_regression"], _meta(tables)
+    summary, regress = tables["static_summary"], tables["stiffness_regression"]
+    meta = meta_row(tables)
     any_row = summary[summary["stiffness"] == "any"]
     two = summary[summary["stiffness"] == "2"]
     wrist = regress[regress["dof"].isin(["flexion_r", "pro_sup_r"])]["slope"].mean()
@@ -346,15 +200,16 @@ def _seed_text(config, tables: Tables) -> list[str]:
         "",
         "| finding | seed | ours |",
         "|---|---|---|",
-        f"| torque error (Fig. 3-3) | < 0.15% | p99 over levels <= {p99:.3g}% (worst level), "
-        f"{int(summary['unreachable_postures'].sum())} solutions >= 0.15% (table "
+        f"| torque error (Fig. 3-3) | < {TORQUE_ERROR_PCT:g}% | p99 over levels <= {p99:.3g}% "
+        "(worst level), "
+        f"{int(summary['unreachable_postures'].sum())} solutions >= {TORQUE_ERROR_PCT:g}% (table "
         "`unreachable`) |",
-        f"| CMEs, no stiffness rows | < 50% unloaded | max {_first(any_row, 'cme_max_pct'):.1f}%, "
+        f"| CMEs, no stiffness rows | < 50% unloaded | max {first(any_row, 'cme_max_pct'):.1f}%, "
         f"p95 {float(any_row['cme_p95_pct'].iloc[0]):.1f}% (gravity "
         f"{'on' if config.gravity else 'off'}) |"
         if len(any_row)
         else "| CMEs | < 50% | n/a |",
-        f"| CMEs at 2K* (Fig. 3-4) | median ~20% | median {_first(two, 'cme_median_pct'):.1f}%, "
+        f"| CMEs at 2K* (Fig. 3-4) | median ~20% | median {first(two, 'cme_median_pct'):.1f}%, "
         f"median of posture means {float(two['posture_mean_cme_median_pct'].iloc[0]):.1f}% |"
         if len(two)
         else "| CMEs at 2K* | ~20% | n/a |",
@@ -372,7 +227,7 @@ def _seed_text(config, tables: Tables) -> list[str]:
         "",
         "MyoHand has no supinator (SUP and the biceps are in myoarm only). Fig. 3-5 uses "
         "instead the *supinating group*: every muscle whose torque on `pro_sup_r` opposes "
-        f"PT/PQ at the neutral posture ({', '.join(_supinators(tables))}). The pronators "
+        f"PT/PQ at the neutral posture ({', '.join(supinating_muscles(tables))}). The pronators "
         "pull `pro_sup_r` toward +.",
         "",
     ]
@@ -481,7 +336,7 @@ def _derivative_text(config, tables: Tables) -> list[str]:
 
 
 def _summary_line(tables: Tables) -> str:
-    t, summary = _timing(tables), tables["static_summary"]
+    t, summary = timing(tables), tables["static_summary"]
     return (
         f"static_postures: {t['postures']:.0f} postures, {t['qps']:.0f} QPs in "
         f"{t['sweep_wall_s']:.1f} s ({t['postures_per_s']:.0f} postures/s); torque error p99 "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from experiments.reporting.seed_figures import TORQUE_ERROR_PCT
 from experiments.reporting.targets import Target
 
 __all__ = ["TARGETS"]
@@ -11,7 +12,7 @@ TARGETS: tuple[Target, ...] = (
     Target(
         "torque_error_p99",
         "torque error, 99th percentile, worst level",
-        0.15,
+        TORQUE_ERROR_PCT,
         "<",
         "% max static torque",
         "Fig. 3-3",
