@@ -230,9 +230,15 @@ def _command(args: argparse.Namespace) -> int:
         print(f"{args.file}: valid {config.kind} experiment {config.name!r}")
         return 0
     if args.command == "compare":
-        from experiments.reporting.compare import TIMING, compare_folders, format_comparison
+        from experiments.reporting.compare import (
+            compare_folders,
+            declared_timing,
+            format_comparison,
+        )
 
-        ignore = [*args.ignore, *(TIMING if args.ignore_timing else ())]
+        ignore = list(args.ignore)
+        if args.ignore_timing:  # each folder's own declaration (its manifest)
+            ignore += [*declared_timing(Path(args.first)), *declared_timing(Path(args.second))]
         result = compare_folders(Path(args.first), Path(args.second), ignore)
         print(format_comparison(result))
         return 0 if result.identical else 1

@@ -17,6 +17,7 @@ def _body(report: str) -> str:
 def assert_report_rebuilds(folder: Path) -> None:
     """Rebuild the report of ``folder``: exit 0, same text after the header, same figures,
     every figure embedded in report.html, ``report_rebuilt_utc`` in the manifest."""
+    assert_timing_declared(folder)
     before = (folder / "report.md").read_text()
     figures = sorted(p.name for p in folder.glob("*.png"))
     for png in folder.glob("*.png"):
@@ -26,3 +27,30 @@ def assert_report_rebuilds(folder: Path) -> None:
     assert sorted(p.name for p in folder.glob("*.png")) == figures
     assert (folder / "report.html").read_text().count("data:image/png;base64,") == len(figures)
     assert "report_rebuilt_utc" in json.loads((folder / "manifest.json").read_text())
+
+
+def assert_timing_declared(folder: Path) -> None:
+    """Every wall-time column of the folder's tables is declared as timing where the table
+    was written (the manifest's ``timing``), so ``compare --ignore-timing`` leaves out
+    exactly those. The old name patterns (``compare.TIMING``) serve here only to find the
+    candidates: a column named like a wall time that no table declared fails."""
+    import fnmatch
+
+    import pandas as pd
+
+    from experiments.reporting.compare import TIMING, declared_timing
+
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert "timing" in manifest
+    declared = declared_timing(folder)
+    for table in manifest["tables"]:
+        columns = pd.read_parquet(folder / f"{table}.parquet").columns
+        if any(fnmatch.fnmatchcase(table, p) for p in declared):
+            continue
+        for column in columns:
+            named_like_timing = any(
+                fnmatch.fnmatchcase(table if "." not in p else f"{table}.{column}", p)
+                for p in TIMING
+            )
+            covered = any(fnmatch.fnmatchcase(f"{table}.{column}", p) for p in declared)
+            assert covered or not named_like_timing, f"{table}.{column} is not declared timing"

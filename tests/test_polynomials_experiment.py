@@ -5,6 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 import yaml
+from rebuild_check import assert_timing_declared
 
 from experiments.kinds.polynomials.run import Config
 from ocp.polynomials.structure import functional_group
@@ -66,6 +67,13 @@ def test_small_run_writes_tables(tmp_path, monkeypatch):
     assert len(compiled) and (compiled.max_abs_diff_vs_numpy < 1e-12).all()
     assert (folder / "structure_pairs.csv").is_file()
     assert "Targets against the seed" in (folder / "report.md").read_text()
+    assert_timing_declared(folder)
+    # the same config again: only what the tables declared as timing may differ (issue 23.3)
+    again = run_experiment(str(path), out=tmp_path / "again", quiet=True)
+    from experiments.cli import main
+
+    assert main(["compare", str(folder), str(again)]) == 1  # wall times do differ
+    assert main(["compare", str(folder), str(again), "--ignore-timing"]) == 0
     _check_report_rebuild(folder)
 
 

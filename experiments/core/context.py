@@ -12,7 +12,7 @@ import contextlib
 import logging
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -47,6 +47,7 @@ class RunContext:
     summary_parts: list[str] = field(default_factory=list)
     summary_markdown: list[str] = field(default_factory=list)
     records: dict[str, Any] = field(default_factory=dict)
+    timing: dict[str, list[str]] = field(default_factory=dict)
     on_success: list[Callable[[], Any]] = field(default_factory=list)
 
     def after_success(self, action: Callable[[], Any]) -> None:
@@ -91,10 +92,43 @@ class RunContext:
     def _bar(self, label: str, total: int | None) -> Progress:
         return Progress(label, total, self._log_file, console=None if self.quiet else sys.stderr)
 
-    def write_table(self, name: str, table: pd.DataFrame, csv: bool = True) -> None:
-        """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically
-        (``csv=False`` for tables of millions of rows: Parquet only)."""
+    def write_table(
+        self,
+        name: str,
+        table: pd.DataFrame,
+        csv: bool = True,
+        timing: bool | Sequence[str] = False,
+    ) -> None:
+        """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically.
+
+        Parameters
+        ----------
+        name
+            The table's file name, without suffix.
+        table
+            The rows.
+        csv
+            False for tables of millions of rows: Parquet only.
+        timing
+            What of the table differs between two runs of the same config, declared here
+            where it is written: ``True`` for a table that is all wall time (or machine
+            state, such as a load average), or the names of its wall-time columns. The
+            manifest keeps it (``timing``), and ``experiments compare --ignore-timing``
+            leaves out exactly these tables and columns.
+
+        Raises
+        ------
+        ValueError
+            ``timing`` names a column the table does not have (a bug of the kind).
+        """
         _check_file_name(name, "table")
+        if timing is True:
+            self.timing[name] = ["*"]
+        elif timing:
+            absent = [c for c in timing if c not in table.columns]
+            if absent:
+                raise ValueError(f"timing of table {name!r}: no columns {absent}")
+            self.timing[name] = list(timing)
         table = table.reset_index(drop=True)
         _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
         if csv:

@@ -163,6 +163,7 @@ def _run_into(
         "stage_seconds": ctx.stages,
         "tables": ctx.tables,
         "figures": ctx.figures,
+        "timing": ctx.timing,
         **ctx.records,
     }
     _write_report_files(partial, config, ctx, manifest)
@@ -226,6 +227,8 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             module.report(config, tables, ctx)
             manifest["figures"] = ctx.figures
             manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
+            if "timing" in manifest:  # a folder from before timing was declared keeps none
+                manifest["timing"] = {**manifest["timing"], **ctx.timing}
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
             _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder, overwrite=True)

@@ -9,6 +9,8 @@ tables and columns, which differ between any two runs.
 
 from __future__ import annotations
 
+import json
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fnmatch import fnmatch
@@ -20,12 +22,13 @@ import pyarrow.parquet as pq
 
 from experiments.core.config import ConfigError
 
-__all__ = ["TIMING", "Comparison", "compare_folders", "format_comparison"]
+__all__ = ["TIMING", "Comparison", "compare_folders", "declared_timing", "format_comparison"]
 
 #: the fields of ``Comparison.columns``
 COLUMN_FIELDS = ["table", "column", "differing_rows", "first_row", "max_abs_diff", "detail"]
 
-#: wall-time tables and columns of the bundled kinds (``--ignore-timing``)
+#: the wall-time tables and columns of the bundled kinds by name, for result folders written
+#: before each table declared its timing (``declared_timing``); new folders never use it
 TIMING = (
     "timing",
     "solver_timing",
@@ -42,6 +45,24 @@ TIMING = (
     "*.*_per_s",
     "*.speedup*",
 )
+
+
+def declared_timing(folder: Path) -> tuple[str, ...]:
+    """The ``--ignore-timing`` patterns of a result folder: the tables (``TABLE``) and
+    columns (``TABLE.COLUMN``) that its manifest declares as wall time (``timing``,
+    written by ``RunContext.write_table``), or :data:`TIMING`'s name patterns for a folder
+    written before tables declared their timing."""
+    try:
+        manifest = json.loads((Path(folder) / "manifest.json").read_text())
+        declared = manifest["timing"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return TIMING
+    escape = lambda name: re.sub(r"([*?\[])", r"[\1]", name)  # noqa: E731 - literal names
+    return tuple(
+        escape(table) if column == "*" else f"{escape(table)}.{escape(column)}"
+        for table, columns in declared.items()
+        for column in columns
+    )
 
 
 @dataclass(frozen=True)

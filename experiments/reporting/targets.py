@@ -293,5 +293,7 @@ def report_targets(
         if name in ctx.tables:  # a rebuilt report rewrites the table it derives
             ctx.tables.remove(name)
         if len(part) or name == TARGETS_TABLE:
-            ctx.write_table(name, part.drop(columns="timing"))
+            ctx.write_table(
+                name, part.drop(columns="timing"), timing=name == TIMING_TARGETS_TABLE
+            )
     ctx.report(targets_markdown(table), top=True)

@@ -137,7 +137,11 @@ def pyplot() -> Any:
     return plt
 
 
-def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+def write_tables(
+    ctx: RunContext,
+    tables: dict[str, pd.DataFrame],
+    timing: dict[str, bool | list[str]] | None = None,
+) -> dict[str, pd.DataFrame]:
     """Write each table of a run (Parquet and CSV) and return them, for ``report()``.
 
     Parameters
@@ -146,6 +150,10 @@ def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, 
         The run's context (``RunContext.write_table``).
     tables
         Tables by name.
+    timing
+        By table name, its wall-time content (``RunContext.write_table``'s ``timing``): True
+        for the whole table, or its wall-time columns; a declared column the table lacks is
+        left out (an empty table has no columns, a run without an option no column of it).
 
     Returns
     -------
@@ -153,7 +161,10 @@ def write_tables(ctx: RunContext, tables: dict[str, pd.DataFrame]) -> dict[str, 
         ``tables`` itself.
     """
     for name, table in tables.items():
-        ctx.write_table(name, table)
+        declared = (timing or {}).get(name, False)
+        if declared is not True and declared:
+            declared = [c for c in declared if c in table.columns]
+        ctx.write_table(name, table, timing=declared)
     return tables
 
 

@@ -52,13 +52,23 @@ HIST_BINS = 100
 
 
 
+#: the wall-time content of the analyses' tables (``experiments compare --ignore-timing``)
+TIMING: dict[str, bool | list[str]] = {
+    "precision": ["cpu_seconds", "x_analytic_cpu"],
+    "precision_summary": ["cpu_ms", "x_analytic_cpu"],
+    "precision_speedup": True,
+    "throughput": True,
+    "sensitivity": ["seconds", "periodic_seconds"],
+}
+
+
 def run(config: Config, ctx: RunContext) -> None:
     """Run the selected analyses, write their tables, then :func:`report` on them."""
     seed = CPGParams.from_seed_table()
     tables = write_tables(ctx, table1_tables(seed, ("periodic", "first")))
     for name in config.analyses:
         with ctx.stage(name):
-            tables |= write_tables(ctx, globals()[f"_{name}"](config, ctx, seed))
+            tables |= write_tables(ctx, globals()[f"_{name}"](config, ctx, seed), TIMING)
     with ctx.stage("report"):
         report(config, tables, ctx)
 

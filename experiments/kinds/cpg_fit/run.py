@@ -60,12 +60,15 @@ def run(config: Config, ctx: RunContext) -> None:
     wall = pd.DataFrame(
         {"route": [NLP, "scipy"], "wall_seconds": [nlp.wall_seconds, sci.wall_seconds]}
     )
-    tables |= write_tables(ctx, {"fit_runs": runs, "fit_params": params, "fit_wall": wall})
+    tables |= write_tables(
+        ctx,
+        {"fit_runs": runs, "fit_params": params, "fit_wall": wall},
+        timing={"fit_runs": ["seconds"], "fit_wall": True},
+    )
     with ctx.stage("phases"):
         best = best_params(runs, params)
-        tables |= write_tables(
-            ctx, _phases(config, ctx, seed, best, runs)
-        )
+        phases = _phases(config, ctx, seed, best, runs)
+        tables |= write_tables(ctx, phases, timing={"fit_summary": ["seconds"]})
     if config.outtakes:
         with ctx.stage("outtakes"):
             tables |= write_tables(ctx, {"outtakes": _outtakes(config, ctx)})

@@ -103,6 +103,14 @@ class _Pass(NamedTuple):
     sims: dict
 
 
+#: the wall-time content of the tables (``experiments compare --ignore-timing``)
+TIMING: dict[str, bool | list[str]] = {
+    "loop_timing": True,
+    "decoder": ["solve_seconds", "setup_seconds"],
+    "regression_variants": ["solve_seconds", "setup_seconds"],
+}
+
+
 def run(config: Config, ctx: RunContext) -> None:
     """All stages of the experiment; writes the tables and the report."""
     with ctx.stage("load"):
@@ -236,7 +244,7 @@ def run(config: Config, ctx: RunContext) -> None:
     }
     tables = {name: table for name, table in tables.items() if table is not None}
     with ctx.stage("write tables"):
-        write_tables(ctx, tables)
+        write_tables(ctx, tables, TIMING)
     with ctx.stage("report"):
         report(config, tables, ctx)
 

@@ -31,6 +31,7 @@ from experiments.fields.model import (
 from experiments.kinds.movement_cmes.config import Config
 from experiments.kinds.movement_cmes.report import report
 from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stats_row
+from experiments.reporting.tools import write_tables
 from experiments.sweep.chunk_store import TableSetStore
 from experiments.sweep.executor import make_executor, run_sweep
 from ocp.kinematics_source import kinematics_provider
@@ -133,6 +134,11 @@ class _CaseState:
 
 
 TABLES = ("cmes", "torque_error", "tracking", "trajectories", "stiffness", "solves")
+#: the wall-time columns of the tables (``experiments compare --ignore-timing``)
+TIMING: dict[str, bool | list[str]] = {
+    "solves": ["solve_seconds", "setup_seconds"],
+    "ocp_stats": ["wall_seconds", "build_seconds", "solve_seconds"],
+}
 
 
 @dataclass
@@ -301,8 +307,7 @@ def run(config: Config, ctx: RunContext) -> None:
         written.pop("diagnostics", None)
     written["k_star"] = configured_k_star_table(task.state.model)
     with ctx.stage("write tables"):
-        for name, table in written.items():  # per-frame tables only where a detail movement ran
-            ctx.write_table(name, table)
+        write_tables(ctx, written, TIMING)  # per-frame tables only where a detail movement ran
     with ctx.stage("report"):
         report(config, written, ctx)
 

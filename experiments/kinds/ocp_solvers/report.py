@@ -22,8 +22,8 @@ def report(config: Config, tables: Tables, ctx: RunContext) -> None:
     ]  # fmt: skip
     sequential = table[table["run"] == "sequential"][["movement", "stiffness", "tracking_pct_rom"]]
     load = (
-        f"load average (1, 5, 15 min) {table['load_average_start_seconds'].iloc[0]} at the "
-        f"start, {table['load_average_end_seconds'].iloc[0]} at the end"
+        f"load average (1, 5, 15 min) {table['load_average_start'].iloc[0]} at the "
+        f"start, {table['load_average_end'].iloc[0]} at the end"
     )
     ctx.report(
         "## OCP solvers side by side\n\n"

@@ -30,6 +30,19 @@ __all__ = ["Config", "report", "run"]
 
 
 
+#: what of ``ocp_solver_comparison`` differs between two runs: wall and CPU time, and the
+#: machine's load around them (``solvers.ocp_comparison.compare_ocp_solvers``)
+TIMING = [
+    "wall_seconds",
+    "cpu_seconds",
+    "solve_seconds",
+    "ms_per_iteration",
+    "cpu_ms_per_iteration",
+    "load_average_start",
+    "load_average_end",
+]
+
+
 def _load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
@@ -54,9 +67,9 @@ def run(config: Config, ctx: RunContext) -> None:
         for row in compare_ocp_solvers(problem, *solver_runs(config)):
             rows.append({"movement": key, "stiffness": stiffness_label(level), **row})
         table = pd.DataFrame(rows)  # rewritten after every case: an interrupted run keeps
-        table["load_average_start_seconds"] = load_before  # its finished cases
-        table["load_average_end_seconds"] = _load()  # '*seconds': a timing column
-        ctx.write_table("ocp_solver_comparison", table)
+        table["load_average_start"] = load_before  # its finished cases
+        table["load_average_end"] = _load()
+        ctx.write_table("ocp_solver_comparison", table, timing=TIMING)
     report(config, {"ocp_solver_comparison": table}, ctx)
 
 

@@ -119,5 +119,7 @@ def run(config: Config, ctx: RunContext) -> None:
             )
             ctx.log(f"[{config.name}] {muscle} OpenSim order {order}: {rows[-1]}")
     table = pd.DataFrame(rows)
-    ctx.write_table("comparison", table)
+    ctx.write_table(
+        "comparison", table, timing=["fit_seconds", "sample_seconds", "evaluation_us"]
+    )
     report(config, {"comparison": table}, ctx)

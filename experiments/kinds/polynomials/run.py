@@ -56,6 +56,23 @@ __all__ = ["Config", "report", "run"]
 
 
 
+#: the wall-time content of the tables (``experiments compare --ignore-timing``); a
+#: benchmark has the speed-up against MuJoCo or against OpenSim, and compile times only
+#: where it compiled a set
+TIMING: dict[str, bool | list[str]] = {
+    "fit_summary": ["fit_seconds", "eval_us_per_posture"],
+    "benchmark": [
+        "median_us_per_posture",
+        "iqr_us",
+        "throughput_postures_per_s",
+        "speedup_vs_mujoco",
+        "speedup_vs_opensim",
+        "compile_seconds",
+    ],
+    "generation": True,
+}
+
+
 def run(config: Config, ctx: RunContext) -> None:
     """Sample, fit, spline baseline, benchmark, structure; then :func:`report`."""
     lp, mp = config.max_power_length, config.max_power_moment_arm
@@ -116,4 +133,4 @@ def run(config: Config, ctx: RunContext) -> None:
     if config.structure and {"unconstrained", "constrained"} <= set(fits):
         with ctx.stage("structure"):
             written |= structure_tables(fits["unconstrained"], fits["constrained"])
-    report(config, write_tables(ctx, written), ctx)
+    report(config, write_tables(ctx, written, TIMING), ctx)

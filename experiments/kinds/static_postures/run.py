@@ -151,6 +151,16 @@ def static_meta(setup: Setup, table: pd.DataFrame) -> pd.DataFrame:
 # ----------------------------------------------------------------------------- run
 
 
+#: the wall-time columns of the table ``solver_comparison`` (``solver_comparison()``)
+COMPARISON_TIMING = [
+    "us_per_qp_median",
+    "us_per_qp_p25",
+    "us_per_qp_p75",
+    "qps_per_s",
+    "speedup_vs_cvxpy_clarabel",
+]
+
+
 def run(config: Config, ctx: RunContext) -> None:
     from solvers.batch_qp import check_batch_solver
     from solvers.static_reference import solver_comparison
@@ -198,6 +208,7 @@ def run(config: Config, ctx: RunContext) -> None:
                         "solver_timing": timing,
                         "solver_comparison": solver_comparison(ref, timing),
                     },
+                    timing={"solver_timing": True, "solver_comparison": COMPARISON_TIMING},
                 )
     with ctx.stage("derivative"):
         deriv = derivative_comparison(config, setup, table, rng)
@@ -210,6 +221,7 @@ def run(config: Config, ctx: RunContext) -> None:
                 config, n_post, len(table), cpu, log, sweep_s, setup.grid.n_postures
             )
         },
+        timing={"timing": True},
     )
     with ctx.stage("figures"):
         report(config, tables, ctx)
