@@ -4,7 +4,8 @@ The toolkit is imported only when the command runs, so adding the parser costs n
 
 ``info`` prints the cache folder (``ocp.native.cache.cache_root``), then one line per kind
 (``ocp.native.cache.CACHE_KINDS``) with its entry count and size, and the total. ``clear``
-removes every kind, or those named by ``--kind``, and prints one line per kind removed. An
+removes every kind, or those named by ``--kind``, and prints one line per kind removed, and
+one line per folder kept because a running run holds it (its sweep's chunks). An
 unknown kind is bad input: ``ValueError`` (the CLI's exit 2 with one line naming the allowed
 kinds), raised before anything is removed.
 """
@@ -79,4 +80,7 @@ def run(args: argparse.Namespace) -> int:
         size = format_bytes(item.bytes)
         entries = "1 entry" if item.entries == 1 else f"{item.entries} entries"
         print(f"removed {item.kind}: {entries}, {size} ({item.path})")
+        for folder, pid in item.kept:
+            holder = f"pid {pid}" if pid else "a live process"
+            print(f"kept {item.kind}: {folder} (in use by the running run, {holder})")
     return 0

@@ -10,6 +10,15 @@ row count and fingerprint and its bytes still have that checksum (a flipped bit 
 Parquet reads back without complaint is caught); a corrupt or stale file is recomputed and
 reported. Opening a store removes the temporaries of writers that were killed;
 ``remove`` deletes a store's chunks once its run's result folder is written.
+
+A run owns its chunk folder (``owned_store``): it holds the folder's lock
+(``ocp.native.folder_lock``) from before its first chunk until it has read them all back,
+and ``remove`` as well as ``experiments cache clear`` leave a folder alone while another
+process holds it. A second run of the same config, started while the first one holds the
+default folder, computes its cases in a private folder ``<folder>.run-<pid>`` of its own
+(removed at its end; not resumable); an explicit ``chunk_dir`` in use is refused. A chunk
+that is missing when it is read (removed by hand) is ``IncompleteResult`` (exit 3), never
+an empty table.
 """
 
 from __future__ import annotations
@@ -21,7 +30,7 @@ import os
 import re
 import shutil
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -29,8 +38,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel
 
+from experiments.config import ConfigError
 from experiments.processes import process_alive
 from ocp.native.cache import cache_key
+from ocp.native.folder_lock import LOCK_FILE, FolderLock, lock_holder, try_lock
+from solvers.result import SolveError
 
 _META_KEY = b"imc_chunk"
 
@@ -46,10 +58,37 @@ class ChunkStore:
 
     folder: Path
     fingerprint: str
+    #: this process's lock on ``folder`` while it owns it (``claim``), else None
+    lock: FolderLock | None = field(default=None, init=False, repr=False, compare=False)
+    #: a run's own folder beside a default folder in use (``owned_store``)
+    private: bool = field(default=False, init=False)
 
     def __post_init__(self) -> None:
         self.folder = Path(self.folder)
         remove_dead_temporaries(self.folder)
+
+    def claim(self) -> bool:
+        """Lock the folder for this process (creating it); False when another process
+        holds it."""
+        if self.lock is None or self.lock.fd is None:
+            self.lock = try_lock(self.folder)
+        return self.lock is not None
+
+    def release(self) -> None:
+        """Drop this process's lock (the chunks stay)."""
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
+
+    def present(self, chunk: int) -> bool:
+        """Whether the chunk's files are there (``check`` also reads them)."""
+        return self.path(chunk).is_file() and self.checksum_path(chunk).is_file()
+
+    def _missing(self, chunk: int) -> IncompleteResult:
+        return IncompleteResult(
+            f"chunk {chunk} is missing from {self.folder} (removed while the run used it); "
+            "nothing was written"
+        )
 
     def path(self, chunk: int) -> Path:
         return self.folder / f"chunk_{chunk:06d}.parquet"
@@ -86,26 +125,46 @@ class ChunkStore:
         return _check_sums(path.parent, {path.name: _read_sum(self.checksum_path(chunk))})
 
     def read(self, chunk: int) -> pd.DataFrame:
-        return pq.read_table(self.path(chunk)).to_pandas()
+        """The chunk's table.
+
+        Raises
+        ------
+        IncompleteResult
+            The chunk is missing.
+        """
+        try:
+            return pq.read_table(self.path(chunk)).to_pandas()
+        except FileNotFoundError:
+            raise self._missing(chunk) from None
 
     def remove(self) -> list[Path]:
         """Remove the store's chunk files (and the dead writers' temporaries), then its
         folder when that is left empty; return what was removed. Nothing else in the folder
         is touched (a ``chunk_dir`` may hold the user's own files), links are not followed.
+        A folder that another process holds (a run of the same config that started
+        meanwhile and now owns the chunks) is left alone: nothing is removed.
         """
-        removed = remove_dead_temporaries(self.folder)
+        lock = self.lock if self.lock is not None else try_lock(self.folder, create=False)
+        if lock is None:
+            return []
         try:
-            entries = sorted(self.folder.iterdir())
-        except OSError:
+            removed = remove_dead_temporaries(self.folder)
+            try:
+                entries = sorted(self.folder.iterdir())
+            except OSError:
+                return removed
+            for entry in entries:
+                if not self._is_chunk(entry):
+                    continue
+                _remove_entry(entry)
+                removed.append(entry)
+            (self.folder / LOCK_FILE).unlink(missing_ok=True)  # ours: we hold it
+            with contextlib.suppress(OSError):
+                self.folder.rmdir()  # only when empty
             return removed
-        for entry in entries:
-            if not self._is_chunk(entry):
-                continue
-            _remove_entry(entry)
-            removed.append(entry)
-        with contextlib.suppress(OSError):
-            self.folder.rmdir()  # only when empty
-        return removed
+        finally:
+            lock.release()
+            self.lock = None
 
     def _is_chunk(self, entry: Path) -> bool:
         """Whether ``entry`` is one of this store's files (``chunk_<n>.parquet|.sha256``)."""
@@ -164,10 +223,110 @@ class TableSetStore(ChunkStore):
         """Whether ``entry`` is one of this store's case folders (``chunk_<n>/``)."""
         return entry.is_dir() and re.fullmatch(r"chunk_[0-9]{6}", entry.name) is not None
 
+    def present(self, chunk: int) -> bool:
+        """Whether the chunk's folder is there with its checksums."""
+        return (self.path(chunk) / SUMS_FILE).is_file()
+
     def read(self, chunk: int) -> dict[str, pd.DataFrame]:  # type: ignore[override]
-        return {
-            f.stem: pq.read_table(f).to_pandas() for f in sorted(self.path(chunk).glob("*.parquet"))
-        }
+        """The chunk's tables by name.
+
+        Raises
+        ------
+        IncompleteResult
+            The chunk is missing (never an empty dict: that would drop the case).
+        """
+        try:
+            listed = _parse_sums((self.path(chunk) / SUMS_FILE).read_text())
+            return {
+                Path(name).stem: pq.read_table(self.path(chunk) / name).to_pandas()
+                for name in sorted(listed)
+            }
+        except (FileNotFoundError, ValueError):
+            raise self._missing(chunk) from None
+
+
+class IncompleteResult(SolveError):
+    """A planned case or chunk is missing after its sweep: the run fails (exit 3) and names
+    it, rather than write a result without it."""
+
+    def __init__(self, message: str) -> None:
+        RuntimeError.__init__(self, message)
+        self.result, self.context = None, message
+
+    def __reduce__(self):
+        return type(self), (self.context,)
+
+
+PRIVATE = re.compile(r"(?P<base>.+)\.run-(?P<pid>[0-9]+)")
+
+
+def owned_store(
+    cls: type[ChunkStore],
+    folder: Path,
+    fingerprint: str,
+    default: bool,
+    log=lambda message: None,
+) -> ChunkStore:
+    """A chunk store whose folder this run owns (locked: ``release()`` it once its chunks
+    are read; ``remove()`` releases it too).
+
+    Parameters
+    ----------
+    cls
+        ``ChunkStore`` or ``TableSetStore``.
+    folder
+        The chunk folder.
+    fingerprint
+        The sweep's fingerprint.
+    default
+        ``folder`` is the default one in the cache (no ``chunk_dir``): when another live
+        run holds it, this run takes a private folder ``<folder>.run-<pid>`` beside it
+        (logged through ``log``). Private folders of dead runs are removed.
+
+    Raises
+    ------
+    ConfigError
+        An explicit ``chunk_dir`` that another live run holds.
+    """
+    folder = Path(folder)
+    if default:
+        _remove_dead_private(folder)
+    store = cls(folder, fingerprint)
+    if store.claim():
+        return store
+    pid = lock_holder(folder)
+    holder = f"the run with pid {pid}" if pid else "another running run"
+    if not default:
+        raise ConfigError(
+            f"field 'chunk_dir': {folder} is in use by {holder}; give another chunk_dir, or "
+            "wait until that run ends"
+        )
+    private = cls(folder.with_name(f"{folder.name}.run-{os.getpid()}"), fingerprint)
+    private.private = True
+    if not private.claim():  # pragma: no cover - our own pid: nobody else takes it
+        raise OSError(f"cannot lock {private.folder}")
+    log(
+        f"  chunk folder {folder} is in use by {holder}: this run computes its cases in "
+        f"its own folder {private.folder} (removed at its end; --resume reuses nothing)"
+    )
+    return private
+
+
+def _remove_dead_private(folder: Path) -> None:
+    """Remove the private folders ``<folder>.run-<pid>`` that no live process holds."""
+    try:
+        siblings = list(folder.parent.iterdir())
+    except OSError:
+        return
+    for entry in siblings:
+        match = PRIVATE.fullmatch(entry.name)
+        if not match or match["base"] != folder.name or entry.is_symlink() or not entry.is_dir():
+            continue
+        lock = try_lock(entry, create=False)
+        if lock is None:
+            continue
+        with lock:
+            _remove_entry(entry)
 
 
 def file_sha256(path: Path) -> str:

@@ -43,7 +43,7 @@ from typing import Any, Literal, Protocol
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from experiments.chunk_store import ChunkStore
+from experiments.chunk_store import ChunkStore, IncompleteResult
 from experiments.processes import die_with_parent
 from ocp.native.blas import blas_threads
 
@@ -323,10 +323,19 @@ def run_sweep(
     executor: LocalExecutor | DaskExecutor,
     resume: bool = True,
     on_chunk: Callable[[int, int, int], None] | None = None,
+    describe: Callable[[int], str] = lambda chunk: f"chunk {chunk}",
 ) -> SweepLog:
     """Compute every chunk not already finished in ``store`` (when ``resume``) and write it.
 
-    ``on_chunk(chunk, done, total)`` is called after each chunk is written.
+    ``on_chunk(chunk, done, total)`` is called after each chunk is written. Once every
+    chunk ran, each one is checked to be on disk: a chunk that went missing meanwhile (a
+    folder removed by hand) is computed once more (``recomputed`` says so), and one still
+    missing then ends the sweep.
+
+    Raises
+    ------
+    IncompleteResult
+        A chunk is missing after its recomputation (exit 3; ``describe(chunk)`` names it).
     """
     t0 = time.perf_counter()
     chunks = list(chunks)
@@ -348,6 +357,17 @@ def run_sweep(
         done += 1
         if on_chunk is not None:
             on_chunk(chunk, done, len(chunks))
+    lost = [c for c in chunks if not store.present(c)]
+    for chunk, result in executor.map_chunks(task, lost):
+        store.write(chunk, result.table)
+        log.recomputed[chunk] = "missing after the sweep (removed while the run used it)"
+        log.chunk_seconds += result.seconds
+    still = [c for c in chunks if not store.present(c)]
+    if still:
+        raise IncompleteResult(
+            f"{describe(still[0])} is missing from {store.folder} after it was computed "
+            f"twice ({len(still)} of {len(chunks)} missing); nothing was written"
+        )
     log.computed.sort()
     log.seconds = time.perf_counter() - t0
     log.executor, log.workers = executor.kind, executor.workers

@@ -28,7 +28,12 @@ from pydantic import (
     Field,
 )
 
-from experiments.chunk_store import TableSetStore, config_fingerprint
+from experiments.chunk_store import (
+    IncompleteResult,
+    TableSetStore,
+    config_fingerprint,
+    owned_store,
+)
 from experiments.config import MAX_STIFFNESS, ExperimentConfig, FieldError, checking
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
@@ -385,31 +390,52 @@ def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[
 
     cases = task.cases()
     fingerprint = config.fingerprint()
-    folder = config.chunk_dir or cache_root("movement_cmes") / fingerprint
-    store = TableSetStore(folder, fingerprint)
+    folder = Path(config.chunk_dir or cache_root("movement_cmes") / fingerprint)
+    # this run owns the folder until its cases are read back (experiments.chunk_store)
+    store = owned_store(TableSetStore, folder, fingerprint, not config.chunk_dir, ctx.log)
     methods = " + ".join(config.methods)
-    with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:
 
-        def progress(chunk: int, done: int, total: int) -> None:
-            key, level = cases[chunk]
-            ctx.log(f"[{config.name}] {key} stiffness {stiffness_label(level)} done")
-            bar.advance(done - bar.done)
+    def case_name(chunk: int) -> str:
+        key, level = cases[chunk]
+        return f"case {key} stiffness {stiffness_label(level)}"
 
-        log = run_sweep(
-            task, range(len(cases)), store, make_executor(config.executor), config.resume, progress
-        )
-        bar.advance(len(cases) - bar.done)  # reused cases count as done
-    ctx.record(
-        "sweep", log.as_dict() | {"chunk_dir": str(folder), "chunks_kept": config.keep_chunks}
-    )
-    if not config.keep_chunks:
+    merged: dict[str, list[pd.DataFrame]] = {}
+    try:
+        with ctx.progress_bar(f"movements x stiffness levels ({methods})", len(cases)) as bar:
+
+            def progress(chunk: int, done: int, total: int) -> None:
+                key, level = cases[chunk]
+                ctx.log(f"[{config.name}] {key} stiffness {stiffness_label(level)} done")
+                bar.advance(done - bar.done)
+
+            log = run_sweep(
+                task,
+                range(len(cases)),
+                store,
+                make_executor(config.executor),
+                config.resume and not store.private,
+                progress,
+                case_name,
+            )
+            bar.advance(len(cases) - bar.done)  # reused cases count as done
+        for chunk in range(len(cases)):
+            try:
+                tables = store.read(chunk)
+            except IncompleteResult:
+                raise IncompleteResult(
+                    f"{case_name(chunk)} is missing from {store.folder} (removed while the "
+                    "run used it); nothing was written"
+                ) from None
+            for name, table in tables.items():
+                merged.setdefault(name, []).append(table)
+    finally:
+        store.release()
+    kept = config.keep_chunks and not store.private
+    ctx.record("sweep", log.as_dict() | {"chunk_dir": str(store.folder), "chunks_kept": kept})
+    if not kept:
         ctx.after_success(store.remove)
     if log.recomputed:
         ctx.log(f"  recomputed cases: {log.recomputed}")
-    merged: dict[str, list[pd.DataFrame]] = {}
-    for chunk in range(len(cases)):
-        for name, table in store.read(chunk).items():
-            merged.setdefault(name, []).append(table)
     return merged
 
 

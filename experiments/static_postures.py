@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from experiments.chunk_store import ChunkStore, read_sweep
+from experiments.chunk_store import ChunkStore, owned_store, read_sweep
 from experiments.executor import make_executor, run_sweep
 from experiments.model_fields import (
     configured_k_star_table,
@@ -237,6 +237,10 @@ class StaticSweepTask:
         return out
 
 
+def _quiet(message: str) -> None:
+    """No log outside a run."""
+
+
 def default_chunk_dir(config: Config) -> Path:
     from ocp.native.cache import cache_root
 
@@ -250,27 +254,42 @@ def sweep(
     task = StaticSweepTask(config)
     n = task.n_chunks()
     folder = Path(config.chunk_dir) if config.chunk_dir else default_chunk_dir(config)
-    store = ChunkStore(folder, config.fingerprint())
+    # this run owns the folder until its chunks are read back (experiments.chunk_store)
+    store = owned_store(
+        ChunkStore, folder, config.fingerprint(), not config.chunk_dir, ctx.log if ctx else _quiet
+    )
     executor = make_executor(config.executor)
 
-    with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(ctx.progress_bar("sweep chunks", n)) if ctx else None
+    try:
+        with contextlib.ExitStack() as stack:
+            bar = stack.enter_context(ctx.progress_bar("sweep chunks", n)) if ctx else None
 
-        def progress(chunk: int, done: int, total: int) -> None:
-            if bar is not None:
-                bar.advance(done - bar.done)
+            def progress(chunk: int, done: int, total: int) -> None:
+                if bar is not None:
+                    bar.advance(done - bar.done)
 
-        log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
-        progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
+            log = run_sweep(
+                task,
+                range(n),
+                store,
+                executor,
+                resume=config.resume and not store.private,
+                on_chunk=progress,
+            )
+            progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
+        table = read_sweep(store, range(n))
+    finally:
+        store.release()
+    kept = config.keep_chunks and not store.private
     if ctx is not None:
-        ctx.record(
-            "sweep", log.as_dict() | {"chunk_dir": str(folder), "chunks_kept": config.keep_chunks}
-        )
-        if not config.keep_chunks:
+        ctx.record("sweep", log.as_dict() | {"chunk_dir": str(store.folder), "chunks_kept": kept})
+        if not kept:
             ctx.after_success(store.remove)
         if log.recomputed:
             ctx.log(f"  recomputed chunks: {log.recomputed}")
-    return read_sweep(store, range(n)), log, task
+    elif store.private:
+        store.remove()
+    return table, log, task
 
 
 # ------------------------------------------------------------------- reference and FD

@@ -19,6 +19,7 @@ kind.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -138,12 +139,15 @@ class CacheUsage:
     path : its folder.
     entries : files and folders directly in it (one library, dataset, set, or sweep each).
     bytes : total size of every file below it.
+    kept : for ``clear_cache``: the folders it left because a live run holds them (a
+        sweep's chunks in use, ``ocp.native.folder_lock``), each with that run's pid.
     """
 
     kind: str
     path: Path
     entries: int
     bytes: int
+    kept: tuple[tuple[Path, int | None], ...] = ()
 
 
 def _size(path: Path) -> int:
@@ -183,18 +187,50 @@ def cache_usage(kinds: Iterable[str] | None = None) -> list[CacheUsage]:
 
 def clear_cache(kinds: Iterable[str] | None = None) -> list[CacheUsage]:
     """Remove the folder of each kind (every kind when ``kinds`` is None); return what each
-    held before. Nothing outside the cache root is touched: a kind folder that is a link
-    is unlinked, not followed.
+    held before, less what was kept. Nothing outside the cache root is touched: a kind
+    folder that is a link is unlinked, not followed. A folder that a live run holds (the
+    chunks of a sweep in progress: ``ocp.native.folder_lock``) is kept, with its kind
+    folder, and listed in ``kept``: clearing never takes the cases of a running run.
 
     Raises
     ------
     ValueError
         An unknown kind (``check_cache_kinds``), before anything is removed.
     """
-    removed = cache_usage(kinds)
-    for usage in removed:
+    from ocp.native.folder_lock import lock_holder, try_lock
+
+    removed = []
+    for usage in cache_usage(kinds):
         if usage.path.is_symlink():
             usage.path.unlink()
-        elif usage.path.is_dir():
-            shutil.rmtree(usage.path)
+            removed.append(usage)
+            continue
+        if not usage.path.is_dir():
+            removed.append(usage)
+            continue
+        kept: list[tuple[Path, int | None]] = []
+        kept_bytes = 0
+        for entry in sorted(usage.path.iterdir()):
+            if entry.is_dir() and not entry.is_symlink():
+                lock = try_lock(entry, create=False)
+                if lock is None:
+                    kept.append((entry, lock_holder(entry)))
+                    kept_bytes += _size(entry)
+                    continue
+                with lock:
+                    shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+        if not kept:
+            with contextlib.suppress(OSError):
+                usage.path.rmdir()
+        removed.append(
+            CacheUsage(
+                usage.kind,
+                usage.path,
+                usage.entries - len(kept),
+                usage.bytes - kept_bytes,
+                tuple(kept),
+            )
+        )
     return removed
