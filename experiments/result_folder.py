@@ -3,9 +3,11 @@ partials, and the provenance of a run (package versions, git revision).
 
 A folder is built as a hidden temporary sibling (``.<name>.partial-<pid>``, or
 ``.<name>.report-<pid>`` for a report rebuild) and swapped into place only when complete
-(``_swap_into_place``); only a result folder (a real directory with ``manifest.json`` and
-``config.yaml``) is ever replaced (``_check_replaceable``), and the leftovers of killed
-runs are removed (``_remove_dead_partials``). Every file is written by a temporary file and
+(``_swap_into_place``); only a folder this toolkit wrote is ever replaced
+(``_check_replaceable``): a real directory whose ``manifest.json`` parses, names this
+toolkit and lists every file in the folder (``foreign_entries``; anything else there is
+the user's and the folder is refused, never deleted), and the leftovers of killed runs are
+removed (``_remove_dead_partials``). Every file is written by a temporary file and
 ``os.replace`` (``_write_atomic``); table, figure and folder names are one plain file name
 (``_check_file_name``, ``_safe_name``), and nothing outside the folder is read or touched
 (``inside``, ``_names_inside``). ``_git_revision`` and ``_versions`` go to
@@ -15,6 +17,7 @@ runs are removed (``_remove_dead_partials``). Every file is written by a tempora
 from __future__ import annotations
 
 import importlib.metadata
+import json
 import os
 import platform
 import re
@@ -107,31 +110,127 @@ def _safe_name(name: str) -> str:
     return name
 
 
+#: the name a manifest (``"toolkit"``) and an export's ``export.json`` give their writer
+TOOLKIT = "inverse-motor-control"
+#: the files of every result folder besides its tables and figures
+FIXED_FILES = ("config.yaml", "manifest.json", "report.md", "report.html", "log.txt")
+
+
+def _read_marker(file: Path) -> dict[str, Any] | None:
+    """The JSON object in ``file`` (a manifest, an ``export.json``), None when it is missing,
+    not a regular file, not JSON or not an object."""
+    if file.is_symlink() or not file.is_file():
+        return None
+    try:
+        data = json.loads(file.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def listed_files(manifest: dict[str, Any]) -> set[str] | None:
+    """The file names a result folder's manifest says this toolkit wrote there, or None
+    when the manifest does not name this toolkit.
+
+    A manifest written since the ``files`` list exists names ``"toolkit":
+    "inverse-motor-control"`` and lists every file. An older one names the toolkit only in
+    its ``versions``; its files are derived: ``FIXED_FILES``, ``<table>.parquet`` and
+    ``<table>.csv`` of each table, ``<figure>.png`` of each figure, and for the
+    ``polynomials`` kind the ``polynomials_<mode>.json`` it wrote beside them.
+    """
+    versions = manifest.get("versions")
+    if manifest.get("toolkit") == TOOLKIT and isinstance(manifest.get("files"), list):
+        return {f for f in manifest["files"] if isinstance(f, str)}
+    if manifest.get("toolkit") is not None or not isinstance(versions, dict):
+        return None
+    if TOOLKIT not in versions:
+        return None
+    tables, figures = manifest.get("tables", []), manifest.get("figures", [])
+    if not isinstance(tables, list) or not isinstance(figures, list):
+        return None
+    names = set(FIXED_FILES)
+    for table in (t for t in tables if isinstance(t, str)):
+        names |= {f"{table}.parquet", f"{table}.csv"}
+    names |= {f"{f}.png" for f in figures if isinstance(f, str)}
+    if manifest.get("kind") == "polynomials":
+        names |= {f"polynomials_{mode}.json" for mode in ("exact", "constrained", "unconstrained")}
+    return names
+
+
+def foreign_entries(folder: Path, marker: str = "manifest.json") -> list[str] | None:
+    """What in ``folder`` this toolkit did not write: the entries its ``marker`` file
+    (``manifest.json`` of a result folder, ``export.json`` of an export) does not list, and
+    any link or subfolder (but an export folder inside, itself all listed). None when
+    ``folder`` is no real directory or its marker does not parse or name this toolkit."""
+    if folder.is_symlink() or not folder.is_dir():
+        return None
+    data = _read_marker(folder / marker)
+    if data is None:
+        return None
+    if marker == "manifest.json":
+        if not (folder / "config.yaml").is_file():
+            return None
+        listed = listed_files(data)
+    else:
+        listed = export_files(data)
+    if listed is None:
+        return None
+    foreign = []
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if entry.is_symlink():
+            foreign.append(entry.name)
+        elif entry.is_dir():
+            if marker != "manifest.json" or foreign_entries(entry, "export.json") != []:
+                foreign.append(f"{entry.name}/")
+        elif entry.name not in listed or not entry.is_file():
+            foreign.append(entry.name)
+    return foreign
+
+
+def export_files(data: dict[str, Any]) -> set[str] | None:
+    """The files an ``export.json`` lists (itself included), None when it is not one this
+    toolkit wrote: ``"toolkit": "inverse-motor-control"`` with a ``files`` list, or (an
+    export written before that key) ``"format": "opensim"`` with ``source`` and ``files``."""
+    files = data.get("files")
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        return None
+    ours = data.get("toolkit") == TOOLKIT
+    legacy = "toolkit" not in data and data.get("format") == "opensim" and "source" in data
+    return {*files, "export.json"} if ours or legacy else None
+
+
 def _is_result_folder(folder: Path) -> bool:
-    """A real directory (not a link) holding ``manifest.json`` and ``config.yaml``."""
-    return (
-        folder.is_dir()
-        and not folder.is_symlink()
-        and (folder / "manifest.json").is_file()
-        and (folder / "config.yaml").is_file()
-    )
+    """A real directory (not a link) with a ``config.yaml`` and a ``manifest.json`` that
+    parses and names this toolkit (``foreign_entries`` is not None)."""
+    return foreign_entries(folder) is not None
 
 
-def _check_replaceable(final: Path, overwrite: bool = False) -> None:
+def _check_replaceable(final: Path, overwrite: bool = False, copied: bool = False) -> None:
     """Refuse, before anything runs, to replace an ``out/<name>`` that is not a result folder
-    (a file, a link, or a folder of the user's own), or a result folder without
-    ``overwrite`` (``--overwrite``)."""
+    (a file, a link, or a folder of the user's own), a result folder without ``overwrite``
+    (``--overwrite``), or one that holds anything its manifest does not list (the user's
+    files: never deleted). ``copied``: the replacement holds a copy of everything in
+    ``final`` (a report rebuild), so only the result folder itself is checked."""
     if not (final.exists() or final.is_symlink()):
         return
-    if not _is_result_folder(final):
+    foreign = foreign_entries(final)
+    if foreign is None:
         raise ConfigError(
-            f"field 'name': {final} exists and is not a result folder; it is never replaced "
+            f"field 'name': {final} exists and is not a result folder (it needs a "
+            f"config.yaml and a manifest.json that names {TOOLKIT}); it is never replaced "
             "(choose another name or --out)"
         )
     if not overwrite:
         raise ConfigError(
             f"{final} exists (an earlier result folder); give --overwrite to replace it, or "
             "another --out or --set name=..."
+        )
+    if foreign and not copied:
+        more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+        raise ConfigError(
+            f"--overwrite: {final} holds {foreign[0]!r}{more}, which its manifest.json does "
+            "not list (not written by this toolkit); the folder is not replaced: move that "
+            "away, or choose another name or --out"
         )
 
 
@@ -185,13 +284,16 @@ def _names_inside(folder: Path, names: Any, suffix: str, skipped: list[str]) -> 
     return keep
 
 
-def _swap_into_place(partial: Path, final: Path, overwrite: bool = False) -> None:
+def _swap_into_place(
+    partial: Path, final: Path, overwrite: bool = False, copied: bool = False
+) -> None:
     """Rename the finished folder ``partial`` (made by this process) to ``final``, replacing
     an older result folder there (two renames) only with ``overwrite``. Anything else at
-    ``final`` (a file, a link, a folder without ``manifest.json`` and ``config.yaml``) is
-    never moved or deleted."""
+    ``final`` (a file, a link, a folder that is not a result folder or holds files its
+    manifest does not list) is never moved or deleted; ``copied``: ``partial`` holds a copy
+    of all of ``final`` (``_check_replaceable``)."""
     if final.exists() or final.is_symlink():
-        _check_replaceable(final, overwrite)
+        _check_replaceable(final, overwrite, copied)
         stale = final.parent / f".{final.name}.old-{os.getpid()}"
         os.replace(final, stale)
         try:

@@ -41,6 +41,8 @@ from experiments.logs import FILE_ONLY, log_file
 from experiments.progress import Progress, track
 from experiments.registry import kind_module
 from experiments.result_folder import (
+    FIXED_FILES,
+    TOOLKIT,
     _check_file_name,
     _check_replaceable,
     _git_revision,
@@ -53,6 +55,7 @@ from experiments.result_folder import (
     _versions,
     _write_atomic,
     inside,
+    listed_files,
 )
 
 T = TypeVar("T")
@@ -254,6 +257,7 @@ def _run_into(
     )
     module.run(config, ctx)
     manifest = {
+        "toolkit": TOOLKIT,
         "experiment": config.name,
         "kind": config.kind,
         "source_file": str(path.resolve()),
@@ -269,6 +273,9 @@ def _run_into(
         "figures": ctx.figures,
         **ctx.records,
     }
+    # every file of the folder: what --overwrite may replace (result_folder.foreign_entries)
+    written = {p.name for p in partial.iterdir() if p.is_file() and not p.is_symlink()}
+    manifest["files"] = sorted(written | set(FIXED_FILES))
     _write_report_files(partial, config, ctx, manifest)
     return ctx
 
@@ -328,11 +335,19 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             for line in skipped:
                 ctx.log(f"[{config.name}] {line}")
             module.report(config, tables, ctx)
+            listed = listed_files(manifest) or set(FIXED_FILES)
             manifest["figures"] = ctx.figures
             manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
+            # the files it listed, less the old figures, with the new figures and tables
+            # (a file of the user's, copied along, stays unlisted: --overwrite refuses it)
+            listed -= {f"{name}.png" for name in old_figures}
+            listed |= {f"{name}.png" for name in ctx.figures} | set(FIXED_FILES)
+            for name in manifest["tables"]:
+                listed |= {f for f in (f"{name}.parquet", f"{name}.csv") if (partial / f).is_file()}
+            manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
             _write_report_files(partial, config, ctx, manifest)
-        _swap_into_place(partial, folder, overwrite=True)
+        _swap_into_place(partial, folder, overwrite=True, copied=True)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

@@ -202,14 +202,74 @@ def test_a_concurrent_run_that_finished_first_is_not_overwritten(tmp_path, capsy
     def other_run_finishes_first(config, ctx):
         folder = out / "toy"
         folder.mkdir()
-        (folder / "manifest.json").write_text("{}")
+        (folder / "manifest.json").write_text(OURS)
         (folder / "config.yaml").write_text("name: toy\n")
 
     toy(other_run_finishes_first)
     assert main(["run", "toy.yaml", "--out", str(out), "--quiet"]) == 2
     assert "--overwrite" in _one_error_line(capsys.readouterr().err)
-    assert (out / "toy" / "manifest.json").read_text() == "{}"
+    assert (out / "toy" / "manifest.json").read_text() == OURS
     assert sorted(p.name for p in out.iterdir()) == ["toy"]
+
+
+OURS = json.dumps({"toolkit": "inverse-motor-control", "files": ["manifest.json", "config.yaml"]})
+
+
+@pytest.mark.parametrize(
+    "manifest",
+    [
+        "",  # empty files, as in issue 26 item 8
+        "{}",  # parses, names nobody
+        '{"toolkit": "something-else", "files": ["important.c"]}',
+        OURS,  # ours, but important.c is not among its files
+    ],
+)
+def test_overwrite_never_deletes_what_the_toolkit_did_not_write(tmp_path, capsys, toy, manifest):
+    """``--overwrite`` used to delete any folder holding manifest.json and config.yaml,
+    with an ``important.c`` beside them."""
+    folder = tmp_path / "out" / "toy"
+    folder.mkdir(parents=True)
+    (folder / "manifest.json").write_text(manifest)
+    (folder / "config.yaml").write_text("")
+    (folder / "important.c").write_text("int main(void) { return 0; }\n")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    code = main(["run", "toy.yaml", "--out", str(tmp_path / "out"), "--quiet", "--overwrite"])
+    assert code == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert ("important.c" in line) if manifest == OURS else ("not a result folder" in line), line
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["toy"]
+
+
+def test_overwrite_replaces_a_result_folder_the_toolkit_wrote_old_or_new(tmp_path, capsys, toy):
+    """The manifest lists every file of the folder; a folder written before that list (its
+    files derived from ``tables``/``figures``) is replaced too, unless it holds more."""
+    out = tmp_path / "out"
+    assert main(["run", "toy.yaml", "--out", str(out), "--quiet"]) == 0
+    manifest = json.loads((out / "toy" / "manifest.json").read_text())
+    assert manifest["toolkit"] == "inverse-motor-control"
+    assert {p.name for p in (out / "toy").iterdir()} <= set(manifest["files"])
+    assert {"squares.parquet", "squares.csv", "report.html"} <= set(manifest["files"])
+    # an export inside, itself all listed, belongs to the folder too
+    export = out / "toy" / "opensim"
+    export.mkdir()
+    (export / "a.mot").write_text("x")
+    (export / "export.json").write_text(
+        json.dumps({"toolkit": "inverse-motor-control", "format": "opensim", "files": ["a.mot"]})
+    )
+    code = main(["run", "toy.yaml", "--out", str(out), "--quiet", "--overwrite", "--set", "n=5"])
+    assert code == 0, capsys.readouterr().err
+    assert len(pd.read_parquet(out / "toy" / "squares.parquet")) == 5
+    # a folder of an older toolkit: no "toolkit" nor "files", the toolkit in "versions"
+    legacy = json.loads((out / "toy" / "manifest.json").read_text())
+    del legacy["toolkit"], legacy["files"]
+    (out / "toy" / "manifest.json").write_text(json.dumps(legacy))
+    (out / "toy" / "notes.txt").write_text("mine")
+    code = main(["run", "toy.yaml", "--out", str(out), "--quiet", "--overwrite"])
+    assert code == 2 and "'notes.txt'" in _one_error_line(capsys.readouterr().err)
+    (out / "toy" / "notes.txt").unlink()
+    assert main(["run", "toy.yaml", "--out", str(out), "--quiet", "--overwrite"]) == 0
+    assert len(pd.read_parquet(out / "toy" / "squares.parquet")) == 4
 
 
 def test_exit_codes_tell_the_failure_kinds_apart(tmp_path, capsys, toy):
