@@ -9,8 +9,14 @@ From the saved tables of a ``movement_cmes`` result folder (``trajectories`` and
   controls file with one column per muscle named as in the model;
 - ``<movement>_<method>_<level>_activations.sto``: the activations, same layout.
 
-``/`` in a movement name becomes ``-``. The files are written into a new folder that is
-renamed into place (``DIR/opensim`` or ``--out``), so a failed export leaves nothing.
+``/`` in a movement name becomes ``-``; two movements, or two cases, whose file names
+would then be the same (also when they differ only in case: ``A.mot`` and ``a.mot`` are one
+file on macOS and Windows) are refused, naming both, before anything is written. The files
+are written into a new folder that is renamed into place (``DIR/opensim`` or ``--out``),
+so a failed export leaves nothing. An existing ``--out`` is replaced only when an earlier
+export wrote it: its ``export.json`` parses, names this toolkit and lists every file in
+the folder (``experiments.result_folder.foreign_entries``); anything else is refused, never
+deleted.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from pathlib import Path
 import pandas as pd
 
 from experiments.config import ConfigError
+from experiments.result_folder import TOOLKIT, foreign_entries
 from ocp.storage_files import write_storage
 
 __all__ = ["MARKER", "export_opensim"]
@@ -66,7 +73,38 @@ def _wide(table: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
     return wide[order].sort_index()
 
 
+def _file_names(tables: dict[str, pd.DataFrame]) -> dict[str, str]:
+    """{file name: what it holds} of every file of the export.
+
+    Raises
+    ------
+    ConfigError
+        Two files would have one name (compared case-folded), naming both.
+    """
+    names: dict[str, str] = {}
+    seen: dict[str, str] = {}
+
+    def add(name: str, what: str) -> None:
+        clash = seen.get(name.casefold())
+        if clash is not None:
+            raise ConfigError(
+                f"export: {what} and {names[clash]} would both be written as {name} ('/' in "
+                "a movement name becomes '-'); rename one of the movements"
+            )
+        seen[name.casefold()], names[name] = name, what
+
+    for movement in dict.fromkeys(tables["trajectories"]["movement"]):
+        add(f"{str(movement).replace('/', '-')}.mot", f"movement {movement!r}")
+    cases = tables["cmes"][["movement", "method", "stiffness"]].drop_duplicates()
+    for movement, method, level in cases.itertuples(index=False):
+        stem = f"{str(movement).replace('/', '-')}_{method}_{level}"
+        for what in ("controls", "activations"):
+            add(f"{stem}_{what}.sto", f"the {what} of movement {movement!r} {method} {level}")
+    return names
+
+
 def _files(tables: dict[str, pd.DataFrame], out: Path) -> list[str]:
+    _file_names(tables)  # unique names, or a ConfigError before anything is written
     written = []
     trajectories, cmes = tables["trajectories"], tables["cmes"]
     for movement, rows in trajectories.groupby("movement", sort=False):
@@ -100,7 +138,8 @@ def export_opensim(folder: str | Path, out: str | Path | None = None) -> Path:
         ``trajectories`` and ``cmes`` tables).
     out : str or Path, optional
         The folder to create (default ``folder/opensim``). An existing one is replaced
-        only if an earlier export wrote it (it holds ``export.json``).
+        only if an earlier export wrote it: its ``export.json`` parses, names this toolkit
+        and lists every file in it.
 
     Returns
     -------
@@ -111,16 +150,26 @@ def export_opensim(folder: str | Path, out: str | Path | None = None) -> Path:
     Raises
     ------
     ConfigError
-        ``folder`` is not a movement_cmes result folder, a table or column is missing, or
-        ``out`` exists and is not an earlier export. Nothing is written then.
+        ``folder`` is not a movement_cmes result folder, a table or column is missing, two
+        files would have one name, or ``out`` exists and is not an earlier export (or holds
+        a file that export did not write). Nothing is written then.
     """
     folder = Path(folder).resolve()
     tables = _read(folder)
     final = Path(out).resolve() if out is not None else folder / "opensim"
-    if (final.exists() or final.is_symlink()) and not (
-        final.is_dir() and not final.is_symlink() and (final / MARKER).is_file()
-    ):
-        raise ConfigError(f"--out: {final} exists and is not an earlier export; not replaced")
+    if final.exists() or final.is_symlink():
+        foreign = foreign_entries(final, MARKER)
+        if foreign is None:
+            raise ConfigError(
+                f"--out: {final} exists and is not an earlier export (no {MARKER} of this "
+                "toolkit listing its files); not replaced"
+            )
+        if foreign:
+            raise ConfigError(
+                f"--out: {final} holds {foreign[0]!r}, which its {MARKER} does not list (not "
+                "written by an export); not replaced: move it away or choose another --out"
+            )
+    _file_names(tables)
     final.parent.mkdir(parents=True, exist_ok=True)
     partial = final.parent / f".{final.name}.partial-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
@@ -128,9 +177,14 @@ def export_opensim(folder: str | Path, out: str | Path | None = None) -> Path:
     try:
         written = _files(tables, partial)
         (partial / MARKER).write_text(
-            json.dumps({"source": str(folder), "format": "opensim", "files": written}, indent=1)
+            json.dumps(
+                {"toolkit": TOOLKIT, "source": str(folder), "format": "opensim", "files": written},
+                indent=1,
+            )
         )
         if final.exists():
+            if foreign_entries(final, MARKER) != []:  # changed while the files were written
+                raise ConfigError(f"--out: {final} changed during the export; not replaced")
             stale = final.parent / f".{final.name}.old-{os.getpid()}"
             os.replace(final, stale)
             os.replace(partial, final)

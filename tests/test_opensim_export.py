@@ -147,6 +147,52 @@ def test_bad_folders_exit_2_with_one_line_and_write_nothing(tmp_path, capsys):
     assert sorted(p.name for p in keep.iterdir()) == ["mine.txt"]
 
 
+def test_export_out_with_an_export_json_and_a_file_of_the_users_is_not_deleted(tmp_path, capsys):
+    """``--out DIR`` used to be replaced (deleted) whenever it held a file named
+    export.json, with the user's thesis.tex beside it."""
+    folder, _, _ = _folder(tmp_path, np.random.default_rng(3))
+    fake = tmp_path / "fakeexp"
+    fake.mkdir()
+    (fake / "export.json").write_text("{}")
+    (fake / "thesis.tex").write_text("x")
+    assert main(["export", str(folder), "--format", "opensim", "--out", str(fake)]) == 2
+    assert "not an earlier export" in _one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in fake.iterdir()) == ["export.json", "thesis.tex"]
+    # an earlier export with the user's file added: kept too, naming the file
+    real = tmp_path / "real"
+    assert main(["export", str(folder), "--format", "opensim", "--out", str(real)]) == 0
+    capsys.readouterr()
+    listed = json.loads((real / "export.json").read_text())
+    assert listed["toolkit"] == "inverse-motor-control"
+    (real / "thesis.tex").write_text("x")
+    assert main(["export", str(folder), "--format", "opensim", "--out", str(real)]) == 2
+    assert "'thesis.tex'" in _one_line(capsys.readouterr().err)
+    assert (real / "thesis.tex").is_file() and (real / "pinch.mot").is_file()
+    (real / "thesis.tex").unlink()
+    assert main(["export", str(folder), "--format", "opensim", "--out", str(real)]) == 0
+
+
+def test_export_names_that_collide_are_refused(tmp_path, capsys):
+    """A movement ``a-b`` and a movement ``a/b`` were both written as ``a-b.*``, and the
+    export listed ``a-b.mot`` twice: one movement was lost."""
+    folder, _, _ = _folder(tmp_path, np.random.default_rng(4))
+    for name in ("trajectories", "cmes"):
+        table = pd.read_parquet(folder / f"{name}.parquet")
+        table["movement"] = table["movement"].replace({"grasp/neutral": "a-b", "pinch": "a/b"})
+        table.to_parquet(folder / f"{name}.parquet")
+    assert main(["export", str(folder), "--format", "opensim"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "movement 'a/b' and movement 'a-b' would both be written as a-b.mot" in line, line
+    assert not (folder / "opensim").exists()
+    assert not [p for p in tmp_path.rglob(".*partial*")]
+
+
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]
+
+
 @settings(max_examples=30, deadline=None)
 @given(
     st.integers(1, 6),
