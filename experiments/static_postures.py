@@ -374,6 +374,33 @@ def static_meta(setup: Setup, table: pd.DataFrame) -> pd.DataFrame:
 # ----------------------------------------------------------------------------- run
 
 
+def check_failures(config: Config, table: pd.DataFrame) -> None:
+    """Fail the run (exit 3) when every QP failed, or with ``on_failed_solve: error`` when
+    any did; otherwise failures stay counted rows (``success`` False).
+
+    Raises
+    ------
+    NoSolution
+        Naming the first failed posture, level and status, and how many failed.
+    """
+    from solvers.result import NoSolution
+
+    failed = table[~table["success"].astype(bool)]
+    if failed.empty or (config.on_failed_solve == "count" and len(failed) < len(table)):
+        return
+    first = failed.iloc[0]
+    where = (
+        f"posture {int(first['posture'])} stiffness {first['stiffness']}: status "
+        f"{first['status']!r}, objective {float(first['objective']):g}"
+    )
+    if len(failed) == len(table):
+        raise NoSolution(f"every one of the {len(table)} QPs failed (first: {where})")
+    raise NoSolution(
+        f"{len(failed)} of {len(table)} QPs failed (first: {where}); on_failed_solve: count "
+        "keeps them as counted rows"
+    )
+
+
 def run(config: Config, ctx: RunContext) -> None:
     from solvers.batch_qp import check_batch_solver
     from solvers.static_reference import solver_comparison
@@ -387,6 +414,7 @@ def run(config: Config, ctx: RunContext) -> None:
         t0 = time.perf_counter()
         table, log, _ = sweep(config, ctx)
         sweep_s = time.perf_counter() - t0
+    check_failures(config, table)
     dofs = setup.model.controlled_dofs
     seconds = [c for c in table.columns if c.startswith("seconds_")]
     cpu = {c.removeprefix("seconds_"): float(table[c].sum()) for c in seconds}

@@ -59,6 +59,12 @@ class Config(ModelFields, ExperimentConfig):
     executor: ExecutorConfig = ExecutorConfig()
     solver: Literal["auto", "native", "daqp", "bvls"] = "auto"
     weights: Weights = Weights()
+    on_failed_solve: Literal["error", "count"] = Field(
+        "count",
+        description="count: a failed QP keeps its row (success false) and is counted in "
+        "static_summary, and the run fails (exit 3) only when every QP failed; error: the "
+        "first failed QP fails the run (exit 3)",
+    )
     resume: bool = True
     chunk_dir: str | None = Field(None, description="chunk folder (default: user cache)")
     keep_chunks: bool = Field(
@@ -148,6 +154,7 @@ class Config(ModelFields, ExperimentConfig):
             "resume",
             "chunk_dir",
             "keep_chunks",
+            "on_failed_solve",
             "reference_postures",
             "derivative_postures",
             "figure_sample",

@@ -104,6 +104,47 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, mo
     assert {p.name: p.read_bytes() for p in folder.glob("*.png")} == pngs
 
 
+def test_a_sweep_whose_every_qp_failed_exits_3(tmp_path):
+    """Issue 23 item 2. ``weights.torque: 1e308`` (the YAML now stops it at 1e6; a library
+    caller's CMEWeights does not) makes every objective inf: each row is a failure
+    (``non_finite``), and a sweep with no success left crashed in its analysis (KeyError
+    'dof', exit 1). ``on_failed_solve: count`` fails (exit 3) only then; ``error`` at the
+    first failure."""
+    from experiments.runner import RunContext
+    from experiments.static_postures import run
+    from solvers.result import NoSolution
+
+    config = _config(
+        kinematics="exact",
+        stiffness_derivative="central_difference",
+        n_postures=6,
+        chunk_size=3,
+        stiffness_levels=["any", 1],
+        reference_postures=0,
+        derivative_postures=0,
+        figure_sample=100,
+        executor={"workers": 1},
+        chunk_dir=str(tmp_path / "chunks"),
+    )
+    weights = config.weights.model_copy(update={"torque": 1e308})
+    huge = config.model_copy(update={"weights": weights})
+    ctx = RunContext(tmp_path, huge, np.random.default_rng(0), quiet=True)
+    with pytest.raises(NoSolution, match=r"every one of the 12 QPs failed \(first: posture \d+"):
+        run(huge, ctx)
+    table = pd.concat([pd.read_parquet(p) for p in (tmp_path / "chunks").glob("*.parquet")])
+    assert not table["success"].any() and (table["status"] == "non_finite").all()
+    # one failure among successes: counted by default, fatal with on_failed_solve: error
+    from experiments.static_postures import check_failures
+
+    mixed = pd.DataFrame(
+        {"posture": [1, 2], "stiffness": ["1", "1"], "success": [True, False],
+         "status": ["optimal", "failed"], "objective": [0.5, np.nan]}
+    )  # fmt: skip
+    check_failures(config, mixed)
+    with pytest.raises(NoSolution, match="1 of 2 QPs failed .first: posture 2 stiffness 1"):
+        check_failures(config.model_copy(update={"on_failed_solve": "error"}), mixed)
+
+
 def test_coactivation_of_levels_equals_eq_3_11_per_level(model, kinematics):
     """ocp.measures.coactivation on (N, L, n_muscles) equals it level by level, and the
     per-frame form equals eq. 3-11 written out muscle by muscle."""
