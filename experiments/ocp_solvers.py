@@ -102,10 +102,12 @@ def run(config: Config, ctx: RunContext) -> None:
         )
         for row in compare_ocp_solvers(problem, *_runs(config)):
             rows.append({"movement": key, "stiffness": stiffness_label(level), **row})
-        table = pd.DataFrame(rows)  # rewritten after every case: an interrupted run keeps
-        table["load_average_start_seconds"] = load_before  # its finished cases
-        table["load_average_end_seconds"] = _load()  # '*seconds': a timing column
-        ctx.write_table("ocp_solver_comparison", table)
+    # written once, when every case is solved: an interrupted run keeps nothing (the
+    # runner removes its partial folder) and its cases are not resumable: rerun it
+    table = pd.DataFrame(rows)
+    table["load_average_start_seconds"] = load_before
+    table["load_average_end_seconds"] = _load()  # '*seconds': a timing column
+    ctx.write_table("ocp_solver_comparison", table)
     report(config, {"ocp_solver_comparison": table}, ctx)
 
 

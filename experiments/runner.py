@@ -124,13 +124,15 @@ class RunContext:
 
     def write_table(self, name: str, table: pd.DataFrame, csv: bool = True) -> None:
         """Write a tidy table as ``<name>.parquet`` and ``<name>.csv``, each atomically
-        (``csv=False`` for tables of millions of rows: Parquet only)."""
+        (``csv=False`` for tables of millions of rows: Parquet only); writing a name again
+        replaces the files, and the manifest lists each table once."""
         _check_file_name(name, "table")
         table = table.reset_index(drop=True)
         _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
         if csv:
             _write_atomic(self.folder / f"{name}.csv", lambda p: table.to_csv(p, index=False))
-        self.tables.append(name)
+        if name not in self.tables:
+            self.tables.append(name)
 
     def add_figure(self, name: str, figure: Any) -> None:
         """Save a matplotlib figure as ``<name>.png`` and close it."""

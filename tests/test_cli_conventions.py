@@ -272,6 +272,20 @@ def test_overwrite_replaces_a_result_folder_the_toolkit_wrote_old_or_new(tmp_pat
     assert len(pd.read_parquet(out / "toy" / "squares.parquet")) == 4
 
 
+def test_a_table_written_twice_is_listed_once(tmp_path, capsys, toy):
+    """ocp_solvers rewrote its table after every case, and the manifest listed it once per
+    case (issue 23 item 8)."""
+
+    def write_early(config, ctx):
+        ctx.write_table("squares", pd.DataFrame({"x": [0]}))
+
+    toy(write_early)
+    assert main(["run", "toy.yaml", "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    manifest = json.loads((tmp_path / "out" / "toy" / "manifest.json").read_text())
+    assert manifest["tables"] == ["squares"]
+    assert len(pd.read_parquet(tmp_path / "out" / "toy" / "squares.parquet")) == 4  # the last
+
+
 def test_exit_codes_tell_the_failure_kinds_apart(tmp_path, capsys, toy):
     assert EXIT_CODES == {
         "ok": 0,
