@@ -308,6 +308,8 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
         raise ConfigError(f"{manifest_file}: not valid JSON ({exc.msg})") from None
     if not isinstance(manifest, dict):
         raise ConfigError(f"{manifest_file}: expected a JSON object")
+    if listed_files(manifest) is None:  # checked again by the swap: fail before the work
+        raise ConfigError(f"{manifest_file}: not written by {TOOLKIT} (no 'toolkit' nor versions)")
     data = read_yaml(config_file)
     module = kind_module(str(data.get("kind")))
     if not hasattr(module, "report"):
