@@ -133,7 +133,8 @@ class RunContext:
         _write_atomic(self.folder / f"{name}.parquet", lambda p: table.to_parquet(p, index=False))
         if csv:
             _write_atomic(self.folder / f"{name}.csv", lambda p: table.to_csv(p, index=False))
-        self.tables.append(name)
+        if name not in self.tables:  # a name written again replaces its files, listed once
+            self.tables.append(name)
 
     def add_figure(self, name: str, figure: Any) -> None:
         """Save a matplotlib figure as ``<name>.png`` and close it."""

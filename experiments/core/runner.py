@@ -33,6 +33,8 @@ from experiments.core.experiment_files import check_config, load_config, resolve
 from experiments.core.kinds import kind_module
 from experiments.core.logs import log_file
 from experiments.core.result_folder import (
+    FIXED_FILES,
+    TOOLKIT,
     _check_replaceable,
     _git_revision,
     _make_folders,
@@ -44,6 +46,7 @@ from experiments.core.result_folder import (
     _versions,
     _write_atomic,
     inside,
+    listed_files,
 )
 from experiments.reporting.glossary import glossary_markdown
 from experiments.reporting.html import markdown_to_html
@@ -150,6 +153,7 @@ def _run_into(
     )
     module.run(config, ctx)
     manifest = {
+        "toolkit": TOOLKIT,
         "experiment": config.name,
         "kind": config.kind,
         "source_file": str(path.resolve()),
@@ -166,6 +170,9 @@ def _run_into(
         "timing": ctx.timing,
         **ctx.records,
     }
+    # every file of the folder: what --overwrite may replace (result_folder.foreign_entries)
+    written = {p.name for p in partial.iterdir() if p.is_file() and not p.is_symlink()}
+    manifest["files"] = sorted(written | set(FIXED_FILES))
     _write_report_files(partial, config, ctx, manifest)
     return ctx
 
@@ -196,6 +203,8 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
         raise ConfigError(f"{manifest_file}: not valid JSON ({exc.msg})") from None
     if not isinstance(manifest, dict):
         raise ConfigError(f"{manifest_file}: expected a JSON object")
+    if listed_files(manifest) is None:  # checked again by the swap: fail before the work
+        raise ConfigError(f"{manifest_file}: not written by {TOOLKIT} (no 'toolkit' nor versions)")
     data = read_yaml(config_file)
     module = kind_module(str(data.get("kind")))
     if not hasattr(module, "report"):
@@ -225,13 +234,21 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             for line in skipped:
                 ctx.log(f"[{config.name}] {line}")
             module.report(config, tables, ctx)
+            listed = listed_files(manifest) or set(FIXED_FILES)
             manifest["figures"] = ctx.figures
             manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
             if "timing" in manifest:  # a folder from before timing was declared keeps none
                 manifest["timing"] = {**manifest["timing"], **ctx.timing}
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
+            # the files it listed, less the old figures, with the new figures and tables
+            # (a file of the user's, copied along, stays unlisted: --overwrite refuses it)
+            listed -= {f"{name}.png" for name in old_figures}
+            listed |= {f"{name}.png" for name in ctx.figures} | set(FIXED_FILES)
+            for name in manifest["tables"]:
+                listed |= {f for f in (f"{name}.parquet", f"{name}.csv") if (partial / f).is_file()}
+            manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
             _write_report_files(partial, config, ctx, manifest)
-        _swap_into_place(partial, folder, overwrite=True)
+        _swap_into_place(partial, folder, overwrite=True, copied=True)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

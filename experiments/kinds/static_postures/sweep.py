@@ -18,7 +18,7 @@ from experiments.fields.model import (
     load_configured_parameters,
 )
 from experiments.kinds.static_postures.config import Config, read_polynomial_file
-from experiments.sweep.chunk_store import ChunkStore, read_sweep
+from experiments.sweep.chunk_store import ChunkStore, owned_store, read_sweep
 from experiments.sweep.executor import make_executor, run_sweep
 from problems.static_dataset import (
     PostureGrid,
@@ -204,6 +204,10 @@ class StaticSweepTask:
         return out
 
 
+def _quiet(message: str) -> None:
+    """No log outside a run."""
+
+
 def default_chunk_dir(config: Config) -> Path:
     from ocp.native.cache import cache_root
 
@@ -217,24 +221,39 @@ def sweep(
     task = StaticSweepTask(config)
     n = task.n_chunks()
     folder = Path(config.chunk_dir) if config.chunk_dir else default_chunk_dir(config)
-    store = ChunkStore(folder, config.fingerprint())
+    # this run owns the folder until its chunks are read back (experiments.sweep.chunk_store)
+    store = owned_store(
+        ChunkStore, folder, config.fingerprint(), not config.chunk_dir, ctx.log if ctx else _quiet
+    )
     executor = make_executor(config.executor)
 
-    with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(ctx.progress_bar("sweep chunks", n)) if ctx else None
+    try:
+        with contextlib.ExitStack() as stack:
+            bar = stack.enter_context(ctx.progress_bar("sweep chunks", n)) if ctx else None
 
-        def progress(chunk: int, done: int, total: int) -> None:
-            if bar is not None:
-                bar.advance(done - bar.done)
+            def progress(chunk: int, done: int, total: int) -> None:
+                if bar is not None:
+                    bar.advance(done - bar.done)
 
-        log = run_sweep(task, range(n), store, executor, resume=config.resume, on_chunk=progress)
-        progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
+            log = run_sweep(
+                task,
+                range(n),
+                store,
+                executor,
+                resume=config.resume and not store.private,
+                on_chunk=progress,
+            )
+            progress(-1, len(log.reused) + len(log.computed), n)  # reused chunks count as done
+        table = read_sweep(store, range(n))
+    finally:
+        store.release()
+    kept = config.keep_chunks and not store.private
     if ctx is not None:
-        ctx.record(
-            "sweep", log.as_dict() | {"chunk_dir": str(folder), "chunks_kept": config.keep_chunks}
-        )
-        if not config.keep_chunks:
+        ctx.record("sweep", log.as_dict() | {"chunk_dir": str(store.folder), "chunks_kept": kept})
+        if not kept:
             ctx.after_success(store.remove)
         if log.recomputed:
             ctx.log(f"  recomputed chunks: {log.recomputed}")
-    return read_sweep(store, range(n)), log, task
+    elif store.private:
+        store.remove()
+    return table, log, task
