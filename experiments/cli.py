@@ -14,6 +14,7 @@ by Ctrl-C (SIGINT; one line). Every command imports what it needs when it runs, 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib.metadata
 import re
 import sys
@@ -22,6 +23,7 @@ import traceback
 from pathlib import Path
 
 from experiments import cache_command
+from experiments.config import is_input_error
 from experiments.logs import configure_console
 
 __all__ = ["EXIT_CODES", "exit_code", "main"]
@@ -36,6 +38,10 @@ exit status: 0 success; 1 internal error (a bug; --debug shows the traceback), o
 compare: the folders differ; 2 bad input (one line naming the field); 3 a solve failed
 (set on_failed_solve: count to count failures instead); 130 interrupted by Ctrl-C.
 """
+
+#: OSErrors that are the machine's state, not a bug: a full disk or quota, a permission
+#: refused, a read-only file system. The message names the file (``OSError.filename``).
+ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS})
 
 INTERRUPTED = (
     "interrupted: no result folder written; finished sweep chunks are kept (run again "
@@ -61,11 +67,15 @@ def _version() -> str:
 def exit_code(exc: BaseException) -> int:
     """The exit status for an exception that ended a command (``EXIT_CODES``).
 
-    A ``solvers.result.SolveError`` is a failed solve (3); a ``ValueError`` (a
-    ``ConfigError``, ``ModelError`` or another one-line message about the input) or an
-    ``OSError`` (a file that cannot be read or written) is bad input (2); anything else is
-    an internal error (1). ``solvers.result`` is looked up only when it was imported: no
-    solve can have failed otherwise.
+    A ``solvers.result.SolveError`` is a failed solve (3). Bad input (2) is one of the
+    toolkit's own input errors (``experiments.config.is_input_error``: a ``ConfigError``,
+    or an ``ocp.errors.InputError`` such as ``ModelError``, ``JointAngleError``,
+    ``InputFileError``; a user's file that cannot be read is one of these, named by its
+    field, and so is a result folder that cannot be written, ``ResultFolderError``), or an
+    ``OSError`` of a full disk or a refused permission (``ENVIRONMENT_ERRNOS``). Anything
+    else is an internal error (1), a ``ValueError`` too: a numpy broadcasting error
+    mid-run is a bug, not the user's mistake. ``solvers.result`` is looked up only when it
+    was imported: no solve can have failed otherwise.
 
     Parameters
     ----------
@@ -80,7 +90,9 @@ def exit_code(exc: BaseException) -> int:
     solve_error = getattr(sys.modules.get("solvers.result"), "SolveError", None)
     if solve_error is not None and isinstance(exc, solve_error):
         return EXIT_CODES["solve failed"]
-    if isinstance(exc, (ValueError, OSError)):
+    if is_input_error(exc):
+        return EXIT_CODES["bad input"]
+    if isinstance(exc, OSError) and exc.errno in ENVIRONMENT_ERRNOS:
         return EXIT_CODES["bad input"]
     return EXIT_CODES["internal error"]
 
@@ -296,8 +308,8 @@ def main(argv: list[str] | None = None) -> int:
         message = text.splitlines()[0] if text else type(exc).__name__
         if code == EXIT_CODES["internal error"]:
             message = (
-                f"internal error ({type(exc).__name__}: {message}); this is a bug: run again "
-                "with --debug for the traceback and report it"
+                f"internal error ({type(exc).__name__}: {message}); this is a bug; --debug "
+                "shows the traceback (please report it)"
             )
         print(f"error: {message}", file=sys.stderr)
         return code

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import difflib
 import re
+import sys
 import types
 import typing
 from collections.abc import Iterator, Sequence
@@ -33,7 +34,35 @@ from pydantic import (
 
 
 class ConfigError(ValueError):
-    """A malformed or invalid experiment file; the message is one line naming the field."""
+    """A malformed or invalid experiment file; the message is one line naming the field.
+
+    The experiments layer's input error. It does not derive from ``ocp.errors.InputError``
+    (the input error of the layers below), because this module imports no solver stack;
+    ``is_input_error`` recognises both.
+    """
+
+
+def is_input_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is one of the toolkit's own input errors (bad input, exit 2): a
+    ``ConfigError`` or an ``ocp.errors.InputError`` (``ModelError``, ``JointAngleError``,
+    ``InputFileError``, ``EMGError``, ...). Any other exception, a plain ``ValueError``
+    included, is not: it is a bug. ``ocp.errors`` is looked up only when it was imported
+    (no ``InputError`` can have been raised otherwise), so this costs no import.
+
+    Parameters
+    ----------
+    exc
+        The exception.
+
+    Returns
+    -------
+    bool
+        True for an input error.
+    """
+    if isinstance(exc, ConfigError):
+        return True
+    errors = sys.modules.get("ocp.errors")
+    return errors is not None and isinstance(exc, errors.InputError)
 
 
 class FieldError(ConfigError):
@@ -49,9 +78,10 @@ class FieldError(ConfigError):
 
 @contextlib.contextmanager
 def checking(field: str) -> Iterator[None]:
-    """Run a semantic check of ``field``: a ``ValueError`` (``ModelError`` and pandas'
-    parser errors included) or an ``OSError`` raised inside becomes a ``FieldError`` of
-    that field.
+    """Run a semantic check of ``field``: an input error (``is_input_error``: a
+    ``ModelError``, an ``InputFileError``, ...) or an ``OSError`` raised inside becomes a
+    ``FieldError`` of that field. Any other exception (a plain ``ValueError`` too) is a bug
+    of the check and propagates as it is (exit 1).
 
     A leading ``"<word>: "`` of the message is dropped when ``<word>`` is a lower-case
     field-like word (``"dof: unknown dof 'wrist'"`` under ``controlled_dofs``) or the
@@ -76,6 +106,8 @@ def checking(field: str) -> Iterator[None]:
         name = exc.filename if exc.filename is not None else "file"
         raise FieldError(field, f"cannot read {name} ({exc.strerror or exc})") from None
     except ValueError as exc:
+        if not is_input_error(exc):
+            raise
         text = str(exc).strip()
         message = text.splitlines()[0] if text else type(exc).__name__
         name = field

@@ -35,7 +35,7 @@ from pydantic import (
 )
 
 import solvers.movement
-from experiments.config import ExperimentConfig, checking
+from experiments.config import ConfigError, ExperimentConfig, checking
 from experiments.emg_control_report import SEED, TARGET_LOOP_MS, emg_source, report
 from experiments.emg_options import SelectionOptions, SweepOptions, TimingOptions
 from experiments.model_fields import (
@@ -163,9 +163,9 @@ class Config(ModelFields, ExperimentConfig):
             with checking("recordings"):
                 folder = Path(self.recordings)
                 if not folder.is_dir():
-                    raise ValueError(f"{folder} is not a folder")
+                    raise ConfigError(f"{folder} is not a folder")
                 if not (folder / MAPPING_FILE).is_file():
-                    raise ValueError(f"{folder} has no {MAPPING_FILE} (columns channel, muscle)")
+                    raise ConfigError(f"{folder} has no {MAPPING_FILE} (columns channel, muscle)")
                 read_channel_map(folder / MAPPING_FILE)
 
     def trace_key(self) -> str:
@@ -259,7 +259,9 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("fit"):
             train, _ = split_pairs(pairs, test)
             if not train:
-                raise ValueError("test_repetitions: no training repetition is left after selection")
+                raise ConfigError(
+                    "test_repetitions: no training repetition is left after selection"
+                )
             problem, decoder, result = fit_decoder(data.emg, excitation, train, config.regression)
         with ctx.stage("simulate"):
             with ctx.progress_bar(f"decode + simulate ({label})", len(pairs)) as bar:
@@ -299,7 +301,7 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("sweep"):
             chosen = [k for k in movement_keys(config.sweep.movements) if k in cases]
             if not chosen:
-                raise ValueError("sweep.movements: none of them is among the solved movements")
+                raise ConfigError("sweep.movements: none of them is among the solved movements")
             setup = DecodingSetup(
                 model,
                 simulator,

@@ -44,6 +44,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from experiments.chunk_store import ChunkStore
+from experiments.config import ConfigError
 from experiments.processes import die_with_parent
 from ocp.native.blas import blas_threads
 
@@ -124,7 +125,7 @@ def check_dask_address(address: str, source: str) -> str:
     """
     protocol, sep, rest = address.partition("://")
     if not sep or protocol not in {"tcp", "tls", "ucx", "inproc", "ws", "wss"} or not rest:
-        raise ValueError(
+        raise ConfigError(
             f"{source}: {address!r} is not a Dask scheduler address "
             "(allowed: protocol://host:port, e.g. tcp://scheduler:8786 or tls://...)"
         )
@@ -232,7 +233,7 @@ class DaskExecutor:
                 try:
                     client = stack.enter_context(Client(self.address, timeout=30))
                 except OSError as exc:
-                    raise ValueError(
+                    raise ConfigError(
                         f"--dask-address: cannot reach Dask scheduler {self.address} ({exc})"
                     ) from None
                 self.workers = max(1, len(client.scheduler_info()["workers"]))

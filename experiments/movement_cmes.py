@@ -29,7 +29,13 @@ from pydantic import (
 )
 
 from experiments.chunk_store import TableSetStore, config_fingerprint
-from experiments.config import MAX_STIFFNESS, ExperimentConfig, FieldError, checking
+from experiments.config import (
+    MAX_STIFFNESS,
+    ConfigError,
+    ExperimentConfig,
+    FieldError,
+    checking,
+)
 from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
@@ -217,7 +223,7 @@ def _file_model(model, moving: list[str], held_configured: bool):
     held = model.held_dofs if held_configured else [d for d in model.held_dofs if d not in moving]
     controlled = [d for d in moving if d not in dependents and d not in held]
     if not controlled:
-        raise ValueError(
+        raise ConfigError(
             f"controlled_dofs: the joint-angle file moves only held or coupled DOFs "
             f"({', '.join(moving)}); give controlled_dofs"
         )

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from experiments.config import ExperimentConfig
+from experiments.config import ConfigError, ExperimentConfig
 from experiments.report_tools import md_table
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
@@ -136,7 +136,9 @@ def run(config: Config, ctx: RunContext) -> None:
     for muscle, dofs in config.muscles.items():
         unknown = [d for d in dofs if d not in everything]
         if unknown:
-            raise ValueError(f"muscles.{muscle}: unknown DOFs {unknown}; the model's: {everything}")
+            raise ConfigError(
+                f"muscles.{muscle}: unknown DOFs {unknown}; the model's: {everything}"
+            )
         model = load_osim(config.model, [d for d in everything if d not in dofs], [muscle])
         sampling = SamplingConfig(grid_points=config.grid_points, max_grid_size=10**6)
         with ctx.stage(f"sample {muscle}"):

@@ -43,16 +43,57 @@ PACKAGES = (
 )
 
 
+class ResultFolderError(ConfigError):
+    """The result folder cannot be written (a full disk, a refused permission, a read-only
+    file system): one line naming the result folder (``--out``/``name``, never the hidden
+    ``.<name>.partial-<pid>`` it is built in), the file and the reason. Exit 2."""
+
+
+def result_folder_error(exc: OSError, partial: Path, final: Path) -> ResultFolderError | None:
+    """The ``ResultFolderError`` for an ``OSError`` raised while writing the result folder
+    ``final`` in its temporary ``partial``, or None when the error is about another file.
+
+    Parameters
+    ----------
+    exc
+        The error; its ``filename`` says which file it is about.
+    partial
+        The hidden folder the result is built in.
+    final
+        The result folder it becomes (the one the message names).
+
+    Returns
+    -------
+    ResultFolderError or None
+        ``cannot write NAME in the result folder FINAL: REASON``.
+    """
+    if exc.filename is None:
+        return None
+    path = Path(os.fsdecode(exc.filename))
+    try:
+        relative = path.relative_to(partial)
+    except ValueError:
+        return None
+    reason = exc.strerror or str(exc)
+    if not relative.parts:
+        return ResultFolderError(f"cannot write the result folder {final}: {reason}")
+    name = relative.as_posix()
+    match = re.fullmatch(r"\.(.+)\.tmp-[0-9]+", relative.name)
+    if match:  # a temporary ".<file>.tmp-<pid>": name the file
+        name = (relative.parent / match.group(1)).as_posix()
+    return ResultFolderError(f"cannot write {name} in the result folder {final}: {reason}")
+
+
 def _write_atomic(path: Path, write) -> None:
     """``write(tmp)`` then rename to ``path``; a failed write (disk full, no permission)
-    leaves no file and raises one ``OSError`` line naming the file."""
+    leaves no file and raises an ``OSError`` whose ``filename`` is ``path``."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         write(tmp)
         os.replace(tmp, path)
     except OSError as exc:
         reason = exc.strerror or str(exc)
-        raise OSError(exc.errno, f"cannot write {path.name} in {path.parent}: {reason}") from None
+        raise OSError(exc.errno, reason, str(path)) from None
     finally:
         if tmp.exists():
             tmp.unlink()

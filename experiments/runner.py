@@ -53,6 +53,7 @@ from experiments.result_folder import (
     _versions,
     _write_atomic,
     inside,
+    result_folder_error,
 )
 
 T = TypeVar("T")
@@ -229,6 +230,12 @@ def run_experiment(
             with use_dask_address(dask_address), log_file(partial / "log.txt"):
                 ctx = _run_into(partial, path, config, module, quiet)
             _swap_into_place(partial, final, overwrite)
+        except OSError as exc:
+            shutil.rmtree(partial, ignore_errors=True)
+            unwritable = result_folder_error(exc, partial, final)
+            if unwritable is None:
+                raise
+            raise unwritable from None
         except BaseException:
             shutil.rmtree(partial, ignore_errors=True)
             raise

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.chunk_store import ChunkStore, read_sweep
+from experiments.config import ConfigError
 from experiments.executor import make_executor, run_sweep
 from experiments.model_fields import (
     configured_k_star_table,
@@ -86,7 +87,7 @@ def build_setup(config: Config) -> Setup:
     params = load_configured_parameters(config, model)
     grid = PostureGrid.from_model(model, config.n_levels, config.level_fraction, config.levels)
     if not config.full and config.n_postures > grid.n_postures:
-        raise ValueError(
+        raise ConfigError(
             f"n_postures: {config.n_postures} is more than the grid's {grid.n_postures} "
             f"postures; allowed: 1 to {grid.n_postures}, or full: true for all of them"
         )

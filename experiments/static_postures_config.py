@@ -10,7 +10,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from experiments.chunk_store import config_fingerprint
-from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
+from experiments.config import MAX_STIFFNESS, ConfigError, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig
 from experiments.model_fields import ModelFields, StiffnessUnitField
 from experiments.weights import Weights
@@ -119,12 +119,12 @@ class Config(ModelFields, ExperimentConfig):
             with checking("polynomial_file"):
                 pset = read_polynomial_file(self.polynomial_file)
                 if list(pset.dof_names) != list(model.dof_names):
-                    raise ValueError(
+                    raise ConfigError(
                         f"{self.polynomial_file}: a set for other DOFs than model {self.model!r}"
                     )
                 absent = sorted(set(model.muscle_names) - set(pset.muscle_names))
                 if absent:
-                    raise ValueError(
+                    raise ConfigError(
                         f"{self.polynomial_file}: no polynomial of muscle {absent[0]!r}"
                     )
 

@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ocp.errors import InputError
+
 __all__ = ["InputFileError", "float_columns", "read_csv_file", "read_text_file"]
 
 
-class InputFileError(ValueError):
+class InputFileError(InputError):
     """An input file that cannot be read as what its field needs; one line naming both."""
 
 

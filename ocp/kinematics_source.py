@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
+from ocp.errors import InputError
 from ocp.kinematics import ExactKinematics, KinematicsProvider
 from ocp.model import MusculoskeletalModel, load_model
 from ocp.opensim.kinematics import OpenSimKinematics
@@ -54,7 +55,7 @@ def kinematics_provider(
             polynomial_set if polynomial_set is not None else cached_polynomial_set(model, "exact")
         )
         return fast_evaluator(pset) if compiled else pset
-    raise ValueError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")
+    raise InputError(f"kinematics: {kind!r}; allowed: {', '.join(KINEMATICS_KINDS)}")
 
 
 def exact_source(

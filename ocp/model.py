@@ -43,6 +43,8 @@ import mujoco
 import numpy as np
 import pandas as pd
 
+from ocp.errors import InputError
+
 DEFAULT_MODEL = "myohand_r"
 DATA_DIR = Path(__file__).parent / "data"
 SEED_DOFS = DATA_DIR / "seed_dofs_ch3.csv"
@@ -57,7 +59,7 @@ DOF_COLUMNS = [
 ]
 
 
-class ModelError(ValueError):
+class ModelError(InputError):
     """A model, DOF or muscle name that does not exist, or a posture out of range."""
 
 
@@ -107,6 +109,56 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
         )
     compiled, compile_warnings = _compiled_myo_sim(source)
     return copy.copy(compiled), list(compile_warnings)
+
+
+def _same_compiled_model(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
+    """Whether two compiled models are the same model: every array of ``MjModel`` (sizes,
+    geometry, tendons, actuators, their gains, the name buffer) is equal."""
+    for name in dir(a):
+        if name.startswith("_"):
+            continue
+        try:
+            x, y = getattr(a, name), getattr(b, name)
+        except Exception:  # noqa: BLE001 - an attribute that cannot be read is not compared
+            continue
+        if isinstance(x, np.ndarray):
+            if not (isinstance(y, np.ndarray) and np.array_equal(x, y)):
+                return False
+        elif isinstance(x, (int, float, str)) and x != y:
+            return False
+    return True
+
+
+def shipped_model_name(source: str, mj_model: mujoco.MjModel | None = None) -> str | None:
+    """The ``myo_sim`` model whose shipped tables (``data/muscles_<name>.csv``,
+    ``data/dofs_<name>.csv``) apply to the model loaded from ``source``, or None.
+
+    A shipped table belongs to the shipped model, identified by its content, never by a
+    file name: a ``myo_sim`` model name gets its own tables, and an MJCF file gets them
+    only when it compiles to exactly that model (a user's ``myoarm_r.xml`` with forces
+    x10 derives its own; issue 26 item 3).
+
+    Parameters
+    ----------
+    source
+        A ``myo_sim`` model name or an MJCF path.
+    mj_model
+        The compiled model of ``source`` (compiled here when None and ``source`` is a
+        path whose stem names a ``myo_sim`` model).
+
+    Returns
+    -------
+    str or None
+        The ``myo_sim`` name, or None (derive every table).
+    """
+    path = Path(source)
+    if path.suffix != ".xml":
+        return source if source in myo_sim_model_names() else None
+    if path.stem not in myo_sim_model_names() or not path.is_file():
+        return None
+    if mj_model is None:
+        mj_model = _compile(source)[0]
+    return path.stem if _same_compiled_model(mj_model, _compiled_myo_sim(path.stem)[0]) else None
 
 
 def myo_sim_model_names() -> list[str]:
@@ -200,6 +252,8 @@ class MusculoskeletalModel:
         couplings: the model's joint equality constraints (``JointCoupling``).
         dofs: the DOF table (``derive_dof_table``), one row per DOF in model order.
         derived: memo of derived quantities (the K* rule's sums), filled on demand.
+        shipped_name: the ``myo_sim`` model this is, by content, whose shipped tables
+            apply (``shipped_model_name``); None for any other model.
     """
 
     name: str
@@ -216,6 +270,7 @@ class MusculoskeletalModel:
     couplings: list[JointCoupling] = field(default_factory=list)
     dofs: pd.DataFrame | None = field(default=None, repr=False)
     derived: dict = field(default_factory=dict, repr=False)
+    shipped_name: str | None = None
 
     def __post_init__(self) -> None:
         if self.held_posture is None:
@@ -322,9 +377,11 @@ def _index(all_names: list[str], names: str | Sequence[str], kind: str) -> int |
 
 def dof_table(model_name: str = DEFAULT_MODEL) -> pd.DataFrame:
     """The DOF table shipped for a model: seed name, K*, controlled flag, a readable
-    ``label`` for figures and reports (``data/``)."""
-    path = DATA_DIR / f"dofs_{Path(model_name).stem}.csv"
-    if not path.is_file():
+    ``label`` for figures and reports (``data/``); empty for a model that is not a shipped
+    one (``shipped_model_name``)."""
+    shipped = shipped_model_name(str(model_name))
+    path = DATA_DIR / f"dofs_{shipped}.csv"
+    if shipped is None or not path.is_file():
         return pd.DataFrame(columns=["dof", "seed_name", "k_star_nm_per_rad", "controlled"])
     return pd.read_csv(path)
 
@@ -380,7 +437,8 @@ def derive_dof_table(
     Parameters
     ----------
     mj_model : the compiled model.
-    source : the name or path it was loaded from (picks ``data/dofs_<stem>.csv``).
+    source : the name or path it was loaded from (picks ``data/dofs_<name>.csv`` for a
+        shipped model, by content: ``shipped_model_name``).
     path : a user DOF CSV overriding the derived and shipped values row by row.
 
     Returns
@@ -411,8 +469,9 @@ def derive_dof_table(
     table.loc[table["held"], "controlled"] = False
     if path is not None and not Path(path).is_file():
         raise ModelError(f"dof_table: no such file {path}")
-    shipped = DATA_DIR / f"dofs_{Path(source).stem}.csv"
-    for override in [shipped if shipped.is_file() else None, path]:
+    name = shipped_model_name(source, mj_model)
+    shipped = DATA_DIR / f"dofs_{name}.csv" if name is not None else None
+    for override in [shipped if shipped is not None and shipped.is_file() else None, path]:
         if override is not None:
             table = _override(table, Path(override))
     return table
@@ -538,6 +597,7 @@ def load_model(
         controlled_dofs=[],
         load_warnings=messages,
         couplings=_couplings(mj_model),
+        shipped_name=shipped_model_name(str(source), mj_model),
     )
     model.neutral_posture = model.apply_couplings(neutral)
     if held_dofs is None:

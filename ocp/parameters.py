@@ -137,9 +137,14 @@ def derive_muscle_table(
     return pd.DataFrame(rows)
 
 
-def muscle_table_path(model: MusculoskeletalModel) -> Path:
-    """The shipped muscle-table CSV of ``model``: ``ocp/data/muscles_<model name>.csv``."""
-    return DATA_DIR / f"muscles_{Path(model.name).stem}.csv"
+def muscle_table_path(model: MusculoskeletalModel) -> Path | None:
+    """The shipped muscle-table CSV of ``model``, ``ocp/data/muscles_<name>.csv``, when
+    ``model`` is a shipped model by content (``model.shipped_name``); None otherwise (its
+    table is derived). A user's MJCF is never matched to a shipped table by its file name
+    (issue 26 item 3)."""
+    if model.shipped_name is None:
+        return None
+    return DATA_DIR / f"muscles_{model.shipped_name}.csv"
 
 
 def load_muscle_parameters(
@@ -150,7 +155,10 @@ def load_muscle_parameters(
     if path is not None and not Path(path).is_file():  # a named table is never replaced
         raise ModelError(f"muscle_table: no such file {path}")
     path = Path(path) if path is not None else muscle_table_path(model)
-    table = read_csv_file(path, "muscle_table") if path.is_file() else derive_muscle_table(model)
+    if path is not None and path.is_file():
+        table = read_csv_file(path, "muscle_table")
+    else:
+        path, table = Path(f"(derived for {model.name})"), derive_muscle_table(model)
     missing = [c for c in ["muscle", *MUSCLE_COLUMNS] if c not in table.columns]
     if missing:
         raise ModelError(f"muscle_table: {path}: missing columns {', '.join(missing)}")

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ocp.errors import InputError
+
 __all__ = ["StorageTable", "read_storage", "write_storage"]
 
 
@@ -131,7 +133,7 @@ def read_storage(path: str | Path) -> StorageTable:
 
     Raises
     ------
-    ValueError
+    InputError
         No ``endheader``, no ``time`` column, rows whose length differs from the labels',
         or ``nRows``/``nColumns`` that disagree with the data.
     """
@@ -139,7 +141,7 @@ def read_storage(path: str | Path) -> StorageTable:
     lines = path.read_text(encoding="utf-8").splitlines()
     end = next((i for i, s in enumerate(lines) if s.strip().lower() == "endheader"), None)
     if end is None:
-        raise ValueError(f"{path}: no 'endheader' line")
+        raise InputError(f"{path}: no 'endheader' line")
     header = {}
     for line in lines[:end]:
         key, sep, value = line.partition("=")
@@ -147,17 +149,17 @@ def read_storage(path: str | Path) -> StorageTable:
             header[key.strip().lower()] = value.strip()
     body = [s for s in lines[end + 1 :] if s.strip()]
     if not body:
-        raise ValueError(f"{path}: no column labels after endheader")
+        raise InputError(f"{path}: no column labels after endheader")
     names = body[0].split("\t")
     if names[0].strip().lower() != "time":
-        raise ValueError(f"{path}: the first column is {names[0]!r}; expected 'time'")
+        raise InputError(f"{path}: the first column is {names[0]!r}; expected 'time'")
     rows = [s.split("\t") for s in body[1:]]
     if any(len(r) != len(names) for r in rows):
-        raise ValueError(f"{path}: a data row does not have {len(names)} columns")
+        raise InputError(f"{path}: a data row does not have {len(names)} columns")
     data = np.array(rows, dtype=float).reshape(len(rows), len(names))
     for key, actual in (("nrows", len(rows)), ("ncolumns", len(names))):
         if key in header and int(header[key]) != actual:
-            raise ValueError(f"{path}: {key}={header[key]} but the file has {actual}")
+            raise InputError(f"{path}: {key}={header[key]} but the file has {actual}")
     return StorageTable(
         name=lines[0].strip() if end > 0 else "",
         time=data[:, 0],

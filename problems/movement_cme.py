@@ -20,6 +20,7 @@ from ocp.dynamics import (
     inverse_dynamics,
     lock_held,
 )
+from ocp.errors import InputError
 from ocp.kinematics import ExactKinematics, KinematicsProvider
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
@@ -133,7 +134,7 @@ class MovementCMEProblem:
         model.check_posture(desired.q, field_name="desired.q")
         model.muscle_index(excluded_muscles)  # validates the names
         if set(excluded_muscles) >= set(model.muscle_names):
-            raise ValueError(
+            raise InputError(
                 f"exclude_muscles: all {len(model.muscle_names)} muscles excluded; allowed: "
                 "at least one muscle left to move the DOFs"
             )

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ocp.errors import InputError
 from ocp.model import MusculoskeletalModel
 
 STIFFNESS_LEVELS: tuple[str, ...] = ("any", "0", "0.5", "1", "1.5", "2")
@@ -34,9 +35,9 @@ def parse_stiffness_level(level: str | float, field_name: str = "stiffness_level
     try:
         value = float(level)
     except (TypeError, ValueError):
-        raise ValueError(f"{field_name}: {level!r} is neither 'any' nor a number") from None
+        raise InputError(f"{field_name}: {level!r} is neither 'any' nor a number") from None
     if not math.isfinite(value) or value < 0:
-        raise ValueError(f"{field_name}: {level!r} must be 'any' or a finite multiple of K* >= 0")
+        raise InputError(f"{field_name}: {level!r} must be 'any' or a finite multiple of K* >= 0")
     return value
 
 
@@ -73,12 +74,12 @@ class PostureGrid:
         """Levels evenly over ``fraction`` of each cDOF's range, or given per DOF name.
 
         ``levels`` overrides the levels of named cDOFs (each needs ``n_levels`` values
-        inside the range); an unknown or non-controlled DOF name is a ValueError.
+        inside the range); an unknown or non-controlled DOF name is an ``InputError``.
         """
         if n_levels < 1:
-            raise ValueError(f"n_levels: must be >= 1, got {n_levels}")
+            raise InputError(f"n_levels: must be >= 1, got {n_levels}")
         if not 0.0 <= fraction <= 1.0:
-            raise ValueError(f"fraction: must be in [0, 1], got {fraction}")
+            raise InputError(f"fraction: must be in [0, 1], got {fraction}")
         c = model.controlled_index
         lo, hi = model.dof_range[c, 0], model.dof_range[c, 1]
         mid, half = 0.5 * (lo + hi), 0.5 * fraction * (hi - lo)
@@ -86,12 +87,12 @@ class PostureGrid:
         grid = mid[:, None] + half[:, None] * steps[None, :]
         for name, values in (levels or {}).items():
             if name not in model.controlled_dofs:
-                raise ValueError(
+                raise InputError(
                     f"levels: unknown DOF {name!r}; allowed: {', '.join(model.controlled_dofs)}"
                 )
             row = np.asarray(values, dtype=float)
             if row.shape != (n_levels,):
-                raise ValueError(f"levels.{name}: expected {n_levels} values, got {row.size}")
+                raise InputError(f"levels.{name}: expected {n_levels} values, got {row.size}")
             grid[model.controlled_dofs.index(name)] = row
         # every other DOF at neutral, held DOFs at their held posture (ocp.model)
         out = cls(tuple(model.dof_names), np.asarray(c), grid, model.held_posture.copy())
@@ -104,10 +105,10 @@ class PostureGrid:
             row = self.levels[k]
             name = self.dof_names[j]
             if not np.all(np.isfinite(row)):
-                raise ValueError(f"levels.{name}: contains NaN or inf")
+                raise InputError(f"levels.{name}: contains NaN or inf")
             lo, hi = model.dof_range[j]
             if np.any(row < lo - 1e-12) or np.any(row > hi + 1e-12):
-                raise ValueError(
+                raise InputError(
                     f"levels.{name}: {row.min():.4g}..{row.max():.4g} is outside the range "
                     f"[{lo:.4g}, {hi:.4g}]"
                 )

@@ -17,6 +17,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ocp.errors import InputError
 from problems.static_cme import StaticCMEProblem
 from solvers.batch_qp import refine_box_lsq
 from solvers.result import SolveResult
@@ -34,19 +35,19 @@ _EQUALITY_OPTIONS: dict[str, dict[str, Any]] = {
 def check_qp_solver(solver: str) -> str:
     """Return ``solver`` if known, else raise a one-line error listing what is allowed."""
     if solver not in QP_SOLVERS:
-        raise ValueError(f"solver: unknown QP solver {solver!r}; allowed: {', '.join(QP_SOLVERS)}")
+        raise InputError(f"solver: unknown QP solver {solver!r}; allowed: {', '.join(QP_SOLVERS)}")
     return solver
 
 
 def check_qp_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
-    """Return ``options`` if ``solver`` accepts them, else raise a one-line ValueError.
+    """Return ``options`` if ``solver`` accepts them, else raise a one-line ``InputError``.
 
     CVXPY raises a TypeError for an unknown setting only deep in the first solve, so the
     backend itself is asked: it solves a one-variable QP with ``options``.
 
     Raises
     ------
-    ValueError : ``'solver_options': {...} rejected by <solver> (<reason>)``.
+    InputError : ``'solver_options': {...} rejected by <solver> (<reason>)``.
     """
     check_qp_solver(solver)
     x = cp.Variable(1)
@@ -58,7 +59,7 @@ def check_qp_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - whatever the solver raises: the options are bad
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         reason = reason if len(reason) > 3 else type(exc).__name__
-        raise ValueError(
+        raise InputError(
             f"'solver_options': {dict(options)} rejected by {solver} ({reason})"
         ) from None
     return options

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from pydantic import BaseModel, Field
 
 from experiments import registry
 from experiments.cli import EXIT_CODES, main
-from experiments.config import ExperimentConfig, describe, human_type
+from experiments.config import ConfigError, ExperimentConfig, describe, human_type
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASP = "name: tiny\nkind: movement_cmes\nmovements: [grasp]\nstiffness: [1]\ndiagnostics: false\n"
@@ -220,6 +221,7 @@ def test_exit_codes_tell_the_failure_kinds_apart(tmp_path, capsys, toy):
         "solve failed": 3,
         "interrupted": 130,
     }
+    from ocp.model import ModelError
     from solvers.result import SolveError, SolveResult
 
     def raises(exc):
@@ -232,7 +234,10 @@ def test_exit_codes_tell_the_failure_kinds_apart(tmp_path, capsys, toy):
     cases = [
         (None, 0, None),
         (SolveError(failed, "frame 3"), 3, "frame 3: solver 'clarabel' returned status"),
-        (ValueError("n: too many"), 2, "error: n: too many"),
+        (ConfigError("n: too many"), 2, "error: n: too many"),
+        (ModelError("model: no muscle"), 2, "error: model: no muscle"),
+        # a ValueError that is not one of the toolkit's input errors is a bug (issue 23.6)
+        (ValueError("matrix: contains NaN"), 1, "internal error (ValueError: matrix: contains"),
         (TypeError("unsupported operand"), 1, "internal error (TypeError: unsupported operand)"),
         (KeyboardInterrupt(), 130, "interrupted: no result folder written"),
     ]
@@ -249,6 +254,64 @@ def test_exit_codes_tell_the_failure_kinds_apart(tmp_path, capsys, toy):
     toy(raises(TypeError("boom")))
     assert main(["run", "toy.yaml", "--out", "o", "--quiet", "--debug"]) == 1
     assert "Traceback" in capsys.readouterr().err
+
+
+def test_a_numpy_error_mid_run_is_a_bug_not_bad_input(tmp_path, capsys, toy):
+    """Issue 23 item 6: every ValueError gave exit 2, "bad input", so a numpy broadcasting
+    error mid-run was reported as the user's mistake. Only the toolkit's own input errors
+    give 2; this is exit 1 with the one line saying it is a bug."""
+    import numpy as np
+
+    def broadcast(config, ctx):
+        np.zeros(3) + np.zeros(4)
+
+    toy(broadcast)
+    out = tmp_path / "out"
+    assert main(["run", "toy.yaml", "--out", str(out), "--quiet"]) == 1
+    line = _one_error_line(capsys.readouterr().err)
+    assert line.startswith("error: internal error (ValueError: operands could not be broadcast")
+    assert "this is a bug; --debug shows the traceback" in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        (errno.ENOSPC, "No space left on device"),
+        (errno.EACCES, "Permission denied"),
+    ],
+)
+def test_an_unwritable_result_folder_is_named_not_its_partial(tmp_path, capsys, toy, error):
+    """Issue 23 item 6 and issue 26 item 14: a full disk or a refused permission while
+    writing the result folder is its own line naming the result folder (never the hidden
+    ``.<name>.partial-<pid>`` it is built in) and the file; exit 2, nothing left."""
+    number, reason = error
+
+    def refuse(self, path, *args, **kwargs):
+        raise OSError(number, reason, str(path))
+
+    toy()
+    out = tmp_path / "out"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(pd.DataFrame, "to_parquet", refuse)
+        assert main(["run", "toy.yaml", "--out", str(out), "--quiet"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert line == (
+        f"error: cannot write squares.parquet in the result folder {out / 'toy'}: {reason}"
+    )
+    assert not out.exists()
+
+
+def test_an_os_error_that_is_not_about_the_users_files_is_a_bug(tmp_path, capsys, toy):
+    """An OSError on no file of the user's and not the machine's state (no full disk, no
+    refused permission) is a bug of the toolkit: exit 1."""
+
+    def missing_internal_file(config, ctx):
+        raise FileNotFoundError(errno.ENOENT, "No such file or directory", "/nope/internal.bin")
+
+    toy(missing_internal_file)
+    assert main(["run", "toy.yaml", "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    assert "this is a bug" in _one_error_line(capsys.readouterr().err)
 
 
 # ------------------------------------------------------------ list, --help
@@ -472,6 +535,7 @@ def test_dof_index_and_muscle_index_take_one_name_or_a_list(model):
 
 def test_checking_names_the_field_and_keeps_what_the_message_says():
     from experiments.config import FieldError, checking
+    from ocp.errors import InputError
 
     cases = {
         ("controlled_dofs", "dof: unknown dof 'w'"): "field 'controlled_dofs': unknown dof 'w'",
@@ -483,8 +547,12 @@ def test_checking_names_the_field_and_keeps_what_the_message_says():
     }
     for (field, message), expected in cases.items():
         with pytest.raises(FieldError) as caught, checking(field):
-            raise ValueError(message)
+            raise InputError(message)
         assert str(caught.value) == expected
+    # a ValueError that is not an input error is a bug of the check: it is not renamed
+    with pytest.raises(ValueError) as caught, checking("x"):
+        raise ValueError("operands could not be broadcast together")
+    assert type(caught.value) is ValueError
     with pytest.raises(FieldError, match=r"field 'f': cannot read /nope \(No such file"):
         with checking("f"):
             Path("/nope").read_text()

@@ -30,6 +30,7 @@ import pandas as pd
 from ocp.dynamics import MuscleDrivenSimulator, SimulationResult
 from ocp.emg.processing import EMGNaNError, EMGRecording, ProcessingConfig, at_times, process
 from ocp.emg.synthetic import VirtualSubject
+from ocp.errors import InputError
 from ocp.measures import deviation_pct_rom
 from ocp.model import MusculoskeletalModel
 from ocp.movements import Trajectory
@@ -459,13 +460,13 @@ def select_worst(
     if drop_movements is not None:
         unknown = sorted(set(drop_movements) - set(keys))
         if unknown:
-            raise ValueError(f"drop_movements: {unknown} are not in movements {keys}")
+            raise InputError(f"drop_movements: {unknown} are not in movements {keys}")
         dropped = list(drop_movements)
     else:
         dropped = list(per_movement.sort_values(ascending=False).index[:drop_worst_movements])
     kept = [k for k in keys if k not in dropped]
     if not kept:
-        raise ValueError("selection: every movement would be dropped")
+        raise InputError("selection: every movement would be dropped")
 
     def row(key: str, repetition: int, what: str, deviation: float) -> dict:
         return {

@@ -26,12 +26,13 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import signal
 
+from ocp.errors import InputError
 from ocp.input_files import float_columns, read_csv_file
 
 TIME_COLUMN = "time"
 
 
-class EMGError(ValueError):
+class EMGError(InputError):
     """Bad EMG input; the message is one line naming the field and what is allowed."""
 
 

@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.stats import qmc
 
+from ocp.errors import InputError
 from ocp.native.cache import cache_key, cache_root
 from ocp.polynomials.terms import design_matrix, monomials
 
@@ -65,15 +66,15 @@ class SamplingConfig:
 
     def __post_init__(self) -> None:
         if self.design not in ("auto", "grid", "sobol", "lhs"):
-            raise ValueError(
+            raise InputError(
                 f"design: unknown design {self.design!r}; allowed: auto, grid, sobol, lhs"
             )
         if self.random_design not in ("sobol", "lhs"):
-            raise ValueError(f"random_design: {self.random_design!r}; allowed: sobol, lhs")
+            raise InputError(f"random_design: {self.random_design!r}; allowed: sobol, lhs")
         if self.grid_points < 2 or self.min_grid_points < 2:
-            raise ValueError("grid_points: need at least 2 points per DOF")
+            raise InputError("grid_points: need at least 2 points per DOF")
         if self.n_samples < 2 or self.n_test_samples < 1:
-            raise ValueError("n_samples: need at least 2 fitting and 1 test posture")
+            raise InputError("n_samples: need at least 2 fitting and 1 test posture")
 
 
 @dataclass
@@ -457,7 +458,7 @@ class KinematicsSampler:
             for name in self.config.hold_dofs:
                 if name not in self.model.dof_names:
                     allowed = ", ".join(self.model.dof_names)
-                    raise ValueError(f"hold_dofs: unknown DOF {name!r}; allowed: {allowed}")
+                    raise InputError(f"hold_dofs: unknown DOF {name!r}; allowed: {allowed}")
                 mask[:, self.model.dof_names.index(name)] = False
             self._spans = mask
         return self._spans
@@ -523,7 +524,7 @@ class KinematicsSampler:
         chosen = list(muscles) if muscles is not None else names
         for m in chosen:
             if m not in names:
-                raise ValueError(f"muscles: unknown muscle {m!r}; allowed: {', '.join(names)}")
+                raise InputError(f"muscles: unknown muscle {m!r}; allowed: {', '.join(names)}")
         spans = self.spans()
         groups: dict[tuple[int, ...], list[int]] = {}
         for m in chosen:
