@@ -304,3 +304,61 @@ def test_uniform_k_star_puts_the_levels_in_nm_per_rad():
     assert np.all(problem.k_star_target == 1.5)
     with pytest.raises(ValueError, match="K\\*"):
         uniform_k_star(hand, 0.0)
+
+
+# a 1-DOF MJCF with two tendon muscles named like two of MyoHand's
+_PROBE_MJCF = """<mujoco model="probe">
+  <worldbody>
+    <body name="upper">
+      <geom type="capsule" size="0.02" fromto="0 0 0 0 0 -0.3" mass="1"/>
+      <site name="s0" pos="0.03 0 -0.05"/>
+      <site name="s2" pos="-0.03 0 -0.05"/>
+      <body name="lower" pos="0 0 -0.3">
+        <joint name="elbow" type="hinge" axis="0 1 0" range="-1 1" limited="true"/>
+        <geom type="capsule" size="0.02" fromto="0 0 0 0 0 -0.3" mass="1"/>
+        <site name="s1" pos="0.03 0 -0.05"/>
+        <site name="s3" pos="-0.03 0 -0.05"/>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <spatial name="t0"><site site="s0"/><site site="s1"/></spatial>
+    <spatial name="t1"><site site="s2"/><site site="s3"/></spatial>
+  </tendon>
+  <actuator>
+    <muscle name="ECRL_r" tendon="t0" force="1234"/>
+    <muscle name="ECRB_r" tendon="t1" force="4321"/>
+  </actuator>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("stem", ["myohand_r", "myoarm_r"])
+def test_a_user_mjcf_named_like_a_shipped_model_derives_its_own_tables(tmp_path, stem):
+    """Issue 26 item 3: any file named ``<stem>.xml`` picked up ``data/muscles_<stem>.csv``
+    and ``data/dofs_<stem>.csv`` by its name (MyoHand's Fmax 337 N for this file's
+    1234 N, or a DOF table of DOFs the file does not have). A shipped table belongs to the
+    shipped model, identified by content: this file derives its own."""
+    path = tmp_path / f"{stem}.xml"
+    path.write_text(_PROBE_MJCF)
+    model = load_model(str(path))
+    params = load_muscle_parameters(model)
+    np.testing.assert_array_equal(params.f_max, [1234.0, 4321.0])  # the file's own forces
+    assert model.dofs["k_star_from"].tolist() == ["rule"]  # no shipped DOF row
+    assert model.shipped_name is None
+
+
+def test_a_shipped_model_is_recognised_by_its_content():
+    """The shipped model by name gets its tables; the same compiled model compares equal,
+    one with one force changed does not."""
+    import copy
+
+    from ocp.model import _compiled_myo_sim, _same_compiled_model, shipped_model_name
+
+    assert shipped_model_name("myohand_r") == "myohand_r"
+    assert load_model("myohand_r").shipped_name == "myohand_r"
+    compiled = _compiled_myo_sim("myohand_r")[0]
+    other = copy.copy(compiled)
+    assert _same_compiled_model(other, compiled)
+    other.actuator_gainprm[0, 2] *= 10
+    assert not _same_compiled_model(other, compiled)
