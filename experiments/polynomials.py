@@ -100,18 +100,32 @@ class Config(ModelFields, ExperimentConfig):
 
     def check(self) -> None:
         """The model, the ``muscles`` and the ``sampling.hold_dofs`` names in it: what
-        ``run`` would reject, before it samples. An OpenSim ``.osim`` model is checked by
-        its worker process when the run loads it (not here: that needs the opensim extra).
+        ``run`` would reject, before it samples. An OpenSim ``.osim`` model is read by the
+        OpenSim worker process (a few seconds; without the opensim extra that is the
+        model field's error): a missing, empty or broken file, a model without muscles,
+        an unknown muscle or DOF fail here, as in ``run``.
 
         Raises
         ------
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-        from ocp.opensim.model import is_osim
+        from ocp.model import ModelError, load_model
+        from ocp.opensim.model import is_osim, load_osim
 
         if is_osim(self.model):
+            with checking("model"):
+                osim = load_osim(self.model)
+            for field, names, known, kind in (
+                ("muscles", self.muscles or [], osim.muscle_names, "muscle"),
+                ("sampling.hold_dofs", self.sampling.hold_dofs, osim.dof_names, "dof"),
+            ):
+                with checking(field):
+                    unknown = [n for n in names if n not in known]
+                    if unknown:
+                        raise ModelError(
+                            f"unknown {kind} {unknown[0]!r}; allowed: {', '.join(known)}"
+                        )
             return
         with checking("model"):
             model = load_model(self.model)

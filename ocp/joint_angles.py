@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+import stat
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from scipy.interpolate import make_smoothing_spline
 
+from ocp.errors import InputError
 from ocp.model import ModelError, MusculoskeletalModel
 from ocp.movements import Trajectory, library_rate_hz
 from ocp.storage_files import write_storage
@@ -59,8 +62,16 @@ __all__ = [
 
 JOINT_ANGLE_SUFFIXES = (".mot", ".sto", ".csv")
 DEFAULT_CUTOFF_HZ = 6.0
+#: the lowest smoothing cut-off: a period of 100 s (1e-300 Hz gave an infinite smoothing
+#: weight and scipy's "array must not contain infs or NaNs")
+MIN_CUTOFF_HZ = 0.01
 MIN_FRAMES = 5  # the fewest samples a cubic smoothing spline takes
 MIN_WINDOW_FRAMES = 3
+#: the most frames one movement of a file may have unless its entry raises ``max_frames``
+#: (1,000 s at the library's 100 frames/s; q, qdot and qddot of myoarm_r's 38 DOFs: 87 MiB)
+MAX_FRAMES = 100_000
+#: the highest ``max_frames`` an entry may ask for
+MAX_FRAMES_LIMIT = 10_000_000
 MOVING_THRESHOLD_PCT_ROM = 1.0
 _TOLERANCE = 1e-9
 
@@ -126,7 +137,27 @@ def _fail(path: Path, where: str, what: str) -> JointAngleError:
     return JointAngleError(f"{path}: {where}: {what}" if where else f"{path}: {what}")
 
 
+_FILE_TYPES = {
+    stat.S_ISDIR: "a folder",
+    stat.S_ISFIFO: "a FIFO (named pipe)",
+    stat.S_ISSOCK: "a socket",
+    stat.S_ISCHR: "a character device",
+    stat.S_ISBLK: "a block device",
+}
+
+
 def _decode(path: Path) -> str:
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise JointAngleError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise JointAngleError(f"{path}: cannot read the file ({exc.strerror})") from None
+    if not stat.S_ISREG(mode):  # reading a FIFO or a device would wait forever
+        what = next((name for test, name in _FILE_TYPES.items() if test(mode)), "not a file")
+        raise JointAngleError(
+            f"{path}: {what}, not a regular file; allowed: a .mot, .sto or .csv file"
+        )
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -156,6 +187,7 @@ def _read_opensim(path: Path, text: str) -> tuple[bool | None, list[str], list[t
             "(name, version=1, nRows=, nColumns=, inDegrees=yes|no) ended by endheader",
         )
     in_degrees, counts = None, {}
+    degrees_line = 0
     for number, line in enumerate(lines[:end], start=1):
         key, sep, value = line.partition("=")
         key, value = key.strip().lower(), value.strip()
@@ -164,12 +196,28 @@ def _read_opensim(path: Path, text: str) -> tuple[bool | None, list[str], list[t
         if key == "indegrees":
             if value.lower() not in ("yes", "no"):
                 raise _fail(path, f"line {number}", f"inDegrees={value!r}; allowed: yes, no")
-            in_degrees = value.lower() == "yes"
+            if in_degrees is not None and in_degrees != (value.lower() == "yes"):
+                raise _fail(
+                    path,
+                    f"line {number}",
+                    f"inDegrees={value} contradicts inDegrees="
+                    f"{'yes' if in_degrees else 'no'} at line {degrees_line}; allowed: one "
+                    "inDegrees line",
+                )
+            in_degrees, degrees_line = value.lower() == "yes", number
         elif key in ("nrows", "ncolumns"):
             try:
-                counts[key] = (int(value), number)
+                count = int(value)
             except ValueError:
                 raise _fail(path, f"line {number}", f"{key}={value!r} is not an integer") from None
+            if key in counts and counts[key][0] != count:
+                raise _fail(
+                    path,
+                    f"line {number}",
+                    f"{lines[number - 1].strip()} contradicts line {counts[key][1]} "
+                    f"({lines[counts[key][1] - 1].strip()}); allowed: one {key} line",
+                )
+            counts[key] = (count, number)
     header = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
     if header is None:
         raise _fail(path, "", "no column names after endheader")
@@ -189,7 +237,14 @@ def _read_opensim(path: Path, text: str) -> tuple[bool | None, list[str], list[t
 
 def _read_csv(path: Path, text: str) -> tuple[list[str], list[tuple[int, list]]]:
     reader = csv.reader(text.splitlines())
-    rows = [(number, [c.strip() for c in row]) for number, row in enumerate(reader, start=1)]
+    rows = []
+    try:
+        for number, row in enumerate(reader, start=1):
+            rows.append((number, [c.strip() for c in row]))
+    except csv.Error as exc:  # a cell over csv.field_size_limit() (131,072 characters)
+        line = reader.line_num
+        what = f"not valid CSV ({exc}); allowed: one number per cell"
+        raise _fail(path, f"line {line}", what) from None
     rows = [(n, r) for n, r in rows if any(r)]
     if not rows:
         raise _fail(path, "", "empty file; expected a header line 'time,<joint>,...'")
@@ -422,13 +477,22 @@ def smoothing_lambda(cutoff_hz: float, step: float) -> float:
 
     Raises
     ------
-    ValueError
-        A cut-off or step that is not positive and finite.
+    InputError
+        A cut-off or step that is not positive and finite, or whose weight is not
+        (1e-300 Hz: infinite).
     """
     for name, value in (("cutoff_hz", cutoff_hz), ("step", step)):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name}: {value!r}; allowed: a positive number")
-    return 1.0 / (step * (2 * math.pi * cutoff_hz) ** 4)
+            raise InputError(f"{name}: {value!r}; allowed: a positive number")
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):  # inf and 0 are caught
+        lam = float(1.0 / (np.float64(step) * (2 * np.pi * np.float64(cutoff_hz)) ** 4))
+    if not (math.isfinite(lam) and lam > 0):
+        raise InputError(
+            f"cutoff_hz: {cutoff_hz:g} Hz with samples {step:g} s apart gives the smoothing "
+            f"weight {lam:g}; allowed: a cut-off from {MIN_CUTOFF_HZ:g} Hz whose weight "
+            "1 / (step (2 pi cutoff)^4) is a positive finite number"
+        )
+    return lam
 
 
 def smooth_derivatives(
@@ -475,8 +539,15 @@ def smooth_derivatives(
     return spline(at), spline.derivative(1)(at), spline.derivative(2)(at)
 
 
+def _frame_count(start: float, stop: float, rate_hz: float) -> float:
+    """The number of frames ``1 / rate_hz`` apart from ``start`` to ``stop`` (inclusive), as
+    a float: ``inf`` when the span overflows (times near 1e306), never an OverflowError."""
+    span = (stop - start) * rate_hz
+    return math.floor(span + 1e-9) + 1.0 if math.isfinite(span) else math.inf
+
+
 def _frames(start: float, stop: float, rate_hz: float) -> np.ndarray:
-    n = int(math.floor((stop - start) * rate_hz + 1e-9)) + 1
+    n = int(_frame_count(start, stop, rate_hz))
     return start + np.arange(n) / rate_hz
 
 
@@ -536,7 +607,10 @@ class JointAngleFile(BaseModel):
         "file's inDegrees header decides",
     )
     cutoff_hz: float = Field(
-        DEFAULT_CUTOFF_HZ, gt=0, le=1000, description="smoothing-spline cut-off (half gain), Hz"
+        DEFAULT_CUTOFF_HZ,
+        ge=MIN_CUTOFF_HZ,
+        le=1000,
+        description="smoothing-spline cut-off (half gain), Hz",
     )
     rate_hz: float | None = Field(
         None,
@@ -550,6 +624,13 @@ class JointAngleFile(BaseModel):
         le=100,
         description="a column moves when its range over the movement exceeds this % of ROM; "
         "others are held at their first value",
+    )
+    max_frames: int = Field(
+        MAX_FRAMES,
+        ge=MIN_WINDOW_FRAMES,
+        le=MAX_FRAMES_LIMIT,
+        description="the most frames a movement of this file may have (checked before "
+        "anything is allocated); raise it for a longer recording",
     )
 
     @field_validator("file")
@@ -618,8 +699,9 @@ class JointAngleFile(BaseModel):
         Raises
         ------
         JointAngleError
-            A bad file (``read_joint_angles``), a window outside the file's time span, or
-            a window with fewer than 3 frames.
+            A bad file (``read_joint_angles``), a window outside the file's time span, a
+            window with fewer than 3 frames, or with more than ``max_frames`` (checked
+            before the frames are allocated; a span that overflows counts as too many).
         """
         angles = self.read(model)
         rate = float(self.rate_hz or library_rate_hz())
@@ -636,12 +718,25 @@ class JointAngleFile(BaseModel):
                     f"[{span[0]:g}, {span[1]:g}] s",
                 )
             window = (max(window[0], span[0]), min(window[1], span[1]))
-            if len(_frames(*window, rate)) < MIN_WINDOW_FRAMES:
+            count = _frame_count(*window, rate)
+            if count < MIN_WINDOW_FRAMES:
                 raise _fail(
                     angles.path,
                     where or "time",
                     f"{window[1] - window[0]:g} s at {rate:g} frames/s is fewer than "
                     f"{MIN_WINDOW_FRAMES} frames",
+                )
+            if count > self.max_frames:  # checked before anything is allocated
+                gib = count * model.n_dofs * 3 * 8 / 2**30
+                memory = f"{gib:.3g} GiB" if math.isfinite(gib) else "more memory than exists"
+                dofs = f"{model.n_dofs} DOF{'' if model.n_dofs == 1 else 's'}"
+                raise _fail(
+                    angles.path,
+                    where or "time",
+                    f"{window[1] - window[0]:g} s at {rate:g} frames/s is {count:.4g} frames "
+                    f"({memory} for q, qdot and qddot of {dofs} alone); "
+                    f"allowed: at most max_frames = {self.max_frames} frames (raise it in the "
+                    f"entry, up to {MAX_FRAMES_LIMIT}: {{file: ..., max_frames: N}})",
                 )
             out[key] = _trajectory(
                 model,

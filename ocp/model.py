@@ -97,9 +97,17 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
     path = Path(source)
     if path.suffix == ".xml":
         if not path.is_file():
+            if path.exists():  # a folder, a FIFO (reading it would wait forever), a device
+                raise ModelError(f"model: MJCF file {source!r} is not a regular file")
             raise ModelError(f"model: MJCF file {source!r} does not exist")
-        with _captured_mujoco_warnings(messages):
-            return mujoco.MjModel.from_xml_path(str(path)), messages
+        try:
+            with _captured_mujoco_warnings(messages):
+                # by its absolute path: MuJoCo 3 joins a nested include's path onto a
+                # relative main path twice ('inc/parts/inc/parts/tendons.xml')
+                return mujoco.MjModel.from_xml_path(str(path.resolve())), messages
+        except ValueError as exc:  # MuJoCo's parse and compile errors, over several lines
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise ModelError(f"model: MJCF file {source!r}: {reason}") from None
 
     known = myo_sim_model_names()
     if source not in known:
@@ -540,6 +548,41 @@ def _held_posture(model: MusculoskeletalModel, posture: str | Mapping[str, float
     return np.array(mj_model.key_qpos[keys.index(posture)], dtype=float)
 
 
+def _check_muscle_actuators(mj_model: mujoco.MjModel, source: str) -> None:
+    """Every actuator of the model must be a named muscle (MuJoCo ``<muscle>``, or
+    ``<general>`` with muscle dynamics, gain and bias): the toolkit reads Fmax from
+    ``actuator_gainprm[:, 2]`` and the Hill model needs muscles. A motor gave "Parameter
+    value must be real." after three RuntimeWarnings (issue 26 item 13).
+
+    Raises
+    ------
+    ModelError
+        A model without actuators, an actuator that is not a muscle, or one without a name.
+    """
+    if mj_model.nu == 0:
+        raise ModelError(
+            f"model: {source!r} has no actuators; allowed: a model whose actuators are muscles"
+        )
+    muscle = (
+        (mj_model.actuator_dyntype == int(mujoco.mjtDyn.mjDYN_MUSCLE))
+        & (mj_model.actuator_gaintype == int(mujoco.mjtGain.mjGAIN_MUSCLE))
+        & (mj_model.actuator_biastype == int(mujoco.mjtBias.mjBIAS_MUSCLE))
+    )
+    for a in range(mj_model.nu):
+        name = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+        label = repr(name) if name else f"number {a} (unnamed)"
+        if not muscle[a]:
+            raise ModelError(
+                f"model: {source!r}: actuator {label} is not a muscle; allowed: a model whose "
+                "actuators are all muscles (MuJoCo <muscle>, or <general> with muscle "
+                "dyntype, gaintype and biastype)"
+            )
+        if not name:
+            raise ModelError(
+                f"model: {source!r}: muscle {label} has no name; allowed: named muscles"
+            )
+
+
 def load_model(
     source: str = DEFAULT_MODEL,
     controlled_dofs: Sequence[str] | None = None,
@@ -569,6 +612,7 @@ def load_model(
         controlled DOF driven by an equality constraint; a held posture out of range.
     """
     mj_model, messages = _compile(str(source))
+    _check_muscle_actuators(mj_model, str(source))
     jnt_types = set(int(t) for t in mj_model.jnt_type)
     allowed = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
     if not jnt_types <= allowed or mj_model.nq != mj_model.nv:

@@ -10,6 +10,7 @@ library's ``name/variant``, or the file's ``name`` / ``name/window``.
 
 from __future__ import annotations
 
+from pathlib import PurePosixPath
 from typing import Annotated, Any
 
 from pydantic import BeforeValidator, Discriminator, Tag
@@ -50,6 +51,21 @@ def parse_movement_entry(value: Any) -> Any:
     return value
 
 
+def _path_like(entry: str, field: str | None) -> ModelError | None:
+    """The error for a library entry that is written as a file path (``f/elbow.txt``,
+    ``trial.trc``, ``/data/a/b``) but is not a joint-angle file: without this it was
+    reported as the unknown movement ``'f'``. None for a library-like name."""
+    suffix = PurePosixPath(entry).suffix
+    if not (suffix or entry.count("/") > 1 or entry.startswith(("/", "~", "."))):
+        return None
+    where = f"{field}: " if field else ""
+    what = f"the file type {suffix!r} is not" if suffix else "a path without a file type is not"
+    return ModelError(
+        f"{where}{entry!r}: {what} a joint-angle file; allowed: a .mot, .sto or .csv file, or "
+        "a library movement name[/variant]"
+    )
+
+
 def _entry_kind(value: Any) -> str:
     return "file" if isinstance(value, (dict, JointAngleFile)) else "library"
 
@@ -88,15 +104,20 @@ def movement_entry_keys(entries: list[MovementEntry], field: str | None = "movem
     Raises
     ------
     ModelError
-        An unknown library movement or variant, or two entries giving the same key.
+        An unknown library movement or variant, an entry written as a path that is not a
+        joint-angle file (``f/elbow.txt``), or two entries giving the same key.
     """
     library, _ = _split(entries)
     keys: list[str] = []
     for entry in entries:
         if isinstance(entry, JointAngleFile):
             keys.extend(entry.keys())
-        else:  # 'all' expands only when it is the one library entry
-            keys.extend(movement_keys(["all"] if library == ["all"] else [entry], field))
+            continue
+        path_like = _path_like(entry, field)
+        if path_like is not None:
+            raise path_like
+        # 'all' expands only when it is the one library entry
+        keys.extend(movement_keys(["all"] if library == ["all"] else [entry], field))
     seen = set()
     for key in keys:
         if key in seen:

@@ -35,6 +35,15 @@ BAD = {
     "nRows wrong": (_mot(GOOD).replace("nRows=8", "nRows=9"), "line 3: the header says nRows=9"),
     "first column": (_mot(GOOD, "t\tflexion_r"), "the first column is 't'; expected 'time'"),
     "cells": (_mot(GOOD).replace("0.2\t10.0", "0.2\t10.0\t3"), "line 10: 3 cells, expected 2"),
+    # issue 26 item 14: the last of two contradictory header lines silently won
+    "contradictory inDegrees": (
+        _mot(GOOD).replace("inDegrees=yes\n", "inDegrees=yes\ninDegrees=no\n"),
+        "line 6: inDegrees=no contradicts inDegrees=yes at line 5",
+    ),
+    "contradictory nRows": (
+        _mot(GOOD).replace("nRows=8\n", "nRows=8\nnRows=80\n"),
+        "line 4: nRows=80 contradicts line 3 (nRows=8)",
+    ),
 }
 
 
@@ -94,3 +103,91 @@ def test_clip_warns_once_per_column_and_clips(tmp_path, model):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert read_joint_angles(path, model, out_of_range="clip").clipped == {}
+
+
+def _validate(tmp_path, capsys, entry: str) -> tuple[int, list[str]]:
+    (tmp_path / "exp.yaml").write_text(
+        f"name: x\nkind: movement_cmes\nmovements: [{entry}]\nstiffness: [1]\n"
+        "diagnostics: false\n"
+    )
+    code = main(["validate", str(tmp_path / "exp.yaml")])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+def test_a_fifo_is_refused_not_waited_on(tmp_path, capsys, monkeypatch):
+    """Issue 26 item 10: a FIFO as a movement file hung validate forever (reading it waits
+    for a writer). A non-regular file is refused at once, by its kind; so is a folder."""
+    import os
+
+    monkeypatch.chdir(tmp_path)
+    os.mkfifo(tmp_path / "pipe.mot")
+    (tmp_path / "folder.mot").mkdir()
+    for name, kind in (("pipe.mot", "a FIFO (named pipe)"), ("folder.mot", "a folder")):
+        code, lines = _validate(tmp_path, capsys, name)
+        assert code == 2 and len(lines) == 1, lines
+        assert f"field 'movements': {name}: {kind}, not a regular file" in lines[0], lines[0]
+    with pytest.raises(JointAngleError, match="not a regular file"):
+        read_joint_angles(tmp_path / "pipe.mot", None)
+
+
+def test_the_frame_count_is_checked_before_anything_is_allocated(tmp_path, capsys, monkeypatch):
+    """Issue 26 item 9: six rows spanning 0 to 1e6 s were accepted as 1e8 frames (17 GiB
+    on myohand_r); times near 1e306 gave an OverflowError. The frame count and its memory
+    are checked first, against max_frames (default 100,000), which the entry can raise."""
+    monkeypatch.chdir(tmp_path)
+    for name, end in (("long.mot", 1e6), ("huge.mot", 1e306)):
+        rows = [(end * k / 5, 5.0) for k in range(6)]
+        (tmp_path / name).write_text(_mot(rows))
+    code, lines = _validate(tmp_path, capsys, "long.mot")
+    assert code == 2 and len(lines) == 1, lines
+    assert "long.mot: time: 1e+06 s at 100 frames/s is 1e+08 frames (" in lines[0]
+    assert "GiB for q, qdot and qddot of 23 DOFs alone); allowed: at most max_frames" in lines[0]
+    code, lines = _validate(tmp_path, capsys, "huge.mot")
+    assert code == 2 and len(lines) == 1, lines
+    assert "huge.mot: time: 1e+306 s at 100 frames/s is 1e+308 frames" in lines[0]
+    # raised in the entry: a window of 20,001 frames passes with max_frames 20001 only
+    window = "{file: long.mot, windows: {a: [0, 200]}"
+    code, lines = _validate(tmp_path, capsys, window + "}")
+    assert code == 0, lines
+    code, lines = _validate(tmp_path, capsys, window + ", max_frames: 20000}")
+    assert code == 2 and "is 2e+04 frames" in lines[0] and "max_frames = 20000" in lines[0]
+    code, lines = _validate(tmp_path, capsys, "{file: long.mot, max_frames: 100000000}")
+    assert code == 2 and "max_frames': Input should be less than or equal to 10000000" in lines[0]
+
+
+def test_a_csv_cell_over_the_field_limit_is_bad_input(tmp_path, capsys, monkeypatch):
+    """Issue 26 item 11: a CSV cell over 131,072 characters gave "_csv.Error" (exit 1)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "big.csv").write_text("time,flexion_r\n0," + "1" * 140_000 + "\n")
+    code, lines = _validate(tmp_path, capsys, "big.csv")
+    assert code == 2 and len(lines) == 1, lines
+    assert "big.csv: line 2: not valid CSV (field larger than field limit (131072))" in lines[0]
+
+
+def test_a_path_that_is_not_a_joint_angle_file_is_named_whole(tmp_path, capsys):
+    """Issue 26 item 14: ``f/elbow.txt`` was reported as the unknown movement 'f'."""
+    for entry, what in (
+        ("f/elbow.txt", "'f/elbow.txt': the file type '.txt' is not a joint-angle file"),
+        ("a/b/c", "'a/b/c': a path without a file type is not a joint-angle file"),
+    ):
+        code, lines = _validate(tmp_path, capsys, entry)
+        assert code == 2 and len(lines) == 1, lines
+        assert f"field 'movements': {what}; allowed: a .mot, .sto or .csv file" in lines[0]
+
+
+def test_a_cutoff_whose_smoothing_weight_overflows_is_rejected_by_name(tmp_path, capsys):
+    """Issue 26 item 13: ``cutoff_hz: 1.0e-300``, which the schema allowed, gave scipy's
+    "array must not contain infs or NaNs". The bound is 0.01 Hz; the library names the
+    cut-off when its smoothing weight is not finite."""
+    from ocp.errors import InputError
+    from ocp.joint_angles import smoothing_lambda
+
+    (tmp_path / "trial.mot").write_text(_mot(GOOD))
+    entry = f"{{file: {tmp_path / 'trial.mot'}, cutoff_hz: 1.0e-300}}"
+    code, lines = _validate(tmp_path, capsys, entry)
+    assert code == 2 and len(lines) == 1, lines
+    assert "field 'movements.0.file.cutoff_hz': Input should be greater than or equal to 0.01" in (
+        lines[0]
+    )
+    with pytest.raises(InputError, match="cutoff_hz: 1e-300 Hz .* gives the smoothing weight inf"):
+        smoothing_lambda(1e-300, 0.01)

@@ -24,13 +24,28 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["OpenSimError", "OpenSimWorker", "opensim_available", "opensim_python", "worker"]
+from ocp.errors import InputError
+
+__all__ = [
+    "OpenSimError",
+    "OpenSimInputError",
+    "OpenSimWorker",
+    "opensim_available",
+    "opensim_python",
+    "worker",
+]
 
 WORKER = Path(__file__).with_name("worker.py")
 
 
 class OpenSimError(RuntimeError):
     """OpenSim is not installed, or the worker process failed a request."""
+
+
+class OpenSimInputError(OpenSimError, InputError):
+    """Bad input on the OpenSim side: opensim is not installed for an ``.osim`` model the
+    user asked for, or OpenSim cannot load the user's file (the worker's
+    ``ModelFileError``). Exit 2, not an internal error."""
 
 
 def opensim_python() -> str:
@@ -59,7 +74,7 @@ class OpenSimWorker:
 
     def __init__(self) -> None:
         if not opensim_available():
-            raise OpenSimError(
+            raise OpenSimInputError(
                 "opensim: not installed in "
                 f"{opensim_python()}; pip install 'inverse-motor-control[opensim]' "
                 "(or point IMC_OPENSIM_PYTHON at a Python with opensim 4.6)"
@@ -101,6 +116,8 @@ class OpenSimWorker:
 
         Raises
         ------
+        OpenSimInputError
+            OpenSim cannot load the model file of the request (the reason whole).
         OpenSimError
             The worker died or the request failed there (its message is kept).
         """
@@ -116,6 +133,8 @@ class OpenSimWorker:
             raise OpenSimError(f"opensim worker died during {command!r}: {tail}")
         reply = json.loads(line)
         if not reply["ok"]:
+            if reply.get("input"):
+                raise OpenSimInputError(reply["error"].removeprefix("ModelFileError: "))
             raise OpenSimError(f"opensim {command}: {reply['error']}")
         return reply["result"]
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp.model import ModelError
-from ocp.opensim.client import WORKER, worker
+from ocp.opensim.client import WORKER, OpenSimInputError, worker
 
 __all__ = ["AAH_MODEL", "OpenSimModel", "is_osim", "load_osim", "resolve_osim"]
 
@@ -35,11 +35,13 @@ def resolve_osim(source: str | Path) -> Path:
 
     Raises
     ------
-    ModelError : neither exists.
+    ModelError : neither exists, or the path is not a regular file.
     """
     path = Path(str(source)).expanduser()
     if path.is_file():
         return path.resolve()
+    if path.exists():  # a folder, a FIFO (OpenSim's reader would wait forever), a device
+        raise ModelError(f"model: OpenSim file {str(source)!r} is not a regular file")
     bundled = sorted(BUNDLED.glob(f"*/{path.name}"))
     if path.parent == Path(".") and bundled:
         return bundled[0]
@@ -129,21 +131,30 @@ def load_osim(
 
     Raises
     ------
-    ModelError : the file does not exist, a held DOF is not an independent coordinate, or
-        a muscle is not a path actuator of the model.
-    OpenSimError : opensim is not installed, or OpenSim cannot load the file.
+    ModelError : the file does not exist or is not a regular file, OpenSim cannot load it
+        (the reason whole: not XML, empty, not an OpenSim model), it has no muscle, a held
+        DOF is not an independent coordinate, or a muscle is not a path actuator of it.
+    OpenSimInputError : opensim is not installed.
     """
     if not is_osim(source):
         raise ModelError(f"model: {str(source)!r} is not an OpenSim .osim file")
     path = resolve_osim(source)
-    info = worker().request("describe", model=str(path))
+    try:
+        info = worker().request("describe", model=str(path))
+    except OpenSimInputError as exc:
+        raise ModelError(f"model: OpenSim file {str(source)!r} cannot be loaded: {exc}") from None
+    if not info["muscles"]:  # was: "zero-size array to reduction operation" mid-run
+        raise ModelError(
+            f"model: OpenSim file {str(source)!r} has no muscles (no PathActuator in its "
+            "ForceSet); allowed: a model with at least one muscle"
+        )
     coords = info["coordinates"]
     free = [c for c in coords if not (c["locked"] or c["prescribed"] or c["dependent"])]
     names = [c["name"] for c in free]
     for h in held_dofs:
         if h not in names:
             raise ModelError(
-                f"hold_dofs: {h!r} is not a DOF of {path.name}; allowed: {', '.join(names)}"
+                f"hold_dofs: {h!r} is not a DOF of {str(source)!r}; allowed: {', '.join(names)}"
             )
     rng = np.array([c["range"] for c in free], dtype=float).reshape(-1, 2)
     neutral = _neutral(rng[:, 0], rng[:, 1])

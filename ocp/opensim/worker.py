@@ -43,11 +43,27 @@ _MODELS: dict[str, object] = {}
 _EVALUATORS: dict[str, _Evaluator] = {}
 
 
+class ModelFileError(Exception):
+    """OpenSim cannot load the user's model file (not XML, empty, not an OpenSim model);
+    the reply says so (``"input": true``), so that the caller reports bad input."""
+
+
 def _model(path: str):
-    """The loaded model at ``path`` (connections finalised), kept for the process."""
+    """The loaded model at ``path`` (connections finalised), kept for the process.
+
+    Raises
+    ------
+    ModelFileError
+        OpenSim cannot load or connect it; the reason whole, on one line (OpenSim's
+        message spans several lines: the first ends at "SimTK Exception thrown at
+        Xml.cpp:106:", the reason follows).
+    """
     if path not in _MODELS:
-        model = osim.Model(path)
-        model.finalizeConnections()
+        try:
+            model = osim.Model(path)
+            model.finalizeConnections()
+        except Exception as err:  # OpenSim raises RuntimeError for every load failure
+            raise ModelFileError(" ".join(str(err).split()) or type(err).__name__) from None
         _MODELS[path] = model
     return _MODELS[path]
 
@@ -822,6 +838,7 @@ def main() -> None:
                 "ok": False,
                 "error": f"{type(err).__name__}: {err}",
                 "trace": traceback.format_exc(),
+                "input": isinstance(err, ModelFileError),
             }
         _PROTOCOL.write(json.dumps(reply) + "\n")
         _PROTOCOL.flush()
