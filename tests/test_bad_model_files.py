@@ -193,3 +193,15 @@ def test_run_of_a_broken_osim_is_bad_input_not_an_internal_error(tmp_path, capsy
     assert code == 2 and "(Required condition 'loadOK' was not met.)" in line, line
     with pytest.raises(ModelError, match="Error reading Element value"):
         load_osim(tmp_path / "m.osim")
+
+
+def test_an_osim_model_without_the_opensim_extra_is_bad_input(tmp_path, capsys, monkeypatch):
+    """Asking for an ``.osim`` model where opensim is not installed is the user's setup to
+    fix (exit 2, with the pip line), not an internal error."""
+    from ocp.opensim import client
+
+    monkeypatch.setenv("IMC_OPENSIM_PYTHON", "/bin/false")  # an interpreter without opensim
+    monkeypatch.setattr(client, "_SHARED", None)
+    code, line = _validate(tmp_path, capsys, POLYNOMIALS, f"model={AAH_MODEL}")
+    assert code == 2, line
+    assert "field 'model': opensim is not installed in /bin/false; pip install" in line

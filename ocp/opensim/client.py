@@ -75,7 +75,7 @@ class OpenSimWorker:
     def __init__(self) -> None:
         if not opensim_available():
             raise OpenSimInputError(
-                "opensim: not installed in "
+                "opensim is not installed in "
                 f"{opensim_python()}; pip install 'inverse-motor-control[opensim]' "
                 "(or point IMC_OPENSIM_PYTHON at a Python with opensim 4.6)"
             )

@@ -139,8 +139,9 @@ def load_osim(
     if not is_osim(source):
         raise ModelError(f"model: {str(source)!r} is not an OpenSim .osim file")
     path = resolve_osim(source)
+    process = worker()  # OpenSimInputError: opensim is not installed
     try:
-        info = worker().request("describe", model=str(path))
+        info = process.request("describe", model=str(path))
     except OpenSimInputError as exc:
         raise ModelError(f"model: OpenSim file {str(source)!r} cannot be loaded: {exc}") from None
     if not info["muscles"]:  # was: "zero-size array to reduction operation" mid-run
