@@ -205,3 +205,14 @@ def test_an_osim_model_without_the_opensim_extra_is_bad_input(tmp_path, capsys, 
     code, line = _validate(tmp_path, capsys, POLYNOMIALS, f"model={AAH_MODEL}")
     assert code == 2, line
     assert "field 'model': opensim is not installed in /bin/false; pip install" in line
+
+
+@needs_opensim
+def test_an_osim_hold_dof_message_names_the_file_as_given(tmp_path):
+    """Issue 26 item 14: the message named only the file's basename."""
+    from ocp.model import ModelError
+    from ocp.opensim import load_osim
+
+    with pytest.raises(ModelError) as caught:
+        load_osim(str(AAH_MODEL), held_dofs=["NOPE"])
+    assert str(caught.value).startswith(f"hold_dofs: 'NOPE' is not a DOF of '{AAH_MODEL}'; ")

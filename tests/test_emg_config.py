@@ -187,3 +187,16 @@ def test_subject_config_alone_enforces_its_bounds():
         SubjectConfig(rest_s=1e9)
     with pytest.raises(ValueError, match="rate_hz"):
         SubjectConfig(rate_hz=math.inf)
+
+
+def test_a_badly_named_recording_is_named_by_its_whole_path(tmp_path):
+    """Issue 26 item 14: the message named only the file's basename."""
+    from ocp.emg.processing import read_recording_set, write_channel_map
+
+    write_channel_map(tmp_path / "mapping.csv", channel_map())
+    write_emg_csv(tmp_path / "grasp__neutral__repXX.csv", _recording(0.0))
+    with pytest.raises(EMGError) as caught:
+        read_recording_set(tmp_path, ["grasp/neutral"])
+    assert str(caught.value) == (
+        f"recordings: {tmp_path / 'grasp__neutral__repXX.csv'}: expected grasp__neutral__repNN.csv"
+    )

@@ -463,7 +463,7 @@ def read_recording_set(
         for path in sorted(folder.glob(f"{stem}*.csv")):
             tag = path.stem[len(stem) :]
             if not tag.isdigit():
-                raise EMGError(f"recordings: {path.name}: expected {stem}NN.csv")
+                raise EMGError(f"recordings: {path}: expected {stem}NN.csv")
             found[movement, int(tag)] = read_emg_csv(path, mapping)
     if not found:
         raise EMGError(f"recordings: no file like {recording_file(movements[0], 1)} in {folder}")
