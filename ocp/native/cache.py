@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ocp.errors import InputError
 from ocp.native.fingerprint import code_fingerprint
 
 __all__ = [
@@ -73,7 +74,7 @@ def cache_root(kind: str | None = None) -> Path:
     if kind is None:
         return root
     if not re.fullmatch(r"[a-z0-9_]+", kind):
-        raise ValueError(f"kind: {kind!r} is not a cache kind name (lower-case letters, digits, _)")
+        raise InputError(f"kind: {kind!r} is not a cache kind name (lower-case letters, digits, _)")
     return root / kind
 
 
@@ -96,7 +97,7 @@ def check_cache_kinds(kinds: Iterable[str]) -> list[str]:
     allowed = _kinds()
     for kind in kinds:
         if kind not in allowed:
-            raise ValueError(f"kind: unknown cache kind {kind!r}; allowed: {', '.join(allowed)}")
+            raise InputError(f"kind: unknown cache kind {kind!r}; allowed: {', '.join(allowed)}")
     return kinds
 
 
