@@ -19,6 +19,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from experiments.config import ConfigError
+from experiments.result_folder import read_result_table
 
 __all__ = ["TIMING", "Comparison", "compare_folders", "format_comparison"]
 
@@ -143,7 +144,7 @@ def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Co
             rows = pq.ParquetFile(a_path if side == "first" else b_path).metadata.num_rows
             tables.append(row | {"status": f"only_{side}", f"rows_{side}": rows})
             continue
-        a, b = pd.read_parquet(a_path), pd.read_parquet(b_path)
+        a, b = read_result_table(a_path), read_result_table(b_path)
         row |= {"rows_first": len(a), "rows_second": len(b)}
         skipped = [c for c in {*a.columns, *b.columns} if _ignored(f"{name}.{c}", ignore)]
         differing = []

@@ -84,6 +84,30 @@ def result_folder_error(exc: OSError, partial: Path, final: Path) -> ResultFolde
     return ResultFolderError(f"cannot write {name} in the result folder {final}: {reason}")
 
 
+def read_result_table(path: Path) -> Any:
+    """The ``pandas.DataFrame`` of a result folder's ``<table>.parquet``; a missing,
+    truncated or corrupt file (the user's folder) is one ``ConfigError`` naming it, not an
+    internal error (pyarrow raises ``ArrowInvalid``, a ``ValueError``, or an ``OSError``).
+
+    Parameters
+    ----------
+    path
+        The ``.parquet`` file.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table.
+    """
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(path)
+    except (OSError, ValueError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise ConfigError(f"{path}: not a readable Parquet table ({reason})") from None
+
+
 def _write_atomic(path: Path, write) -> None:
     """``write(tmp)`` then rename to ``path``; a failed write (disk full, no permission)
     leaves no file and raises an ``OSError`` whose ``filename`` is ``path``."""

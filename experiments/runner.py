@@ -53,6 +53,7 @@ from experiments.result_folder import (
     _versions,
     _write_atomic,
     inside,
+    read_result_table,
     result_folder_error,
 )
 
@@ -361,7 +362,7 @@ class SavedTables:
         if name not in self.names:
             raise ConfigError(f"{self.folder}: no table {name!r}; saved: {', '.join(self.names)}")
         if name not in self._cache:
-            self._cache[name] = pd.read_parquet(self.folder / f"{name}.parquet")
+            self._cache[name] = read_result_table(self.folder / f"{name}.parquet")
         return self._cache[name]
 
     def __contains__(self, name: object) -> bool:

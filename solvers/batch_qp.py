@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear
 
+from ocp.errors import InputError
 from problems.static_cme import StaticCMECost, StaticRows
 
 BATCH_SOLVERS = ("native", "daqp", "bvls")
@@ -105,19 +106,19 @@ def check_batch_solver(solver: str) -> str:
         except ImportError:
             return "bvls"
     if solver not in BATCH_SOLVERS:
-        raise ValueError(
+        raise InputError(
             f"solver: unknown batch solver {solver!r}; allowed: auto, {', '.join(BATCH_SOLVERS)}"
         )
     if solver == "daqp":
         try:
             import daqp  # noqa: F401
         except ImportError:
-            raise ValueError("solver: 'daqp' needs the daqp package (pip install daqp)") from None
+            raise InputError("solver: 'daqp' needs the daqp package (pip install daqp)") from None
     if solver == "native":
         from solvers.box_lsq_native import load_native
 
         if load_native() is None:
-            raise ValueError("solver: 'native' needs a working C compiler ($CC, gcc or cc)")
+            raise InputError("solver: 'native' needs a working C compiler ($CC, gcc or cc)")
     return solver
 
 

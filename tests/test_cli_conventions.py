@@ -560,3 +560,18 @@ def test_checking_names_the_field_and_keeps_what_the_message_says():
         pass
     with pytest.raises(TypeError), checking("f"):  # not about the input: a bug, unchanged
         raise TypeError("bug")
+
+
+def test_a_corrupt_table_in_a_users_folder_is_bad_input(tmp_path, capsys, toy):
+    """Under the exit codes of issue 23 item 6 a truncated Parquet file of the user's result
+    folder (pyarrow's ArrowInvalid, a ValueError) must stay bad input naming the file, for
+    ``compare`` as for ``report``."""
+    for out in ("a", "b"):
+        assert main(["run", "toy.yaml", "--out", str(tmp_path / out), "--quiet"]) == 0
+    capsys.readouterr()
+    table = tmp_path / "b" / "toy" / "squares.parquet"
+    table.write_bytes(table.read_bytes()[:40])
+    code = main(["compare", str(tmp_path / "a" / "toy"), str(tmp_path / "b" / "toy")])
+    line = _one_error_line(capsys.readouterr().err)
+    assert code == 2, line
+    assert line.startswith(f"error: {table}: not a readable Parquet table ("), line
