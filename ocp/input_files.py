@@ -27,6 +27,15 @@ def _undecodable(exc: UnicodeDecodeError) -> str:
     return f"not UTF-8 text (byte 0x{byte} at position {exc.start})"
 
 
+def _check_regular(path: str | Path, field: str) -> None:
+    """A path that exists but is not a regular file (a FIFO, whose reading would wait for a
+    writer forever, a folder, a device) is one ``InputFileError``; a missing one is left to
+    the reader's "no such file"."""
+    target = Path(path)
+    if target.exists() and not target.is_file():
+        raise InputFileError(f"{field}: {path}: not a regular file (a FIFO, folder or device)")
+
+
 def read_text_file(path: str | Path, field: str) -> str:
     """The UTF-8 text of the file that the config field ``field`` names.
 
@@ -41,9 +50,11 @@ def read_text_file(path: str | Path, field: str) -> str:
 
     Raises
     ------
-    InputFileError : "FIELD: PATH: no such file", "... cannot read (reason)" or "... not
-        UTF-8 text (byte 0x.. at position N)".
+    InputFileError : "FIELD: PATH: no such file", "... not a regular file" (a FIFO would
+        hang the read), "... cannot read (reason)" or "... not UTF-8 text (byte 0x.. at
+        position N)".
     """
+    _check_regular(path, field)
     try:
         return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -69,9 +80,11 @@ def read_csv_file(path: str | Path, field: str, **kwargs) -> pd.DataFrame:
 
     Raises
     ------
-    InputFileError : no such file, not UTF-8, empty (no header line), or malformed CSV
-        (e.g. a row with more cells than the header), each naming the field and the file.
+    InputFileError : no such file, not a regular file (a FIFO would hang the read), not
+        UTF-8, empty (no header line), or malformed CSV (e.g. a row with more cells than
+        the header), each naming the field and the file.
     """
+    _check_regular(path, field)
     try:
         return pd.read_csv(path, encoding="utf-8", **kwargs)
     except FileNotFoundError:

@@ -216,3 +216,17 @@ def test_an_osim_hold_dof_message_names_the_file_as_given(tmp_path):
     with pytest.raises(ModelError) as caught:
         load_osim(str(AAH_MODEL), held_dofs=["NOPE"])
     assert str(caught.value).startswith(f"hold_dofs: 'NOPE' is not a DOF of '{AAH_MODEL}'; ")
+
+
+def test_an_input_file_that_is_a_fifo_is_refused(tmp_path):
+    """Issue 26 item 10, beyond movement files: a FIFO as a polynomial file or an EMG
+    recording would hang the read; it is refused by its field."""
+    from ocp.input_files import InputFileError, read_csv_file, read_text_file
+
+    os.mkfifo(tmp_path / "pipe")
+    for read, field in ((read_text_file, "polynomial_file"), (read_csv_file, "recordings")):
+        with pytest.raises(InputFileError) as caught:
+            read(tmp_path / "pipe", field)
+        assert str(caught.value) == (
+            f"{field}: {tmp_path / 'pipe'}: not a regular file (a FIFO, folder or device)"
+        )
