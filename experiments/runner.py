@@ -341,6 +341,12 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
             _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder, overwrite=True)
+    except OSError as exc:  # a full disk: name the result folder, not .<name>.report-<pid>
+        shutil.rmtree(partial, ignore_errors=True)
+        unwritable = result_folder_error(exc, partial, folder)
+        if unwritable is None:
+            raise
+        raise unwritable from None
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

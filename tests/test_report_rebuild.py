@@ -58,3 +58,31 @@ def test_report_is_rebuilt_from_saved_tables(tmp_path, monkeypatch, capsys):
         folder / "manifest.json"
     ).read_text()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_a_full_disk_during_a_rebuild_names_the_result_folder(tmp_path, monkeypatch, capsys):
+    """Issue 26 item 14: the message named the hidden ``.<name>.report-<pid>`` folder the
+    rebuild is written in; it names the result folder, exit 2, and the folder is intact."""
+    import errno
+
+    monkeypatch.setitem(sys.modules, "toy_kind_for_tests", _toy_kind())
+    monkeypatch.setitem(registry.KINDS, "toy", "toy_kind_for_tests")
+    (tmp_path / "toy.yaml").write_text("name: toy\nkind: toy\nn: 4\n")
+    assert main(["run", str(tmp_path / "toy.yaml"), "--out", str(tmp_path), "--quiet"]) == 0
+    capsys.readouterr()
+    folder = tmp_path / "toy"
+    before = (folder / "report.md").read_text()
+
+    def no_space(self, path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    import matplotlib.figure
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", no_space)
+    assert main(["report", str(folder), "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [
+        f"error: cannot write squares.png in the result folder {folder}: No space left on device"
+    ]
+    assert (folder / "report.md").read_text() == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
