@@ -23,4 +23,3 @@ __all__ = ["InputError"]
 
 class InputError(ValueError):
     """Bad input: the message is one line naming the field or file and what is allowed."""
-

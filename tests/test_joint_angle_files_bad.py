@@ -107,8 +107,7 @@ def test_clip_warns_once_per_column_and_clips(tmp_path, model):
 
 def _validate(tmp_path, capsys, entry: str) -> tuple[int, list[str]]:
     (tmp_path / "exp.yaml").write_text(
-        f"name: x\nkind: movement_cmes\nmovements: [{entry}]\nstiffness: [1]\n"
-        "diagnostics: false\n"
+        f"name: x\nkind: movement_cmes\nmovements: [{entry}]\nstiffness: [1]\ndiagnostics: false\n"
     )
     code = main(["validate", str(tmp_path / "exp.yaml")])
     return code, capsys.readouterr().err.strip().splitlines()
@@ -186,8 +185,9 @@ def test_a_cutoff_whose_smoothing_weight_overflows_is_rejected_by_name(tmp_path,
     entry = f"{{file: {tmp_path / 'trial.mot'}, cutoff_hz: 1.0e-300}}"
     code, lines = _validate(tmp_path, capsys, entry)
     assert code == 2 and len(lines) == 1, lines
-    assert "field 'movements.0.file.cutoff_hz': Input should be greater than or equal to 0.01" in (
-        lines[0]
+    assert (
+        "field 'movements.0.file.cutoff_hz': Input should be greater than or equal to 0.01"
+        in (lines[0])
     )
     with pytest.raises(InputError, match="cutoff_hz: 1e-300 Hz .* gives the smoothing weight inf"):
         smoothing_lambda(1e-300, 0.01)
