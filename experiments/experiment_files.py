@@ -34,6 +34,8 @@ def resolve_experiment(file: str) -> Path:
     path = Path(file)
     if path.is_file():
         return path
+    if path.exists():  # a folder, a FIFO (reading it would wait forever), a device
+        raise ConfigError(f"{file}: not a regular file; allowed: an experiment YAML file")
     for candidate in (BUNDLED_DIR / file, BUNDLED_DIR / f"{file}.yaml"):
         if candidate.is_file():
             return candidate

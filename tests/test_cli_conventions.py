@@ -575,3 +575,14 @@ def test_a_corrupt_table_in_a_users_folder_is_bad_input(tmp_path, capsys, toy):
     line = _one_error_line(capsys.readouterr().err)
     assert code == 2, line
     assert line.startswith(f"error: {table}: not a readable Parquet table ("), line
+
+
+def test_an_experiment_file_that_is_a_fifo_is_named_as_such(tmp_path, capsys, monkeypatch):
+    """Issue 26 item 10: a FIFO was reported as "no such file and no bundled experiment"."""
+    import os
+
+    monkeypatch.chdir(tmp_path)
+    os.mkfifo(tmp_path / "pipe.yaml")
+    assert main(["validate", "pipe.yaml"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert line == "error: pipe.yaml: not a regular file; allowed: an experiment YAML file"
