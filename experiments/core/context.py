@@ -23,7 +23,7 @@ import pandas as pd
 from experiments.core.config import ConfigError, ExperimentConfig
 from experiments.core.logs import FILE_ONLY
 from experiments.core.progress import Progress, track
-from experiments.core.result_folder import _check_file_name, _write_atomic
+from experiments.core.result_folder import _check_file_name, _write_atomic, read_result_table
 
 __all__ = ["RunContext", "SavedTables"]
 
@@ -177,7 +177,7 @@ class SavedTables:
         if name not in self.names:
             raise ConfigError(f"{self.folder}: no table {name!r}; saved: {', '.join(self.names)}")
         if name not in self._cache:
-            self._cache[name] = pd.read_parquet(self.folder / f"{name}.parquet")
+            self._cache[name] = read_result_table(self.folder / f"{name}.parquet")
         return self._cache[name]
 
     def __contains__(self, name: object) -> bool:

@@ -47,6 +47,7 @@ from experiments.core.result_folder import (
     _write_atomic,
     inside,
     listed_files,
+    result_folder_error,
 )
 from experiments.reporting.glossary import glossary_markdown
 from experiments.reporting.html import markdown_to_html
@@ -128,6 +129,12 @@ def run_experiment(
             with use_dask_address(dask_address), log_file(partial / "log.txt"):
                 ctx = _run_into(partial, path, config, module, quiet)
             _swap_into_place(partial, final, overwrite)
+        except OSError as exc:
+            shutil.rmtree(partial, ignore_errors=True)
+            unwritable = result_folder_error(exc, partial, final)
+            if unwritable is None:
+                raise
+            raise unwritable from None
         except BaseException:
             shutil.rmtree(partial, ignore_errors=True)
             raise
@@ -249,6 +256,12 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
             _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder, overwrite=True, copied=True)
+    except OSError as exc:  # a full disk: name the result folder, not .<name>.report-<pid>
+        shutil.rmtree(partial, ignore_errors=True)
+        unwritable = result_folder_error(exc, partial, folder)
+        if unwritable is None:
+            raise
+        raise unwritable from None
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

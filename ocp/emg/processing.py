@@ -26,12 +26,13 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import signal
 
+from ocp.errors import InputError
 from ocp.input_files import float_columns, read_csv_file
 
 TIME_COLUMN = "time"
 
 
-class EMGError(ValueError):
+class EMGError(InputError):
     """Bad EMG input; the message is one line naming the field and what is allowed."""
 
 
@@ -462,7 +463,7 @@ def read_recording_set(
         for path in sorted(folder.glob(f"{stem}*.csv")):
             tag = path.stem[len(stem) :]
             if not tag.isdigit():
-                raise EMGError(f"recordings: {path.name}: expected {stem}NN.csv")
+                raise EMGError(f"recordings: {path}: expected {stem}NN.csv")
             found[movement, int(tag)] = read_emg_csv(path, mapping)
     if not found:
         raise EMGError(f"recordings: no file like {recording_file(movements[0], 1)} in {folder}")

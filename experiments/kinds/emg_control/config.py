@@ -13,7 +13,7 @@ from pydantic import (
     model_validator,
 )
 
-from experiments.core.config import ExperimentConfig, checking
+from experiments.core.config import ConfigError, ExperimentConfig, checking
 from experiments.fields.model import (
     ModelFields,
     load_configured_model,
@@ -115,9 +115,9 @@ class Config(ModelFields, ExperimentConfig):
             with checking("recordings"):
                 folder = Path(self.recordings)
                 if not folder.is_dir():
-                    raise ValueError(f"{folder} is not a folder")
+                    raise ConfigError(f"{folder} is not a folder")
                 if not (folder / MAPPING_FILE).is_file():
-                    raise ValueError(f"{folder} has no {MAPPING_FILE} (columns channel, muscle)")
+                    raise ConfigError(f"{folder} has no {MAPPING_FILE} (columns channel, muscle)")
                 read_channel_map(folder / MAPPING_FILE)
 
     def trace_key(self) -> str:

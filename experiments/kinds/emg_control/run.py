@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 import solvers.movement
+from experiments.core.config import ConfigError
 from experiments.core.context import RunContext
 from experiments.fields.model import (
     load_configured_model,
@@ -159,7 +160,9 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("fit"):
             train, _ = split_pairs(pairs, test)
             if not train:
-                raise ValueError("test_repetitions: no training repetition is left after selection")
+                raise ConfigError(
+                    "test_repetitions: no training repetition is left after selection"
+                )
             problem, decoder, result = fit_decoder(data.emg, excitation, train, config.regression)
         with ctx.stage("simulate"):
             with ctx.progress_bar(f"decode + simulate ({label})", len(pairs)) as bar:
@@ -199,7 +202,7 @@ def run(config: Config, ctx: RunContext) -> None:
         with ctx.stage("sweep"):
             chosen = [k for k in movement_keys(config.sweep.movements) if k in cases]
             if not chosen:
-                raise ValueError("sweep.movements: none of them is among the solved movements")
+                raise ConfigError("sweep.movements: none of them is among the solved movements")
             setup = DecodingSetup(
                 model,
                 simulator,

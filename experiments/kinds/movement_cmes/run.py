@@ -23,6 +23,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from experiments.core.config import (
+    ConfigError,
+)
 from experiments.core.context import RunContext
 from experiments.fields.model import (
     configured_k_star_table,
@@ -83,7 +86,7 @@ def _file_model(model, moving: list[str], held_configured: bool):
     held = model.held_dofs if held_configured else [d for d in model.held_dofs if d not in moving]
     controlled = [d for d in moving if d not in dependents and d not in held]
     if not controlled:
-        raise ValueError(
+        raise ConfigError(
             f"controlled_dofs: the joint-angle file moves only held or coupled DOFs "
             f"({', '.join(moving)}); give controlled_dofs"
         )

@@ -21,6 +21,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from experiments.core.config import ConfigError
 from experiments.core.context import RunContext
 from experiments.kinds.opensim_fitter.config import Config
 from experiments.kinds.opensim_fitter.report import report
@@ -64,7 +65,9 @@ def run(config: Config, ctx: RunContext) -> None:
     for muscle, dofs in config.muscles.items():
         unknown = [d for d in dofs if d not in everything]
         if unknown:
-            raise ValueError(f"muscles.{muscle}: unknown DOFs {unknown}; the model's: {everything}")
+            raise ConfigError(
+                f"muscles.{muscle}: unknown DOFs {unknown}; the model's: {everything}"
+            )
         model = load_osim(config.model, [d for d in everything if d not in dofs], [muscle])
         sampling = SamplingConfig(grid_points=config.grid_points, max_grid_size=10**6)
         with ctx.stage(f"sample {muscle}"):

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from experiments.core.config import ConfigError
 from experiments.core.context import RunContext
 from experiments.fields.model import (
     load_configured_model,
@@ -53,7 +54,7 @@ def build_setup(config: Config) -> Setup:
     params = load_configured_parameters(config, model)
     grid = PostureGrid.from_model(model, config.n_levels, config.level_fraction, config.levels)
     if not config.full and config.n_postures > grid.n_postures:
-        raise ValueError(
+        raise ConfigError(
             f"n_postures: {config.n_postures} is more than the grid's {grid.n_postures} "
             f"postures; allowed: 1 to {grid.n_postures}, or full: true for all of them"
         )
