@@ -17,7 +17,7 @@ fit of already-sampled data, and one posture's evaluation from Python (OpenSim's
 from __future__ import annotations
 
 import time
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import pandas as pd
@@ -64,7 +64,7 @@ class Config(ExperimentConfig):
         description="muscle -> the DOFs of its grid (the others are held at neutral)",
     )
     grid_points: int = Field(9, ge=2, le=20, description="training grid points per DOF, 2..20")
-    opensim_orders: list[int] = Field(
+    opensim_orders: list[Annotated[int, Field(ge=1, le=9)]] = Field(
         default_factory=lambda: [5, 6], min_length=1, description="OpenSim orders, 1..9"
     )
     ours: list[OurFit] = Field(

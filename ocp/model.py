@@ -320,6 +320,23 @@ def _index(all_names: list[str], names: str | Sequence[str], kind: str) -> int |
     return np.asarray(out, dtype=int)
 
 
+def _distinct_dofs(
+    field_name: str, given: Sequence[str], index: np.ndarray, dof_names: list[str]
+) -> list[str]:
+    """The DOF names at ``index`` (``given``, resolved); a ``ModelError`` naming
+    ``field_name`` when two given names are one DOF (``flexion_r`` and its alias
+    ``flexion``), which would give it two rows."""
+    first: dict[int, str] = {}
+    for name, i in zip(given, index.tolist(), strict=True):
+        if i in first:
+            raise ModelError(
+                f"{field_name}: {first[i]!r} and {name!r} name the same DOF {dof_names[i]!r}; "
+                "allowed: each DOF once"
+            )
+        first[i] = name
+    return [dof_names[i] for i in index]
+
+
 def dof_table(model_name: str = DEFAULT_MODEL) -> pd.DataFrame:
     """The DOF table shipped for a model: seed name, K*, controlled flag, a readable
     ``label`` for figures and reports (``data/``)."""
@@ -543,7 +560,7 @@ def load_model(
     if held_dofs is None:
         held = table.loc[table["held"].astype(bool), "dof"].tolist()
     else:
-        held = [dof_names[i] for i in model.dof_index(held_dofs)]
+        held = _distinct_dofs("held_dofs", held_dofs, model.dof_index(held_dofs), dof_names)
     if controlled_dofs is None:
         controlled = table.loc[table["controlled"].astype(bool), "dof"].tolist()
         controlled = [d for d in controlled if d not in held]
@@ -553,7 +570,8 @@ def load_model(
     else:
         if not list(controlled_dofs):
             raise ModelError("controlled_dofs: empty list; give at least one DOF name")
-        controlled = [dof_names[i] for i in model.dof_index(controlled_dofs)]
+        index = model.dof_index(controlled_dofs)
+        controlled = _distinct_dofs("controlled_dofs", controlled_dofs, index, dof_names)
     both = [d for d in controlled if d in held]
     if both:
         raise ModelError(f"held_dofs: DOF {both[0]!r} is also controlled; a DOF has one role")

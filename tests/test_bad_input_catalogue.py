@@ -27,6 +27,8 @@ BASE = {
     "cpg_analysis": "name: ca\nkind: cpg_analysis\nanalyses: [asymmetry]\n",
     "cpg_fit": "name: cf\nkind: cpg_fit\n",
     "emg_control": "name: em\nkind: emg_control\nmovements: [grasp]\ntrace_movement: grasp\n",
+    "ocp_solvers": "name: os\nkind: ocp_solvers\n",
+    "opensim_fitter": "name: of\nkind: opensim_fitter\n",
 }
 
 # (kind, --set override, text the one error line must contain)
@@ -83,6 +85,9 @@ CASES = [
     ("cpg_fit", "nlp_starts=1000000", "field 'nlp_starts'"),
     ("cpg_fit", "nlp_max_multiplier=.inf", "field 'nlp_max_multiplier'"),
     ("cpg_fit", "scipy.niter=1000000", "field 'scipy.niter'"),
+    # opensim_fitter: "OpenSim orders, 1..9" said, not checked
+    ("opensim_fitter", "opensim_orders=[10]", "field 'opensim_orders.0'"),
+    ("opensim_fitter", "opensim_orders=[0]", "field 'opensim_orders.0'"),
     # emg_control: MemoryError, OverflowError, the EMG filter band, movements
     ("emg_control", "subject.rest_s=1.0e9", "field 'subject.rest_s'"),
     ("emg_control", "subject.rate_hz=.inf", "field 'subject.rate_hz'"),
@@ -145,6 +150,8 @@ def test_every_numeric_field_of_every_kind_is_bounded_both_ways():
     checked_by_validators = {
         "static_postures": {"levels", "stiffness_levels"},
         "movement_cmes": {"stiffness", "solver_options"},
+        "ocp_solvers": {"stiffness"},
+        "opensim_fitter": {"opensim_orders"},  # each order in [1, 9]: [opensim_orders=[10]]
         "emg_control": {
             "processing.threshold.value",
             "processing.threshold.quiet_segment_s",
@@ -383,3 +390,92 @@ def test_an_unknown_detail_movement_names_its_own_field(tmp_path, capsys):
     assert code == 2
     assert "field 'detail_movements': unknown movement 'juggle'" in line
     assert _nothing_written(tmp_path)
+
+
+# ------------------------------------------- a name or level given twice (issue 26 item 4)
+
+#: (kind, --set override, the field the one line names): every list of names or levels,
+#: in every kind, holds each item once (``experiments.config.repeated_item``, one check
+#: of every list field); ``controlled_dofs=[r_elbow_flex, r_elbow_flex]`` used to double
+#: the QP objective and the rows of tracking, torque_error and stiffness, with exit 0
+REPEATED = [
+    ("movement_cmes", "controlled_dofs=[mcp2_flexion_r, mcp2_flexion_r]", "controlled_dofs"),
+    ("movement_cmes", "held_dofs=[mcp5_flexion_r, mcp5_flexion_r]", "held_dofs"),
+    ("movement_cmes", "exclude_muscles=[FDS2_r, FDS2_r]", "exclude_muscles"),
+    ("movement_cmes", "movements=[grasp, grasp]", "movements"),
+    ("movement_cmes", "stiffness=[1, 1.0]", "stiffness"),
+    ("movement_cmes", "methods=[sequential, sequential]", "methods"),
+    ("movement_cmes", "detail_movements=[grasp, grasp]", "detail_movements"),
+    ("polynomials", "muscles=[FDS2_r, FDS2_r]", "muscles"),
+    ("polynomials", "modes=[exact, exact]", "modes"),
+    ("polynomials", "sampling.hold_dofs=[pro_sup, pro_sup]", "sampling.hold_dofs"),
+    ("static_postures", "levels={flexion_r: [0, 0, 0.1, 0.2, 0.3]}", "levels.flexion_r"),
+    ("cpg_analysis", "analyses=[asymmetry, asymmetry]", "analyses"),
+    ("emg_control", "test_repetitions=[9, 9]", "test_repetitions"),
+    ("ocp_solvers", "solvers=[ipopt, ipopt]", "solvers"),
+    ("ocp_solvers", "movements=[grasp, grasp]", "movements"),
+    ("opensim_fitter", "opensim_orders=[5, 5]", "opensim_orders"),
+    (
+        "opensim_fitter",
+        "ours=[{mode: exact, max_power_length: 6, max_power_moment_arm: 5},"
+        " {mode: exact, max_power_length: 6, max_power_moment_arm: 5}]",
+        "ours",
+    ),
+]
+
+
+@pytest.mark.parametrize(("kind", "override", "field"), REPEATED, ids=[c[1] for c in REPEATED])
+def test_a_name_or_level_given_twice_is_rejected(tmp_path, capsys, kind, override, field):
+    (tmp_path / "exp.yaml").write_text(BASE[kind])
+    assert main(["validate", str(tmp_path / "exp.yaml"), "--set", override]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert f"field '{field}': " in line and "is given twice" in line, line
+    assert _run(tmp_path, BASE[kind], "--set", override) == 2
+    assert _one_error_line(capsys.readouterr().err) == line
+    assert _nothing_written(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ("controlled_dofs=[flexion_r, flexion]", "controlled_dofs"),
+        ("held_dofs=[mcp5_flexion, mcp5_flexion_r]", "held_dofs"),
+    ],
+)
+def test_a_dof_and_its_alias_are_one_dof_given_twice(tmp_path, capsys, override, field):
+    """``flexion`` resolves to ``flexion_r`` on myohand_r (``MusculoskeletalModel.resolve_dof``):
+    the two are one DOF named twice, by validate and by run alike."""
+    (tmp_path / "exp.yaml").write_text(BASE["movement_cmes"])
+    assert main(["validate", str(tmp_path / "exp.yaml"), "--set", override]) == 2
+    validated = _one_error_line(capsys.readouterr().err)
+    assert f"{field}: " in validated and "name the same DOF" in validated, validated
+    assert _run(tmp_path, BASE["movement_cmes"], "--set", override) == 2
+    assert _one_error_line(capsys.readouterr().err) == validated
+    assert _nothing_written(tmp_path)
+
+
+def test_repeated_item_looks_into_every_list_at_any_depth():
+    """The one generic check: lists in nested models, in mappings and in lists of models;
+    numbers by value; a field marked ``repeats_allowed`` (one value per channel) is left."""
+    from pydantic import BaseModel, Field
+
+    from experiments.config import REPEATS_ALLOWED, repeated_item
+
+    class Inner(BaseModel):
+        names: list[str] = []
+        per_channel: list[float] = Field([], json_schema_extra={REPEATS_ALLOWED: True})
+
+    class Outer(BaseModel):
+        inner: Inner = Inner()
+        levels: dict[str, list[float]] = {}
+        entries: list[Inner] = []
+
+    assert repeated_item(Outer(inner=Inner(names=["a", "b"], per_channel=[1, 1]))) is None
+    loc, message = repeated_item(Outer(inner=Inner(names=["a", "b", "a"])))
+    assert loc == ("inner", "names", 2) and message.startswith("'a' is given twice (items 0 and 2)")
+    assert repeated_item(Outer(levels={"x": [0.5, 1, 1.0]}))[0] == ("levels", "x", 2)
+    assert repeated_item(Outer(entries=[Inner(names=["a"]), Inner(names=["a"])]))[0] == (
+        "entries",
+        1,
+    )
+    assert repeated_item(Outer(entries=[Inner(names=["q", "q"])]))[0] == ("entries", 0, "names", 1)

@@ -35,7 +35,7 @@ def test_bad_config(field, value, match):
 def test_unknown_dof_in_levels(tmp_path, polynomial_file):
     path = tmp_path / "bad.yaml"
     path.write_text(
-        "name: bad\nkind: static_postures\nlevels: {wrist_twist: [0, 0, 0, 0, 0]}\n"
+        "name: bad\nkind: static_postures\nlevels: {wrist_twist: [0, 0.1, 0.2, 0.3, 0.4]}\n"
         f"polynomial_file: {polynomial_file}\n"
     )
     with pytest.raises(ValueError, match="line 3: field 'levels': unknown DOF 'wrist_twist'"):

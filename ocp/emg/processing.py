@@ -232,7 +232,9 @@ class ThresholdConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     mode: Literal["quiet_segment", "value", "off"] = "quiet_segment"
     value: float | list[float] | None = Field(
-        None, description="with mode: value; mV of the rectified signal, 0 to 1000"
+        None,
+        description="with mode: value; mV of the rectified signal, 0 to 1000",
+        json_schema_extra={"repeats_allowed": True},  # experiments.config.REPEATS_ALLOWED
     )
     quiet_segment_s: tuple[float, float] | None = Field(
         None,
