@@ -43,6 +43,7 @@ from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
 from experiments.movement_options import ForwardSpreadOptions, OCPOptions
 from experiments.runner import RunContext
 from experiments.weights import Weights
+from ocp.dynamics import lock_held
 from ocp.kinematics_source import kinematics_provider
 from ocp.movement_entries import (
     MovementEntryField,
@@ -160,10 +161,22 @@ class Config(ModelFields, ExperimentConfig):
         model = load_configured_model(self)  # its ModelError names the DOF-role field
         with checking("muscle_table"):
             load_muscle_parameters(model, self.muscle_table)
-        with checking("movements"):
+        with checking("movements"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a clipped file: run() logs it, once
             trajectories = build_movements(model, self.movements, None)
             for key, trajectory in trajectories.items():
                 model.check_posture(trajectory.q, field_name=f"movement {key}")
+        # the cDOFs and held DOFs each movement runs with, as run() builds them: a file
+        # whose columns do not move, or that moves only held DOFs, or a held DOF that a
+        # movement moves (lock_held), is rejected here too (issue 26 item 12)
+        roles = "held_dofs" if self.held_dofs is not None else "controlled_dofs"
+        with checking("movements"):
+            file_controlled_dofs(model, self.movements, trajectories)
+        with checking(roles):
+            models = movement_models(self, model, trajectories)
+        with checking("held_dofs"):
+            for key, trajectory in trajectories.items():
+                lock_held(models[key], trajectory)
         keys = list(trajectories)
         if self.detail_movements:
             with checking("detail_movements"):
@@ -206,6 +219,25 @@ def sequential_options(config: Config) -> SequentialOptions:
         inverse_ecc=config.inverse_ecc,
         torque_tracking=config.torque_tracking,
     )
+
+
+def movement_models(config: Config, model, trajectories: dict) -> dict:
+    """The model each movement runs on, by key: ``model`` itself for a library movement or
+    when ``controlled_dofs`` is configured, else the joint-angle file's view
+    (``_file_model``: its moving columns are the cDOFs).
+
+    Raises
+    ------
+    JointAngleError
+        A file in which no column moves (``file_controlled_dofs``).
+    ValueError
+        A file that moves only held or coupled DOFs (``controlled_dofs: ...``).
+    """
+    models = dict.fromkeys(trajectories, model)
+    if config.controlled_dofs is None:
+        for key, dofs in file_controlled_dofs(model, config.movements, trajectories).items():
+            models[key] = _file_model(model, dofs, config.held_dofs is not None)
+    return models
 
 
 def _file_model(model, moving: list[str], held_configured: bool):
@@ -301,10 +333,7 @@ class MovementCaseTask:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             trajectories = build_movements(model, config.movements)
-        models = dict.fromkeys(trajectories, model)
-        if config.controlled_dofs is None:
-            for key, dofs in file_controlled_dofs(model, config.movements, trajectories).items():
-                models[key] = _file_model(model, dofs, config.held_dofs is not None)
+        models = movement_models(config, model, trajectories)
         self.state = _CaseState(
             model=model,
             params=load_configured_parameters(config, model),
