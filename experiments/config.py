@@ -368,8 +368,14 @@ def validate(
         config = config_type.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
-        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        where = origin(source, err["loc"], overrides)
+        loc = tuple(err["loc"])
+        message = str(err["msg"]).removeprefix("Value error, ")
+        if not loc:  # a check of the whole config: its message names the field first
+            head, sep, rest = message.partition(": ")
+            if sep and _is_field(config_type, head.split(".")):
+                loc, message = tuple(head.split(".")), rest
+        field = ".".join(str(p) for p in loc) or "(top level)"
+        where = origin(source, loc, overrides)
         if err["type"] == "extra_forbidden":
             allowed = _allowed_fields(config_type, err["loc"][:-1])
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
@@ -377,7 +383,6 @@ def validate(
             raise ConfigError(
                 f"{where}: unknown field '{field}'{hint} allowed: {', '.join(allowed)}"
             ) from None
-        message = str(err["msg"]).removeprefix("Value error, ")
         raise ConfigError(f"{where}: field '{field}': {message}") from None
     repeated = repeated_item(config)
     if repeated is not None:
@@ -527,6 +532,18 @@ def field_line(source: str, loc: tuple) -> int | None:
         else:
             break
     return line
+
+
+def _is_field(config_type: type[BaseModel], path: Sequence[str]) -> bool:
+    """True when ``path`` (``["selection", "drop_movements"]``) is a field of
+    ``config_type``, through nested models."""
+    model: Any = config_type
+    for part in path:
+        fields = getattr(model, "model_fields", None)
+        if not isinstance(fields, dict) or part not in fields:
+            return False
+        model = fields[part].annotation
+    return True
 
 
 def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:

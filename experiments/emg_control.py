@@ -40,6 +40,7 @@ from experiments.emg_control_report import SEED, TARGET_LOOP_MS, emg_source, rep
 from experiments.emg_options import SelectionOptions, SweepOptions, TimingOptions
 from experiments.model_fields import (
     ModelFields,
+    check_model_fields,
     load_configured_model,
     load_configured_parameters,
 )
@@ -154,11 +155,7 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-
-        with checking("model"):
-            load_model(self.model)
-        load_configured_model(self)  # its ModelError names the DOF-role field
+        check_model_fields(self)
         if self.recordings is not None:
             with checking("recordings"):
                 folder = Path(self.recordings)

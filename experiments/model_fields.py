@@ -9,16 +9,19 @@ inverse problem and the forward check, no rows). Defaults come from the model's 
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Literal
 
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
+from experiments.config import FieldError, checking
 from ocp.model import MusculoskeletalModel, load_model
 from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameters, uniform_k_star
 
 __all__ = [
     "ModelFields",
+    "check_model_fields",
     "StiffnessUnit",
     "StiffnessUnitField",
     "configured_k_star_table",
@@ -132,3 +135,46 @@ def configured_k_star_table(model: MusculoskeletalModel) -> pd.DataFrame:
         3-2``, ``table`` or ``rule``).
     """
     return k_star_table(model)
+
+
+def check_model_fields(config: ModelFields) -> MusculoskeletalModel:
+    """The semantic checks of the ``ModelFields`` every kind with a model shares, for a
+    kind's ``check()``: the model, the DOF names of ``controlled_dofs`` and ``held_dofs``,
+    the ``dof_table`` file, the roles (a DOF both held and controlled, one named twice by
+    an alias), the ``held_posture`` and the ``muscle_table`` file; each failure names its
+    field.
+
+    Parameters
+    ----------
+    config
+        A kind's config carrying the ``ModelFields`` (an MJCF or myo_sim model).
+
+    Returns
+    -------
+    MusculoskeletalModel
+        The model as configured (``load_configured_model``).
+
+    Raises
+    ------
+    FieldError
+        The first field that fails.
+    """
+    with checking("model"):
+        named = load_model(config.model)
+    for field_name in ("controlled_dofs", "held_dofs"):
+        names = getattr(config, field_name)
+        if names is not None:
+            with checking(field_name):
+                named.dof_index(names)
+    try:
+        model = load_configured_model(config)
+    except ValueError as exc:  # a ModelError starts with its field: "held_posture: ..."
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        match = re.match(r"([a-z_]+)(: | )", message)
+        if match is None or match[1] not in ModelFields.model_fields:
+            raise FieldError("model", message) from None
+        rest = message[match.end() :] if match[2] == ": " else message
+        raise FieldError(match[1], rest) from None
+    with checking("muscle_table"):
+        load_configured_parameters(config, model)
+    return model

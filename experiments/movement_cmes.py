@@ -34,6 +34,7 @@ from experiments.executor import ExecutorConfig, make_executor, run_sweep
 from experiments.model_fields import (
     ModelFields,
     StiffnessUnitField,
+    check_model_fields,
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
@@ -148,19 +149,9 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-        from ocp.parameters import load_muscle_parameters
-
-        with checking("model"):
-            named = load_model(self.model)
-        if self.controlled_dofs is not None:
-            with checking("controlled_dofs"):
-                named.dof_index(self.controlled_dofs)
+        model = check_model_fields(self)
         with checking("exclude_muscles"):
-            named.muscle_index(self.exclude_muscles)
-        model = load_configured_model(self)  # its ModelError names the DOF-role field
-        with checking("muscle_table"):
-            load_muscle_parameters(model, self.muscle_table)
+            model.muscle_index(self.exclude_muscles)
         with checking("movements"), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a clipped file: run() logs it, once
             trajectories = build_movements(model, self.movements, None)

@@ -18,7 +18,7 @@ from typing import Literal
 import pandas as pd
 from pydantic import Field
 
-from experiments.config import ExperimentConfig
+from experiments.config import ExperimentConfig, checking
 from experiments.movement_cmes import StiffnessLevel
 from experiments.movement_options import OCPOptions
 from experiments.report_tools import Tables, md_table
@@ -64,6 +64,22 @@ class Config(ExperimentConfig):
         "first solver is the reference; 1e-14..1",
     )
     ocp: OCPOptions = OCPOptions()
+
+    def check(self) -> None:
+        """The model and the movements (names in the library, every frame inside the joint
+        ranges): what ``run`` would reject, before it solves.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            model = load_model(self.model)
+        with checking("movements"):
+            for key in movement_keys(self.movements, None):
+                trajectory = build_movement(model, *key.split("/", 1))
+                model.check_posture(trajectory.q, field_name=f"movement {key}")
 
 
 def _load() -> str:

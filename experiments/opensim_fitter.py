@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from experiments.config import ExperimentConfig
+from experiments.config import ExperimentConfig, checking
 from experiments.report_tools import md_table
 from experiments.runner import RunContext
 from experiments.targets import Measurement, report_targets
@@ -75,6 +75,32 @@ class Config(ExperimentConfig):
         ],
         min_length=1,
     )
+
+    def check(self) -> None:
+        """The ``.osim`` file, each muscle of ``muscles`` and the DOFs of its grid: what
+        ``run`` would reject, before it fits (reads the model in the OpenSim worker).
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            everything = load_osim(self.model).dof_names
+        for muscle, dofs in self.muscles.items():
+            with checking(f"muscles.{muscle}"):
+                load_osim(self.model, muscles=[muscle])
+                _check_grid_dofs(muscle, dofs, everything)
+
+
+def _check_grid_dofs(muscle: str, dofs: list[str], everything: list[str]) -> None:
+    """A ``ValueError`` naming ``muscles.<muscle>`` when a DOF of its grid is not one of the
+    model's (``everything``)."""
+    unknown = [d for d in dofs if d not in everything]
+    if unknown:
+        raise ValueError(
+            f"muscles.{muscle}: unknown DOF {unknown[0]!r}; allowed: {', '.join(everything)}"
+        )
 
 
 def _our_evaluation_us(poly, ds, repeats: int = 5) -> float:
@@ -134,9 +160,7 @@ def run(config: Config, ctx: RunContext) -> None:
     everything = load_osim(config.model).dof_names
     rows = []
     for muscle, dofs in config.muscles.items():
-        unknown = [d for d in dofs if d not in everything]
-        if unknown:
-            raise ValueError(f"muscles.{muscle}: unknown DOFs {unknown}; the model's: {everything}")
+        _check_grid_dofs(muscle, dofs, everything)
         model = load_osim(config.model, [d for d in everything if d not in dofs], [muscle])
         sampling = SamplingConfig(grid_points=config.grid_points, max_grid_size=10**6)
         with ctx.stage(f"sample {muscle}"):

@@ -30,7 +30,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from experiments.config import ExperimentConfig, checking
-from experiments.model_fields import ModelFields, load_configured_model
+from experiments.model_fields import ModelFields, check_model_fields, load_configured_model
 from experiments.polynomials_report import report
 from experiments.report_tools import write_tables
 from experiments.runner import RunContext
@@ -108,13 +108,11 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
         from ocp.opensim.model import is_osim
 
         if is_osim(self.model):
             return
-        with checking("model"):
-            model = load_model(self.model)
+        model = check_model_fields(self)
         if self.muscles is not None:
             with checking("muscles"):
                 model.muscle_index(self.muscles)

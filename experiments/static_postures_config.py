@@ -12,7 +12,7 @@ from pydantic import Field, field_validator, model_validator
 from experiments.chunk_store import config_fingerprint
 from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig
-from experiments.model_fields import ModelFields, StiffnessUnitField
+from experiments.model_fields import ModelFields, StiffnessUnitField, check_model_fields
 from experiments.weights import Weights
 from ocp.input_files import InputFileError, read_text_file
 from problems.static_dataset import (
@@ -109,15 +109,14 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-
-        with checking("model"):
-            model = load_model(self.model)
+        model = check_model_fields(self)
         with checking("levels"):
             PostureGrid.from_model(model, self.n_levels, self.level_fraction, self.levels)
-        if self.polynomial_file and self.kinematics == "polynomial":
+        if self.polynomial_file:  # read by fingerprint() whatever the kinematics
             with checking("polynomial_file"):
                 pset = read_polynomial_file(self.polynomial_file)
+                if self.kinematics != "polynomial":
+                    return
                 if list(pset.dof_names) != list(model.dof_names):
                     raise ValueError(
                         f"{self.polynomial_file}: a set for other DOFs than model {self.model!r}"

@@ -448,7 +448,7 @@ def test_a_dof_and_its_alias_are_one_dof_given_twice(tmp_path, capsys, override,
     (tmp_path / "exp.yaml").write_text(BASE["movement_cmes"])
     assert main(["validate", str(tmp_path / "exp.yaml"), "--set", override]) == 2
     validated = _one_error_line(capsys.readouterr().err)
-    assert f"{field}: " in validated and "name the same DOF" in validated, validated
+    assert f"field '{field}': " in validated and "name the same DOF" in validated, validated
     assert _run(tmp_path, BASE["movement_cmes"], "--set", override) == 2
     assert _one_error_line(capsys.readouterr().err) == validated
     assert _nothing_written(tmp_path)

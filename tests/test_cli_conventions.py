@@ -78,7 +78,9 @@ def test_a_posture_outside_the_range_is_caught_by_validate(tmp_path, capsys, pol
     assert main(["validate", "sp.yaml"]) == 2
     line = _one_error_line(capsys.readouterr().err)
     assert line.startswith("error: sp.yaml, line 3: field 'levels.mcp2_flexion_r': 0..3 is outside")
-    assert main(["validate", "sp.yaml", "--set", "levels={flexion_x: [0, 0.1, 0.2, 0.3, 0.4]}"]) == 2
+    assert (
+        main(["validate", "sp.yaml", "--set", "levels={flexion_x: [0, 0.1, 0.2, 0.3, 0.4]}"]) == 2
+    )
     assert "field 'levels': unknown DOF 'flexion_x'" in _one_error_line(capsys.readouterr().err)
 
 

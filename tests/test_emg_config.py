@@ -111,9 +111,13 @@ def test_movements_are_checked_against_the_library():
         _config(sweep__movements=["jump"])
     with pytest.raises(ConfigError, match=r"field 'trace_movement': unknown movement"):
         _config(trace_movement="wave")
-    with pytest.raises(ConfigError, match=r"trace_movement: 'wrist_fe' is not in movements"):
+    with pytest.raises(
+        ConfigError, match=r"field 'trace_movement': 'wrist_fe' is not in movements"
+    ):
         _config(movements=["grasp"], trace_movement="wrist_fe")
-    with pytest.raises(ConfigError, match=r"selection.drop_movements: \['fist_fe/neutral'\]"):
+    with pytest.raises(
+        ConfigError, match=r"field 'selection.drop_movements': \['fist_fe/neutral'\]"
+    ):
         _config(
             movements=["grasp", "wrist_fe"],
             trace_movement="grasp",
@@ -178,7 +182,9 @@ def test_test_repetitions_are_bounded():
         _config(processing__threshold={"mode": "value", "value": [0.1, -1.0]})
     with pytest.raises(ConfigError, match=r"field 'processing.threshold.quiet_segment_s'"):
         _config(processing__threshold={"quiet_segment_s": [0.0, float("inf")]})
-    with pytest.raises(ConfigError, match=r"test_repetitions: \[11\] exceed subject.repetitions"):
+    with pytest.raises(
+        ConfigError, match=r"field 'test_repetitions': \[11\] exceed subject.repetitions"
+    ):
         _config(test_repetitions=[11])
 
 

@@ -13,15 +13,20 @@ before solving (a failed solve, a full disk, a killed sweep, Ctrl-C) or are not 
 
 from __future__ import annotations
 
+import json
 import math
+import typing
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import BaseModel
 from test_bad_input_catalogue import BASE, CASES, REPEATED
 from test_cli import BAD
 from test_cli_conventions import GRASP, NAME_CASES
 
+from experiments import registry
 from experiments.cli import main
 
 
@@ -133,3 +138,76 @@ def test_validate_and_run_give_the_same_verdict(
     assert run_err == validate_err and len(run_err.splitlines()) == 1, (validate_err, run_err)
     assert expected in run_err
     assert not out.exists() or not any(out.iterdir())
+
+
+# ------------------------------ every name and file field of every kind (issue 23 item 7)
+
+#: str fields that name nothing that must exist: any value the schema takes is fine
+NOT_NAMES = {"name", "description", "chunk_dir"}
+
+
+def _name_fields(model: type[BaseModel], prefix: str = "") -> Iterator[tuple[str, object]]:
+    """(dotted field, an unknown value of its type) of every field of ``model`` that names
+    something that must exist (a model, DOF, muscle, movement, keyframe, parameter, option
+    or file): str and list-of-str fields, and the keys of mappings; not a Literal (the
+    schema checks those), not a level (``str | float``: ``any`` or a number)."""
+    for name, field in model.model_fields.items():
+        annotation = field.annotation
+        options = [a for a in (annotation, *typing.get_args(annotation)) if a is not type(None)]
+        nested = [a for a in options if isinstance(a, type) and issubclass(a, BaseModel)]
+        if nested:
+            yield from _name_fields(nested[0], f"{prefix}{name}.")
+            continue
+        if name in NOT_NAMES:
+            continue
+        text = str(annotation)
+        if ("float" in text and "dict" not in text) or "Literal" in text:
+            continue  # levels and numbers; the schema's own choices
+        if text.startswith(("dict", "typing.Optional[dict", "dict[str, list[float]] | None")):
+            inner = typing.get_args([a for a in options if typing.get_origin(a) is dict][0])[1]
+            value = ["nope"] if "str" in str(inner) else [0.0] if "list" in str(inner) else 1
+            yield f"{prefix}{name}", {"nope": value}
+        elif "list" in text and "str" in text:
+            yield f"{prefix}{name}", ["nope"]
+        elif "str" in text and "Literal" not in text:
+            yield f"{prefix}{name}", "nope"
+
+
+UNKNOWN = [
+    (kind, field, value)
+    for kind in registry.KINDS
+    for field, value in _name_fields(registry.kind_module(kind).Config)
+]
+
+
+def test_every_kind_has_a_base_and_its_name_fields_are_found():
+    """The cases below cover every kind of the registry, and a kind with a model field
+    has it among them (a kind added without a base, or a walk that finds nothing, fails)."""
+    assert set(registry.KINDS) <= set(BASE), set(registry.KINDS) - set(BASE)
+    for kind in registry.KINDS:
+        if "model" in registry.kind_module(kind).Config.model_fields:
+            assert (kind, "model", "nope") in UNKNOWN, kind
+
+
+@pytest.mark.parametrize(
+    ("kind", "field", "value"), UNKNOWN, ids=[f"{k}.{f}" for k, f, _ in UNKNOWN]
+)
+def test_validate_rejects_an_unknown_name_in_every_field_of_every_kind(
+    tmp_path, capsys, kind, field, value
+):
+    """``validate ocp_solvers.yaml --set model=nope`` said valid: ocp_solvers and
+    opensim_fitter had no ``check()``. Every kind of ``experiments.registry.KINDS`` now
+    rejects an unknown name or a missing file in each field that names one, by the field."""
+    if kind == "opensim_fitter":
+        from ocp.opensim.client import opensim_available
+
+        if not opensim_available():
+            pytest.skip("needs OpenSim (the opensim extra) to read the .osim model")
+    override = f"{field}={json.dumps(value)}"
+    (tmp_path / "exp.yaml").write_text(BASE[kind])
+    code = main(["validate", str(tmp_path / "exp.yaml"), "--set", override])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith(f"error: --set {override}: "), err
+    leaf = field.rsplit(".", 1)[-1]
+    assert f"field '{field}" in err or f"{leaf}: " in err, err
