@@ -6,7 +6,9 @@ The toolkit is imported only when the command runs, so adding the parser costs n
 (``ocp.native.cache.CACHE_KINDS``) with its entry count and size, and the total. ``clear``
 removes every kind, or those named by ``--kind``, and prints one line per kind removed. An
 unknown kind is bad input: ``ValueError`` (the CLI's exit 2 with one line naming the allowed
-kinds), raised before anything is removed.
+kinds), raised before anything is removed. Anything else in the cache folder (a user's
+``My-Stuff``) is no kind: listed by ``info``, left in place by ``clear``. A file where the
+cache folder goes is bad input (exit 2), for both.
 """
 
 from __future__ import annotations
@@ -69,14 +71,33 @@ def run(args: argparse.Namespace) -> int:
     ------
     ValueError
         An unknown ``--kind`` (nothing is removed then).
+    ConfigError
+        The cache folder is a file (nothing is measured or removed).
     """
-    from ocp.native.cache import cache_usage, clear_cache  # lazily: ocp is a heavy import
+    from experiments.config import ConfigError
+    from ocp.native.cache import (  # lazily: ocp is a heavy import
+        cache_root,
+        cache_usage,
+        clear_cache,
+        stray_entries,
+    )
 
+    root = cache_root()
+    if root.exists() and not root.is_dir():  # every kind would be "0 entries", "removed"
+        raise ConfigError(
+            f"cache: {root} is not a folder; remove that file, or set XDG_CACHE_HOME to "
+            "another folder"
+        )
     if args.cache_action == "info":
         print("\n".join(info_lines(cache_usage())))
+        for path in stray_entries():
+            print(f"not a cache kind: {path} (left in place by cache clear)")
         return 0
     for item in clear_cache(args.kind or None):
         size = format_bytes(item.bytes)
         entries = "1 entry" if item.entries == 1 else f"{item.entries} entries"
         print(f"removed {item.kind}: {entries}, {size} ({item.path})")
+    if not args.kind:
+        for path in stray_entries():
+            print(f"left {path}: not a cache kind")
     return 0

@@ -121,15 +121,22 @@ def compare_folders(first: Path, second: Path, ignore: Sequence[str] = ()) -> Co
 
     Raises
     ------
-    ConfigError : a folder does not exist.
+    ConfigError : a folder is not a result folder (a folder with ``manifest.json`` and
+        ``config.yaml``, as ``experiments report`` requires; two folders of anything else
+        were "identical"), or neither holds a table.
     """
     for folder in (first, second):
-        if not Path(folder).is_dir():
-            raise ConfigError(f"{folder}: not a result folder")
+        folder = Path(folder)
+        if not (folder / "manifest.json").is_file() or not (folder / "config.yaml").is_file():
+            raise ConfigError(
+                f"{folder}: not a result folder (needs manifest.json and config.yaml)"
+            )
     names = sorted(
         {p.stem for p in Path(first).glob("*.parquet")}
         | {p.stem for p in Path(second).glob("*.parquet")}
     )
+    if not names:
+        raise ConfigError(f"{first}, {second}: no table (*.parquet) in either folder to compare")
     tables, columns = [], []
     for name in names:
         a_path, b_path = Path(first) / f"{name}.parquet", Path(second) / f"{name}.parquet"

@@ -380,8 +380,9 @@ def validate(
             allowed = _allowed_fields(config_type, err["loc"][:-1])
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
+            listed = ", ".join(allowed) if allowed else "see `experiments schema` of the kind"
             raise ConfigError(
-                f"{where}: unknown field '{field}'{hint} allowed: {', '.join(allowed)}"
+                f"{where}: unknown field '{field}'{hint or ';'} allowed: {listed}"
             ) from None
         raise ConfigError(f"{where}: field '{field}': {message}") from None
     repeated = repeated_item(config)
@@ -547,12 +548,51 @@ def _is_field(config_type: type[BaseModel], path: Sequence[str]) -> bool:
 
 
 def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:
-    model: Any = config_type
+    """The fields of the model at ``loc`` (the path of an unknown key, less the key): through
+    nested models, list items (an index), mapping values and the members of a union (the
+    tag of a tagged union, or a member's class name, as pydantic puts them in ``loc``);
+    empty when ``loc`` leads to no model."""
+    annotation: Any = config_type
     for part in loc:
-        field = getattr(model, "model_fields", {}).get(part)
-        annotation = getattr(field, "annotation", None)
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            model = annotation
-        else:
+        annotation = _below(annotation, part)
+        if annotation is None:
             return []
-    return list(getattr(model, "model_fields", {}))
+    model = _models(annotation)
+    return list(model[0].model_fields) if len(model) == 1 else []
+
+
+def _models(annotation: Any) -> list[type[BaseModel]]:
+    """The pydantic models ``annotation`` may be (``Annotated`` and unions unwrapped)."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _models(args[0])
+    if origin in (typing.Union, types.UnionType):
+        return [m for a in args for m in _models(a)]
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return []
+
+
+def _below(annotation: Any, part: str | int) -> Any:
+    """The annotation one ``loc`` step below ``annotation``, or None."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _below(args[0], part)
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        field = annotation.model_fields.get(str(part))
+        return None if field is None else field.annotation
+    if origin in (list, tuple, set, frozenset) and isinstance(part, int) and args:
+        return args[0]
+    if origin is dict and len(args) == 2:
+        return args[1]
+    if origin in (typing.Union, types.UnionType):
+        for option in args:  # the member a tagged union's tag or a class name picks
+            tags = [getattr(m, "tag", None) for m in typing.get_args(option)[1:]]
+            if part in tags or getattr(option, "__name__", None) == part:
+                return option
+        models = [m for a in args for m in _models(a)]
+        named = [m for m in models if m.__name__ == part]
+        if named:
+            return named[0]
+        return None
+    return None

@@ -130,6 +130,37 @@ def test_cli_cache_info_and_clear(cache, capsys):
     assert not (cache / "native").exists() and (cache / "static_postures").is_dir()
 
 
+def test_a_stray_folder_in_the_cache_is_no_kind_and_is_left_alone(cache, capsys):
+    """Issue 26 item 14: one folder of another name in the cache (``My-Stuff``) made
+    ``cache info`` and ``cache clear`` exit 2, so the cache could not be cleared."""
+    _fill(cache)
+    (cache / "My-Stuff").mkdir()
+    (cache / "My-Stuff" / "notes.txt").write_text("mine")
+    assert main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert f"not a cache kind: {cache / 'My-Stuff'} (left in place by cache clear)" in out
+    assert "My-Stuff " not in out.split("total")[0]  # not a row of the kinds
+    assert main(["cache", "clear"]) == 0
+    out = capsys.readouterr().out
+    assert "removed native: 2 entries" in out and f"left {cache / 'My-Stuff'}" in out
+    assert not (cache / "native").exists()
+    assert (cache / "My-Stuff" / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("action", ["info", "clear"])
+def test_a_cache_folder_that_is_a_file_is_one_line_exit_2(cache, capsys, action):
+    """Issue 26 item 14: with a file where the cache folder goes, ``cache clear`` printed
+    "removed ..." for every kind."""
+    cache.parent.mkdir(parents=True)
+    cache.write_text("a file, not the cache")
+    assert main(["cache", action]) == 2
+    out, err = capsys.readouterr()
+    assert "removed" not in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"cache: {cache} is not a folder" in lines[0], err
+    assert cache.read_text() == "a file, not the cache"
+
+
 def test_cli_cache_clear_unknown_kind_is_one_line_exit_2(cache, capsys):
     _fill(cache)
     assert main(["cache", "clear", "--kind", "chunks"]) == 2

@@ -240,6 +240,8 @@ def test_schema_lists_documented_fields(capsys):
 def test_compare_reports_identical_and_differing_tables(tmp_path, capsys):
     for name, value in (("a", 1.0), ("b", 1.0), ("c", 2.5)):
         (tmp_path / name).mkdir()
+        (tmp_path / name / "manifest.json").write_text("{}")  # a result folder
+        (tmp_path / name / "config.yaml").write_text("name: x\n")
         pd.DataFrame({"x": [value, 2.0]}).to_parquet(tmp_path / name / "t.parquet")
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "c")]) == 1

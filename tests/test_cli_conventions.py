@@ -394,6 +394,8 @@ def test_human_type_renders_any_pydantic_bounds():
 
 def _folder(path: Path, **tables: pd.DataFrame) -> Path:
     path.mkdir()
+    (path / "manifest.json").write_text("{}")  # a result folder (compare_folders)
+    (path / "config.yaml").write_text("name: x\n")
     for name, frame in tables.items():
         frame.to_parquet(path / f"{name}.parquet")
     return path
@@ -494,3 +496,22 @@ def test_checking_names_the_field_and_keeps_what_the_message_says():
         pass
     with pytest.raises(TypeError), checking("f"):  # not about the input: a bug, unchanged
         raise TypeError("bug")
+
+
+@pytest.mark.parametrize(
+    ("override", "field", "allowed"),
+    [
+        ("movements=[{file: a.mot, bogus: 1}]", "movements.0.file.bogus", "file, name, columns"),
+        ("ocp={bogus: 1}", "ocp.bogus", "formulation, drift_weight"),
+        ("executor={bogus: 1}", "executor.bogus", "kind, workers"),
+    ],
+)
+def test_an_unknown_field_of_an_entry_lists_the_allowed_ones(
+    tmp_path, capsys, override, field, allowed
+):
+    """Issue 26 item 14: an unknown key in a ``movements`` file entry (a list item of a
+    tagged union) gave an empty "allowed:" list."""
+    (tmp_path / "g.yaml").write_text(GRASP)
+    assert main(["validate", "g.yaml", "--set", override]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert f"unknown field '{field}'; allowed: {allowed}" in line, line

@@ -13,6 +13,8 @@ from experiments.compare import TIMING, compare_folders
 
 def _folder(path, **tables):
     path.mkdir()
+    (path / "manifest.json").write_text("{}")  # a result folder (compare_folders)
+    (path / "config.yaml").write_text("name: x\n")
     for name, frame in tables.items():
         frame.to_parquet(path / f"{name}.parquet")
     return path
@@ -79,3 +81,22 @@ def test_cli_prints_the_differing_columns_and_honours_ignore_timing(tmp_path, ca
     out = capsys.readouterr().out
     assert "differing columns" in out and "wall_seconds" in out
     assert main(["compare", str(x), str(y), "--ignore-timing"]) == 0
+
+
+def test_folders_that_are_not_result_folders_are_bad_input(tmp_path, capsys):
+    """Issue 26 item 14: two folders of anything else were "identical" (exit 0) with a raw
+    "Empty DataFrame" printed. Now each must be a result folder (``manifest.json`` and
+    ``config.yaml``, as ``report`` requires) with a table: exit 2, one line."""
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "notes.txt").write_text("not a result\n")
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 2
+    out, err = capsys.readouterr()
+    assert "Empty DataFrame" not in out and "identical" not in out
+    assert err.strip().count("\n") == 0 and "a: not a result folder (needs manifest.json" in err
+    for name in ("a", "b"):  # result folders without a table
+        (tmp_path / name / "manifest.json").write_text("{}")
+        (tmp_path / name / "config.yaml").write_text("name: x\n")
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 2
+    out, err = capsys.readouterr()
+    assert "Empty DataFrame" not in out and "no table (*.parquet) in either folder" in err

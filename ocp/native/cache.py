@@ -40,6 +40,7 @@ __all__ = [
     "cache_usage",
     "check_cache_kinds",
     "clear_cache",
+    "stray_entries",
 ]
 
 #: the kinds of entry, one subfolder each, and what an entry of that kind is
@@ -72,16 +73,32 @@ def cache_root(kind: str | None = None) -> Path:
     root = Path(base) / "inverse-motor-control"
     if kind is None:
         return root
-    if not re.fullmatch(r"[a-z0-9_]+", kind):
+    if not re.fullmatch(KIND_PATTERN, kind):
         raise ValueError(f"kind: {kind!r} is not a cache kind name (lower-case letters, digits, _)")
     return root / kind
 
 
+#: the name of a kind folder (``cache_root``)
+KIND_PATTERN = r"[a-z0-9_]+"
+
+
 def _kinds() -> list[str]:
-    """``CACHE_KINDS``, then any other kind folder found in the cache (a module's own)."""
+    """``CACHE_KINDS``, then any other kind folder found in the cache (a module's own);
+    anything else in the cache folder is not a kind (``stray_entries``)."""
     root = cache_root()
     found = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    found = [k for k in found if re.fullmatch(KIND_PATTERN, k)]
     return [*CACHE_KINDS, *(k for k in found if k not in CACHE_KINDS)]
+
+
+def stray_entries() -> list[Path]:
+    """What the cache folder holds besides kind folders (a user's ``My-Stuff``, a file):
+    measured and removed by no kind, left in place by ``clear_cache``."""
+    root = cache_root()
+    if not root.is_dir():
+        return []
+    kinds = set(_kinds())
+    return sorted(p for p in root.iterdir() if not (p.is_dir() and p.name in kinds))
 
 
 def check_cache_kinds(kinds: Iterable[str]) -> list[str]:
