@@ -46,7 +46,7 @@ from ocp.polynomials.evaluation import (
 )
 from ocp.polynomials.fit import MODES
 from ocp.polynomials.sampling import SamplingConfig
-from ocp.polynomials.structure import structure_tables
+from ocp.polynomials.structure import MIN_MUSCLES, structure_tables
 from ocp.polynomials.whole_model import fit_muscles, polynomial_set, sample_muscles
 
 __all__ = ["Config", "Sampling", "run", "report"]
@@ -120,6 +120,35 @@ class Config(ModelFields, ExperimentConfig):
             model.dof_index(self.sampling.hold_dofs)
 
 
+def structure_skip_reason(config: Config, fits: dict[str, list]) -> str | None:
+    """Why the structure analysis (seed Figs. 2-5 to 2-7) does not run, or None when it
+    does: not asked for (``structure: false``), a mode it compares missing, or fewer
+    muscles than it needs (``ocp.polynomials.structure.MIN_MUSCLES``: pairwise distances,
+    PCA and pair tests of a set of muscles).
+
+    Parameters
+    ----------
+    config
+        The polynomials config.
+    fits
+        The fitted polynomials per mode.
+
+    Returns
+    -------
+    str or None
+        The reason, one phrase, as the report states it.
+    """
+    if not config.structure:
+        return "structure: false"
+    missing = [m for m in ("unconstrained", "constrained") if m not in fits]
+    if missing:
+        return f"it compares the unconstrained and constrained fits; modes has no {missing[0]}"
+    n = len(fits["constrained"])
+    if n < MIN_MUSCLES:
+        return f"it needs at least {MIN_MUSCLES} muscles (distances, PCA, pair tests); got {n}"
+    return None
+
+
 def sampling_config(config: Config) -> SamplingConfig:
     """The library's sampling of a config (seed-scale sizes with ``full``)."""
     s = config.sampling.model_dump()
@@ -184,7 +213,11 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.log,
         )
     written["targets"] = seed_targets(written["fit_summary"], written["benchmark"], generation_s)
-    if config.structure and {"unconstrained", "constrained"} <= set(fits):
+    reason = structure_skip_reason(config, fits)
+    if reason is None:
         with ctx.stage("structure"):
             written |= structure_tables(fits["unconstrained"], fits["constrained"])
+    elif config.structure:  # asked for, but it cannot apply to this model: say why
+        ctx.log(f"structure analysis skipped: {reason}")
+        written["skipped"] = pd.DataFrame([{"analysis": "structure", "reason": reason}])
     report(config, write_tables(ctx, written), ctx)

@@ -37,6 +37,15 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     _summary(config, tables, ctx)
     if "structure_muscles" in tables:
         _structure_report(config, tables, ctx)
+    if "skipped" in tables:  # analyses that cannot apply to this model, and why
+        skipped = tables["skipped"]
+        ctx.report(
+            "\n".join(
+                ["## Analyses skipped", ""]
+                + [f"- {r.analysis}: skipped, {r.reason}." for r in skipped.itertuples()]
+                + [""]
+            )
+        )
 
 
 _MODES = {"constrained": "CP", "unconstrained": "UP"}
@@ -341,19 +350,30 @@ def _structure_report(config: Any, tables: Tables, ctx: RunContext) -> None:
     test_table = tables["structure_tests"]
     names, groups = list(per_muscle.muscle), list(per_muscle.group)
     condensed = tables["structure_pairs"].distance.to_numpy()  # pdist order
-    fit_up = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_up)
-    fit_cp = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_cp)
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for col, fit, lab in (("terms_length_up", fit_up, "UP"), ("terms_length_cp", fit_cp, "CP")):
-        ax.scatter(per_muscle.n_dofs, per_muscle[col], s=14, label=f"{lab} (r = {fit.rvalue:.2f})")
-        xs = np.array([per_muscle.n_dofs.min(), per_muscle.n_dofs.max()])
-        ax.plot(xs, fit.intercept + fit.slope * xs, lw=1)
-    ax.set_xlabel("DOFs spanned")
-    ax.set_ylabel("length terms")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    ctx.add_figure("structure_terms_vs_dofs", fig)
+    counts = per_muscle.n_dofs.nunique()
+    if counts > 1:  # a regression needs two DOF counts at least
+        fit_up = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_up)
+        fit_cp = stats.linregress(per_muscle.n_dofs, per_muscle.terms_length_cp)
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for col, fit, lab in (("terms_length_up", fit_up, "UP"), ("terms_length_cp", fit_cp, "CP")):
+            label = f"{lab} (r = {fit.rvalue:.2f})"
+            ax.scatter(per_muscle.n_dofs, per_muscle[col], s=14, label=label)
+            xs = np.array([per_muscle.n_dofs.min(), per_muscle.n_dofs.max()])
+            ax.plot(xs, fit.intercept + fit.slope * xs, lw=1)
+        ax.set_xlabel("DOFs spanned")
+        ax.set_ylabel("length terms")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        ctx.add_figure("structure_terms_vs_dofs", fig)
+        terms_line = (
+            f"- Length terms against DOFs: UP slope {fit_up.slope:.1f} terms/DOF, "
+            f"r = {fit_up.rvalue:.2f}; CP slope {fit_cp.slope:.1f}, r = {fit_cp.rvalue:.2f}."
+        )
+    else:
+        terms_line = (
+            f"- Length terms against DOFs: skipped, every muscle spans "
+            f"{int(per_muscle.n_dofs.iloc[0])} DOF(s) (a regression needs two DOF counts)."
+        )
 
     n = len(names)
     fig, axes = plt.subplots(1, 2, figsize=(14, 6))
@@ -385,8 +405,7 @@ def _structure_report(config: Any, tables: Tables, ctx: RunContext) -> None:
                 "",
                 f"- Similarity index SI(UP, CP): mean {si.mean():.1f}% (sd {si.std():.1f}%, "
                 f"range {si.min():.0f}-{si.max():.0f}%).",
-                f"- Length terms against DOFs: UP slope {fit_up.slope:.1f} terms/DOF, "
-                f"r = {fit_up.rvalue:.2f}; CP slope {fit_cp.slope:.1f}, r = {fit_cp.rvalue:.2f}.",
+                terms_line,
                 f"- Fractional complexity (CP): mean "
                 f"{per_muscle.fractional_complexity_cp.mean():.2f} of the full power-5 pool.",
                 f"- PCA of the 18-dimensional invariants: PC1 {100 * ev1:.0f}%, "

@@ -123,6 +123,10 @@ def pair_test(name: str, distances: np.ndarray, related: np.ndarray) -> PairTest
     )
 
 
+#: the fewest muscles the structure analysis applies to (pairwise distances, PCA, pair tests)
+MIN_MUSCLES = 3
+
+
 @dataclass
 class StructureAnalysis:
     """Invariants, distances, clustering and PCA of a set of muscles' length polynomials."""
@@ -144,8 +148,8 @@ def analyse_structures(
     max_power: int = 5,
 ) -> StructureAnalysis:
     """Invariants, Euclidean distances, average linkage, PCA and D'Agostino K^2."""
-    if len(names) < 3:
-        raise ValueError(f"names: need at least 3 muscles, got {len(names)}")
+    if len(names) < MIN_MUSCLES:
+        raise ValueError(f"names: need at least {MIN_MUSCLES} muscles, got {len(names)}")
     inv = np.stack(
         [kinematic_invariant(t, c, max_power) for t, c in zip(terms, coefficients, strict=True)]
     )
