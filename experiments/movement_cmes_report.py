@@ -80,6 +80,44 @@ def _diagnostic(tables, variant: str, label: str, column: str) -> float:
     return float(row[column].iloc[0]) if len(row) else float("nan")
 
 
+def _p99(values: np.ndarray) -> float:
+    return float(np.percentile(values, 99))
+
+
+def _worst_dof(rows: pd.DataFrame, column: str, statistic, labels: dict, fmt: str) -> str:
+    """A miss's diagnosis from the run's own cDOFs (never a DOF the model may not have):
+    the cDOF whose ``statistic`` of ``column`` is largest, and the value without it.
+
+    Parameters
+    ----------
+    rows
+        Rows with a ``dof`` column and ``column`` (tracking or torque-error rows).
+    column
+        The measured quantity.
+    statistic
+        Of the values (``np.mean``, a percentile).
+    labels
+        Readable DOF names (``dof_labels``).
+    fmt
+        The values' format.
+
+    Returns
+    -------
+    str
+        ``"worst cDOF thumb CMC flexion (3.21%); without it 0.84%"``, or, with one cDOF,
+        ``"its one cDOF elbow flexion: 1.20%"``.
+    """
+    per_dof = rows.groupby("dof", sort=False)[column].agg(statistic)
+    if per_dof.empty:
+        return ""
+    worst = str(per_dof.idxmax())
+    name = labels.get(worst, worst)
+    if len(per_dof) == 1:
+        return f"its one cDOF {name}: {per_dof[worst]:{fmt}}%"
+    rest = float(statistic(rows[rows.dof != worst][column].to_numpy()))
+    return f"worst cDOF {name} ({per_dof[worst]:{fmt}}%); without it {rest:{fmt}}%"
+
+
 def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     """The seed targets of ``movement_cmes`` measured on the saved tables, with a reason
     for each miss from the ``diagnostics`` table (thumb CMC, joint damping).
@@ -102,17 +140,15 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     out = []
     for (method, label), part in controlled.groupby(["method", "stiffness"], sort=False):
         mean = float(part.mean_abs_dev_pct_rom.mean())
-        without = float(part[~part.dof.map(base_name).isin(THUMB)].mean_abs_dev_pct_rom.mean())
         damped = _diagnostic(tables, "joint damping x 0.1", label, "mean_abs_dev_pct_rom")
-        reason = f"thumb CMC cannot follow: {without:.2f}% without it"
+        reason = _worst_dof(part, "mean_abs_dev_pct_rom", np.mean, labels, ".2f")
         if np.isfinite(damped) and method == "sequential" and damped < mean:
             reason += f"; with joint damping x 0.1 {damped:.2f}% (docs/model.md)"
         out.append(Measurement("mean_deviation", mean, f"{method}, {_level(label)}", reason))
     for method, label in _first_cases(config, tables):
         err = _case_rows(config, tables["torque_error"], method, label)
         p99 = float(np.percentile(err.error_pct_max_static_torque, 99))
-        rest = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque
-        reason = f"thumb CMC torque unreachable: p99 without it {np.percentile(rest, 99):.3f}%"
+        reason = _worst_dof(err, "error_pct_max_static_torque", _p99, labels, ".3f")
         damped = _diagnostic(tables, "joint damping x 0.1", label, "torque_error_p99_pct")
         if np.isfinite(damped) and method == "sequential" and damped < p99:
             reason += f"; with joint damping x 0.1 {damped:.3f}% (docs/model.md)"
@@ -121,11 +157,15 @@ def target_measurements(config: ExperimentConfig, tables) -> list[Measurement]:
     corr = correlations(stiffness)
     for method, part in corr.groupby("method", sort=False):
         r = part.dropna(subset=["r_frames"])
+        fingers = (  # a finding of the hand models: said only where the run has fingers
+            ", and K* levels span little stiffness on the fingers"
+            if part.dof.map(base_name).isin(FINGERS).any()
+            else ""
+        )
         spread = (
             f"r per cDOF {range_text(r.r_frames, r.dof, labels)}; within one level "
             f"{np.nanmean(part.r_within_level):.2f}: along a movement the coactivation follows "
-            "the torque demand, and K* levels span little stiffness on the fingers "
-            "(docs/dynamic_cmes.md)"
+            f"the torque demand{fingers} (docs/dynamic_cmes.md)"
             if len(r)
             else ""
         )
@@ -295,12 +335,17 @@ def _findings(config: ExperimentConfig, tables) -> str:
     for method, label in _first_cases(config, tables):
         err = _case_rows(config, tables["torque_error"], method, label)
         values = err.error_pct_max_static_torque.to_numpy()
-        non_thumb = err[~err.dof.map(base_name).isin(THUMB)].error_pct_max_static_torque.to_numpy()
+        thumb = err.dof.map(base_name).isin(THUMB)
+        non_thumb = err[~thumb].error_pct_max_static_torque.to_numpy()
         clipped = _case_rows(config, stats, method, label).clipped_fraction.iloc[0]
+        without = (  # only where the run has a thumb CMC cDOF (and another one)
+            f", without the thumb CMC {np.percentile(non_thumb, 99):.4f}%"
+            if thumb.any() and non_thumb.size
+            else ""
+        )
         lines.append(
-            f"- {method}, {_level(label)}: all cDOFs {np.percentile(values, 99):.3f}%, without "
-            f"the thumb CMC {np.percentile(non_thumb, 99):.4f}%; clipped excitations "
-            f"{100 * clipped:.1f}%"
+            f"- {method}, {_level(label)}: all cDOFs {np.percentile(values, 99):.3f}%"
+            f"{without}; clipped excitations {100 * clipped:.1f}%"
         )
     diagnostics = tables.get("diagnostics")
     if diagnostics is not None:
@@ -310,7 +355,7 @@ def _findings(config: ExperimentConfig, tables) -> str:
             "",
             "Each row re-runs the method with one suspected source removed or changed.",
             "",
-            md_table(diagnostics.rename(columns=_DIAGNOSTIC_COLUMNS), floatfmt=".3f"),
+            md_table(_shown_diagnostics(diagnostics, controlled), floatfmt=".3f"),
         ]
     return "\n".join(lines)
 
@@ -323,6 +368,14 @@ _DIAGNOSTIC_COLUMNS = {
     "torque_error_p99_pct": "torque error p99 (%)",
     "failed_solves": "failed solves",
 }
+
+
+def _shown_diagnostics(diagnostics: pd.DataFrame, controlled: pd.DataFrame) -> pd.DataFrame:
+    """The ``diagnostics`` table as the report shows it: the column without the thumb CMC
+    only when the run has a thumb CMC cDOF (on another model it repeats the mean)."""
+    if not controlled.dof.map(base_name).isin(THUMB).any():
+        diagnostics = diagnostics.drop(columns="mean_abs_dev_pct_rom_without_thumb")
+    return diagnostics.rename(columns=_DIAGNOSTIC_COLUMNS)
 
 
 def _ocp_targets(controlled: pd.DataFrame, stats: pd.DataFrame) -> list[str]:

@@ -177,10 +177,11 @@ def test_movement_targets_are_measured_on_the_tables_with_reasons_from_diagnosti
     assert deviation.measured.to_dict() == {'sequential, "any"': 7.0, "sequential, 1 x K*": 7.0}
     assert set(deviation.status) == {"missed"}
     reason = deviation.loc["sequential, 1 x K*", "reason"]
-    assert "2.00% without it" in reason and "joint damping x 0.1 3.00%" in reason
+    assert "worst cDOF thumb CMC flexion (12.00%); without it 2.00%" in reason
+    assert "joint damping x 0.1 3.00%" in reason
     torque = table[table.target == "torque_error_p99"].iloc[0]
     assert torque.measured == pytest.approx(3.0) and torque.status == "missed"
-    assert "p99 without it 0.010%" in torque.reason
+    assert "worst cDOF thumb CMC flexion (3.000%); without it 0.010%" in torque.reason
     # +1 at 1 x K*, -1 at "any": the seed pools the levels with stiffness rows only
     r = table[table.target == "coactivation_stiffness_r"].iloc[0]
     stiffness = _movement_tables()["stiffness"]
@@ -189,6 +190,30 @@ def test_movement_targets_are_measured_on_the_tables_with_reasons_from_diagnosti
         for _, part in stiffness[stiffness.stiffness != "any"].groupby("dof")
     ]
     assert r.measured == pytest.approx(np.mean(pooled)) and r.measured == pytest.approx(1.0)
+
+
+def test_a_missed_movement_target_is_diagnosed_from_the_model_at_hand():
+    """Issue 26 item 6: myoelbow's missed torque target was explained by "thumb CMC torque
+    unreachable", on a model with no thumb. A reason now names the run's own worst cDOF
+    (here its only one), and says nothing of a thumb or of fingers the model does not have."""
+    from experiments.movement_cmes import Config
+    from experiments.movement_cmes_report import target_measurements
+
+    config = Config.model_validate(
+        {"name": "el", "kind": "movement_cmes", "model": "myoelbow", "movements": ["grasp"]}
+    )
+    tables = _movement_tables()
+    for name in ("tracking", "torque_error", "stiffness"):  # one cDOF: the elbow
+        frame = tables[name]
+        frame = frame[frame.dof == "cmc_flexion_r"].assign(dof="r_elbow_flex")
+        tables[name] = frame.reset_index(drop=True)
+    table = targets_table("movement_cmes", target_measurements(config, tables))
+    missed = table[table.status == "missed"]
+    assert {"mean_deviation", "torque_error_p99"} <= set(missed.target)
+    for reason in missed.reason:
+        assert "thumb" not in reason.lower() and "finger" not in reason.lower(), reason
+    torque = missed[missed.target == "torque_error_p99"].iloc[0]
+    assert torque.reason.startswith("its one cDOF r_elbow_flex: 3.000%"), torque.reason
 
 
 # ----------------------------------------------------------------------------- glossary
