@@ -78,7 +78,7 @@ def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path, small_default_s
 
 
 def test_bad_configs(tmp_path):
-    with pytest.raises(ConfigError, match="test_repetitions: \\[9\\] exceed subject.repetitions"):
+    with pytest.raises(ConfigError, match=r"field .test_repetitions.: \[9\] exceed"):
         run_experiment(
             str(_write(tmp_path)), tmp_path, quiet=True, overrides=["test_repetitions=[9]"]
         )
