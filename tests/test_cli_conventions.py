@@ -80,7 +80,9 @@ def test_a_posture_outside_the_range_is_caught_by_validate(tmp_path, capsys, pol
     assert main(["validate", "sp.yaml"]) == 2
     line = _one_error_line(capsys.readouterr().err)
     assert line.startswith("error: sp.yaml, line 3: field 'levels.mcp2_flexion_r': 0..3 is outside")
-    assert main(["validate", "sp.yaml", "--set", "levels={flexion_x: [0, 0, 0, 0, 0]}"]) == 2
+    assert (
+        main(["validate", "sp.yaml", "--set", "levels={flexion_x: [0, 0.1, 0.2, 0.3, 0.4]}"]) == 2
+    )
     assert "field 'levels': unknown DOF 'flexion_x'" in _one_error_line(capsys.readouterr().err)
 
 
@@ -529,6 +531,8 @@ def test_human_type_renders_any_pydantic_bounds():
 
 def _folder(path: Path, **tables: pd.DataFrame) -> Path:
     path.mkdir()
+    (path / "manifest.json").write_text("{}")  # a result folder (compare_folders)
+    (path / "config.yaml").write_text("name: x\n")
     for name, frame in tables.items():
         frame.to_parquet(path / f"{name}.parquet")
     return path
@@ -660,3 +664,20 @@ def test_an_experiment_file_that_is_a_fifo_is_named_as_such(tmp_path, capsys, mo
     assert main(["validate", "pipe.yaml"]) == 2
     line = _one_error_line(capsys.readouterr().err)
     assert line == "error: pipe.yaml: not a regular file; allowed: an experiment YAML file"
+@pytest.mark.parametrize(
+    ("override", "field", "allowed"),
+    [
+        ("movements=[{file: a.mot, bogus: 1}]", "movements.0.file.bogus", "file, name, columns"),
+        ("ocp={bogus: 1}", "ocp.bogus", "formulation, drift_weight"),
+        ("executor={bogus: 1}", "executor.bogus", "kind, workers"),
+    ],
+)
+def test_an_unknown_field_of_an_entry_lists_the_allowed_ones(
+    tmp_path, capsys, override, field, allowed
+):
+    """Issue 26 item 14: an unknown key in a ``movements`` file entry (a list item of a
+    tagged union) gave an empty "allowed:" list."""
+    (tmp_path / "g.yaml").write_text(GRASP)
+    assert main(["validate", "g.yaml", "--set", override]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert f"unknown field '{field}'; allowed: {allowed}" in line, line

@@ -16,7 +16,7 @@ from pydantic import (
 from experiments.core.config import ConfigError, ExperimentConfig, checking
 from experiments.fields.model import (
     ModelFields,
-    load_configured_model,
+    check_model_fields,
 )
 from experiments.fields.weights import Weights
 from experiments.kinds.emg_control.options import SelectionOptions, SweepOptions, TimingOptions
@@ -106,11 +106,7 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-
-        with checking("model"):
-            load_model(self.model)
-        load_configured_model(self)  # its ModelError names the DOF-role field
+        check_model_fields(self)
         if self.recordings is not None:
             with checking("recordings"):
                 folder = Path(self.recordings)

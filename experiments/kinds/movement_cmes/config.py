@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
@@ -10,11 +12,11 @@ from pydantic import (
     Field,
 )
 
-from experiments.core.config import ExperimentConfig, FieldError, checking
+from experiments.core.config import ConfigError, ExperimentConfig, FieldError, checking
 from experiments.fields.model import (
     ModelFields,
     StiffnessUnitField,
-    load_configured_model,
+    check_model_fields,
 )
 from experiments.fields.ocp import OCPOptions
 from experiments.fields.stiffness import StiffnessLevel
@@ -22,10 +24,12 @@ from experiments.fields.weights import Weights
 from experiments.kinds.movement_cmes.options import ForwardSpreadOptions
 from experiments.sweep.chunk_store import config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
+from ocp.dynamics import lock_held
 from ocp.movements import movement_keys
 from ocp.movements.entries import (
     MovementEntryField,
     build_movements,
+    file_controlled_dofs,
 )
 
 
@@ -98,23 +102,25 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-        from ocp.parameters import load_muscle_parameters
-
-        with checking("model"):
-            named = load_model(self.model)
-        if self.controlled_dofs is not None:
-            with checking("controlled_dofs"):
-                named.dof_index(self.controlled_dofs)
+        model = check_model_fields(self)
         with checking("exclude_muscles"):
-            named.muscle_index(self.exclude_muscles)
-        model = load_configured_model(self)  # its ModelError names the DOF-role field
-        with checking("muscle_table"):
-            load_muscle_parameters(model, self.muscle_table)
-        with checking("movements"):
+            model.muscle_index(self.exclude_muscles)
+        with checking("movements"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a clipped file: run() logs it, once
             trajectories = build_movements(model, self.movements, None)
             for key, trajectory in trajectories.items():
                 model.check_posture(trajectory.q, field_name=f"movement {key}")
+        # the cDOFs and held DOFs each movement runs with, as run() builds them: a file
+        # whose columns do not move, or that moves only held DOFs, or a held DOF that a
+        # movement moves (lock_held), is rejected here too (issue 26 item 12)
+        roles = "held_dofs" if self.held_dofs is not None else "controlled_dofs"
+        with checking("movements"):
+            file_controlled_dofs(model, self.movements, trajectories)
+        with checking(roles):
+            models = movement_models(self, model, trajectories)
+        with checking("held_dofs"):
+            for key, trajectory in trajectories.items():
+                lock_held(models[key], trajectory)
         keys = list(trajectories)
         if self.detail_movements:
             with checking("detail_movements"):
@@ -144,3 +150,38 @@ def _file_hashes(config: Config) -> dict[str, str]:
     if not files:
         return {}
     return {"movement_files": {f: hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in files}}
+
+
+def movement_models(config: Config, model, trajectories: dict) -> dict:
+    """The model each movement runs on, by key: ``model`` itself for a library movement or
+    when ``controlled_dofs`` is configured, else the joint-angle file's view
+    (``_file_model``: its moving columns are the cDOFs).
+
+    Raises
+    ------
+    JointAngleError
+        A file in which no column moves (``file_controlled_dofs``).
+    ValueError
+        A file that moves only held or coupled DOFs (``controlled_dofs: ...``).
+    """
+    models = dict.fromkeys(trajectories, model)
+    if config.controlled_dofs is None:
+        for key, dofs in file_controlled_dofs(model, config.movements, trajectories).items():
+            models[key] = _file_model(model, dofs, config.held_dofs is not None)
+    return models
+
+
+def _file_model(model, moving: list[str], held_configured: bool):
+    """The model a joint-angle file's movement runs on: its moving columns are the cDOFs,
+    less DOFs that follow another by an equality constraint and, when ``held_dofs`` is
+    configured, the held ones (which then stay locked); by default a DOF the file moves
+    is not held. Shares ``model``'s compiled MuJoCo model."""
+    dependents = {model.dof_names[c.dependent] for c in model.couplings}
+    held = model.held_dofs if held_configured else [d for d in model.held_dofs if d not in moving]
+    controlled = [d for d in moving if d not in dependents and d not in held]
+    if not controlled:
+        raise ConfigError(
+            f"controlled_dofs: the joint-angle file moves only held or coupled DOFs "
+            f"({', '.join(moving)}); give controlled_dofs"
+        )
+    return replace(model, controlled_dofs=controlled, held_dofs=list(held))

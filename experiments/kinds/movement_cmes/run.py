@@ -23,16 +23,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from experiments.core.config import (
-    ConfigError,
-)
 from experiments.core.context import RunContext
 from experiments.fields.model import (
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
 )
-from experiments.kinds.movement_cmes.config import Config
+from experiments.kinds.movement_cmes.config import Config, movement_models
 from experiments.kinds.movement_cmes.report import report
 from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stats_row
 from experiments.reporting.tools import write_tables
@@ -46,7 +43,6 @@ from ocp.kinematics_source import kinematics_provider
 from ocp.movements import movement_keys
 from ocp.movements.entries import (
     build_movements,
-    file_controlled_dofs,
     movement_entry_keys,
 )
 from problems.movement_cme import MovementCMEProblem, stiffness_label
@@ -77,20 +73,8 @@ def sequential_options(config: Config) -> SequentialOptions:
     )
 
 
-def _file_model(model, moving: list[str], held_configured: bool):
-    """The model a joint-angle file's movement runs on: its moving columns are the cDOFs,
-    less DOFs that follow another by an equality constraint and, when ``held_dofs`` is
-    configured, the held ones (which then stay locked); by default a DOF the file moves
-    is not held. Shares ``model``'s compiled MuJoCo model."""
-    dependents = {model.dof_names[c.dependent] for c in model.couplings}
-    held = model.held_dofs if held_configured else [d for d in model.held_dofs if d not in moving]
-    controlled = [d for d in moving if d not in dependents and d not in held]
-    if not controlled:
-        raise ConfigError(
-            f"controlled_dofs: the joint-angle file moves only held or coupled DOFs "
-            f"({', '.join(moving)}); give controlled_dofs"
-        )
-    return replace(model, controlled_dofs=controlled, held_dofs=list(held))
+
+
 
 
 def run_one(config: Config, model, params, kinematics, trajectory, level, **overrides):
@@ -175,10 +159,7 @@ class MovementCaseTask:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             trajectories = build_movements(model, config.movements)
-        models = dict.fromkeys(trajectories, model)
-        if config.controlled_dofs is None:
-            for key, dofs in file_controlled_dofs(model, config.movements, trajectories).items():
-                models[key] = _file_model(model, dofs, config.held_dofs is not None)
+        models = movement_models(config, model, trajectories)
         self.state = _CaseState(
             model=model,
             params=load_configured_parameters(config, model),

@@ -7,9 +7,11 @@ from typing import Literal
 
 from pydantic import Field
 
-from experiments.core.config import ExperimentConfig
+from experiments.core.config import ExperimentConfig, checking
 from experiments.fields.ocp import OCPOptions
 from experiments.fields.stiffness import StiffnessLevel
+from ocp.model import load_model
+from ocp.movements import build_movement, movement_keys
 
 
 class Config(ExperimentConfig):
@@ -42,6 +44,22 @@ class Config(ExperimentConfig):
         "first solver is the reference; 1e-14..1",
     )
     ocp: OCPOptions = OCPOptions()
+
+    def check(self) -> None:
+        """The model and the movements (names in the library, every frame inside the joint
+        ranges): what ``run`` would reject, before it solves.
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            model = load_model(self.model)
+        with checking("movements"):
+            for key in movement_keys(self.movements, None):
+                trajectory = build_movement(model, *key.split("/", 1))
+                model.check_posture(trajectory.q, field_name=f"movement {key}")
 
 
 def solver_runs(config: Config) -> tuple[dict, str]:

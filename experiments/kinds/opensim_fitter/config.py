@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from experiments.core.config import ExperimentConfig
+from experiments.core.config import ExperimentConfig, checking
+from ocp.opensim import load_osim
 
 DEFAULT_MUSCLES = {
     "RA_FDP2": ["ra_mcp2_e_f", "ra_pip2_e_f", "ra_dip2_e_f"],
@@ -35,7 +36,7 @@ class Config(ExperimentConfig):
         description="muscle -> the DOFs of its grid (the others are held at neutral)",
     )
     grid_points: int = Field(9, ge=2, le=20, description="training grid points per DOF, 2..20")
-    opensim_orders: list[int] = Field(
+    opensim_orders: list[Annotated[int, Field(ge=1, le=9)]] = Field(
         default_factory=lambda: [5, 6], min_length=1, description="OpenSim orders, 1..9"
     )
     ours: list[OurFit] = Field(
@@ -46,3 +47,29 @@ class Config(ExperimentConfig):
         ],
         min_length=1,
     )
+
+    def check(self) -> None:
+        """The ``.osim`` file, each muscle of ``muscles`` and the DOFs of its grid: what
+        ``run`` would reject, before it fits (reads the model in the OpenSim worker).
+
+        Raises
+        ------
+        FieldError
+            The first field that fails.
+        """
+        with checking("model"):
+            everything = load_osim(self.model).dof_names
+        for muscle, dofs in self.muscles.items():
+            with checking(f"muscles.{muscle}"):
+                load_osim(self.model, muscles=[muscle])
+                _check_grid_dofs(muscle, dofs, everything)
+
+
+def _check_grid_dofs(muscle: str, dofs: list[str], everything: list[str]) -> None:
+    """A ``ValueError`` naming ``muscles.<muscle>`` when a DOF of its grid is not one of the
+    model's (``everything``)."""
+    unknown = [d for d in dofs if d not in everything]
+    if unknown:
+        raise ValueError(
+            f"muscles.{muscle}: unknown DOF {unknown[0]!r}; allowed: {', '.join(everything)}"
+        )

@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from experiments.core.config import ExperimentConfig, checking
-from experiments.fields.model import ModelFields
+from experiments.fields.model import ModelFields, check_model_fields
 from ocp.polynomials.fit import MODES
 from ocp.polynomials.sampling import SamplingConfig
 
@@ -70,7 +70,7 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import ModelError, load_model
+        from ocp.model import ModelError
         from ocp.opensim.model import is_osim, load_osim
 
         if is_osim(self.model):
@@ -87,8 +87,7 @@ class Config(ModelFields, ExperimentConfig):
                             f"unknown {kind} {unknown[0]!r}; allowed: {', '.join(known)}"
                         )
             return
-        with checking("model"):
-            model = load_model(self.model)
+        model = check_model_fields(self)
         if self.muscles is not None:
             with checking("muscles"):
                 model.muscle_index(self.muscles)

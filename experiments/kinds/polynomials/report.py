@@ -35,6 +35,15 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     _summary(config, tables, ctx)
     if "structure_muscles" in tables:
         structure_report(config, tables, ctx)
+    if "skipped" in tables:  # analyses that cannot apply to this model, and why
+        skipped = tables["skipped"]
+        ctx.report(
+            "\n".join(
+                ["## Analyses skipped", ""]
+                + [f"- {r.analysis}: skipped, {r.reason}." for r in skipped.itertuples()]
+                + [""]
+            )
+        )
 
 
 _MODES = {"constrained": "CP", "unconstrained": "UP", "exact": "exact"}

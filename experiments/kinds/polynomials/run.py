@@ -41,7 +41,7 @@ from ocp.polynomials.evaluation import (
     main_branch_accuracy,
     spline_baseline_row,
 )
-from ocp.polynomials.structure import structure_tables
+from ocp.polynomials.structure import MIN_MUSCLES, structure_tables
 from ocp.polynomials.whole_model import fit_muscles, polynomial_set, sample_muscles
 
 __all__ = ["Config", "report", "run"]
@@ -71,6 +71,35 @@ TIMING: dict[str, bool | list[str]] = {
     ],
     "generation": True,
 }
+
+
+def structure_skip_reason(config: Config, fits: dict[str, list]) -> str | None:
+    """Why the structure analysis (seed Figs. 2-5 to 2-7) does not run, or None when it
+    does: not asked for (``structure: false``), a mode it compares missing, or fewer
+    muscles than it needs (``ocp.polynomials.structure.MIN_MUSCLES``: pairwise distances,
+    PCA and pair tests of a set of muscles).
+
+    Parameters
+    ----------
+    config
+        The polynomials config.
+    fits
+        The fitted polynomials per mode.
+
+    Returns
+    -------
+    str or None
+        The reason, one phrase, as the report states it.
+    """
+    if not config.structure:
+        return "structure: false"
+    missing = [m for m in ("unconstrained", "constrained") if m not in fits]
+    if missing:
+        return f"it compares the unconstrained and constrained fits; modes has no {missing[0]}"
+    n = len(fits["constrained"])
+    if n < MIN_MUSCLES:
+        return f"it needs at least {MIN_MUSCLES} muscles (distances, PCA, pair tests); got {n}"
+    return None
 
 
 def run(config: Config, ctx: RunContext) -> None:
@@ -130,7 +159,11 @@ def run(config: Config, ctx: RunContext) -> None:
     written["generation"] = pd.DataFrame(
         {"mode": list(generation_s), "seconds": list(generation_s.values())}
     )
-    if config.structure and {"unconstrained", "constrained"} <= set(fits):
+    reason = structure_skip_reason(config, fits)
+    if reason is None:
         with ctx.stage("structure"):
             written |= structure_tables(fits["unconstrained"], fits["constrained"])
+    elif config.structure:  # asked for, but it cannot apply to this model: say why
+        ctx.log(f"structure analysis skipped: {reason}")
+        written["skipped"] = pd.DataFrame([{"analysis": "structure", "reason": reason}])
     report(config, write_tables(ctx, written, TIMING), ctx)

@@ -10,7 +10,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from experiments.core.config import MAX_STIFFNESS, ConfigError, ExperimentConfig, checking
-from experiments.fields.model import ModelFields, StiffnessUnitField
+from experiments.fields.model import ModelFields, StiffnessUnitField, check_model_fields
 from experiments.fields.weights import Weights
 from experiments.sweep.chunk_store import config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
@@ -115,15 +115,14 @@ class Config(ModelFields, ExperimentConfig):
         FieldError
             The first field that fails.
         """
-        from ocp.model import load_model
-
-        with checking("model"):
-            model = load_model(self.model)
+        model = check_model_fields(self)
         with checking("levels"):
             PostureGrid.from_model(model, self.n_levels, self.level_fraction, self.levels)
-        if self.polynomial_file and self.kinematics == "polynomial":
+        if self.polynomial_file:  # read by fingerprint() whatever the kinematics
             with checking("polynomial_file"):
                 pset = read_polynomial_file(self.polynomial_file)
+                if self.kinematics != "polynomial":
+                    return
                 if list(pset.dof_names) != list(model.dof_names):
                     raise ConfigError(
                         f"{self.polynomial_file}: a set for other DOFs than model {self.model!r}"
