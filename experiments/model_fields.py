@@ -9,12 +9,15 @@ inverse problem and the forward check, no rows). Defaults come from the model's 
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
 from typing import Annotated, Literal
 
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from ocp.model import MusculoskeletalModel, load_model
+from ocp.input_files import read_text_file
+from ocp.model import MusculoskeletalModel, load_model, source_content_key
 from ocp.parameters import MuscleParameters, k_star_table, load_muscle_parameters, uniform_k_star
 
 __all__ = [
@@ -24,6 +27,7 @@ __all__ = [
     "configured_k_star_table",
     "load_configured_model",
     "load_configured_parameters",
+    "model_fingerprint",
 ]
 
 
@@ -67,6 +71,33 @@ StiffnessUnitField = Annotated[
         "Figs. 3-4 to 3-7, levels 0 to 2 N m/rad)",
     ),
 ]
+
+
+def model_fingerprint(config: ModelFields) -> dict[str, str]:
+    """What the configured model's results depend on beyond its fields' text, for a cache
+    key (``experiments.chunk_store.config_fingerprint``'s ``extra``): the content of the
+    model (``ocp.model.source_content_key``: the compiled model, mujoco and myo-sim
+    versions; the file's SHA-256 for an ``.osim``) and of the user tables. An MJCF file or
+    a table edited at the same path therefore makes a new key, never a stale hit.
+
+    Raises
+    ------
+    ModelError : an unknown model or a missing model file.
+    InputFileError : a user table that cannot be read.
+    """
+    from ocp.opensim.model import is_osim, resolve_osim
+
+    if is_osim(config.model):
+        content = hashlib.sha256(resolve_osim(config.model).read_bytes()).hexdigest()
+    else:
+        content = source_content_key(config.model)
+    out = {"model_content": content}
+    for name in ("muscle_table", "dof_table"):
+        path = getattr(config, name)
+        if path:
+            read_text_file(path, name)  # one line naming the field when unreadable
+            out[name] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return out
 
 
 def load_configured_model(

@@ -37,6 +37,7 @@ from experiments.model_fields import (
     configured_k_star_table,
     load_configured_model,
     load_configured_parameters,
+    model_fingerprint,
 )
 from experiments.movement_cmes_report import report
 from experiments.movement_cmes_tables import collect, diagnostic_row, stats_row
@@ -180,7 +181,8 @@ class Config(ModelFields, ExperimentConfig):
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
         exclude = {"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"}
-        return config_fingerprint(self, exclude, __name__, _file_hashes(self))
+        extra = {**_file_hashes(self), **model_fingerprint(self)}  # contents, not names
+        return config_fingerprint(self, exclude, __name__, extra)
 
 
 def _file_hashes(config: Config) -> dict[str, str]:

@@ -12,7 +12,7 @@ from pydantic import Field, field_validator, model_validator
 from experiments.chunk_store import config_fingerprint
 from experiments.config import MAX_STIFFNESS, ExperimentConfig, checking
 from experiments.executor import ExecutorConfig
-from experiments.model_fields import ModelFields, StiffnessUnitField
+from experiments.model_fields import ModelFields, StiffnessUnitField, model_fingerprint
 from experiments.weights import Weights
 from ocp.input_files import InputFileError, read_text_file
 from problems.static_dataset import (
@@ -136,7 +136,7 @@ class Config(ModelFields, ExperimentConfig):
         fields that only say how or where to run), the polynomial file, and the source of
         the kind's module (``experiments.static_postures``) and of every toolkit module it
         imports."""
-        extra = {}
+        extra: dict = model_fingerprint(self)  # the model's content, not its name
         if self.polynomial_file:
             read_text_file(self.polynomial_file, "polynomial_file")  # one line when unreadable
             content = Path(self.polynomial_file).read_bytes()

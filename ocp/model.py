@@ -33,6 +33,8 @@ from __future__ import annotations
 import contextlib
 import copy
 import functools
+import hashlib
+import importlib.metadata
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -107,6 +109,45 @@ def _compile(source: str) -> tuple[mujoco.MjModel, list[str]]:
         )
     compiled, compile_warnings = _compiled_myo_sim(source)
     return copy.copy(compiled), list(compile_warnings)
+
+
+def model_content_key(mj_model: mujoco.MjModel) -> str:
+    """What a compiled model's cached results depend on: the SHA-256 of the model itself
+    (its MJB bytes, ``mujoco.mj_saveModel``: every array, tendon path and mesh) and the
+    versions of mujoco and myo-sim that compiled it.
+
+    A cache keyed on this refits when an MJCF file changes at the same path (a muscle
+    added, a tendon site moved) or when a new myo-sim or mujoco composes the model
+    differently, and never serves results of another model under the same name.
+
+    Parameters
+    ----------
+    mj_model : the compiled model.
+
+    Returns
+    -------
+    str : ``"<sha256 prefix>/mujoco <version>/myo-sim <version>"``.
+    """
+    buffer = np.zeros(mujoco.mj_sizeModel(mj_model), dtype=np.uint8)
+    mujoco.mj_saveModel(mj_model, None, buffer)
+    digest = hashlib.sha256(buffer.data).hexdigest()[:32]
+    try:
+        myo_sim_version = importlib.metadata.version("myo-sim")
+    except importlib.metadata.PackageNotFoundError:
+        myo_sim_version = "absent"
+    return f"{digest}/mujoco {mujoco.__version__}/myo-sim {myo_sim_version}"
+
+
+def source_content_key(source: str) -> str:
+    """``model_content_key`` of the model ``source`` names (a myo-sim name or an MJCF
+    path), compiled as ``load_model`` compiles it.
+
+    Raises
+    ------
+    ModelError : an unknown model name or a missing MJCF file.
+    """
+    mj_model, _ = _compile(str(source))
+    return model_content_key(mj_model)
 
 
 def myo_sim_model_names() -> list[str]:
@@ -220,6 +261,13 @@ class MusculoskeletalModel:
     def __post_init__(self) -> None:
         if self.held_posture is None:
             self.held_posture = self.neutral_posture.copy()
+
+    @property
+    def cache_key(self) -> str:
+        """The file or registry name and ``model_content_key`` of the compiled model: what
+        cached samples and fits of this model depend on (not its name alone). Computed
+        anew on each call (about 0.1 s on MyoHand), so a changed ``mj_model`` is seen."""
+        return f"{Path(self.name).name}@{model_content_key(self.mj_model)}"
 
     @property
     def n_dofs(self) -> int:

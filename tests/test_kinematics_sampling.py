@@ -51,6 +51,7 @@ class FakeKinematics:
 def _model() -> SimpleNamespace:
     return SimpleNamespace(
         name="fake",
+        cache_key="fake@content",
         dof_names=["a", "b", "c", "d"],
         dof_range=RANGE,
         neutral_posture=np.array([0.0, 0.0, 0.0, 0.6]),

@@ -74,7 +74,9 @@ class OpenSimModel:
         structural_dofs: per muscle, the DOFs that can change its length (the joints
             between its path's bodies and wrap objects, through the couplers); dL/dq is
             exactly 0 about the others.
-        sha256: hash of the file; with the worker's source it keys the caches.
+        sha256: hash of the file; with the worker's source and ``opensim_version`` it
+            keys the caches.
+        opensim_version: the version of the opensim package that read the file.
     """
 
     name: str
@@ -89,6 +91,7 @@ class OpenSimModel:
     locked: list[str] = field(default_factory=list)
     structural_dofs: dict[str, list[str]] = field(default_factory=dict)
     sha256: str = ""
+    opensim_version: str = ""
 
     @property
     def n_dofs(self) -> int:
@@ -105,10 +108,12 @@ class OpenSimModel:
 
     @property
     def cache_key(self) -> str:
-        """Name, file hash, held values and the worker's source: what the samples depend on."""
+        """Name, file hash, held values, the worker's source and the opensim version: what
+        the samples depend on."""
         worker_hash = hashlib.sha256(WORKER.read_bytes()).hexdigest()[:12]
         held = ",".join(f"{k}={v:.12g}" for k, v in sorted(self.held.items()))
-        return f"{Path(self.name).name}@{self.sha256[:16]}/{worker_hash}/{held}"
+        name = Path(self.name).name
+        return f"{name}@{self.sha256[:16]}/{worker_hash}/opensim {self.opensim_version}/{held}"
 
 
 def load_osim(
@@ -172,4 +177,5 @@ def load_osim(
         locked=[c["name"] for c in coords if c["locked"] or c["prescribed"]],
         structural_dofs={m["name"]: [d for d in m["structural_dofs"] if d in kept] for m in chosen},
         sha256=info["sha256"],
+        opensim_version=str(info.get("opensim_version", "")),
     )

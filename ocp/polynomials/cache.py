@@ -4,9 +4,10 @@
 on the default sampling of the ``polynomials`` experiment (``experiments/polynomials.yaml``)
 and stores the resulting ``PolynomialSet`` as JSON under
 ``$XDG_CACHE_HOME/inverse-motor-control/polynomial_sets`` (or ``~/.cache``). The key
-(``ocp.native.cache.cache_key``) hashes the model name, mode, powers, sampling and the source
-of the fitting modules, so a change of any of them refits. Files are written atomically;
-a corrupt file is refitted.
+(``ocp.native.cache.cache_key``) hashes the model's ``cache_key`` (its content and the
+mujoco and myo-sim versions, ``ocp.model.model_content_key``, not its name), mode, powers,
+sampling and the source of the fitting modules, so a change of any of them refits. Files
+are written atomically; a corrupt file is refitted.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def polynomial_cache_dir() -> Path:
 
 
 def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, powers: tuple) -> str:
-    inputs = [model.name, mode, dataclasses.asdict(sampling), list(powers)]
+    inputs = [model.cache_key, mode, dataclasses.asdict(sampling), list(powers)]
     return cache_key(inputs, code=(__name__,))
 
 

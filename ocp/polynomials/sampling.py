@@ -5,8 +5,9 @@ grid over them (9 points per DOF by default) with test data at the midpoints bet
 points, every other DOF at its neutral value. Muscles that span many DOFs get a coarser
 grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
 held at neutral. Muscles spanning the same DOFs share one batch of postures. Datasets are
-cached on disk as ``.npz`` keyed by ``ocp.native.cache.cache_key`` (model name,
-configuration, code), written atomically; a corrupt cache file is regenerated with a
+cached on disk as ``.npz`` keyed by ``ocp.native.cache.cache_key`` (the model's
+``cache_key``: its content and the versions that built it, not its name; configuration,
+code), written atomically; a corrupt cache file is regenerated with a
 warning. ``smooth_branches`` marks the postures that sit across a jump of the exact path (a
 wrap-side switch), so that the experiments can report errors with and without them.
 """
@@ -432,7 +433,8 @@ class KinematicsSampler:
         evaluate_muscles: optional q (N, n_dofs), muscle indices -> (L (N, k), M (N, k,
             n_dofs)) for those muscles only; when given, each spanned-DOF group is sampled
             for its own muscles (OpenSim, where every muscle costs a path computation).
-            The model may give ``cache_key`` to key the datasets instead of its name.
+            The model's ``cache_key`` (its content, ``ocp.model.model_content_key``, or
+            an ``.osim`` file's hash) keys the datasets, never its name alone.
     """
 
     model: Any
@@ -440,6 +442,7 @@ class KinematicsSampler:
     config: SamplingConfig = field(default_factory=SamplingConfig)
     cache_dir: Path | None = field(default_factory=lambda: cache_root("datasets"))
     _spans: np.ndarray | None = None
+    _model_key: str | None = None
     evaluate_muscles: (
         Callable[[np.ndarray, Sequence[int]], tuple[np.ndarray, np.ndarray]] | None
     ) = None
@@ -474,7 +477,9 @@ class KinematicsSampler:
         names = [self.model.dof_names[j] for j in dof_index]
         path = None
         if self.cache_dir is not None:
-            model_name = str(getattr(self.model, "cache_key", self.model.name))
+            if self._model_key is None:  # once per sampler: hashing MyoHand takes 0.1 s
+                self._model_key = str(self.model.cache_key)
+            model_name = self._model_key
             if self.evaluate_muscles is not None:
                 model_name += "|" + ",".join(self.model.muscle_names[k] for k in members)
             key = _key(model_name, names, neutral, cfg, design, points)
