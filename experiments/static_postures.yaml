@@ -12,7 +12,7 @@ description: |
   `full: false` and `n_postures` for a seeded random subset.
 seed: 0
 model: myohand_r
-kinematics: polynomial        # or mujoco (then stiffness_derivative: central_difference)
+kinematics: polynomial        # or exact (MuJoCo; then stiffness_derivative: central_difference)
 polynomial_mode: exact        # M = dL/dq term by term, so dM/dq is d2L/dq2
 stiffness_derivative: exact   # or central_difference (the seed's, dq = 1% ROM)
 n_levels: 5

@@ -47,9 +47,20 @@ def test_tiny_fit_run_writes_both_routes_and_targets(tmp_path):
     assert len(nlp) == 2 and nlp.valid.any()
     assert set(runs.method) >= {"IPOPT", "COBYLA", "L-BFGS-B", "Powell", "TNC"}
     targets = pd.read_csv(folder / "fit_targets.csv")
-    assert len(targets) == 4 and set(targets.status) <= {"met", "**missed**"}
     stats = pd.read_csv(folder / "fit_phase_statistics.csv")
     assert {"table1", "nlp_ipopt", "scipy"} <= set(stats.parameters)
+    # each status follows from the run's own tables (a wrong verdict fails here)
+    ok = runs[(runs.route == "nlp_ipopt") & runs.valid & runs.stable].validated_jc.min()
+    sci = runs[runs.route == "scipy"].validated_jc.min()
+    r2 = stats.set_index("parameters").loc["nlp_ipopt"]
+    verdict = {True: "met", False: "**missed**"}
+    status = dict(zip(targets.target, targets.status, strict=True))
+    assert len(targets) == 4
+    assert status["NLP best Jc <= SciPy best Jc"] == verdict[bool(ok <= sci)]
+    for phase in ("swing", "stance"):
+        (name,) = [t for t in status if t.startswith(f"fitted R^2 {phase} >= ")]
+        threshold = float(name.split(">= ")[1].split()[0])
+        assert status[name] == verdict[bool(r2[f"r2_{phase}"] >= threshold)], name
     assert_report_rebuilds(folder)
 
 
@@ -71,7 +82,7 @@ def test_tiny_analysis_run_writes_every_analysis_and_rebuilds_its_report(tmp_pat
     gait = pd.read_csv(folder / "gait_seed.csv")
     assert len(gait) == 4 and (gait.speed > 0).all()
     sets = pd.read_csv(folder / "precision_sets.csv")
-    assert list(sets.kept) == [1, 1] and (sets.skipped >= 0).all()
+    assert list(sets.kept) == [1, 1]  # skipped: test_precision_study_counts_the_sets_it_skips
     hist = pd.read_parquet(folder / "sensitivity_histogram.parquet")
     for _, h in hist.groupby("perturbation"):  # a density: integrates to one
         assert ((h.bin_right - h.bin_left) * h.density).sum() == pytest.approx(1.0)
@@ -108,3 +119,37 @@ def test_speedup_picks_cheapest_rk4_at_equal_error_else_its_most_precise():
     assert speed.loc["seed_1ms_linear", "rk4_variant"] == "rk4_linear_0.001"
     # the cheapest variant within 1e-9 s is the coarse Hermite one
     assert speed.loc["target_1e-09", "rk4_variant"] == "rk4_hermite_0.01"
+
+
+def test_precision_study_counts_the_sets_it_skips():
+    """``skipped`` is the number of candidates drawn before the kept ones that have no
+    reference first cycle: recounted here on the same draws, independently."""
+    from ocp.cpg.cost import BOUNDS
+    from ocp.cpg.oscillator import PARAM_NAMES, CPGParams
+    from ocp.cpg.precision import precision_study
+    from ocp.cpg.reference import reference_first_cycle
+
+    seed, u, digits = CPGParams.from_seed_table(), 1.0, 20
+    study = precision_study(seed, u, 1, np.random.default_rng(3), digits)
+    rng = np.random.default_rng(3)  # the study's draws, in its order
+    z = seed.to_vector()
+    lo = np.array([BOUNDS[n][0] for n in PARAM_NAMES])
+    hi = np.array([BOUNDS[n][1] for n in PARAM_NAMES])
+    families = {
+        "near_optimum_1pct": z * (1.0 + 0.01 * rng.standard_normal((4, 11))),
+        "feasible_range": rng.uniform(lo, hi, (20, 11)),
+    }
+    expected = {}
+    for family, rows in families.items():
+        expected[family] = 0
+        for row in rows:
+            try:
+                reference_first_cycle(CPGParams.from_vector(row), u, digits)
+                break
+            except ValueError:
+                expected[family] += 1
+    counts = study.sets.set_index("family")
+    assert counts.skipped.to_dict() == expected and counts.kept.to_dict() == dict.fromkeys(
+        expected, 1
+    )
+    assert sum(expected.values()) > 0  # the draws do skip some sets: the count is exercised

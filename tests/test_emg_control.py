@@ -31,8 +31,13 @@ def _write(tmp_path, dropout=0.0, policy="interpolate"):
 def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path, small_default_set):
     folder = run_experiment(str(_write(tmp_path, 0.25, "reject")), tmp_path / "out", quiet=True)
     report = (folder / "report.md").read_text()
-    assert "synthetic" in report.lower() and "9.77" in report and "18.99" in report
+    assert "synthetic" in report.lower()
     tracking = pd.read_csv(folder / "emg_tracking.csv")
+    test = tracking[(tracking.selection == "seed") & (tracking.split == "test")]
+    for label, seed, kind in (("static", 9.77, "static"), ("dynamic", 18.99, "dynamic")):
+        ours = test[test.dof_kind == kind].deviation_pct_rom.median()  # from the table
+        row = f"| {label} DOFs, median deviation (% ROM) | {seed:g} | {ours:.2f} |"
+        assert row in report, (row, report)  # the report prints the table's own median
     assert {"movement", "repetition", "dof", "dof_kind", "deviation_pct_rom", "selection"} <= set(
         tracking.columns
     )

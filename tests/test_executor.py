@@ -117,7 +117,8 @@ def test_dask_local_cluster_equals_the_local_pool(tmp_path):
     log = run_sweep(ToyTask(), range(6), dask, make_executor(ExecutorConfig(kind="dask")))
     assert isinstance(make_executor(ExecutorConfig(kind="dask")), DaskExecutor)
     assert log.executor == "dask" and log.workers == 2 and log.computed == list(range(6))
-    assert 0.0 <= log.overhead_fraction <= 1.0
+    assert log.chunk_seconds > 0 and log.seconds > 0  # the workers' chunk times came back
+    assert log.overhead_fraction < 1.0  # so part of the wall time is counted inside chunks
     pd.testing.assert_frame_equal(read_sweep(local, range(6)), read_sweep(dask, range(6)))
     for c in range(6):  # the chunk files themselves are byte-identical
         assert local.path(c).read_bytes() == dask.path(c).read_bytes()
@@ -130,6 +131,13 @@ def test_sweep_log_overhead():
     assert log.overhead_fraction == pytest.approx(0.1)
     assert log.as_dict()["scheduling_overhead_fraction"] == pytest.approx(0.1)
     assert SweepLog().overhead_fraction == 0.0
+    # one chunk keeps one worker busy, whatever the pool: 1 - 5 / (1 x 10)
+    assert SweepLog(computed=[0], seconds=10.0, chunk_seconds=5.0, workers=4).overhead_fraction == (
+        pytest.approx(0.5)
+    )
+    # chunk time above busy x wall (clock skew between processes) clips to 0, never negative
+    skewed = SweepLog(computed=[0, 1], seconds=1.0, chunk_seconds=3.0, workers=2)
+    assert skewed.overhead_fraction == 0
 
 
 def test_executor_address_is_never_read_from_a_config(monkeypatch):

@@ -5,6 +5,7 @@ reloaded in OpenSim. Skipped where opensim (the ``opensim`` extra) is not instal
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 
@@ -109,6 +110,18 @@ def tiny(tmp_path_factory):
     path = tmp_path_factory.mktemp("tiny") / "tiny.osim"
     subprocess.run([opensim_python(), "-c", TINY, str(path)], check=True, capture_output=True)
     return path
+
+
+def test_ci_runs_the_opensim_tests():
+    """On CI (``CI`` set, as .ci/run runs) opensim must be importable by the worker's
+    interpreter: otherwise every test below would skip and CI would pass without them
+    (a 3.10 interpreter, or pip installing into another Python than pytest runs)."""
+    if not os.environ.get("CI"):
+        pytest.skip("not on CI (the CI variable is unset)")
+    assert opensim_available(), (
+        f"CI is set but {opensim_python()} cannot import opensim: the OpenSim tests would "
+        "skip; install the opensim extra into this interpreter (pip install '.[opensim]')"
+    )
 
 
 def test_the_worker_imports_only_numpy_and_opensim():
@@ -263,3 +276,37 @@ def test_aah_names_map_to_the_seeds_functional_groups():
     assert functional_group("RA_EPL") == "thumb"
     assert functional_group("RA_PT") == "wrist pronators"
     assert functional_group("RA_BIClong") == "other"
+
+
+@needs_opensim
+def test_polynomials_kind_end_to_end_on_an_osim(tiny, tmp_path, monkeypatch):
+    """The ``polynomials`` kind on a .osim, as ``experiments run`` runs it: sampled in the
+    worker, fitted, validated, benchmarked against OpenSim (seconds: 2 DOFs, coarse)."""
+    import pandas as pd
+    import yaml
+
+    from experiments.runner import run_experiment
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    config = tmp_path / "tiny_osim.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "name": "tiny_osim",
+                "kind": "polynomials",
+                "model": str(tiny),
+                "modes": ["exact"],
+                "sampling": {"grid_points": 5},
+                "structure": False,
+                "benchmark_modes": ["exact"],
+                "benchmark_postures": 20,
+                "benchmark_repeats": 1,
+            }
+        )
+    )
+    folder = run_experiment(str(config), out=tmp_path / "out", quiet=True)
+    fit = pd.read_parquet(folder / "fit_summary.parquet")
+    exact = fit[fit.method == "exact"].set_index("muscle")
+    assert sorted(exact.index) == ["m1", "m2"]  # m3 spans nothing: no polynomial
+    assert (exact.rmse_length_test_pct < 0.5).all(), exact.rmse_length_test_pct
+    assert "Targets against the seed" in (folder / "report.md").read_text()

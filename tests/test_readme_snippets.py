@@ -1,10 +1,13 @@
 """Every ```python block under the README's "## From Python" heading runs, each in a fresh
 namespace (all subsections: a snippet added to the README is tested without editing this
-file). A block whose subsection is in ``SLOW`` (it takes more than 20 s) carries the slow
-marker."""
+file), and the first number it prints equals the first number of the ```text block the
+README shows under it (to 1e-3 relative), so a snippet that runs but prints a wrong
+result fails. A block whose subsection is in ``SLOW`` (it takes more than 20 s) carries the
+slow marker."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -13,6 +16,8 @@ import pytest
 README = Path(__file__).resolve().parents[1] / "README.md"
 SECTION = "## From Python"
 SLOW: set[str] = set()  # subsection titles whose snippets take more than 20 s
+#: a printed decimal number (not a digit inside a name such as FDS2_r, nor an int)
+NUMBER = re.compile(r"(?<![\w.])[-+]?\d+\.\d+(?:[eE][-+]?\d+)?(?![\w.])")
 
 
 def python_blocks(text: str) -> list[tuple[str, str]]:
@@ -35,6 +40,25 @@ def python_blocks(text: str) -> list[tuple[str, str]]:
     return blocks
 
 
+def stated_outputs(text: str) -> list[str]:
+    """The ```text block the README shows under each ```python block of the section (what
+    the snippet prints), in the order of ``python_blocks``; "" where there is none before
+    the next python block."""
+    start = text.find(f"\n{SECTION}\n")
+    body = text[start + 1 :]
+    end = re.search(r"^## ", body[len(SECTION) :], flags=re.M)
+    body = body[: len(SECTION) + end.start()] if end else body
+    parts = re.split(r"^```python\n.*?^```$", body, flags=re.S | re.M)[1:]
+    found = [re.search(r"^```text\n(.*?)^```$", part, re.S | re.M) for part in parts]
+    return [m.group(1) if m else "" for m in found]
+
+
+def first_number(text: str) -> float | None:
+    """The first printed decimal number of ``text`` (``NUMBER``), or None."""
+    match = NUMBER.search(text)
+    return float(match.group()) if match else None
+
+
 def test_the_extractor_finds_every_block_of_the_section_and_nothing_else():
     text = (
         "# t\n\n## Before\n\n```python\nraise SystemExit\n```\n\n"
@@ -49,7 +73,18 @@ def test_the_extractor_finds_every_block_of_the_section_and_nothing_else():
     ]
 
 
+def test_stated_outputs_pair_each_snippet_with_the_text_block_under_it():
+    text = (
+        "## From Python\n\n```python\nprint(0.25)\n```\n\nIt prints:\n\n```text\n0.25\n```\n"
+        "\n```python\nx = 1\n```\n\n```python\nprint('FDS2_r', 3, 1.5e-07)\n```\n"
+        "\n```text\nFDS2_r 3 1.5e-07\n```\n\n## After\n\n```text\n9.0\n```\n"
+    )
+    assert stated_outputs(text) == ["0.25\n", "", "FDS2_r 3 1.5e-07\n"]
+    assert [first_number(t) for t in stated_outputs(text)] == [0.25, None, 1.5e-07]
+
+
 BLOCKS = python_blocks(README.read_text())
+STATED = stated_outputs(README.read_text())
 
 
 def test_the_readme_has_the_movement_snippet_within_ten_lines():
@@ -61,13 +96,24 @@ def test_the_readme_has_the_movement_snippet_within_ten_lines():
 
 
 @pytest.mark.parametrize(
-    "title, code",
+    "title, code, stated",
     [
         pytest.param(
-            title, code, marks=[pytest.mark.slow] if title in SLOW else [], id=f"{i}-{title}"
+            title,
+            code,
+            stated,
+            marks=[pytest.mark.slow] if title in SLOW else [],
+            id=f"{i}-{title}",
         )
-        for i, (title, code) in enumerate(BLOCKS)
+        for i, ((title, code), stated) in enumerate(zip(BLOCKS, STATED, strict=True))
     ],
 )
-def test_readme_snippet_runs(title, code):
+def test_readme_snippet_runs(title, code, stated, capsys):
     exec(compile(code, f"README.md ({title})", "exec"), {"__name__": "__readme__"})
+    printed = capsys.readouterr().out
+    want = first_number(stated)
+    assert want is not None, f"README ({title}): no ```text block with a number under it"
+    got = first_number(printed)
+    assert got is not None and math.isclose(got, want, rel_tol=1e-3), (
+        f"README ({title}) states {want}, the snippet printed {got}:\n{printed}"
+    )

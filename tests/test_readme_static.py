@@ -35,7 +35,7 @@ def test_the_static_snippets_run(capsys):
 
     problem = namespace["problem"]  # the declared problem at the README posture
     a, b = (solve_qp(problem, s).named(problem.muscle_names) for s in ("clarabel", "osqp"))
-    np.testing.assert_allclose(a.to_numpy(), b.to_numpy(), rtol=0, atol=1e-4)
+    np.testing.assert_allclose(a.to_numpy(), b.to_numpy(), rtol=0, atol=1e-10)  # README: ~1e-10
     namespace = {}  # each block runs on its own, as tests/test_readme_snippets.py runs them
     exec(compile(second, "README batch", "exec"), namespace)
     activations = namespace["activations"]

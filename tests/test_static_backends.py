@@ -1,6 +1,7 @@
 """Item 3 of the redesign: at every backend's default settings, ``solve_qp`` with Clarabel
-and with OSQP reaches the fast path's optimum (1e-4 in activation) on real postures, with
-and without stiffness rows, and reports the objective in the cost's own units."""
+and with OSQP reaches the fast path's optimum on real postures, with and without stiffness
+rows, to 1e-10 in activation as README and ``solve_qp`` claim (measured: <= 2.3e-12), and
+reports the objective in the cost's own units."""
 
 import numpy as np
 import pytest
@@ -34,14 +35,14 @@ def test_clarabel_and_osqp_reach_the_fast_path_at_default_settings(
         rows = static_rows(kinematics, params, q, zero, tau, c, model.range_of_motion, k_target)
         problem.set_rows(rows)
         matrix, target = problem.cost.stacked(rows)
-        fast = solve_box_lsq_batch(matrix[None], target[None], solver="bvls")
+        fast = solve_box_lsq_batch(matrix[None], target[None], solver="auto")  # the fast path
         assert fast.success[0]
         for solver in ("clarabel", "osqp"):
             result = solve_qp(problem, solver)  # no options: the backend's defaults
             assert result.success, (solver, result.status, result.message)
-            np.testing.assert_allclose(result.x, fast.x[0], rtol=0, atol=1e-4)
+            np.testing.assert_allclose(result.x, fast.x[0], rtol=0, atol=1e-10)  # the claim
             # J in the cost's units (not alpha^2 J of the scaled CVXPY problem)
-            assert result.objective == pytest.approx(fast.objective[0], rel=1e-6)
+            assert result.objective == pytest.approx(fast.objective[0], rel=1e-10)
             assert "backend_status" in result.extra
         named = result.named(problem.muscle_names)
         assert list(named.index) == list(params.names)
