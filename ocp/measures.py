@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ocp.parameters import SPAN_THRESHOLD_M
+from ocp.spans import SPAN_THRESHOLD_M
 
 
 def coactivation(

@@ -10,6 +10,8 @@ Both tables exist for any model: shipped CSV files in ``ocp/data/`` (``muscles_<
   (MuJoCo's ``actuator_lengthrange`` is not used: on MyoHand it misses up to 5 cm for
   FDS/FDP). DOFs driven by a joint equality (myoarm_r's shoulder rhythm) follow their
   independent DOF in every sample (``MusculoskeletalModel.apply_couplings``).
+- The DOFs a muscle spans (the ``spanned_dofs`` column, and the corners above):
+  ``ocp.spans.spanned_dofs``, the one rule and sample the polynomials use too.
 - Fmax: the model's own ``actuator_gainprm[:, 2]`` (consistent with its masses).
 - Where the muscle matches a seed muscle (Table 3-3, ``seed_muscles_ch3.csv``): the seed's
   *relative* values are carried over, since the seed's absolute lengths belong to another
@@ -41,10 +43,10 @@ import pandas as pd
 from ocp.input_files import float_columns, read_csv_file
 from ocp.kinematics import ExactKinematics
 from ocp.model import DATA_DIR, ModelError, MusculoskeletalModel
+from ocp.spans import SPAN_THRESHOLD_M, spanned_dofs  # noqa: F401 (SPAN_THRESHOLD_M: re-exported)
 
 K_STAR_RULE_C = 0.01251  # rad^-1, calibrated on MyoHand's seed DOFs (calibrate_k_star_rule)
 K_STAR_RULE_POINTS = 51  # grid points across a DOF's range for max |dL/dq|
-SPAN_THRESHOLD_M = 1e-4  # docs/spec.md, section 0.3: a muscle spans a DOF when |dL/dq| > 1e-4 m
 SEED_MUSCLES = DATA_DIR / "seed_muscles_ch3.csv"
 MUSCLE_COLUMNS = ["l_min_m", "l_pass_m", "l_max_m", "f_pass_n", "f_max_n"]
 
@@ -85,11 +87,6 @@ def seed_muscle_name(muscle: str, name_map: dict[str, str] | None = None) -> str
     return (name_map if name_map is not None else _seed_name_map()).get(base, "")
 
 
-def spanned_dofs(moment_arms: np.ndarray) -> np.ndarray:
-    """(n_muscles, n_dofs) boolean: |dL/dq| > 1e-4 m somewhere in the sampled postures."""
-    return np.any(np.abs(moment_arms) > SPAN_THRESHOLD_M, axis=0)
-
-
 def derive_muscle_table(
     model: MusculoskeletalModel, n_samples: int = 20000, seed: int = 0
 ) -> pd.DataFrame:
@@ -98,8 +95,10 @@ def derive_muscle_table(
     rng = np.random.default_rng(seed)
     lo, rom = model.dof_range[:, 0], model.range_of_motion
     q = model.apply_couplings(lo + rng.random((n_samples, model.n_dofs)) * rom)
-    lengths, moment_arms = kin.evaluate(q)
-    spans = spanned_dofs(moment_arms)
+    lengths, _ = kin.evaluate(q)
+    spans = spanned_dofs(  # the polynomials' rule and sample (ocp.spans), couplings applied
+        lambda p: kin.evaluate(model.apply_couplings(p)), model.dof_range, model.neutral_posture
+    )
     l_min, l_max = lengths.min(axis=0), lengths.max(axis=0)
     coupled = {c.dependent for c in model.couplings}
     for j in range(model.n_muscles):

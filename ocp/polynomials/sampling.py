@@ -1,6 +1,7 @@
 """Fitting and test datasets of exact muscle kinematics (docs/spec.md, section 1.6).
 
-Per muscle: the DOFs it spans (|dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
+Per muscle: the DOFs it spans (``ocp.spans.spanned_dofs``, the rule the muscle table uses
+too: |dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
 grid over them (9 points per DOF by default) with test data at the midpoints between grid
 points, every other DOF at its neutral value. Muscles that span many DOFs get a coarser
 grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
@@ -28,6 +29,7 @@ from scipy.stats import qmc
 
 from ocp.native.cache import cache_key, cache_root
 from ocp.polynomials.terms import design_matrix, monomials
+from ocp.spans import spanned_dofs  # the one rule (the muscle table uses it too)
 
 Design = Literal["auto", "grid", "sobol", "lhs"]
 
@@ -146,31 +148,6 @@ class MuscleDataset:
     @property
     def d(self) -> int:
         return len(self.dof_names)
-
-
-def spanned_dofs(
-    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-    dof_range: np.ndarray,
-    neutral: np.ndarray,
-    threshold: float = 1e-4,
-    points: int = 9,
-    random_points: int = 256,
-    seed: int = 0,
-) -> np.ndarray:
-    """(n_muscles, n_dofs) mask: |dL/dq| > threshold somewhere in the sampled range.
-
-    Samples a 1-D sweep per DOF (others neutral) plus a Sobol design over all DOFs.
-    """
-    n = dof_range.shape[0]
-    sweeps = []
-    for j in range(n):
-        q = np.tile(neutral, (points, 1))
-        q[:, j] = np.linspace(dof_range[j, 0], dof_range[j, 1], points)
-        sweeps.append(q)
-    u = qmc.Sobol(n, scramble=True, seed=seed).random(random_points)
-    rand = qmc.scale(u, dof_range[:, 0], dof_range[:, 1])
-    _, m = evaluate(np.vstack(sweeps + [rand]))
-    return np.abs(m).max(axis=0) > threshold
 
 
 def grid_postures(q_min: np.ndarray, q_max: np.ndarray, points: int) -> tuple[np.ndarray, ...]:
