@@ -76,7 +76,7 @@ from solvers.emg_regression import RegressionSettings, fit_decoder, regression_v
 from solvers.emg_sweep import DecodingSetup, decoder_floor, subject_sweep
 from solvers.result import NoSolution, SolveResult
 
-__all__ = ["Config", "report", "run", "solve_movement"]
+__all__ = ["Config", "report", "run"]
 
 
 class Config(ModelFields, ExperimentConfig):
@@ -176,28 +176,6 @@ class Config(ModelFields, ExperimentConfig):
         return movement_keys([self.trace_movement], "trace_movement")[0]
 
 
-def solve_movement(config: Config, model, params, kinematics, desired, level: float):
-    """CMEs of one movement by the seed's sequential method and their forward check, by
-    the library (``solvers.movement``); returns (problem, solution, simulation).
-    A failed frame raises or, with ``on_failed_solve: count``, is counted."""
-    problem = MovementCMEProblem.declare(
-        model,
-        params,
-        desired,
-        level,
-        CMEWeights(**config.weights.model_dump()),
-        uncontrolled=config.uncontrolled_dofs,
-        kinematics=kinematics,
-    )
-    solution = solvers.movement.solve_movement(
-        problem,
-        "sequential",
-        sequential=solvers.movement.SequentialOptions(qp_solver=config.solver),
-        on_failed="raise" if config.on_failed_solve == "error" else "count",
-    )
-    return problem, solution, solvers.movement.forward_check(problem, solution).simulation
-
-
 # ---------------------------------------------------------------- run
 
 
@@ -227,9 +205,22 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.log(f"[{config.name}] warning: {line.message}")
         for key in ctx.progress(list(trajectories), "CMEs at K* (sequential)"):
             desired = trajectories[key]
-            _, solution, sim = solve_movement(
-                config, model, params, kinematics, desired, config.stiffness
+            problem = MovementCMEProblem.declare(
+                model,
+                params,
+                desired,
+                config.stiffness,
+                CMEWeights(**config.weights.model_dump()),
+                uncontrolled=config.uncontrolled_dofs,
+                kinematics=kinematics,
             )
+            solution = solvers.movement.solve_movement(  # the library's, as movement_cmes
+                problem,
+                "sequential",
+                sequential=solvers.movement.SequentialOptions(qp_solver=config.solver),
+                on_failed="raise" if config.on_failed_solve == "error" else "count",
+            )
+            sim = solvers.movement.forward_check(problem, solution).simulation
             if solution.failed_solves or not np.all(np.isfinite(solution.excitation)):
                 failed.append(key)  # counted and left out: NaN CMEs cannot be decoded
                 continue

@@ -47,15 +47,23 @@ WARM_FROM_POSTURE = ("any", "0", "0.5")  # measured: docs/static_postures.md
 
 
 def reference_options(with_stiffness: bool) -> dict[str, float]:
-    """Clarabel options of the CVXPY reference the fast path is checked against.
+    """Clarabel options of the independent interior-point check of the fast path
+    (``solvers.static_reference``: CVXPY + Clarabel, tight, without refinement).
 
     ``StaticCMEProblem`` already scales its objective to O(1)
-    (``StaticCMECost.conditioning_scale``); these tolerances, with that scale, were
-    measured to reach 1e-5 in activations without refinement (docs/static_postures.md).
+    (``StaticCMECost.conditioning_scale``). Measured on the 400 postures of
+    ``solver_comparison.yaml`` (2026-12-23, docs/static_postures.md): without stiffness
+    rows ("any") 1e-9 reports all 400 optimal, within 2.0e-6 of the fast path in
+    activation, while 1e-10 (the former setting) stalls on 33 of them
+    (``optimal_inaccurate`` or ``solver_error``, up to 2.3e-4 away) and 1e-11 on 289;
+    with stiffness rows 1e-12 is the best measured (1e-9 to 1e-11 leave up to 1e-3). An
+    interior-point point cannot resolve the activations beyond ~1e-4 where only the
+    metabolic rows fix them (cond(H) ~ 1e11): the 40-digit certificate
+    (``solvers.kkt_certificate``) is the arbiter where the two disagree.
     """
     if with_stiffness:
         return {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
-    return {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+    return {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
 
 
 def problem_sources(

@@ -37,7 +37,10 @@ __all__ = [
 
 FAST_PATH = "fast path: native, levels in one call"
 BASELINE = "cvxpy+clarabel (default)"
-REFERENCE = "cvxpy+clarabel (reference)"
+#: an independent interior-point check (no active-set code shared with the fast path),
+#: not the most accurate row: its activations are good to ~1e-4 only, by the conditioning;
+#: the 40-digit certificates decide where it disagrees with the fast path
+REFERENCE = "cvxpy+clarabel (tight, unrefined)"
 OSQP_DEFAULT = "cvxpy+osqp (default)"
 CERTIFY_MAX = 40  # 40-digit certificates per run (about 0.3 s each)
 TIMING_BATCH = 25  # problems per timed call of the stacked batch solvers

@@ -28,6 +28,17 @@ def _write(tmp_path, dropout=0.0, policy="interpolate"):
     return path
 
 
+def test_the_kind_uses_the_library_solve_movement():
+    """emg_control solves its movements by ``solvers.solve_movement`` (as movement_cmes
+    does), with no copy of its own under the same name."""
+    import experiments.emg_control as emg_control
+    import solvers
+
+    assert not hasattr(emg_control, "solve_movement") or (
+        emg_control.solve_movement is solvers.solve_movement
+    )
+
+
 def test_tiny_run_writes_tables_and_a_synthetic_report(tmp_path, small_default_set):
     folder = run_experiment(str(_write(tmp_path, 0.25, "reject")), tmp_path / "out", quiet=True)
     report = (folder / "report.md").read_text()
@@ -123,15 +134,24 @@ def test_recorded_csv_input_reproduces_the_synthetic_run(tmp_path, model):
     cmes = pd.read_parquet(synthetic / "emg_reconstruction.parquet")
     assert len(cmes) > 0
     # regenerate the same recordings (same seed, same CMEs) and write them as CSV
-    from experiments.emg_control import Config, solve_movement
+    from experiments.emg_control import Config
     from ocp.kinematics_source import kinematics_provider
     from ocp.parameters import load_muscle_parameters
+    from problems.movement_cme import MovementCMEProblem
+    from problems.static_cme import CMEWeights
+    from solvers import SequentialOptions, forward_check, solve_movement  # as the kind does
 
     config = Config(name="rec", kind="emg_control", movements=["grasp/neutral"])
     desired = build_movement(model, "grasp", "neutral")
     params = load_muscle_parameters(model)
     kin = kinematics_provider(model, "exact")
-    _, solution, sim = solve_movement(config, model, params, kin, desired, 1.0)
+    weights = CMEWeights(**config.weights.model_dump())
+    problem = MovementCMEProblem.declare(
+        model, params, desired, 1.0, weights, config.uncontrolled_dofs, kin
+    )
+    options = SequentialOptions(qp_solver=config.solver)
+    solution = solve_movement(problem, "sequential", sequential=options)
+    sim = forward_check(problem, solution).simulation
     case = MovementCase("grasp/neutral", desired, solution.excitation, sim.q)
     subject = VirtualSubject.create(SubjectConfig(repetitions=3), model.muscle_names)
     raws = {(k, r): rec for k, r, rec in synthetic_recordings(subject, {case.key: case})}

@@ -238,3 +238,23 @@ def test_native_is_certified_by_a_40_digit_solve(batch, params, stiffness):
     x = fast.x[0].copy()
     x[np.argmax(x)] = 0.0  # the largest activation forced to its bound
     assert not certify(matrix[0], target[0], x).optimal
+
+
+def test_the_interior_point_check_is_optimal_where_the_old_tolerance_stalled():
+    """Without stiffness rows the check's tolerance (``reference_options``) is 1e-9: on
+    these 30 grid postures (README's declaration, exact kinematics) 1e-10 stalled on 11
+    (8 solver errors, 3 inaccurate); now every one is optimal and within the criteria's
+    1e-5 of the fast path."""
+    from ocp.model import load_model
+
+    hand = load_model("myohand_r")
+    problem = StaticCMEProblem.declare(hand, stiffness=None)
+    grid = PostureGrid.from_model(hand)
+    rows = problem.posture_rows(grid.postures(np.r_[97300:97325, 100375:100380]))
+    fast = solve_static_levels(rows, problem.cost, [None])
+    assert fast.success.all()
+    for k in range(len(fast.x)):
+        problem.set_rows(rows.take(k))
+        check = solve_qp(problem, "clarabel", reference_options(False), refine=False)
+        assert check.status == "optimal", (k, check.status)
+        np.testing.assert_allclose(check.x, fast.x[k], rtol=0, atol=1e-5)

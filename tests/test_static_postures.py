@@ -75,7 +75,7 @@ def test_tiny_run_writes_tables_figures_and_report(tmp_path, polynomial_file, mo
     ratio = (one["k_measured_mcp2_flexion_r"] / one["k_desired_mcp2_flexion_r"]).median()
     assert 0.5 < ratio < 1.5
     ref = pd.read_parquet(folder / "reference_check.parquet")
-    assert {"cvxpy+clarabel (reference)", "cvxpy+osqp (default)"} <= set(ref["solver"])
+    assert {"cvxpy+clarabel (tight, unrefined)", "cvxpy+osqp (default)"} <= set(ref["solver"])
     assert ref["certified_fast_optimal"].notna().sum() == 2
     for name in (
         "fig3_3_torque_error",
