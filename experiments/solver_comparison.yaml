@@ -5,8 +5,10 @@ description: |
   fast path (native C active set, all levels of a block of grid postures in one call,
   warm-started along the grid's neighbours and the levels, as in the sweep), the stacked
   batch backends (native cold, DAQP + polish, SciPy BVLS) and CVXPY + Clarabel / OSQP
-  re-solving the DPP problem per posture, with the reference check (objective to 1e-6,
-  active set, activations to 1e-5; 40-digit certificates where the reference disagrees).
+  re-solving the DPP problem per posture, checked against an independent interior-point
+  solve (CVXPY + Clarabel, tight, unrefined: objective to 1e-6, active set, activations
+  to 1e-5; 40-digit certificates decide where it disagrees, as its activations are good
+  to ~1e-4 only).
   400 postures = 16 random aligned blocks of 25 grid postures, x 6 stiffness levels.
   Tables solver_comparison (median/IQR µs per QP, QPs/s, gaps, violations, failures,
   speed-up), reference_check and solver_timing; figure solver_comparison. The sweep itself

@@ -430,7 +430,7 @@ def _reference_text(config, tables: Tables) -> list[str]:
         "fast path's active set (`solvers/kkt_certificate.py`) finds that active set "
         f"optimal in {int(cert['certified_fast_optimal'].astype(bool).sum())} and the "
         f"fast path's activations exact to {cert['certified_fast_x_error'].max():.1e}, "
-        f"while the reference is off by up to {cert['certified_reference_x_error'].max():.1e}"
+        f"while the check is off by up to {cert['certified_reference_x_error'].max():.1e}"
         " (cond(H) ~ 1e11 limits what an interior-point method resolves in double)."
         if len(cert)
         else ""
@@ -438,12 +438,15 @@ def _reference_text(config, tables: Tables) -> list[str]:
     fast = comparison[comparison["solver"] == FAST_PATH]
     speedup = float(fast["speedup_vs_cvxpy_clarabel"].iloc[0]) if len(fast) else np.nan
     return [
-        "## Fast path vs the CVXPY reference",
+        "## Fast path vs an independent interior-point check",
         "",
         f"{len(ref['posture'].unique())} postures (random blocks of the grid) x "
         f"{len(config.stiffness_levels)} levels. Gap = (objective of the solver - "
         "objective of the fast path)/fast; a negative gap would mean the fast path "
-        "missed the optimum. Where the reference "
+        "missed the optimum. The check is CVXPY + Clarabel at tight tolerances without "
+        "refinement (no code shared with the fast path); its activations are good to "
+        "~1e-4 only, so the 40-digit certificates decide where the two disagree. Where "
+        "the check "
         f"reports `optimal`, {int(passed.sum())}/{len(okref)} problems meet all three "
         "criteria (objective 1e-6 relative, same active set at 1e-6, activations 1e-5)."
         + cert_line,

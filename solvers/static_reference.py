@@ -3,7 +3,8 @@ the fast path (docs/static_postures.md).
 
 ``reference_check`` solves given posture rows at every stiffness level with the fast path
 (``solvers.batch_qp.solve_static_levels``), the stacked batch backends, CVXPY through
-``solvers.qp.solve_qp`` at its defaults (Clarabel, OSQP) and the tight CVXPY reference;
+``solvers.qp.solve_qp`` at its defaults (Clarabel, OSQP) and the independent
+interior-point check (CVXPY + Clarabel, tight, unrefined: good to ~1e-4 in activation);
 ``solver_comparison`` condenses the per-problem table into one row per solver.
 """
 
@@ -64,10 +65,12 @@ def reference_check(
     - CVXPY (DPP ``StaticCMEProblem``, re-solved per posture; the parameter update is not
       timed) through ``solvers.qp.solve_qp`` at its defaults with Clarabel and with OSQP
       (the "default" rows: scaled problem, backend defaults, refinement), and the
-      reference: Clarabel on the scaled problem at tight tolerances
-      (``reference_options``), without refinement, so that it checks the fast path
-      independently. Where the reference reports optimal but misses the criteria
-      (``meets_criteria``), a 40-digit solve on the fast path's active set decides.
+      independent check ``REFERENCE``: Clarabel on the scaled problem at tight
+      tolerances (``reference_options``), without refinement, so that it shares no code
+      with the fast path. It is not the most accurate row (an interior-point point
+      resolves the activations to ~1e-4 only, cond(H) ~ 1e11): where it reports optimal
+      but misses the criteria (``meets_criteria``), a 40-digit solve on the fast path's
+      active set decides.
 
     Parameters
     ----------
