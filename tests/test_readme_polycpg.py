@@ -20,7 +20,8 @@ def snippet(heading: str) -> str:
     return block.group(1)
 
 
-@pytest.mark.parametrize(("heading", "max_lines"), [("Polynomials", 6), ("CPG", 6)])
+# Polynomials: 6 lines and the print whose number tests/test_readme_snippets.py checks
+@pytest.mark.parametrize(("heading", "max_lines"), [("Polynomials", 7), ("CPG", 6)])
 def test_snippet_is_short(heading: str, max_lines: int) -> None:
     code = [line for line in snippet(heading).splitlines() if line.strip()]
     assert len(code) <= max_lines
