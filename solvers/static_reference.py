@@ -3,7 +3,8 @@ the fast path (docs/static_postures.md).
 
 ``reference_check`` solves given posture rows at every stiffness level with the fast path
 (``solvers.batch_qp.solve_static_levels``), the stacked batch backends, CVXPY through
-``solvers.qp.solve_qp`` at its defaults (Clarabel, OSQP) and the tight CVXPY reference;
+``solvers.qp.solve_qp`` at its defaults (Clarabel, OSQP) and the independent
+interior-point check (CVXPY + Clarabel, tight, unrefined: good to ~1e-4 in activation);
 ``solver_comparison`` condenses the per-problem table into one row per solver.
 """
 
@@ -37,7 +38,10 @@ __all__ = [
 
 FAST_PATH = "fast path: native, levels in one call"
 BASELINE = "cvxpy+clarabel (default)"
-REFERENCE = "cvxpy+clarabel (reference)"
+#: an independent interior-point check (no active-set code shared with the fast path),
+#: not the most accurate row: its activations are good to ~1e-4 only, by the conditioning;
+#: the 40-digit certificates decide where it disagrees with the fast path
+REFERENCE = "cvxpy+clarabel (tight, unrefined)"
 OSQP_DEFAULT = "cvxpy+osqp (default)"
 CERTIFY_MAX = 40  # 40-digit certificates per run (about 0.3 s each)
 TIMING_BATCH = 25  # problems per timed call of the stacked batch solvers
@@ -61,10 +65,12 @@ def reference_check(
     - CVXPY (DPP ``StaticCMEProblem``, re-solved per posture; the parameter update is not
       timed) through ``solvers.qp.solve_qp`` at its defaults with Clarabel and with OSQP
       (the "default" rows: scaled problem, backend defaults, refinement), and the
-      reference: Clarabel on the scaled problem at tight tolerances
-      (``reference_options``), without refinement, so that it checks the fast path
-      independently. Where the reference reports optimal but misses the criteria
-      (``meets_criteria``), a 40-digit solve on the fast path's active set decides.
+      independent check ``REFERENCE``: Clarabel on the scaled problem at tight
+      tolerances (``reference_options``), without refinement, so that it shares no code
+      with the fast path. It is not the most accurate row (an interior-point point
+      resolves the activations to ~1e-4 only, cond(H) ~ 1e11): where it reports optimal
+      but misses the criteria (``meets_criteria``), a 40-digit solve on the fast path's
+      active set decides.
 
     Parameters
     ----------

@@ -61,6 +61,13 @@ def test_tiny_fit_run_writes_both_routes_and_targets(tmp_path):
     )
     stats = pd.read_csv(folder / "fit_phase_statistics.csv")
     assert {"table1", "nlp_ipopt", "scipy"} <= set(stats.parameters)
+    # each fitted-R^2 verdict follows from the run's own phase statistics
+    r2 = stats.set_index("parameters").loc["nlp_ipopt"]
+    nlp_rows = targets[targets.case == "NLP optimum"]
+    for phase in ("swing", "stance"):
+        row = nlp_rows.loc[f"r2_{phase}"]
+        assert row.measured == pytest.approx(r2[f"r2_{phase}"], abs=1e-9)
+        assert row.status == ("met" if r2[f"r2_{phase}"] >= 0.999 else "missed")
     assert_report_rebuilds(folder)
 
 
@@ -82,7 +89,7 @@ def test_tiny_analysis_run_writes_every_analysis_and_rebuilds_its_report(tmp_pat
     gait = pd.read_csv(folder / "gait_seed.csv")
     assert len(gait) == 4 and (gait.speed > 0).all()
     sets = pd.read_csv(folder / "precision_sets.csv")
-    assert list(sets.kept) == [1, 1] and (sets.skipped >= 0).all()
+    assert list(sets.kept) == [1, 1]  # skipped: test_precision_study_counts_the_sets_it_skips
     hist = pd.read_parquet(folder / "sensitivity_histogram.parquet")
     for _, h in hist.groupby("perturbation"):  # a density: integrates to one
         assert ((h.bin_right - h.bin_left) * h.density).sum() == pytest.approx(1.0)
@@ -119,3 +126,37 @@ def test_speedup_picks_cheapest_rk4_at_equal_error_else_its_most_precise():
     assert speed.loc["seed_1ms_linear", "rk4_variant"] == "rk4_linear_0.001"
     # the cheapest variant within 1e-9 s is the coarse Hermite one
     assert speed.loc["target_1e-09", "rk4_variant"] == "rk4_hermite_0.01"
+
+
+def test_precision_study_counts_the_sets_it_skips():
+    """``skipped`` is the number of candidates drawn before the kept ones that have no
+    reference first cycle: recounted here on the same draws, independently."""
+    from ocp.cpg.cost import BOUNDS
+    from ocp.cpg.oscillator import PARAM_NAMES, CPGParams
+    from ocp.cpg.precision import precision_study
+    from ocp.cpg.reference import reference_first_cycle
+
+    seed, u, digits = CPGParams.from_seed_table(), 1.0, 20
+    study = precision_study(seed, u, 1, np.random.default_rng(3), digits)
+    rng = np.random.default_rng(3)  # the study's draws, in its order
+    z = seed.to_vector()
+    lo = np.array([BOUNDS[n][0] for n in PARAM_NAMES])
+    hi = np.array([BOUNDS[n][1] for n in PARAM_NAMES])
+    families = {
+        "near_optimum_1pct": z * (1.0 + 0.01 * rng.standard_normal((4, 11))),
+        "feasible_range": rng.uniform(lo, hi, (20, 11)),
+    }
+    expected = {}
+    for family, rows in families.items():
+        expected[family] = 0
+        for row in rows:
+            try:
+                reference_first_cycle(CPGParams.from_vector(row), u, digits)
+                break
+            except ValueError:
+                expected[family] += 1
+    counts = study.sets.set_index("family")
+    assert counts.skipped.to_dict() == expected and counts.kept.to_dict() == dict.fromkeys(
+        expected, 1
+    )
+    assert sum(expected.values()) > 0  # the draws do skip some sets: the count is exercised

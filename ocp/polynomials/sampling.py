@@ -1,12 +1,14 @@
 """Fitting and test datasets of exact muscle kinematics (docs/spec.md, section 1.6).
 
-Per muscle: the DOFs it spans (|dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
+Per muscle: the DOFs it spans (``ocp.spans.spanned_dofs``, the rule the muscle table uses
+too: |dL/dq| > 1e-4 m somewhere in the sampled range), a uniform
 grid over them (9 points per DOF by default) with test data at the midpoints between grid
 points, every other DOF at its neutral value. Muscles that span many DOFs get a coarser
 grid or space-filling samples (Sobol or LHS, ``scipy.stats.qmc``), and a DOF subset can be
 held at neutral. Muscles spanning the same DOFs share one batch of postures. Datasets are
-cached on disk as ``.npz`` keyed by ``ocp.native.cache.cache_key`` (model name,
-configuration, code), written atomically; a corrupt cache file is regenerated with a
+cached on disk as ``.npz`` keyed by ``ocp.native.cache.cache_key`` (the model's
+``cache_key``: its content and the versions that built it, not its name; configuration,
+code), written atomically; a corrupt cache file is regenerated with a
 warning. ``smooth_branches`` marks the postures that sit across a jump of the exact path (a
 wrap-side switch), so that the experiments can report errors with and without them.
 """
@@ -28,6 +30,7 @@ from scipy.stats import qmc
 from ocp.errors import InputError
 from ocp.native.cache import cache_key, cache_root
 from ocp.polynomials.terms import design_matrix, monomials
+from ocp.spans import spanned_dofs  # the one rule (the muscle table uses it too)
 
 Design = Literal["auto", "grid", "sobol", "lhs"]
 
@@ -146,31 +149,6 @@ class MuscleDataset:
     @property
     def d(self) -> int:
         return len(self.dof_names)
-
-
-def spanned_dofs(
-    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-    dof_range: np.ndarray,
-    neutral: np.ndarray,
-    threshold: float = 1e-4,
-    points: int = 9,
-    random_points: int = 256,
-    seed: int = 0,
-) -> np.ndarray:
-    """(n_muscles, n_dofs) mask: |dL/dq| > threshold somewhere in the sampled range.
-
-    Samples a 1-D sweep per DOF (others neutral) plus a Sobol design over all DOFs.
-    """
-    n = dof_range.shape[0]
-    sweeps = []
-    for j in range(n):
-        q = np.tile(neutral, (points, 1))
-        q[:, j] = np.linspace(dof_range[j, 0], dof_range[j, 1], points)
-        sweeps.append(q)
-    u = qmc.Sobol(n, scramble=True, seed=seed).random(random_points)
-    rand = qmc.scale(u, dof_range[:, 0], dof_range[:, 1])
-    _, m = evaluate(np.vstack(sweeps + [rand]))
-    return np.abs(m).max(axis=0) > threshold
 
 
 def grid_postures(q_min: np.ndarray, q_max: np.ndarray, points: int) -> tuple[np.ndarray, ...]:
@@ -433,7 +411,8 @@ class KinematicsSampler:
         evaluate_muscles: optional q (N, n_dofs), muscle indices -> (L (N, k), M (N, k,
             n_dofs)) for those muscles only; when given, each spanned-DOF group is sampled
             for its own muscles (OpenSim, where every muscle costs a path computation).
-            The model may give ``cache_key`` to key the datasets instead of its name.
+            The model's ``cache_key`` (its content, ``ocp.model.model_content_key``, or
+            an ``.osim`` file's hash) keys the datasets, never its name alone.
     """
 
     model: Any
@@ -441,6 +420,7 @@ class KinematicsSampler:
     config: SamplingConfig = field(default_factory=SamplingConfig)
     cache_dir: Path | None = field(default_factory=lambda: cache_root("datasets"))
     _spans: np.ndarray | None = None
+    _model_key: str | None = None
     evaluate_muscles: (
         Callable[[np.ndarray, Sequence[int]], tuple[np.ndarray, np.ndarray]] | None
     ) = None
@@ -475,7 +455,9 @@ class KinematicsSampler:
         names = [self.model.dof_names[j] for j in dof_index]
         path = None
         if self.cache_dir is not None:
-            model_name = str(getattr(self.model, "cache_key", self.model.name))
+            if self._model_key is None:  # once per sampler: hashing MyoHand takes 0.1 s
+                self._model_key = str(self.model.cache_key)
+            model_name = self._model_key
             if self.evaluate_muscles is not None:
                 model_name += "|" + ",".join(self.model.muscle_names[k] for k in members)
             key = _key(model_name, names, neutral, cfg, design, points)

@@ -17,6 +17,7 @@ from experiments.fields.model import (
     ModelFields,
     StiffnessUnitField,
     check_model_fields,
+    model_fingerprint,
 )
 from experiments.fields.ocp import OCPOptions
 from experiments.fields.stiffness import StiffnessLevel
@@ -137,9 +138,8 @@ class Config(ModelFields, ExperimentConfig):
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
         exclude = {"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"}
-        return config_fingerprint(
-            self, exclude, "experiments.kinds.movement_cmes.run", _file_hashes(self)
-        )
+        extra = {**_file_hashes(self), **model_fingerprint(self)}  # contents, not names
+        return config_fingerprint(self, exclude, "experiments.kinds.movement_cmes.run", extra)
 
 
 def _file_hashes(config: Config) -> dict[str, str]:

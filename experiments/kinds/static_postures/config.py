@@ -10,7 +10,12 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from experiments.core.config import MAX_STIFFNESS, ConfigError, ExperimentConfig, checking
-from experiments.fields.model import ModelFields, StiffnessUnitField, check_model_fields
+from experiments.fields.model import (
+    ModelFields,
+    StiffnessUnitField,
+    check_model_fields,
+    model_fingerprint,
+)
 from experiments.fields.weights import Weights
 from experiments.sweep.chunk_store import config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
@@ -141,7 +146,7 @@ class Config(ModelFields, ExperimentConfig):
         fields that only say how or where to run), the polynomial file, and the source of
         the kind's module (``experiments.kinds.static_postures.run``) and of every toolkit module it
         imports."""
-        extra = {}
+        extra: dict = model_fingerprint(self)  # the model's content, not its name
         if self.polynomial_file:
             read_text_file(self.polynomial_file, "polynomial_file")  # one line when unreadable
             content = Path(self.polynomial_file).read_bytes()
