@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from ocp.kinematics_source import KINEMATICS_KINDS, kinematics_provider
-from ocp.model import MusculoskeletalModel
+from ocp.model import ModelError, MusculoskeletalModel
 from ocp.movements import Trajectory
 from ocp.muscle import generalized_force, integrate_activation, muscle_force
 from ocp.parameters import MuscleParameters
@@ -101,14 +101,14 @@ def lock_held(model: MusculoskeletalModel, trajectory: Trajectory) -> Trajectory
 
     Raises
     ------
-    ValueError : the trajectory moves a held DOF.
+    ModelError : the trajectory moves a held DOF (the user's ``held_dofs``: bad input).
     """
     held = model.held_index
     if held.size == 0:
         return trajectory
     moved = [d for d in trajectory.moving_dofs if model.resolve_dof(d) in model.held_dofs]
     if moved:
-        raise ValueError(
+        raise ModelError(
             f"held_dofs: DOF {model.resolve_dof(moved[0])!r} is held but movement "
             f"{trajectory.name!r} moves it; leave it out of held_dofs"
         )

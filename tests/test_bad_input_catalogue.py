@@ -459,7 +459,7 @@ def test_repeated_item_looks_into_every_list_at_any_depth():
     numbers by value; a field marked ``repeats_allowed`` (one value per channel) is left."""
     from pydantic import BaseModel, Field
 
-    from experiments.core.config import REPEATS_ALLOWED, repeated_item
+    from experiments.core.repeats import REPEATS_ALLOWED, repeated_item
 
     class Inner(BaseModel):
         names: list[str] = []

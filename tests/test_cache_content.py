@@ -90,7 +90,7 @@ def test_polynomials_rerun_after_adding_a_muscle(xdg, tmp_path):
 def test_sweep_chunk_key_follows_the_model_file_and_tables(tmp_path, kind):
     import importlib
 
-    Config = importlib.import_module(f"experiments.{kind}").Config
+    Config = importlib.import_module(f"experiments.kinds.{kind}.config").Config
     path = write_probe(tmp_path / "m.xml", 2)
     fields = {"name": "c", "kind": kind, "model": str(path)}
     first = Config.model_validate(fields).fingerprint()

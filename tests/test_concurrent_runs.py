@@ -22,8 +22,9 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
-from experiments.sweep.chunk_store import IncompleteResult, TableSetStore, owned_store
+from experiments.sweep.chunk_store import IncompleteResult, TableSetStore
 from experiments.sweep.executor import LocalExecutor, run_sweep
+from experiments.sweep.ownership import owned_store
 from ocp.native.cache import clear_cache
 from ocp.native.folder_lock import try_lock
 

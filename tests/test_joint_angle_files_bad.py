@@ -135,7 +135,8 @@ def test_the_frame_count_is_checked_before_anything_is_allocated(tmp_path, capsy
     are checked first, against max_frames (default 100,000), which the entry can raise."""
     monkeypatch.chdir(tmp_path)
     for name, end in (("long.mot", 1e6), ("huge.mot", 1e306)):
-        rows = [(end * k / 5, 5.0) for k in range(6)]
+        # flexion_r moves in the first 200 s (the window below) and slowly after
+        rows = [(0.0, 0.0), (100.0, 40.0)] + [(end * k / 5, 5.0 * k) for k in range(1, 6)]
         (tmp_path / name).write_text(_mot(rows))
     code, lines = _validate(tmp_path, capsys, "long.mot")
     assert code == 2 and len(lines) == 1, lines

@@ -59,7 +59,12 @@ THROWAWAY = {
         from experiments.kinds.squares.config import Config
         from experiments.kinds.squares.report import report
 
-        __all__ = ["Config", "report", "run"]
+        from experiments.reporting.glossary import Term
+
+        __all__ = ["GLOSSARY", "Config", "report", "run"]
+
+        #: the kind's own terms: the shared glossary is not edited
+        GLOSSARY = (Term("square", r"\\bsquares?\\b", "a number times itself."),)
 
 
         def run(config, ctx):
@@ -103,7 +108,8 @@ def test_a_new_kind_folder_is_picked_up_by_every_command(tmp_path):
     targets = pd.read_parquet(result / "seed_targets.parquet")
     assert targets.status.tolist() == ["met"] and targets.measured.tolist() == [6.0]
     assert _cli(tmp_path, "report", str(result)).returncode == 0
-    assert "mean = 6.00" in (result / "report.md").read_text()
+    report = (result / "report.md").read_text()
+    assert "mean = 6.00" in report and "- `square`: a number times itself." in report
     # nothing of the toolkit's tree was written: the kind lives in its own folder
     assert not (KINDS / "squares").exists()
 

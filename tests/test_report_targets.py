@@ -210,7 +210,9 @@ def test_a_missed_movement_target_is_diagnosed_from_the_model_at_hand():
         frame = tables[name]
         frame = frame[frame.dof == "cmc_flexion_r"].assign(dof="r_elbow_flex")
         tables[name] = frame.reset_index(drop=True)
-    table = targets_table("movement_cmes", target_measurements(config, tables))
+    table = targets_table(
+        registry.kind_targets("movement_cmes"), target_measurements(config, tables)
+    )
     missed = table[table.status == "missed"]
     assert {"mean_deviation", "torque_error_p99"} <= set(missed.target)
     for reason in missed.reason:

@@ -26,8 +26,8 @@ from test_bad_input_catalogue import BASE, CASES, REPEATED
 from test_cli import BAD
 from test_cli_conventions import GRASP, NAME_CASES
 
-from experiments import registry
 from experiments.cli import main
+from experiments.core import kinds as registry
 
 
 def _elbow_files(folder: Path) -> None:
@@ -175,7 +175,7 @@ def _name_fields(model: type[BaseModel], prefix: str = "") -> Iterator[tuple[str
 
 UNKNOWN = [
     (kind, field, value)
-    for kind in registry.KINDS
+    for kind in registry.kind_names()
     for field, value in _name_fields(registry.kind_module(kind).Config)
 ]
 
@@ -183,8 +183,8 @@ UNKNOWN = [
 def test_every_kind_has_a_base_and_its_name_fields_are_found():
     """The cases below cover every kind of the registry, and a kind with a model field
     has it among them (a kind added without a base, or a walk that finds nothing, fails)."""
-    assert set(registry.KINDS) <= set(BASE), set(registry.KINDS) - set(BASE)
-    for kind in registry.KINDS:
+    assert set(registry.kind_names()) <= set(BASE), set(registry.kind_names()) - set(BASE)
+    for kind in registry.kind_names():
         if "model" in registry.kind_module(kind).Config.model_fields:
             assert (kind, "model", "nope") in UNKNOWN, kind
 

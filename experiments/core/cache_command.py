@@ -51,14 +51,18 @@ def add_parser(add: Callable[..., argparse.ArgumentParser]) -> None:
 
 def info_lines(usage: list[CacheUsage]) -> list[str]:
     """The lines of ``experiments cache info`` for ``usage`` (``cache_usage()``)."""
+    from experiments.core.kinds import kind_names
     from ocp.native.cache import CACHE_KINDS, cache_root
 
+    experiment_kinds = set(kind_names())  # a new sweep kind's chunk folder needs no entry
     lines = [f"cache: {cache_root()}", f"{'kind':16s} {'entries':>8s} {'size':>10s}  holds"]
     for item in usage:
-        lines.append(
-            f"{item.kind:16s} {item.entries:8d} {format_bytes(item.bytes):>10s}  "
-            f"{CACHE_KINDS.get(item.kind, 'not a documented kind')}"
+        holds = CACHE_KINDS.get(item.kind) or (
+            f"sweep chunks of the experiment kind {item.kind}"
+            if item.kind in experiment_kinds
+            else "not a documented kind"
         )
+        lines.append(f"{item.kind:16s} {item.entries:8d} {format_bytes(item.bytes):>10s}  {holds}")
     total_entries = sum(u.entries for u in usage)
     total = format_bytes(sum(u.bytes for u in usage))
     lines.append(f"{'total':16s} {total_entries:8d} {total:>10s}")

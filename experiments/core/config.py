@@ -16,8 +16,6 @@ import contextlib
 import difflib
 import re
 import sys
-import types
-import typing
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,10 +25,12 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    TypeAdapter,
     ValidationError,
     field_validator,
 )
+
+from experiments.core.locations import allowed_fields, is_field, origin
+from experiments.core.repeats import repeated_item
 
 
 class ConfigError(ValueError):
@@ -288,12 +288,12 @@ def validate(
         message = str(err["msg"]).removeprefix("Value error, ")
         if not loc:  # a check of the whole config: its message names the field first
             head, sep, rest = message.partition(": ")
-            if sep and _is_field(config_type, head.split(".")):
+            if sep and is_field(config_type, head.split(".")):
                 loc, message = tuple(head.split(".")), rest
         field = ".".join(str(p) for p in loc) or "(top level)"
         where = origin(source, loc, overrides)
         if err["type"] == "extra_forbidden":
-            allowed = _allowed_fields(config_type, err["loc"][:-1])
+            allowed = allowed_fields(config_type, err["loc"][:-1])
             close = difflib.get_close_matches(str(err["loc"][-1]), allowed, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             listed = ", ".join(allowed) if allowed else "see `experiments schema` of the kind"
@@ -310,205 +310,23 @@ def validate(
     return config
 
 
-#: ``json_schema_extra`` key of a list field whose items may repeat (one value per channel);
-#: every other list holds distinct items (``repeated_item``)
-REPEATS_ALLOWED = "repeats_allowed"
 
 
-#: a repeated item: its field path (with the index of the second occurrence) and the message
-_Repeated = tuple[tuple[str | int, ...], str]
 
 
-def repeated_item(config: BaseModel) -> _Repeated | None:
-    """The first item given twice in a list of ``config``, at any depth: every list field
-    (DOFs, muscles, movements, levels, modes, ...), every list inside a mapping field
-    (``levels: {dof: [...]}``) and inside a nested model or a list of models, except a field
-    marked ``json_schema_extra={REPEATS_ALLOWED: True}``. Numbers compare by value (``1`` and
-    ``1.0`` are the same level), models by their fields.
-
-    Parameters
-    ----------
-    config
-        A validated config (or any pydantic model).
-
-    Returns
-    -------
-    tuple or None
-        ``(loc, message)``: the field path with the index of the second occurrence, and
-        ``"'x' is given twice (items 0 and 1); allowed: each item once"``; None when every
-        list holds distinct items.
-    """
-    for name, field in type(config).model_fields.items():
-        extra = field.json_schema_extra
-        if isinstance(extra, dict) and extra.get(REPEATS_ALLOWED):
-            continue
-        found = _repeated_in(getattr(config, name), (name,))
-        if found is not None:
-            return found
-    return None
 
 
-def _repeated_in(value: Any, loc: tuple[str | int, ...]) -> _Repeated | None:
-    """``repeated_item`` of one field value at ``loc``."""
-    if isinstance(value, BaseModel):
-        found = repeated_item(value)
-        return None if found is None else ((*loc, *found[0]), found[1])
-    if isinstance(value, dict):
-        for key, item in value.items():
-            found = _repeated_in(item, (*loc, str(key)))
-            if found is not None:
-                return found
-        return None
-    if not isinstance(value, list):
-        return None
-    seen: dict[Any, int] = {}
-    for i, item in enumerate(value):
-        if isinstance(item, BaseModel | dict):
-            found = _repeated_in(item, (*loc, i))
-            if found is not None:
-                return found
-        key = _item_key(item)
-        if key in seen:
-            shown = f"item {i}" if isinstance(item, BaseModel | dict) else repr(item)
-            return (
-                (*loc, i),
-                f"{shown} is given twice (items {seen[key]} and {i}); allowed: each item once",
-            )
-        seen[key] = i
-    return None
 
 
-def _item_key(item: Any) -> Any:
-    """What two list items are compared by: a number's value, a model's or a mapping's
-    JSON, anything else itself (its repr when unhashable)."""
-    if isinstance(item, bool):
-        return ("bool", item)
-    if isinstance(item, int | float):
-        return float(item)
-    if isinstance(item, BaseModel | dict | list):
-        return TypeAdapter(Any).dump_json(item).decode()
-    try:
-        hash(item)
-    except TypeError:
-        return repr(item)
-    return item
 
 
-def origin(source: str, loc: Sequence[str | int], overrides: Sequence[str] = ()) -> str:
-    """Where the value at ``loc`` (a field path) came from, as a message prefix.
-
-    Parameters
-    ----------
-    source
-        The experiment file.
-    loc
-        The field path (keys and list indices), e.g. ``("stiffness", 0)``.
-    overrides
-        The ``--set PATH=VALUE`` items, in order.
-
-    Returns
-    -------
-    str
-        ``"--set PATH=VALUE"`` for the last override whose path and ``loc`` agree as far
-        as both go (``--set stiffness=[-1]`` for ``stiffness.0``, ``--set
-        ocp.solver=fatrop`` for ``ocp``); else ``"FILE, line N"`` of the node in the file
-        (``field_line``), or ``"FILE"`` when the field is not written there.
-    """
-    path = [str(p) for p in loc]
-    for item in reversed(list(overrides)):
-        keys = item.partition("=")[0].split(".")
-        n = min(len(keys), len(path))
-        if n and keys[:n] == path[:n]:
-            return f"--set {item}"
-    parts = [int(p) if isinstance(p, str) and p.isdigit() else p for p in loc]
-    line = field_line(source, tuple(parts))
-    return f"{source}, line {line}" if line else source
 
 
-def field_line(source: str, loc: tuple) -> int | None:
-    """The 1-based line of the YAML node at ``loc`` (keys and list indices) in the file
-    ``source``; the deepest existing ancestor's line when a part is missing (an override
-    or a default), None when ``source`` is not a readable YAML file."""
-    try:
-        node = yaml.compose(Path(source).read_text())
-    except (OSError, yaml.YAMLError):
-        return None
-    line = None
-    for part in loc:
-        if isinstance(node, yaml.MappingNode):
-            match = [(k, v) for k, v in node.value if k.value == str(part)]
-            if not match:
-                break
-            key, node = match[0]
-            line = key.start_mark.line + 1
-        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
-            if part >= len(node.value):
-                break
-            node = node.value[part]
-            line = node.start_mark.line + 1
-        else:
-            break
-    return line
 
 
-def _is_field(config_type: type[BaseModel], path: Sequence[str]) -> bool:
-    """True when ``path`` (``["selection", "drop_movements"]``) is a field of
-    ``config_type``, through nested models."""
-    model: Any = config_type
-    for part in path:
-        fields = getattr(model, "model_fields", None)
-        if not isinstance(fields, dict) or part not in fields:
-            return False
-        model = fields[part].annotation
-    return True
 
 
-def _allowed_fields(config_type: type[BaseModel], loc: tuple) -> list[str]:
-    """The fields of the model at ``loc`` (the path of an unknown key, less the key): through
-    nested models, list items (an index), mapping values and the members of a union (the
-    tag of a tagged union, or a member's class name, as pydantic puts them in ``loc``);
-    empty when ``loc`` leads to no model."""
-    annotation: Any = config_type
-    for part in loc:
-        annotation = _below(annotation, part)
-        if annotation is None:
-            return []
-    model = _models(annotation)
-    return list(model[0].model_fields) if len(model) == 1 else []
 
 
-def _models(annotation: Any) -> list[type[BaseModel]]:
-    """The pydantic models ``annotation`` may be (``Annotated`` and unions unwrapped)."""
-    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
-    if origin is typing.Annotated:
-        return _models(args[0])
-    if origin in (typing.Union, types.UnionType):
-        return [m for a in args for m in _models(a)]
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return [annotation]
-    return []
 
 
-def _below(annotation: Any, part: str | int) -> Any:
-    """The annotation one ``loc`` step below ``annotation``, or None."""
-    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
-    if origin is typing.Annotated:
-        return _below(args[0], part)
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        field = annotation.model_fields.get(str(part))
-        return None if field is None else field.annotation
-    if origin in (list, tuple, set, frozenset) and isinstance(part, int) and args:
-        return args[0]
-    if origin is dict and len(args) == 2:
-        return args[1]
-    if origin in (typing.Union, types.UnionType):
-        for option in args:  # the member a tagged union's tag or a class name picks
-            tags = [getattr(m, "tag", None) for m in typing.get_args(option)[1:]]
-            if part in tags or getattr(option, "__name__", None) == part:
-                return option
-        models = [m for a in args for m in _models(a)]
-        named = [m for m in models if m.__name__ == part]
-        if named:
-            return named[0]
-        return None
-    return None

@@ -311,5 +311,5 @@ def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, 
     tables = list(dict.fromkeys(ctx.tables))
     lines += ["## Tables", ""] + [f"- `{t}` (`{t}.parquet`, `{t}.csv`)" for t in tables]
     text = "\n".join(lines) + "\n"
-    glossary = glossary_markdown(text)
+    glossary = glossary_markdown(text, getattr(kind_module(config.kind), "GLOSSARY", ()))
     return text + ("\n" + glossary if glossary else "")

@@ -8,6 +8,7 @@ terms of one report; :func:`glossary_markdown` writes the section.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 __all__ = ["GLOSSARY", "Term", "glossary_markdown", "terms_used"]
@@ -201,36 +202,41 @@ GLOSSARY: tuple[Term, ...] = (
 )
 
 
-def terms_used(text: str) -> list[Term]:
-    """The glossary terms ``text`` uses, in glossary order.
+def terms_used(text: str, terms: Sequence[Term] = ()) -> list[Term]:
+    """The glossary terms ``text`` uses, in glossary order, then the kind's own ``terms``.
 
     Parameters
     ----------
     text
         A report's Markdown.
+    terms
+        Terms of one experiment kind (its ``GLOSSARY``), after the shared ones.
 
     Returns
     -------
     list of Term
         Each term whose pattern occurs in ``text``.
     """
-    return [t for t in GLOSSARY if re.search(t.pattern, text)]
+    return [t for t in (*GLOSSARY, *terms) if re.search(t.pattern, text)]
 
 
-def glossary_markdown(text: str) -> str:
+def glossary_markdown(text: str, terms: Sequence[Term] = ()) -> str:
     """The ``## Glossary`` section for the report ``text`` (empty when it uses no term).
 
     Parameters
     ----------
     text
         The report's Markdown without its glossary.
+    terms
+        The experiment kind's own terms (``GLOSSARY`` of its ``run`` module), so that a
+        new kind adds its words without editing this shared list.
 
     Returns
     -------
     str
         A heading and one bullet per term used, or ``""``.
     """
-    used = terms_used(text)
+    used = terms_used(text, terms)
     if not used:
         return ""
     lines = ["## Glossary", ""] + [f"- `{t.term}`: {t.definition}" for t in used]

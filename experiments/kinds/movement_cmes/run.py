@@ -33,12 +33,9 @@ from experiments.kinds.movement_cmes.config import Config, movement_models
 from experiments.kinds.movement_cmes.report import report
 from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stats_row
 from experiments.reporting.tools import write_tables
-from experiments.sweep.chunk_store import (
-    IncompleteResult,
-    TableSetStore,
-    owned_store,
-)
+from experiments.sweep.chunk_store import IncompleteResult, TableSetStore
 from experiments.sweep.executor import make_executor, run_sweep
+from experiments.sweep.ownership import owned_store
 from ocp.kinematics_source import kinematics_provider
 from ocp.movements import movement_keys
 from ocp.movements.entries import (

@@ -19,8 +19,9 @@ from experiments.fields.model import (
     load_configured_parameters,
 )
 from experiments.kinds.static_postures.config import Config, read_polynomial_file
-from experiments.sweep.chunk_store import ChunkStore, owned_store, read_sweep
+from experiments.sweep.chunk_store import ChunkStore, read_sweep
 from experiments.sweep.executor import make_executor, run_sweep
+from experiments.sweep.ownership import owned_store
 from problems.static_dataset import (
     PostureGrid,
     chunk_bounds,
