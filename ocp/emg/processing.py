@@ -235,7 +235,7 @@ class ThresholdConfig(BaseModel):
     value: float | list[float] | None = Field(
         None,
         description="with mode: value; mV of the rectified signal, 0 to 1000",
-        json_schema_extra={"repeats_allowed": True},  # experiments.core.config.REPEATS_ALLOWED
+        json_schema_extra={"repeats_allowed": True},  # experiments.core.repeats.REPEATS_ALLOWED
     )
     quiet_segment_s: tuple[float, float] | None = Field(
         None,
