@@ -14,6 +14,7 @@ into place, provenance) are in ``experiments.core.result_folder``.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import json
 import logging
@@ -21,6 +22,7 @@ import os
 import platform
 import shutil
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -125,19 +127,10 @@ def run_experiment(
         partial = out / f".{name}.partial-{os.getpid()}"
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir()
-        try:
+        with _removed_on_failure(partial, final):
             with use_dask_address(dask_address), log_file(partial / "log.txt"):
                 ctx = _run_into(partial, path, config, module, quiet)
             _swap_into_place(partial, final, overwrite)
-        except OSError as exc:
-            shutil.rmtree(partial, ignore_errors=True)
-            unwritable = result_folder_error(exc, partial, final)
-            if unwritable is None:
-                raise
-            raise unwritable from None
-        except BaseException:
-            shutil.rmtree(partial, ignore_errors=True)
-            raise
     except BaseException:
         _remove_empty(created)
         raise
@@ -146,6 +139,24 @@ def run_experiment(
     for text in ctx.summary_parts:
         print(text)
     return final
+
+
+@contextlib.contextmanager
+def _removed_on_failure(partial: Path, final: Path) -> Iterator[None]:
+    """Remove the hidden ``partial`` folder when the block fails; an ``OSError`` of a full
+    disk or a refused permission is reported naming the result folder ``final``, never
+    ``partial`` (``result_folder_error``)."""
+    try:
+        yield
+    except OSError as exc:
+        shutil.rmtree(partial, ignore_errors=True)
+        unwritable = result_folder_error(exc, partial, final)
+        if unwritable is None:
+            raise
+        raise unwritable from None
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
 
 
 def _run_into(
@@ -225,7 +236,7 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     partial = folder.parent / f".{folder.name}.report-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
     shutil.copytree(folder, partial, symlinks=True)  # links stay links: nothing is followed
-    try:
+    with _removed_on_failure(partial, folder):
         for link in [p for p in partial.rglob("*") if p.is_symlink()]:
             if not inside(folder, folder / link.relative_to(partial)):
                 link.unlink()  # appending to log.txt, say, must not write through it
@@ -256,15 +267,6 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
             _write_report_files(partial, config, ctx, manifest)
         _swap_into_place(partial, folder, overwrite=True, copied=True)
-    except OSError as exc:  # a full disk: name the result folder, not .<name>.report-<pid>
-        shutil.rmtree(partial, ignore_errors=True)
-        unwritable = result_folder_error(exc, partial, folder)
-        if unwritable is None:
-            raise
-        raise unwritable from None
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
     if not quiet:
         for text in ctx.summary_parts:
             print(text)

@@ -62,10 +62,10 @@ class Config(ExperimentConfig):
         for muscle, dofs in self.muscles.items():
             with checking(f"muscles.{muscle}"):
                 load_osim(self.model, muscles=[muscle])
-                _check_grid_dofs(muscle, dofs, everything)
+                check_grid_dofs(muscle, dofs, everything)
 
 
-def _check_grid_dofs(muscle: str, dofs: list[str], everything: list[str]) -> None:
+def check_grid_dofs(muscle: str, dofs: list[str], everything: list[str]) -> None:
     """A ``ValueError`` naming ``muscles.<muscle>`` when a DOF of its grid is not one of the
     model's (``everything``)."""
     unknown = [d for d in dofs if d not in everything]

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.core.context import RunContext
-from experiments.kinds.opensim_fitter.config import Config
+from experiments.kinds.opensim_fitter.config import Config, check_grid_dofs
 from experiments.kinds.opensim_fitter.report import report
 from ocp.opensim import OpenSimKinematics, load_osim, opensim_path_fitter
 from ocp.polynomials.cache import fit_dataset
@@ -37,16 +37,6 @@ __all__ = ["Config", "report", "run"]
 
 
 
-
-
-def _check_grid_dofs(muscle: str, dofs: list[str], everything: list[str]) -> None:
-    """A ``ValueError`` naming ``muscles.<muscle>`` when a DOF of its grid is not one of the
-    model's (``everything``)."""
-    unknown = [d for d in dofs if d not in everything]
-    if unknown:
-        raise ValueError(
-            f"muscles.{muscle}: unknown DOF {unknown[0]!r}; allowed: {', '.join(everything)}"
-        )
 
 
 def _our_evaluation_us(poly, ds, repeats: int = 5) -> float:
@@ -71,7 +61,7 @@ def run(config: Config, ctx: RunContext) -> None:
     everything = load_osim(config.model).dof_names
     rows = []
     for muscle, dofs in config.muscles.items():
-        _check_grid_dofs(muscle, dofs, everything)
+        check_grid_dofs(muscle, dofs, everything)
         model = load_osim(config.model, [d for d in everything if d not in dofs], [muscle])
         sampling = SamplingConfig(grid_points=config.grid_points, max_grid_size=10**6)
         with ctx.stage(f"sample {muscle}"):
