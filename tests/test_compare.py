@@ -100,3 +100,26 @@ def test_folders_that_are_not_result_folders_are_bad_input(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 2
     out, err = capsys.readouterr()
     assert "Empty DataFrame" not in out and "no table (*.parquet) in either folder" in err
+
+
+def test_ignore_timing_follows_what_each_folder_declares(tmp_path):
+    """Issue 23 item 3: timing is what the table declared where it was written (the
+    manifest's ``timing``), not what its name looks like; a folder from before the
+    declaration falls back to the name patterns."""
+    import json
+
+    from experiments.reporting.compare import TIMING, declared_timing
+
+    new, old = tmp_path / "new", tmp_path / "old"
+    for folder in (new, old):
+        folder.mkdir()
+    manifest = {"tables": ["t", "w"], "timing": {"w": ["*"], "t": ["load", "odd*name"]}}
+    (new / "manifest.json").write_text(json.dumps(manifest))
+    (old / "manifest.json").write_text(json.dumps({"tables": ["t"]}))
+    assert sorted(declared_timing(new)) == ["t.load", "t.odd[*]name", "w"]
+    assert declared_timing(old) == TIMING
+    # a column named like a wall time but not declared stays compared
+    import fnmatch
+
+    assert not any(fnmatch.fnmatchcase("t.solve_seconds", p) for p in declared_timing(new))
+    assert fnmatch.fnmatchcase("t.odd*name", "t.odd[*]name")

@@ -9,8 +9,8 @@ tables and columns, which differ between any two runs.
 
 from __future__ import annotations
 
+import glob
 import json
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fnmatch import fnmatch
@@ -58,9 +58,8 @@ def declared_timing(folder: Path) -> tuple[str, ...]:
         declared = manifest["timing"]
     except (OSError, ValueError, KeyError, TypeError):
         return TIMING
-    escape = lambda name: re.sub(r"([*?\[])", r"[\1]", name)  # noqa: E731 - literal names
-    return tuple(
-        escape(table) if column == "*" else f"{escape(table)}.{escape(column)}"
+    return tuple(  # glob.escape: the names are matched literally by the fnmatch patterns
+        glob.escape(table) if column == "*" else f"{glob.escape(table)}.{glob.escape(column)}"
         for table, columns in declared.items()
         for column in columns
     )
