@@ -238,7 +238,7 @@ def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[
     cases = task.cases()
     fingerprint = config.fingerprint()
     folder = Path(config.chunk_dir or cache_root("movement_cmes") / fingerprint)
-    # this run owns the folder until its cases are read back (experiments.sweep.chunk_store)
+    # this run owns the folder until its cases are read back (experiments.sweep.ownership)
     store = owned_store(TableSetStore, folder, fingerprint, not config.chunk_dir, ctx.log)
     methods = " + ".join(config.methods)
 

@@ -223,7 +223,7 @@ def sweep(
     task = StaticSweepTask(config)
     n = task.n_chunks()
     folder = Path(config.chunk_dir) if config.chunk_dir else default_chunk_dir(config)
-    # this run owns the folder until its chunks are read back (experiments.sweep.chunk_store)
+    # this run owns the folder until its chunks are read back (experiments.sweep.ownership)
     store = owned_store(
         ChunkStore, folder, config.fingerprint(), not config.chunk_dir, ctx.log if ctx else _quiet
     )
