@@ -527,3 +527,18 @@ def test_ocp_solvers_targets_measure_every_run_but_the_reference():
         "sqp_hpipm|objective_vs_reference": "missed",
         "sqp_hpipm|converged_fraction": "missed",
     }
+
+
+def test_a_diagnosis_leaves_out_the_frames_of_failed_solves():
+    """A failed frame has no torque error (NaN): the worst cDOF is found among the others,
+    and a run whose frames all failed gets no reason rather than an internal error (the
+    slow ``test_a_failed_qp_solve_is_counted_with_on_failed_solve_count`` found it)."""
+    from experiments.kinds.movement_cmes.report import _p99, _worst_dof
+
+    rows = pd.DataFrame(
+        {"dof": ["a", "a", "b", "b"], "error_pct_max_static_torque": [np.nan, 0.2, 0.5, np.nan]}
+    )
+    reason = _worst_dof(rows, "error_pct_max_static_torque", _p99, {}, ".2f")
+    assert reason == "worst cDOF b (0.50%); without it 0.20%"
+    rows["error_pct_max_static_torque"] = np.nan
+    assert _worst_dof(rows, "error_pct_max_static_torque", _p99, {}, ".2f") == ""

@@ -93,7 +93,8 @@ def _worst_dof(rows: pd.DataFrame, column: str, statistic, labels: dict, fmt: st
     Parameters
     ----------
     rows
-        Rows with a ``dof`` column and ``column`` (tracking or torque-error rows).
+        Rows with a ``dof`` column and ``column`` (tracking or torque-error rows); rows
+        without a finite value (a failed solve's frames) are left out.
     column
         The measured quantity.
     statistic
@@ -109,6 +110,7 @@ def _worst_dof(rows: pd.DataFrame, column: str, statistic, labels: dict, fmt: st
         ``"worst cDOF thumb CMC flexion (3.21%); without it 0.84%"``, or, with one cDOF,
         ``"its one cDOF elbow flexion: 1.20%"``.
     """
+    rows = rows[np.isfinite(rows[column].to_numpy(float))]  # a failed frame has no value
     per_dof = rows.groupby("dof", sort=False)[column].agg(statistic)
     if per_dof.empty:
         return ""
