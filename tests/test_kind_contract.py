@@ -150,3 +150,23 @@ def test_a_sweep_fingerprint_hashes_every_module_of_its_kind(kind):
     own.discard(f"experiments.kinds.{kind}.export")  # a CLI command on finished results
     assert own <= hashed, sorted(own - hashed)
     assert {"experiments.fields.model", "problems.static_cme", "ocp.muscle"} <= hashed
+
+
+def test_a_kind_folder_without_init_is_found_and_loaded(tmp_path, monkeypatch):
+    """A plugin folder needs no ``__init__.py``: ``run.py`` marks it, its modules load."""
+    from experiments.core.kinds import kind_config
+
+    folder = tmp_path / "cubes"
+    folder.mkdir()
+    (folder / "run.py").write_text("")
+    (folder / "config.py").write_text(
+        "from typing import Literal\n\nfrom experiments.core.config import ExperimentConfig\n\n\n"
+        'class Config(ExperimentConfig):\n    kind: Literal["cubes"]\n'
+    )
+    monkeypatch.setenv(KINDS_PATH_ENV, str(tmp_path))
+    try:
+        assert "cubes" in kind_names()
+        assert kind_config("cubes")(name="c", kind="cubes").kind == "cubes"
+    finally:
+        for name in [m for m in sys.modules if m.startswith("experiments.kinds.cubes")]:
+            del sys.modules[name]

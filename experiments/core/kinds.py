@@ -15,6 +15,7 @@ import importlib
 import importlib.util
 import os
 import sys
+import types
 from pathlib import Path
 from types import ModuleType
 
@@ -71,17 +72,21 @@ def _package(kind: str) -> str:
     if folder.parent.resolve() == _BUNDLED:
         importlib.import_module(name)
         return name
-    init = folder / "__init__.py"
-    spec = importlib.util.spec_from_file_location(
-        name, init if init.is_file() else None, submodule_search_locations=[str(folder)]
-    )
-    assert spec is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
     for sub in [m for m in sys.modules if m.startswith(name + ".")]:
         del sys.modules[sub]  # a kind of the same name from another folder
-    if spec.loader is not None:
+    init = folder / "__init__.py"
+    if init.is_file():
+        spec = importlib.util.spec_from_file_location(
+            name, init, submodule_search_locations=[str(folder)]
+        )
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
         spec.loader.exec_module(module)
+    else:  # a folder without __init__.py: a namespace package of its modules
+        module = types.ModuleType(name)
+        module.__path__ = [str(folder)]
+        sys.modules[name] = module
     return name
 
 
