@@ -39,7 +39,9 @@ def test_small_run_writes_a_complete_result_folder(tmp_path, capsys):
         assert (folder / f"{name}.parquet").is_file() and (folder / f"{name}.csv").is_file()
     manifest = json.loads((folder / "manifest.json").read_text())
     assert {"git_revision", "versions", "stage_seconds", "started_utc"} <= set(manifest)
-    assert manifest["versions"]["mujoco"].startswith("3.")
+    import mujoco
+
+    assert manifest["versions"]["mujoco"] == mujoco.__version__  # the one that ran
     tracking = pd.read_parquet(folder / "tracking.parquet")
     assert list(tracking.columns) == [
         "movement",
