@@ -31,6 +31,28 @@ BASE = {
     "opensim_fitter": "name: of\nkind: opensim_fitter\n",
 }
 
+
+def _bundled_base(kind: str) -> str:
+    """The base of a kind the table does not list: its first bundled experiment file, else
+    its defaults, so that a new kind needs no row here (docs/design.md, "Adding an
+    experiment kind"); ``test_every_base_of_the_table_is_valid`` checks it as any row."""
+    from experiments.core.config import read_yaml
+    from experiments.core.experiment_files import bundled_experiments
+
+    for path in bundled_experiments():
+        if read_yaml(path).get("kind") == kind:
+            return path.read_text()
+    return f"name: {kind}\nkind: {kind}\n"
+
+
+def _with_every_kind(base: dict[str, str]) -> dict[str, str]:
+    from experiments.core.kinds import kind_names
+
+    return base | {k: _bundled_base(k) for k in kind_names() if k not in base}
+
+
+BASE = _with_every_kind(BASE)
+
 # (kind, --set override, text the one error line must contain)
 CASES = [
     # static_postures: silent wrong results and tracebacks of issue 17
