@@ -94,26 +94,22 @@ from ocp.model import (
     myo_sim_model_names,
 )
 from ocp.movements import (
-    Trajectory,
-    build_movement,
-    library_movements,
-    library_rate_hz,
-    minimum_jerk,
-    movement_keys,
-    movement_names,
-)
-from ocp.movements.entries import (
-    build_movements,
-    file_controlled_dofs,
-    movement_entry_keys,
-    parse_movement_entry,
-)
-from ocp.movements.joint_angles import (
     JointAngleError,
     JointAngleFile,
     JointAngles,
     JointAngleWarning,
+    Trajectory,
+    build_movement,
+    build_movements,
+    file_controlled_dofs,
+    library_movements,
+    library_rate_hz,
+    minimum_jerk,
+    movement_entry_keys,
     movement_from_file,
+    movement_keys,
+    movement_names,
+    parse_movement_entry,
     read_joint_angles,
     smooth_derivatives,
     smoothing_lambda,

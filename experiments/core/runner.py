@@ -22,7 +22,7 @@ import os
 import platform
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -191,7 +191,7 @@ def _run_into(
     # every file of the folder: what --overwrite may replace (result_folder.foreign_entries)
     written = {p.name for p in partial.iterdir() if p.is_file() and not p.is_symlink()}
     manifest["files"] = sorted(written | set(FIXED_FILES))
-    _write_report_files(partial, config, ctx, manifest)
+    _write_report_files(partial, config, ctx, manifest, module)
     return ctx
 
 
@@ -265,7 +265,7 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             for name in manifest["tables"]:
                 listed |= {f for f in (f"{name}.parquet", f"{name}.csv") if (partial / f).is_file()}
             manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
-            _write_report_files(partial, config, ctx, manifest)
+            _write_report_files(partial, config, ctx, manifest, module)
         _swap_into_place(partial, folder, overwrite=True, copied=True)
     if not quiet:
         for text in ctx.summary_parts:
@@ -274,11 +274,16 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
 
 
 def _write_report_files(
-    folder: Path, config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]
+    folder: Path,
+    config: ExperimentConfig,
+    ctx: RunContext,
+    manifest: dict[str, Any],
+    module: Any,
 ) -> None:
-    """``manifest.json``, ``report.md`` and the self-contained ``report.html``, atomically."""
+    """``manifest.json``, ``report.md`` and the self-contained ``report.html``, atomically;
+    ``module`` is the kind's ``run`` module (its own glossary terms, ``GLOSSARY``)."""
     _write_atomic(folder / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
-    report = _report_text(config, ctx, manifest)
+    report = _report_text(config, ctx, manifest, getattr(module, "GLOSSARY", ()))
     _write_atomic(folder / "report.md", lambda p: p.write_text(report))
     page = markdown_to_html(
         report, folder, config.name, figures=[f"{f}.png" for f in ctx.figures], log=ctx.log
@@ -286,7 +291,9 @@ def _write_report_files(
     _write_atomic(folder / "report.html", lambda p: p.write_text(page))
 
 
-def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any]) -> str:
+def _report_text(
+    config: ExperimentConfig, ctx: RunContext, manifest: dict[str, Any], terms: Sequence[Any]
+) -> str:
     lines = [f"# {config.name}", ""]
     if config.description:
         lines += [config.description.strip(), ""]
@@ -313,5 +320,5 @@ def _report_text(config: ExperimentConfig, ctx: RunContext, manifest: dict[str, 
     tables = list(dict.fromkeys(ctx.tables))
     lines += ["## Tables", ""] + [f"- `{t}` (`{t}.parquet`, `{t}.csv`)" for t in tables]
     text = "\n".join(lines) + "\n"
-    glossary = glossary_markdown(text, getattr(kind_module(config.kind), "GLOSSARY", ()))
+    glossary = glossary_markdown(text, terms)
     return text + ("\n" + glossary if glossary else "")

@@ -8,7 +8,7 @@ import pandas as pd
 
 from experiments.core.context import RunContext
 from experiments.kinds.cpg_analysis.config import Config
-from experiments.kinds.cpg_analysis.targets import TARGETS
+from experiments.kinds.cpg_analysis.targets import TARGETS, THROUGHPUT_SECONDS
 from experiments.reporting.cpg import (
     SEED_R2,
     gait_figure,
@@ -85,8 +85,7 @@ def target_measurements(tables: Tables) -> list[Measurement]:
     if "throughput" in tables:
         df = tables["throughput"]
         if len(df):
-            bound = find_target(TARGETS, "throughput_seconds").threshold
-            per_1e5 = df.seconds / df.target_seconds * bound
+            per_1e5 = df.seconds / df.target_seconds * THROUGHPUT_SECONDS
             out.append(Measurement("throughput_seconds", float(per_1e5.max()), "slowest level"))
     return out
 
@@ -186,11 +185,10 @@ def _precision_figure(ctx: RunContext, summ: pd.DataFrame) -> None:
 def _report_throughput(config: Config, tables: Tables, ctx: RunContext) -> None:
     df = tables["throughput"]
     met = bool((df.seconds <= df.target_seconds).all())
-    bound = find_target(TARGETS, "throughput_seconds").threshold
     ctx.report(
         "## Vectorized evaluation\n\nFirst step cycle (seed's algorithm) of "
         f"{config.throughput_sets} parameter sets at u = 1 in one numpy batch, one "
-        f"process (target: 10^5 sets in <= {bound:g} s on 2 cores: "
+        f"process (target: 10^5 sets in <= {THROUGHPUT_SECONDS:g} s on 2 cores: "
         f"{'met' if met else '**missed**'}):\n\n" + md_table(df)
     )
 

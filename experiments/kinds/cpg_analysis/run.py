@@ -27,8 +27,7 @@ import pandas as pd
 from experiments.core.context import RunContext
 from experiments.kinds.cpg_analysis.config import Config
 from experiments.kinds.cpg_analysis.report import report
-from experiments.kinds.cpg_analysis.targets import TARGETS
-from experiments.reporting.targets import find_target
+from experiments.kinds.cpg_analysis.targets import THROUGHPUT_SECONDS
 from experiments.reporting.tools import write_tables
 from ocp.cpg.gait import (
     first_cycle_phases,
@@ -101,8 +100,7 @@ def _throughput(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, p
     df = throughput_study(
         seed, n, ctx.rng, progress=lambda xs: ctx.progress(xs, "throughput levels")
     )
-    per_1e5 = find_target(TARGETS, "throughput_seconds").threshold
-    df.insert(3, "target_seconds", per_1e5 * n / 1e5)
+    df.insert(3, "target_seconds", THROUGHPUT_SECONDS * n / 1e5)
     return {"throughput": df}
 
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from experiments.reporting.cpg import halbertsma_targets
-from experiments.reporting.targets import Target
+from experiments.reporting.targets import Target, find_target
 
-__all__ = ["TARGETS"]
+__all__ = ["TARGETS", "THROUGHPUT_SECONDS"]
 
 #: measured by this kind's report (``report_targets``); docs/spec.md restates the seed
 TARGETS: tuple[Target, ...] = (
@@ -46,3 +46,7 @@ TARGETS: tuple[Target, ...] = (
         timing=True,
     ),
 )
+
+
+#: the throughput goal: seconds for 10^5 parameter sets (the bound of ``throughput_seconds``)
+THROUGHPUT_SECONDS = find_target(TARGETS, "throughput_seconds").threshold

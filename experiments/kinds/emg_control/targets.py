@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from experiments.reporting.targets import Target
+from experiments.reporting.targets import Target, find_target
 
 __all__ = ["LOOP_MS_GOAL", "SEED", "TARGETS"]
 
@@ -63,20 +63,16 @@ TARGETS: tuple[Target, ...] = (
 )
 
 
-def _seed(name: str) -> float:
-    return next(t.seed for t in TARGETS if t.name == name)
-
-
 #: the seed's Fig. 3-10 values by the columns of this kind's tables: those of ``TARGETS``,
 #: and the reconstruction error's SD (Fig. 3-10 text), which has no target of its own
 SEED = {
-    "static_median_pct_rom": _seed("static_median"),
-    "dynamic_median_pct_rom": _seed("dynamic_median"),
-    "reconstruction_mean_pct": _seed("reconstruction_mean"),
+    "static_median_pct_rom": find_target(TARGETS, "static_median").seed,
+    "dynamic_median_pct_rom": find_target(TARGETS, "dynamic_median").seed,
+    "reconstruction_mean_pct": find_target(TARGETS, "reconstruction_mean").seed,
     "reconstruction_sd_pct": 15.0,
-    "loop_ms": _seed("loop_ms"),
-    "emg_pcs": _seed("emg_pcs"),
-    "cme_pcs": _seed("cme_pcs"),
+    "loop_ms": find_target(TARGETS, "loop_ms").seed,
+    "emg_pcs": find_target(TARGETS, "emg_pcs").seed,
+    "cme_pcs": find_target(TARGETS, "cme_pcs").seed,
 }
 #: our goal for the control loop per 10 ms frame, ms (the ``loop_ms`` target's bound)
-LOOP_MS_GOAL = next(t.threshold for t in TARGETS if t.name == "loop_ms")
+LOOP_MS_GOAL = find_target(TARGETS, "loop_ms").threshold
