@@ -1,7 +1,14 @@
 """Chunked sweeps (experiments/sweep/executor.py and chunk_store.py): atomic chunks, resume,
 worker/chunk invariance."""
 
+import gc
+import multiprocessing.queues
+import os
+import struct
+import threading
+import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -26,6 +33,50 @@ class ToyTask:
             raise KeyboardInterrupt("simulated kill")
         rng = np.random.default_rng(chunk)
         return pd.DataFrame({"chunk": chunk, "value": rng.random(5)})
+
+
+@dataclass
+class HalfSentTask:
+    """Chunk 0 returns; chunk 1 leaves half a result message in the pool's result pipe and
+    hangs, as a worker killed while it sends its result does."""
+
+    marker: str
+
+    def setup(self) -> None:
+        pass
+
+    def run_chunk(self, chunk: int) -> pd.DataFrame:
+        if chunk == 0:
+            return pd.DataFrame({"chunk": [0]})
+        (result_queue,) = [
+            o for o in gc.get_objects() if isinstance(o, multiprocessing.queues.SimpleQueue)
+        ]
+        os.write(result_queue._writer.fileno(), struct.pack("!i", 1 << 20) + b"half")
+        Path(self.marker).touch()
+        time.sleep(3600)
+        raise AssertionError("not reached")
+
+
+def test_an_interrupt_ends_a_pool_whose_result_pipe_holds_half_a_message(tmp_path):
+    marker = tmp_path / "half_sent"
+    chunks = LocalExecutor(workers=2).map_chunks(HalfSentTask(str(marker)), [0, 1])
+    assert next(chunks)[0] == 0  # suspended inside the pool, chunk 1 still running
+    deadline = time.monotonic() + 120
+    while not marker.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    ended: list[BaseException] = []
+
+    def interrupt() -> None:
+        try:
+            chunks.throw(KeyboardInterrupt)
+        except BaseException as exc:  # noqa: BLE001 - the interrupt is what should come back
+            ended.append(exc)
+
+    thread = threading.Thread(target=interrupt, daemon=True)
+    thread.start()
+    thread.join(timeout=60)  # a bound on a hang, not a timing assertion
+    assert not thread.is_alive(), "the pool's shutdown hung on the half-sent result"
+    assert len(ended) == 1 and isinstance(ended[0], KeyboardInterrupt)
 
 
 def test_resume_after_kill_and_corrupt_chunk(tmp_path):
