@@ -1,6 +1,7 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
 [--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
-report from saved tables), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
+report from saved tables), ``render DIR`` (filmstrips of a movement result, into its
+report), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
 --format opensim [--out DIR]`` (a movement_cmes result as OpenSim .mot/.sto files).
 
 Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib.metadata
+import os
 import re
 import sys
 import textwrap
@@ -42,6 +44,13 @@ compare: the folders differ; 2 bad input (one line naming the field); 3 a solve 
 #: OSErrors that are the machine's state, not a bug: a full disk or quota, a permission
 #: refused, a read-only file system. The message names the file (``OSError.filename``).
 ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS})
+
+#: the values of ``MUJOCO_GL`` that ``import mujoco`` accepts (on any platform); any other
+#: makes every import of mujoco fail, which is the machine's setting, not a bug
+MUJOCO_GL_VALUES = frozenset(
+    {"", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1"}
+    | {"glfw", "glx", "egl", "osmesa", "wgl", "cgl"}
+)
 
 INTERRUPTED = (
     "interrupted: no result folder written; finished sweep chunks are kept (run again "
@@ -221,6 +230,17 @@ def _parser() -> argparse.ArgumentParser:
     schema.add_argument("kind")
     report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
+    render = add(
+        "render",
+        "draw filmstrips (and animations) of a movement_cmes result folder's movements from "
+        "its tables, and rebuild its report with them (needs OpenGL: MUJOCO_GL)",
+    )
+    render.add_argument("folder")
+    render.add_argument("--frames", type=int, help="key frames per filmstrip (default 8)")
+    render.add_argument("--size", type=int, help="pixels of each square frame (default 360)")
+    render.add_argument("--colour-by", choices=["excitation", "activation"], default=None)
+    render.add_argument("--video", action="store_true", help="also an animated WebP per case")
+    render.add_argument("--fps", type=float, help="animation frame rate (default 25)")
     cache_command.add_parser(add)
     export = add("export", "write a movement_cmes result as OpenSim .mot/.sto files")
     export.add_argument("folder")
@@ -266,6 +286,17 @@ def _command(args: argparse.Namespace) -> int:
         folder = rebuild_report(args.folder, quiet=args.quiet)
         print(f"report: {folder / 'report.html'}")
         return 0
+    if args.command == "render":
+        from experiments.core.runner import rebuild_report
+        from experiments.reporting.render import check_gl
+
+        check_gl()  # before the folder is copied: no OpenGL is one line, nothing written
+        given = {"frames": args.frames, "size": args.size, "colour_by": args.colour_by}
+        given |= {"video": args.video or None, "fps": args.fps}
+        options = {"enabled": True, **{k: v for k, v in given.items() if v is not None}}
+        folder = rebuild_report(args.folder, quiet=args.quiet, report_options={"render": options})
+        print(f"report: {folder / 'report.html'}")
+        return 0
     if args.command == "export":
         from experiments.kinds.movement_cmes.export import export_opensim
 
@@ -302,6 +333,14 @@ def main(argv: list[str] | None = None) -> int:
     """
     args = _parser().parse_args(argv)
     configure_console(quiet=args.quiet, debug=args.debug)
+    gl = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if gl not in MUJOCO_GL_VALUES:
+        print(
+            f"error: MUJOCO_GL={gl!r} is not an OpenGL backend MuJoCo accepts; allowed: egl, "
+            "osmesa, glfw, or unset",
+            file=sys.stderr,
+        )
+        return EXIT_CODES["bad input"]
     try:
         return _command(args)
     except KeyboardInterrupt:

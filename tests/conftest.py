@@ -112,3 +112,27 @@ def install_kind(tmp_path, monkeypatch):
             monkeypatch.setitem(sys.modules, f"{package.__name__}.{sub}", module)
 
     return install
+
+
+@pytest.fixture(scope="session")
+def rendered_movement(tmp_path_factory):
+    """A tiny movement_cmes result folder (myoelbow, ``elbow.mot``, 11 frames, 1 x K*),
+    run without rendering and then drawn by ``experiments render DIR --video --frames 6``
+    (issue 25). Skipped, with the reason, where no OpenGL backend starts."""
+    from elbow_movement import ELBOW_RUN, write_elbow_mot
+
+    from experiments.cli import main
+    from experiments.reporting.render import RenderError, check_gl
+
+    try:
+        check_gl()
+    except RenderError as exc:
+        pytest.skip(str(exc))
+    folder = tmp_path_factory.mktemp("rendered")
+    write_elbow_mot(folder)
+    (folder / "base.yaml").write_text(ELBOW_RUN.replace("elbow.mot", str(folder / "elbow.mot")))
+    assert main(["run", str(folder / "base.yaml"), "--out", str(folder), "--quiet"]) == 0
+    result = folder / "base"
+    assert not list(result.glob("filmstrip_*"))
+    assert main(["render", str(result), "--video", "--frames", "6", "--quiet"]) == 0
+    return result

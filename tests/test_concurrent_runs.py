@@ -9,7 +9,6 @@ method, no diagnosis.
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import subprocess
@@ -17,9 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
+from elbow_movement import ELBOW_RUN, write_elbow_mot
 
 from experiments.cli import main
 from experiments.sweep.chunk_store import IncompleteResult, TableSetStore
@@ -29,28 +28,12 @@ from ocp.native.cache import clear_cache
 from ocp.native.folder_lock import try_lock
 
 ROOT = Path(__file__).resolve().parent.parent
-BASE = (
-    "name: base\nkind: movement_cmes\nmodel: myoelbow\nmovements: [elbow.mot]\n"
-    "methods: [sequential]\nstiffness: [1]\ndiagnostics: false\n"
-)
-
-
-def _elbow_mot(folder: Path) -> None:
-    """One elbow flexion, 0 -> 60 deg -> 0 in 1 s, at 10 frames/s."""
-    from ocp.model import load_model
-    from ocp.movements import minimum_jerk
-    from ocp.movements.joint_angles import write_joint_angles
-
-    time_s = np.arange(0, 11) / 10
-    angle = math.radians(60) * minimum_jerk(np.where(time_s <= 0.5, 2 * time_s, 2 - 2 * time_s))[0]
-    write_joint_angles(
-        folder / "elbow.mot", load_model("myoelbow"), time_s, angle[:, None], ["r_elbow_flex"]
-    )
+BASE = ELBOW_RUN
 
 
 @pytest.fixture
 def base(tmp_path) -> Path:
-    _elbow_mot(tmp_path)
+    write_elbow_mot(tmp_path)
     (tmp_path / "base.yaml").write_text(BASE)
     return tmp_path
 

@@ -261,16 +261,6 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-
-
-
-
-
-
-
-
-
-
 def validate(
     config_type: type[ExperimentConfig],
     data: dict[str, Any],
@@ -308,25 +298,3 @@ def validate(
         field = ".".join(str(p) for p in loc[:-1])
         raise ConfigError(f"{where}: field '{field}': {message}")
     return config
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-

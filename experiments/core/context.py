@@ -42,6 +42,7 @@ class RunContext:
     stages: dict[str, float] = field(default_factory=dict)
     tables: list[str] = field(default_factory=list)
     figures: list[str] = field(default_factory=list)
+    animations: list[str] = field(default_factory=list)
     report_parts: list[str] = field(default_factory=list)
     top_parts: list[str] = field(default_factory=list)
     summary_parts: list[str] = field(default_factory=list)
@@ -147,6 +148,14 @@ class RunContext:
         plt.close(figure)
         self.figures.append(name)
 
+    def add_animation(self, name: str, write: Callable[[Path], None]) -> None:
+        """Save an animation as ``<name>.webp``: ``write(path)`` writes the file, into a
+        temporary name that is then moved into place. ``report.html`` embeds it where the
+        report links it (``![title](<name>.webp)``)."""
+        _check_file_name(name, "animation")
+        _write_atomic(self.folder / f"{name}.webp", write)
+        self.animations.append(f"{name}.webp")
+
     def report(self, markdown: str, top: bool = False) -> None:
         """Append a markdown section to ``report.md`` (``top``: to the block at the top,
         under the title, before the summary: the targets block)."""
@@ -162,7 +171,6 @@ class RunContext:
         """A JSON-serialisable fact about the run kept in ``manifest.json`` (e.g. a sweep's
         executor, chunk counts and scheduling overhead)."""
         self.records[key] = value
-
 
 
 @dataclass

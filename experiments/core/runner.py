@@ -166,9 +166,7 @@ def _run_into(
     started = dt.datetime.now(dt.timezone.utc)
     t0 = time.perf_counter()
     ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
-    (partial / "config.yaml").write_text(
-        yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
-    )
+    _write_config(partial, config)
     module.run(config, ctx)
     manifest = {
         "toolkit": TOOLKIT,
@@ -185,6 +183,7 @@ def _run_into(
         "stage_seconds": ctx.stages,
         "tables": ctx.tables,
         "figures": ctx.figures,
+        "animations": ctx.animations,
         "timing": ctx.timing,
         **ctx.records,
     }
@@ -195,10 +194,17 @@ def _run_into(
     return ctx
 
 
-def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
+def rebuild_report(
+    folder: str | Path, quiet: bool = False, report_options: dict[str, Any] | None = None
+) -> Path:
     """``experiments report DIR``: redraw the figures and rewrite ``report.md`` and
     ``report.html`` of a result folder from its saved config and tables, without
     recomputing. Needs the kind's ``report(config, tables, ctx)``.
+
+    ``report_options`` (``experiments render DIR``) replaces fields of the saved config
+    that change only the report, such as ``{"render": {...}}``; the folder's
+    ``config.yaml`` is rewritten with them, so a later ``experiments report DIR`` draws
+    the same. A kind whose config has no such field is a ``ConfigError``.
 
     Only files inside ``DIR`` are read, written, removed or embedded: a ``manifest.json``
     that names a table or figure elsewhere (an absolute path, ``..``, a link leading out)
@@ -227,10 +233,15 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
     module = kind_module(str(data.get("kind")))
     if not hasattr(module, "report"):
         raise ConfigError(f"kind {data.get('kind')!r}: no report(config, tables, ctx) to rebuild")
+    for key in report_options or {}:
+        if key not in module.Config.model_fields:
+            raise ConfigError(f"{key}: kind {data.get('kind')!r} has no {key!r} option")
+    data = {**data, **(report_options or {})}
     config = validate(module.Config, data, str(config_file))
     skipped: list[str] = []
     table_names = _names_inside(folder, manifest.get("tables", []), ".parquet", skipped)
     old_figures = _names_inside(folder, manifest.get("figures", []), ".png", skipped)
+    old_animations = _names_inside(folder, manifest.get("animations", []), "", skipped)
     tables = SavedTables(folder, table_names)
     _remove_dead_partials(folder.parent, folder.name)
     partial = folder.parent / f".{folder.name}.report-{os.getpid()}"
@@ -243,6 +254,10 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
                 skipped.append(f"{link.name}: a link leading out of the folder, left out")
         for name in old_figures:
             (partial / f"{name}.png").unlink(missing_ok=True)
+        for name in old_animations:
+            (partial / name).unlink(missing_ok=True)
+        if report_options:
+            _write_config(partial, config)
         for name in ("report.md", "report.html"):
             (partial / name).unlink(missing_ok=True)
         ctx = RunContext(partial, config, np.random.default_rng(config.seed), quiet=quiet)
@@ -254,14 +269,16 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
             module.report(config, tables, ctx)
             listed = listed_files(manifest) or set(FIXED_FILES)
             manifest["figures"] = ctx.figures
+            manifest["animations"] = ctx.animations
             manifest["tables"] = list(dict.fromkeys(ctx.tables))  # with a table report() derives
             if "timing" in manifest:  # a folder from before timing was declared keeps none
                 manifest["timing"] = {**manifest["timing"], **ctx.timing}
             manifest["report_rebuilt_utc"] = dt.datetime.now(dt.timezone.utc).isoformat()
             # the files it listed, less the old figures, with the new figures and tables
             # (a file of the user's, copied along, stays unlisted: --overwrite refuses it)
-            listed -= {f"{name}.png" for name in old_figures}
+            listed -= {f"{name}.png" for name in old_figures} | set(old_animations)
             listed |= {f"{name}.png" for name in ctx.figures} | set(FIXED_FILES)
+            listed |= set(ctx.animations)
             for name in manifest["tables"]:
                 listed |= {f for f in (f"{name}.parquet", f"{name}.csv") if (partial / f).is_file()}
             manifest["toolkit"], manifest["files"] = TOOLKIT, sorted(listed)
@@ -271,6 +288,13 @@ def rebuild_report(folder: str | Path, quiet: bool = False) -> Path:
         for text in ctx.summary_parts:
             print(text)
     return folder
+
+
+def _write_config(folder: Path, config: ExperimentConfig) -> None:
+    """``config.yaml``: the validated config, every default written out."""
+    (folder / "config.yaml").write_text(
+        yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+    )
 
 
 def _write_report_files(
@@ -285,9 +309,8 @@ def _write_report_files(
     _write_atomic(folder / "manifest.json", lambda p: p.write_text(json.dumps(manifest, indent=2)))
     report = _report_text(config, ctx, manifest, getattr(module, "GLOSSARY", ()))
     _write_atomic(folder / "report.md", lambda p: p.write_text(report))
-    page = markdown_to_html(
-        report, folder, config.name, figures=[f"{f}.png" for f in ctx.figures], log=ctx.log
-    )
+    embedded = [f"{f}.png" for f in ctx.figures] + ctx.animations
+    page = markdown_to_html(report, folder, config.name, figures=embedded, log=ctx.log)
     _write_atomic(folder / "report.html", lambda p: p.write_text(page))
 
 

@@ -1,5 +1,5 @@
 """``report.md`` as a self-contained ``report.html``: Markdown rendered by markdown-it-py
-(CommonMark with pipe tables), figures embedded as base64 PNG.
+(CommonMark with pipe tables), figures (PNG) and animations (WebP) embedded as base64.
 
 Raw HTML in the Markdown is not passed through (a description cannot inject markup), and an
 image is embedded only when it is a figure the run wrote inside its own folder. Each table
@@ -32,6 +32,10 @@ _STYLE = (
 )
 
 
+#: the media type of an embedded image by its suffix (figures are PNG, animations WebP)
+IMAGE_TYPES = {".png": "image/png", ".webp": "image/webp", ".gif": "image/gif"}
+
+
 def _image_html(
     folder: Path, alt: str, name: str, figures: Collection[str] | None, log: Callable[[str], None]
 ) -> str:
@@ -52,7 +56,8 @@ def _image_html(
     if not path.is_file():
         return f"<span>[missing figure {html.escape(target)}]</span>"
     data = base64.b64encode(path.read_bytes()).decode()
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+    mime = IMAGE_TYPES.get(path.suffix.lower(), "image/png")
+    return f'<img alt="{html.escape(alt)}" src="data:{mime};base64,{data}">'
 
 
 def _renderer(
@@ -95,9 +100,10 @@ def markdown_to_html(
     title
         The page title.
     figures
-        File names (``<name>.png``) of the figures the run wrote into ``folder``: only these
-        are embedded (default: none; ``None`` allows any file inside ``folder``). Every
-        other image link becomes plain text and is reported through ``log``.
+        File names (``<name>.png``, ``<name>.webp``) of the figures and animations the run
+        wrote into ``folder``: only these are embedded (default: none; ``None`` allows any
+        file inside ``folder``). Every other image link becomes plain text and is reported
+        through ``log``.
     log
         Called with one line per image left out.
 

@@ -129,6 +129,7 @@ class Target:
             return f"{self.seed:g} (target {self.rule} {self.bound:g})"
         return f"{self.rule} {self.seed:g}"
 
+
 def find_target(targets: Sequence[Target], name: str) -> Target:
     """The target called ``name`` among ``targets`` (a kind's ``TARGETS``).
 
@@ -167,9 +168,7 @@ class Measurement:
     reason: str = ""
 
 
-def targets_table(
-    targets: Sequence[Target], measurements: Iterable[Measurement]
-) -> pd.DataFrame:
+def targets_table(targets: Sequence[Target], measurements: Iterable[Measurement]) -> pd.DataFrame:
     """A kind's targets against one run's measurements, one row per case.
 
     Parameters
@@ -293,7 +292,5 @@ def report_targets(
         if name in ctx.tables:  # a rebuilt report rewrites the table it derives
             ctx.tables.remove(name)
         if len(part) or name == TARGETS_TABLE:
-            ctx.write_table(
-                name, part.drop(columns="timing"), timing=name == TIMING_TARGETS_TABLE
-            )
+            ctx.write_table(name, part.drop(columns="timing"), timing=name == TIMING_TARGETS_TABLE)
     ctx.report(targets_markdown(table), top=True)

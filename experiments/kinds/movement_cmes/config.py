@@ -22,7 +22,7 @@ from experiments.fields.model import (
 from experiments.fields.ocp import OCPOptions
 from experiments.fields.stiffness import StiffnessLevel
 from experiments.fields.weights import Weights
-from experiments.kinds.movement_cmes.options import ForwardSpreadOptions
+from experiments.kinds.movement_cmes.options import ForwardSpreadOptions, RenderOptions
 from experiments.sweep.chunk_store import config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
 from ocp.dynamics import lock_held
@@ -55,6 +55,11 @@ class Config(ModelFields, ExperimentConfig):
     )
     ocp: OCPOptions = OCPOptions()
     forward_spread: ForwardSpreadOptions = ForwardSpreadOptions()
+    render: RenderOptions = Field(
+        RenderOptions(),
+        description="filmstrips (and animations) of the movements in the report: true, or "
+        "{frames, size, colour_by, video, fps}; needs OpenGL (MUJOCO_GL)",
+    )
     detail_movements: list[str] | None = Field(
         None,
         description="movements whose per-frame tables are written; the first movement is "
@@ -137,7 +142,15 @@ class Config(ModelFields, ExperimentConfig):
     def fingerprint(self) -> str:
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
-        exclude = {"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"}
+        exclude = {
+            "name",
+            "description",
+            "executor",
+            "resume",
+            "chunk_dir",
+            "keep_chunks",
+            "render",
+        }
         extra = {**_file_hashes(self), **model_fingerprint(self)}  # contents, not names
         return config_fingerprint(self, exclude, "experiments.kinds.movement_cmes.run", extra)
 

@@ -14,6 +14,7 @@ import pandas as pd
 
 from experiments.core.config import ExperimentConfig
 from experiments.core.context import RunContext
+from experiments.fields.model import load_configured_model
 from experiments.kinds.movement_cmes.figures import (
     _case_rows,
     _first_cases,
@@ -24,6 +25,7 @@ from experiments.kinds.movement_cmes.figures import (
     trace_figure,
 )
 from experiments.kinds.movement_cmes.findings import findings
+from experiments.kinds.movement_cmes.render import render_cases
 from experiments.kinds.movement_cmes.stiffness import (
     correlations,
     desired_measured,
@@ -71,6 +73,9 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
     if tables.get("forward_spread") is not None:
         noise = config.forward_spread.noise
         ctx.report(spread_findings(tables["tracking"], tables["forward_spread"], noise))
+    if config.render.enabled:
+        model = load_configured_model(config, config.stiffness_unit)
+        render_cases(model, config.render, tables, ctx)
 
 
 def _diagnostic(tables, variant: str, label: str, column: str) -> float:
@@ -300,11 +305,3 @@ def _summary_markdown(tracking: pd.DataFrame, stats: pd.DataFrame, labels: dict)
         md_table(shown, floatfmt=".3g"),
     ]
     return "\n".join(lines)
-
-
-
-
-
-
-
-

@@ -32,6 +32,7 @@ from experiments.fields.model import (
 from experiments.kinds.movement_cmes.config import Config, movement_models
 from experiments.kinds.movement_cmes.report import report
 from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stats_row
+from experiments.reporting.render import check_gl
 from experiments.reporting.tools import write_tables
 from experiments.sweep.chunk_store import IncompleteResult, TableSetStore
 from experiments.sweep.executor import make_executor, run_sweep
@@ -68,10 +69,6 @@ def sequential_options(config: Config) -> SequentialOptions:
         inverse_ecc=config.inverse_ecc,
         torque_tracking=config.torque_tracking,
     )
-
-
-
-
 
 
 def run_one(config: Config, model, params, kinematics, trajectory, level, **overrides):
@@ -287,6 +284,8 @@ def _run_cases(config: Config, task: MovementCaseTask, ctx: RunContext) -> dict[
 
 
 def run(config: Config, ctx: RunContext) -> None:
+    if config.render.enabled:
+        check_gl()  # before the cases: a machine without OpenGL fails now, not after them
     task = MovementCaseTask(config)
     with ctx.stage("load"):
         task.setup()
