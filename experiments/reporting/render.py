@@ -55,8 +55,6 @@ __all__ = [
 COLOUR_MAP = "coolwarm"
 #: the desired posture's colour (RGBA): translucent green, apart from bone and muscle
 DESIRED_RGBA = (0.25, 0.85, 0.35, 0.3)
-#: weight of the moving geoms' extent against their movement in the camera's direction
-SHAPE_WEIGHT = 0.2
 #: the headlight of a model without lights of its own (ambient, diffuse), so it is lit
 HEADLIGHT = (0.4, 0.7)
 #: tendons are drawn this much thinner than the model's width, so the bones show
@@ -224,12 +222,10 @@ def frame_camera(
 
     It looks at the centre of the geoms of the bodies ``dofs`` move (the centres of the
     faces of their bounding boxes; those that move at least 25% as far as the farthest
-    one, so a forearm that only rotates about its axis does not shrink the hand), along
-    the direction in which they move least, from the side away from the model's root
-    body, at a distance that fits their bounding sphere. Where the movement leaves that
-    direction open (a single hinge moves along one line between two postures), the
-    geoms' own extent decides (``SHAPE_WEIGHT``): the camera looks across the limb, not
-    along it.
+    one, so a forearm that only rotates about its axis does not shrink the hand), at a
+    distance that fits their bounding sphere, along the hinge axis that moves them most
+    (``_hinge_axis``: so the movement lies in the picture, the fingers' flexion seen from
+    the side), from the side away from the model's root body.
 
     Parameters
     ----------
@@ -253,24 +249,14 @@ def frame_camera(
     aabb = np.asarray(m.geom_aabb)[geoms]  # each geom's box in its own frame: centre, half
     directions = np.vstack([np.eye(3), -np.eye(3)])
     faces = aabb[:, None, :3] + directions[None] * aabb[:, None, 3:]  # (geom, face, xyz)
-    points = np.empty((len(postures), len(geoms), 6, 3))  # the centres of the boxes' faces
-    for k, q in enumerate(postures):
-        data.qpos[:] = q
-        mujoco.mj_kinematics(m, data)
-        frames = data.geom_xmat[geoms].reshape(-1, 3, 3)
-        points[k] = data.geom_xpos[geoms][:, None] + np.einsum("gab,gfb->gfa", frames, faces)
+    points = np.array([_surface(m, data, q, geoms, faces) for q in postures])
     points = points.reshape(len(postures), -1, 3)
     travel = np.ptp(points, axis=0).max(axis=1)
     keep = travel >= 0.25 * travel.max() if travel.max() > 0 else np.ones(len(travel), bool)
     cloud = points[:, keep].reshape(-1, 3)
     centre = 0.5 * (cloud.min(axis=0) + cloud.max(axis=0))
     radius = float(np.max(np.linalg.norm(cloud - centre, axis=1)))
-    mean = points[:, keep].mean(axis=0)
-    moves, shape = (points[:, keep] - mean).reshape(-1, 3), mean - mean.mean(axis=0)
-    spread = moves.T @ moves / max(np.trace(moves.T @ moves), 1e-12)
-    spread += SHAPE_WEIGHT * shape.T @ shape / max(np.trace(shape.T @ shape), 1e-12)
-    _, vectors = np.linalg.eigh(spread)
-    view = vectors[:, 0]  # the direction of least movement (and extent): looked along
+    view = _hinge_axis(m, data, np.asarray(postures), dofs, faces, geoms)
     data.qpos[:] = postures[0]
     mujoco.mj_kinematics(m, data)
     away = centre - (data.xpos[1] if m.nbody > 1 else np.zeros(3))  # from the root body
@@ -284,6 +270,52 @@ def frame_camera(
     camera.azimuth = float(np.degrees(np.arctan2(view[1], view[0])))
     camera.elevation = float(np.clip(np.degrees(np.arcsin(np.clip(view[2], -1, 1))), -85, 85))
     return camera
+
+
+def _surface(m: Any, data: Any, q: np.ndarray, geoms: Sequence[int], faces: np.ndarray):
+    """(geom, face, xyz): the world positions of ``faces`` (points in each geom's frame) of
+    ``geoms`` at posture ``q`` (``data`` is overwritten)."""
+    import mujoco
+
+    data.qpos[:] = q
+    mujoco.mj_kinematics(m, data)
+    frames = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    return data.geom_xpos[geoms][:, None] + np.einsum("gab,gfb->gfa", frames, faces)
+
+
+def _hinge_axis(
+    m: Any,
+    data: Any,
+    postures: np.ndarray,
+    dofs: Sequence[int],
+    faces: np.ndarray,
+    geoms: Sequence[int],
+) -> np.ndarray:
+    """The unit direction most aligned with the hinge axes of ``dofs``, each weighted by
+    how far it alone moves the geoms (its range in ``postures``, from their mean): the
+    principal eigenvector of sum_i w_i^2 a_i a_i^T, so opposite axes count alike. A DOF
+    that is not a hinge (a slide) counts for nothing; with none, the vertical."""
+    import mujoco
+
+    mean = postures.mean(axis=0)
+
+    def surface(q: np.ndarray) -> np.ndarray:
+        return _surface(m, data, q, geoms, faces)
+
+    weights = np.zeros((3, 3))
+    for d in dofs:
+        joint = int(m.dof_jntid[d])
+        if int(m.jnt_type[joint]) != int(mujoco.mjtJoint.mjJNT_HINGE):
+            continue
+        low, high = mean.copy(), mean.copy()
+        low[d], high[d] = postures[:, d].min(), postures[:, d].max()
+        travel = float(np.max(np.linalg.norm(surface(high) - surface(low), axis=-1)))
+        surface(mean)
+        axis = np.array(data.xaxis[joint])
+        weights += travel**2 * np.outer(axis, axis)
+    if not np.any(weights):
+        return np.array([0.0, 0.0, -1.0])
+    return np.linalg.eigh(weights)[1][:, -1]
 
 
 def _muscle_tendons(mj_model: Any) -> np.ndarray:
