@@ -221,3 +221,16 @@ def test_render_of_a_kind_without_movements_names_the_option(tmp_path, capsys):
     assert main(["render", str(folder)]) == 2
     err = capsys.readouterr().err
     assert "render: kind 'cpg_analysis' has no 'render' option" in err
+
+
+def test_render_is_not_part_of_the_cases_fingerprint():
+    """Turning render on reuses the cached cases: it changes only the report."""
+    from experiments.core.config import validate
+    from experiments.kinds.movement_cmes.config import Config
+
+    base = {"name": "g", "kind": "movement_cmes"}
+    plain = validate(Config, base, "g.yaml").fingerprint()
+    drawn = validate(Config, {**base, "render": {"video": True}}, "g.yaml").fingerprint()
+    assert plain == drawn
+    other = validate(Config, {**base, "stiffness": [1]}, "g.yaml").fingerprint()
+    assert other != plain

@@ -256,12 +256,6 @@ class IncompleteResult(SolveError):
         return type(self), (self.context,)
 
 
-
-
-
-
-
-
 def file_sha256(path: Path) -> str:
     """The SHA-256 hex digest of the bytes of the file at ``path``."""
     digest = hashlib.sha256()
@@ -351,11 +345,16 @@ def _check_stamped(path: Path, chunk: int, fingerprint: str) -> str:
     return "ok"
 
 
+#: the fields of a sweep's config that say how or where it runs, not what it computes
+HOW_AND_WHERE = frozenset({"name", "description", "executor", "resume", "chunk_dir", "keep_chunks"})
+
+
 def config_fingerprint(
     config: BaseModel, exclude: set[str], module: str, extra: dict | None = None
 ) -> str:
     """``ocp.native.cache.cache_key`` of what determines a sweep's chunks: the config less
-    the fields in ``exclude`` (those that only say how or where to run), ``extra`` values,
+    the fields in ``exclude`` (those that only say how or where to run: ``HOW_AND_WHERE``
+    and the kind's own), ``extra`` values,
     and the source of ``module`` and of every toolkit module it imports."""
     keep = config.model_dump(mode="json", exclude=exclude)
     keep.update(extra or {})

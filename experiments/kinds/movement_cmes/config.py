@@ -23,7 +23,7 @@ from experiments.fields.ocp import OCPOptions
 from experiments.fields.stiffness import StiffnessLevel
 from experiments.fields.weights import Weights
 from experiments.kinds.movement_cmes.options import ForwardSpreadOptions, RenderOptions
-from experiments.sweep.chunk_store import config_fingerprint
+from experiments.sweep.chunk_store import HOW_AND_WHERE, config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
 from ocp.dynamics import lock_held
 from ocp.movements import movement_keys
@@ -142,15 +142,7 @@ class Config(ModelFields, ExperimentConfig):
     def fingerprint(self) -> str:
         """What determines a case's tables: the config less how and where it runs, and the
         source of this module and of every toolkit module it imports."""
-        exclude = {
-            "name",
-            "description",
-            "executor",
-            "resume",
-            "chunk_dir",
-            "keep_chunks",
-            "render",
-        }
+        exclude = HOW_AND_WHERE | {"render"}  # render changes only the report
         extra = {**_file_hashes(self), **model_fingerprint(self)}  # contents, not names
         return config_fingerprint(self, exclude, "experiments.kinds.movement_cmes.run", extra)
 

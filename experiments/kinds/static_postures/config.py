@@ -17,7 +17,7 @@ from experiments.fields.model import (
     model_fingerprint,
 )
 from experiments.fields.weights import Weights
-from experiments.sweep.chunk_store import config_fingerprint
+from experiments.sweep.chunk_store import HOW_AND_WHERE, config_fingerprint
 from experiments.sweep.executor import ExecutorConfig
 from ocp.input_files import InputFileError, read_text_file
 from problems.static_dataset import (
@@ -151,13 +151,7 @@ class Config(ModelFields, ExperimentConfig):
             read_text_file(self.polynomial_file, "polynomial_file")  # one line when unreadable
             content = Path(self.polynomial_file).read_bytes()
             extra["polynomial_file"] = hashlib.sha256(content).hexdigest()
-        exclude = {
-            "name",
-            "description",
-            "executor",
-            "resume",
-            "chunk_dir",
-            "keep_chunks",
+        exclude = HOW_AND_WHERE | {
             "on_failed_solve",
             "reference_postures",
             "derivative_postures",
