@@ -247,7 +247,7 @@ def test_bad_input_raises_one_line_value_errors():
         poly.length(hi + 0.1)
 
 
-@pytest.mark.parametrize("library", ["_openblas", "_casadi_openblas"])
+@pytest.mark.parametrize("library", ["_openblas", "_scipy_openblas", "_casadi_openblas"])
 def test_blas_threads_are_limited_and_restored(library):
     from ocp.native import blas as polynomial_blas
 

@@ -1,5 +1,5 @@
-"""Limit OpenBLAS threads: numpy's (polynomial fits) and the copy inside the casadi wheel
-(IPOPT's MUMPS).
+"""Limit OpenBLAS threads: numpy's and scipy's (polynomial fits) and the copy inside the
+casadi wheel (IPOPT's MUMPS).
 
 Forward selection is a long sequence of matrix-vector products of moderate size. With
 OpenBLAS threads on a machine whose cores are busy with other work the threads spin and
@@ -51,6 +51,15 @@ def _openblas() -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr] | None:
 
 
 @lru_cache(maxsize=1)
+def _scipy_openblas() -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr] | None:
+    """scipy's own OpenBLAS (its LAPACK: the QR of ``ocp.polynomials.compression``)."""
+    import scipy
+
+    root = os.path.dirname(scipy.__file__)
+    return _functions(os.path.join(root, os.pardir, "scipy.libs", "*openblas*"))
+
+
+@lru_cache(maxsize=1)
 def _casadi_openblas() -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr] | None:
     """The OpenBLAS shipped in the casadi wheel (used by its MUMPS)."""
     import casadi
@@ -61,7 +70,8 @@ def _casadi_openblas() -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr] | None:
 @contextlib.contextmanager
 def blas_threads(n: int | None) -> Iterator[None]:
     """Run the block with ``n`` OpenBLAS threads (None: leave unchanged)."""
-    libraries = [f for f in (_openblas(), _casadi_openblas()) if f is not None] if n else []
+    found = (_openblas(), _scipy_openblas(), _casadi_openblas()) if n else ()
+    libraries = [f for f in found if f is not None]
     before = [int(get()) for get, _ in libraries]
     for _, put in libraries:
         put(int(n))

@@ -14,7 +14,8 @@ Normalisation (docs/spec.md, section 1.5): x = 2 (q - q_min) / (q_max - q_min) -
 L_n = (L - L_min) / (L_max - L_min), M_n,i = M_i / max|M_i|. By the chain rule
 M_n,i = (Delta L * c_i / max|M_i|) dL_n/dx_i with c_i = 2 / (q_max_i - q_min_i).
 Terms are selected by forward stepwise AICc (eq. 2-4) with incremental QR updates
-(``ocp.polynomials.selection``).
+(``ocp.polynomials.selection``), run on the triangular factor of the data rather than on
+the data (``ocp.polynomials.compression``, eq. C-2: the same fits on at most P + 1 rows).
 """
 
 from __future__ import annotations
@@ -29,10 +30,10 @@ from typing import Any, Literal
 import numpy as np
 
 from ocp.native.blas import blas_threads as _blas_threads
+from ocp.polynomials.compression import stacked_factor, triangular_factor
 from ocp.polynomials.selection import ForwardSelector, aicc
 from ocp.polynomials.terms import (
     Term,
-    derivative_matrix,
     derivative_structure,
     design_matrix,
     integral_structure,
@@ -271,6 +272,40 @@ def _apply_constraint(
             sel.add(index[t])
 
 
+def _augmented_factor(tg: _Targets, terms: tuple[Term, ...]) -> np.ndarray:
+    """R of [Phi | L_n | M_n,1 ... M_n,d] (eq. C-1): every fit of every mode is a fit on R."""
+    n, d = tg.x.shape
+    p = len(terms)
+    a = np.empty((n, p + 1 + d), order="F")
+    a[:, :p] = design_matrix(tg.x, terms)
+    a[:, p] = tg.length
+    a[:, p + 1 :] = tg.moment_arms
+    return triangular_factor(a)
+
+
+def _exact_maps(tg: _Targets, terms: tuple[Term, ...]) -> list[np.ndarray]:
+    """The exact mode's stacked rows [Phi L_n; chain_i dPhi/dx_i M_n,i] as maps E_b of the
+    augmented matrix [Phi | L_n | M_n] (eq. C-3), each (P + 1 + d, P + 1).
+
+    Column t of dPhi/dx_i is e_ti x^(e_t - u_i): e_ti times the column of Phi of the
+    lowered term (in the pool, being of lower degree), zero when e_ti = 0.
+    """
+    d = tg.x.shape[1]
+    p = len(terms)
+    index = {t: j for j, t in enumerate(terms)}
+    first = np.zeros((p + 1 + d, p + 1))
+    first[np.arange(p + 1), np.arange(p + 1)] = 1.0
+    maps = [first]
+    for i in range(d):
+        e = np.zeros((p + 1 + d, p + 1))
+        for j, t in enumerate(terms):
+            if t[i] > 0:
+                e[index[t[:i] + (t[i] - 1,) + t[i + 1 :]], j] = tg.chain[i] * t[i]
+        e[p + 1 + i, p] = 1.0
+        maps.append(e)
+    return maps
+
+
 def _structure(sel: ForwardSelector, terms: tuple[Term, ...]) -> tuple[list[Term], np.ndarray]:
     cols, coef = sel.coefficients()
     order = np.argsort(cols)
@@ -375,13 +410,8 @@ def _fit_muscle(
                 f"q: {n} postures x {d + 1} stacked rows x {len(terms)} candidates exceeds "
                 f"max_matrix_entries={max_matrix_entries}; use fewer samples or lower powers"
             )
-        phi = design_matrix(tg.x, terms)
-        stack = np.vstack(
-            [phi] + [tg.chain[i] * derivative_matrix(tg.x, terms, i) for i in range(d)]
-        )
-        del phi
-        y = np.concatenate([tg.length] + [tg.moment_arms[:, i] for i in range(d)])
-        sel = ForwardSelector(stack, y)
+        r = stacked_factor(_augmented_factor(tg, terms), _exact_maps(tg, terms))
+        sel = ForwardSelector(r[:, :-1], r[:, -1], n_rows=n * (d + 1))
         allowed = np.ones(len(terms), dtype=bool)
         iterations = 0
         while max_terms is None or sel.k < max_terms:
@@ -421,9 +451,10 @@ def _fit_muscle(
                 f"q: {n} postures x {len(terms)} candidates exceeds "
                 f"max_matrix_entries={max_matrix_entries}; use fewer samples or lower powers"
             )
-        phi = design_matrix(tg.x, terms)
-        sel_l = ForwardSelector(phi[:, :p_l], tg.length)
-        sel_m = [ForwardSelector(phi[:, :p_m], tg.moment_arms[:, i].copy()) for i in range(d)]
+        p = len(terms)
+        r = _augmented_factor(tg, terms)
+        sel_l = ForwardSelector(r[:, :p_l], r[:, p], n_rows=n)
+        sel_m = [ForwardSelector(r[:, :p_m], r[:, p + 1 + i], n_rows=n) for i in range(d)]
         allow_l = degree[:p_l] <= max_power_length
         allow_m = degree[:p_m] <= max_power_moment_arm
         index = {t: j for j, t in enumerate(terms)}

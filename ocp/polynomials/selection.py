@@ -8,6 +8,11 @@ plus B = Q^T Phi (k, P). Then, for every candidate column c at once,
 
 which costs one product Phi^T r per selection step, O(n) per candidate, and adding a term
 costs O(nP) for its row of B. No least-squares problem is solved afresh per candidate.
+
+The selector runs just as well on a row-compressed system (``ocp.polynomials.compression``):
+Phi and y replaced by the rows of the triangular factor R of [Phi | y], which give the same
+residual sums of squares (eq. C-2) with at most P + 1 rows. ``n_rows`` then keeps the
+number of data rows N that the AICc and the RMSE count.
 """
 
 from __future__ import annotations
@@ -52,11 +57,14 @@ class ForwardSelector:
         collinear_tol: a column whose part orthogonal to the selected ones has squared norm
             below ``collinear_tol * |phi_c|^2`` is numerically dependent; it can still be
             added (forced by a constraint) but gets coefficient 0.
+        n_rows: the number of data rows N when ``phi`` and ``y`` are a row-compressed
+            system (eq. C-2); None: ``phi``'s own rows.
     """
 
     phi: np.ndarray
     y: np.ndarray
     collinear_tol: float = 1e-10
+    n_rows: int | None = None
     selected: list[int] = field(default_factory=list)
     dependent: list[int] = field(default_factory=list)
 
@@ -76,7 +84,8 @@ class ForwardSelector:
 
     @property
     def n(self) -> int:
-        return self.phi.shape[0]
+        """Number of data rows N (AICc, RMSE)."""
+        return self.phi.shape[0] if self.n_rows is None else int(self.n_rows)
 
     @property
     def k(self) -> int:
