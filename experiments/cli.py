@@ -1,7 +1,9 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
 [--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
 report from saved tables), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
---format opensim [--out DIR]`` (a movement_cmes result as OpenSim .mot/.sto files).
+--format opensim [--out DIR] [--mode MODE] [--force]`` (a movement_cmes result as OpenSim
+.mot/.sto files; a polynomials result on an .osim model as that model with its
+well-fitted muscles on FunctionBasedPaths, and the table of which were kept and why).
 
 Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
 shows the traceback; ``compare`` also exits 1 when the folders differ, as ``diff`` does),
@@ -222,10 +224,25 @@ def _parser() -> argparse.ArgumentParser:
     report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
     cache_command.add_parser(add)
-    export = add("export", "write a movement_cmes result as OpenSim .mot/.sto files")
+    export = add(
+        "export",
+        "write a movement_cmes result as OpenSim .mot/.sto files, or a polynomials result "
+        "on an .osim model as that model with FunctionBasedPaths (and a table of which "
+        "muscles were exported or kept, and why)",
+    )
     export.add_argument("folder")
     export.add_argument("--format", choices=["opensim"], required=True)
     export.add_argument("--out", default=None, help="folder to write (default DIR/opensim)")
+    export.add_argument(
+        "--mode",
+        default=None,
+        help="polynomials: the fitted set to export (default exact when written)",
+    )
+    export.add_argument(
+        "--force",
+        action="store_true",
+        help="polynomials: export every muscle, also those outside the tolerance",
+    )
     return parser
 
 
@@ -267,10 +284,7 @@ def _command(args: argparse.Namespace) -> int:
         print(f"report: {folder / 'report.html'}")
         return 0
     if args.command == "export":
-        from experiments.kinds.movement_cmes.export import export_opensim
-
-        print(f"exported: {export_opensim(args.folder, args.out)}")
-        return 0
+        return _export(args)
     from experiments.core.runner import run_experiment
 
     folder = run_experiment(
@@ -284,6 +298,34 @@ def _command(args: argparse.Namespace) -> int:
         keep_chunks=args.keep_chunks,
     )
     print(f"results: {folder}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    """``export``: by the result's kind, a polynomials result's paths or a movement_cmes
+    result's storage files."""
+    from experiments.core.config import ConfigError, read_yaml
+
+    config = Path(args.folder) / "config.yaml"
+    kind = read_yaml(config).get("kind") if config.is_file() else None
+    if kind == "polynomials":
+        from experiments.kinds.polynomials.export import export_polynomial_paths
+
+        done = export_polynomial_paths(args.folder, args.out, args.mode, args.force)
+        table = done.table
+        kept = table[table.status == "kept"]
+        print(
+            f"exported: {done.model} ({len(table) - len(kept)} of {len(table)} muscles on "
+            f"FunctionBasedPaths{'; forced' if args.force else ''})"
+        )
+        for row in kept.itertuples(index=False):
+            print(f"kept {row.muscle}: {row.reason}")
+        return 0
+    if args.mode is not None or args.force:
+        raise ConfigError("--mode, --force: only for a polynomials result")
+    from experiments.kinds.movement_cmes.export import export_opensim
+
+    print(f"exported: {export_opensim(args.folder, args.out)}")
     return 0
 
 

@@ -208,7 +208,9 @@ def test_fit_export_and_reload_in_opensim(tiny, tmp_path, mode):
     assert [d.muscle for d in datasets] == ["m1", "m2"]  # m3 spans nothing
     assert datasets[1].dof_names == ["q2"]
     pset = polynomial_set(model, fit_muscles(datasets, mode))
-    out = export_paths(tiny, pset, tmp_path / f"tiny_{mode}.osim")
+    result = export_paths(tiny, pset, tmp_path / f"tiny_{mode}.osim")
+    assert result.exported == ["m1", "m2"], result.table.reason.tolist()
+    out = result.path
     q = np.random.default_rng(2).uniform(model.dof_range[:, 0], model.dof_range[:, 1], (30, 2))
     lengths, moment_arms, classes = opensim_kinematics(out, ["m1", "m2"], model.dof_names, q)
     assert classes == ["FunctionBasedPath", "FunctionBasedPath"]

@@ -14,28 +14,45 @@ OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casad
     ``OpenSimKinematics``, ``moment_arm_discrepancy``
 
 ``export``: fitted polynomials as ``FunctionBasedPath``s, and OpenSim's own evaluation
-    ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``,
+    ``ExportResult``, ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``,
     ``opensim_path_fitter`` (OpenSim's ``PolynomialPathFitter`` on one muscle)
+
+``export_policy``: which muscles an export writes (tolerance, self-check) and its table
+    ``ExportTolerance``, ``FitAccuracy``, ``ExportDecision``, ``decide``, ``export_table``
 """
 
 from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
 from ocp.opensim.export import (
+    ExportResult,
     coordinate_polynomial,
     export_paths,
     opensim_kinematics,
     opensim_path_fitter,
+)
+from ocp.opensim.export_policy import (
+    ExportDecision,
+    ExportTolerance,
+    FitAccuracy,
+    decide,
+    export_table,
 )
 from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
 from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
 
 __all__ = [
     "AAH_MODEL",
+    "ExportDecision",
+    "ExportResult",
+    "ExportTolerance",
+    "FitAccuracy",
     "OpenSimError",
     "OpenSimKinematics",
     "OpenSimModel",
     "OpenSimWorker",
     "coordinate_polynomial",
+    "decide",
     "export_paths",
+    "export_table",
     "is_osim",
     "load_osim",
     "moment_arm_discrepancy",

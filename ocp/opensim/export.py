@@ -28,17 +28,33 @@ Outside the fitted range OpenSim extrapolates the polynomial; ours refuses.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ocp.opensim.client import worker
+from ocp.opensim.export_policy import (
+    ExportTolerance,
+    FitAccuracy,
+    decide,
+    export_table,
+    self_check,
+)
 from ocp.opensim.model import resolve_osim
 from ocp.polynomials.fit import MusclePolynomial
 from ocp.polynomials.sets import PolynomialSet
 
-__all__ = ["coordinate_polynomial", "export_paths", "opensim_kinematics"]
+__all__ = [
+    "ExportResult",
+    "coordinate_polynomial",
+    "export_paths",
+    "opensim_kinematics",
+    "opensim_path_fitter",
+]
 
 Terms = dict[tuple[int, ...], float]
 
@@ -129,36 +145,156 @@ def _spec(poly: MusclePolynomial, moment_arms: bool) -> dict:
     }
 
 
+@dataclass(frozen=True)
+class ExportResult:
+    """What ``export_paths`` wrote.
+
+    Attributes
+    ----------
+    path
+        The ``.osim`` file: the model with the exported muscles on FunctionBasedPaths.
+    table
+        One row per muscle (``ocp.opensim.export_policy.COLUMNS``): ``status`` exported or
+        kept, ``reason``, the test errors against the tolerance and the self-check
+        differences in mm (default pose, worst and median).
+    table_path
+        The table as CSV.
+    """
+
+    path: Path
+    table: pd.DataFrame
+    table_path: Path
+
+    @property
+    def exported(self) -> list[str]:
+        """The muscles on FunctionBasedPaths."""
+        return list(self.table.muscle[self.table.status == "exported"])
+
+    @property
+    def kept(self) -> list[str]:
+        """The muscles that keep their GeometryPath."""
+        return list(self.table.muscle[self.table.status == "kept"])
+
+
+def _check_postures(
+    polys: Sequence[MusclePolynomial], n: int, seed: int
+) -> tuple[list, np.ndarray]:
+    """(DOF names, (n, d) uniform postures) over the DOFs of ``polys``, inside every
+    muscle's fitted range of each DOF."""
+    lo: dict[str, float] = {}
+    hi: dict[str, float] = {}
+    for p in polys:
+        for name, a, b in zip(p.dof_names, p.q_min, p.q_max, strict=True):
+            lo[name] = max(lo.get(name, -np.inf), float(a))
+            hi[name] = min(hi.get(name, np.inf), float(b))
+    names = list(lo)
+    low = np.array([lo[k] for k in names])
+    high = np.maximum(low, np.array([hi[k] for k in names]))
+    return names, np.random.default_rng(seed).uniform(low, high, (n, len(names)))
+
+
+def _write_csv(table: pd.DataFrame, path: Path) -> None:
+    """Write ``table`` to ``path`` through a temporary file renamed into place."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        table.to_csv(tmp, index=False)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def export_paths(
     model: str | Path,
     polynomials: PolynomialSet | Sequence[MusclePolynomial],
     output: str | Path,
     moment_arms: bool = True,
-) -> Path:
-    """Write ``model`` with each polynomial's muscle on a ``FunctionBasedPath``.
+    *,
+    tolerance: ExportTolerance | None = None,
+    accuracy: Mapping[str, FitAccuracy] | None = None,
+    force: bool = False,
+    check_postures: int = 100,
+    seed: int = 0,
+    table: str | Path | None = None,
+) -> ExportResult:
+    """Write ``model`` with each well-fitted muscle on a ``FunctionBasedPath``.
+
+    A muscle is exported only when its fit meets ``tolerance`` on its test postures (eqs.
+    E-1, E-2 of ``ocp.opensim.export_policy``) and, once written, its OpenSim length is
+    within ``tolerance.check_mm`` of the original model's at the default pose and at
+    ``check_postures`` random postures of the fitted DOFs (E-3, measured in the worker with
+    the couplers applied). Every other muscle keeps its GeometryPath: a muscle that fails
+    the self-check is written again without it. The model is written to a temporary
+    file and renamed to ``output`` once checked; the table likewise (CSV).
 
     Parameters
     ----------
     model : the ``.osim`` file the polynomials were fitted on (or a bundled name).
     polynomials : a ``PolynomialSet`` or muscles; their ``name`` is the path actuator's,
         their ``dof_names`` the coordinates' names.
-    output : the ``.osim`` file to write.
+    output : the ``.osim`` file to write (not ``model`` itself).
     moment_arms : also write the moment-arm functions (-M_i, OpenSim's sign).
+    tolerance : the stated tolerance (default ``ExportTolerance()``: 0.5 % of the length
+        range, 5 % of max |M| for the worst DOF, 1 mm in the self-check).
+    accuracy : test errors by muscle (default: each polynomial's ``info``, recorded by
+        ``ocp.polynomials.cache.fit_dataset``); a muscle with none is kept.
+    force : export every muscle; the table still says what fails.
+    check_postures : random postures of the self-check (uniform in the fitted ranges).
+    seed : their seed.
+    table : the CSV to write (default: ``output`` with ``_export.csv`` for ``.osim``).
 
     Returns
     -------
-    Path : ``output``.
+    ExportResult : the model file, the table and the table's file.
 
     Raises
     ------
+    ValueError : ``output`` is ``model``, or a bad tolerance or posture count.
     ModelError : the model file does not exist.
     OpenSimError : a muscle or coordinate is not in the model (OpenSim's message).
     """
+    tolerance = tolerance if tolerance is not None else ExportTolerance()
+    if check_postures < 0:
+        raise ValueError(f"check_postures: must be >= 0, got {check_postures}")
     muscles = polynomials.muscles if isinstance(polynomials, PolynomialSet) else polynomials
-    specs = [_spec(p, moment_arms) for p in muscles]
+    source = resolve_osim(model)
     out = Path(output).resolve()
-    worker().request("export", model=str(resolve_osim(model)), output=str(out), paths=specs)
-    return out
+    if out == Path(source).resolve():
+        raise ValueError(f"output: {out} is the model itself; write the export beside it")
+    table_path = (
+        Path(table).resolve() if table is not None else out.with_name(f"{out.stem}_export.csv")
+    )
+    decisions = decide(muscles, tolerance, accuracy, force)
+    by_name = {p.name: p for p in muscles}
+    w = worker()
+    tmp = out.with_name(f".{out.stem}.tmp-{os.getpid()}{out.suffix}")
+    try:
+        while True:  # again without the muscles the self-check kept (each pass has fewer)
+            chosen = [d for d in decisions if d.exported]
+            specs = [_spec(by_name[d.muscle], moment_arms) for d in chosen]
+            w.request("export", model=str(source), output=str(tmp), paths=specs)
+            if not chosen:
+                break
+            polys = [by_name[d.muscle] for d in chosen]
+            dofs, q = _check_postures(polys, check_postures, seed)
+            arrays_file = str(w.file("check_export"))
+            w.request(
+                "check_export",
+                original=str(source),
+                exported=str(tmp),
+                muscles=[d.muscle for d in chosen],
+                dofs=dofs,
+                postures=w.save("check_postures", q=q),
+                output=arrays_file,
+            )
+            arrays = w.load(arrays_file)
+            if not self_check(chosen, arrays["original"], arrays["exported"]):
+                break
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    frame = export_table(decisions, tolerance)
+    _write_csv(frame, table_path)
+    return ExportResult(out, frame, table_path)
 
 
 def opensim_kinematics(

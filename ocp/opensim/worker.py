@@ -643,6 +643,44 @@ def export(model: str, output: str, paths: list[dict]) -> dict:
     return {"exported": [s["muscle"] for s in paths]}
 
 
+def check_export(
+    original: str, exported: str, muscles: list[str], dofs: list[str], postures: str, output: str
+) -> dict:
+    """The export's self-check: the lengths of ``muscles`` in the original and the exported
+    model (whole models as loaded, coordinates unclamped), at the default pose and at the
+    postures of a file (``q`` over ``dofs``), couplers applied as in ``lengths``.
+
+    Writes ``original`` and ``exported`` (1 + N, n_muscles): row 0 with every coordinate
+    of ``dofs`` at its default value, then the N postures.
+    """
+    with np.load(postures) as data:
+        q = np.array(data["q"], dtype=float).reshape(-1, len(dofs))
+    arrays, classes = {}, []
+    for key, path in (("original", original), ("exported", exported)):
+        m = osim.Model(path)
+        cs = m.updCoordinateSet()
+        for i in range(cs.getSize()):
+            cs.get(i).set_clamped(False)
+        m.finalizeConnections()
+        state = m.initSystem()
+        objs = _coupler_objects(m, _couplers(m))
+        coords = [cs.get(n) for n in dofs]
+        pas = [osim.PathActuator.safeDownCast(m.getForceSet().get(n)) for n in muscles]
+        rows = np.vstack([[c.getDefaultValue() for c in coords], q])
+        out = np.empty((len(rows), len(muscles)))
+        for i, qi in enumerate(rows):
+            for c, v in zip(coords, qi, strict=True):
+                c.setValue(state, float(v), False)
+            _apply(objs, state)
+            m.realizePosition(state)
+            for k, pa in enumerate(pas):
+                out[i, k] = pa.getLength(state)
+        arrays[key] = out
+        classes = [pa.getPath().getConcreteClassName() for pa in pas]
+    np.savez(output, **arrays)
+    return {"path_classes": classes}
+
+
 def time_kinematics(model: str, muscles: list[str], dofs: list[str], postures: str) -> dict:
     """Microseconds per posture on the whole model: lengths of all ``muscles``, and
     lengths plus ``computeMomentArm`` about every DOF each muscle spans structurally."""
@@ -821,6 +859,7 @@ COMMANDS = {
     "export": export,
     "time_kinematics": time_kinematics,
     "fit_opensim_paths": fit_opensim_paths,
+    "check_export": check_export,
 }
 
 

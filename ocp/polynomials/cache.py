@@ -20,7 +20,7 @@ from pathlib import Path
 from ocp.kinematics import ExactKinematics
 from ocp.model import MusculoskeletalModel
 from ocp.native.cache import cache_key, cache_root
-from ocp.polynomials.fit import MODES, MusclePolynomial, fit_muscle
+from ocp.polynomials.fit import MODES, MusclePolynomial, fit_muscle, normalised_errors
 from ocp.polynomials.sampling import (
     KinematicsSampler,
     MuscleDataset,
@@ -29,6 +29,9 @@ from ocp.polynomials.sampling import (
 from ocp.polynomials.sets import PolynomialSet
 
 _LOG = logging.getLogger(__name__)
+
+#: the test-posture errors ``fit_dataset`` records in ``info`` (as ``<key>_test``)
+TEST_ERRORS = ("rmse_length", "rmse_moment_arm", "rmse_moment_arm_worst_dof", "max_abs_length")
 
 # The default sampling of experiments/polynomials.yaml (50,587 fitting postures on MyoHand).
 DEFAULT_SAMPLING = SamplingConfig(
@@ -49,8 +52,14 @@ def _key(model: MusculoskeletalModel, mode: str, sampling: SamplingConfig, power
 def fit_dataset(
     dataset: MuscleDataset, mode: str, max_power_length: int = 5, max_power_moment_arm: int = 4
 ) -> MusclePolynomial:
-    """``fit_muscle`` on one sampled muscle dataset (its fitting postures)."""
-    return fit_muscle(
+    """``fit_muscle`` on one sampled muscle dataset (its fitting postures).
+
+    The errors on the dataset's test postures go into the polynomial's ``info``
+    (``TEST_ERRORS``, fractions as ``normalised_errors`` gives them, plus ``n_test``), so
+    that a saved set carries them: ``ocp.opensim.export_paths`` exports a muscle only when
+    they are within its tolerance.
+    """
+    poly = fit_muscle(
         dataset.q_fit,
         dataset.length_fit,
         dataset.moment_arms_fit,
@@ -62,6 +71,13 @@ def fit_dataset(
         name=dataset.muscle,
         dof_names=dataset.dof_names,
     )
+    if len(dataset.q_test):
+        test = normalised_errors(
+            poly, dataset.q_test, dataset.length_test, dataset.moment_arms_test
+        )
+        poly.info.update({f"{key}_test": test[key] for key in TEST_ERRORS})
+        poly.info["n_test"] = len(dataset.q_test)
+    return poly
 
 
 def cached_polynomial_set(

@@ -22,19 +22,16 @@ deleted.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 
 import pandas as pd
 
 from experiments.core.config import ConfigError
-from experiments.core.result_folder import TOOLKIT, foreign_entries
+from experiments.core.export_folder import MARKER, check_replaceable, write_export_folder
 from ocp.movements.storage_files import write_storage
 
 __all__ = ["MARKER", "export_opensim"]
 
-MARKER = "export.json"
 _TABLES = ("trajectories", "cmes")
 
 
@@ -157,41 +154,6 @@ def export_opensim(folder: str | Path, out: str | Path | None = None) -> Path:
     folder = Path(folder).resolve()
     tables = _read(folder)
     final = Path(out).resolve() if out is not None else folder / "opensim"
-    if final.exists() or final.is_symlink():
-        foreign = foreign_entries(final, MARKER)
-        if foreign is None:
-            raise ConfigError(
-                f"--out: {final} exists and is not an earlier export (no {MARKER} of this "
-                "toolkit listing its files); not replaced"
-            )
-        if foreign:
-            raise ConfigError(
-                f"--out: {final} holds {foreign[0]!r}, which its {MARKER} does not list (not "
-                "written by an export); not replaced: move it away or choose another --out"
-            )
+    check_replaceable(final)
     _file_names(tables)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    partial = final.parent / f".{final.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    try:
-        written = _files(tables, partial)
-        (partial / MARKER).write_text(
-            json.dumps(
-                {"toolkit": TOOLKIT, "source": str(folder), "format": "opensim", "files": written},
-                indent=1,
-            )
-        )
-        if final.exists():
-            if foreign_entries(final, MARKER) != []:  # changed while the files were written
-                raise ConfigError(f"--out: {final} changed during the export; not replaced")
-            stale = final.parent / f".{final.name}.old-{os.getpid()}"
-            os.replace(final, stale)
-            os.replace(partial, final)
-            shutil.rmtree(stale, ignore_errors=True)
-        else:
-            os.replace(partial, final)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    return final
+    return write_export_folder(final, folder, lambda partial: _files(tables, partial))
