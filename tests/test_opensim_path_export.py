@@ -58,7 +58,9 @@ def test_a_too_low_order_is_kept_and_force_exports_it(tiny, fits, tmp_path):  # 
     assert 0 < table.check_worst_mm["m2"] < 0.1 and table.check_median_mm["m2"] <= 0.1
     assert table.check_default_pose_mm["m2"] <= table.check_worst_mm["m2"]
     assert result.table_path == tmp_path / "out_export.csv"
-    pd.testing.assert_frame_equal(pd.read_csv(result.table_path), result.table, check_dtype=False)
+    written = pd.read_csv(result.table_path, dtype={"unfitted_dofs": str})
+    written["unfitted_dofs"] = written.unfitted_dofs.fillna("")  # CSV: "" reads back as NaN
+    pd.testing.assert_frame_equal(written, result.table, check_dtype=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.osim", "out_export.csv"]
 
     forced = export_paths(tiny, pset, tmp_path / "forced.osim", force=True, check_postures=20)
@@ -152,3 +154,17 @@ def test_experiments_export_of_a_polynomials_result(tiny, tmp_path, monkeypatch,
     assert (table.check_postures == 101).all() and (table.check_worst_mm > 0).all()
     assert _classes(folder / "tiny_polynomial_paths.osim", model) == ["FunctionBasedPath"] * 2
     assert main(["export", str(result), "--format", "opensim", "--mode", "constrained"]) == 2
+
+
+def test_a_dof_held_when_fitting_is_named_in_the_table(tiny, tmp_path):  # noqa: F811
+    """m1 spans q1 and q2; fitted with q1 held at 0, its exported path ignores q1."""
+    model = load_osim(tiny, held_dofs=["q1"])
+    datasets = sample_muscles(
+        model, SamplingConfig(grid_points=7), ["m1"], False, OpenSimKinematics(model, cache=False)
+    )
+    result = export_paths(
+        tiny, fit_muscles(datasets, "exact"), tmp_path / "o.osim", check_postures=5
+    )
+    row = result.table.set_index("muscle").loc["m1"]
+    assert row.dofs == "q2" and row.unfitted_dofs == "q1" and row.status == "exported"
+    assert row.check_worst_mm < 0.1  # q1 stays at its default, 0, where it was held

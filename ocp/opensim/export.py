@@ -44,7 +44,7 @@ from ocp.opensim.export_policy import (
     export_table,
     self_check,
 )
-from ocp.opensim.model import resolve_osim
+from ocp.opensim.model import load_osim, resolve_osim
 from ocp.polynomials.fit import MusclePolynomial
 from ocp.polynomials.sets import PolynomialSet
 
@@ -263,7 +263,8 @@ def export_paths(
     table_path = (
         Path(table).resolve() if table is not None else out.with_name(f"{out.stem}_export.csv")
     )
-    decisions = decide(muscles, tolerance, accuracy, force)
+    structural = load_osim(source).structural_dofs
+    decisions = decide(muscles, tolerance, accuracy, force, structural)
     by_name = {p.name: p for p in muscles}
     w = worker()
     tmp = out.with_name(f".{out.stem}.tmp-{os.getpid()}{out.suffix}")

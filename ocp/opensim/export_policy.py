@@ -51,6 +51,7 @@ COLUMNS = (
     "forced",
     "reason",
     "dofs",
+    "unfitted_dofs",
     "rmse_length_test_pct",
     "rmse_moment_arm_worst_dof_test_pct",
     "length_tolerance_pct",
@@ -117,6 +118,9 @@ class ExportDecision:
         What about the fit breaks the tolerance (E-1, E-2); empty when it meets it.
     check
         Self-check differences in mm (``self_check``), once measured.
+    unfitted_dofs
+        DOFs the muscle's path depends on in the model (its structural DOFs) that its
+        polynomial does not take: held when it was fitted, ignored by the exported path.
     """
 
     muscle: str
@@ -126,6 +130,7 @@ class ExportDecision:
     force: bool
     fit_failures: list[str]
     check: dict[str, float] = field(default_factory=dict)
+    unfitted_dofs: list[str] = field(default_factory=list)
 
     @property
     def check_failed(self) -> bool:
@@ -201,6 +206,7 @@ def decide(
     tolerance: ExportTolerance,
     accuracy: Mapping[str, FitAccuracy] | None = None,
     force: bool = False,
+    structural_dofs: Mapping[str, Sequence[str]] | None = None,
 ) -> list[ExportDecision]:
     """Export or keep each muscle by its fit (E-1, E-2); ``force`` exports all.
 
@@ -214,6 +220,9 @@ def decide(
         Test errors by muscle name (default: each polynomial's ``info``).
     force
         Export every muscle; the reason still names what fails.
+    structural_dofs
+        Per muscle, the model's DOFs its path depends on (``OpenSimModel.structural_dofs``):
+        those its polynomial lacks are recorded (``unfitted_dofs``), not judged.
 
     Returns
     -------
@@ -231,6 +240,9 @@ def decide(
                 tolerance,
                 force,
                 _fit_failures(acc, tolerance),
+                unfitted_dofs=[
+                    d for d in (structural_dofs or {}).get(poly.name, []) if d not in poly.dof_names
+                ],
             )
         )
     return out
@@ -279,6 +291,7 @@ def export_table(decisions: Sequence[ExportDecision], tolerance: ExportTolerance
                 "forced": dec.forced,
                 "reason": dec.reason,
                 "dofs": " ".join(dec.dofs),
+                "unfitted_dofs": " ".join(dec.unfitted_dofs),
                 "rmse_length_test_pct": acc.rmse_length_test_pct if acc else math.nan,
                 "rmse_moment_arm_worst_dof_test_pct": (
                     acc.rmse_moment_arm_worst_dof_test_pct if acc else math.nan
