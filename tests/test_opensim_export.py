@@ -124,9 +124,14 @@ def test_bad_folders_exit_2_with_one_line_and_write_nothing(tmp_path, capsys):
     cases["not a result folder"] = other
     wrong = tmp_path / "wrong"
     wrong.mkdir()
-    (wrong / "manifest.json").write_text(json.dumps({"kind": "polynomials", "tables": []}))
-    (wrong / "config.yaml").write_text("name: w\nkind: polynomials\n")
-    cases["kind 'polynomials'"] = wrong
+    (wrong / "manifest.json").write_text(json.dumps({"kind": "static_postures", "tables": []}))
+    (wrong / "config.yaml").write_text("name: w\nkind: static_postures\n")
+    cases["kind 'static_postures'"] = wrong
+    mujoco = tmp_path / "mujoco"  # a polynomials result exports only on an .osim model
+    mujoco.mkdir()
+    (mujoco / "manifest.json").write_text(json.dumps({"kind": "polynomials", "tables": []}))
+    (mujoco / "config.yaml").write_text("name: m\nkind: polynomials\nmodel: myohand_r\n")
+    cases["model 'myohand_r' is not an OpenSim .osim file"] = mujoco
     missing = tmp_path / "missing"
     missing.mkdir()
     for name in ("manifest.json", "config.yaml", "trajectories.parquet"):
