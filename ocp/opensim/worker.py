@@ -812,6 +812,285 @@ def fit_opensim_paths(
     }
 
 
+# --- muscle paths: wrap states, wrap-object edits, repaired models (ocp/opensim/paths.py) ---
+
+#: the wrap-object properties ``path_states``/``write_repaired`` may change, by class
+WRAP_PROPERTIES = {
+    "WrapCylinder": ("radius", "length", "quadrant", "active"),
+    "WrapSphere": ("radius", "quadrant", "active"),
+    "WrapEllipsoid": ("dimensions", "quadrant", "active"),
+    "WrapTorus": ("inner_radius", "outer_radius", "quadrant", "active"),
+}
+#: PathWrap methods by name (the ``method`` property)
+WRAP_METHODS = {"axial": 0, "midpoint": 1, "hybrid": 2}
+
+_EDITED: dict[str, _Evaluator] = {}
+
+
+def _geometry_path(pa):
+    return osim.GeometryPath.safeDownCast(pa.getPath())
+
+
+def _typed(obj):
+    """The wrap object as its concrete class (``WrapCylinder``, ...)."""
+    return getattr(osim, obj.getConcreteClassName()).safeDownCast(obj)
+
+
+def _wrap_object_properties(obj) -> dict:
+    """A wrap object's class, frame, and the values of its editable properties."""
+    kind = obj.getConcreteClassName()
+    typed = _typed(obj)
+    out = {"class": kind, "frame": obj.getFrame().getAbsolutePathString()}
+    for name in WRAP_PROPERTIES.get(kind, ("quadrant", "active")):
+        value = getattr(typed, f"get_{name}")()
+        if name == "dimensions":
+            value = [float(value.get(k)) for k in range(3)]
+        elif name == "quadrant":
+            value = str(value)
+        elif name == "active":
+            value = bool(value)
+        else:
+            value = float(value)
+        out[name] = value
+    return out
+
+
+def _default_posture(m, state, couplers: list[dict]) -> None:
+    """Every coordinate at its default value, each coupled one set from its coupler."""
+    cs = m.getCoordinateSet()
+    for i in range(cs.getSize()):
+        c = cs.get(i)
+        c.setValue(state, float(c.getDefaultValue()), False)
+    _apply(_coupler_objects(m, couplers), state)
+    m.realizePosition(state)
+
+
+def path_wraps(model: str, muscles: list[str]) -> dict:
+    """Per muscle: its PathWraps (wrap object, method, range) in path order, the muscles
+    sharing each wrap object, every wrap object's properties, and each muscle's length
+    at the default pose (defaults, couplers applied) on the whole model."""
+    m = _model(model)
+    users: dict[str, list[str]] = {}
+    for pa in _path_actuators(m):
+        gp = _geometry_path(pa)
+        if gp is None:
+            continue
+        ws = gp.getWrapSet()
+        for i in range(ws.getSize()):
+            users.setdefault(ws.get(i).getWrapObjectName(), []).append(pa.getName())
+    out, objects = {}, {}
+    fs = m.getForceSet()
+    for name in muscles:
+        pa = osim.PathActuator.safeDownCast(fs.get(name))
+        gp = _geometry_path(pa)
+        wraps = []
+        if gp is not None:
+            ws = gp.getWrapSet()
+            for i in range(ws.getSize()):
+                pw = ws.get(i)
+                obj = pw.getWrapObject()
+                objects[obj.getName()] = _wrap_object_properties(obj)
+                wraps.append(
+                    {
+                        "path_wrap": pw.getName(),
+                        "wrap_object": obj.getName(),
+                        "method": pw.getMethodName(),
+                        "range": [int(pw.get_range(0)), int(pw.get_range(1))],
+                        "shared_with": [u for u in users[obj.getName()] if u != name],
+                    }
+                )
+        out[name] = {
+            "path": pa.getPath().getConcreteClassName(),
+            "path_points": 0 if gp is None else gp.getPathPointSet().getSize(),
+            "wraps": wraps,
+        }
+    copy = osim.Model(m)
+    copy.finalizeConnections()
+    state = copy.initSystem()
+    _default_posture(copy, state, _couplers(copy))
+    cfs = copy.getForceSet()
+    default = {
+        n: float(osim.PathActuator.safeDownCast(cfs.get(n)).getLength(state)) for n in muscles
+    }
+    return {"muscles": out, "wrap_objects": objects, "default_lengths": default}
+
+
+def _set_property(obj, name: str, value) -> None:
+    """Set one of ``WRAP_PROPERTIES`` of a wrap object (``dimensions``: three numbers)."""
+    if name not in WRAP_PROPERTIES.get(obj.getConcreteClassName(), ("quadrant", "active")):
+        raise ValueError(f"wrap object property {name!r} of {obj.getConcreteClassName()}")
+    typed = _typed(obj)
+    if name == "dimensions":
+        value = osim.Vec3(*[float(v) for v in value])
+    elif name == "quadrant":
+        value = str(value)
+    elif name == "active":
+        value = bool(value)
+    else:
+        value = float(value)
+    getattr(typed, f"set_{name}")(value)
+
+
+def _edit_path_wrap(pw, prop: str, value) -> None:
+    if prop == "method":
+        pw.setMethod(WRAP_METHODS[value])
+    elif prop == "range":
+        pw.set_range(0, int(value[0]))
+        pw.set_range(1, int(value[1]))
+    else:
+        raise ValueError(f"path wrap property {prop!r}; allowed: method, range")
+
+
+def _apply_edits(m, edits: list[dict], clone: bool) -> dict[str, str]:
+    """Apply ``edits`` to model ``m`` (connected, not yet re-initialised).
+
+    Each edit names a ``muscle``, one of its ``path_wrap``s, a ``target`` (``path_wrap``:
+    the muscle's own PathWrap, ``method`` or ``range``; ``wrap_object``: the wrap object
+    it uses, one of ``WRAP_PROPERTIES``), a ``property`` and a ``value``. With ``clone``,
+    a wrap object another path also uses is first copied, as ``<object>_<muscle>`` on the
+    same frame, for this muscle alone (so every other path stays as it was). Returns the
+    clones made: {muscle/path_wrap: clone name}.
+    """
+    clones: dict[str, str] = {}
+    users: dict[str, set[str]] = {}
+    for pa in _path_actuators(m):
+        gp = _geometry_path(pa)
+        if gp is not None:
+            ws = gp.getWrapSet()
+            for i in range(ws.getSize()):
+                users.setdefault(ws.get(i).getWrapObjectName(), set()).add(pa.getName())
+    fs = m.updForceSet()
+    for e in edits:
+        pa = osim.PathActuator.safeDownCast(fs.get(e["muscle"]))
+        gp = osim.GeometryPath.safeDownCast(pa.updPath())
+        pw = gp.updWrapSet().get(e["path_wrap"])
+        if e["target"] == "path_wrap":
+            _edit_path_wrap(pw, e["property"], e["value"])
+            continue
+        name = pw.getWrapObjectName()
+        frame = osim.PhysicalFrame.safeDownCast(
+            m.getComponent(pw.getWrapObject().getFrame().getAbsolutePathString())
+        )
+        key = f"{e['muscle']}/{e['path_wrap']}"
+        if clone and users.get(name, set()) - {e["muscle"]} and key not in clones:
+            copy = pw.getWrapObject().clone()
+            new = f"{name}_{e['muscle']}"
+            copy.setName(new)
+            frame.addWrapObject(copy)
+            pw.setWrapObject(copy)
+            pw.set_wrap_object(new)
+            users.setdefault(new, set()).add(e["muscle"])
+            users[name].discard(e["muscle"])
+            clones[key] = new
+            name = new
+        obj = None
+        wset = frame.upd_WrapObjectSet()
+        for i in range(wset.getSize()):
+            if wset.get(i).getName() == name:
+                obj = wset.get(i)
+        _set_property(obj, e["property"], e["value"])
+    return clones
+
+
+def _edited_evaluator(base: _Evaluator, base_key: str, edits: list[dict]) -> _Evaluator:
+    """A copy of ``base``'s reduced model (``_evaluator`` key ``base_key``) with ``edits``
+    applied in place (the reduced model holds the muscle alone), its state at ``base``'s
+    coordinate values."""
+    key = json.dumps([base_key, edits])
+    if key in _EDITED:
+        return _EDITED[key]
+    if len(_EDITED) > 3:
+        _EDITED.clear()
+    ev = _Evaluator.__new__(_Evaluator)
+    m = osim.Model(base.model)
+    m.finalizeConnections()
+    _apply_edits(m, edits, clone=False)
+    m.finalizeConnections()
+    ev.model = m
+    ev.state = m.initSystem()
+    ev.couplers = base.couplers
+    ev._coupler_objects = _coupler_objects(m, base.couplers)
+    mcs, bcs = m.getCoordinateSet(), base.model.getCoordinateSet()
+    for i in range(bcs.getSize()):
+        mcs.get(bcs.get(i).getName()).setValue(ev.state, bcs.get(i).getValue(base.state), False)
+    ev.moving = [mcs.get(c.getName()) for c in base.moving]
+    ev.muscles = [
+        osim.PathActuator.safeDownCast(m.getForceSet().get(p.getName())) for p in base.muscles
+    ]
+    ev.paths = [pa.getPath() for pa in ev.muscles]
+    ev.n_coordinates = mcs.getSize()
+    _EDITED[key] = ev
+    return ev
+
+
+def path_states(
+    model: str,
+    muscles: list[str],
+    dofs: list[str],
+    held: dict,
+    postures: str,
+    output: str,
+    edits: list | None = None,
+) -> dict:
+    """Lengths and wrap states of ``muscles`` at the postures of a file, on the reduced
+    model (``_Evaluator``: ``dofs`` move, ``held`` are welded or held), optionally with
+    ``edits`` (``_apply_edits``) applied to it.
+
+    ``output`` gets ``lengths`` (N, n_m); ``active`` (N, n_m, W): 1 where the muscle's
+    w-th PathWrap is part of its current path (W: the most PathWraps of a muscle);
+    ``arc`` (N, n_m, W): the path length on that wrap object; ``tangents`` (N, n_m, W, 6):
+    the two wrap points in the wrap object's body frame (NaN where inactive).
+    """
+    with np.load(postures) as data:
+        q = np.array(data["q"], dtype=float)
+    ev = _evaluator(model, muscles, dofs, held)
+    if edits:
+        ev = _edited_evaluator(ev, json.dumps([model, muscles, dofs, sorted(held.items())]), edits)
+    gps = [osim.GeometryPath.safeDownCast(p) for p in ev.paths]
+    names = []
+    for gp in gps:
+        ws = gp.getWrapSet() if gp is not None else None
+        names.append([] if ws is None else [ws.get(i).getName() for i in range(ws.getSize())])
+    w_max = max([len(n) for n in names] + [1])
+    n = len(q)
+    lengths = np.empty((n, len(muscles)))
+    active = np.zeros((n, len(muscles), w_max), dtype=np.int8)
+    arc = np.zeros((n, len(muscles), w_max))
+    tangents = np.full((n, len(muscles), w_max, 6), np.nan)
+    s = ev.state
+    for i in range(n):
+        lengths[i] = ev.lengths(q[i])
+        for k, gp in enumerate(gps):
+            if gp is None or not names[k]:
+                continue
+            current = gp.getCurrentPath(s)
+            for p in range(current.getSize()):
+                point = osim.PathWrapPoint.safeDownCast(current.get(p))
+                if point is None:
+                    continue
+                wrap = point.getAbsolutePathString().rsplit("/", 2)[-2]
+                w = names[k].index(wrap)
+                active[i, k, w] = 1
+                loc = point.getLocation(s)
+                second = point.getName().endswith("2")
+                tangents[i, k, w, 3 * second : 3 * second + 3] = [loc.get(j) for j in range(3)]
+                arc[i, k, w] += point.getWrapLength(s)
+    np.savez(output, lengths=lengths, active=active, arc=arc, tangents=tangents)
+    return {"path_wraps": names}
+
+
+def write_repaired(model: str, output: str, edits: list[dict]) -> dict:
+    """Write ``model`` with ``edits`` applied (``_apply_edits``, shared wrap objects cloned
+    per muscle) to ``output``; the clones made."""
+    m = osim.Model(model)
+    m.finalizeConnections()
+    clones = _apply_edits(m, edits, clone=True)
+    m.finalizeConnections()
+    m.initSystem()
+    m.printToXML(output)
+    return {"clones": clones}
+
+
 COMMANDS = {
     "describe": describe,
     "sample": sample,
@@ -821,6 +1100,9 @@ COMMANDS = {
     "export": export,
     "time_kinematics": time_kinematics,
     "fit_opensim_paths": fit_opensim_paths,
+    "path_wraps": path_wraps,
+    "path_states": path_states,
+    "write_repaired": write_repaired,
 }
 
 

@@ -1,0 +1,265 @@
+"""Discontinuities of an OpenSim model's muscle paths: where a path jumps, bends, or
+switches wrap objects (docs/opensim.md, "Muscle-path discontinuities").
+
+``check_paths`` scans every muscle over the DOFs it structurally spans (the joints
+between the bodies of its path points and wrap objects, through the couplers: the exact
+set of DOFs that can change its length) with the line scans of
+``ocp.path_discontinuities`` (1 degree along each line, base postures on a 3-level grid
+of the other DOFs). OpenSim runs in the worker process: ``path_states`` gives each
+posture's length and, from ``GeometryPath.getCurrentPath``, which of the muscle's
+PathWraps are part of the path and where its two wrap points lie in the wrap object's
+body frame. Every other DOF of the model is held at neutral, as the polynomials hold it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ocp.opensim.client import worker
+from ocp.opensim.model import OpenSimModel, load_osim
+from ocp.path_discontinuities import (
+    Discontinuity,
+    Lines,
+    LineScan,
+    PathStates,
+    ScanSettings,
+    discontinuity_table,
+    find_discontinuities,
+    scan_plan,
+)
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "OpenSimPathProbe",
+    "PathCheck",
+    "check_paths",
+    "default_posture",
+    "muscle_dofs",
+]
+
+#: the columns of ``PathCheck.summary``, in order
+SUMMARY_COLUMNS = (
+    "muscle",
+    "dofs",
+    "lines",
+    "discontinuities",
+    "length_jumps",
+    "moment_arm_steps",
+    "biggest_jump_mm",
+    "biggest_moment_arm_step_mm",
+    "across",
+    "wrap_objects",
+    "path_wrap_objects",
+)
+
+
+class OpenSimPathProbe:
+    """One muscle's path in the OpenSim worker (a ``PathProbe``).
+
+    Parameters
+    ----------
+    model : the model (``load_osim``).
+    muscle : the muscle.
+    dofs : the DOFs a posture gives (in this order); every other DOF of ``model`` is
+        held at ``held`` or else at neutral, ``model.held`` as loaded.
+    wraps : the muscle's PathWraps (``path_wraps`` of the worker): their wrap objects
+        name the columns of the states.
+    edits : wrap-object and PathWrap changes applied to the muscle's reduced model
+        (``ocp.opensim.path_repair``).
+    held : values for DOFs not in ``dofs`` (default: neutral).
+    """
+
+    def __init__(
+        self,
+        model: OpenSimModel,
+        muscle: str,
+        dofs: Sequence[str],
+        wraps: Sequence[dict],
+        edits: Sequence[dict] = (),
+        held: dict[str, float] | None = None,
+    ) -> None:
+        self.model = model
+        self.muscle = muscle
+        self.dof_names = list(dofs)
+        self.wrap_names = [w["wrap_object"] for w in wraps]
+        self.edits = [dict(e) for e in edits]
+        neutral = dict(zip(model.dof_names, map(float, model.neutral_posture), strict=True))
+        fixed = {**neutral, **(held or {})}
+        self.held = {
+            **dict(model.held),
+            **{n: v for n, v in fixed.items() if n not in set(self.dof_names)},
+        }
+        self.evaluations = 0
+
+    def states(self, q: np.ndarray) -> PathStates:
+        """Lengths and wrap states at postures q (N, len(dof_names))."""
+        q = np.asarray(q, dtype=float)
+        q = q[None, :] if q.ndim == 1 else q
+        w = worker()
+        out = str(w.file("path_states"))
+        w.request(
+            "path_states",
+            model=str(self.model.path),
+            muscles=[self.muscle],
+            dofs=self.dof_names,
+            held=self.held,
+            postures=w.save("postures", q=q),
+            output=out,
+            edits=self.edits,
+        )
+        arrays = w.load(out)
+        n_w = len(self.wrap_names)
+        self.evaluations += len(q)
+        return PathStates(
+            arrays["lengths"][:, 0],
+            arrays["active"][:, 0, :n_w].astype(bool),
+            arrays["tangents"][:, 0, :n_w],
+            arrays["arc"][:, 0, :n_w],
+        )
+
+
+def muscle_dofs(model: OpenSimModel, muscle: str) -> list[str]:
+    """The DOFs of ``model`` that can change ``muscle``'s length (its structural DOFs, in
+    the model's DOF order)."""
+    spanned = set(model.structural_dofs.get(muscle, []))
+    return [d for d in model.dof_names if d in spanned]
+
+
+def default_posture(model: OpenSimModel) -> dict[str, float]:
+    """Every independent coordinate of ``model``'s file at its default value."""
+    info = worker().request("describe", model=str(model.path))
+    return {
+        c["name"]: float(c["default"])
+        for c in info["coordinates"]
+        if not (c["locked"] or c["prescribed"] or c["dependent"])
+    }
+
+
+@dataclass
+class PathCheck:
+    """The discontinuities of a model's muscle paths (``check_paths``).
+
+    Attributes:
+        model: the model as loaded.
+        settings: the scan's resolution and tolerances.
+        dofs: per muscle, the DOFs scanned.
+        discontinuities: per muscle, its discontinuities.
+        scans: per muscle, the samples along its lines (for ``repair_paths``).
+        wraps: the worker's ``path_wraps`` reply: per muscle its PathWraps, every wrap
+            object's properties, and the lengths at the default pose.
+    """
+
+    model: OpenSimModel
+    settings: ScanSettings
+    dofs: dict[str, list[str]]
+    discontinuities: dict[str, list[Discontinuity]]
+    scans: dict[str, LineScan] = field(default_factory=dict)
+    wraps: dict = field(default_factory=dict)
+
+    @property
+    def muscles(self) -> list[str]:
+        """The muscles checked, in order."""
+        return list(self.dofs)
+
+    @property
+    def flagged(self) -> list[str]:
+        """The muscles with at least one discontinuity."""
+        return [m for m in self.dofs if self.discontinuities.get(m)]
+
+    def table(self) -> pd.DataFrame:
+        """One row per discontinuity (``ocp.path_discontinuities.DISCONTINUITY_COLUMNS``)."""
+        return discontinuity_table({m: self.discontinuities.get(m, []) for m in self.dofs})
+
+    def summary(self) -> pd.DataFrame:
+        """One row per muscle (``SUMMARY_COLUMNS``): its DOFs, the number of scan lines,
+        of discontinuities (line crossings) by kind, the biggest |jump| and the biggest
+        |moment-arm step| of the ``moment_arm_step`` ones (mm), the DOFs they lie across,
+        the wrap objects involved and all the wrap objects of its path."""
+        rows = []
+        for m, dofs in self.dofs.items():
+            found = self.discontinuities.get(m, [])
+            jumps = [abs(d.jump) for d in found if d.kind == "length_jump"]
+            steps = [abs(d.moment_arm_step) for d in found if d.kind == "moment_arm_step"]
+            wraps = self.wraps.get("muscles", {}).get(m, {}).get("wraps", [])
+            rows.append(
+                {
+                    "muscle": m,
+                    "dofs": "+".join(dofs),
+                    "lines": len(self.scans[m].lines) if m in self.scans else 0,
+                    "discontinuities": len(found),
+                    "length_jumps": len(jumps),
+                    "moment_arm_steps": len(found) - len(jumps),
+                    "biggest_jump_mm": 1e3 * max(jumps, default=0.0),
+                    "biggest_moment_arm_step_mm": 1e3 * max(steps, default=0.0),
+                    "across": "+".join(sorted({d.dof for d in found})),
+                    "wrap_objects": "+".join(sorted({d.wrap_object for d in found} - {""})),
+                    "path_wrap_objects": "+".join(w["wrap_object"] for w in wraps),
+                }
+            )
+        return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
+
+
+def _as_model(
+    model: str | Path | OpenSimModel, hold_dofs: Sequence[str], muscles: Sequence[str] | None
+) -> OpenSimModel:
+    if isinstance(model, OpenSimModel):
+        return model
+    return load_osim(model, hold_dofs, muscles)
+
+
+def check_paths(
+    model: str | Path | OpenSimModel,
+    muscles: Sequence[str] | None = None,
+    hold_dofs: Sequence[str] = (),
+    settings: ScanSettings = ScanSettings(),
+    progress: Callable[[list[str]], Iterable[str]] | None = None,
+) -> PathCheck:
+    """Find the discontinuities of an OpenSim model's muscle paths.
+
+    Parameters
+    ----------
+    model : an ``.osim`` file (a path, or the name of a bundled model such as
+        ``RightArmAndHand.osim``), or a loaded ``OpenSimModel``.
+    muscles : the muscles to check (default: every path actuator).
+    hold_dofs : DOFs held at neutral and not scanned (as ``sampling.hold_dofs``).
+    settings : the scan's resolution and tolerances (``ScanSettings``; the module
+        docstring of ``ocp.path_discontinuities`` justifies the defaults).
+    progress : wraps the list of muscles (a progress bar); called once.
+
+    Returns
+    -------
+    PathCheck
+        ``table()``: one row per discontinuity (muscle, kind, the DOF it lies across and
+        the posture, jump and moment-arm step in mm, the wrap object whose state changes
+        and how, the wrap objects active on either side); ``summary()``: one row per
+        muscle.
+
+    Raises
+    ------
+    ModelError : the file cannot be loaded, or a muscle or DOF name is not in it.
+    OpenSimInputError : opensim is not installed.
+    """
+    loaded = _as_model(model, hold_dofs, muscles)
+    names = list(loaded.muscle_names if muscles is None else muscles)
+    wraps = worker().request("path_wraps", model=str(loaded.path), muscles=names)
+    check = PathCheck(loaded, settings, {}, {}, {}, wraps)
+    for m in progress(names) if progress is not None else names:
+        dofs = muscle_dofs(loaded, m)
+        check.dofs[m] = dofs
+        if not dofs:
+            check.discontinuities[m] = []
+            continue
+        index = [loaded.dof_names.index(d) for d in dofs]
+        lines: Lines = scan_plan(
+            dofs, loaded.dof_range[index], loaded.neutral_posture[index], settings
+        )
+        probe = OpenSimPathProbe(loaded, m, dofs, wraps["muscles"][m]["wraps"])
+        found, scan = find_discontinuities(probe, lines, settings)
+        check.discontinuities[m] = found
+        check.scans[m] = scan
+    return check
