@@ -1,0 +1,708 @@
+"""Repair of an OpenSim model's muscle-path discontinuities by a bounded search over the
+wrap objects involved (docs/opensim.md, "Muscle-path discontinuities").
+
+For each muscle that ``check_paths`` flags, ``repair_paths`` tries one property change at
+a time on each of the muscle's wrap objects (those involved in its discontinuities
+first; ``candidate_edits``): the quadrant, the size (cylinder and sphere radius,
+ellipsoid dimensions, torus radii, by factors 0.5 to 1.5), the cylinder's length, the
+PathWrap's method and its range of path points, or the wrap object switched off. A
+candidate is kept only if
+
+- the muscle's length at the model's default pose changes by at most
+  ``RepairTolerances.length`` (1 mm), and
+- its moment-arm profile on the continuous region changes by at most
+  ``RepairTolerances.moment_arm`` (5%) of the muscle's max |dL/dq| about each DOF: on
+  every scan line, the longest piece between the original's length jumps (the branch
+  the path follows over most of the line), one sample interval either side of every
+  discontinuity left out.
+
+Of the kept candidates the one leaving the fewest discontinuities on the test lines (the
+lines that cross one, at most ``test_lines`` of them, and the neutral line of every
+DOF) wins, then the smallest moment-arm change; it is applied and the search repeats
+with it in place, at most once per wrap object of the muscle (a second wrap object may
+hold the rest). A muscle whose test lines end free of discontinuities is scanned again on
+all its lines; it is repaired when that full scan finds nothing and the tolerances hold
+there too. Otherwise it is left unchanged and the reason is reported.
+
+Wrap objects shared by several muscles (AAH's ``RA_Elbow_PT_ECRL`` is on the paths of
+seven) are never changed in place: a repaired muscle gets its own copy,
+``<object>_<muscle>``, on the same body, so every other muscle's path stays exactly as
+it was and two repairs never conflict (checking every user of a changed shared object
+instead would let one muscle's repair be refused for another's sake). The cost is one
+more wrap object per repaired muscle.
+
+The repaired model is written beside the original, never over it (``<name>_repaired.osim``
+by default), through a temporary file renamed into place once OpenSim has loaded it and
+every muscle's default-pose length has been compared with the original's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ocp.errors import InputError
+from ocp.opensim.client import worker
+from ocp.opensim.model import OpenSimModel, load_osim, resolve_osim
+from ocp.opensim.paths import OpenSimPathProbe, PathCheck, check_paths, default_posture
+from ocp.path_discontinuities import (
+    Discontinuity,
+    Lines,
+    LineScan,
+    ScanSettings,
+    find_discontinuities,
+    scan_lines,
+)
+
+__all__ = [
+    "DIFF_COLUMNS",
+    "MUSCLE_COLUMNS",
+    "MuscleRepair",
+    "PathRepair",
+    "RepairTolerances",
+    "WrapEdit",
+    "candidate_edits",
+    "continuous_region",
+    "moment_arm_change",
+    "repair_paths",
+    "repaired_name",
+]
+
+#: the columns of ``PathRepair.diff``, in order
+DIFF_COLUMNS = (
+    "muscle",
+    "wrap_object",
+    "path_wrap",
+    "property",
+    "before",
+    "after",
+    "written_as",
+    "default_length_change_mm",
+    "worst_moment_arm_change_pct",
+)
+#: the columns of ``PathRepair.muscles``, in order
+MUSCLE_COLUMNS = (
+    "muscle",
+    "status",
+    "discontinuities_before",
+    "discontinuities_after",
+    "default_length_change_mm",
+    "worst_moment_arm_change_pct",
+    "candidates_tried",
+    "edits",
+    "reason",
+)
+
+SIZE_FACTORS = (0.5, 0.7, 0.8, 0.9, 0.95, 1.05, 1.1, 1.2, 1.5)
+LENGTH_FACTORS = (0.5, 2.0)
+QUADRANTS = {
+    "WrapCylinder": ("all", "+x", "-x", "+y", "-y"),
+    "WrapSphere": ("all", "+x", "-x", "+y", "-y", "+z", "-z"),
+    "WrapEllipsoid": ("all", "+x", "-x", "+y", "-y", "+z", "-z"),
+}
+METHODS = ("hybrid", "midpoint", "axial")
+
+
+@dataclass(frozen=True)
+class RepairTolerances:
+    """What a repair may change.
+
+    Attributes:
+        length: the most the muscle's length at the default pose may change (m; 1 mm).
+        moment_arm: the most its moment-arm profile on the continuous region may change,
+            as a fraction of its max |dL/dq| about each DOF there (5%).
+        test_lines: the most lines crossing a discontinuity that each candidate is
+            scanned on (spread over them; the neutral line of every DOF is added).
+        confirm: the most winning candidates confirmed by a full scan before a muscle is
+            left unchanged.
+    """
+
+    length: float = 1e-3
+    moment_arm: float = 0.05
+    test_lines: int = 16
+    confirm: int = 3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.length) and self.length > 0):
+            raise InputError(f"length tolerance: {self.length!r}; allowed: a positive number (m)")
+        if not (math.isfinite(self.moment_arm) and 0 < self.moment_arm < 1):
+            raise InputError(
+                f"moment-arm tolerance: {self.moment_arm!r}; allowed: a fraction in (0, 1)"
+            )
+        for name in ("test_lines", "confirm"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"{name}: {getattr(self, name)!r}; allowed: at least 1")
+
+
+@dataclass(frozen=True)
+class WrapEdit:
+    """One property change of a muscle's wrap: of the wrap object its PathWrap uses
+    (``target`` ``wrap_object``: ``radius``, ``length``, ``dimensions``,
+    ``inner_radius``, ``outer_radius``, ``quadrant``, ``active``) or of the PathWrap
+    itself (``path_wrap``: ``method``, ``range``)."""
+
+    muscle: str
+    path_wrap: str
+    wrap_object: str
+    target: str
+    property: str
+    before: Any
+    after: Any
+
+    def request(self) -> dict:
+        """The edit as the worker takes it."""
+        return {
+            "muscle": self.muscle,
+            "path_wrap": self.path_wrap,
+            "target": self.target,
+            "property": self.property,
+            "value": self.after,
+        }
+
+
+def _scaled(value: Any, factor: float) -> Any:
+    if isinstance(value, list):
+        return [float(v) * factor for v in value]
+    return float(value) * factor
+
+
+def candidate_edits(muscle: str, wrap: dict, properties: dict, points: int) -> list[WrapEdit]:
+    """The single property changes tried on one of a muscle's PathWraps.
+
+    Parameters
+    ----------
+    muscle : the muscle.
+    wrap : its PathWrap (``path_wrap``, ``wrap_object``, ``method``, ``range``).
+    properties : the wrap object's properties (``class`` and the values).
+    points : the number of path points of the muscle's path (for ``range``).
+
+    Returns
+    -------
+    list of ``WrapEdit``: the other quadrants (cylinder: ``all``, +-x, +-y; sphere and
+    ellipsoid: +-z too), the size by ``SIZE_FACTORS`` (a torus's inner radius kept below
+    its outer one), a cylinder's length by ``LENGTH_FACTORS``, the other PathWrap methods,
+    every other contiguous range of path points (1-based; -1 -1: all), and the wrap object
+    switched off.
+    """
+    kind = properties["class"]
+    name, pw = wrap["wrap_object"], wrap["path_wrap"]
+
+    def edit(target: str, prop: str, before: Any, after: Any) -> WrapEdit:
+        return WrapEdit(muscle, pw, name, target, prop, before, after)
+
+    out: list[WrapEdit] = []
+    quadrant = str(properties.get("quadrant", "all"))
+    same = {"x": "+x", "y": "+y", "z": "+z"}
+    for q in QUADRANTS.get(kind, ()):
+        if q != same.get(quadrant, quadrant):
+            out.append(edit("wrap_object", "quadrant", quadrant, q))
+    sizes = {
+        "WrapCylinder": ("radius",),
+        "WrapSphere": ("radius",),
+        "WrapEllipsoid": ("dimensions",),
+        "WrapTorus": ("inner_radius", "outer_radius"),
+    }
+    for prop in sizes.get(kind, ()):
+        for f in SIZE_FACTORS:
+            after = _scaled(properties[prop], f)
+            if kind == "WrapTorus":
+                inner = after if prop == "inner_radius" else properties["inner_radius"]
+                outer = after if prop == "outer_radius" else properties["outer_radius"]
+                if not inner < outer:
+                    continue
+            out.append(edit("wrap_object", prop, properties[prop], after))
+    if kind == "WrapCylinder":
+        for f in LENGTH_FACTORS:
+            out.append(
+                edit("wrap_object", "length", properties["length"], properties["length"] * f)
+            )
+    for method in METHODS:
+        if method != wrap["method"]:
+            out.append(edit("path_wrap", "method", wrap["method"], method))
+    current = [int(v) for v in wrap["range"]]
+    ranges = [[-1, -1]] + [[i, k] for i in range(1, points) for k in range(i + 1, points + 1)]
+    for r in ranges:
+        if r != current and not (r == [1, points] and current == [-1, -1]):
+            out.append(edit("path_wrap", "range", current, r))
+    if properties.get("active", True):
+        out.append(edit("wrap_object", "active", True, False))
+    return out
+
+
+def continuous_region(scan: LineScan, found: Sequence[Discontinuity], margin: int = 1) -> list:
+    """Per line, a mask of the sample intervals on the continuous region: the longest
+    piece between the line's length jumps, ``margin`` intervals either side of every
+    discontinuity left out."""
+    by_line: dict[int, list[Discontinuity]] = {}
+    for dc in found:
+        by_line.setdefault(dc.line, []).append(dc)
+    masks = []
+    for i in range(len(scan.lines)):
+        x = scan.lines.grids[int(scan.lines.dof[i])]
+        n = len(x) - 1
+        mask = np.ones(n, bool)
+        here = by_line.get(i, [])
+        cuts = sorted(int(np.clip(np.searchsorted(x, dc.q) - 1, 0, n - 1)) for dc in here)
+        jumps = sorted(
+            int(np.clip(np.searchsorted(x, dc.q) - 1, 0, n - 1))
+            for dc in here
+            if dc.kind == "length_jump"
+        )
+        if jumps:
+            edges = [0, *[k + 1 for k in jumps], n + 1]
+            pieces = [(edges[p], edges[p + 1] - 1) for p in range(len(edges) - 1)]
+            start, stop = max(pieces, key=lambda p: p[1] - p[0])  # samples start..stop
+            mask[:] = False
+            mask[start:stop] = True  # intervals between those samples
+        for k in cuts:
+            mask[max(0, k - margin) : k + margin + 1] = False
+        masks.append(mask)
+    return masks
+
+
+def _slopes(scan: LineScan, i: int) -> np.ndarray:
+    x = scan.lines.grids[int(scan.lines.dof[i])]
+    return np.diff(scan.lengths[i]) / (x[1] - x[0])
+
+
+def _region_scales(scan: LineScan, masks: list) -> np.ndarray:
+    d = len(scan.lines.dof_names)
+    scale = np.zeros(d)
+    for i, mask in enumerate(masks):
+        s = np.abs(_slopes(scan, i))[mask]
+        if len(s):
+            j = int(scan.lines.dof[i])
+            scale[j] = max(scale[j], float(s.max()))
+    return scale
+
+
+def moment_arm_change(
+    original: LineScan, changed: LineScan, masks: list, scales: np.ndarray
+) -> float:
+    """The worst change of dL/dq (secant slopes) on the continuous region, as a fraction
+    of the original's max |dL/dq| there about the line's DOF (0 where the region is empty).
+
+    Parameters
+    ----------
+    original, changed : scans of the same lines.
+    masks : per line, the continuous region (``continuous_region`` of ``original``).
+    scales : per DOF, the original's max |dL/dq| on that region.
+    """
+    worst = 0.0
+    for i, mask in enumerate(masks):
+        j = int(original.lines.dof[i])
+        if not mask.any() or scales[j] <= 0:
+            continue
+        delta = np.abs(_slopes(changed, i) - _slopes(original, i))[mask]
+        worst = max(worst, float(delta.max()) / float(scales[j]))
+    return worst
+
+
+def _subset(scan: LineScan, index: Sequence[int]) -> LineScan:
+    return LineScan(
+        scan.lines.subset(index),
+        [scan.lengths[i] for i in index],
+        [scan.active[i] for i in index],
+        scan.wrap_names,
+    )
+
+
+def _relined(found: Sequence[Discontinuity], index: Sequence[int]) -> list[Discontinuity]:
+    """The discontinuities on the lines ``index``, renumbered to their positions there."""
+    position = {int(i): k for k, i in enumerate(index)}
+    return [replace(dc, line=position[dc.line]) for dc in found if dc.line in position]
+
+
+def _test_lines(lines: Lines, found: Sequence[Discontinuity], most: int) -> list[int]:
+    crossing = sorted({dc.line for dc in found})
+    if len(crossing) > most:
+        pick = np.linspace(0, len(crossing) - 1, most).round().astype(int)
+        crossing = [crossing[k] for k in sorted(set(pick))]
+    neutral = []
+    for j in range(len(lines.dof_names)):
+        of_j = np.nonzero(lines.dof == j)[0]
+        if len(of_j):
+            neutral.append(int(of_j[-1]))  # the neutral posture's line is last per DOF
+    return sorted(set(crossing) | set(neutral))
+
+
+@dataclass
+class MuscleRepair:
+    """The outcome for one muscle.
+
+    Attributes:
+        muscle: its name.
+        status: ``repaired``, ``left`` (flagged, not repaired within the tolerances: left
+            unchanged) or ``untouched`` (no discontinuity found).
+        discontinuities_before, discontinuities_after: on all its scan lines (after: in
+            the written model; the original's count when left or untouched).
+        edits: the changes made (empty unless repaired).
+        default_length_change: its length at the default pose, repaired minus original (m).
+        worst_moment_arm_change: on the continuous region, fraction of max |dL/dq|.
+        candidates_tried: candidates evaluated.
+        reason: why it was left unchanged ("" otherwise).
+    """
+
+    muscle: str
+    status: str
+    discontinuities_before: int
+    discontinuities_after: int
+    edits: list[WrapEdit] = field(default_factory=list)
+    default_length_change: float = 0.0
+    worst_moment_arm_change: float = 0.0
+    candidates_tried: int = 0
+    reason: str = ""
+
+
+@dataclass
+class PathRepair:
+    """The repair of a model (``repair_paths``).
+
+    Attributes:
+        model: the original file.
+        output: the repaired file written (None when nothing was repaired).
+        tolerances: the tolerances.
+        muscles: the outcome per muscle, in the order checked.
+        before: the check of the original.
+        after: the check of the written model, for the repaired muscles (None when
+            nothing was written).
+        clones: per repaired muscle and PathWrap ("muscle/path_wrap"), the copy of a
+            shared wrap object it now uses.
+        default_lengths: per muscle of the model, its default-pose length in the
+            original and in the written file (m).
+    """
+
+    model: Path
+    output: Path | None
+    tolerances: RepairTolerances
+    muscles: list[MuscleRepair]
+    before: PathCheck
+    after: PathCheck | None = None
+    clones: dict[str, str] = field(default_factory=dict)
+    default_lengths: pd.DataFrame | None = None
+
+    def counts(self) -> dict[str, int]:
+        """Muscles ``repaired``, ``left`` and ``untouched``."""
+        out = {"repaired": 0, "left": 0, "untouched": 0}
+        for m in self.muscles:
+            out[m.status] += 1
+        return out
+
+    def diff(self) -> pd.DataFrame:
+        """One row per property changed (``DIFF_COLUMNS``): the muscle, its wrap object
+        and PathWrap, the property, from and to (JSON text), the wrap object it was
+        written to (the muscle's own copy of a shared one), and the muscle's default-pose
+        length change (mm) and worst moment-arm change on the continuous region (%)."""
+        rows = []
+        for m in self.muscles:
+            for e in m.edits:
+                key = f"{m.muscle}/{e.path_wrap}"
+                rows.append(
+                    {
+                        "muscle": m.muscle,
+                        "wrap_object": e.wrap_object,
+                        "path_wrap": e.path_wrap,
+                        "property": e.property,
+                        "before": json.dumps(e.before),
+                        "after": json.dumps(e.after),
+                        "written_as": self.clones.get(key, e.wrap_object)
+                        if e.target == "wrap_object"
+                        else f"{m.muscle}/{e.path_wrap}",
+                        "default_length_change_mm": 1e3 * m.default_length_change,
+                        "worst_moment_arm_change_pct": 100 * m.worst_moment_arm_change,
+                    }
+                )
+        return pd.DataFrame(rows, columns=list(DIFF_COLUMNS))
+
+    def muscle_table(self) -> pd.DataFrame:
+        """One row per muscle checked (``MUSCLE_COLUMNS``)."""
+        rows = [
+            {
+                "muscle": m.muscle,
+                "status": m.status,
+                "discontinuities_before": m.discontinuities_before,
+                "discontinuities_after": m.discontinuities_after,
+                "default_length_change_mm": 1e3 * m.default_length_change,
+                "worst_moment_arm_change_pct": 100 * m.worst_moment_arm_change,
+                "candidates_tried": m.candidates_tried,
+                "edits": "; ".join(
+                    f"{e.wrap_object}.{e.property} {json.dumps(e.before)} -> {json.dumps(e.after)}"
+                    for e in m.edits
+                ),
+                "reason": m.reason,
+            }
+            for m in self.muscles
+        ]
+        return pd.DataFrame(rows, columns=list(MUSCLE_COLUMNS))
+
+
+def repaired_name(model: str | Path) -> Path:
+    """``<folder>/<stem>_repaired.osim`` beside the model file (a bundled model's name
+    resolves to its file; write elsewhere with ``output``)."""
+    path = resolve_osim(model)
+    return path.with_name(f"{path.stem}_repaired.osim")
+
+
+@dataclass
+class _Trial:
+    edits: list[WrapEdit]
+    found: list[Discontinuity]
+    change: float
+    length_change: float
+
+
+class _MuscleSearch:
+    """The bounded search of one flagged muscle (module docstring)."""
+
+    def __init__(
+        self,
+        check: PathCheck,
+        muscle: str,
+        defaults: dict[str, float],
+        tolerances: RepairTolerances,
+    ) -> None:
+        self.check = check
+        self.muscle = muscle
+        self.model = check.model
+        self.settings = check.settings
+        self.tolerances = tolerances
+        self.info = check.wraps["muscles"][muscle]
+        self.wrap_objects = check.wraps["wrap_objects"]
+        self.dofs = check.dofs[muscle]
+        self.scan = check.scans[muscle]
+        self.found = check.discontinuities[muscle]
+        self.defaults = defaults
+        masks = continuous_region(self.scan, self.found)
+        self.masks = masks
+        self.scales = _region_scales(self.scan, masks)
+        self.test_index = _test_lines(self.scan.lines, self.found, tolerances.test_lines)
+        self.test_scan = _subset(self.scan, self.test_index)
+        self.test_masks = [masks[i] for i in self.test_index]
+        self.test_found = _relined(self.found, self.test_index)
+        self.tried = 0
+        self.default_length = self._default_length([])
+
+    def _probe(self, edits: Sequence[WrapEdit]) -> OpenSimPathProbe:
+        return OpenSimPathProbe(
+            self.model, self.muscle, self.dofs, self.info["wraps"], [e.request() for e in edits]
+        )
+
+    def _default_length(self, edits: Sequence[WrapEdit]) -> float:
+        probe = OpenSimPathProbe(
+            self.model,
+            self.muscle,
+            [],
+            self.info["wraps"],
+            [e.request() for e in edits],
+            held=self.defaults,
+        )
+        return float(probe.states(np.zeros((1, 0))).lengths[0])
+
+    def trial(self, edits: list[WrapEdit], full: bool = False) -> _Trial | None:
+        """Evaluate ``edits``; None when the default-pose length moves too far."""
+        self.tried += 1
+        length = self._default_length(edits) - self.default_length
+        if abs(length) > self.tolerances.length:
+            return None
+        probe = self._probe(edits)
+        lines = self.scan.lines if full else self.test_scan.lines
+        original = self.scan if full else self.test_scan
+        masks = self.masks if full else self.test_masks
+        changed = scan_lines(probe, lines)
+        found, changed = find_discontinuities(
+            probe, lines, self.settings, scan=changed, scales=self.scan.scales
+        )
+        change = moment_arm_change(original, changed, masks, self.scales)
+        return _Trial(edits, found, change, length)
+
+    def wraps_in_order(self) -> list[dict]:
+        involved: dict[str, int] = {}
+        for dc in self.found:
+            involved[dc.wrap_object] = involved.get(dc.wrap_object, 0) + 1
+        return sorted(self.info["wraps"], key=lambda w: -involved.get(w["wrap_object"], 0))
+
+    def run(self) -> MuscleRepair:
+        before = len(self.found)
+        applied: list[WrapEdit] = []
+        remaining = len(self.test_found)
+        changed_wraps: set[str] = set()
+        best: _Trial | None = None
+        reason = ""
+        for _ in range(len(self.info["wraps"])):
+            round_best: _Trial | None = None
+            for wrap in self.wraps_in_order():
+                if wrap["path_wrap"] in changed_wraps:
+                    continue
+                props = self.wrap_objects[wrap["wrap_object"]]
+                for edit in candidate_edits(
+                    self.muscle, wrap, props, int(self.info["path_points"])
+                ):
+                    t = self.trial([*applied, edit])
+                    if t is None or t.change > self.tolerances.moment_arm:
+                        continue
+                    key = (len(t.found), t.change, abs(t.length_change))
+                    if round_best is None or key < (
+                        len(round_best.found),
+                        round_best.change,
+                        abs(round_best.length_change),
+                    ):
+                        round_best = t
+            if round_best is None or len(round_best.found) >= remaining:
+                break
+            applied = round_best.edits
+            changed_wraps.add(applied[-1].path_wrap)
+            remaining = len(round_best.found)
+            best = round_best
+            if remaining == 0:
+                break
+        if best is None:
+            reason = (
+                "no single change of its wrap objects keeps the default-pose length within "
+                f"{1e3 * self.tolerances.length:g} mm and the moment arms within "
+                f"{100 * self.tolerances.moment_arm:g}% while removing a discontinuity"
+            )
+        elif remaining > 0:
+            reason = (
+                f"the best changes leave {remaining} discontinuities on its test lines "
+                f"(of {len(self.test_found)})"
+            )
+        else:
+            full = self.trial(applied, full=True)
+            if full is None:
+                reason = "the default-pose length moved beyond the tolerance (full scan)"
+            elif full.found:
+                reason = f"the full scan still finds {len(full.found)} discontinuities"
+            elif full.change > self.tolerances.moment_arm:
+                reason = (
+                    f"the moment arms change by {100 * full.change:.2f}% on the full scan's "
+                    "continuous region"
+                )
+            else:
+                return MuscleRepair(
+                    self.muscle,
+                    "repaired",
+                    before,
+                    0,
+                    list(applied),
+                    full.length_change,
+                    full.change,
+                    self.tried,
+                )
+        return MuscleRepair(
+            self.muscle, "left", before, before, candidates_tried=self.tried, reason=reason
+        )
+
+
+def _write(model: OpenSimModel, output: Path, edits: list[WrapEdit]) -> dict[str, str]:
+    """Write the repaired model to a temporary file beside ``output``; OpenSim loads it;
+    then it is renamed into place. Returns the clones made."""
+    tmp = output.with_name(f".{output.stem}.tmp-{os.getpid()}.osim")
+    try:
+        reply = worker().request(
+            "write_repaired",
+            model=str(model.path),
+            output=str(tmp),
+            edits=[e.request() for e in edits],
+        )
+        load_osim(tmp)  # OpenSim loads it (ModelError otherwise)
+        os.replace(tmp, output)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return dict(reply["clones"])
+
+
+def repair_paths(
+    model: str | Path,
+    output: str | Path | None = None,
+    muscles: Sequence[str] | None = None,
+    hold_dofs: Sequence[str] = (),
+    settings: ScanSettings = ScanSettings(),
+    tolerances: RepairTolerances = RepairTolerances(),
+    check: PathCheck | None = None,
+    overwrite: bool = False,
+    progress: Callable[[list[str]], Iterable[str]] | None = None,
+) -> PathRepair:
+    """Find and repair the discontinuities of a model's muscle paths (module docstring).
+
+    Parameters
+    ----------
+    model : an ``.osim`` file, or the name of a bundled one.
+    output : the repaired file (default ``repaired_name(model)``, beside the original);
+        never the original itself.
+    muscles : the muscles to check and repair (default: all path actuators).
+    hold_dofs : DOFs held at neutral and not scanned.
+    settings : the scan's resolution and tolerances.
+    tolerances : what a repair may change (``RepairTolerances``: 1 mm at the default
+        pose, 5% of max |dL/dq| on the continuous region).
+    check : the check of ``model`` with these muscles, hold_dofs and settings, when
+        already done.
+    overwrite : replace an existing ``output`` (never the original).
+    progress : wraps each list of muscles (a progress bar).
+
+    Returns
+    -------
+    PathRepair
+        ``muscle_table()``: per muscle ``repaired``, ``left`` (with the reason) or
+        ``untouched``; ``diff()``: the properties changed; ``counts()``; ``after``: the
+        check of the written model; ``default_lengths``: every muscle's default-pose
+        length in both files. Nothing is written when no muscle is repaired.
+
+    Raises
+    ------
+    ModelError : the model cannot be loaded, or a muscle or DOF is not in it.
+    InputError : ``output`` is the original, not an ``.osim`` name, or exists (without
+        ``overwrite``), or its folder does not exist.
+    """
+    source = resolve_osim(model)
+    out = Path(output).expanduser() if output is not None else repaired_name(model)
+    if out.suffix.lower() != ".osim":
+        raise InputError(f"--out: {str(out)!r}; allowed: a file name ending in .osim")
+    if out.resolve() == source.resolve():
+        raise InputError(f"--out: {str(out)!r} is the original model; allowed: a new file")
+    if not out.resolve().parent.is_dir():
+        raise InputError(f"--out: the folder {str(out.resolve().parent)!r} does not exist")
+    if out.exists() and not overwrite:
+        raise InputError(f"--out: {str(out)!r} exists; allowed: a new file (or --overwrite)")
+    if check is None:
+        check = check_paths(source, muscles, hold_dofs, settings, progress)
+    defaults = default_posture(check.model)
+    outcomes: list[MuscleRepair] = []
+    names = check.muscles
+    for m in progress(names) if progress is not None else names:
+        found = check.discontinuities.get(m, [])
+        if not found:
+            outcomes.append(MuscleRepair(m, "untouched", 0, 0))
+            continue
+        outcomes.append(_MuscleSearch(check, m, defaults, tolerances).run())
+    edits = [e for o in outcomes if o.status == "repaired" for e in o.edits]
+    result = PathRepair(source, None, tolerances, outcomes, check)
+    if not edits:
+        return result
+    result.clones = _write(check.model, out.resolve(), edits)
+    result.output = out.resolve()
+    repaired = [o.muscle for o in outcomes if o.status == "repaired"]
+    written = load_osim(result.output, list(check.model.held), None)
+    result.after = check_paths(written, repaired, (), settings, progress)
+    for o in outcomes:
+        if o.status == "repaired":
+            o.discontinuities_after = len(result.after.discontinuities.get(o.muscle, []))
+    everyone = written.muscle_names
+    before = worker().request("path_wraps", model=str(source), muscles=everyone)
+    after = worker().request("path_wraps", model=str(result.output), muscles=everyone)
+    result.default_lengths = pd.DataFrame(
+        {
+            "muscle": everyone,
+            "original_m": [before["default_lengths"][m] for m in everyone],
+            "repaired_m": [after["default_lengths"][m] for m in everyone],
+        }
+    )
+    return result
