@@ -1,7 +1,9 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
 [--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
-report from saved tables), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
---format opensim [--out DIR]`` (a movement_cmes result as OpenSim .mot/.sto files).
+report from saved tables), ``compare DIR1 DIR2`` (exit 1 when they differ), ``export DIR
+--format opensim [--out DIR]`` (a movement_cmes result as OpenSim .mot/.sto files) and
+``paths check|repair MODEL`` (muscle-path discontinuities of an .osim model found, or
+repaired into a new model file).
 
 Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
 shows the traceback; ``compare`` also exits 1 when the folders differ, as ``diff`` does),
@@ -22,7 +24,7 @@ import textwrap
 import traceback
 from pathlib import Path
 
-from experiments.core import cache_command
+from experiments.core import cache_command, paths_command
 from experiments.core.config import is_input_error
 from experiments.core.logs import configure_console
 
@@ -222,6 +224,7 @@ def _parser() -> argparse.ArgumentParser:
     report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
     cache_command.add_parser(add)
+    paths_command.add_parser(add)
     export = add("export", "write a movement_cmes result as OpenSim .mot/.sto files")
     export.add_argument("folder")
     export.add_argument("--format", choices=["opensim"], required=True)
@@ -233,6 +236,8 @@ def _command(args: argparse.Namespace) -> int:
     """Run the parsed command; return its exit status (exceptions propagate)."""
     if args.command == "cache":
         return cache_command.run(args)
+    if args.command == "paths":
+        return paths_command.run(args)
     if args.command == "list":
         return _list()
     if args.command == "validate":

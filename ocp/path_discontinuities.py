@@ -86,6 +86,7 @@ DISCONTINUITY_COLUMNS = (
     "moment_arm_after_mm",
     "wrap_object",
     "wrap_change",
+    "path_point",
     "wraps_before",
     "wraps_after",
     "posture",
@@ -158,23 +159,28 @@ class PathStates:
         arcs: (N, W) the length of the path on wrap object w (0 where it does not touch
             it); a path that goes the other way around keeps its wrap points but not its
             arc.
+        points: (N, P) True where conditional path point p (a via point that joins the
+            path over a range of one coordinate) is part of the path.
     """
 
     lengths: np.ndarray
     active: np.ndarray
     tangents: np.ndarray
     arcs: np.ndarray
+    points: np.ndarray
 
 
 class PathProbe(Protocol):
     """One muscle's path as a function of the DOFs it spans.
 
     ``dof_names`` are those DOFs, ``wrap_names`` the wrap objects of its path (the W
-    columns of ``PathStates``); ``states(q)`` takes postures (N, len(dof_names)).
+    columns of ``PathStates``), ``point_names`` its conditional path points (the P
+    columns); ``states(q)`` takes postures (N, len(dof_names)).
     """
 
     dof_names: Sequence[str]
     wrap_names: Sequence[str]
+    point_names: Sequence[str]
 
     def states(self, q: np.ndarray) -> PathStates: ...
 
@@ -284,6 +290,7 @@ class LineScan:
         lengths: per line, the lengths at its grid (n_j,).
         active: per line, the wrap objects active at its grid (n_j, W).
         wrap_names: the probe's wrap objects.
+        point_names: the probe's conditional path points.
         scales: per DOF, the max |dL/dq| the relative moment-arm tolerance was taken of
             (``dof_scales``; set by ``find_discontinuities``).
     """
@@ -292,22 +299,25 @@ class LineScan:
     lengths: list[np.ndarray]
     active: list[np.ndarray]
     wrap_names: tuple[str, ...] = ()
+    point_names: tuple[str, ...] = ()
     scales: np.ndarray | None = None
+
+
+_FIELDS = ("lengths", "active", "tangents", "arcs", "points")
 
 
 def _batched(probe: PathProbe, q: np.ndarray, batch: int = 20_000) -> PathStates:
     parts = [probe.states(q[k : k + batch]) for k in range(0, len(q), batch)]
     if not parts:
-        w = len(probe.wrap_names)
+        w, p = len(probe.wrap_names), len(probe.point_names)
         return PathStates(
-            np.zeros(0), np.zeros((0, w), bool), np.zeros((0, w, 6)), np.zeros((0, w))
+            np.zeros(0),
+            np.zeros((0, w), bool),
+            np.zeros((0, w, 6)),
+            np.zeros((0, w)),
+            np.zeros((0, p), bool),
         )
-    return PathStates(
-        np.concatenate([p.lengths for p in parts]),
-        np.concatenate([p.active for p in parts]),
-        np.concatenate([p.tangents for p in parts]),
-        np.concatenate([p.arcs for p in parts]),
-    )
+    return PathStates(*(np.concatenate([getattr(s, f) for s in parts]) for f in _FIELDS))
 
 
 def scan_lines(probe: PathProbe, lines: Lines) -> LineScan:
@@ -328,7 +338,7 @@ def scan_lines(probe: PathProbe, lines: Lines) -> LineScan:
     states = _batched(probe, q)
     lengths = [states.lengths[sizes[i] : sizes[i + 1]] for i in range(len(lines))]
     active = [np.asarray(states.active[sizes[i] : sizes[i + 1]], bool) for i in range(len(lines))]
-    return LineScan(lines, lengths, active, tuple(probe.wrap_names))
+    return LineScan(lines, lengths, active, tuple(probe.wrap_names), tuple(probe.point_names))
 
 
 def line_candidates(x: np.ndarray, lengths: np.ndarray, threshold: float) -> np.ndarray:
@@ -472,6 +482,8 @@ class Discontinuity:
         wrap_change: "on" or "off" (it joins or leaves the path), "jump" (its wrap
             points or its arc jump: the path slips, switches side or goes the other way
             around), "kink" (their velocity changes), "" (no wrap object changes).
+        path_point: the conditional path point that joins or leaves the path there ("":
+            none does).
         wraps_before, wraps_after: the wrap objects active just below and just above.
         line: the index of the scan line.
     """
@@ -485,6 +497,7 @@ class Discontinuity:
     moment_arm_after: float
     wrap_object: str
     wrap_change: str
+    path_point: str
     wraps_before: tuple[str, ...]
     wraps_after: tuple[str, ...]
     line: int
@@ -580,9 +593,7 @@ def find_discontinuities(
         states = _batched(probe, np.array(q))
         for k, loc in enumerate(located):
             s = slice(4 * k, 4 * k + 4)
-            part = PathStates(
-                states.lengths[s], states.active[s], states.tangents[s], states.arcs[s]
-            )
+            part = PathStates(*(getattr(states, f)[s] for f in _FIELDS))
             found.append((loc, part))
     if scales is None:
         scales = dof_scales(scan, [(loc.line, 0.5 * (loc.a + loc.b)) for loc, _ in found])
@@ -607,6 +618,8 @@ def find_discontinuities(
             continue
         seen.setdefault(loc.line, []).append(loc.a)
         wrap, change, before, after = _attribute(st, scan.wrap_names, settings)
+        toggled = np.nonzero(st.points[1] != st.points[2])[0]
+        point = scan.point_names[int(toggled[0])] if len(toggled) else ""
         at = 0.5 * (loc.a + loc.b)
         posture = dict(zip(lines.dof_names, map(float, lines.base[loc.line]), strict=True))
         posture[lines.dof_names[j]] = float(at)
@@ -621,6 +634,7 @@ def find_discontinuities(
                 moment_arm_after=float(m_after),
                 wrap_object=wrap,
                 wrap_change=change,
+                path_point=point,
                 wraps_before=before,
                 wraps_after=after,
                 line=int(loc.line),
@@ -665,6 +679,7 @@ def discontinuity_table(
             "moment_arm_after_mm": 1e3 * dc.moment_arm_after,
             "wrap_object": dc.wrap_object,
             "wrap_change": dc.wrap_change,
+            "path_point": dc.path_point,
             "wraps_before": "+".join(dc.wraps_before),
             "wraps_after": "+".join(dc.wraps_after),
             "posture": _posture_text(dc.posture),
@@ -686,6 +701,7 @@ def function_probe(
         def __init__(self) -> None:
             self.dof_names = list(dof_names)
             self.wrap_names: list[str] = []
+            self.point_names: list[str] = []
 
         def states(self, q: np.ndarray) -> PathStates:
             q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -695,6 +711,7 @@ def function_probe(
                 np.zeros((n, 0), bool),
                 np.zeros((n, 0, 6)),
                 np.zeros((n, 0)),
+                np.zeros((n, 0), bool),
             )
 
     return _FunctionProbe()

@@ -59,10 +59,10 @@ from ocp.path_discontinuities import (
     LineScan,
     ScanSettings,
     find_discontinuities,
-    scan_lines,
 )
 
 __all__ = [
+    "CANDIDATE_COLUMNS",
     "DIFF_COLUMNS",
     "MUSCLE_COLUMNS",
     "MuscleRepair",
@@ -88,7 +88,16 @@ DIFF_COLUMNS = (
     "default_length_change_mm",
     "worst_moment_arm_change_pct",
 )
-#: the columns of ``PathRepair.muscles``, in order
+#: the columns of ``PathRepair.candidates``, in order
+CANDIDATE_COLUMNS = (
+    "muscle",
+    "edits",
+    "scan",
+    "default_length_change_mm",
+    "worst_moment_arm_change_pct",
+    "discontinuities_left",
+)
+#: the columns of ``PathRepair.muscle_table``, in order
 MUSCLE_COLUMNS = (
     "muscle",
     "status",
@@ -237,10 +246,24 @@ def candidate_edits(muscle: str, wrap: dict, properties: dict, points: int) -> l
     return out
 
 
-def continuous_region(scan: LineScan, found: Sequence[Discontinuity], margin: int = 1) -> list:
-    """Per line, a mask of the sample intervals on the continuous region: the longest
-    piece between the line's length jumps, ``margin`` intervals either side of every
-    discontinuity left out."""
+def continuous_region(
+    scan: LineScan, found: Sequence[Discontinuity], branch_jump: float, margin: int = 1
+) -> list[np.ndarray]:
+    """Per line, a mask of the sample intervals on the continuous region.
+
+    Parameters
+    ----------
+    scan : the original's samples along its lines.
+    found : its discontinuities there.
+    branch_jump : a length jump bigger than this (m) starts another branch: the line's
+        region is then its longest piece between such jumps; a smaller jump leaves the
+        path within that much of where it was, on the same branch.
+    margin : intervals left out either side of every discontinuity.
+
+    Returns
+    -------
+    list of bool arrays, one per line (n_j - 1 intervals).
+    """
     by_line: dict[int, list[Discontinuity]] = {}
     for dc in found:
         by_line.setdefault(dc.line, []).append(dc)
@@ -254,7 +277,7 @@ def continuous_region(scan: LineScan, found: Sequence[Discontinuity], margin: in
         jumps = sorted(
             int(np.clip(np.searchsorted(x, dc.q) - 1, 0, n - 1))
             for dc in here
-            if dc.kind == "length_jump"
+            if dc.kind == "length_jump" and abs(dc.jump) > branch_jump
         )
         if jumps:
             edges = [0, *[k + 1 for k in jumps], n + 1]
@@ -349,6 +372,7 @@ class MuscleRepair:
         worst_moment_arm_change: on the continuous region, fraction of max |dL/dq|.
         candidates_tried: candidates evaluated.
         reason: why it was left unchanged ("" otherwise).
+        trials: every candidate evaluated, as rows of ``PathRepair.candidates``.
     """
 
     muscle: str
@@ -360,6 +384,7 @@ class MuscleRepair:
     worst_moment_arm_change: float = 0.0
     candidates_tried: int = 0
     reason: str = ""
+    trials: list[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -422,6 +447,15 @@ class PathRepair:
                 )
         return pd.DataFrame(rows, columns=list(DIFF_COLUMNS))
 
+    def candidates(self) -> pd.DataFrame:
+        """Every candidate evaluated (``CANDIDATE_COLUMNS``): the muscle, the changes
+        (all applied so far, the last one new), the scan (``test`` lines or ``full``),
+        the default-pose length change (mm), the worst moment-arm change on the
+        continuous region (%; NaN when the length change already failed) and the
+        discontinuities left on those lines (-1: not scanned)."""
+        rows = [row for m in self.muscles for row in m.trials]
+        return pd.DataFrame(rows, columns=list(CANDIDATE_COLUMNS))
+
     def muscle_table(self) -> pd.DataFrame:
         """One row per muscle checked (``MUSCLE_COLUMNS``)."""
         rows = [
@@ -433,15 +467,19 @@ class PathRepair:
                 "default_length_change_mm": 1e3 * m.default_length_change,
                 "worst_moment_arm_change_pct": 100 * m.worst_moment_arm_change,
                 "candidates_tried": m.candidates_tried,
-                "edits": "; ".join(
-                    f"{e.wrap_object}.{e.property} {json.dumps(e.before)} -> {json.dumps(e.after)}"
-                    for e in m.edits
-                ),
+                "edits": _edits_text(m.edits),
                 "reason": m.reason,
             }
             for m in self.muscles
         ]
         return pd.DataFrame(rows, columns=list(MUSCLE_COLUMNS))
+
+
+def _edits_text(edits: Sequence[WrapEdit]) -> str:
+    return "; ".join(
+        f"{e.wrap_object}.{e.property} {json.dumps(e.before)} -> {json.dumps(e.after)}"
+        for e in edits
+    )
 
 
 def repaired_name(model: str | Path) -> Path:
@@ -453,10 +491,17 @@ def repaired_name(model: str | Path) -> Path:
 
 @dataclass
 class _Trial:
+    """One candidate, evaluated: ``found`` is None when the default-pose length failed
+    and the lines were not scanned."""
+
     edits: list[WrapEdit]
-    found: list[Discontinuity]
-    change: float
     length_change: float
+    found: list[Discontinuity] | None = None
+    change: float = math.nan
+
+    def key(self) -> tuple[int, float, float]:
+        """Fewest discontinuities left, then smallest moment-arm and length change."""
+        return (len(self.found or ()), self.change, abs(self.length_change))
 
 
 class _MuscleSearch:
@@ -469,7 +514,6 @@ class _MuscleSearch:
         defaults: dict[str, float],
         tolerances: RepairTolerances,
     ) -> None:
-        self.check = check
         self.muscle = muscle
         self.model = check.model
         self.settings = check.settings
@@ -480,125 +524,186 @@ class _MuscleSearch:
         self.scan = check.scans[muscle]
         self.found = check.discontinuities[muscle]
         self.defaults = defaults
-        masks = continuous_region(self.scan, self.found)
-        self.masks = masks
-        self.scales = _region_scales(self.scan, masks)
+        self.points = [p["name"] for p in self.info["conditional_points"]]
+        self.masks = continuous_region(self.scan, self.found, tolerances.length)
+        self.scales = _region_scales(self.scan, self.masks)
         self.test_index = _test_lines(self.scan.lines, self.found, tolerances.test_lines)
         self.test_scan = _subset(self.scan, self.test_index)
-        self.test_masks = [masks[i] for i in self.test_index]
+        self.test_masks = [self.masks[i] for i in self.test_index]
         self.test_found = _relined(self.found, self.test_index)
-        self.tried = 0
+        self.log: list[tuple[_Trial, bool]] = []
         self.default_length = self._default_length([])
 
-    def _probe(self, edits: Sequence[WrapEdit]) -> OpenSimPathProbe:
+    def _probe(self, edits: Sequence[WrapEdit], dofs: Sequence[str], **kw: Any):
         return OpenSimPathProbe(
-            self.model, self.muscle, self.dofs, self.info["wraps"], [e.request() for e in edits]
+            self.model,
+            self.muscle,
+            dofs,
+            self.info["wraps"],
+            [e.request() for e in edits],
+            conditional_points=self.points,
+            **kw,
         )
 
     def _default_length(self, edits: Sequence[WrapEdit]) -> float:
-        probe = OpenSimPathProbe(
-            self.model,
-            self.muscle,
-            [],
-            self.info["wraps"],
-            [e.request() for e in edits],
-            held=self.defaults,
-        )
+        probe = self._probe(edits, [], held=self.defaults)
         return float(probe.states(np.zeros((1, 0))).lengths[0])
 
-    def trial(self, edits: list[WrapEdit], full: bool = False) -> _Trial | None:
-        """Evaluate ``edits``; None when the default-pose length moves too far."""
-        self.tried += 1
-        length = self._default_length(edits) - self.default_length
-        if abs(length) > self.tolerances.length:
-            return None
-        probe = self._probe(edits)
-        lines = self.scan.lines if full else self.test_scan.lines
-        original = self.scan if full else self.test_scan
-        masks = self.masks if full else self.test_masks
-        changed = scan_lines(probe, lines)
-        found, changed = find_discontinuities(
-            probe, lines, self.settings, scan=changed, scales=self.scan.scales
+    def trial(self, edits: list[WrapEdit], full: bool = False, screen: bool = True) -> _Trial:
+        """Evaluate ``edits`` on the test lines (``full``: on all lines); with ``screen``,
+        lines are not scanned when the default-pose length already fails."""
+        t = _Trial(edits, self._default_length(edits) - self.default_length)
+        if not (screen and abs(t.length_change) > self.tolerances.length):
+            probe = self._probe(edits, self.dofs)
+            lines = self.scan.lines if full else self.test_scan.lines
+            original = self.scan if full else self.test_scan
+            masks = self.masks if full else self.test_masks
+            t.found, changed = find_discontinuities(
+                probe, lines, self.settings, scales=self.scan.scales
+            )
+            t.change = moment_arm_change(original, changed, masks, self.scales)
+        self.log.append((t, full))
+        return t
+
+    def passes(self, t: _Trial) -> bool:
+        """Within both tolerances."""
+        return (
+            t.found is not None
+            and abs(t.length_change) <= self.tolerances.length
+            and t.change <= self.tolerances.moment_arm
         )
-        change = moment_arm_change(original, changed, masks, self.scales)
-        return _Trial(edits, found, change, length)
 
     def wraps_in_order(self) -> list[dict]:
+        """The muscle's PathWraps, those involved in most discontinuities first."""
         involved: dict[str, int] = {}
         for dc in self.found:
             involved[dc.wrap_object] = involved.get(dc.wrap_object, 0) + 1
         return sorted(self.info["wraps"], key=lambda w: -involved.get(w["wrap_object"], 0))
 
+    def _left(self, reason: str) -> MuscleRepair:
+        n = len(self.found)
+        return MuscleRepair(
+            self.muscle,
+            "left",
+            n,
+            n,
+            candidates_tried=len(self.log),
+            reason=reason,
+            trials=self.trials(),
+        )
+
+    def _closest(self, rejected: list[_Trial]) -> str:
+        """Why nothing passed: the rejected candidate nearest the tolerances that removes
+        every discontinuity of the test lines (scanned now if it was screened out)."""
+        by_length = sorted(rejected, key=lambda r: abs(r.length_change))[:12]
+        cleared = []
+        for r in by_length:
+            if r.found is None:
+                r = self.trial(r.edits, screen=False)
+            if r.found == []:
+                cleared.append(r)
+        tol_l, tol_m = 1e3 * self.tolerances.length, 100 * self.tolerances.moment_arm
+        if not cleared:
+            return (
+                "no single change of its wrap objects removes its discontinuities within "
+                f"{tol_l:g} mm at the default pose and {tol_m:g}% in moment arm"
+            )
+        best = min(
+            cleared,
+            key=lambda r: max(
+                abs(r.length_change) / self.tolerances.length,
+                r.change / self.tolerances.moment_arm,
+            ),
+        )
+        return (
+            f"{_edits_text(best.edits)} removes them on its test lines but changes the "
+            f"default-pose length by {1e3 * best.length_change:.3g} mm (allowed {tol_l:g}) "
+            f"and the moment arms by {100 * best.change:.3g}% (allowed {tol_m:g})"
+        )
+
     def run(self) -> MuscleRepair:
-        before = len(self.found)
+        """Search, confirm, and return the outcome."""
+        via = sorted({d.path_point for d in self.found if d.path_point and not d.wrap_object})
+        if via:
+            where = ", ".join(
+                f"{p['name']} ({p['coordinate']} {p['range'][0]:.6g} to {p['range'][1]:.6g})"
+                for p in self.info["conditional_points"]
+                if p["name"] in via
+            )
+            return self._left(
+                "its length jumps where conditional path points join or leave the path "
+                f"({where}); no wrap-object change removes those"
+            )
         applied: list[WrapEdit] = []
         remaining = len(self.test_found)
-        changed_wraps: set[str] = set()
-        best: _Trial | None = None
-        reason = ""
+        changed: set[str] = set()
+        finalists: list[_Trial] = []
+        rejected: list[_Trial] = []
         for _ in range(len(self.info["wraps"])):
-            round_best: _Trial | None = None
+            passing = []
             for wrap in self.wraps_in_order():
-                if wrap["path_wrap"] in changed_wraps:
+                if wrap["path_wrap"] in changed:
                     continue
                 props = self.wrap_objects[wrap["wrap_object"]]
                 for edit in candidate_edits(
                     self.muscle, wrap, props, int(self.info["path_points"])
                 ):
                     t = self.trial([*applied, edit])
-                    if t is None or t.change > self.tolerances.moment_arm:
-                        continue
-                    key = (len(t.found), t.change, abs(t.length_change))
-                    if round_best is None or key < (
-                        len(round_best.found),
-                        round_best.change,
-                        abs(round_best.length_change),
-                    ):
-                        round_best = t
-            if round_best is None or len(round_best.found) >= remaining:
+                    (passing if self.passes(t) else rejected).append(t)
+            passing.sort(key=_Trial.key)
+            if not passing or len(passing[0].found or ()) >= remaining:
                 break
-            applied = round_best.edits
-            changed_wraps.add(applied[-1].path_wrap)
-            remaining = len(round_best.found)
-            best = round_best
+            best = passing[0]
+            applied = best.edits
+            changed.add(applied[-1].path_wrap)
+            remaining = len(best.found or ())
             if remaining == 0:
+                finalists = [p for p in passing if not p.found]
                 break
-        if best is None:
-            reason = (
-                "no single change of its wrap objects keeps the default-pose length within "
-                f"{1e3 * self.tolerances.length:g} mm and the moment arms within "
-                f"{100 * self.tolerances.moment_arm:g}% while removing a discontinuity"
-            )
-        elif remaining > 0:
-            reason = (
-                f"the best changes leave {remaining} discontinuities on its test lines "
-                f"(of {len(self.test_found)})"
-            )
-        else:
-            full = self.trial(applied, full=True)
-            if full is None:
-                reason = "the default-pose length moved beyond the tolerance (full scan)"
-            elif full.found:
-                reason = f"the full scan still finds {len(full.found)} discontinuities"
-            elif full.change > self.tolerances.moment_arm:
-                reason = (
-                    f"the moment arms change by {100 * full.change:.2f}% on the full scan's "
-                    "continuous region"
+            rejected = []
+        if not finalists:
+            if remaining < len(self.test_found):
+                return self._left(
+                    f"the best changes ({_edits_text(applied)}) leave {remaining} of its "
+                    f"{len(self.test_found)} discontinuities on its test lines"
                 )
-            else:
+            return self._left(self._closest(rejected))
+        last = ""
+        for finalist in finalists[: self.tolerances.confirm]:
+            full = self.trial(finalist.edits, full=True, screen=False)
+            if self.passes(full) and not full.found:
+                n = len(self.found)
                 return MuscleRepair(
                     self.muscle,
                     "repaired",
-                    before,
+                    n,
                     0,
-                    list(applied),
+                    list(finalist.edits),
                     full.length_change,
                     full.change,
-                    self.tried,
+                    len(self.log),
+                    trials=self.trials(),
                 )
-        return MuscleRepair(
-            self.muscle, "left", before, before, candidates_tried=self.tried, reason=reason
-        )
+            last = (
+                f"{_edits_text(finalist.edits)} clears its test lines, but on all its lines it "
+                f"leaves {len(full.found or ())} discontinuities and changes the moment arms "
+                f"by {100 * full.change:.3g}%"
+            )
+        return self._left(last)
+
+    def trials(self) -> list[dict]:
+        """The log as rows of ``PathRepair.candidates``."""
+        return [
+            {
+                "muscle": self.muscle,
+                "edits": _edits_text(t.edits),
+                "scan": "full" if full else "test",
+                "default_length_change_mm": 1e3 * t.length_change,
+                "worst_moment_arm_change_pct": 100 * t.change,
+                "discontinuities_left": -1 if t.found is None else len(t.found),
+            }
+            for t, full in self.log
+        ]
 
 
 def _write(model: OpenSimModel, output: Path, edits: list[WrapEdit]) -> dict[str, str]:

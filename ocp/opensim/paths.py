@@ -69,6 +69,7 @@ class OpenSimPathProbe:
         held at ``held`` or else at neutral, ``model.held`` as loaded.
     wraps : the muscle's PathWraps (``path_wraps`` of the worker): their wrap objects
         name the columns of the states.
+    conditional_points : the names of its conditional path points.
     edits : wrap-object and PathWrap changes applied to the muscle's reduced model
         (``ocp.opensim.path_repair``).
     held : values for DOFs not in ``dofs`` (default: neutral).
@@ -82,11 +83,13 @@ class OpenSimPathProbe:
         wraps: Sequence[dict],
         edits: Sequence[dict] = (),
         held: dict[str, float] | None = None,
+        conditional_points: Sequence[str] = (),
     ) -> None:
         self.model = model
         self.muscle = muscle
         self.dof_names = list(dofs)
         self.wrap_names = [w["wrap_object"] for w in wraps]
+        self.point_names = list(conditional_points)
         self.edits = [dict(e) for e in edits]
         neutral = dict(zip(model.dof_names, map(float, model.neutral_posture), strict=True))
         fixed = {**neutral, **(held or {})}
@@ -120,6 +123,7 @@ class OpenSimPathProbe:
             arrays["active"][:, 0, :n_w].astype(bool),
             arrays["tangents"][:, 0, :n_w],
             arrays["arc"][:, 0, :n_w],
+            arrays["conditional"][:, 0, : len(self.point_names)].astype(bool),
         )
 
 
@@ -258,7 +262,9 @@ def check_paths(
         lines: Lines = scan_plan(
             dofs, loaded.dof_range[index], loaded.neutral_posture[index], settings
         )
-        probe = OpenSimPathProbe(loaded, m, dofs, wraps["muscles"][m]["wraps"])
+        info = wraps["muscles"][m]
+        points = [p["name"] for p in info["conditional_points"]]
+        probe = OpenSimPathProbe(loaded, m, dofs, info["wraps"], conditional_points=points)
         found, scan = find_discontinuities(probe, lines, settings)
         check.discontinuities[m] = found
         check.scans[m] = scan

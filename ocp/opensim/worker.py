@@ -867,8 +867,9 @@ def _default_posture(m, state, couplers: list[dict]) -> None:
 
 def path_wraps(model: str, muscles: list[str]) -> dict:
     """Per muscle: its PathWraps (wrap object, method, range) in path order, the muscles
-    sharing each wrap object, every wrap object's properties, and each muscle's length
-    at the default pose (defaults, couplers applied) on the whole model."""
+    sharing each wrap object, its conditional path points (coordinate and range), every
+    wrap object's properties, and each muscle's length at the default pose (defaults,
+    couplers applied) on the whole model."""
     m = _model(model)
     users: dict[str, list[str]] = {}
     for pa in _path_actuators(m):
@@ -899,10 +900,24 @@ def path_wraps(model: str, muscles: list[str]) -> dict:
                         "shared_with": [u for u in users[obj.getName()] if u != name],
                     }
                 )
+        conditional = []
+        if gp is not None:
+            pps = gp.getPathPointSet()
+            for i in range(pps.getSize()):
+                cpp = osim.ConditionalPathPoint.safeDownCast(pps.get(i))
+                if cpp is not None:
+                    conditional.append(
+                        {
+                            "name": cpp.getName(),
+                            "coordinate": cpp.getCoordinate().getName(),
+                            "range": [float(cpp.get_range(0)), float(cpp.get_range(1))],
+                        }
+                    )
         out[name] = {
             "path": pa.getPath().getConcreteClassName(),
             "path_points": 0 if gp is None else gp.getPathPointSet().getSize(),
             "wraps": wraps,
+            "conditional_points": conditional,
         }
     copy = osim.Model(m)
     copy.finalizeConnections()
@@ -1039,7 +1054,10 @@ def path_states(
     ``output`` gets ``lengths`` (N, n_m); ``active`` (N, n_m, W): 1 where the muscle's
     w-th PathWrap is part of its current path (W: the most PathWraps of a muscle);
     ``arc`` (N, n_m, W): the path length on that wrap object; ``tangents`` (N, n_m, W, 6):
-    the two wrap points in the wrap object's body frame (NaN where inactive).
+    the two wrap points in the wrap object's body frame (NaN where inactive);
+    ``conditional`` (N, n_m, P): 1 where the muscle's p-th ``ConditionalPathPoint`` is
+    part of its current path. The reply names the PathWraps and conditional path points
+    of each muscle, in that order.
     """
     with np.load(postures) as data:
         q = np.array(data["q"], dtype=float)
@@ -1047,26 +1065,38 @@ def path_states(
     if edits:
         ev = _edited_evaluator(ev, json.dumps([model, muscles, dofs, sorted(held.items())]), edits)
     gps = [osim.GeometryPath.safeDownCast(p) for p in ev.paths]
-    names = []
+    names, conditional = [], []
     for gp in gps:
         ws = gp.getWrapSet() if gp is not None else None
         names.append([] if ws is None else [ws.get(i).getName() for i in range(ws.getSize())])
+        points = []
+        if gp is not None:
+            pps = gp.getPathPointSet()
+            for i in range(pps.getSize()):
+                if osim.ConditionalPathPoint.safeDownCast(pps.get(i)) is not None:
+                    points.append(pps.get(i).getName())
+        conditional.append(points)
     w_max = max([len(n) for n in names] + [1])
+    p_max = max([len(n) for n in conditional] + [1])
     n = len(q)
     lengths = np.empty((n, len(muscles)))
     active = np.zeros((n, len(muscles), w_max), dtype=np.int8)
     arc = np.zeros((n, len(muscles), w_max))
     tangents = np.full((n, len(muscles), w_max, 6), np.nan)
+    on = np.zeros((n, len(muscles), p_max), dtype=np.int8)
     s = ev.state
     for i in range(n):
         lengths[i] = ev.lengths(q[i])
         for k, gp in enumerate(gps):
-            if gp is None or not names[k]:
+            if gp is None or not (names[k] or conditional[k]):
                 continue
             current = gp.getCurrentPath(s)
             for p in range(current.getSize()):
                 point = osim.PathWrapPoint.safeDownCast(current.get(p))
                 if point is None:
+                    name = current.get(p).getName()
+                    if name in conditional[k]:
+                        on[i, k, conditional[k].index(name)] = 1
                     continue
                 wrap = point.getAbsolutePathString().rsplit("/", 2)[-2]
                 w = names[k].index(wrap)
@@ -1075,8 +1105,8 @@ def path_states(
                 second = point.getName().endswith("2")
                 tangents[i, k, w, 3 * second : 3 * second + 3] = [loc.get(j) for j in range(3)]
                 arc[i, k, w] += point.getWrapLength(s)
-    np.savez(output, lengths=lengths, active=active, arc=arc, tangents=tangents)
-    return {"path_wraps": names}
+    np.savez(output, lengths=lengths, active=active, arc=arc, tangents=tangents, conditional=on)
+    return {"path_wraps": names, "conditional_points": conditional}
 
 
 def write_repaired(model: str, output: str, edits: list[dict]) -> dict:
