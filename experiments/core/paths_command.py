@@ -2,7 +2,9 @@
 discontinuities of an OpenSim model found, and repaired into a new model file
 (``ocp.opensim.paths``, ``ocp.opensim.path_repair``; docs/opensim.md).
 
-``check`` writes a folder (``--out``, default ``results/paths_<model>``) with the tables
+``check`` scans an OpenSim ``.osim`` model, or a MuJoCo model (a myo_sim name or an MJCF
+path: its muscles whose tendons wrap a geom, ``ocp.tendon_paths``), and writes a folder
+(``--out``, default ``results/paths_<model>``) with the tables
 ``discontinuities`` (one row per discontinuity a scan line crosses) and ``summary`` (one
 row per muscle), each as Parquet and CSV, and ``paths.json`` (the model, its hash, the
 settings and the file list). ``repair`` writes the repaired model (``--out``, default
@@ -157,9 +159,13 @@ def _inputs(args: argparse.Namespace) -> tuple[str, list[str] | None, list[str]]
         if not hold and isinstance(sampling.get("hold_dofs"), list):
             hold = [str(h) for h in sampling["hold_dofs"]]
     if model is None:
-        raise _bad("model", "missing; allowed: an .osim file (or --from an experiment file)")
-    if not str(model).lower().endswith(".osim"):
-        raise _bad("model", f"{model!r} is not an .osim file; allowed: an OpenSim model file")
+        raise _bad("model", "missing; allowed: a model file (or --from an experiment file)")
+    if args.paths_action == "repair" and not str(model).lower().endswith(".osim"):
+        raise _bad(
+            "model",
+            f"{model!r}: repair edits OpenSim wrap objects; allowed: an .osim file "
+            "(paths check also scans MuJoCo models)",
+        )
     return str(model), muscles, hold
 
 
@@ -257,15 +263,24 @@ def _check_folder(args: argparse.Namespace, model: str) -> Path:
 def _marker(check: Any, settings: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
+    model = check.model
+    path = getattr(model, "path", None)
     return {
         "command": "paths",
-        "model": str(check.model.path),
-        "sha256": check.model.sha256,
-        "opensim_version": check.model.opensim_version,
+        "model": str(path if path is not None else model.name),
+        "sha256": getattr(model, "sha256", None),
+        "opensim_version": getattr(model, "opensim_version", None),
+        "mujoco_version": None if path is not None else _mujoco_version(),
         "muscles": check.muscles,
-        "held": check.model.held,
+        "dofs": check.dofs,
         "settings": asdict(settings),
     }
+
+
+def _mujoco_version() -> str:
+    import mujoco
+
+    return str(mujoco.__version__)
 
 
 def _count(n: int, one: str, many: str) -> str:
@@ -296,19 +311,24 @@ def run(args: argparse.Namespace) -> int:
     ConfigError, InputError
         A bad argument (before anything is scanned or written).
     """
-    from ocp.opensim import load_osim
+    from ocp.opensim import is_osim, load_osim
 
     model, muscles, hold = _inputs(args)
     settings = _settings(args)
-    loaded = load_osim(model, hold, muscles)  # ModelError: file, muscle or DOF names
     progress = _progress(args.quiet, f"paths {args.paths_action}")
     if args.paths_action == "check":
-        from ocp.opensim.paths import check_paths
-
         folder = _check_folder(args, model)
         if folder.exists() and not folder.is_dir():
             raise _bad("--out", f"{folder} is a file; allowed: a folder")
-        check = check_paths(loaded, loaded.muscle_names, hold, settings, progress)
+        if is_osim(model):
+            from ocp.opensim.paths import check_paths
+
+            loaded = load_osim(model, hold, muscles)  # ModelError: file, muscle, DOF names
+            check = check_paths(loaded, loaded.muscle_names, hold, settings, progress)
+        else:  # a MuJoCo model: its wrapping tendons
+            from ocp.tendon_paths import check_tendon_paths
+
+            check = check_tendon_paths(model, muscles, hold, settings, progress)
         written = write_table_folder(
             folder,
             {"discontinuities": check.table(), "summary": check.summary()},
@@ -319,6 +339,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from ocp.opensim.model import resolve_osim
     from ocp.opensim.path_repair import RepairTolerances, repair_paths, repaired_name
+
+    loaded = load_osim(model, hold, muscles)  # ModelError: file, muscle or DOF names
 
     if not (math.isfinite(args.length_tolerance_mm) and 0 < args.length_tolerance_mm <= 100):
         raise _bad("--length-tolerance-mm", f"{args.length_tolerance_mm!r}; allowed: (0, 100]")

@@ -4,7 +4,8 @@ wrap objects involved (docs/opensim.md, "Muscle-path discontinuities").
 For each muscle that ``check_paths`` flags, ``repair_paths`` tries one property change at
 a time on each of the muscle's wrap objects (those involved in its discontinuities
 first; ``candidate_edits``): the quadrant, the size (cylinder and sphere radius,
-ellipsoid dimensions, torus radii, by factors 0.5 to 1.5), the cylinder's length, the
+ellipsoid dimensions, torus radii, by 15 factors from 0.5 to 1.5, finest (1%) near 1
+so that a change can stay within the default-pose tolerance), the cylinder's length, the
 PathWrap's method and its range of path points, or the wrap object switched off. A
 candidate is kept only if
 
@@ -52,7 +53,8 @@ import pandas as pd
 from ocp.errors import InputError
 from ocp.opensim.client import worker
 from ocp.opensim.model import OpenSimModel, load_osim, resolve_osim
-from ocp.opensim.paths import OpenSimPathProbe, PathCheck, check_paths, default_posture
+from ocp.opensim.paths import OpenSimPathProbe, check_paths, default_posture
+from ocp.path_check import PathCheck
 from ocp.path_discontinuities import (
     Discontinuity,
     Lines,
@@ -110,7 +112,7 @@ MUSCLE_COLUMNS = (
     "reason",
 )
 
-SIZE_FACTORS = (0.5, 0.7, 0.8, 0.9, 0.95, 1.05, 1.1, 1.2, 1.5)
+SIZE_FACTORS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.97, 0.98, 0.99, 1.01, 1.02, 1.03, 1.05, 1.1, 1.2, 1.5)
 LENGTH_FACTORS = (0.5, 2.0)
 QUADRANTS = {
     "WrapCylinder": ("all", "+x", "-x", "+y", "-y"),
@@ -594,8 +596,9 @@ class _MuscleSearch:
 
     def _closest(self, rejected: list[_Trial]) -> str:
         """Why nothing passed: the rejected candidate nearest the tolerances that removes
-        every discontinuity of the test lines (scanned now if it was screened out)."""
-        by_length = sorted(rejected, key=lambda r: abs(r.length_change))[:12]
+        every discontinuity of the test lines (of the 40 with the smallest default-pose
+        change, scanned now where the length screened them out)."""
+        by_length = sorted(rejected, key=lambda r: abs(r.length_change))[:40]
         cleared = []
         for r in by_length:
             if r.found is None:

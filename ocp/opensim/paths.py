@@ -14,48 +14,27 @@ body frame. Every other DOF of the model is held at neutral, as the polynomials 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from ocp.opensim.client import worker
 from ocp.opensim.model import OpenSimModel, load_osim
+from ocp.path_check import PathCheck
 from ocp.path_discontinuities import (
-    Discontinuity,
     Lines,
-    LineScan,
     PathStates,
     ScanSettings,
-    discontinuity_table,
     find_discontinuities,
     scan_plan,
 )
 
 __all__ = [
-    "SUMMARY_COLUMNS",
     "OpenSimPathProbe",
-    "PathCheck",
     "check_paths",
     "default_posture",
     "muscle_dofs",
 ]
-
-#: the columns of ``PathCheck.summary``, in order
-SUMMARY_COLUMNS = (
-    "muscle",
-    "dofs",
-    "lines",
-    "discontinuities",
-    "length_jumps",
-    "moment_arm_steps",
-    "biggest_jump_mm",
-    "biggest_moment_arm_step_mm",
-    "across",
-    "wrap_objects",
-    "path_wrap_objects",
-)
 
 
 class OpenSimPathProbe:
@@ -144,70 +123,6 @@ def default_posture(model: OpenSimModel) -> dict[str, float]:
     }
 
 
-@dataclass
-class PathCheck:
-    """The discontinuities of a model's muscle paths (``check_paths``).
-
-    Attributes:
-        model: the model as loaded.
-        settings: the scan's resolution and tolerances.
-        dofs: per muscle, the DOFs scanned.
-        discontinuities: per muscle, its discontinuities.
-        scans: per muscle, the samples along its lines (for ``repair_paths``).
-        wraps: the worker's ``path_wraps`` reply: per muscle its PathWraps, every wrap
-            object's properties, and the lengths at the default pose.
-    """
-
-    model: OpenSimModel
-    settings: ScanSettings
-    dofs: dict[str, list[str]]
-    discontinuities: dict[str, list[Discontinuity]]
-    scans: dict[str, LineScan] = field(default_factory=dict)
-    wraps: dict = field(default_factory=dict)
-
-    @property
-    def muscles(self) -> list[str]:
-        """The muscles checked, in order."""
-        return list(self.dofs)
-
-    @property
-    def flagged(self) -> list[str]:
-        """The muscles with at least one discontinuity."""
-        return [m for m in self.dofs if self.discontinuities.get(m)]
-
-    def table(self) -> pd.DataFrame:
-        """One row per discontinuity (``ocp.path_discontinuities.DISCONTINUITY_COLUMNS``)."""
-        return discontinuity_table({m: self.discontinuities.get(m, []) for m in self.dofs})
-
-    def summary(self) -> pd.DataFrame:
-        """One row per muscle (``SUMMARY_COLUMNS``): its DOFs, the number of scan lines,
-        of discontinuities (line crossings) by kind, the biggest |jump| and the biggest
-        |moment-arm step| of the ``moment_arm_step`` ones (mm), the DOFs they lie across,
-        the wrap objects involved and all the wrap objects of its path."""
-        rows = []
-        for m, dofs in self.dofs.items():
-            found = self.discontinuities.get(m, [])
-            jumps = [abs(d.jump) for d in found if d.kind == "length_jump"]
-            steps = [abs(d.moment_arm_step) for d in found if d.kind == "moment_arm_step"]
-            wraps = self.wraps.get("muscles", {}).get(m, {}).get("wraps", [])
-            rows.append(
-                {
-                    "muscle": m,
-                    "dofs": "+".join(dofs),
-                    "lines": len(self.scans[m].lines) if m in self.scans else 0,
-                    "discontinuities": len(found),
-                    "length_jumps": len(jumps),
-                    "moment_arm_steps": len(found) - len(jumps),
-                    "biggest_jump_mm": 1e3 * max(jumps, default=0.0),
-                    "biggest_moment_arm_step_mm": 1e3 * max(steps, default=0.0),
-                    "across": "+".join(sorted({d.dof for d in found})),
-                    "wrap_objects": "+".join(sorted({d.wrap_object for d in found} - {""})),
-                    "path_wrap_objects": "+".join(w["wrap_object"] for w in wraps),
-                }
-            )
-        return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
-
-
 def _as_model(
     model: str | Path | OpenSimModel, hold_dofs: Sequence[str], muscles: Sequence[str] | None
 ) -> OpenSimModel:
@@ -238,10 +153,12 @@ def check_paths(
     Returns
     -------
     PathCheck
-        ``table()``: one row per discontinuity (muscle, kind, the DOF it lies across and
-        the posture, jump and moment-arm step in mm, the wrap object whose state changes
-        and how, the wrap objects active on either side); ``summary()``: one row per
-        muscle.
+        ``wraps`` is the worker's ``path_wraps`` reply (per muscle its PathWraps and
+        conditional path points, every wrap object's properties, the lengths at the
+        default pose); ``table()``: one row per discontinuity (muscle, kind, the DOF it
+        lies across and the posture, jump and moment-arm step in mm, the wrap object
+        whose state changes and how, the conditional path point that joins or leaves,
+        the wrap objects active on either side); ``summary()``: one row per muscle.
 
     Raises
     ------
