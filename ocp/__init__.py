@@ -56,6 +56,14 @@ toolchain, fingerprints).
 
 ``input_files``: the user's input files, read with one-line errors naming field and file
     ``InputFileError``, ``read_text_file``, ``read_csv_file``, ``float_columns``
+
+``path_discontinuities``: jumps, moment-arm steps and wrap switching of one muscle's path,
+    found by line scans through its DOFs (any model, through a ``PathProbe``)
+    ``ScanSettings``, ``PathProbe``, ``PathStates``, ``Discontinuity``, ``scan_plan``,
+    ``find_discontinuities``, ``discontinuity_table``;
+``path_check``: a model's discontinuities as tables (``PathCheck``); ``tendon_paths``:
+    a MuJoCo model's wrapping tendons checked (``check_tendon_paths``; OpenSim models:
+    ``ocp.opensim.check_paths``, ``ocp.opensim.repair_paths``)
 """
 
 from ocp.dynamics import (
@@ -140,8 +148,20 @@ from ocp.parameters import (
     muscle_table_path,
     uniform_k_star,
 )
+from ocp.path_check import PathCheck
+from ocp.path_discontinuities import (
+    Discontinuity,
+    PathProbe,
+    PathStates,
+    ScanSettings,
+    discontinuity_table,
+    find_discontinuities,
+    scan_plan,
+)
+from ocp.tendon_paths import check_tendon_paths
 
 __all__ = [
+    "Discontinuity",
     "ExactKinematics",
     "InputFileError",
     "JointCoupling",
@@ -154,22 +174,29 @@ __all__ = [
     "MuscleDrivenSimulator",
     "MuscleParameters",
     "MusculoskeletalModel",
+    "PathCheck",
+    "PathProbe",
+    "PathStates",
     "RealTimeSimulator",
+    "ScanSettings",
     "SimulationResult",
     "Trajectory",
     "activation_rate",
     "build_movement",
     "build_movements",
+    "check_tendon_paths",
     "clip_excitation",
     "coactivation",
     "derive_dof_table",
     "derive_muscle_table",
     "deviation_pct_rom",
+    "discontinuity_table",
     "dof_table",
     "excitation_for_step",
     "excitation_from_activation",
     "float_columns",
     "file_controlled_dofs",
+    "find_discontinuities",
     "force_length",
     "force_passive",
     "force_velocity",
@@ -203,6 +230,7 @@ __all__ = [
     "read_text_file",
     "parse_movement_entry",
     "read_joint_angles",
+    "scan_plan",
     "smooth_derivatives",
     "smoothing_lambda",
     "write_joint_angles",

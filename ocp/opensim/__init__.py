@@ -16,6 +16,12 @@ OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casad
 ``export``: fitted polynomials as ``FunctionBasedPath``s, and OpenSim's own evaluation
     ``coordinate_polynomial``, ``export_paths``, ``opensim_kinematics``,
     ``opensim_path_fitter`` (OpenSim's ``PolynomialPathFitter`` on one muscle)
+
+``paths``: muscle-path discontinuities (jumps, moment-arm steps, wrap switching)
+    ``OpenSimPathProbe``, ``check_paths``
+
+``path_repair``: a repaired copy of the model, by a bounded search over the wrap objects
+    ``PathRepair``, ``RepairTolerances``, ``WrapEdit``, ``repair_paths``
 """
 
 from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
@@ -27,13 +33,20 @@ from ocp.opensim.export import (
 )
 from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
 from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
+from ocp.opensim.path_repair import PathRepair, RepairTolerances, WrapEdit, repair_paths
+from ocp.opensim.paths import OpenSimPathProbe, check_paths
 
 __all__ = [
     "AAH_MODEL",
     "OpenSimError",
     "OpenSimKinematics",
     "OpenSimModel",
+    "OpenSimPathProbe",
     "OpenSimWorker",
+    "PathRepair",
+    "RepairTolerances",
+    "WrapEdit",
+    "check_paths",
     "coordinate_polynomial",
     "export_paths",
     "is_osim",
@@ -43,5 +56,6 @@ __all__ = [
     "opensim_kinematics",
     "opensim_path_fitter",
     "opensim_python",
+    "repair_paths",
     "resolve_osim",
 ]
