@@ -346,17 +346,24 @@ def _relined(found: Sequence[Discontinuity], index: Sequence[int]) -> list[Disco
     return [replace(dc, line=position[dc.line]) for dc in found if dc.line in position]
 
 
-def _test_lines(lines: Lines, found: Sequence[Discontinuity], most: int) -> list[int]:
+def _test_lines(
+    lines: Lines, found: Sequence[Discontinuity], most: int, neutral: np.ndarray
+) -> list[int]:
+    """The lines a candidate is scanned on: at most ``most`` of those crossing a
+    discontinuity (spread evenly over them), and per DOF the line through ``neutral``."""
     crossing = sorted({dc.line for dc in found})
     if len(crossing) > most:
         pick = np.linspace(0, len(crossing) - 1, most).round().astype(int)
         crossing = [crossing[k] for k in sorted(set(pick))]
-    neutral = []
+    through = []
     for j in range(len(lines.dof_names)):
         of_j = np.nonzero(lines.dof == j)[0]
-        if len(of_j):
-            neutral.append(int(of_j[-1]))  # the neutral posture's line is last per DOF
-    return sorted(set(crossing) | set(neutral))
+        if not len(of_j):
+            continue
+        others = [k for k in range(len(lines.dof_names)) if k != j]
+        gap = np.abs(lines.base[of_j][:, others] - neutral[others]).sum(axis=1)
+        through.append(int(of_j[int(np.argmin(gap))]))
+    return sorted(set(crossing) | set(through))
 
 
 @dataclass
@@ -529,7 +536,9 @@ class _MuscleSearch:
         self.points = [p["name"] for p in self.info["conditional_points"]]
         self.masks = continuous_region(self.scan, self.found, tolerances.length)
         self.scales = _region_scales(self.scan, self.masks)
-        self.test_index = _test_lines(self.scan.lines, self.found, tolerances.test_lines)
+        index = [self.model.dof_names.index(d) for d in self.dofs]
+        neutral = np.asarray(self.model.neutral_posture, dtype=float)[index]
+        self.test_index = _test_lines(self.scan.lines, self.found, tolerances.test_lines, neutral)
         self.test_scan = _subset(self.scan, self.test_index)
         self.test_masks = [self.masks[i] for i in self.test_index]
         self.test_found = _relined(self.found, self.test_index)
