@@ -1,10 +1,12 @@
 """The ``experiments`` command: ``list``, ``run FILE [--out DIR] [--set key=value]
 [--resume] [--overwrite]``, ``validate FILE``, ``schema KIND``, ``report DIR`` (rebuild a
 report from saved tables), ``render DIR`` (filmstrips of a movement result, into its
-report), ``compare DIR1 DIR2`` (exit 1 when they differ) and ``export DIR
+report), ``compare DIR1 DIR2`` (exit 1 when they differ), ``export DIR
 --format opensim [--out DIR] [--mode MODE] [--force]`` (a movement_cmes result as OpenSim
 .mot/.sto files; a polynomials result on an .osim model as that model with its
-well-fitted muscles on FunctionBasedPaths, and the table of which were kept and why).
+well-fitted muscles on FunctionBasedPaths, and the table of which were kept and why) and
+``paths check|repair MODEL`` (muscle-path discontinuities of an .osim model found, or
+repaired into a new model file).
 
 Exit status (``EXIT_CODES``): 0 success, 1 an internal error (a bug: one line, ``--debug``
 shows the traceback; ``compare`` also exits 1 when the folders differ, as ``diff`` does),
@@ -26,7 +28,7 @@ import textwrap
 import traceback
 from pathlib import Path
 
-from experiments.core import cache_command
+from experiments.core import cache_command, paths_command
 from experiments.core.config import is_input_error
 from experiments.core.logs import configure_console
 
@@ -244,6 +246,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--video", action="store_true", help="also an animated WebP per case")
     render.add_argument("--fps", type=float, help="animation frame rate (default 25)")
     cache_command.add_parser(add)
+    paths_command.add_parser(add)
     export = add(
         "export",
         "write a movement_cmes result as OpenSim .mot/.sto files, or a polynomials result "
@@ -270,6 +273,8 @@ def _command(args: argparse.Namespace) -> int:
     """Run the parsed command; return its exit status (exceptions propagate)."""
     if args.command == "cache":
         return cache_command.run(args)
+    if args.command == "paths":
+        return paths_command.run(args)
     if args.command == "list":
         return _list()
     if args.command == "validate":

@@ -19,6 +19,12 @@ OpenSim 4.6 bundles its own libcasadi, which cannot share a process with ``casad
 
 ``export_policy``: which muscles an export writes (tolerance, self-check) and its table
     ``ExportTolerance``, ``FitAccuracy``, ``ExportDecision``, ``decide``, ``export_table``
+
+``paths``: muscle-path discontinuities (jumps, moment-arm steps, wrap switching)
+    ``OpenSimPathProbe``, ``check_paths``
+
+``path_repair``: a repaired copy of the model, by a bounded search over the wrap objects
+    ``PathRepair``, ``RepairTolerances``, ``WrapEdit``, ``repair_paths``
 """
 
 from ocp.opensim.client import OpenSimError, OpenSimWorker, opensim_available, opensim_python
@@ -38,6 +44,8 @@ from ocp.opensim.export_policy import (
 )
 from ocp.opensim.kinematics import OpenSimKinematics, moment_arm_discrepancy
 from ocp.opensim.model import AAH_MODEL, OpenSimModel, is_osim, load_osim, resolve_osim
+from ocp.opensim.path_repair import PathRepair, RepairTolerances, WrapEdit, repair_paths
+from ocp.opensim.paths import OpenSimPathProbe, check_paths
 
 __all__ = [
     "AAH_MODEL",
@@ -48,7 +56,12 @@ __all__ = [
     "OpenSimError",
     "OpenSimKinematics",
     "OpenSimModel",
+    "OpenSimPathProbe",
     "OpenSimWorker",
+    "PathRepair",
+    "RepairTolerances",
+    "WrapEdit",
+    "check_paths",
     "coordinate_polynomial",
     "decide",
     "export_paths",
@@ -60,5 +73,6 @@ __all__ = [
     "opensim_kinematics",
     "opensim_path_fitter",
     "opensim_python",
+    "repair_paths",
     "resolve_osim",
 ]
