@@ -117,7 +117,8 @@ def install_kind(tmp_path, monkeypatch):
 @pytest.fixture(scope="session")
 def rendered_movement(tmp_path_factory):
     """A tiny movement_cmes result folder (myoelbow, ``elbow.mot``, 11 frames, 1 x K*),
-    run without rendering and then drawn by ``experiments render DIR --video --frames 6``
+    run without rendering and then drawn by ``experiments render DIR --video --frames 6
+    --fps 10``
     (issue 25). Skipped, with the reason, where no OpenGL backend starts."""
     from elbow_movement import ELBOW_RUN, write_elbow_mot
 
@@ -134,5 +135,6 @@ def rendered_movement(tmp_path_factory):
     assert main(["run", str(folder / "base.yaml"), "--out", str(folder), "--quiet"]) == 0
     result = folder / "base"
     assert not list(result.glob("filmstrip_*"))
-    assert main(["render", str(result), "--video", "--frames", "6", "--quiet"]) == 0
+    command = ["render", str(result), "--video", "--frames", "6", "--fps", "10", "--quiet"]
+    assert main(command) == 0
     return result

@@ -1,6 +1,7 @@
-"""Reports as a user sees them (issue 25, item 3): ``report.html`` of a tiny movement run
-with its filmstrip and animation, and of a tiny static_postures run, opened in headless
-Chromium (Playwright drives it). From the page itself: every image has loaded
+"""Reports as a user sees them (issue 25, item 3): ``report.html`` of a tiny static_postures
+run here, and of a tiny movement run with its filmstrip and animation in test_render.py
+(beside the other users of its result folder, which is built once per test process),
+opened in headless Chromium (Playwright drives it). From the page itself: every image has loaded
 (``naturalWidth > 0``), and the page logged no error. A full-page screenshot is kept
 under the result folder (``browser_check.png``).
 
@@ -49,7 +50,9 @@ def _open_in_chromium(report: Path) -> tuple[list[dict], list[str]]:
     return images, errors
 
 
-def _check(report: Path, at_least: int) -> list[dict]:
+def check_in_chromium(report: Path, at_least: int) -> list[dict]:
+    """Open ``report`` in Chromium; assert it shows at least ``at_least`` images, all
+    loaded, and logged no error; returns the images."""
     images, errors = _open_in_chromium(report)
     assert len(images) >= at_least, images
     broken = [i["alt"] for i in images if not (i["complete"] and i["width"] > 0)]
@@ -57,13 +60,6 @@ def _check(report: Path, at_least: int) -> list[dict]:
     assert not errors, errors
     assert (report.parent / "browser_check.png").stat().st_size > 10_000
     return images
-
-
-def test_a_movement_report_with_its_filmstrip_loads_in_chromium(rendered_movement):
-    images = _check(rendered_movement / "report.html", at_least=5)
-    alts = [i["alt"] for i in images]
-    assert "filmstrip_elbow_sequential_1" in alts  # the filmstrip figure
-    assert "elbow, sequential, 1 x K*" in alts  # the animation
 
 
 def test_a_static_postures_report_loads_in_chromium(tmp_path, polynomial_file, monkeypatch):
@@ -80,4 +76,4 @@ def test_a_static_postures_report_loads_in_chromium(tmp_path, polynomial_file, m
         f"chunk_dir: {tmp_path / 'chunks'}\n"
     )
     folder = run_experiment(str(path), tmp_path / "out", quiet=True)
-    _check(folder / "report.html", at_least=5)
+    check_in_chromium(folder / "report.html", at_least=5)

@@ -20,6 +20,7 @@ import pandas as pd
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from test_browser import check_in_chromium
 
 from experiments.cli import main
 from experiments.kinds.movement_cmes.options import RenderOptions
@@ -169,8 +170,8 @@ def test_render_draws_a_folder_made_without_it_and_report_keeps_the_filmstrips(
     assert manifest["timing"]["renders"] == ["filmstrip_seconds", "animation_seconds"]
     assert set(manifest["files"]) >= {*strips, "filmstrip_elbow_sequential_1.webp", "renders.csv"}
     renders = pd.read_parquet(folder / "renders.parquet")
-    # elbow.mot is resampled to 100 Hz: its second at 25 frames/s is 26 frames
-    assert renders.frames.tolist() == [6] and renders.animation_frames.tolist() == [26]
+    # elbow.mot is resampled to 100 Hz: its second at 10 frames/s is 11 frames
+    assert renders.frames.tolist() == [6] and renders.animation_frames.tolist() == [11]
     report = (folder / "report.md").read_text()
     assert "## The movements, rendered" in report
     assert "(filmstrip_elbow_sequential_1.webp)" in report
@@ -180,7 +181,7 @@ def test_render_draws_a_folder_made_without_it_and_report_keeps_the_filmstrips(
     from PIL import Image
 
     with Image.open(folder / "filmstrip_elbow_sequential_1.webp") as animation:
-        assert animation.is_animated and animation.n_frames == 26
+        assert animation.is_animated and animation.n_frames == 11
     assert main(["report", str(folder), "--quiet"]) == 0  # the saved config renders again
     assert {p.name for p in folder.iterdir()} == listing
 
@@ -234,3 +235,10 @@ def test_render_is_not_part_of_the_cases_fingerprint():
     assert plain == drawn
     other = validate(Config, {**base, "stiffness": [1]}, "g.yaml").fingerprint()
     assert other != plain
+
+
+def test_a_movement_report_with_its_filmstrip_loads_in_chromium(rendered_movement):
+    images = check_in_chromium(rendered_movement / "report.html", at_least=5)
+    alts = [i["alt"] for i in images]
+    assert "filmstrip_elbow_sequential_1" in alts  # the filmstrip figure
+    assert "elbow, sequential, 1 x K*" in alts  # the animation
