@@ -20,7 +20,7 @@ from typing import Any
 from experiments.core.config import ConfigError
 from experiments.core.result_folder import TOOLKIT, foreign_entries
 
-__all__ = ["MARKER", "check_replaceable", "write_export_folder"]
+__all__ = ["MARKER", "check_replaceable", "swap_into_place", "write_export_folder"]
 
 MARKER = "export.json"
 
@@ -39,6 +39,18 @@ def check_replaceable(final: Path) -> None:
                 f"--out: {final} holds {foreign[0]!r}, which its {MARKER} does not list (not "
                 "written by an export); not replaced: move it away or choose another --out"
             )
+
+
+def swap_into_place(partial: Path, final: Path) -> None:
+    """Rename the finished folder ``partial`` to ``final``; an existing ``final`` (checked
+    replaceable by the caller) is first renamed to a hidden sibling, removed afterwards."""
+    if final.exists():
+        stale = final.parent / f".{final.name}.old-{os.getpid()}"
+        os.replace(final, stale)
+        os.replace(partial, final)
+        shutil.rmtree(stale, ignore_errors=True)
+    else:
+        os.replace(partial, final)
 
 
 def write_export_folder(
@@ -81,15 +93,9 @@ def write_export_folder(
         (partial / MARKER).write_text(
             json.dumps({**marker, **(extra or {}), "files": written}, indent=1)
         )
-        if final.exists():
-            if foreign_entries(final, MARKER) != []:  # changed while the files were written
-                raise ConfigError(f"--out: {final} changed during the export; not replaced")
-            stale = final.parent / f".{final.name}.old-{os.getpid()}"
-            os.replace(final, stale)
-            os.replace(partial, final)
-            shutil.rmtree(stale, ignore_errors=True)
-        else:
-            os.replace(partial, final)
+        if final.exists() and foreign_entries(final, MARKER) != []:  # changed meanwhile
+            raise ConfigError(f"--out: {final} changed during the export; not replaced")
+        swap_into_place(partial, final)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

@@ -203,6 +203,7 @@ def write_table_folder(
     ConfigError
         ``final`` exists and is not an earlier ``paths`` folder (nothing is written).
     """
+    from experiments.core.export_folder import swap_into_place
     from experiments.core.result_folder import TOOLKIT, foreign_entries
 
     final = final.resolve()
@@ -229,13 +230,7 @@ def write_table_folder(
         (partial / MARKER).write_text(
             json.dumps({"toolkit": TOOLKIT, **marker, "files": files}, indent=1, default=str)
         )
-        if final.exists():
-            stale = final.parent / f".{final.name}.old-{os.getpid()}"
-            os.replace(final, stale)
-            os.replace(partial, final)
-            shutil.rmtree(stale, ignore_errors=True)
-        else:
-            os.replace(partial, final)
+        swap_into_place(partial, final)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
