@@ -28,7 +28,7 @@ import textwrap
 import traceback
 from pathlib import Path
 
-from experiments.core import cache_command, paths_command
+from experiments.core import cache_command, paths_command, render_command
 from experiments.core.config import is_input_error
 from experiments.core.logs import configure_console
 
@@ -234,17 +234,7 @@ def _parser() -> argparse.ArgumentParser:
     schema.add_argument("kind")
     report = add("report", "rebuild a result folder's report from its tables")
     report.add_argument("folder")
-    render = add(
-        "render",
-        "draw filmstrips (and animations) of a movement_cmes result folder's movements from "
-        "its tables, and rebuild its report with them (needs OpenGL: MUJOCO_GL)",
-    )
-    render.add_argument("folder")
-    render.add_argument("--frames", type=int, help="key frames per filmstrip (default 8)")
-    render.add_argument("--size", type=int, help="pixels of each square frame (default 360)")
-    render.add_argument("--colour-by", choices=["excitation", "activation"], default=None)
-    render.add_argument("--video", action="store_true", help="also an animated WebP per case")
-    render.add_argument("--fps", type=float, help="animation frame rate (default 25)")
+    render_command.add_parser(add)
     cache_command.add_parser(add)
     paths_command.add_parser(add)
     export = add(
@@ -309,16 +299,7 @@ def _command(args: argparse.Namespace) -> int:
         print(f"report: {folder / 'report.html'}")
         return 0
     if args.command == "render":
-        from experiments.core.runner import rebuild_report
-        from experiments.reporting.render import check_gl
-
-        check_gl()  # before the folder is copied: no OpenGL is one line, nothing written
-        given = {"frames": args.frames, "size": args.size, "colour_by": args.colour_by}
-        given |= {"video": args.video or None, "fps": args.fps}
-        options = {"enabled": True, **{k: v for k, v in given.items() if v is not None}}
-        folder = rebuild_report(args.folder, quiet=args.quiet, report_options={"render": options})
-        print(f"report: {folder / 'report.html'}")
-        return 0
+        return render_command.run(args)
     if args.command == "export":
         return _export(args)
     from experiments.core.runner import run_experiment

@@ -20,24 +20,28 @@ from typing import Any
 from experiments.core.config import ConfigError
 from experiments.core.result_folder import TOOLKIT, foreign_entries
 
-__all__ = ["MARKER", "check_replaceable", "swap_into_place", "write_export_folder"]
+__all__ = ["MARKER", "check_replaceable", "swap_into_place", "write_export_folder", "write_folder"]
 
 MARKER = "export.json"
 
 
-def check_replaceable(final: Path) -> None:
-    """Raise a ``ConfigError`` (``--out``) when ``final`` exists and is not an earlier export."""
+def check_replaceable(
+    final: Path, marker: str = MARKER, what: str = "an earlier export", field: str = "--out"
+) -> None:
+    """Raise a ``ConfigError`` naming ``field`` when ``final`` exists and is not ``what``: a
+    folder whose ``marker`` file names this toolkit and lists every file in it."""
     if final.exists() or final.is_symlink():
-        foreign = foreign_entries(final, MARKER)
+        foreign = foreign_entries(final, marker)
         if foreign is None:
             raise ConfigError(
-                f"--out: {final} exists and is not an earlier export (no {MARKER} of this "
-                "toolkit listing its files); not replaced"
+                f"{field}: {final} exists and is not {what} (no {marker} of this toolkit "
+                "listing its files); not replaced"
             )
         if foreign:
             raise ConfigError(
-                f"--out: {final} holds {foreign[0]!r}, which its {MARKER} does not list (not "
-                "written by an export); not replaced: move it away or choose another --out"
+                f"{field}: {final} holds {foreign[0]!r}, which its {marker} does not list "
+                f"(not written there by this toolkit); not replaced: move it away or choose "
+                f"another {field}"
             )
 
 
@@ -53,24 +57,18 @@ def swap_into_place(partial: Path, final: Path) -> None:
         os.replace(partial, final)
 
 
-def write_export_folder(
+def write_folder(
     final: Path,
-    source: Path,
     write: Callable[[Path], list[str]],
-    extra: dict[str, Any] | None = None,
+    marker: dict[str, Any],
+    marker_name: str = MARKER,
+    what: str = "an earlier export",
+    field: str = "--out",
 ) -> Path:
-    """Write an export folder at ``final`` through a hidden sibling renamed into place.
-
-    Parameters
-    ----------
-    final
-        The folder to create or replace (``check_replaceable`` first).
-    source
-        The result folder exported (recorded in the marker).
-    write
-        Writes the files into the folder it is given; returns their names.
-    extra
-        More fields of the marker ``export.json``.
+    """Write a folder at ``final`` whole: ``write(partial)`` fills a hidden sibling and
+    returns the names of its files, ``marker_name`` records ``marker``, this toolkit and
+    those names, and the sibling is renamed into place. An existing ``final`` is replaced
+    only when it is ``what`` (``check_replaceable``), before and after the writing.
 
     Returns
     -------
@@ -80,23 +78,36 @@ def write_export_folder(
     Raises
     ------
     ConfigError
-        ``final`` is not replaceable, or changed while the files were written.
+        ``final`` is not replaceable, or changed while the files were written (naming
+        ``field``; nothing is left behind).
     """
-    check_replaceable(final)
+    check_replaceable(final, marker_name, what, field)
     final.parent.mkdir(parents=True, exist_ok=True)
     partial = final.parent / f".{final.name}.partial-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir()
     try:
-        written = write(partial)
-        marker = {"toolkit": TOOLKIT, "source": str(source), "format": "opensim"}
-        (partial / MARKER).write_text(
-            json.dumps({**marker, **(extra or {}), "files": written}, indent=1)
+        written = write(partial) + [marker_name]
+        (partial / marker_name).write_text(
+            json.dumps({"toolkit": TOOLKIT, **marker, "files": written}, indent=1, default=str)
         )
-        if final.exists() and foreign_entries(final, MARKER) != []:  # changed meanwhile
-            raise ConfigError(f"--out: {final} changed during the export; not replaced")
+        if final.exists() and foreign_entries(final, marker_name) != []:  # changed meanwhile
+            raise ConfigError(f"{field}: {final} changed while it was written; not replaced")
         swap_into_place(partial, final)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
     return final
+
+
+def write_export_folder(
+    final: Path,
+    source: Path,
+    write: Callable[[Path], list[str]],
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write an export folder at ``final`` through a hidden sibling renamed into place
+    (``write_folder`` with the marker ``export.json``: the source result folder, the
+    format and ``extra``)."""
+    marker = {"source": str(source), "format": "opensim", **(extra or {})}
+    return write_folder(final, write, marker)

@@ -26,10 +26,7 @@ muscles over its 18 fitted DOFs).
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -203,38 +200,17 @@ def write_table_folder(
     ConfigError
         ``final`` exists and is not an earlier ``paths`` folder (nothing is written).
     """
-    from experiments.core.export_folder import swap_into_place
-    from experiments.core.result_folder import TOOLKIT, foreign_entries
+    from experiments.core.export_folder import write_folder
 
-    final = final.resolve()
-    if final.exists() or final.is_symlink():
-        foreign = foreign_entries(final, MARKER)
-        if foreign is None:
-            raise _bad(field, f"{final} exists and is not an earlier paths folder; not replaced")
-        if foreign:
-            raise _bad(
-                field,
-                f"{final} holds {foreign[0]!r}, which its {MARKER} does not list; not replaced",
-            )
-    final.parent.mkdir(parents=True, exist_ok=True)
-    partial = final.parent / f".{final.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    try:
+    def write(partial: Path) -> list[str]:
         files = []
         for name, table in tables.items():
             table.to_parquet(partial / f"{name}.parquet", index=False)
             table.to_csv(partial / f"{name}.csv", index=False)
             files += [f"{name}.parquet", f"{name}.csv"]
-        files.append(MARKER)
-        (partial / MARKER).write_text(
-            json.dumps({"toolkit": TOOLKIT, **marker, "files": files}, indent=1, default=str)
-        )
-        swap_into_place(partial, final)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    return final
+        return files
+
+    return write_folder(final.resolve(), write, marker, MARKER, "an earlier paths folder", field)
 
 
 def _progress(quiet: bool, label: str) -> Callable[[list[str]], Any]:

@@ -32,7 +32,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import multiprocessing
-import multiprocessing.connection
 import os
 import signal
 import socket
@@ -46,7 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from experiments.core.config import ConfigError
 from experiments.sweep.chunk_store import ChunkStore, IncompleteResult
-from experiments.sweep.processes import die_with_parent
+from experiments.sweep.processes import die_with_parent, terminate_pool
 from ocp.native.blas import blas_threads
 
 
@@ -188,44 +187,8 @@ class LocalExecutor:
                 pool.shutdown(wait=True, cancel_futures=True)
                 raise
             except BaseException:  # Ctrl-C, SystemExit: stop the running chunks too
-                _terminate_workers(pool)
+                terminate_pool(pool)
                 raise
-
-
-def _terminate_workers(pool: cf.ProcessPoolExecutor, grace: float = 10.0) -> None:
-    """End the pool's worker processes now (an interrupt should not wait for running
-    chunks; finished chunks are already written) and shut the pool down.
-
-    Workers get SIGTERM, then SIGKILL after ``grace`` seconds. A worker ended while it was
-    sending a result leaves half a message in the pool's result pipe. The pool's manager
-    thread then waits for the rest forever, because this process holds a write end of that
-    pipe too, so no end-of-file comes (Python 3.11-3.13; 3.14 adds
-    ``ProcessPoolExecutor.terminate_workers``). Once every worker is gone, closing that
-    end turns the wait into end-of-file, which the pool handles as a broken pool, and
-    ``shutdown`` returns.
-    """
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        with contextlib.suppress(Exception):
-            process.terminate()
-    for process in _still_running(processes, grace):
-        with contextlib.suppress(Exception):
-            process.kill()
-    _still_running(processes, grace)
-    result_queue = getattr(pool, "_result_queue", None)
-    with contextlib.suppress(Exception):
-        result_queue._writer.close()
-    pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _still_running(processes: list, seconds: float) -> list:
-    """Those of ``processes`` still running after waiting up to ``seconds`` for them."""
-    deadline = time.monotonic() + seconds
-    alive = [p for p in processes if p.exitcode is None]
-    while alive and time.monotonic() < deadline:
-        multiprocessing.connection.wait([p.sentinel for p in alive], deadline - time.monotonic())
-        alive = [p for p in alive if p.exitcode is None]
-    return alive
 
 
 class DaskExecutor:

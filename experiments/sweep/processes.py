@@ -1,14 +1,19 @@
-"""Process lifetime: whether a process still exists, and a child that dies with its parent.
+"""Process lifetime: whether a process still exists, a child that dies with its parent,
+and a pool ended at once.
 
 ``process_alive`` tells the leftovers of killed runs (result-folder partials, chunk
 temporaries) from those of live ones; ``die_with_parent`` ties a pool worker to the run
-that started it, so a killed run leaves no idle workers behind.
+that started it, so a killed run leaves no idle workers behind; ``terminate_pool`` ends a
+process pool's workers at once (an interrupt) without its shutdown hanging on a half-sent
+result.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import ctypes
+import multiprocessing.connection
 import os
 import signal
 import sys
@@ -58,3 +63,39 @@ def process_alive(pid: int) -> bool:
     except OSError:
         return False
     return True
+
+
+def terminate_pool(pool: cf.ProcessPoolExecutor, grace: float = 10.0) -> None:
+    """End the pool's worker processes now (an interrupt should not wait for running
+    chunks; finished chunks are already written) and shut the pool down.
+
+    Workers get SIGTERM, then SIGKILL after ``grace`` seconds. A worker ended while it was
+    sending a result leaves half a message in the pool's result pipe. The pool's manager
+    thread then waits for the rest forever, because this process holds a write end of that
+    pipe too, so no end-of-file comes (Python 3.11-3.13; 3.14 adds
+    ``ProcessPoolExecutor.terminate_workers``). Once every worker is gone, closing that
+    end turns the wait into end-of-file, which the pool handles as a broken pool, and
+    ``shutdown`` returns.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.terminate()
+    for process in _still_running(processes, grace):
+        with contextlib.suppress(Exception):
+            process.kill()
+    _still_running(processes, grace)
+    result_queue = getattr(pool, "_result_queue", None)
+    with contextlib.suppress(Exception):
+        result_queue._writer.close()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _still_running(processes: list, seconds: float) -> list:
+    """Those of ``processes`` still running after waiting up to ``seconds`` for them."""
+    deadline = time.monotonic() + seconds
+    alive = [p for p in processes if p.exitcode is None]
+    while alive and time.monotonic() < deadline:
+        multiprocessing.connection.wait([p.sentinel for p in alive], deadline - time.monotonic())
+        alive = [p for p in alive if p.exitcode is None]
+    return alive
