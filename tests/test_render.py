@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from elbow_movement import ELBOW_RUN, write_elbow_mot
 from hypothesis import given
 from hypothesis import strategies as st
 from test_browser import check_in_chromium
@@ -242,3 +243,14 @@ def test_a_movement_report_with_its_filmstrip_loads_in_chromium(rendered_movemen
     alts = [i["alt"] for i in images]
     assert "filmstrip_elbow_sequential_1" in alts  # the filmstrip figure
     assert "elbow, sequential, 1 x K*" in alts  # the animation
+
+
+def test_a_frame_the_model_cannot_hold_stops_the_run_before_its_cases(tmp_path, capsys):
+    _gl()
+    write_elbow_mot(tmp_path)
+    text = ELBOW_RUN.replace("name: base", "name: g") + "render: {size: 600}\n"
+    (tmp_path / "g.yaml").write_text(text.replace("elbow.mot", str(tmp_path / "elbow.mot")))
+    assert main(["run", str(tmp_path / "g.yaml"), "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "render.size: 600x600 is larger" in err[0]
+    assert not (tmp_path / "g").exists()

@@ -20,7 +20,15 @@ import numpy as np
 
 from ocp.errors import InputError
 
-__all__ = ["BACKENDS", "RenderError", "check_gl", "gl_backend", "offscreen", "open_gl_context"]
+__all__ = [
+    "BACKENDS",
+    "RenderError",
+    "check_frame_size",
+    "check_gl",
+    "gl_backend",
+    "offscreen",
+    "open_gl_context",
+]
 
 
 class RenderError(InputError):
@@ -108,18 +116,24 @@ def check_gl() -> str:
     return gl_backend()
 
 
+def check_frame_size(mj_model: Any, width: int, height: int) -> None:
+    """Raise a one-line ``RenderError`` (``render.size``) when a frame is larger than the
+    model's offscreen buffer (``<visual><global offwidth offheight>``)."""
+    buffer = mj_model.vis.global_
+    if width > buffer.offwidth or height > buffer.offheight:
+        raise RenderError(
+            f"render.size: {width}x{height} is larger than the model's offscreen buffer "
+            f"({buffer.offwidth}x{buffer.offheight}); allowed: up to that"
+        )
+
+
 @contextlib.contextmanager
 def offscreen(mj_model: Any, width: int, height: int) -> Iterator[Callable[[Any], np.ndarray]]:
     """Within the block, a function that draws a ``mujoco.MjvScene`` of ``mj_model`` into a
     (height, width, 3) uint8 image, on an offscreen buffer of ``gl_backend``."""
     import mujoco
 
-    offscreen_buffer = mj_model.vis.global_
-    if width > offscreen_buffer.offwidth or height > offscreen_buffer.offheight:
-        raise RenderError(
-            f"render.size: {width}x{height} is larger than the model's offscreen buffer "
-            f"({offscreen_buffer.offwidth}x{offscreen_buffer.offheight}); allowed: up to that"
-        )
+    check_frame_size(mj_model, width, height)
     context = open_gl_context(width, height)
     rendering = None
     try:

@@ -32,7 +32,7 @@ from experiments.fields.model import (
 from experiments.kinds.movement_cmes.config import Config, movement_models
 from experiments.kinds.movement_cmes.report import report
 from experiments.kinds.movement_cmes.tables import collect, diagnostic_row, stats_row
-from experiments.reporting.render import check_gl
+from experiments.reporting.gl import check_frame_size, check_gl
 from experiments.reporting.tools import write_tables
 from experiments.sweep.chunk_store import IncompleteResult, TableSetStore
 from experiments.sweep.executor import make_executor, run_sweep
@@ -289,6 +289,9 @@ def run(config: Config, ctx: RunContext) -> None:
     task = MovementCaseTask(config)
     with ctx.stage("load"):
         task.setup()
+        if config.render.enabled:  # a frame the model cannot hold fails now, not after
+            size = config.render.size
+            check_frame_size(task.state.model.mj_model, size, size)
         for line in task.state.warnings:
             ctx.log(f"[{config.name}] warning: {line}")
     with ctx.stage("cases"):
