@@ -19,30 +19,36 @@ makes a spike of +J/h, -J/h in e, a moment-arm step dM a single e of up to dM.
 ``line_candidates`` flags every e_k that differs from the median of its five neighbours
 by more than half the moment-arm tolerance, or by more than half ``jump_tolerance``/h.
 
-Each flagged interval [x_k, x_{k+2}] is then narrowed (``locate``) by
-``bisections`` halvings: of its left half, middle half and right half the one whose second
-difference |L(a) + L(b) - 2 L((a + b)/2)| is largest is kept. That quantity is the jump J
-for an interval holding a jump, dM times the distance to the interval's nearer end for a
-kink, and (w/2)^2 L'' / 2 for smooth curvature, which vanishes fastest, so the
-discontinuity is kept to within 2 h / 2^bisections (2e-9 rad by default). A located
-interval [a, b] is then measured: the jump L(b) - L(a), the one-sided moment arms
-(L(a) - L(a - delta))/delta and (L(b + delta) - L(b))/delta (delta = 1e-4 rad), and the wrap
-objects whose state differs between a and b (``wrap_change``: "on", "off", "jump": its
-wrap points or the arc between them jump, i.e. the path slips, switches side or goes the
-other way around, "kink": their velocity changes). It is a ``length_jump`` when
-|J| >= ``jump_tolerance`` (10 um), a ``moment_arm_step`` when |dM| >=
-max(``moment_arm_floor``, ``moment_arm_tolerance`` x the muscle's max |dL/dq| about that
-DOF over the scan), and nothing otherwise (a flagged interval of smooth high curvature).
+Each flagged interval [x_k, x_{k+2}] is then narrowed (``locate``) by ``bisections``
+halvings: of its left half, middle half and right half the one whose second difference
+|L(a) + L(b) - 2 L((a + b)/2)| is largest is kept. That quantity is the jump J for an
+interval holding a jump, dM times the distance from the kink to the interval's nearer end
+for a kink (largest for the half that centres it), and ((b - a)/2)^2 L'' for smooth
+curvature, which vanishes fastest, so the discontinuity is kept to within
+2 h / 2^bisections (2e-9 rad by default). A located interval [a, b] is then measured:
+the jump L(b) - L(a), the one-sided moment arms (L(a) - L(a - delta))/delta and
+(L(b + delta) - L(b))/delta (delta = 1e-4 rad), the wrap objects whose state differs
+between a and b (``wrap_change``: "on", "off", "jump": its wrap points or the arc
+between them jump, i.e. the path slips, switches side or goes the other way around,
+"kink": their velocity changes), and the conditional path point that joins or leaves the
+path there. It is a ``length_jump`` when |J| >= ``jump_tolerance`` (10 um), a
+``moment_arm_step`` when |dM| >= max(``moment_arm_floor``, ``moment_arm_tolerance`` x
+the muscle's max |dL/dq| about that DOF over the scan), and nothing otherwise (a flagged
+interval of smooth high curvature, such as a wrap object's onset).
 
-Why 1 degree: a jump J is flagged when J/h exceeds half the moment-arm tolerance (about
-1e-4 m here), so at h = 0.0175 rad every jump above 2 um is flagged and the 10 um jump
-tolerance decides; a step dM is flagged when dM/2 exceeds the tolerance's half while the
-smooth part of e left after the median is of order h^2 |L'''|, so halving h would not
-find smaller steps, it would only double the cost. What the spacing does limit is two
-discontinuities closer than about 2 h (found as one) and an island of wrong length
-narrower than h (missed when no sample falls in it). The base grid limits where in the
-other DOFs a discontinuity is found: one that exists only in a corner smaller than the
-grid spacing is missed.
+The resolution. The flagging threshold is at most half of both tolerances, so every jump
+of at least ``jump_tolerance`` (its spike J/h is at least jump_tolerance/h) and every
+step of at least the moment-arm tolerance (it puts at least dM/2 into one e) is flagged
+whatever the spacing h; the spacing decides what lies between two samples. Two
+discontinuities between the same two samples are found as one, or not at all when they
+cancel (an island of wrong length narrower than h). 1 degree (h = 0.0175 rad) resolves
+islands down to a degree wide; AAH's are wider (ED3's narrowest piece is 4.6 degrees) except where a
+torus or ellipsoid wrap fails over a whole region (ECRL, FPL): there the discontinuities
+come a few hundredths of a radian apart and their count is a lower bound (docs/opensim.md
+gives the counts at 0.5 and 2 degrees). A finer h costs in proportion (1/h samples per
+line) and finds no smaller steps: the median leaves a smooth residual of order
+h^2 |L'''| in e. The base grid limits where in the other DOFs a discontinuity is found:
+one that exists only in a corner smaller than the grid spacing is missed.
 """
 
 from __future__ import annotations

@@ -278,7 +278,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(
 
 @pytest.mark.slow
 def test_aah_detection_finds_the_eight_known_muscles():
-    """The 29 muscles of polynomials_aah.yaml over its 18 DOFs (about 9 min): at least
+    """The 29 muscles of polynomials_aah.yaml over its 18 DOFs (minutes): at least
     ED3, ECRL, SUP, BIClong, BICshort, PT, ECRB and FPL have discontinuities
     (docs/opensim.md)."""
     import yaml
