@@ -54,6 +54,7 @@ CACHE_KINDS: dict[str, str] = {
     "movement_cmes": "finished movement x stiffness cases of movement_cmes runs (one folder "
     "per config)",
     "opensim": "kinematics sampled by the OpenSim worker (ocp/opensim; the opensim extra)",
+    "path_repairs": "repaired .osim models and their diff tables (ocp/opensim/repaired_model)",
 }
 
 #: hex digits of a ``cache_key``

@@ -57,6 +57,11 @@ class Config(ModelFields, ExperimentConfig):
     benchmark_postures: int = Field(1000, ge=1, le=100_000, description="postures, 1..100000")
     benchmark_repeats: int = Field(7, ge=1, le=1000, description="repeats per timing, 1..1000")
     structure: bool = True
+    repair_paths: bool = Field(
+        False,
+        description="an .osim model's muscle-path discontinuities repaired before sampling "
+        "(docs/opensim.md); the raw paths of the repaired muscles are fitted too",
+    )
 
     def check(self) -> None:
         """The model, the ``muscles`` and the ``sampling.hold_dofs`` names in it: what
@@ -73,6 +78,12 @@ class Config(ModelFields, ExperimentConfig):
         from ocp.model import ModelError
         from ocp.opensim.model import is_osim, load_osim
 
+        if self.repair_paths and not is_osim(self.model):
+            with checking("repair_paths"):
+                raise ModelError(
+                    f"true for model {self.model!r}; allowed: true only for an OpenSim "
+                    ".osim model (repair edits its wrap objects)"
+                )
         if is_osim(self.model):
             with checking("model"):
                 osim = load_osim(self.model)

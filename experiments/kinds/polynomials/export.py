@@ -4,7 +4,9 @@ model: the model with its well-fitted muscles on ``FunctionBasedPath``s (issue 2
 From the result folder: ``config.yaml`` (the model), ``polynomials_<mode>.json`` (the
 fitted set; ``--mode``, default ``exact`` when written, else the first written of
 ``benchmark_modes``) and the ``fit_summary`` table (each muscle's test errors in that
-mode: ``rmse_length_test_pct`` and ``rmse_moment_arm_worst_dof_test_pct``).
+mode: ``rmse_length_test_pct`` and ``rmse_moment_arm_worst_dof_test_pct``). A result of
+``repair_paths: true`` exports into the repaired model it sampled
+(``<model>_repaired.osim`` in the folder).
 ``ocp.opensim.export_paths`` writes a muscle's FunctionBasedPath only when those errors
 and its self-check in OpenSim are within the default tolerance
 (``ocp.opensim.export_policy.ExportTolerance``); ``--force`` writes every muscle. The
@@ -24,6 +26,7 @@ import pandas as pd
 
 from experiments.core.config import ConfigError, read_yaml
 from experiments.core.export_folder import check_replaceable, write_export_folder
+from experiments.kinds.polynomials.repair import repaired_file
 from ocp.opensim.export import ExportResult, export_paths
 from ocp.opensim.export_policy import FitAccuracy
 from ocp.opensim.model import is_osim, resolve_osim
@@ -125,6 +128,8 @@ def export_polynomial_paths(
             "model's paths can be exported to OpenSim"
         )
     source = resolve_osim(model)
+    if config.get("repair_paths") and repaired_file(folder, model).is_file():
+        source = repaired_file(folder, model)  # what the fit sampled
     chosen = _mode(folder, config, mode)
     pset = PolynomialSet.from_json((folder / f"polynomials_{chosen}.json").read_text())
     accuracy = _accuracy(folder, chosen)

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.core.context import RunContext
+from experiments.kinds.polynomials.repair import repair_report
 from experiments.kinds.polynomials.structure import structure_report
 from experiments.kinds.polynomials.targets import SPLINE_SEED, TARGETS
 from experiments.reporting.targets import Measurement, report_targets
@@ -33,6 +34,8 @@ def report(config: Any, tables: Tables, ctx: RunContext) -> None:
         )
     )
     _summary(config, tables, ctx)
+    if "repair_muscles" in tables:  # repair_paths: true
+        repair_report(config, tables, ctx)
     if "structure_muscles" in tables:
         structure_report(config, tables, ctx)
     if "skipped" in tables:  # analyses that cannot apply to this model, and why
@@ -111,9 +114,7 @@ def target_measurements(tables: Tables) -> list[Measurement]:
         top = f.muscle.iloc[int(np.argmax(worst.to_numpy()))]
         out.append(Measurement("worst_muscle_rmse", float(worst.max()), short, f"{top}"))
         above = sorted(f.muscle[worst >= 5])
-        out.append(
-            Measurement("muscles_at_or_above_5", float(len(above)), short, ", ".join(above))
-        )
+        out.append(Measurement("muscles_at_or_above_5", float(len(above)), short, ", ".join(above)))
         if mode in _TIMED and mode in generation:
             out.append(Measurement("generation_minutes", generation[mode] / 60, short))
     bench = tables["benchmark"].set_index(["method", "call"])
@@ -360,5 +361,3 @@ def _summary(config: Any, tables: Tables, ctx: RunContext) -> None:
         ctx.summary(
             f"{r.method} [{r.call}]: {r.median_us_per_posture:.3g} us (x{r[column]:.3g} vs {label})"
         )
-
-

@@ -17,7 +17,11 @@ Tables: ``fit_summary`` (one row per muscle and method), ``benchmark`` (one row 
 evaluator), ``targets`` (issue targets, measured against the seed's published values),
 ``structure_muscles`` (per CP muscle, with its PC1/PC2 scores), ``structure_pairs``
 (muscle pairs: invariant distance, shared DOF, shared function), ``structure_tests`` and
-``structure_meta`` (one row: PC1/PC2 explained variance, D'Agostino K^2).
+``structure_meta`` (one row: PC1/PC2 explained variance, D'Agostino K^2). With
+``repair_paths: true`` (an ``.osim`` model) a first stage repairs the model's paths and
+everything after it runs on the repaired file; the repair's tables and ``raw_paths``
+(the repaired muscles fitted on the original paths) are written too
+(``experiments.kinds.polynomials.repair``).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import pandas as pd
 from experiments.core.context import RunContext
 from experiments.fields.model import load_configured_model
 from experiments.kinds.polynomials.config import Config, sampling_config
+from experiments.kinds.polynomials.repair import RAW_TABLE, raw_path_rows, repair_model
 from experiments.kinds.polynomials.report import report
 from experiments.reporting.tools import write_tables
 from ocp.kinematics import ExactKinematics
@@ -45,16 +50,6 @@ from ocp.polynomials.structure import MIN_MUSCLES, structure_tables
 from ocp.polynomials.whole_model import fit_muscles, polynomial_set, sample_muscles
 
 __all__ = ["Config", "report", "run"]
-
-
-
-
-
-
-
-
-
-
 
 #: the wall-time content of the tables (``experiments compare --ignore-timing``); a
 #: benchmark has the speed-up against MuJoCo or against OpenSim, and compile times only
@@ -105,11 +100,15 @@ def structure_skip_reason(config: Config, fits: dict[str, list]) -> str | None:
 def run(config: Config, ctx: RunContext) -> None:
     """Sample, fit, spline baseline, benchmark, structure; then :func:`report`."""
     lp, mp = config.max_power_length, config.max_power_moment_arm
+    source, repaired, written = config.model, None, {}
+    if config.repair_paths:  # an .osim model's paths repaired first (Config.check)
+        with ctx.stage("repair"):
+            repaired = repair_model(config, sampling_config(config), ctx)
+            source = str(repaired.path)
+            written |= repaired.tables
     with ctx.stage("sample"):
-        if is_osim(config.model):  # OpenSim: its own loader and kinematics (docs/opensim.md)
-            model, exact, sampling = exact_source(
-                config.model, sampling_config(config), config.muscles
-            )
+        if is_osim(source):  # OpenSim: its own loader and kinematics (docs/opensim.md)
+            model, exact, sampling = exact_source(source, sampling_config(config), config.muscles)
         else:
             model = load_configured_model(config)
             exact = ExactKinematics(model)
@@ -140,9 +139,14 @@ def run(config: Config, ctx: RunContext) -> None:
             ctx.log(f"  {mode}: {generation_s[mode]:.1f} s")
             for ds, poly in zip(datasets, fits[mode], strict=True):
                 rows.append(accuracy_row(ds, poly, mode) | main_branch_accuracy(ds, poly, lp, mp))
+    if repaired is not None and repaired.repaired_muscles:
+        with ctx.stage("raw paths"):  # the repaired muscles on the model as shipped
+            written[RAW_TABLE] = raw_path_rows(
+                config, sampling_config(config), repaired.repaired_muscles, ctx
+            )
     with ctx.stage("spline"):
         rows += [spline_baseline_row(ds, config.spline_max_dofs) for ds in datasets]
-    written = {"fit_summary": pd.DataFrame(rows)}
+    written["fit_summary"] = pd.DataFrame(rows)
     sets = {m: polynomial_set(model, fits[m]) for m in config.benchmark_modes if m in fits}
     for mode, pset in sets.items():
         (ctx.folder / f"polynomials_{mode}.json").write_text(pset.to_json())
