@@ -29,6 +29,12 @@ normalised and weighted.
     ``dynamic_cme_ocp``, ``DriftModel``, ``ReachableCMEProblem``,
     ``reachable_cme_problem``
 
+``reachable_stage``: one stage of the reachable-activation NLP (parameters, reachable
+    interval, stage cost with the prior and drift terms, drift recursion, bounds, guess),
+    declared once for every route that solves it, and the excitations it eliminated
+    ``ReachableStage``, ``StageParameters``, ``StageVariable``, ``StageLayout``,
+    ``torque_error``, ``drift_velocity``, ``drift_position``, ``recover_excitation``
+
 ``nlp``: a nonlinear program: x, f, g, bounds, x0, parameters
     ``NonlinearProgram``
 
@@ -70,6 +76,16 @@ from problems.nlp import (
 from problems.ocp import (
     OptimalControlProblem,
 )
+from problems.reachable_stage import (
+    ReachableStage,
+    StageLayout,
+    StageParameters,
+    StageVariable,
+    drift_position,
+    drift_velocity,
+    recover_excitation,
+    torque_error,
+)
 from problems.static_cme import (
     CMEWeights,
     StaticCMECost,
@@ -108,6 +124,10 @@ __all__ = [
     "PolynomialDerivatives",
     "PostureGrid",
     "ReachableCMEProblem",
+    "ReachableStage",
+    "StageLayout",
+    "StageParameters",
+    "StageVariable",
     "StaticCMECost",
     "StaticCMEProblem",
     "StaticRows",
@@ -117,6 +137,8 @@ __all__ = [
     "chunk_bounds",
     "compare_stiffness_rows",
     "cpg_fit_nlp",
+    "drift_position",
+    "drift_velocity",
     "dynamic_cme_ocp",
     "exact_rows",
     "fit_pca",
@@ -125,9 +147,11 @@ __all__ = [
     "parse_stiffness_level",
     "polynomial_derivatives",
     "reachable_cme_problem",
+    "recover_excitation",
     "static_inverse_dynamics",
     "static_rows",
     "stiffness_label",
+    "torque_error",
     "torque_rows",
     "validate",
 ]
