@@ -39,10 +39,11 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
 ``stall_watch``: stop an IPOPT solve whose objective has settled
     ``StallWatch``
 
-``reachable``: the reachable-activation NLP of the dynamic CMEs by IPOPT
-    ``transcribe_reachable``, ``recover_excitation``, ``solve_reachable``
+``reachable``: the reachable-activation NLP of the dynamic CMEs by IPOPT (its stage,
+    cost and dynamics declared once in ``problems.reachable_stage``)
+    ``transcribe_reachable``, ``solve_reachable``
 
-``reachable_sqp``: the same NLP by a Gauss-Newton SQP on HPIPM (OCP form)
+``reachable_sqp``: the same declaration by a Gauss-Newton SQP on HPIPM (OCP form)
     ``solve_reachable_sqp``, ``transcribe_reachable_ocp``, ``objective_scale``
 
 ``ocp_comparison``: the OCP of one movement by several solvers side by side
@@ -159,7 +160,6 @@ from solvers.qp import (
     solve_qp,
 )
 from solvers.reachable import (
-    recover_excitation,
     solve_reachable,
     transcribe_reachable,
 )
@@ -239,7 +239,6 @@ __all__ = [
     "multistart_nlp",
     "nlp_starts",
     "problem_sources",
-    "recover_excitation",
     "reference_check",
     "reference_options",
     "refine_box_lsq",

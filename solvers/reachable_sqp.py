@@ -1,11 +1,12 @@
 """The reachable-activation NLP of the dynamic CMEs by a Gauss-Newton SQP whose QP
 subproblems are solved by HPIPM's Riccati-based interior point method.
 
-The problem is that of :mod:`solvers.reachable` (``problems.dynamic_cme.ReachableCMEProblem``),
-written in the optimal-control form HPIPM needs (casadi's ``conic`` plugin ``hpipm``):
-states x_k = [a_k, dq_k, dv_k] (activations and the drift states), controls u_k = s_k
-(the position of a_{k+1} in its reachable interval), variables ordered
-[x_0, u_0, x_1, u_1, ..., x_N] and one gap-closing constraint per stage,
+The problem is the stage declaration of :mod:`problems.reachable_stage` (the one
+:mod:`solvers.reachable` solves by IPOPT), ordered in the optimal-control form HPIPM
+needs (casadi's ``conic`` plugin ``hpipm``): states x_k = [a_k, dq_k, dv_k] (activations
+and the drift states), controls u_k = s_k (the position of a_{k+1} in its reachable
+interval), variables ordered [x_0, u_0, x_1, u_1, ..., x_N] and one gap-closing
+constraint per stage,
 
     x_{k+1} = f(x_k, u_k):  a_{k+1} = lo_k + s_k (hi_k - lo_k),
                             dv_{k+1} = V_k dv_k + T_k dtau_k,  dq_{k+1} = dq_k + dt dv_{k+1},
@@ -30,40 +31,38 @@ import casadi as ca
 import numpy as np
 
 from problems.dynamic_cme import ReachableCMEProblem
-from solvers.reachable import (
-    _bounds_and_guess,
-    _Layout,
-    _matrices,
-    _parameter_reader,
-    _parameters,
-    _pattern,
-    _reachable_range,
-    recover_excitation,
-)
+from problems.reachable_stage import ReachableStage, StageLayout, recover_excitation
 from solvers.result import SolveResult
 
-__all__ = ["SQP_TOL", "objective_scale", "solve_reachable_sqp", "transcribe_reachable_ocp"]
+__all__ = [
+    "SQP_TOL",
+    "STAGE_ORDER",
+    "objective_scale",
+    "solve_reachable_sqp",
+    "transcribe_reachable_ocp",
+]
 
 SQP_TOL = 1e-8  # primal and dual tolerance of the SQP (IPOPT's default tol)
+
+#: the variable groups of one stage w_k = [x_k, u_k], x = [a, dq, dv], u = s (the lifted
+#: residual of ``ReachableStage`` is not used: the cost is quadratic in x as it stands)
+STAGE_ORDER = ("a", "dq", "dv", "s")
 
 
 class _OCPLayout:
     """Sizes of the OCP form: x = [a, dq, dv] (nx), u = s (nu), N intervals."""
 
-    def __init__(self, decl: ReachableCMEProblem) -> None:
-        self.nm = decl.n_muscles
-        self.nc = 0 if decl.drift is None else decl.drift.torque_matrix.shape[1]
+    def __init__(self, stage: ReachableStage) -> None:
+        self.w = StageLayout(stage.sizes, STAGE_ORDER)
+        self.nm, self.nc = stage.sizes["a"], stage.sizes["dq"]
         self.nx = self.nm + 2 * self.nc
-        self.nu = self.nm
-        self.n = decl.n_frames - 1
-        self.a = slice(0, self.nm)
-        self.dq = slice(self.nm, self.nm + self.nc)
-        self.dv = slice(self.nm + self.nc, self.nx)
-        self.s = slice(self.nx, self.nx + self.nu)
+        self.nu = stage.sizes["s"]
+        self.n = stage.decl.n_frames - 1
+        self.a, self.dq, self.dv, self.s = (self.w[name] for name in STAGE_ORDER)
 
     @property
     def width(self) -> int:
-        return self.nx + self.nu
+        return self.w.width
 
     @property
     def n_variables(self) -> int:
@@ -74,28 +73,16 @@ class _OCPLayout:
         return self.n * self.nx
 
 
-def _stage_functions(decl: ReachableCMEProblem, lay: _OCPLayout, n_p: int):
+def _stage_functions(stage: ReachableStage, lay: _OCPLayout):
     """SX stage cost, dynamics f(w, p) with w = [x; u], its Jacobian, the cost Hessian."""
-    nm, nc = lay.nm, lay.nc
-    w, p = ca.SX.sym("w", lay.width), ca.SX.sym("p", n_p)
+    w, p = ca.SX.sym("w", lay.width), ca.SX.sym("p", stage.n_parameters)
     a, dq, dv, s = w[lay.a], w[lay.dq], w[lay.dv], w[lay.s]
-    lo, hi = _reachable_range(decl, a)
-    take = _parameter_reader(p)
-
-    patterns = [_pattern(m) for m in _matrices(decl)]
-    nr = decl.residual_matrices.shape[1]
-    m_mat, b, prior = take(nr, nm, patterns[0]), take(nr), take(nm)
-    cost = decl.cost.casadi_cost(a, ca.mtimes(m_mat, a) - b)
-    cost = cost + decl.prior_weight**2 * ca.sumsqr(a - prior)
-    dynamics = [lo + s * (hi - lo)]
-    if nc:
-        a_mat, t1 = take(nc, nm, patterns[1]), take(nc)
-        s_mat, d_pass = take(nc, nm, patterns[2]), take(nc)
-        v_gain, t_gain = take(nc, nc), take(nc, nc)
-        torque_error = ca.mtimes(a_mat, a) - t1 + (ca.mtimes(s_mat, a) + d_pass) * dq
-        dv_next = ca.mtimes(v_gain, dv) + ca.mtimes(t_gain, torque_error)
-        dynamics += [dq + decl.frame_dt * dv_next, dv_next]
-        cost = cost + decl.drift.weight**2 * ca.sumsqr(dq / ca.DM(decl.drift.range_of_motion))
+    par = stage.parameters(p)
+    cost = stage.cost(par, a, dq)  # the residual M a - b in place, not lifted
+    dynamics = [stage.next_activation(a, s)]
+    if lay.nc:
+        dq_next, dv_next = stage.next_drift(par, a, dq, dv)
+        dynamics += [dq_next, dv_next]
     f = ca.vertcat(*dynamics)
     return (
         ca.Function("stage_cost", [w, p], [cost]),
@@ -124,9 +111,10 @@ def transcribe_reachable_ocp(decl: ReachableCMEProblem, scale: float = 1.0) -> d
         cost's, the constraint curvature left out), ``jac_g`` (the stage-assembled
         Jacobian), ``structure`` (HPIPM's ``N``, ``nx``, ``nu``, ``ng``) and ``layout``.
     """
-    lay = _OCPLayout(decl)
-    p_value = _parameters(decl)
-    cost, dynamics, jacobian, hessian = _stage_functions(decl, lay, p_value.shape[0])
+    stage = ReachableStage(decl)
+    lay = _OCPLayout(stage)
+    p_value = stage.parameter_values()
+    cost, dynamics, jacobian, hessian = _stage_functions(stage, lay)
     t, n, nx = lay.n + 1, lay.n, lay.nx
     v = ca.MX.sym("v", lay.n_variables)
     p = ca.MX.sym("p", p_value.size)
@@ -146,7 +134,7 @@ def transcribe_reachable_ocp(decl: ReachableCMEProblem, scale: float = 1.0) -> d
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", lay.n_constraints)
     hess_blocks = _block_diagonal(hessian.map(t)(w_mat, p_mat), lay.width, t)
     hess = (lam_f * scale) * hess_blocks[: lay.n_variables, : lay.n_variables]
-    lbx, ubx, x0 = _ocp_bounds_and_guess(decl, lay, p_value)
+    lbx, ubx, x0 = _ocp_bounds_and_guess(stage, lay)
     return {
         "nlp": {"x": v, "p": p, "f": f, "g": g},
         "args": {
@@ -166,17 +154,6 @@ def transcribe_reachable_ocp(decl: ReachableCMEProblem, scale: float = 1.0) -> d
     }  # fmt: skip
 
 
-def _to_ocp_order(decl: ReachableCMEProblem, stages: np.ndarray) -> np.ndarray:
-    """(T, nz) stages of :mod:`solvers.reachable`'s layout as the flat OCP vector."""
-    z, lay = _Layout(decl), _OCPLayout(decl)
-    ocp = np.zeros((stages.shape[0], lay.width))
-    ocp[:, lay.a] = stages[:, z.a]
-    ocp[:, lay.dq] = stages[:, z.dq]
-    ocp[:, lay.dv] = stages[:, z.dv]
-    ocp[:, lay.s] = stages[:, z.s]
-    return ocp.ravel()[: lay.n_variables]
-
-
 #: Bounds on the variables the NLP leaves free, for HPIPM (whose casadi interface boxes
 #: every variable, an infinite bound becoming 1e8 and the interior point then stalling):
 #: a_k for k >= 1 lies in [F(a, 0), F(a, 1)] inside [0, 1] through s, so [-1, 2] is never
@@ -185,13 +162,10 @@ FREE_ACTIVATION_BOUNDS = (-1.0, 2.0)
 FREE_DRIFT_BOUND = 1e3
 
 
-def _ocp_bounds_and_guess(decl: ReachableCMEProblem, lay: _OCPLayout, p_value: np.ndarray):
-    """The bounds and the feasible initial point of :mod:`solvers.reachable`, reordered,
-    with the free variables boxed (``FREE_ACTIVATION_BOUNDS``, ``FREE_DRIFT_BOUND``)."""
-    z = _Layout(decl)
-    lbx, ubx, x0 = (
-        _to_ocp_order(decl, v.reshape(z.n + 1, z.nz)) for v in _bounds_and_guess(decl, z, p_value)
-    )
+def _ocp_bounds_and_guess(stage: ReachableStage, lay: _OCPLayout):
+    """The declared bounds and feasible initial point (``ReachableStage.variables``) in OCP
+    order, with the free variables boxed (``FREE_ACTIVATION_BOUNDS``, ``FREE_DRIFT_BOUND``)."""
+    lbx, ubx, x0 = (v.ravel()[: lay.n_variables] for v in lay.w.stack_variables(stage.variables()))
     is_activation = np.zeros(lay.width, dtype=bool)
     is_activation[lay.a] = True
     is_activation = np.tile(is_activation, lay.n + 1)[: lay.n_variables]
@@ -206,10 +180,7 @@ def objective_scale(decl: ReachableCMEProblem) -> float:
     the objective is multiplied by it so that the QPs are of order 1 at the optimum (HPIPM's
     residual tolerances are absolute; the grasp's first 20 frames cost 1.7e-5, and unscaled
     HPIPM stopped 4e-5 away from the QP optimum)."""
-    a = decl.activation_guess
-    r = np.einsum("trm,tm->tr", decl.residual_matrices, a) - decl.residual_targets
-    cost = float(np.sum(r**2) + np.sum((decl.cost.metabolic_diagonal() * a) ** 2))
-    return 1.0 / max(cost, 1e-12)
+    return 1.0 / max(ReachableStage(decl).static_cost(decl.activation_guess), 1e-12)
 
 
 _ACCEPTED = {"Solve_Succeeded"}

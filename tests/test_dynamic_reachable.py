@@ -7,9 +7,10 @@ import pytest
 
 from ocp.muscle import integrate_activation, integrate_frame
 from problems.dynamic_cme import DriftModel, ReachableCMEProblem, reachable_cme_problem
+from problems.reachable_stage import ReachableStage, StageLayout, recover_excitation
 from problems.static_cme import CMEWeights, StaticCMECost
 from solvers.nlp import solve_nlp
-from solvers.reachable import _Layout, recover_excitation, solve_reachable, transcribe_reachable
+from solvers.reachable import STAGE_ORDER, solve_reachable, transcribe_reachable
 
 DT, SUBSTEPS, N_M = 0.01, 5, 3
 
@@ -130,13 +131,13 @@ def test_drift_constraints_are_the_implicit_euler_recursion():
     program = transcribe_reachable(decl)
     result = solve_nlp(program, "ipopt")
     assert result.success
-    lay = _Layout(decl)
-    stages = result.x.reshape(lay.n + 1, lay.nz)
-    a, dq = stages[:, lay.a], stages[:, lay.dq]
+    lay = StageLayout(ReachableStage(decl).sizes, STAGE_ORDER)
+    stages = result.x.reshape(-1, lay.width)
+    a, dq = stages[:, lay["a"]], stages[:, lay["dq"]]
     q, v = np.zeros(2), np.zeros(2)
     mass = np.array([[2.0, 0.3], [0.3, 1.0]])
     damping = np.diag([0.5, 0.2])
-    for k in range(lay.n):
+    for k in range(len(stages) - 1):
         err = drift.torque_matrix[k] @ a[k] - drift.torque_target[k]
         err = err + (drift.stiffness_matrix[k] @ a[k] + drift.passive_stiffness[k]) * q
         v = np.linalg.solve(mass + DT * damping, mass @ v + DT * err)  # (M + dt D) v+ = M v + dt e
