@@ -664,6 +664,8 @@ def test_an_experiment_file_that_is_a_fifo_is_named_as_such(tmp_path, capsys, mo
     assert main(["validate", "pipe.yaml"]) == 2
     line = _one_error_line(capsys.readouterr().err)
     assert line == "error: pipe.yaml: not a regular file; allowed: an experiment YAML file"
+
+
 @pytest.mark.parametrize(
     ("override", "field", "allowed"),
     [

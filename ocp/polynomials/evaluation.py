@@ -24,6 +24,7 @@ __all__ = [
     "spline_baseline_row",
 ]
 
+
 def _pct(x: float) -> float:
     """A fraction in percent."""
     return 100.0 * float(x)

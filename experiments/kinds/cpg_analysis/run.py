@@ -49,8 +49,6 @@ from ocp.cpg.sensitivity import (
 HIST_BINS = 100
 
 
-
-
 #: the wall-time content of the analyses' tables (``experiments compare --ignore-timing``)
 TIMING: dict[str, bool | list[str]] = {
     "precision": ["cpu_seconds", "x_analytic_cpu"],
@@ -70,10 +68,6 @@ def run(config: Config, ctx: RunContext) -> None:
             tables |= write_tables(ctx, globals()[f"_{name}"](config, ctx, seed), TIMING)
     with ctx.stage("report"):
         report(config, tables, ctx)
-
-
-
-
 
 
 def _phenomenology(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd.DataFrame]:
@@ -125,15 +119,3 @@ def _asymmetry(config: Config, ctx: RunContext, seed: CPGParams) -> dict[str, pd
 
 
 # ----------------------------------------------------------------------------- reports
-
-
-
-
-
-
-
-
-
-
-
-

@@ -56,9 +56,7 @@ def route_measurements(tables: Tables) -> list[Measurement]:
     wall = tables["fit_wall"].set_index("route").wall_seconds
     return [
         Measurement("nlp_vs_scipy_jc", best_nlp / best_sci, "NLP best / SciPy best"),
-        Measurement(
-            "nlp_vs_scipy_wall", float(wall[NLP]) / float(wall["scipy"]), "NLP / SciPy"
-        ),
+        Measurement("nlp_vs_scipy_wall", float(wall[NLP]) / float(wall["scipy"]), "NLP / SciPy"),
     ]
 
 

@@ -76,8 +76,6 @@ def run(config: Config, ctx: RunContext) -> None:
         report(config, tables, ctx)
 
 
-
-
 def _outtakes(config: Config, ctx: RunContext) -> pd.DataFrame:
     """Fig. 4-9A: the NLP optimum with and without M (half the starts)."""
     rows = []
@@ -140,13 +138,3 @@ def _phases(
         "fit_phase_statistics": st,
         "fit_summary": summ,
     }
-
-
-
-
-
-
-
-
-
-

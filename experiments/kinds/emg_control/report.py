@@ -29,7 +29,6 @@ from ocp.emg.synthetic import SYNTHETIC_LABEL
 __all__ = ["report", "target_measurements"]
 
 
-
 def report(config: Any, tables: Tables, ctx: RunContext) -> None:
     """Figures, summary and findings from the tables only (``experiments report DIR``).
 
@@ -332,13 +331,3 @@ def _findings(
     if failed:
         lines += ["", f"Left out after failed CME solves: {', '.join(failed)}."]
     return "\n".join(lines)
-
-
-
-
-
-
-
-
-
-

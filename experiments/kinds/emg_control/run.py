@@ -67,8 +67,6 @@ from solvers.result import NoSolution, SolveResult
 __all__ = ["Config", "report", "run"]
 
 
-
-
 # ---------------------------------------------------------------- run
 
 

@@ -28,8 +28,6 @@ from solvers.ocp_comparison import compare_ocp_solvers
 __all__ = ["Config", "report", "run"]
 
 
-
-
 #: what of ``ocp_solver_comparison`` differs between two runs: wall and CPU time, and the
 #: machine's load around them (``solvers.ocp_comparison.compare_ocp_solvers``)
 TIMING = [
@@ -73,7 +71,3 @@ def run(config: Config, ctx: RunContext) -> None:
     table["load_average_end"] = _load()
     ctx.write_table("ocp_solver_comparison", table, timing=TIMING)
     report(config, {"ocp_solver_comparison": table}, ctx)
-
-
-
-

@@ -35,10 +35,6 @@ from ocp.polynomials.whole_model import sample_muscles
 __all__ = ["Config", "report", "run"]
 
 
-
-
-
-
 def _our_evaluation_us(poly, ds, repeats: int = 5) -> float:
     """Best-of-``repeats`` mean µs of one compiled ``evaluate_one`` over the test postures."""
     pset = PolynomialSet.from_muscles([poly], ds.dof_names, ds.q_min, ds.q_max)
@@ -51,8 +47,6 @@ def _our_evaluation_us(poly, ds, repeats: int = 5) -> float:
             compiled.evaluate_one(x)
         best = min(best, (time.perf_counter() - t0) / len(q) * 1e6)
     return float(best)
-
-
 
 
 def run(config: Config, ctx: RunContext) -> None:
@@ -116,7 +110,5 @@ def run(config: Config, ctx: RunContext) -> None:
             )
             ctx.log(f"[{config.name}] {muscle} OpenSim order {order}: {rows[-1]}")
     table = pd.DataFrame(rows)
-    ctx.write_table(
-        "comparison", table, timing=["fit_seconds", "sample_seconds", "evaluation_us"]
-    )
+    ctx.write_table("comparison", table, timing=["fit_seconds", "sample_seconds", "evaluation_us"])
     report(config, {"comparison": table}, ctx)

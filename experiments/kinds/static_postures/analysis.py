@@ -18,7 +18,6 @@ __all__ = [
 ]
 
 
-
 def _regress(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     ok = np.isfinite(x) & np.isfinite(y)
     x, y = x[ok], y[ok]

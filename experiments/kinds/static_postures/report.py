@@ -24,7 +24,6 @@ from solvers.static_reference import FAST_PATH, REFERENCE, TIMING_BATCH, meets_c
 __all__ = ["report"]
 
 
-
 def report(config, tables: Tables, ctx: RunContext) -> None:
     """Figures and report text from the tables only (``experiments report DIR``)."""
     if "solver_comparison" in tables:
@@ -115,26 +114,6 @@ def target_measurements(config, tables: Tables) -> list[Measurement]:
             + range_text(regress["coactivation_vs_stiffness_r"], regress["dof"], labels),
         ),
     ]
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 def _setup_text(config, tables: Tables) -> list[str]:

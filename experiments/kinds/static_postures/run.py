@@ -55,20 +55,6 @@ from experiments.reporting.tools import write_tables
 __all__ = ["Config", "report", "run"]
 
 
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 # ------------------------------------------------------------------- reference and FD
 
 
