@@ -1,0 +1,295 @@
+"""The Newton system of the reachable OCP's interior-point method, solved by its structure.
+
+After the inequality slacks and multipliers are eliminated (``solvers.reachable_ipm``),
+every Newton step of the interior point is the equality-constrained QP
+
+    min  sum_k 1/2 x_k' H_k x_k + q_k' x_k + sum_{k<N} a_k' diag(C_k) a_{k+1}
+    s.t. y_{k+1} = E_k x_k + e_k,  k = 0..N-1,  y_0 = 0,                          (K-1)
+
+over stages x_k = [a_k, y_k] (m activations, ny = 2c drift states dq, dv; ny = 0 without
+the drift model). H_k is dense (the Gram matrix of the CME rows, diagonal plus rank <= nr,
+the barrier and curvature diagonals, the drift curvature in the (a, dq) block); the
+coupling between stages is diagonal in a (the ECC constraints are per muscle) and of rank
+ny through the drift dynamics E_k. Its KKT system, with J the Jacobian of the constraint
+rows y_{k+1} - E_k x_k and the multipliers lambda_k,
+
+    [H  J'] [x     ]   [-q]
+    [J  0 ] [lambda] = [ e],                                                       (K-2)
+
+is solved here three ways:
+
+- ``RiccatiKKT``: the backward Riccati recursion over stages with u_k = a_{k+1} as the
+  control (x_{k+1} = [u_k, E_k x_k + e_k], so B = [I; 0]): per stage one Cholesky of the
+  m x m block P_aa of the cost-to-go, one solve with nx = m + ny right-hand sides and one
+  (nx, m, nx) product, O(N (m^3 + m^2 nx)). With the drift model as well as without it.
+- ``BandedKKT`` (drift off only): the block-tridiagonal SPD matrix of (K-2) in a alone,
+  bandwidth m (the coupling of a_k and a_{k+1} is diagonal), in LAPACK's banded storage,
+  one ``dpbtrf`` and ``dpbtrs``: O(N m^3) flops in one call.
+- ``sparse_kkt_solve``: scipy's SuperLU on the assembled sparse KKT matrix (the general
+  baseline), and ``dense_kkt`` the dense matrix (the test reference).
+
+A factorisation that meets a non-positive pivot returns None: the reduced Hessian is not
+positive definite and the caller adds delta I (inertia correction).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import lapack
+from scipy.sparse.linalg import splu
+
+__all__ = [
+    "BandedKKT",
+    "RiccatiKKT",
+    "StageKKT",
+    "dense_kkt",
+    "dense_solution",
+    "sparse_kkt",
+    "sparse_kkt_solve",
+]
+
+
+@dataclass
+class StageKKT:
+    """The data of (K-1): T = N + 1 stages of nx = m + ny.
+
+    Attributes
+    ----------
+    hessian : (T, nx, nx) H_k, symmetric (the y-part of H_0 is unused: y_0 = 0).
+    coupling : (N, m) C_k, the diagonal Hessian block between a_k and a_{k+1}.
+    dynamics : (N, ny, nx) E_k (ny may be 0).
+    n_muscles : m.
+    """
+
+    hessian: np.ndarray
+    coupling: np.ndarray
+    dynamics: np.ndarray
+    n_muscles: int
+
+    @property
+    def n_stages(self) -> int:
+        return self.hessian.shape[0]
+
+    @property
+    def ny(self) -> int:
+        return self.hessian.shape[1] - self.n_muscles
+
+
+def _cholesky(matrix: np.ndarray) -> np.ndarray | None:
+    """The lower Cholesky factor, or None at a non-positive pivot."""
+    factor, info = lapack.dpotrf(matrix, lower=1, clean=0, overwrite_a=0)
+    return factor if info == 0 else None
+
+
+def _cho_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    out, _ = lapack.dpotrs(factor, rhs, lower=1)
+    return out
+
+
+class RiccatiKKT:
+    """The Riccati factorisation of (K-1); ``factor`` returns None when not positive
+    definite (some P_aa, the Hessian of the cost-to-go in a_{k+1}, has a non-positive
+    pivot).
+
+    The cost-to-go V_k(x_k) = 1/2 x_k' P_k x_k + p_k' x_k obeys, with F_k = [diag(C_k), 0]
+    + P_ay,k+1 E_k and K_k = P_aa,k+1^-1 F_k,
+
+        P_k = H_k + E_k' P_yy,k+1 E_k - F_k' K_k                                  (K-3)
+
+    and the control is a_{k+1} = -(K_k x_k + P_aa,k+1^-1 f_k) with f_k = P_ay,k+1 e_k +
+    p_a,k+1; the multipliers are lambda_k = -(P_{k+1} x_{k+1} + p_{k+1})_y.
+    """
+
+    def __init__(self, kkt: StageKKT, cost_to_go, inverses, gains, feeds) -> None:
+        self.kkt, self.cost_to_go = kkt, cost_to_go
+        self.inverses, self.gains, self.feeds = inverses, gains, feeds
+
+    @classmethod
+    def factor(cls, kkt: StageKKT) -> RiccatiKKT | None:
+        """The backward recursion (K-3) over the stages. Per stage it keeps P_aa^-1 (from
+        its Cholesky factor), K_k and the (nx, m + ny) map [-K_k', E_k'] of the next
+        stage's linear term, so that a solve is matrix-vector products only."""
+        m, t = kkt.n_muscles, kkt.n_stages
+        h, c, e = kkt.hessian, kkt.coupling, kkt.dynamics
+        ny = kkt.ny
+        p_all = np.empty_like(h)
+        p_all[-1] = h[-1]
+        inverses, gains, feeds = [None] * t, [None] * (t - 1), [None] * (t - 1)
+        diag = np.arange(m)
+        eye = np.eye(m)
+        for k in range(t - 2, -1, -1):
+            p = p_all[k + 1]
+            factor = _cholesky(p[:m, :m])
+            if factor is None:
+                return None
+            inverse = _cho_solve(factor, eye)
+            inverses[k + 1] = inverse
+            if ny:
+                ek = e[k]
+                f = p[:m, m:] @ ek
+                f[diag, diag] += c[k]
+                p_new = h[k] + ek.T @ (p[m:, m:] @ ek)
+            else:
+                f = np.diag(c[k])
+                p_new = h[k].copy()
+            gain = inverse @ f
+            p_new -= f.T @ gain
+            p_all[k] = 0.5 * (p_new + p_new.T)
+            gains[k] = gain
+            feeds[k] = np.hstack([-gain.T, e[k].T]) if ny else -gain.T
+        factor = _cholesky(p_all[0][:m, :m])  # y_0 = 0: only a_0 is free
+        if factor is None:
+            return None
+        inverses[0] = _cho_solve(factor, eye)
+        return cls(kkt, p_all, inverses, gains, feeds)
+
+    def solve(self, q: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x (T, nx) and lambda (N, ny) of (K-2) for the right-hand side ``q`` (T, nx),
+        ``e`` (N, ny)."""
+        kkt = self.kkt
+        m, t, ny = kkt.n_muscles, kkt.n_stages, kkt.ny
+        p_all, dyn = self.cost_to_go, kkt.dynamics
+        lin = np.empty_like(q)
+        lin[-1] = q[-1]
+        feed = np.empty((t - 1, m))
+        if ny:  # the parts of the recursion that do not depend on the stage before
+            ep = np.einsum("tij,tj->ti", p_all[1:, :, m:], e)  # P_{k+1}[:, y] e_k
+        for k in range(t - 2, -1, -1):
+            pl = lin[k + 1]
+            if ny:
+                f = ep[k, :m] + pl[:m]
+                lin[k] = q[k] + self.feeds[k] @ (ep[k] + pl)
+            else:
+                f = pl[:m]
+                lin[k] = q[k] + self.feeds[k] @ pl
+            feed[k] = self.inverses[k + 1] @ f
+        self.feed = feed  # the last solve's feedforward terms (``rollout``)
+        x = np.zeros_like(q)
+        x[0, :m] = -self.inverses[0] @ lin[0][:m]
+        for k in range(t - 1):
+            x[k + 1, :m] = -(self.gains[k] @ x[k] + feed[k])
+            if ny:
+                x[k + 1, m:] = dyn[k] @ x[k] + e[k]
+        lam = np.zeros((t - 1, ny))
+        if ny:
+            grad = np.einsum("tij,tj->ti", p_all[1:], x[1:]) + lin[1:]
+            lam = -grad[:, m:]
+        return x, lam
+
+    def rollout(self, alpha: float, first: np.ndarray, deviation) -> np.ndarray:
+        """The step of a nonlinear forward pass with the Riccati feedback (as in DDP):
+        dx_0 = alpha * ``first`` (the a-part of the last solve's x_0), then
+        da_{k+1} = -(K_k dx_k + alpha * feed_k), where ``deviation(k, da_k, dy_k_known)``
+        returns dy_{k+1} (the change of the next drift state through the nonlinear
+        dynamics). With linear dynamics and alpha = 1 it is the last solve's x. Returns dx
+        (T, nx)."""
+        kkt = self.kkt
+        m, t = kkt.n_muscles, kkt.n_stages
+        dx = np.zeros((t, m + kkt.ny))
+        dx[0, :m] = alpha * first
+        for k in range(t - 1):
+            dx[k + 1, :m] = -(self.gains[k] @ dx[k] + alpha * self.feed[k])
+            dx[k + 1, m:] = deviation(k, dx[k])
+        return dx
+
+
+class BandedKKT:
+    """(K-2) without drift states as one banded SPD matrix in a, bandwidth m, factorised
+    by LAPACK ``dpbtrf`` (``factor`` returns None when not positive definite)."""
+
+    def __init__(self, factor: np.ndarray, shape: tuple[int, int]) -> None:
+        self.band, self.shape = factor, shape
+
+    @staticmethod
+    def band_matrix(kkt: StageKKT) -> np.ndarray:
+        """The lower band storage ab[d, j] = A[j + d, j], d = 0..m."""
+        t, m = kkt.n_stages, kkt.n_muscles
+        if kkt.ny:
+            raise ValueError("BandedKKT: drift states present; use RiccatiKKT")
+        ab = np.zeros((m + 1, t * m))
+        rows, cols = np.tril_indices(m)
+        d, j = rows - cols, cols
+        offsets = np.arange(t) * m
+        ab[d[None, :], (offsets[:, None] + j[None, :])] = kkt.hessian[:, rows, cols]
+        ab[m, : (t - 1) * m] = kkt.coupling.ravel()
+        return ab
+
+    @classmethod
+    def factor(cls, kkt: StageKKT) -> BandedKKT | None:
+        factor, info = lapack.dpbtrf(cls.band_matrix(kkt), lower=1)
+        if info != 0:
+            return None
+        return cls(factor, (kkt.n_stages, kkt.n_muscles))
+
+    def solve(self, q: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, info = lapack.dpbtrs(self.band, -q.ravel(), lower=1)
+        return x.reshape(self.shape), np.zeros((self.shape[0] - 1, 0))
+
+
+def sparse_kkt(kkt: StageKKT) -> tuple[sp.csc_matrix, np.ndarray]:
+    """The matrix of (K-2) (scipy CSC) and the flat positions, in the (T, nx) stage array,
+    of its primal unknowns: x_0's a-part, x_1..x_N; then lambda_0..lambda_{N-1}."""
+    m, t, ny = kkt.n_muscles, kkt.n_stages, kkt.ny
+    nx = m + ny
+    keep = np.ones(t * nx, dtype=bool)
+    keep[m:nx] = False  # y_0 fixed
+    position = np.cumsum(keep) - 1  # stage entry -> unknown
+    n_x = int(keep.sum())
+    rows, cols, vals = [], [], []
+    bi, bj = np.meshgrid(np.arange(nx), np.arange(nx), indexing="ij")
+    for k in range(t):
+        rows.append(k * nx + bi.ravel()), cols.append(k * nx + bj.ravel())
+        vals.append(kkt.hessian[k].ravel())
+    idx = np.arange(m)
+    for k in range(t - 1):
+        for r, c in ((k * nx + idx, (k + 1) * nx + idx), ((k + 1) * nx + idx, k * nx + idx)):
+            rows.append(r), cols.append(c), vals.append(kkt.coupling[k])
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    inside = keep[rows] & keep[cols]
+    rows, cols, vals = [position[rows[inside]]], [position[cols[inside]]], [vals[inside]]
+    ei, ej = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
+    for k in range(t - 1):
+        eq = n_x + k * ny + ei.ravel()
+        stage = k * nx + ej.ravel()
+        ok = keep[stage]
+        values = -kkt.dynamics[k].ravel()[ok]
+        r, c = eq[ok], position[stage[ok]]
+        diag_r = n_x + k * ny + np.arange(ny)
+        diag_c = position[(k + 1) * nx + m + np.arange(ny)]
+        rows += [r, c, diag_r, diag_c]
+        cols += [c, r, diag_c, diag_r]
+        vals += [values, values, np.ones(ny), np.ones(ny)]
+    n = n_x + (t - 1) * ny
+    matrix = sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    return matrix.tocsc(), np.flatnonzero(keep)
+
+
+def dense_kkt(kkt: StageKKT) -> tuple[np.ndarray, np.ndarray]:
+    """``sparse_kkt`` as a dense array (the test reference)."""
+    matrix, primal = sparse_kkt(kkt)
+    return matrix.toarray(), primal
+
+
+def _unpack(sol: np.ndarray, primal: np.ndarray, q: np.ndarray, e: np.ndarray):
+    x = np.zeros(q.size)
+    x[primal] = sol[: primal.size]
+    return x.reshape(q.shape), sol[primal.size :].reshape(e.shape)
+
+
+def dense_solution(kkt: StageKKT, q: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K-2) by ``numpy.linalg.solve`` of the dense matrix: x (T, nx), lambda (N, ny)."""
+    matrix, primal = dense_kkt(kkt)
+    rhs = np.concatenate([-q.ravel()[primal], e.ravel()])
+    return _unpack(np.linalg.solve(matrix, rhs), primal, q, e)
+
+
+def sparse_kkt_solve(kkt: StageKKT, q: np.ndarray, e: np.ndarray):
+    """(K-2) by SuperLU on the sparse KKT matrix (the general-purpose baseline)."""
+    matrix, primal = sparse_kkt(kkt)
+    sol = splu(matrix).solve(np.concatenate([-q.ravel()[primal], e.ravel()]))
+    return _unpack(sol, primal, q, e)
