@@ -5,7 +5,8 @@ Two formulations (docs/dynamic_cmes.md compares them):
 - ``"reachable"`` (default): excitations eliminated, activations constrained to their
   reachable interval under the exact ECC step (``problems.dynamic_cme.ReachableCMEProblem``,
   ``solvers/reachable.py``), optionally with the linearised drift cost; IPOPT (the
-  reference) or ``"sqp_hpipm"``, a Gauss-Newton SQP on HPIPM (``solvers/reachable_sqp.py``).
+  reference), ``"sqp_hpipm"``, a Gauss-Newton SQP on HPIPM (``solvers/reachable_sqp.py``), or
+  ``"ipm"``, the structure-exploiting interior point (``solvers/reachable_ipm.py``).
 - ``"shooting"``: states a, controls u and the smoothed ECC (``dynamic_cme_ocp``),
   transcribed by ``solvers/transcription.py``; IPOPT or fatrop.
 """
@@ -28,12 +29,13 @@ from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution, measure
 from solvers.nlp import NLP_SOLVERS, solve_nlp
 from solvers.reachable import solve_reachable
+from solvers.reachable_ipm import solve_reachable_ipm
 from solvers.reachable_sqp import solve_reachable_sqp
 from solvers.sequential import solve_sequential
 from solvers.transcription import Transcription, split_solution, transcribe
 
 FORMULATIONS = ("reachable", "shooting")
-REACHABLE_SOLVERS = ("ipopt", "sqp_hpipm")
+REACHABLE_SOLVERS = ("ipopt", "sqp_hpipm", "ipm")
 
 
 def solve_dynamic(
@@ -61,7 +63,8 @@ def solve_dynamic(
     (``problems.dynamic_cme.reachable_cme_problem``), as do ``fallback_tol`` and
     ``stall_window`` (``solvers.reachable.solve_reachable``; IPOPT only). ``solver``
     ``"sqp_hpipm"`` (reachable only) takes ``options["sqp_hpipm"]`` as the keyword
-    arguments of ``solvers.reachable_sqp.solve_reachable_sqp`` (``max_iter``, ``tol``).
+    arguments of ``solvers.reachable_sqp.solve_reachable_sqp`` (``max_iter``, ``tol``), and
+    ``"ipm"`` ``options["ipm"]`` those of ``solvers.reachable_ipm.solve_reachable_ipm``.
 
     Raises
     ------
@@ -89,6 +92,9 @@ def solve_dynamic(
         if solver == "sqp_hpipm":
             sqp = (options or {}).get("sqp_hpipm", {})
             activation, excitation, clipped, result = solve_reachable_sqp(decl, **sqp)
+        elif solver == "ipm":
+            ipm = (options or {}).get("ipm", {})
+            activation, excitation, clipped, result = solve_reachable_ipm(decl, **ipm)
         else:
             activation, excitation, clipped, result = solve_reachable(
                 decl, options, fallback_tol, stall_window

@@ -75,9 +75,11 @@ class OCPOptions:
 
     Attributes
     ----------
-    solver : ``"ipopt"`` (the reference), ``"fatrop"`` (shooting only) or ``"sqp_hpipm"``
+    solver : ``"ipopt"`` (the reference), ``"fatrop"`` (shooting only), ``"sqp_hpipm"``
         (reachable only: the Gauss-Newton SQP on HPIPM, ``solvers.reachable_sqp``;
-        measured slower than IPOPT on MyoHand, docs/dynamic_cmes.md).
+        measured slower than IPOPT on MyoHand, docs/dynamic_cmes.md) or ``"ipm"``
+        (reachable only: the structure-exploiting interior point, ``solvers.reachable_ipm``,
+        with its own tolerances; ``max_iter`` is its iteration limit).
     max_iter, tol : IPOPT iterations per attempt and tolerance (fatrop: ``max_iter`` only;
         sqp_hpipm: ``tol`` is its primal and dual tolerance).
     fallback_tol : a stalled reachable solve is re-solved at this tolerance (None: no
@@ -91,7 +93,7 @@ class OCPOptions:
     drift_weight: float = DEFAULT_DRIFT_WEIGHT
     drift_at_any: bool = False
     prior_weight: float = DEFAULT_PRIOR_WEIGHT
-    solver: Literal["ipopt", "fatrop", "sqp_hpipm"] = "ipopt"
+    solver: Literal["ipopt", "fatrop", "sqp_hpipm", "ipm"] = "ipopt"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
     integrator: Literal["model", "rk4"] = "model"
     substeps: int = 5
@@ -105,7 +107,10 @@ class OCPOptions:
 
     def solver_options(self) -> dict[str, dict[str, float | int]]:
         """The backend options ``solve_dynamic`` passes on: ``{solver: {max_iter, tol}}``
-        (``tol`` for IPOPT and the SQP only; the SQP's ``max_iter`` is ``sqp_max_iter``)."""
+        (``tol`` for IPOPT and the SQP only; the SQP's ``max_iter`` is ``sqp_max_iter``;
+        the interior point ``ipm`` keeps its own tolerances, ``solvers.reachable_ipm``)."""
+        if self.solver == "ipm":
+            return {self.solver: {"max_iter": self.max_iter}}
         if self.solver == "sqp_hpipm":
             return {self.solver: {"max_iter": self.sqp_max_iter, "tol": self.tol}}
         tol = {"tol": self.tol} if self.solver == "ipopt" else {}

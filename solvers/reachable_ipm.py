@@ -60,7 +60,7 @@ from solvers.result import SolveResult
 
 __all__ = ["IPM_PRIMAL_TOL", "IPM_TOL", "ReachableNLP", "ecc_range", "solve_reachable_ipm"]
 
-IPM_TOL = 1e-9  # dual infeasibility and complementarity, objective scaled to 1 at the start
+IPM_TOL = 1e-11  # dual infeasibility, complementarity (objective scaled by 1 / initial node cost)
 IPM_PRIMAL_TOL = 1e-9  # constraint violation, units of a
 KAPPA_EPSILON, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5  # IPOPT's monotone barrier update
 MU_INIT = 0.1

@@ -43,10 +43,11 @@ class OCPOptions(BaseModel):
         description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
         "per-frame solution where the cost is flat (reachable), 0..1e6",
     )
-    solver: Literal["ipopt", "fatrop", "sqp_hpipm"] = Field(
+    solver: Literal["ipopt", "fatrop", "sqp_hpipm", "ipm"] = Field(
         _OCP.solver,
-        description="ipopt (the reference), fatrop (shooting only) or sqp_hpipm (reachable "
-        "only: Gauss-Newton SQP on HPIPM, slower on MyoHand, docs/dynamic_cmes.md)",
+        description="ipopt (the reference), fatrop (shooting only), sqp_hpipm (reachable "
+        "only: Gauss-Newton SQP on HPIPM, slower on MyoHand) or ipm (reachable only: the "
+        "structure-exploiting interior point; max_iter is its limit), docs/dynamic_cmes.md",
     )
     method: Literal["multiple_shooting", "trapezoidal"] = _OCP.method
     integrator: Literal["model", "rk4"] = _OCP.integrator
@@ -99,9 +100,11 @@ class OCPOptions(BaseModel):
             if data.get("formulation", "shooting") != "shooting":
                 raise ValueError("ocp.solver 'fatrop' needs ocp.formulation: shooting")
             data = {**data, "formulation": "shooting"}
-        if isinstance(data, dict) and data.get("solver") == "sqp_hpipm":
+        if isinstance(data, dict) and data.get("solver") in ("sqp_hpipm", "ipm"):
             if data.get("formulation", "reachable") != "reachable":
-                raise ValueError("ocp.solver 'sqp_hpipm' needs ocp.formulation: reachable")
+                raise ValueError(
+                    f"ocp.solver {data['solver']!r} needs ocp.formulation: reachable"
+                )
         return data
 
     def options(self) -> OCPSettings:

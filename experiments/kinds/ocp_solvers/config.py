@@ -27,7 +27,7 @@ class Config(ExperimentConfig):
         min_length=1,
         description="levels as multiples of K*, or 'any' for no stiffness rows",
     )
-    solvers: list[Literal["ipopt", "sqp_hpipm"]] = Field(
+    solvers: list[Literal["ipopt", "sqp_hpipm", "ipm"]] = Field(
         default_factory=lambda: ["ipopt", "sqp_hpipm"],
         min_length=1,
         description="OCP solvers of the reachable formulation; the first is the reference "
