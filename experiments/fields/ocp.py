@@ -102,9 +102,7 @@ class OCPOptions(BaseModel):
             data = {**data, "formulation": "shooting"}
         if isinstance(data, dict) and data.get("solver") in ("sqp_hpipm", "ipm"):
             if data.get("formulation", "reachable") != "reachable":
-                raise ValueError(
-                    f"ocp.solver {data['solver']!r} needs ocp.formulation: reachable"
-                )
+                raise ValueError(f"ocp.solver {data['solver']!r} needs ocp.formulation: reachable")
         return data
 
     def options(self) -> OCPSettings:
