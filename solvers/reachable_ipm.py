@@ -11,36 +11,61 @@ frame and are left out) and, with the drift model, y_k = [dq_k, dv_k] (y_0 = 0),
          a_{k+1} - F(a_k, 0) >= 0,  F(a_k, 1) - a_{k+1} >= 0        (ECC reach, eq. 3-1)
          [y_{k+1} = Phi_k(a_k, y_k)]                                 (DriftModel)
 
-F = ``substeps`` exponential-Euler steps of ``decl.step`` (per muscle, smooth, monotone;
-its first and second derivatives are diagonal, evaluated by CasADi once per iterate for
-all frames). Without the s-form of the IPOPT transcription no bound on a_k (k >= 1) is
+F = ``substeps`` exponential-Euler steps of eq. 3-1 (per muscle, smooth, monotone): its
+values and diagonal first and second derivatives in closed form (``ecc_range``, numpy,
+all frames at once), checked against ``decl.step`` at the start of every solve (CasADi
+on ``decl.step`` if they differ: 26,645 instructions per frame, 38 ms per evaluation of
+grasp against about 1 ms). Without the s-form of the IPOPT transcription no bound on a_k (k >= 1) is
 needed: a_{k+1} >= F(a_k, 0) >= 0 and <= F(a_k, 1) <= upper follow by induction, so no
 two active constraints are parallel where a muscle rests at 0.
 
-Method: inequalities with slacks, g(x) - s = 0, s > 0, multipliers z > 0, Lagrangian
-L = f + lambda' h - z' g with the exact Hessian (the constant cost Hessian, the ECC
-curvature z F'' on the diagonal, the bilinear drift curvature in the (a, dq) blocks).
-Eliminating ds and dz leaves the QP (K-1) of :mod:`solvers.reachable_kkt` with
-H_k + J_g' (Z / S) J_g: per stage a dense block, a diagonal coupling a_k - a_{k+1}, the
-drift dynamics as its equality rows. Mehrotra's predictor-corrector sets the barrier
-parameter (sigma = (mu_aff / mu)^3; one factorisation, two solves per iteration), the
-fraction-to-boundary rule (tau = max(0.99, 1 - mu)) keeps s and z positive (separate
-primal and dual step lengths), and a backtracking line search on the l1 merit
-f - mu sum log s + nu (||h||_1 + ||g - s||_1) (Armijo on its directional derivative) is
-the globalisation. A factorisation that is not positive definite (the Riccati pivot, or
-dpbtrf) is retried with delta I added to H (inertia correction, delta from 1e-8 up by
-x10, the last delta remembered and reduced by /3 at the next iteration).
+Method: a feasible primal-dual interior point. The slacks of the inequalities are the
+constraints themselves, s = g(x) > 0 at every iterate, with multipliers z > 0; the
+Lagrangian L = f + lambda' h - z' g has the exact Hessian (the constant cost Hessian, the
+ECC curvature z F'' on the diagonal, the bilinear drift curvature in the (a, dq) blocks;
+``curvature="gauss_newton"`` leaves the last out). Eliminating dz leaves the QP (K-1) of
+:mod:`solvers.reachable_kkt`, H_k + J_g' (Z / G) J_g: per stage a dense block, a diagonal
+coupling of a_k and a_{k+1}, the drift dynamics as its equality rows.
 
-The linear solve, measured on grasp-size data (``BandedKKT`` and ``RiccatiKKT`` side by
-side, docs/dynamic_cmes.md, "An interior point for the reachable OCP"): without drift the
-banded Cholesky (one LAPACK call) is the faster; with drift only the Riccati recursion
-keeps the structure, so it is the route then (``linear_solver="auto"``).
+- Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu_0 = 0.1, mu falls by
+  min(0.2 mu, mu^1.5) once the barrier problem's error is <= 10 mu, down to tol / 10.
+  (Mehrotra's predictor-corrector was tried first: on grasp at 1 x K* it drove mu to
+  1e-11 while the dual infeasibility was 1e-3, and the iterates jammed at the boundary
+  with an objective 9% above IPOPT's, docs/dynamic_cmes.md.)
+- Fraction to the boundary tau = max(0.99, 1 - mu) on the linearised g and on z
+  (separate primal and dual step lengths), and in the line search on the nonlinear g:
+  a trial needs g(x_trial) > (1 - tau) g(x).
+- Line search: backtracking on the merit f - mu sum log g + nu ||h||_1 (nu >= 1.1 x the
+  drift multipliers), Armijo on its predicted decrease. The ECC constraints hold at every
+  iterate. With the drift model the trial point is a nonlinear forward pass with the
+  Riccati feedback (as in DDP, ``RiccatiKKT.rollout``) that closes the drift rows' gaps
+  by the factor 1 - alpha (as Crocoddyl's feasibility-driven DDP does), from drift
+  states 0. Measured: an l1-merit line search on the plain Newton step, with
+  second-order corrections, stalled on grasp at steps of 1e-2 (the bilinear term's
+  second-order error is large); a feasible start (the guess's open-loop drift) took 69
+  iterations on grasp and failed on wrist_ps, whose open-loop drift costs 1e8 times the
+  optimum; with the gaps, 46 and 55 iterations.
+- Inertia correction: a factorisation that is not positive definite (a Riccati pivot, or
+  ``dpbtrf``) is retried with delta I added to H, delta from 1e-8 (or a third of the last
+  one) up by x10; above 1e10 the solve stops as ``"Search_Direction_Failure"``.
 
-Stopping: the true constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's
-box) and |g - s| at most ``primal_tol`` (1e-9, in units of a), the dual infeasibility
-|grad L|_inf and the complementarity max(s z) at most ``tol`` on the objective scaled by
-1 / (its value at the initial point). A solve that stops otherwise is reported as a
-failure with the reason in ``status``.
+The linear solve (``linear_solver="auto"``): without drift the banded Cholesky of
+``BandedKKT`` (one LAPACK ``dpbtrf``, bandwidth m), with drift the Riccati recursion of
+``RiccatiKKT`` (the only one of the two that keeps the drift's structure). Measured side by
+side on the KKT systems of grasp at 1 x K* (docs/dynamic_cmes.md, "An interior point for the
+reachable OCP", with the load): without drift the banded factorisation and solve are
+faster than the Riccati recursion in numpy, and both are far faster than SuperLU on the
+assembled sparse KKT matrix.
+
+Stopping: the constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's box) at
+most ``primal_tol`` (1e-9, units of a), the dual infeasibility |grad L|_inf and the
+complementarity max(g z) at most ``tol`` (1e-11) on the objective scaled by 1 / its node
+cost at the initial point; or, feasible and complementary, the Newton decrement
+|r_d' dx| <= tol x the scaled objective (the dual infeasibility has a roundoff floor,
+about 1e-6 on grasp's first 20 frames at "any"; the message says which test stopped it).
+tol = 1e-11 rather than 1e-9: at 1e-9 the barrier's bias left the objective 2.8e-6 above
+IPOPT's at tol 1e-10 on grasp at 1 x K*, at 1e-11 7e-7 (5 more iterations). A solve that
+stops otherwise is a failure, with the reason in ``status``.
 """
 
 from __future__ import annotations
@@ -67,6 +92,7 @@ MU_INIT = 0.1
 TAU_MIN, TAU_MAX = 0.99, 1.0 - 1e-6  # fraction to the boundary: a slack never reaches 0
 INTERIOR_PUSH = 0.01  # the initial point: this fraction of each reachable interval inside it
 ARMIJO, MAX_TRIALS = 1e-4, 40
+DELTA_MIN = 1e-8  # the first inertia correction tried
 LinearSolver = Literal["auto", "riccati", "banded"]
 
 
@@ -300,11 +326,14 @@ def solve_reachable_ipm(
     ----------
     decl : the declared reachable-activation problem.
     max_iter : interior-point iterations.
-    tol : dual infeasibility and complementarity of the scaled problem (objective 1 at the
-        initial point).
+    tol : dual infeasibility and complementarity of the scaled problem (the objective
+        times 1 / its node cost at the initial point).
     primal_tol : constraint violation, in units of a.
     linear_solver : ``"riccati"``, ``"banded"`` (drift off only) or ``"auto"`` (banded
         without drift, Riccati with it).
+    curvature : ``"exact"`` (the Hessian of the Lagrangian) or ``"gauss_newton"`` (the
+        drift model's bilinear curvature left out; measured: the same optimum on grasp,
+        59 iterations against 64 at tol 1e-9).
 
     Returns
     -------
@@ -330,7 +359,7 @@ def solve_reachable_ipm(
     use_banded = linear_solver == "banded" or (linear_solver == "auto" and nlp.nc == 0)
     factor = BandedKKT.factor if use_banded else RiccatiKKT.factor
     a = nlp.reachable_guess(INTERIOR_PUSH)
-    y = nlp.drift_states(a) if nlp.nc else np.zeros((nlp.t, 0))
+    y = np.zeros((nlp.t, 2 * nlp.nc))  # drift gaps closed by the iterations (``_trial``)
     nlp.scale = 1.0 / max(nlp.node_cost(a), 1e-300)
     t1 = time.perf_counter()
     state = _IPMState(nlp, a, y)
@@ -393,6 +422,7 @@ class _Loop:
         self.delta_last = 0.0
         self.tau = TAU_MIN
         self.fac = None
+        self.nu = 1.0  # the l1 penalty of the drift rows' gaps
         self.violation = np.nan
         self.message = ""
         self.measures: dict[str, float] = {}
@@ -468,10 +498,12 @@ class _Loop:
 
     def factorise(self, h: np.ndarray, coupling: np.ndarray, e: np.ndarray):
         """The factorisation of H + delta I with the smallest delta tried that is positive
-        definite (None: gave up at 1e10)."""
+        definite (None: gave up at 1e10). After an iteration that needed delta > 0 the
+        first try is a third of it (not 0): on grasp at 1 x K* 39 of 108 factorisations
+        were failed tries at 0."""
         nlp = self.nlp
         idx = np.arange(nlp.nx)
-        delta = 0.0
+        delta = self.delta_last / 3 if self.delta_last / 3 >= DELTA_MIN else 0.0
         while True:
             hd = h
             if delta > 0:
@@ -482,10 +514,7 @@ class _Loop:
             if fac is not None:
                 self.delta_last = delta
                 return fac
-            if delta == 0.0:
-                delta = 1e-8 if self.delta_last == 0 else max(1e-8, self.delta_last / 3)
-            else:
-                delta *= 10.0
+            delta = DELTA_MIN if delta == 0.0 else 10.0 * delta
             if delta > 1e10:
                 return None
 
@@ -594,39 +623,50 @@ class _Loop:
         A trial must keep every g > (1 - tau) g_current (the nonlinear fraction to the
         boundary): the iterates stay strictly feasible. Returns (alpha, the trial's
         evaluation, trials, the primal step taken) or None."""
-        dx, ds_lo, ds_hi = d[0], d[1], d[2]
-        phi0 = self.barrier_objective(ev, st.s_lo, st.s_hi)
-        slope = float(np.sum(ev["grad"] * dx)) - self.mu * float(
-            np.sum(ds_lo / st.s_lo) + np.sum(ds_hi / st.s_hi)
+        dx, ds_lo, ds_hi, dlam = d[0], d[1], d[2], d[5]
+        if dlam.size:  # the l1 penalty exceeds the drift multipliers
+            self.nu = max(self.nu, 1.1 * float(np.max(np.abs(st.lam + dlam))))
+        gaps = float(np.sum(np.abs(ev["h"])))
+        phi0 = self.barrier_objective(ev, st.s_lo, st.s_hi) + self.nu * gaps
+        slope = (
+            float(np.sum(ev["grad"] * dx))
+            - self.mu * float(np.sum(ds_lo / st.s_lo) + np.sum(ds_hi / st.s_hi))
+            - self.nu * gaps
         )
         floor = 1.0 - self.tau
         alpha = alpha_max
         for trials in range(1, MAX_TRIALS + 1):
             with np.errstate(all="ignore"):  # a diverging trial is rejected below
-                trial, step_x = self._trial(st, dx, alpha)
+                trial, step_x = self._trial(st, ev, dx, alpha)
                 g_lo, g_hi = trial["g_lo"], trial["g_hi"]
                 interior = bool(np.all(g_lo > floor * st.s_lo) and np.all(g_hi > floor * st.s_hi))
-                phi = self.barrier_objective(trial, g_lo, g_hi) if interior else np.inf
+                phi = np.inf
+                if interior:
+                    phi = self.barrier_objective(trial, g_lo, g_hi)
+                    phi += self.nu * float(np.sum(np.abs(trial["h"])))
             if np.isfinite(phi) and (slope >= 0 or phi <= phi0 + ARMIJO * alpha * slope):
                 return alpha, trial, trials, step_x
             alpha *= 0.5
         return None
 
-    def _trial(self, st, dx: np.ndarray, alpha: float):
-        """The trial point's evaluation and primal step. With the drift model the drift
-        states follow the nonlinear recursion from the new activations and the
-        activations the Riccati feedback (``RiccatiKKT.rollout``, as in DDP), so every
-        iterate satisfies the drift rows (the drift is unstable over 150 frames: the l1
-        merit of the plain step, even with second-order corrections, stalled grasp at
-        alpha ~ 1e-2)."""
+    def _trial(self, st, ev, dx: np.ndarray, alpha: float):
+        """The trial point's evaluation and primal step. With the drift model the trial is
+        a nonlinear forward pass with the Riccati feedback (``RiccatiKKT.rollout``, as in
+        DDP) that closes the drift rows' gaps h by the factor 1 - alpha (as in Crocoddyl's
+        feasibility-driven DDP): y_{k+1} = Phi_k(a_k, y_k) + (1 - alpha) h_k. Started from
+        y = 0 (not the open-loop drift of the guess, 1e8 times the optimum's cost on
+        wrist_ps), the unstable drift is never integrated open loop; the l1 merit of the
+        plain Newton step, even with second-order corrections, stalled grasp at steps of
+        1e-2, because the bilinear term's second-order error is large."""
         nlp, m = self.nlp, self.nlp.m
         if not nlp.nc:
             step = alpha * dx
             return self.evaluate(st.a + step, st.y), step
+        gaps = (1.0 - alpha) * ev["h"]
 
         def deviation(k, dx_k):
             a_k, y_k = st.a[k] + dx_k[:m], st.y[k] + dx_k[m:]
-            return nlp.drift_step(k, a_k, y_k) - st.y[k + 1]
+            return nlp.drift_step(k, a_k, y_k) + gaps[k] - st.y[k + 1]
 
         start = time.perf_counter()
         step = self.fac.rollout(alpha, dx[0, :m], deviation)
