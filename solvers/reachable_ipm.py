@@ -29,9 +29,9 @@ coupling of a_k and a_{k+1}, the drift dynamics as its equality rows.
 
 - Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu_0 = 0.1, mu falls by
   min(0.2 mu, mu^1.5) once the barrier problem's error is <= 10 mu, down to tol / 10.
-  (Mehrotra's predictor-corrector was tried first: on grasp at 1 x K* it drove mu to
-  1e-11 while the dual infeasibility was 1e-3, and the iterates jammed at the boundary
-  with an objective 9% above IPOPT's, docs/dynamic_cmes.md.)
+  (Mehrotra's predictor-corrector was tried first: on grasp it drove mu to 1e-11 while
+  the dual infeasibility was 1e-3, and the iterates jammed at the boundary with an
+  objective 6% (1 x K*) and 9% (drift off) above IPOPT's, docs/dynamic_cmes.md.)
 - Fraction to the boundary tau = max(0.99, 1 - mu) on the linearised g and on z
   (separate primal and dual step lengths), and in the line search on the nonlinear g:
   a trial needs g(x_trial) > (1 - tau) g(x).
@@ -53,9 +53,13 @@ The linear solve (``linear_solver="auto"``): without drift the banded Cholesky o
 ``BandedKKT`` (one LAPACK ``dpbtrf``, bandwidth m), with drift the Riccati recursion of
 ``RiccatiKKT`` (the only one of the two that keeps the drift's structure). Measured side by
 side on the KKT systems of grasp at 1 x K* (docs/dynamic_cmes.md, "An interior point for the
-reachable OCP", with the load): without drift the banded factorisation and solve are
-faster than the Riccati recursion in numpy, and both are far faster than SuperLU on the
-assembled sparse KKT matrix.
+reachable OCP", at load 6.6 on 2 cores): without drift the banded factorisation takes
+20 ms and its solve 0.3 ms against the Riccati recursion's 50 and 13 ms; with drift the
+Riccati recursion takes 84 and 17 ms; SuperLU on the assembled sparse KKT matrix 290 ms
+(drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion is numpy
+with one Cholesky, one explicit inverse and two products per stage: at 39 x 55 blocks
+the per-call overhead dominates (a variant with triangular solves and fewer flops was
+slower), so it is Python-call bound; C (``ocp.native.toolchain``) is the next step.
 
 Stopping: the constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's box) at
 most ``primal_tol`` (1e-9, units of a), the dual infeasibility |grad L|_inf and the
