@@ -57,9 +57,11 @@ reachable OCP", at load 6.6 on 2 cores): without drift the banded factorisation 
 20 ms and its solve 0.3 ms against the Riccati recursion's 50 and 13 ms; with drift the
 Riccati recursion takes 84 and 17 ms; SuperLU on the assembled sparse KKT matrix 290 ms
 (drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion is numpy
-with one Cholesky, one explicit inverse and two products per stage: at 39 x 55 blocks
-the per-call overhead dominates (a variant with triangular solves and fewer flops was
-slower), so it is Python-call bound; C (``ocp.native.toolchain``) is the next step.
+with one Cholesky, one explicit inverse and two BLAS products per stage, about 600k flops
+per stage at 3-4 GFlop/s: neither a variant with triangular solves and fewer flops (more
+LAPACK calls: 92 against 45 ms) nor the recursion in plain C loops through
+``ocp.native.toolchain`` (48 against 25 ms drift off, 88 against 40 ms with drift, side
+by side in one process) was faster, so both were left out.
 
 Stopping: the constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's box) at
 most ``primal_tol`` (1e-9, units of a), the dual infeasibility |grad L|_inf and the
