@@ -235,7 +235,7 @@ class ReachableNLP:
     def drift_states(self, a: np.ndarray) -> np.ndarray:
         """y_k = [dq_k, dv_k] of ``a`` by the drift recursion (y_0 = 0), (T, 2 nc)."""
         y = np.zeros((self.t, 2 * self.nc))
-        for k in range(self.t - 1):
+        for k in range(self.t - 1 if self.nc else 0):
             y[k + 1] = self.drift_step(k, a[k], y[k])
         return y
 

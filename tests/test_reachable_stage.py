@@ -1,7 +1,9 @@
-"""The reachable NLP's stage is declared once (problems/reachable_stage.py): both routes,
-IPOPT (solvers/reachable.py) and the SQP on HPIPM (solvers/reachable_sqp.py), evaluate the
-declaration's cost and dynamics, checked numerically at random points, and the numeric
-twins of the declaration (guess, residual, static cost) equal its symbolic form."""
+"""The reachable NLP's stage is declared once (problems/reachable_stage.py): the routes,
+IPOPT (solvers/reachable.py), the SQP on HPIPM (solvers/reachable_sqp.py) and the interior
+point (solvers/reachable_ipm.py, whose numpy a-form writes the same model vectorised over
+stages), evaluate the declaration's cost and dynamics, checked numerically at random
+points, and the numeric twins of the declaration (guess, residual, static cost) equal its
+symbolic form."""
 
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from ocp.muscle import integrate_activation
 from problems.dynamic_cme import DriftModel, ReachableCMEProblem
 from problems.reachable_stage import ReachableStage, StageLayout
 from problems.static_cme import CMEWeights, StaticCMECost
-from solvers import reachable, reachable_sqp
+from solvers import reachable, reachable_ipm, reachable_sqp
 
 DT, SUBSTEPS, N_M, N_C, N_R = 0.01, 5, 5, 2, 4
 
@@ -103,6 +105,34 @@ def test_the_sqp_route_is_the_declared_cost_and_dynamics(drift, seed):
     f, g = ca.Function("fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])(x, p)
     assert float(f) / 3.0 == pytest.approx(total, rel=1e-12)
     assert np.abs(np.array(g)).max() < 1e-12
+
+
+@pytest.mark.parametrize("drift", [False, True])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_interior_point_is_the_declared_cost_and_dynamics(drift, seed):
+    """The IPM's a-form (excluded muscles left out, drift states from 0) along a rollout
+    of the declared dynamics: its objective is the sum of the declared stage costs, its
+    drift recursion the declared one, and its ECC interval the declared one."""
+    decl = _problem(7, drift, seed)
+    stage = ReachableStage(decl)
+    cost, dynamics = stage.functions()
+    p = stage.parameter_values()
+    t, nc = decl.n_frames, stage.sizes["dq"]
+    rng = np.random.default_rng(seed + 20)
+    a, s = np.zeros((t, N_M)), rng.uniform(0, 1, (t, N_M)) * decl.upper
+    dq, dv = np.zeros((t, nc)), np.zeros((t, nc))
+    a[0] = rng.uniform(0, 1, N_M) * decl.upper  # the excluded muscle stays at 0
+    for k in range(t - 1):
+        out = dynamics(a[k], dq[k], dv[k], s[k], p[:, k])
+        a[k + 1], dq[k + 1], dv[k + 1] = (np.array(o).ravel() for o in out)
+    total = sum(float(cost(a[k], dq[k], p[:, k])) for k in range(t))
+    nlp = reachable_ipm.ReachableNLP(decl)
+    free = a[:, nlp.free]
+    y = nlp.drift_states(free)
+    assert np.allclose(y, np.hstack([dq, dv]), rtol=1e-12, atol=1e-14)
+    assert nlp.objective(free, y) == pytest.approx(total, rel=1e-12)
+    lo, hi = nlp.ecc(free)[:2]
+    assert np.allclose(lo + s[:-1, nlp.free] * (hi - lo), free[1:], rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize("drift", [False, True])
