@@ -81,3 +81,39 @@ def test_repair_paths_on_a_mujoco_model_is_one_line_naming_the_field(tmp_path, c
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1, err
     assert "repair_paths" in err and ".osim" in err
+
+
+def test_a_stopped_repair_resumes_from_its_finished_muscles(tmp_path, monkeypatch):
+    """A repair interrupted after its first muscle keeps that muscle's outcome; the next
+    call reads it instead of searching again and writes the same repaired model."""
+    import ocp.opensim.path_repair as path_repair
+    from ocp.opensim.repaired_model import repaired_model
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    model = build(tmp_path / "jump.osim", "+x", via=True)  # m1 repaired, m3 left
+    searched = []
+    real = path_repair._MuscleSearch.run
+
+    def stop_after_the_first(self):
+        if searched:
+            raise KeyboardInterrupt
+        searched.append(self.muscle)
+        return real(self)
+
+    monkeypatch.setattr(path_repair._MuscleSearch, "run", stop_after_the_first)
+    with pytest.raises(KeyboardInterrupt):
+        repaired_model(model, None)
+    assert searched == ["m1"]
+    kept = list((tmp_path / "xdg").rglob("*.muscles/*.json"))
+    assert [p.name for p in kept] == ["m1.json"]
+
+    searched.clear()
+    monkeypatch.setattr(
+        path_repair._MuscleSearch, "run", lambda self: (searched.append(self.muscle), real(self))[1]
+    )
+    resumed = repaired_model(model, None)
+    assert searched == ["m3"]  # m1 was read back, not searched again
+    assert resumed.counts == {"repaired": 1, "left": 1, "untouched": 1}
+    assert not list((tmp_path / "xdg").rglob("*.muscles"))  # folded into the entry
+    fresh = path_repair.repair_paths(model, tmp_path / "fresh.osim")
+    assert resumed.path.read_text() == fresh.output.read_text()

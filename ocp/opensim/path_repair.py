@@ -43,7 +43,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -737,6 +737,25 @@ def _write(model: OpenSimModel, output: Path, edits: list[WrapEdit]) -> dict[str
     return dict(reply["clones"])
 
 
+def _decided(
+    finished: str | Path | None, muscle: str, search: Callable[[], MuscleRepair]
+) -> MuscleRepair:
+    """``search()``, or its outcome kept in ``finished`` by an earlier call."""
+    if finished is None:
+        return search()
+    file = Path(finished) / f"{muscle}.json"
+    if file.is_file():
+        data = json.loads(file.read_text())
+        data["edits"] = [WrapEdit(**e) for e in data["edits"]]
+        return MuscleRepair(**data)
+    outcome = search()
+    file.parent.mkdir(parents=True, exist_ok=True)
+    partial = file.with_name(f".{file.name}.{os.getpid()}")
+    partial.write_text(json.dumps(asdict(outcome)))
+    os.replace(partial, file)
+    return outcome
+
+
 def repair_paths(
     model: str | Path,
     output: str | Path | None = None,
@@ -747,6 +766,7 @@ def repair_paths(
     check: PathCheck | None = None,
     overwrite: bool = False,
     progress: Callable[[list[str]], Iterable[str]] | None = None,
+    finished: str | Path | None = None,
 ) -> PathRepair:
     """Find and repair the discontinuities of a model's muscle paths (module docstring).
 
@@ -764,6 +784,11 @@ def repair_paths(
         already done.
     overwrite : replace an existing ``output`` (never the original).
     progress : wraps each list of muscles (a progress bar).
+    finished : a folder that keeps each muscle's outcome as it is decided
+        (``<muscle>.json``, written atomically), read back instead of searching again: a
+        repair stopped midway resumes from its finished muscles (AAH's FPL alone searches
+        for about an hour). It is only valid for the same model, muscles, held DOFs,
+        settings and tolerances (``ocp.opensim.repaired_model`` keys it so).
 
     Returns
     -------
@@ -799,7 +824,9 @@ def repair_paths(
         if not found:
             outcomes.append(MuscleRepair(m, "untouched", 0, 0))
             continue
-        outcomes.append(_MuscleSearch(check, m, defaults, tolerances).run())
+        outcomes.append(
+            _decided(finished, m, lambda m=m: _MuscleSearch(check, m, defaults, tolerances).run())
+        )
     edits = [e for o in outcomes if o.status == "repaired" for e in o.edits]
     result = PathRepair(source, None, tolerances, outcomes, check)
     if not edits:

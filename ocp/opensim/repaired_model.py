@@ -8,7 +8,9 @@ held DOFs of a fit, and keeps the repaired ``.osim`` with its tables under the c
 settings, the tolerances and the source of the repair code (``ocp.native.cache.cache_key``).
 A repair of AAH's 29 fitted muscles takes tens of minutes in OpenSim; a second run reads
 the entry. An entry is written into a hidden sibling folder and renamed into place, so a
-run stopped midway leaves nothing that a later run would take for a finished repair.
+run stopped midway leaves nothing that a later run would take for a finished repair; the
+muscles it had decided are kept (``.<key>.muscles``, one JSON file each) and a later run
+resumes from them.
 """
 
 from __future__ import annotations
@@ -120,8 +122,9 @@ def repaired_model(
     parent.mkdir(parents=True, exist_ok=True)
     partial = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=parent))
     output = partial / f"{original.stem}_repaired.osim"
+    finished = parent / f".{key}.muscles" if cache else None  # resumes a stopped repair
     result = repair_paths(original, output, muscles, hold_dofs, settings, tolerances,
-                          progress=progress)  # fmt: skip
+                          progress=progress, finished=finished)  # fmt: skip
     tables = {
         "repair_diff": result.diff(),
         "repair_muscles": result.muscle_table(),
@@ -145,5 +148,6 @@ def repaired_model(
         os.replace(partial, folder)
     except OSError:  # another run finished the same entry first: keep theirs
         shutil.rmtree(partial, ignore_errors=True)
+    shutil.rmtree(finished, ignore_errors=True)  # the entry holds every outcome now
     made = _read(folder, original)
     return RepairedModel(made.path, original, made.tables, made.counts, cached=False)
