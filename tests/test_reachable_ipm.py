@@ -2,55 +2,17 @@
 against IPOPT on a real movement and on small problems, and its Newton-system solvers
 (solvers/reachable_kkt.py) against a dense solve of the same KKT system."""
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reachable_problems import DT, SUBSTEPS, small_problem
 
-from ocp.muscle import integrate_activation, integrate_frame
-from problems.dynamic_cme import DriftModel, ReachableCMEProblem
-from problems.static_cme import CMEWeights, StaticCMECost
+from ocp.muscle import integrate_frame
+from problems.dynamic_cme import ReachableCMEProblem
 from solvers.reachable import solve_reachable
 from solvers.reachable_ipm import ecc_range, solve_reachable_ipm
 from solvers.reachable_kkt import BandedKKT, RiccatiKKT, StageKKT, dense_solution
-
-DT, SUBSTEPS, N_M = 0.01, 5, 3
-
-
-def _problem(t: int, drift: bool, seed: int = 0) -> ReachableCMEProblem:
-    """min sum_k ||a_k - target_k||^2 (+ metabolic, prior, drift): a target that jumps from
-    0 to 1, unreachable in one frame, so the reach constraints are active."""
-    a, u, h = ca.SX.sym("a", N_M), ca.SX.sym("u", N_M), ca.SX.sym("h")
-    target = np.zeros((t, N_M))
-    target[t // 2 :] = [1.0, 0.6, 0.8]
-    model = None
-    if drift:
-        rng = np.random.default_rng(seed)
-        mass = np.array([[2.0, 0.3], [0.3, 1.0]])
-        implicit = np.linalg.inv(mass + DT * np.diag([0.5, 0.2]))
-        model = DriftModel(
-            torque_matrix=rng.normal(size=(t, 2, N_M)),
-            torque_target=rng.normal(size=(t, 2)),
-            stiffness_matrix=rng.normal(size=(t, 2, N_M)),
-            passive_stiffness=rng.normal(size=(t, 2)),
-            velocity_gain=np.repeat((implicit @ mass)[None], t, axis=0),
-            torque_gain=np.repeat((DT * implicit)[None], t, axis=0),
-            range_of_motion=np.array([1.5, 2.0]),
-            weight=0.7,
-        )
-    return ReachableCMEProblem(
-        residual_matrices=np.repeat(np.eye(N_M)[None], t, axis=0),
-        residual_targets=target,
-        cost=StaticCMECost(np.ones(N_M), np.ones(1), weights=CMEWeights(metabolic=0.01)),
-        upper=np.ones(N_M),
-        frame_dt=DT,
-        substeps=SUBSTEPS,
-        activation_guess=np.full_like(target, 0.5),
-        step=ca.Function("step", [a, u, h], [integrate_activation(a, u, h)]),
-        drift=model,
-        prior_weight=0.1,
-    )
 
 
 def _reachable_violation(decl: ReachableCMEProblem, activation: np.ndarray) -> float:
@@ -114,7 +76,7 @@ def test_the_ipm_reaches_ipopts_optimum_on_grasps_first_20_frames(grasp_20, labe
 
 @pytest.mark.parametrize("drift", [False, True])
 def test_the_ipm_optimum_equals_ipopts_at_tight_tolerance_on_a_small_problem(drift):
-    decl = _problem(16, drift)
+    decl = small_problem(16, drift)
     _, _, _, reference = solve_reachable(decl, {"ipopt": {"tol": 1e-12, "max_iter": 500}})
     assert reference.success
     activation, excitation, clipped, result = solve_reachable_ipm(decl)
@@ -129,7 +91,7 @@ def test_the_ipm_optimum_equals_ipopts_at_tight_tolerance_on_a_small_problem(dri
 
 
 def test_the_riccati_route_and_the_banded_route_agree_without_drift():
-    decl = _problem(12, False, seed=2)
+    decl = small_problem(12, False, seed=2)
     _, _, _, banded = solve_reachable_ipm(decl, linear_solver="banded")
     _, _, _, riccati = solve_reachable_ipm(decl, linear_solver="riccati")
     assert banded.success and riccati.success
@@ -138,7 +100,7 @@ def test_the_riccati_route_and_the_banded_route_agree_without_drift():
 
 
 def test_a_solve_cut_at_the_iteration_limit_is_a_failure():
-    decl = _problem(16, True)
+    decl = small_problem(16, True)
     _, _, _, result = solve_reachable_ipm(decl, max_iter=2)
     assert not result.success
     assert result.status == "Maximum_Iterations_Exceeded"
@@ -149,9 +111,9 @@ def test_a_solve_cut_at_the_iteration_limit_is_a_failure():
 
 def test_bad_linear_solver_names_the_field():
     with pytest.raises(ValueError, match="^linear_solver: 'lu'"):
-        solve_reachable_ipm(_problem(4, False), linear_solver="lu")
+        solve_reachable_ipm(small_problem(4, False), linear_solver="lu")
     with pytest.raises(ValueError, match="^linear_solver: 'banded' needs the drift model off"):
-        solve_reachable_ipm(_problem(4, True), linear_solver="banded")
+        solve_reachable_ipm(small_problem(4, True), linear_solver="banded")
 
 
 def test_the_closed_form_ecc_range_is_the_exact_step():

@@ -4,10 +4,9 @@ reachable-activation problems, and its derivatives against CasADi's AD of the wh
 import casadi as ca
 import numpy as np
 import pytest
+from reachable_problems import DT, N_M, SUBSTEPS, small_problem
 
-from ocp.muscle import integrate_activation, integrate_frame
-from problems.dynamic_cme import DriftModel, ReachableCMEProblem
-from problems.static_cme import CMEWeights, StaticCMECost
+from ocp.muscle import integrate_frame
 from solvers.reachable import solve_reachable
 from solvers.reachable_sqp import (
     FREE_ACTIVATION_BOUNDS,
@@ -16,47 +15,10 @@ from solvers.reachable_sqp import (
     transcribe_reachable_ocp,
 )
 
-DT, SUBSTEPS, N_M = 0.01, 5, 3
-
-
-def _problem(t: int, drift: bool, seed: int = 0) -> ReachableCMEProblem:
-    """min sum_k ||a_k - target_k||^2 (+ metabolic, prior, drift): a target that jumps from
-    0 to 1, unreachable in one frame, so the reach constraints are active."""
-    a, u, h = ca.SX.sym("a", N_M), ca.SX.sym("u", N_M), ca.SX.sym("h")
-    target = np.zeros((t, N_M))
-    target[t // 2 :] = [1.0, 0.6, 0.8]
-    model = None
-    if drift:
-        rng = np.random.default_rng(seed)
-        mass = np.array([[2.0, 0.3], [0.3, 1.0]])
-        implicit = np.linalg.inv(mass + DT * np.diag([0.5, 0.2]))
-        model = DriftModel(
-            torque_matrix=rng.normal(size=(t, 2, N_M)),
-            torque_target=rng.normal(size=(t, 2)),
-            stiffness_matrix=rng.normal(size=(t, 2, N_M)),
-            passive_stiffness=rng.normal(size=(t, 2)),
-            velocity_gain=np.repeat((implicit @ mass)[None], t, axis=0),
-            torque_gain=np.repeat((DT * implicit)[None], t, axis=0),
-            range_of_motion=np.array([1.5, 2.0]),
-            weight=0.7,
-        )
-    return ReachableCMEProblem(
-        residual_matrices=np.repeat(np.eye(N_M)[None], t, axis=0),
-        residual_targets=target,
-        cost=StaticCMECost(np.ones(N_M), np.ones(1), weights=CMEWeights(metabolic=0.01)),
-        upper=np.ones(N_M),
-        frame_dt=DT,
-        substeps=SUBSTEPS,
-        activation_guess=np.full_like(target, 0.5),
-        step=ca.Function("step", [a, u, h], [integrate_activation(a, u, h)]),
-        drift=model,
-        prior_weight=0.1,
-    )
-
 
 @pytest.mark.parametrize("drift", [False, True])
 def test_the_sqp_optimum_equals_ipopts_to_1e_6(drift):
-    decl = _problem(16, drift)
+    decl = small_problem(16, drift)
     _, _, _, reference = solve_reachable(decl, {"ipopt": {"tol": 1e-12, "max_iter": 500}})
     assert reference.success, reference.status
     activation, excitation, clipped, result = solve_reachable_sqp(decl, tol=1e-10)
@@ -71,7 +33,7 @@ def test_the_sqp_optimum_equals_ipopts_to_1e_6(drift):
 
 
 def test_the_kkt_conditions_hold_by_automatic_differentiation_of_the_whole_nlp():
-    decl = _problem(12, True, seed=3)
+    decl = small_problem(12, True, seed=3)
     _, _, _, result = solve_reachable_sqp(decl, tol=1e-9)
     assert result.success
     prog = transcribe_reachable_ocp(decl)  # scale 1: the unscaled problem
@@ -92,7 +54,7 @@ def test_the_kkt_conditions_hold_by_automatic_differentiation_of_the_whole_nlp()
 
 @pytest.mark.parametrize("drift", [False, True])
 def test_assembled_jacobian_and_gauss_newton_hessian_equal_automatic_differentiation(drift):
-    decl = _problem(6, drift, seed=5)
+    decl = small_problem(6, drift, seed=5)
     prog = transcribe_reachable_ocp(decl, scale=3.0)
     nlp, p = prog["nlp"], prog["args"]["p"]
     x = np.random.default_rng(6).uniform(0.1, 0.9, nlp["x"].numel())
@@ -114,7 +76,7 @@ def test_assembled_jacobian_and_gauss_newton_hessian_equal_automatic_differentia
 
 
 def test_the_initial_point_is_feasible_and_the_structure_is_hpipms():
-    decl = _problem(10, True, seed=8)
+    decl = small_problem(10, True, seed=8)
     prog = transcribe_reachable_ocp(decl)
     nlp, args, s = prog["nlp"], prog["args"], prog["structure"]
     g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(args["x0"], args["p"])
@@ -125,14 +87,14 @@ def test_the_initial_point_is_feasible_and_the_structure_is_hpipms():
 
 
 def test_objective_scale_is_the_inverse_node_cost_of_the_guess():
-    decl = _problem(8, False)
+    decl = small_problem(8, False)
     r = decl.activation_guess - decl.residual_targets
     cost = np.sum(r**2) + np.sum((decl.cost.metabolic_diagonal() * decl.activation_guess) ** 2)
     assert objective_scale(decl) == pytest.approx(1.0 / cost, rel=1e-12)
 
 
 def test_a_failed_solve_reports_its_status_iterations_and_residual():
-    decl = _problem(16, True)
+    decl = small_problem(16, True)
     _, _, _, result = solve_reachable_sqp(decl, max_iter=1)
     assert not result.success
     assert result.status == "Maximum_Iterations_Exceeded"
