@@ -787,7 +787,7 @@ def repair_paths(
     finished : a folder that keeps each muscle's outcome as it is decided
         (``<muscle>.json``, written atomically), read back instead of searching again: a
         repair stopped midway resumes from its finished muscles (AAH's FPL alone searches
-        for about an hour). It is only valid for the same model, muscles, held DOFs,
+        for more than 45 minutes). It is only valid for the same model, muscles, held DOFs,
         settings and tolerances (``ocp.opensim.repaired_model`` keys it so).
 
     Returns
