@@ -31,10 +31,8 @@ from ocp.opensim.model import resolve_osim
 from ocp.opensim.path_repair import RepairTolerances, repair_paths
 from ocp.path_discontinuities import ScanSettings
 
-__all__ = ["REPAIR_TABLES", "RepairedModel", "repaired_model"]
+__all__ = ["RepairedModel", "repaired_model"]
 
-#: the tables a repair keeps, as ``PathRepair`` gives them
-REPAIR_TABLES = ("repair_diff", "repair_muscles", "default_lengths", "discontinuities_before")
 _INFO = "repair.json"
 
 
@@ -47,7 +45,8 @@ class RepairedModel:
     path : the repaired ``.osim`` (in the cache), or the original when no muscle needed
         or allowed a repair.
     original : the original ``.osim``.
-    tables : ``REPAIR_TABLES`` (``default_lengths`` only when a file was written).
+    tables : ``repair_diff``, ``repair_muscles``, ``discontinuities_before`` and, when a
+        file was written, ``default_lengths`` (``PathRepair``'s tables).
     counts : muscles ``repaired``, ``left`` and ``untouched``.
     cached : whether the entry was read from the cache rather than made now.
     """
@@ -141,13 +140,13 @@ def repaired_model(
         "tables": list(tables),
     }
     (partial / _INFO).write_text(json.dumps(info, indent=1))
-    if not cache:
-        path = output if result.output is not None else original
-        return RepairedModel(path, original, tables, result.counts(), cached=False)
-    try:
-        os.replace(partial, folder)
-    except OSError:  # another run finished the same entry first: keep theirs
-        shutil.rmtree(partial, ignore_errors=True)
-    shutil.rmtree(finished, ignore_errors=True)  # the entry holds every outcome now
-    made = _read(folder, original)
-    return RepairedModel(made.path, original, made.tables, made.counts, cached=False)
+    if cache:
+        try:
+            os.replace(partial, folder)
+        except OSError:  # another run finished the same entry first: keep theirs
+            shutil.rmtree(partial, ignore_errors=True)
+            return _read(folder, original)
+        shutil.rmtree(finished, ignore_errors=True)  # the entry holds every outcome now
+        output = folder / output.name
+    path = output if result.output is not None else original
+    return RepairedModel(path, original, tables, result.counts(), cached=False)

@@ -882,15 +882,19 @@ def _wrap_object_properties(obj) -> dict:
     for name in WRAP_PROPERTIES.get(kind, ("quadrant", "active")):
         value = getattr(typed, f"get_{name}")()
         if name == "dimensions":
-            value = [float(value.get(k)) for k in range(3)]
-        elif name == "quadrant":
-            value = str(value)
-        elif name == "active":
-            value = bool(value)
+            out[name] = [float(value.get(k)) for k in range(3)]
         else:
-            value = float(value)
-        out[name] = value
+            out[name] = _scalar_property(name, value)
     return out
+
+
+def _scalar_property(name: str, value):
+    """A wrap object's ``quadrant`` (text), ``active`` (bool) or size (float)."""
+    if name == "quadrant":
+        return str(value)
+    if name == "active":
+        return bool(value)
+    return float(value)
 
 
 def _default_posture(m, state, couplers: list[dict]) -> None:
@@ -975,12 +979,8 @@ def _set_property(obj, name: str, value) -> None:
     typed = _typed(obj)
     if name == "dimensions":
         value = osim.Vec3(*[float(v) for v in value])
-    elif name == "quadrant":
-        value = str(value)
-    elif name == "active":
-        value = bool(value)
     else:
-        value = float(value)
+        value = _scalar_property(name, value)
     getattr(typed, f"set_{name}")(value)
 
 

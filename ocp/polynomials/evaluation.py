@@ -20,6 +20,7 @@ from ocp.polynomials.sampling import MuscleDataset
 
 __all__ = [
     "accuracy_row",
+    "fit_rows",
     "main_branch_accuracy",
     "spline_baseline_row",
 ]
@@ -127,6 +128,21 @@ def main_branch_accuracy(
         "rmse_length_test_main_branch_pct": _pct(test["rmse_length"]),
         "rmse_moment_arm_test_main_branch_pct": _pct(test["rmse_moment_arm"]),
     }
+
+
+def fit_rows(
+    datasets: list[MuscleDataset],
+    polys: list[MusclePolynomial],
+    method: str,
+    max_power_length: int,
+    max_power_moment_arm: int,
+) -> list[dict]:
+    """One row per muscle: ``accuracy_row`` with ``main_branch_accuracy`` beside it."""
+    lp, mp = max_power_length, max_power_moment_arm
+    return [
+        accuracy_row(ds, poly, method) | main_branch_accuracy(ds, poly, lp, mp)
+        for ds, poly in zip(datasets, polys, strict=True)
+    ]
 
 
 def spline_baseline_row(ds: MuscleDataset, max_dofs: int) -> dict:

@@ -21,11 +21,12 @@ from typing import Any
 import pandas as pd
 
 from experiments.core.context import RunContext
+from experiments.kinds.polynomials.targets import SEED_UP, TARGETS
 from experiments.reporting.tools import Tables, md_table
 from ocp.kinematics_source import exact_source
 from ocp.opensim.model import resolve_osim
 from ocp.opensim.repaired_model import RepairedModel, repaired_model
-from ocp.polynomials.evaluation import accuracy_row, main_branch_accuracy
+from ocp.polynomials.evaluation import fit_rows
 from ocp.polynomials.sampling import SamplingConfig
 from ocp.polynomials.whole_model import fit_muscles, sample_muscles
 
@@ -34,10 +35,11 @@ __all__ = ["RAW_TABLE", "raw_path_rows", "repair_model", "repair_report", "repai
 #: the table of the repaired muscles' fits on their original paths
 RAW_TABLE = "raw_paths"
 _SHORT = {"unconstrained": "UP", "constrained": "CP", "exact": "exact"}
-#: the seed's Table 2-2 means over its 33 actuators (test RMSE, %)
+_SEED_CP = {t.name: t.seed for t in TARGETS}
+#: the seed's Table 2-2 means over its 33 actuators (test RMSE, %), per mode
 SEED_TABLE_2_2 = {
-    "unconstrained": (0.0383, 0.757),
-    "constrained": (0.0382, 0.757),
+    "unconstrained": (SEED_UP["rmse_length_pct"], SEED_UP["rmse_moment_arm_pct"]),
+    "constrained": (_SEED_CP["rmse_length"], _SEED_CP["rmse_moment_arm"]),
 }
 
 
@@ -83,8 +85,7 @@ def raw_path_rows(
     )
     rows = []
     for mode in config.modes:
-        for ds, poly in zip(datasets, fit_muscles(datasets, mode, lp, mp), strict=True):
-            rows.append(accuracy_row(ds, poly, mode) | main_branch_accuracy(ds, poly, lp, mp))
+        rows += fit_rows(datasets, fit_muscles(datasets, mode, lp, mp), mode, lp, mp)
     return pd.DataFrame(rows)
 
 
@@ -130,11 +131,11 @@ def _per_muscle(tables: Tables) -> pd.DataFrame:
     cols = ["muscle", "rmse_length_test_pct", "rmse_moment_arm_test_pct"]
     before = raw[raw.method == mode][cols]
     after = fit[fit.method == mode][cols]
-    joined = before.merge(after, on="muscle", suffixes=(" raw", " repaired"))
-    return joined.rename(
-        columns=lambda c: c.replace("rmse_length_test_pct", f"{_SHORT[mode]} length %").replace(
-            "rmse_moment_arm_test_pct", f"{_SHORT[mode]} moment arm %"
-        )
+    short = _SHORT[mode]
+    names = {"rmse_length_test_pct": f"{short} length %",
+             "rmse_moment_arm_test_pct": f"{short} moment arm %"}  # fmt: skip
+    return before.rename(columns=names).merge(
+        after.rename(columns=names), on="muscle", suffixes=(" raw", " repaired")
     )
 
 

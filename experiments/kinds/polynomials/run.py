@@ -41,11 +41,7 @@ from ocp.kinematics import ExactKinematics
 from ocp.kinematics_source import exact_source
 from ocp.opensim.model import is_osim
 from ocp.polynomials.benchmark import benchmark_evaluators
-from ocp.polynomials.evaluation import (
-    accuracy_row,
-    main_branch_accuracy,
-    spline_baseline_row,
-)
+from ocp.polynomials.evaluation import fit_rows, spline_baseline_row
 from ocp.polynomials.structure import MIN_MUSCLES, structure_tables
 from ocp.polynomials.whole_model import fit_muscles, polynomial_set, sample_muscles
 
@@ -101,18 +97,19 @@ def run(config: Config, ctx: RunContext) -> None:
     """Sample, fit, spline baseline, benchmark, structure; then :func:`report`."""
     lp, mp = config.max_power_length, config.max_power_moment_arm
     source, repaired, written = config.model, None, {}
+    configured = sampling_config(config)
     if config.repair_paths:  # an .osim model's paths repaired first (Config.check)
         with ctx.stage("repair"):
-            repaired = repair_model(config, sampling_config(config), ctx)
+            repaired = repair_model(config, configured, ctx)
             source = str(repaired.path)
             written |= repaired.tables
     with ctx.stage("sample"):
         if is_osim(source):  # OpenSim: its own loader and kinematics (docs/opensim.md)
-            model, exact, sampling = exact_source(source, sampling_config(config), config.muscles)
+            model, exact, sampling = exact_source(source, configured, config.muscles)
         else:
             model = load_configured_model(config)
             exact = ExactKinematics(model)
-            sampling = sampling_config(config)
+            sampling = configured
             if model.held_dofs:  # the model's held DOFs are never sampled (myoarm_r's arm)
                 held = tuple(d for d in model.held_dofs if d not in sampling.hold_dofs)
                 sampling = replace(sampling, hold_dofs=sampling.hold_dofs + held)
@@ -137,13 +134,10 @@ def run(config: Config, ctx: RunContext) -> None:
             )
             generation_s[mode] = time.perf_counter() - t0
             ctx.log(f"  {mode}: {generation_s[mode]:.1f} s")
-            for ds, poly in zip(datasets, fits[mode], strict=True):
-                rows.append(accuracy_row(ds, poly, mode) | main_branch_accuracy(ds, poly, lp, mp))
+            rows += fit_rows(datasets, fits[mode], mode, lp, mp)
     if repaired is not None and repaired.repaired_muscles:
         with ctx.stage("raw paths"):  # the repaired muscles on the model as shipped
-            written[RAW_TABLE] = raw_path_rows(
-                config, sampling_config(config), repaired.repaired_muscles, ctx
-            )
+            written[RAW_TABLE] = raw_path_rows(config, configured, repaired.repaired_muscles, ctx)
     with ctx.stage("spline"):
         rows += [spline_baseline_row(ds, config.spline_max_dofs) for ds in datasets]
     written["fit_summary"] = pd.DataFrame(rows)

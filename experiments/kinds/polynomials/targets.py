@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from experiments.reporting.targets import Target
 
-__all__ = ["SPLINE_SEED", "TARGETS"]
+__all__ = ["SEED_UP", "SPLINE_SEED", "TARGETS"]
+
+#: the seed's UP means, Table 2-2 (its CP values are the targets below)
+SEED_UP = {"rmse_length_pct": 0.0383, "rmse_moment_arm_pct": 0.757}
 
 #: the seed's cubic-spline baseline, Table 2-3 (the spline has no target of its own)
 SPLINE_SEED = {
