@@ -61,6 +61,7 @@ from ocp.path_discontinuities import (
     LineScan,
     ScanSettings,
     find_discontinuities,
+    scan_lines,
 )
 
 __all__ = [
@@ -461,7 +462,7 @@ class PathRepair:
         (all applied so far, the last one new), the scan (``test`` lines or ``full``),
         the default-pose length change (mm), the worst moment-arm change on the
         continuous region (%; NaN when the length change already failed) and the
-        discontinuities left on those lines (-1: not scanned)."""
+        discontinuities left on those lines (-1: not searched, a tolerance failed)."""
         rows = [row for m in self.muscles for row in m.trials]
         return pd.DataFrame(rows, columns=list(CANDIDATE_COLUMNS))
 
@@ -501,7 +502,8 @@ def repaired_name(model: str | Path) -> Path:
 @dataclass
 class _Trial:
     """One candidate, evaluated: ``found`` is None when the default-pose length failed
-    and the lines were not scanned."""
+    (the lines were not scanned; ``change`` NaN) or the moment-arm change failed (they
+    were not searched for discontinuities)."""
 
     edits: list[WrapEdit]
     length_change: float
@@ -561,18 +563,26 @@ class _MuscleSearch:
         return float(probe.states(np.zeros((1, 0))).lengths[0])
 
     def trial(self, edits: list[WrapEdit], full: bool = False, screen: bool = True) -> _Trial:
-        """Evaluate ``edits`` on the test lines (``full``: on all lines); with ``screen``,
-        lines are not scanned when the default-pose length already fails."""
+        """Evaluate ``edits`` on the test lines (``full``: on all lines).
+
+        With ``screen``, a candidate that already fails a tolerance is not searched for
+        discontinuities: the lines are not scanned when the default-pose length fails,
+        and their flagged intervals are not narrowed when the moment-arm change, which
+        the samples alone decide, fails. Neither can pass then, so the search's outcome
+        is the same; the narrowing is most of a scan's cost (24 halvings of each flagged
+        interval: FPL's test lines hold 222)."""
         t = _Trial(edits, self._default_length(edits) - self.default_length)
         if not (screen and abs(t.length_change) > self.tolerances.length):
             probe = self._probe(edits, self.dofs)
             lines = self.scan.lines if full else self.test_scan.lines
             original = self.scan if full else self.test_scan
             masks = self.masks if full else self.test_masks
-            t.found, changed = find_discontinuities(
-                probe, lines, self.settings, scales=self.scan.scales
-            )
+            changed = scan_lines(probe, lines)
             t.change = moment_arm_change(original, changed, masks, self.scales)
+            if not (screen and t.change > self.tolerances.moment_arm):
+                t.found, _ = find_discontinuities(
+                    probe, lines, self.settings, scan=changed, scales=self.scan.scales
+                )
         self.log.append((t, full))
         return t
 
@@ -606,7 +616,7 @@ class _MuscleSearch:
     def _closest(self, rejected: list[_Trial]) -> str:
         """Why nothing passed: the rejected candidate nearest the tolerances that removes
         every discontinuity of the test lines (of the 40 with the smallest default-pose
-        change, scanned now where the length screened them out)."""
+        change, searched now where a tolerance screened them out)."""
         by_length = sorted(rejected, key=lambda r: abs(r.length_change))[:40]
         cleared = []
         for r in by_length:
