@@ -175,11 +175,19 @@ class MuscleDrivenSimulator:
         self._full_mass = np.zeros((m.nv, m.nv))
 
     def _muscle_torque(self, activation: np.ndarray) -> np.ndarray:
+        """tau = -(dL/dq)^T F(a, L, Ldot) at the current state, Ldot = (dL/dq) qdot.
+
+        The length rate is computed here, not read from ``actuator_velocity``: MuJoCo
+        leaves that at zero while actuation is disabled (as it is during ``simulate``), which
+        silently dropped force-velocity (FV = 1) from the forward simulation while the
+        inverse model (``problems.static_cme.torque_rows``) has it.
+        """
         d = self._d
         mujoco.mju_sparse2dense(
             self._dense_moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind
         )
-        force = muscle_force(activation, d.actuator_length, d.actuator_velocity, self.params)
+        length_rate = self._dense_moment @ d.qvel
+        force = muscle_force(activation, d.actuator_length, length_rate, self.params)
         return generalized_force(self._dense_moment, force)
 
     def simulate(

@@ -215,3 +215,45 @@ def test_hermite_end_frame_shortcut_is_continuous_with_the_interpolant(model):
         q_start, qdot_start = _hermite(traj, k, 0.0, dofs)
         np.testing.assert_allclose(q_start, traj.q[k], atol=1e-15)
         np.testing.assert_allclose(qdot_start, traj.qdot[k], atol=1e-12)
+
+
+def test_the_forward_muscle_torque_at_a_moving_state_is_the_inverse_models(
+    model, params, kinematics
+):
+    """One model timestep from a grasp state at peak speed: the torque the simulator applied
+    at the cDOFs, recovered by inverse dynamics from its acceleration, is A a + tau_pass of
+    the static rows at that posture and velocity (FV of the velocity included). MuJoCo does
+    not fill ``actuator_velocity`` while actuation is disabled (3.17: zeros), so a length
+    rate read from it drops FV from the forward simulation only."""
+    from problems.static_cme import static_rows
+
+    traj = build_movement(model, "grasp")
+    k = int(np.argmax(np.abs(traj.qdot).sum(axis=1)))
+    q0, v0 = traj.q[k], traj.qdot[k]
+    dt = model.mj_model.opt.timestep
+    desired = Trajectory(  # others at constant velocity: their qacc is 0 over the step
+        "step",
+        np.array([0.0, dt]),
+        np.stack([q0, q0 + dt * v0]),
+        np.stack([v0, v0]),
+        np.zeros((2, model.n_dofs)),
+        traj.moving_dofs,
+    )
+    a = np.full(model.n_muscles, 0.3)
+    out = MuscleDrivenSimulator(model, params, "prescribed").simulate(
+        a[None].repeat(2, 0), desired, a, True
+    )
+    c = model.controlled_index
+    qacc = np.zeros(model.n_dofs)
+    qacc[c] = (out.qdot[1, c] - v0[c]) / dt
+    implicit_damping = dt * model.mj_model.dof_damping[c] * qacc[c]  # semi-implicit Euler
+    applied = inverse_dynamics(model, q0, v0, qacc)[0, c] + implicit_damping
+    rows = static_rows(kinematics, params, q0, v0, np.zeros(len(c)), c, model.range_of_motion)
+    expected = rows.torque_matrix @ a + rows.passive_torque
+    at_rest = static_rows(
+        kinematics, params, q0, 0 * v0, np.zeros(len(c)), c, model.range_of_motion
+    )
+    assert (
+        np.abs(at_rest.torque_matrix @ a - rows.torque_matrix @ a).max() > 0.05
+    )  # FV matters here
+    np.testing.assert_allclose(applied, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
