@@ -253,7 +253,6 @@ def test_the_forward_muscle_torque_at_a_moving_state_is_the_inverse_models(
     at_rest = static_rows(
         kinematics, params, q0, 0 * v0, np.zeros(len(c)), c, model.range_of_motion
     )
-    assert (
-        np.abs(at_rest.torque_matrix @ a - rows.torque_matrix @ a).max() > 0.05
-    )  # FV matters here
+    fv_effect = np.abs((at_rest.torque_matrix - rows.torque_matrix) @ a).max()
+    assert fv_effect > 0.05  # N m: FV matters at this state
     np.testing.assert_allclose(applied, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
