@@ -227,3 +227,26 @@ def test_aah_detection_finds_the_eight_known_muscles():
     summary = check.summary().set_index("muscle")
     assert summary.loc["RA_ED3", "biggest_jump_mm"] > 50
     assert summary.loc["RA_SUP", "wrap_objects"] == "RA_SUP"
+
+
+def test_a_conditional_via_point_is_kept_on_the_path_where_that_keeps_the_default_pose(
+    tmp_path,
+):
+    """m3's via point joins its path at q1 = 0.2 (a jump of millimetres). With the default
+    pose where the point is on the path (q1 = 0.5) and that branch the longer one (0.2 to
+    1.2 against -0.4 to 0.2), widening the point's range to q1's whole range removes the
+    jump: the repaired m3 is continuous and unchanged wherever the point was active."""
+    model = build(tmp_path / "via_on.osim", "+x", via=True, default=0.5)
+    out = tmp_path / "via_repaired.osim"
+    result = repair_paths(model, out, ["m3"])
+    row = result.muscle_table().iloc[0]
+    assert row.status == "repaired" and row.discontinuities_after == 0, row.reason
+    diff = result.diff()
+    assert list(diff.path_point) == ["m3_via"] and list(diff.property) == ["range"]
+    assert json.loads(diff.after.iloc[0]) == pytest.approx([-0.4, 1.2])
+    assert diff.written_as.iloc[0] == "m3/m3_via"
+    q = np.linspace(-0.4, 1.2, 16001)
+    new, old = lengths(out, ["m3"], q)[:, 0], lengths(model, ["m3"], q)[:, 0]
+    assert np.abs(np.diff(old)).max() > 1e-3  # the original jumps
+    assert np.abs(np.diff(new)).max() <= 0.2 * (q[1] - q[0])  # |dL/dq| <= 0.2 m
+    assert np.abs(new[q > 0.21] - old[q > 0.21]).max() < 1e-12

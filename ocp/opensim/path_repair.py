@@ -6,7 +6,11 @@ a time on each of the muscle's wrap objects (those involved in its discontinuiti
 first; ``candidate_edits``): the quadrant, the size (cylinder and sphere radius,
 ellipsoid dimensions, torus radii, by 15 factors from 0.5 to 1.5, finest (1%) near 1
 so that a change can stay within the default-pose tolerance), the cylinder's length, the
-PathWrap's method and its range of path points, or the wrap object switched off. A
+PathWrap's method and its range of path points, or the wrap object switched off. Where
+the length jumps because a conditional path point joins or leaves the path (AAH's BIClong,
+BICshort and PT about ``ra_wr_sup_pro``), the candidate is that point's range widened to
+its coordinate's whole range: the point then stays on the path on both sides, so the path
+keeps the branch it follows where the point is active (``point_edits``). A
 candidate is kept only if
 
 - the muscle's length at the model's default pose changes by at most
@@ -75,6 +79,7 @@ __all__ = [
     "candidate_edits",
     "continuous_region",
     "moment_arm_change",
+    "point_edits",
     "repair_paths",
     "repaired_name",
 ]
@@ -84,6 +89,7 @@ DIFF_COLUMNS = (
     "muscle",
     "wrap_object",
     "path_wrap",
+    "path_point",
     "property",
     "before",
     "after",
@@ -156,10 +162,11 @@ class RepairTolerances:
 
 @dataclass(frozen=True)
 class WrapEdit:
-    """One property change of a muscle's wrap: of the wrap object its PathWrap uses
+    """One property change of a muscle's path: of the wrap object its PathWrap uses
     (``target`` ``wrap_object``: ``radius``, ``length``, ``dimensions``,
-    ``inner_radius``, ``outer_radius``, ``quadrant``, ``active``) or of the PathWrap
-    itself (``path_wrap``: ``method``, ``range``)."""
+    ``inner_radius``, ``outer_radius``, ``quadrant``, ``active``), of the PathWrap
+    itself (``path_wrap``: ``method``, ``range``) or of one of its conditional path points
+    (``path_point``: ``range``; ``path_wrap`` and ``wrap_object`` are then "")."""
 
     muscle: str
     path_wrap: str
@@ -168,12 +175,20 @@ class WrapEdit:
     property: str
     before: Any
     after: Any
+    path_point: str = ""
+
+    @property
+    def element(self) -> str:
+        """What it changes: the conditional path point, or the PathWrap (with its wrap
+        object)."""
+        return self.path_point or self.path_wrap
 
     def request(self) -> dict:
         """The edit as the worker takes it."""
         return {
             "muscle": self.muscle,
             "path_wrap": self.path_wrap,
+            "path_point": self.path_point,
             "target": self.target,
             "property": self.property,
             "value": self.after,
@@ -247,6 +262,24 @@ def candidate_edits(muscle: str, wrap: dict, properties: dict, points: int) -> l
     if properties.get("active", True):
         out.append(edit("wrap_object", "active", True, False))
     return out
+
+
+def point_edits(muscle: str, point: dict, coordinate_range: Sequence[float]) -> list[WrapEdit]:
+    """The change tried on a conditional path point where the length jumps as it joins or
+    leaves the path: its range widened to its coordinate's whole range, so that it stays
+    on the path (none when it already spans it).
+
+    Parameters
+    ----------
+    muscle : the muscle.
+    point : its conditional path point (``name``, ``coordinate``, ``range``).
+    coordinate_range : (lower, upper) of that coordinate (rad or m).
+    """
+    before = [float(v) for v in point["range"]]
+    after = [float(coordinate_range[0]), float(coordinate_range[1])]
+    if before[0] <= after[0] and before[1] >= after[1]:
+        return []
+    return [WrapEdit(muscle, "", "", "path_point", "range", before, after, point["name"])]
 
 
 def continuous_region(
@@ -445,12 +478,13 @@ class PathRepair:
                         "muscle": m.muscle,
                         "wrap_object": e.wrap_object,
                         "path_wrap": e.path_wrap,
+                        "path_point": e.path_point,
                         "property": e.property,
                         "before": json.dumps(e.before),
                         "after": json.dumps(e.after),
                         "written_as": self.clones.get(key, e.wrap_object)
                         if e.target == "wrap_object"
-                        else f"{m.muscle}/{e.path_wrap}",
+                        else f"{m.muscle}/{e.element}",
                         "default_length_change_mm": 1e3 * m.default_length_change,
                         "worst_moment_arm_change_pct": 100 * m.worst_moment_arm_change,
                     }
@@ -487,7 +521,8 @@ class PathRepair:
 
 def _edits_text(edits: Sequence[WrapEdit]) -> str:
     return "; ".join(
-        f"{e.wrap_object}.{e.property} {json.dumps(e.before)} -> {json.dumps(e.after)}"
+        f"{e.path_point or e.wrap_object}.{e.property} {json.dumps(e.before)} -> "
+        f"{json.dumps(e.after)}"
         for e in edits
     )
 
@@ -594,12 +629,29 @@ class _MuscleSearch:
             and t.change <= self.tolerances.moment_arm
         )
 
-    def wraps_in_order(self) -> list[dict]:
-        """The muscle's PathWraps, those involved in most discontinuities first."""
+    def elements(self) -> list[tuple[str, list[WrapEdit]]]:
+        """What the search may change, each with its candidates: the muscle's PathWraps,
+        those involved in most discontinuities first (``candidate_edits``), then the
+        conditional path points where its length jumps (``point_edits``; none whose
+        coordinate is not sampled)."""
         involved: dict[str, int] = {}
         for dc in self.found:
             involved[dc.wrap_object] = involved.get(dc.wrap_object, 0) + 1
-        return sorted(self.info["wraps"], key=lambda w: -involved.get(w["wrap_object"], 0))
+        wraps = sorted(self.info["wraps"], key=lambda w: -involved.get(w["wrap_object"], 0))
+        points = int(self.info["path_points"])
+        objects = self.wrap_objects
+        out = [
+            (w["path_wrap"], candidate_edits(self.muscle, w, objects[w["wrap_object"]], points))
+            for w in wraps
+        ]
+        joining = {d.path_point for d in self.found if d.path_point and not d.wrap_object}
+        for point in self.info["conditional_points"]:
+            if point["name"] in joining and point["coordinate"] in self.model.dof_names:
+                j = self.model.dof_names.index(point["coordinate"])
+                out.append(
+                    (point["name"], point_edits(self.muscle, point, self.model.dof_range[j]))
+                )
+        return out
 
     def _left(self, reason: str) -> MuscleRepair:
         n = len(self.found)
@@ -645,31 +697,18 @@ class _MuscleSearch:
 
     def run(self) -> MuscleRepair:
         """Search, confirm, and return the outcome."""
-        via = sorted({d.path_point for d in self.found if d.path_point and not d.wrap_object})
-        if via:
-            where = ", ".join(
-                f"{p['name']} ({p['coordinate']} {p['range'][0]:.6g} to {p['range'][1]:.6g})"
-                for p in self.info["conditional_points"]
-                if p["name"] in via
-            )
-            return self._left(
-                "its length jumps where conditional path points join or leave the path "
-                f"({where}); no wrap-object change removes those"
-            )
         applied: list[WrapEdit] = []
         remaining = len(self.test_found)
         changed: set[str] = set()
         finalists: list[_Trial] = []
         rejected: list[_Trial] = []
-        for _ in range(len(self.info["wraps"])):
+        elements = self.elements()
+        for _ in range(len(elements)):
             passing = []
-            for wrap in self.wraps_in_order():
-                if wrap["path_wrap"] in changed:
+            for element, candidates in elements:
+                if element in changed:
                     continue
-                props = self.wrap_objects[wrap["wrap_object"]]
-                for edit in candidate_edits(
-                    self.muscle, wrap, props, int(self.info["path_points"])
-                ):
+                for edit in candidates:
                     t = self.trial([*applied, edit])
                     (passing if self.passes(t) else rejected).append(t)
             passing.sort(key=_Trial.key)
@@ -677,7 +716,7 @@ class _MuscleSearch:
                 break
             best = passing[0]
             applied = best.edits
-            changed.add(applied[-1].path_wrap)
+            changed.add(applied[-1].element)
             remaining = len(best.found or ())
             if remaining == 0:
                 finalists = [p for p in passing if not p.found]

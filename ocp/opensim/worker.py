@@ -994,12 +994,23 @@ def _edit_path_wrap(pw, prop: str, value) -> None:
         raise ValueError(f"path wrap property {prop!r}; allowed: method, range")
 
 
+def _edit_path_point(gp, name: str, prop: str, value) -> None:
+    cpp = osim.ConditionalPathPoint.safeDownCast(gp.updPathPointSet().get(name))
+    if cpp is None or prop != "range":
+        raise ValueError(
+            f"path point {name!r} property {prop!r}; allowed: the range of a conditional path point"
+        )
+    cpp.set_range(0, float(value[0]))
+    cpp.set_range(1, float(value[1]))
+
+
 def _apply_edits(m, edits: list[dict], clone: bool) -> dict[str, str]:
     """Apply ``edits`` to model ``m`` (connected, not yet re-initialised).
 
     Each edit names a ``muscle``, one of its ``path_wrap``s, a ``target`` (``path_wrap``:
     the muscle's own PathWrap, ``method`` or ``range``; ``wrap_object``: the wrap object
-    it uses, one of ``WRAP_PROPERTIES``), a ``property`` and a ``value``. With ``clone``,
+    it uses, one of ``WRAP_PROPERTIES``; ``path_point``: the range of its conditional
+    path point ``path_point``), a ``property`` and a ``value``. With ``clone``,
     a wrap object another path also uses is first copied, as ``<object>_<muscle>`` on the
     same frame, for this muscle alone (so every other path stays as it was). Returns the
     clones made: {muscle/path_wrap: clone name}.
@@ -1016,6 +1027,9 @@ def _apply_edits(m, edits: list[dict], clone: bool) -> dict[str, str]:
     for e in edits:
         pa = osim.PathActuator.safeDownCast(fs.get(e["muscle"]))
         gp = osim.GeometryPath.safeDownCast(pa.updPath())
+        if e["target"] == "path_point":
+            _edit_path_point(gp, e.get("path_point", ""), e["property"], e["value"])
+            continue
         pw = gp.updWrapSet().get(e["path_wrap"])
         if e["target"] == "path_wrap":
             _edit_path_wrap(pw, e["property"], e["value"])
