@@ -69,7 +69,9 @@ def report(config: ExperimentConfig, tables, ctx: RunContext) -> None:
             'on every cDOF, so "1 x K*" below is 1 N m/rad (the seed\'s protocol for Figs. '
             "3-4 to 3-7; the `k_star` table lists the values)."
         )
-    ctx.report(stiffness_findings(tables["stiffness"], tables["tracking"], labels))
+    ctx.report(
+        stiffness_findings(tables["stiffness"], tables["tracking"], tables["ocp_stats"], labels)
+    )
     if tables.get("forward_spread") is not None:
         noise = config.forward_spread.noise
         ctx.report(spread_findings(tables["tracking"], tables["forward_spread"], noise))

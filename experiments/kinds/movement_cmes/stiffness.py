@@ -10,9 +10,14 @@ eq. 3-11) and ``tracking`` (the forward check's mean |deviation| per case and cD
   levels with stiffness rows; it is set beside the r within one level and the r of the
   per-case means, which separate what varies along a movement (the torque demand) from
   what varies between levels.
+- ``r_side_by_side``: those r per cDOF with the methods in adjacent columns and a mean
+  row, beside the seed's mean r (``TARGETS``' ``coactivation_stiffness_r``).
 - ``slopes``: measured against desired stiffness per method and level (Fig. 3-6B).
 - ``stiffness_gain``: the tracking at each level against 0 x K* and "any" per method: what
   stiffness buys in the open-loop forward check (Fig. 3-9).
+- ``level_table``: per level, each method's tracking, on how many movements the OCP
+  tracks at least as well as the sequential method, and the OCP's solves (converged,
+  wall seconds, iterations) from ``ocp_stats``.
 - ``spread_table`` / ``spread_findings``: each case's tracking beside its perturbed forward
   checks (``forward_spread`` table), and whether an OCP that tracks worse than the
   sequential method does so beyond what 1% of excitation noise alone makes.
@@ -24,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.kinds.movement_cmes.figures import _level
+from experiments.kinds.movement_cmes.targets import TARGETS
 from experiments.reporting.tools import md_table
 
 _R_COLUMNS = ["r_frames", "r_within_level", "r_case_means"]
@@ -31,6 +37,8 @@ _R_COLUMNS = ["r_frames", "r_within_level", "r_case_means"]
 __all__ = [
     "correlations",
     "desired_measured",
+    "level_table",
+    "r_side_by_side",
     "slopes",
     "spread_findings",
     "spread_table",
@@ -94,6 +102,91 @@ def correlations(stiffness: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(
         rows, columns=["method", "dof", "r_frames", "r_within_level", "r_case_means"]
     )
+
+
+#: the seed's mean r of coactivation against measured stiffness (Fig. 3-7B), declared once
+SEED_R = next(t.seed for t in TARGETS if t.name == "coactivation_stiffness_r")
+SEED_COLUMN = "seed (Fig. 3-7B)"
+
+
+def r_side_by_side(corr: pd.DataFrame, labels: dict | None = None) -> pd.DataFrame:
+    """The ``correlations`` with the methods side by side, beside the seed's mean r.
+
+    Parameters
+    ----------
+    corr : pandas.DataFrame
+        ``correlations(stiffness)``: method, dof and the three r.
+    labels : dict, optional
+        Readable DOF names (``dof_labels``); the DOF's own name where missing.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per cDOF (in the order the table has them) and a last row ``**mean**``
+        (the mean over the cDOFs, NaN left out); columns ``cDOF``, then per r column
+        (``r_frames``, ``r_within_level``, ``r_case_means``) one column per method in run
+        order (``sequential r_frames``, ``ocp r_frames``, ...), and ``seed (Fig. 3-7B)``:
+        the seed's mean r on the mean row, empty on the cDOF rows (the seed gives a mean and
+        a range, no value per cDOF).
+    """
+    labels = labels or {}
+    methods = list(dict.fromkeys(corr.method))
+    dofs = list(dict.fromkeys(corr.dof))
+    wide = corr.pivot(index="dof", columns="method", values=_R_COLUMNS).reindex(dofs)
+    columns = [(r, m) for r in _R_COLUMNS for m in methods]
+    wide = wide[columns]
+    wide.loc["**mean**"] = wide.mean()
+    wide.columns = [f"{m} {r}" for r, m in columns]
+    wide[SEED_COLUMN] = np.nan
+    wide.loc["**mean**", SEED_COLUMN] = SEED_R
+    wide.index = [labels.get(d, d) for d in wide.index]
+    return wide.rename_axis("cDOF").reset_index()
+
+
+def level_table(tracking: pd.DataFrame, stats: pd.DataFrame) -> pd.DataFrame:
+    """Per stiffness level: the tracking of each method and the OCP's solves.
+
+    Parameters
+    ----------
+    tracking : pandas.DataFrame
+        The ``tracking`` table (a failed OCP has no rows: it is not simulated).
+    stats : pandas.DataFrame
+        The ``ocp_stats`` table (method, stiffness, success, wall_seconds, iterations).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per level (run order): ``stiffness``; per method the mean |deviation|
+        over its simulated movements and the cDOFs (% of ROM); with both methods,
+        ``ocp <= sequential`` ("n of m": the movements where both were simulated and the
+        OCP's mean over the cDOFs is at most the sequential one's); with OCP solves,
+        ``ocp converged`` ("n of m" cases), ``ocp wall s median`` / ``max`` and ``ocp
+        iterations median`` / ``max`` over all of the level's OCPs, failed ones included.
+    """
+    controlled = tracking[tracking.controlled].assign(stiffness=lambda t: t.stiffness.astype(str))
+    keys = ["stiffness", "movement", "method"]
+    per_case = controlled.groupby(keys, sort=False).mean_abs_dev_pct_rom.mean().unstack("method")
+    stats = stats.assign(stiffness=stats.stiffness.astype(str))
+    ocp = stats[stats.method == "ocp"]
+    levels = list(dict.fromkeys([*stats.stiffness, *controlled.stiffness]))
+    rows = []
+    for level in levels:
+        row: dict = {"stiffness": level}
+        part = per_case.loc[level] if level in per_case.index.get_level_values(0) else None
+        for method in per_case.columns:
+            row[method] = part[method].mean() if part is not None else np.nan
+        if part is not None and {"ocp", "sequential"} <= set(part.columns):
+            both = part.dropna(subset=["ocp", "sequential"])
+            row["ocp <= sequential"] = f"{int((both.ocp <= both.sequential).sum())} of {len(both)}"
+        solves = ocp[ocp.stiffness == level]
+        if len(solves):
+            row["ocp converged"] = f"{int(solves.success.sum())} of {len(solves)}"
+            row["ocp wall s median"] = float(solves.wall_seconds.median())
+            row["ocp wall s max"] = float(solves.wall_seconds.max())
+            row["ocp iterations median"] = float(solves.iterations.median())
+            row["ocp iterations max"] = int(solves.iterations.max())
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def desired_measured(stiffness: pd.DataFrame) -> pd.DataFrame:
@@ -210,31 +303,33 @@ def _negative_stiffness(stiffness: pd.DataFrame, labels: dict) -> str:
     return text
 
 
-def stiffness_findings(stiffness: pd.DataFrame, tracking: pd.DataFrame, labels: dict) -> str:
-    """The report's stiffness section: r per cDOF pooled three ways, the slopes of
-    measured against desired stiffness per level, mean stiffness and coactivation per
+def stiffness_findings(
+    stiffness: pd.DataFrame, tracking: pd.DataFrame, stats: pd.DataFrame, labels: dict
+) -> str:
+    """The report's stiffness section: r per cDOF pooled three ways with the methods side
+    by side and the seed's mean r, the slopes of measured against desired stiffness per
+    level, the tracking and the OCP's solves per level, mean stiffness and coactivation per
     level, what stiffness buys in tracking, and the negative stiffness."""
-    corr = correlations(stiffness).assign(dof=lambda t: [labels.get(d, d) for d in t.dof])
+    corr = correlations(stiffness)
     means = stiffness.groupby(["method", "stiffness"], sort=False)[["k_measured", "coactivation"]]
     lines = [
         "### Stiffness and coactivation during the movements (seed Fig. 3-6B, 3-7B)",
         "",
         "Pearson r of measured stiffness against coactivation (eq. 3-11) per cDOF, over the "
-        'levels with stiffness rows ("any" left out). `r_frames` pools every frame of every '
-        "movement and level (the seed's Fig. 3-7B: mean r = 0.77, thumb flexion 0.57 to "
-        "wrist rotation 0.99); `r_within_level` is the r over the frames of one level, "
-        "averaged over the levels; `r_case_means` is over the per-(movement, level) means. "
-        "Along a movement the coactivation follows the torque demand, so frame-to-frame "
-        "variation within a level dilutes the pooled r unless the levels span a wide range "
-        "of stiffness (docs/dynamic_cmes.md):",
+        'levels with stiffness rows ("any" left out), per method side by side. `r_frames` '
+        "pools every frame of every movement and level (the seed's Fig. 3-7B: mean r = "
+        f"{SEED_R:g}, thumb flexion 0.57 to wrist rotation 0.99; the seed gives no value per "
+        "cDOF); `r_within_level` is the r over the frames of one level, averaged over the "
+        "levels; `r_case_means` is over the per-(movement, level) means. Along a movement "
+        "the coactivation follows the torque demand, so frame-to-frame variation within a "
+        "level dilutes the pooled r unless the levels span a wide range of stiffness "
+        "(docs/dynamic_cmes.md):",
         "",
     ]
     if corr.empty:
         lines.append("(no level with stiffness rows ran)")
     else:
-        mean_rows = corr.groupby("method", sort=False)[_R_COLUMNS].mean()
-        shown = pd.concat([corr, mean_rows.reset_index().assign(dof="**mean**")], ignore_index=True)
-        lines.append(md_table(shown.rename(columns={"dof": "cDOF"}), floatfmt=".2f"))
+        lines.append(md_table(r_side_by_side(corr, labels), floatfmt=".2f"))
     slope = slopes(stiffness)
     if not slope.empty:
         lines += [
@@ -245,8 +340,16 @@ def stiffness_findings(stiffness: pd.DataFrame, tracking: pd.DataFrame, labels: 
             "",
             md_table(slope.assign(stiffness=slope.stiffness.map(_level)), floatfmt=".3f"),
         ]
+    per_level = level_table(tracking, stats)
     gain = stiffness_gain(tracking)
     lines += [
+        "",
+        "Tracking per level: mean |deviation| over each method's simulated movements and "
+        "the cDOFs (% of ROM; a failed OCP is not simulated), the movements on which the "
+        "OCP tracks at least as well as the sequential method, and the OCP's solves (wall "
+        "seconds: build, solve, recovery, one core each):",
+        "",
+        md_table(per_level.assign(stiffness=per_level.stiffness.map(_level)), floatfmt=".3g"),
         "",
         "What stiffness buys in the open-loop forward check (Fig. 3-9): mean |deviation| over "
         'movements and cDOFs, % of ROM, and the gain against 0 x K* and "any" (> 0: the '
