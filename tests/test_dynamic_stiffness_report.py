@@ -164,7 +164,7 @@ def _stats():
         ("m2", 1, "ocp", False, 20.0, 300),
     ]
     columns = ["movement", "stiffness", "method", "success", "wall_seconds", "iterations"]
-    return pd.DataFrame(rows, columns=columns)  # levels read back from CSV as numbers
+    return pd.DataFrame(rows, columns=columns)  # levels as numbers: matched by their text
 
 
 def test_level_table_gives_tracking_and_ocp_solves_per_level():
