@@ -202,6 +202,12 @@ class ReachableNLP:
             self.cost_hessian[:, j, j] = 2.0 * self.wd2
             self.a_mat = d.torque_matrix[:, :, self.free]
             self.s_mat = d.stiffness_matrix[:, :, self.free]
+            tg = d.torque_gain[:-1]
+            # the second-order term of Phi_k (``drift_bilinear``, RiccatiKKT.rollout (K-4))
+            self.drift_bilinear = (
+                np.concatenate([decl.frame_dt * tg, tg], axis=1),
+                self.s_mat[:-1],
+            )
         self.closed_form = _numpy_matches(decl)
         if not self.closed_form:
             ecc = _ecc_range_function(decl)
@@ -668,13 +674,9 @@ class _Loop:
         if not nlp.nc:
             step = alpha * dx
             return self.evaluate(st.a + step, st.y), step
-        gaps = (1.0 - alpha) * ev["h"]
-
-        def deviation(k, dx_k):
-            a_k, y_k = st.a[k] + dx_k[:m], st.y[k] + dx_k[m:]
-            return nlp.drift_step(k, a_k, y_k) + gaps[k] - st.y[k + 1]
-
+        # Phi_k(a_k + da, y_k + dy) + (1 - alpha) h_k - y_{k+1} = E_k dx - alpha h_k + the
+        # bilinear term of the stiffness rows (exactly: Phi_k is bilinear in a and dq)
         start = time.perf_counter()
-        step = self.fac.rollout(alpha, dx[0, :m], deviation)
+        step = self.fac.rollout(alpha, dx[0, :m], -alpha * ev["h"], nlp.drift_bilinear)
         self.timer.add("function", start)
         return self.evaluate(st.a + step[:, :m], st.y + step[:, m:]), step

@@ -107,21 +107,25 @@ class RiccatiKKT:
     p_a,k+1; the multipliers are lambda_k = -(P_{k+1} x_{k+1} + p_{k+1})_y.
     """
 
-    def __init__(self, kkt: StageKKT, cost_to_go, inverses, gains, feeds) -> None:
+    def __init__(self, kkt: StageKKT, cost_to_go, inverses, transitions) -> None:
         self.kkt, self.cost_to_go = kkt, cost_to_go
-        self.inverses, self.gains, self.feeds = inverses, gains, feeds
+        self.inverses, self.transitions = inverses, transitions
 
     @classmethod
     def factor(cls, kkt: StageKKT) -> RiccatiKKT | None:
         """The backward recursion (K-3) over the stages. Per stage it keeps P_aa^-1 (from
-        its Cholesky factor), K_k and the (nx, m + ny) map [-K_k', E_k'] of the next
-        stage's linear term, so that a solve is matrix-vector products only."""
+        its Cholesky factor) and the closed-loop transition G_k = [-K_k; E_k] (nx, nx), so
+        that x_{k+1} = G_k x_k + [-P_aa^-1 f_k; e_k] and the next stage's linear term is
+        q_k + G_k' (P_{k+1}[:, y] e_k + p_{k+1}): a solve is one matrix-vector product per
+        stage and direction. G_k is written in place (one (T - 1, nx, nx) array; the
+        ``numpy.hstack`` of [-K_k', E_k'] per stage that it replaces was a fifth of the
+        factorisation's time on grasp)."""
         m, t = kkt.n_muscles, kkt.n_stages
         h, c, e = kkt.hessian, kkt.coupling, kkt.dynamics
-        ny = kkt.ny
         p_all = np.empty_like(h)
         p_all[-1] = h[-1]
-        inverses, gains, feeds = [None] * t, [None] * (t - 1), [None] * (t - 1)
+        inverses = [None] * t
+        transitions = np.empty((t - 1, h.shape[1], h.shape[1]))
         diag = np.arange(m)
         eye = np.eye(m)
         for k in range(t - 2, -1, -1):
@@ -131,72 +135,82 @@ class RiccatiKKT:
                 return None
             inverse = _cho_solve(factor, eye)
             inverses[k + 1] = inverse
-            if ny:
-                ek = e[k]
-                f = p[:m, m:] @ ek
-                f[diag, diag] += c[k]
-                p_new = h[k] + ek.T @ (p[m:, m:] @ ek)
-            else:
-                f = np.diag(c[k])
-                p_new = h[k].copy()
-            gain = inverse @ f
+            ek = e[k]  # (ny, nx); without drift (0, nx) and every product below is 0
+            f = p[:m, m:] @ ek
+            f[diag, diag] += c[k]
+            p_new = h[k] + ek.T @ (p[m:, m:] @ ek)
+            gain = np.matmul(inverse, f, out=transitions[k, :m])
             p_new -= f.T @ gain
             p_all[k] = 0.5 * (p_new + p_new.T)
-            gains[k] = gain
-            feeds[k] = np.hstack([-gain.T, e[k].T]) if ny else -gain.T
+            transitions[k, :m] *= -1.0
+            transitions[k, m:] = ek
         factor = _cholesky(p_all[0][:m, :m])  # y_0 = 0: only a_0 is free
         if factor is None:
             return None
         inverses[0] = _cho_solve(factor, eye)
-        return cls(kkt, p_all, inverses, gains, feeds)
+        return cls(kkt, p_all, inverses, transitions)
 
     def solve(self, q: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """x (T, nx) and lambda (N, ny) of (K-2) for the right-hand side ``q`` (T, nx),
         ``e`` (N, ny)."""
         kkt = self.kkt
-        m, t, ny = kkt.n_muscles, kkt.n_stages, kkt.ny
-        p_all, dyn = self.cost_to_go, kkt.dynamics
+        m, t = kkt.n_muscles, kkt.n_stages
+        p_all, g = self.cost_to_go, self.transitions
         lin = np.empty_like(q)
         lin[-1] = q[-1]
         feed = np.empty((t - 1, m))
-        if ny:  # the parts of the recursion that do not depend on the stage before
-            ep = np.einsum("tij,tj->ti", p_all[1:, :, m:], e)  # P_{k+1}[:, y] e_k
+        # the part of the recursion that does not depend on the stage before:
+        # P_{k+1}[:, y] e_k (zeros without drift)
+        ep = np.einsum("tij,tj->ti", p_all[1:, :, m:], e)
         for k in range(t - 2, -1, -1):
-            pl = lin[k + 1]
-            if ny:
-                f = ep[k, :m] + pl[:m]
-                lin[k] = q[k] + self.feeds[k] @ (ep[k] + pl)
-            else:
-                f = pl[:m]
-                lin[k] = q[k] + self.feeds[k] @ pl
-            feed[k] = self.inverses[k + 1] @ f
+            v = ep[k] + lin[k + 1]
+            feed[k] = self.inverses[k + 1] @ v[:m]
+            lin[k] = q[k] + g[k].T @ v
         self.feed = feed  # the last solve's feedforward terms (``rollout``)
+        offset = np.hstack([-feed, e])
         x = np.zeros_like(q)
         x[0, :m] = -self.inverses[0] @ lin[0][:m]
         for k in range(t - 1):
-            x[k + 1, :m] = -(self.gains[k] @ x[k] + feed[k])
-            if ny:
-                x[k + 1, m:] = dyn[k] @ x[k] + e[k]
-        lam = np.zeros((t - 1, ny))
-        if ny:
-            grad = np.einsum("tij,tj->ti", p_all[1:], x[1:]) + lin[1:]
-            lam = -grad[:, m:]
-        return x, lam
+            x[k + 1] = g[k] @ x[k] + offset[k]
+        grad = np.einsum("tij,tj->ti", p_all[1:], x[1:]) + lin[1:]
+        return x, -grad[:, m:]
 
-    def rollout(self, alpha: float, first: np.ndarray, deviation) -> np.ndarray:
-        """The step of a nonlinear forward pass with the Riccati feedback (as in DDP):
-        dx_0 = alpha * ``first`` (the a-part of the last solve's x_0), then
-        da_{k+1} = -(K_k dx_k + alpha * feed_k), where ``deviation(k, da_k, dy_k_known)``
-        returns dy_{k+1} (the change of the next drift state through the nonlinear
-        dynamics). With linear dynamics and alpha = 1 it is the last solve's x. Returns dx
+    def rollout(
+        self,
+        alpha: float,
+        first: np.ndarray,
+        offset: np.ndarray,
+        bilinear: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """The step of a forward pass with the Riccati feedback (as in DDP) through
+        dynamics that are linear but for one bilinear term:
+
+            dx_0 = [alpha * first, 0],  da_{k+1} = -(K_k dx_k + alpha * feed_k),
+            dy_{k+1} = E_k dx_k + offset_k [+ U_k ((S_k da_k) * dy_k[:c])],        (K-4)
+
+        ``first`` the a-part of the last solve's x_0, ``offset`` (N, ny), ``bilinear``
+        = (U (N, ny, c), S (N, c, m)) or None. The drift model's Phi_k is of this form
+        exactly (its one nonlinearity is the stiffness rows' (S_k a_k) * dq_k), so its
+        nonlinear forward pass is (K-4) with E_k its Jacobian and offset the gap terms:
+        per stage three small products instead of a call of the drift step. With
+        ``bilinear`` None, alpha = 1 and offset = e it is the last solve's x. Returns dx
         (T, nx)."""
         kkt = self.kkt
-        m, t = kkt.n_muscles, kkt.n_stages
+        m, t, g = kkt.n_muscles, kkt.n_stages, self.transitions
         dx = np.zeros((t, m + kkt.ny))
         dx[0, :m] = alpha * first
+        shift = np.hstack([-alpha * self.feed, offset])
+        if bilinear is None:
+            for k in range(t - 1):
+                dx[k + 1] = g[k] @ dx[k] + shift[k]
+            return dx
+        outer, s_mat = bilinear
+        c = s_mat.shape[1]
         for k in range(t - 1):
-            dx[k + 1, :m] = -(self.gains[k] @ dx[k] + alpha * self.feed[k])
-            dx[k + 1, m:] = deviation(k, dx[k])
+            x = dx[k]
+            nxt = g[k] @ x + shift[k]
+            nxt[m:] += outer[k] @ ((s_mat[k] @ x[:m]) * x[m : m + c])
+            dx[k + 1] = nxt
         return dx
 
 

@@ -184,11 +184,59 @@ def test_the_structured_solves_equal_a_dense_solve_of_the_kkt_system(data, drift
     assert _close(x, x_ref) and (not drift or _close(lam, lam_ref))
     if drift:  # the feedback rollout of the last solve, dynamics linear: the same step
         m = kkt.n_muscles
-        step = fac.rollout(1.0, x[0, :m], lambda k, dx: kkt.dynamics[k] @ dx + e[k])
+        step = fac.rollout(1.0, x[0, :m], e)
         assert _close(step, x_ref)
     else:
         xb, _ = BandedKKT.factor(kkt).solve(q, e)
         assert _close(xb, x_ref)
+
+
+@settings(max_examples=30, deadline=None)
+@given(data=st.data(), alpha=st.floats(0.05, 1.0))
+def test_the_bilinear_rollout_is_the_feedback_law_through_its_dynamics(data, alpha):
+    """(K-4): the a-rows follow a_{k+1} = -(K_k dx_k + alpha feed_k) with K_k = P_aa^-1 F_k
+    of (K-3), recomputed here from the cost-to-go, and the y-rows the bilinear dynamics."""
+    kkt, q, e = _random_kkt(data, True)
+    m, ny, n = kkt.n_muscles, kkt.ny, kkt.n_stages - 1
+    c = ny // 2
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31 - 1), label="seed2"))
+    outer, s_mat = rng.normal(size=(n, ny, c)), rng.normal(size=(n, c, m))
+    offset, first = rng.normal(size=(n, ny)), rng.normal(size=m)
+    fac = RiccatiKKT.factor(kkt)
+    x, _ = fac.solve(q, e)
+    step = fac.rollout(alpha, first, offset, (outer, s_mat))
+    p = fac.cost_to_go
+    ref = np.zeros_like(step)
+    ref[0, :m] = alpha * first
+    for k in range(n):
+        f = p[k + 1, :m, m:] @ kkt.dynamics[k]
+        f[:, :m] += np.diag(kkt.coupling[k])
+        gain = np.linalg.solve(p[k + 1, :m, :m], f)
+        da = ref[k, :m]
+        ref[k + 1, :m] = -(gain @ ref[k] + alpha * fac.feed[k])
+        bil = outer[k] @ ((s_mat[k] @ da) * ref[k, m : m + c])
+        ref[k + 1, m:] = kkt.dynamics[k] @ ref[k] + offset[k] + bil
+    assert _close(step, ref)
+    # the feedforward of the last solve: its own x at alpha = 1 with the linear dynamics
+    assert _close(fac.rollout(1.0, x[0, :m], e, (0.0 * outer, s_mat)), x)
+
+
+def test_the_drift_step_is_its_jacobian_plus_the_bilinear_term():
+    """Phi_k(a + da, y + dy) - Phi_k(a, y) = E_k dx + U_k ((S_k da) * ddq) exactly (the
+    rollout of the IPM's line search uses this instead of Phi_k)."""
+    from solvers.reachable_ipm import ReachableNLP
+
+    nlp = ReachableNLP(small_problem(8, True, seed=3))
+    rng = np.random.default_rng(4)
+    a, y = rng.uniform(0, 1, size=(nlp.t, nlp.m)), rng.normal(size=(nlp.t, 2 * nlp.nc))
+    dx = rng.normal(size=(nlp.t, nlp.nx))
+    _, jac = nlp.drift_all(a, y)
+    outer, s_mat = nlp.drift_bilinear
+    for k in range(nlp.t - 1):
+        da, dy = dx[k, : nlp.m], dx[k, nlp.m :]
+        change = nlp.drift_step(k, a[k] + da, y[k] + dy) - nlp.drift_step(k, a[k], y[k])
+        model = jac[k] @ dx[k] + outer[k] @ ((s_mat[k] @ da) * dy[: nlp.nc])
+        np.testing.assert_allclose(change, model, rtol=1e-12, atol=1e-12)
 
 
 def test_an_indefinite_system_is_reported_not_factorised():
