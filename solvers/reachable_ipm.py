@@ -27,8 +27,12 @@ ECC curvature z F'' on the diagonal, the bilinear drift curvature in the (a, dq)
 :mod:`solvers.reachable_kkt`, H_k + J_g' (Z / G) J_g: per stage a dense block, a diagonal
 coupling of a_k and a_{k+1}, the drift dynamics as its equality rows.
 
-- Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu_0 = 0.1, mu falls by
-  min(0.2 mu, mu^1.5) once the barrier problem's error is <= 10 mu, down to tol / 10.
+- Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu falls by min(0.2 mu, mu^1.5)
+  once the barrier problem's error is <= 10 mu, down to tol / 10; mu_0 = 0.01, not
+  IPOPT's 0.1: the start (the sequential solution) is near the optimum. Measured on grasp
+  and wrist_ps at 1 x K* (docs/dynamic_cmes.md): 40 and 47 iterations against 46 and 55
+  at 0.1 (0.001: 42 and 47; 1e-4: 47 and 49), the objectives equal to 1e-9; z_0 = mu_0 / s
+  instead of 1 (centred) took 54-92; theta_mu 1.2-1.3 or kappa_mu 0.1 no fewer.
   (Mehrotra's predictor-corrector was tried first: on grasp it drove mu to 1e-11 while
   the dual infeasibility was 1e-3, and the iterates jammed at the boundary with an
   objective 6% (1 x K*) and 9% (drift off) above IPOPT's, docs/dynamic_cmes.md.)
@@ -94,7 +98,7 @@ __all__ = ["IPM_PRIMAL_TOL", "IPM_TOL", "ReachableNLP", "ecc_range", "solve_reac
 IPM_TOL = 1e-11  # dual infeasibility, complementarity (objective scaled by 1 / initial node cost)
 IPM_PRIMAL_TOL = 1e-9  # constraint violation, units of a
 KAPPA_EPSILON, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5  # IPOPT's monotone barrier update
-MU_INIT = 0.1
+MU_INIT = 0.01  # the first barrier parameter (IPOPT's default is 0.1)
 TAU_MIN, TAU_MAX = 0.99, 1.0 - 1e-6  # fraction to the boundary: a slack never reaches 0
 INTERIOR_PUSH = 0.01  # the initial point: this fraction of each reachable interval inside it
 ARMIJO, MAX_TRIALS = 1e-4, 40
