@@ -433,6 +433,7 @@ class _Loop:
     def __init__(self, nlp, state, factor, tol, primal_tol, curvature) -> None:
         self.nlp, self.st, self.factor = nlp, state, factor
         self.curvature, self.mu = curvature, MU_INIT
+        self.cost_hessian = nlp.scale * nlp.cost_hessian  # constant: scaled once
         self.tol, self.primal_tol = tol, primal_tol
         self.timer = _Timer()
         self.delta_last = 0.0
@@ -494,7 +495,7 @@ class _Loop:
     def hessian_blocks(self, ev, st):
         """H_k (T, nx, nx) of the condensed system and the coupling C_k (N, m)."""
         nlp, m, nc = self.nlp, self.nlp.m, self.nlp.nc
-        h = nlp.scale * nlp.cost_hessian.copy()
+        h = self.cost_hessian.copy()
         sig_lo, sig_hi = st.z_lo / st.s_lo, st.z_hi / st.s_hi
         diag = sig_lo + sig_hi
         diag[:-1] += sig_lo[1:] * ev["dlo"] ** 2 + sig_hi[1:] * ev["dhi"] ** 2
