@@ -45,6 +45,8 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 from scipy.sparse.linalg import splu
 
+from solvers.reachable_riccati_native import factor_native, load_native
+
 __all__ = [
     "BandedKKT",
     "RiccatiKKT",
@@ -112,14 +114,23 @@ class RiccatiKKT:
         self.inverses, self.transitions = inverses, transitions
 
     @classmethod
-    def factor(cls, kkt: StageKKT) -> RiccatiKKT | None:
+    def factor(cls, kkt: StageKKT, native: bool | None = None) -> RiccatiKKT | None:
         """The backward recursion (K-3) over the stages. Per stage it keeps P_aa^-1 (from
         its Cholesky factor) and the closed-loop transition G_k = [-K_k; E_k] (nx, nx), so
         that x_{k+1} = G_k x_k + [-P_aa^-1 f_k; e_k] and the next stage's linear term is
         q_k + G_k' (P_{k+1}[:, y] e_k + p_{k+1}): a solve is one matrix-vector product per
         stage and direction. G_k is written in place (one (T - 1, nx, nx) array; the
         ``numpy.hstack`` of [-K_k', E_k'] per stage that it replaces was a fifth of the
-        factorisation's time on grasp)."""
+        factorisation's time on grasp).
+
+        ``native``: the compiled recursion of ``solvers.reachable_riccati_native`` (the
+        same arithmetic, the stage loop in C), True / False, or None (default): compiled
+        where a C compiler works, else numpy."""
+        if native is None:
+            native = load_native() is not None
+        if native:
+            out = factor_native(kkt.hessian, kkt.coupling, kkt.dynamics, kkt.n_muscles)
+            return None if out is None else cls(kkt, *out)
         m, t = kkt.n_muscles, kkt.n_stages
         h, c, e = kkt.hessian, kkt.coupling, kkt.dynamics
         p_all = np.empty_like(h)

@@ -13,6 +13,7 @@ from problems.dynamic_cme import ReachableCMEProblem
 from solvers.reachable import solve_reachable
 from solvers.reachable_ipm import ecc_range, solve_reachable_ipm
 from solvers.reachable_kkt import BandedKKT, RiccatiKKT, StageKKT, dense_solution
+from solvers.reachable_riccati_native import load_native
 
 
 def _reachable_violation(decl: ReachableCMEProblem, activation: np.ndarray) -> float:
@@ -176,8 +177,15 @@ def _close(x: np.ndarray, ref: np.ndarray) -> bool:
 def test_the_structured_solves_equal_a_dense_solve_of_the_kkt_system(data, drift):
     kkt, q, e = _random_kkt(data, drift)
     x_ref, lam_ref = dense_solution(kkt, q, e)
-    fac = RiccatiKKT.factor(kkt)
+    fac = RiccatiKKT.factor(kkt, native=False)
     assert fac is not None  # positive definite by construction
+    if load_native() is not None:  # the compiled recursion: the same factorisation
+        compiled = RiccatiKKT.factor(kkt, native=True)
+        for mine, ref in ((compiled.cost_to_go, fac.cost_to_go),
+                          (compiled.transitions, fac.transitions),
+                          (np.asarray(compiled.inverses), np.asarray(fac.inverses))):  # fmt: skip
+            assert _close(mine, ref)
+        assert _close(compiled.solve(q, e)[0], x_ref)
     x2, _ = fac.solve(2.0 * q, 2.0 * e)  # two right-hand sides, one factorisation
     assert _close(x2, 2.0 * x_ref)
     x, lam = fac.solve(q, e)
@@ -241,4 +249,10 @@ def test_the_drift_step_is_its_jacobian_plus_the_bilinear_term():
 
 def test_an_indefinite_system_is_reported_not_factorised():
     kkt = StageKKT(-np.eye(2)[None].repeat(3, axis=0), np.zeros((2, 2)), np.zeros((2, 0, 2)), 2)
-    assert RiccatiKKT.factor(kkt) is None and BandedKKT.factor(kkt) is None
+    assert RiccatiKKT.factor(kkt, native=False) is None and BandedKKT.factor(kkt) is None
+    if load_native() is not None:
+        assert RiccatiKKT.factor(kkt, native=True) is None
+        # positive definite but at the first stage: the compiled loop reports stage 0 too
+        h = np.eye(2)[None].repeat(3, axis=0)
+        h[0] = -np.eye(2)
+        assert RiccatiKKT.factor(StageKKT(h, np.zeros((2, 2)), np.zeros((2, 0, 2)), 2)) is None
