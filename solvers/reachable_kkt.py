@@ -45,7 +45,12 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 from scipy.sparse.linalg import splu
 
-from solvers.reachable_riccati_native import factor_native, load_native
+from solvers.reachable_riccati_native import (
+    factor_native,
+    load_native,
+    rollout_native,
+    solve_native,
+)
 
 __all__ = [
     "BandedKKT",
@@ -109,9 +114,10 @@ class RiccatiKKT:
     p_a,k+1; the multipliers are lambda_k = -(P_{k+1} x_{k+1} + p_{k+1})_y.
     """
 
-    def __init__(self, kkt: StageKKT, cost_to_go, inverses, transitions) -> None:
+    def __init__(self, kkt: StageKKT, cost_to_go, inverses, transitions, native=False) -> None:
         self.kkt, self.cost_to_go = kkt, cost_to_go
         self.inverses, self.transitions = inverses, transitions
+        self.native = native  # the compiled solve and rollout (same loops, in C)
 
     @classmethod
     def factor(cls, kkt: StageKKT, native: bool | None = None) -> RiccatiKKT | None:
@@ -124,13 +130,14 @@ class RiccatiKKT:
         factorisation's time on grasp).
 
         ``native``: the compiled recursion of ``solvers.reachable_riccati_native`` (the
-        same arithmetic, the stage loop in C), True / False, or None (default): compiled
-        where a C compiler works, else numpy."""
+        same arithmetic, the stage loop in C; its ``solve`` and ``rollout`` then compiled
+        too), True / False, or None (default): compiled where a C compiler works, else
+        numpy."""
         if native is None:
             native = load_native() is not None
         if native:
             out = factor_native(kkt.hessian, kkt.coupling, kkt.dynamics, kkt.n_muscles)
-            return None if out is None else cls(kkt, *out)
+            return None if out is None else cls(kkt, *out, native=True)
         m, t = kkt.n_muscles, kkt.n_stages
         h, c, e = kkt.hessian, kkt.coupling, kkt.dynamics
         p_all = np.empty_like(h)
@@ -164,6 +171,10 @@ class RiccatiKKT:
     def solve(self, q: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """x (T, nx) and lambda (N, ny) of (K-2) for the right-hand side ``q`` (T, nx),
         ``e`` (N, ny)."""
+        if self.native:
+            p, inv, g = self.cost_to_go, self.inverses, self.transitions
+            x, lam, self.feed = solve_native(p, inv, g, q, e)
+            return x, lam
         kkt = self.kkt
         m, t = kkt.n_muscles, kkt.n_stages
         p_all, g = self.cost_to_go, self.transitions
@@ -206,6 +217,8 @@ class RiccatiKKT:
         per stage three small products instead of a call of the drift step. With
         ``bilinear`` None, alpha = 1 and offset = e it is the last solve's x. Returns dx
         (T, nx)."""
+        if self.native:
+            return rollout_native(self.transitions, self.feed, offset, bilinear, alpha, first)
         kkt = self.kkt
         m, t, g = kkt.n_muscles, kkt.n_stages, self.transitions
         dx = np.zeros((t, m + kkt.ny))

@@ -30,7 +30,7 @@ import numpy as np
 
 from ocp.native.toolchain import CFLAGS, build_library
 
-__all__ = ["C_SOURCE", "factor_native", "load_native"]
+__all__ = ["C_SOURCE", "factor_native", "load_native", "rollout_native", "solve_native"]
 
 C_SOURCE = r"""
 #include <string.h>
@@ -100,6 +100,78 @@ int riccati_factor(int t, int m, int ny, const double *h, const double *c, const
     if (spd_inverse(m, p, nx, inv, potrf, potri)) return 0; /* y_0 = 0: only a_0 is free */
     return -1;
 }
+
+/* y = A x (+ y if add), A (r, c) row-major */
+static void matvec(int r, int cc, const double *a, const double *x, double *y, int add) {
+    int i, j;
+    for (i = 0; i < r; i++) {
+        double s = add ? y[i] : 0.0;
+        const double *row = a + (size_t)i * cc;
+        for (j = 0; j < cc; j++) s += row[j] * x[j];
+        y[i] = s;
+    }
+}
+
+/* the solve of RiccatiKKT (its numpy loops, row-major): lin (t, nx) and v (nx) work */
+void riccati_solve(int t, int m, int ny, const double *p, const double *inv, const double *g,
+                   const double *q, const double *e, double *x, double *lam, double *feed,
+                   double *lin, double *v) {
+    int nx = m + ny, i, j, k;
+    size_t nn = (size_t)nx * nx;
+    memcpy(lin + (size_t)(t - 1) * nx, q + (size_t)(t - 1) * nx, nx * sizeof(double));
+    for (k = t - 2; k >= 0; k--) {
+        const double *pk1 = p + (k + 1) * nn, *gk = g + k * nn, *ek = e + (size_t)k * ny;
+        const double *l1 = lin + (size_t)(k + 1) * nx;
+        double *lk = lin + (size_t)k * nx;
+        for (i = 0; i < nx; i++) {  /* v = P_{k+1}[:, y] e_k + lin_{k+1} */
+            double s = l1[i];
+            for (j = 0; j < ny; j++) s += pk1[(size_t)i * nx + m + j] * ek[j];
+            v[i] = s;
+        }
+        matvec(m, m, inv + (size_t)(k + 1) * m * m, v, feed + (size_t)k * m, 0);
+        memcpy(lk, q + (size_t)k * nx, nx * sizeof(double));
+        for (i = 0; i < nx; i++)  /* lin_k = q_k + G_k' v */
+            for (j = 0; j < nx; j++) lk[j] += gk[(size_t)i * nx + j] * v[i];
+    }
+    memset(x, 0, (size_t)t * nx * sizeof(double));
+    matvec(m, m, inv, lin, x, 0);
+    for (i = 0; i < m; i++) x[i] = -x[i];
+    for (k = 0; k < t - 1; k++) {
+        double *xn = x + (size_t)(k + 1) * nx;
+        matvec(nx, nx, g + k * nn, x + (size_t)k * nx, xn, 0);
+        for (i = 0; i < m; i++) xn[i] -= feed[(size_t)k * m + i];
+        for (i = 0; i < ny; i++) xn[m + i] += e[(size_t)k * ny + i];
+        /* lambda_k = -(P_{k+1} x_{k+1} + lin_{k+1})_y */
+        for (i = 0; i < ny; i++) {
+            const double *row = p + (k + 1) * nn + (size_t)(m + i) * nx;
+            double s = lin[(size_t)(k + 1) * nx + m + i];
+            for (j = 0; j < nx; j++) s += row[j] * xn[j];
+            lam[(size_t)k * ny + i] = -s;
+        }
+    }
+}
+
+/* the rollout (K-4): dx (t, nx); c = 0 without the bilinear term; w (c) work */
+void riccati_rollout(int t, int m, int ny, int c, const double *g, const double *feed,
+                     const double *offset, const double *u, const double *s, double alpha,
+                     const double *first, double *dx, double *w) {
+    int nx = m + ny, i, k;
+    size_t nn = (size_t)nx * nx;
+    memset(dx, 0, (size_t)t * nx * sizeof(double));
+    for (i = 0; i < m; i++) dx[i] = alpha * first[i];
+    for (k = 0; k < t - 1; k++) {
+        const double *xk = dx + (size_t)k * nx;
+        double *xn = dx + (size_t)(k + 1) * nx;
+        matvec(nx, nx, g + k * nn, xk, xn, 0);
+        for (i = 0; i < m; i++) xn[i] -= alpha * feed[(size_t)k * m + i];
+        for (i = 0; i < ny; i++) xn[m + i] += offset[(size_t)k * ny + i];
+        if (c > 0) {
+            matvec(c, m, s + (size_t)k * c * m, xk, w, 0);
+            for (i = 0; i < c; i++) w[i] *= xk[m + i];
+            matvec(ny, c, u + (size_t)k * ny * c, w, xn + m, 1);
+        }
+    }
+}
 """
 
 
@@ -136,6 +208,12 @@ def _bind(path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     lib.riccati_factor.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 10
     lib.riccati_factor.restype = ctypes.c_int
+    lib.riccati_solve.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 10
+    lib.riccati_solve.restype = None
+    lib.riccati_rollout.argtypes = (
+        [ctypes.c_int] * 4 + [ctypes.c_void_p] * 5 + [ctypes.c_double] + [ctypes.c_void_p] * 3
+    )
+    lib.riccati_rollout.restype = None
     return lib
 
 
@@ -170,3 +248,41 @@ def factor_native(hessian: np.ndarray, coupling: np.ndarray, dynamics: np.ndarra
     if status >= 0:
         return None
     return p, inv, g
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def solve_native(p, inv, g, q: np.ndarray, e: np.ndarray):
+    """``RiccatiKKT.solve`` compiled: x (T, nx), lambda (N, ny), feed (N, m)."""
+    lib = load_native()[0]
+    t, nx = q.shape
+    m = inv.shape[1]
+    q, e = _f64(q), _f64(e)
+    x, lam, feed = np.empty((t, nx)), np.empty((t - 1, nx - m)), np.empty((t - 1, m))
+    work = np.empty(t * nx + nx)
+    lib.riccati_solve(
+        t, m, nx - m, *(_address(v) for v in (p, inv, g, q, e, x, lam, feed)),
+        _address(work), _address(work) + 8 * t * nx,
+    )  # fmt: skip
+    return x, lam, feed
+
+
+def rollout_native(g, feed, offset, bilinear, alpha: float, first: np.ndarray):
+    """``RiccatiKKT.rollout`` compiled: dx (T, nx)."""
+    lib = load_native()[0]
+    n, m = feed.shape
+    nx = g.shape[1]
+    offset, first = _f64(offset), _f64(first)
+    if bilinear is None:
+        c, u, s = 0, np.zeros(1), np.zeros(1)
+    else:
+        u, s = _f64(bilinear[0]), _f64(bilinear[1])
+        c = s.shape[1]
+    dx, work = np.empty((n + 1, nx)), np.empty(max(c, 1))
+    lib.riccati_rollout(
+        n + 1, m, nx - m, c, *(_address(v) for v in (g, feed, offset, u, s)), float(alpha),
+        _address(first), _address(dx), _address(work),
+    )  # fmt: skip
+    return dx

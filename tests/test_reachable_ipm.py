@@ -185,7 +185,12 @@ def test_the_structured_solves_equal_a_dense_solve_of_the_kkt_system(data, drift
                           (compiled.transitions, fac.transitions),
                           (np.asarray(compiled.inverses), np.asarray(fac.inverses))):  # fmt: skip
             assert _close(mine, ref)
-        assert _close(compiled.solve(q, e)[0], x_ref)
+        x_c, lam_c = compiled.solve(q, e)
+        assert _close(x_c, x_ref) and (not drift or _close(lam_c, lam_ref))
+        fac.solve(q, e)
+        assert _close(compiled.feed, fac.feed)
+        if drift:
+            assert _close(compiled.rollout(1.0, x_c[0, : kkt.n_muscles], e), x_ref)
     x2, _ = fac.solve(2.0 * q, 2.0 * e)  # two right-hand sides, one factorisation
     assert _close(x2, 2.0 * x_ref)
     x, lam = fac.solve(q, e)
@@ -200,17 +205,19 @@ def test_the_structured_solves_equal_a_dense_solve_of_the_kkt_system(data, drift
 
 
 @settings(max_examples=30, deadline=None)
-@given(data=st.data(), alpha=st.floats(0.05, 1.0))
-def test_the_bilinear_rollout_is_the_feedback_law_through_its_dynamics(data, alpha):
+@given(data=st.data(), alpha=st.floats(0.05, 1.0), native=st.booleans())
+def test_the_bilinear_rollout_is_the_feedback_law_through_its_dynamics(data, alpha, native):
     """(K-4): the a-rows follow a_{k+1} = -(K_k dx_k + alpha feed_k) with K_k = P_aa^-1 F_k
     of (K-3), recomputed here from the cost-to-go, and the y-rows the bilinear dynamics."""
+    if native and load_native() is None:
+        return  # no C compiler: the numpy route only
     kkt, q, e = _random_kkt(data, True)
     m, ny, n = kkt.n_muscles, kkt.ny, kkt.n_stages - 1
     c = ny // 2
     rng = np.random.default_rng(data.draw(st.integers(0, 2**31 - 1), label="seed2"))
     outer, s_mat = rng.normal(size=(n, ny, c)), rng.normal(size=(n, c, m))
     offset, first = rng.normal(size=(n, ny)), rng.normal(size=m)
-    fac = RiccatiKKT.factor(kkt)
+    fac = RiccatiKKT.factor(kkt, native=native)
     x, _ = fac.solve(q, e)
     step = fac.rollout(alpha, first, offset, (outer, s_mat))
     p = fac.cost_to_go
