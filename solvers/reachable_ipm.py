@@ -60,12 +60,15 @@ side on the KKT systems of grasp at 1 x K* (docs/dynamic_cmes.md, "An interior p
 reachable OCP", at load 6.6 on 2 cores): without drift the banded factorisation takes
 20 ms and its solve 0.3 ms against the Riccati recursion's 50 and 13 ms; with drift the
 Riccati recursion takes 84 and 17 ms; SuperLU on the assembled sparse KKT matrix 290 ms
-(drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion is numpy
-with one Cholesky, one explicit inverse and two BLAS products per stage, about 600k flops
-per stage at 3-4 GFlop/s: neither a variant with triangular solves and fewer flops (more
-LAPACK calls: 92 against 45 ms) nor the recursion in plain C loops through
-``ocp.native.toolchain`` (48 against 25 ms drift off, 88 against 40 ms with drift, side
-by side in one process) was faster, so both were left out.
+(drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion has one
+Cholesky, one explicit inverse and four BLAS products per stage, about 650k flops. In
+numpy about half of its time was Python around those calls (variants with triangular
+solves or a symmetric rank-k update, fewer flops, took the same 22 ms on grasp), and the
+recursion in plain C loops was slower (48 against 25 ms drift off, 88 against 40 ms with
+drift); so it runs as a C stage loop that calls scipy's BLAS and LAPACK
+(``solvers.reachable_riccati_native``, where a C compiler works; numpy otherwise): 13
+against 23 ms CPU per factorisation of grasp, side by side in one process. Its solve and
+the line search's rollout (K-4) are plain C matrix-vector loops beside it.
 
 Stopping: the constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's box) at
 most ``primal_tol`` (1e-9, units of a), the dual infeasibility |grad L|_inf and the

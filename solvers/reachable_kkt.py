@@ -28,9 +28,12 @@ is solved here three ways:
 - ``sparse_kkt_solve``: scipy's SuperLU on the assembled sparse KKT matrix (the general
   baseline), and ``dense_kkt`` the dense matrix (the test reference).
 
-``RiccatiKKT.rollout`` replays the last solve's feedback law through nonlinear drift
-dynamics (the interior point's line search, as in DDP). Timings side by side on grasp:
-docs/dynamic_cmes.md, "An interior point for the reachable OCP".
+``RiccatiKKT.rollout`` replays the last solve's feedback law through drift dynamics
+with one bilinear term (K-4) (the interior point's line search, as in DDP). Where a C
+compiler works, the factorisation, the solve and the rollout run compiled
+(``solvers.reachable_riccati_native``: the same recursion, the stage loop in C calling
+scipy's BLAS and LAPACK), else in numpy (``RiccatiKKT.factor(native=False)``). Timings
+side by side on grasp: docs/dynamic_cmes.md, "An interior point for the reachable OCP".
 
 A factorisation that meets a non-positive pivot returns None: the reduced Hessian is not
 positive definite and the caller adds delta I (inertia correction).
