@@ -27,8 +27,12 @@ ECC curvature z F'' on the diagonal, the bilinear drift curvature in the (a, dq)
 :mod:`solvers.reachable_kkt`, H_k + J_g' (Z / G) J_g: per stage a dense block, a diagonal
 coupling of a_k and a_{k+1}, the drift dynamics as its equality rows.
 
-- Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu_0 = 0.1, mu falls by
-  min(0.2 mu, mu^1.5) once the barrier problem's error is <= 10 mu, down to tol / 10.
+- Barrier: IPOPT's monotone (Fiacco-McCormick) update, mu falls by min(0.2 mu, mu^1.5)
+  once the barrier problem's error is <= 10 mu, down to tol / 10; mu_0 = 0.01, not
+  IPOPT's 0.1: the start (the sequential solution) is near the optimum. Measured on grasp
+  and wrist_ps at 1 x K* (docs/dynamic_cmes.md): 40 and 47 iterations against 46 and 55
+  at 0.1 (0.001: 42 and 47; 1e-4: 47 and 49), the objectives equal to 1e-9; z_0 = mu_0 / s
+  instead of 1 (centred) took 54-92; theta_mu 1.2-1.3 or kappa_mu 0.1 no fewer.
   (Mehrotra's predictor-corrector was tried first: on grasp it drove mu to 1e-11 while
   the dual infeasibility was 1e-3, and the iterates jammed at the boundary with an
   objective 6% (1 x K*) and 9% (drift off) above IPOPT's, docs/dynamic_cmes.md.)
@@ -56,12 +60,15 @@ side on the KKT systems of grasp at 1 x K* (docs/dynamic_cmes.md, "An interior p
 reachable OCP", at load 6.6 on 2 cores): without drift the banded factorisation takes
 20 ms and its solve 0.3 ms against the Riccati recursion's 50 and 13 ms; with drift the
 Riccati recursion takes 84 and 17 ms; SuperLU on the assembled sparse KKT matrix 290 ms
-(drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion is numpy
-with one Cholesky, one explicit inverse and two BLAS products per stage, about 600k flops
-per stage at 3-4 GFlop/s: neither a variant with triangular solves and fewer flops (more
-LAPACK calls: 92 against 45 ms) nor the recursion in plain C loops through
-``ocp.native.toolchain`` (48 against 25 ms drift off, 88 against 40 ms with drift, side
-by side in one process) was faster, so both were left out.
+(drift off) and 1,180 ms (drift on) per factorisation. The Riccati recursion has one
+Cholesky, one explicit inverse and four BLAS products per stage, about 650k flops. In
+numpy about half of its time was Python around those calls (variants with triangular
+solves or a symmetric rank-k update, fewer flops, took the same 22 ms on grasp), and the
+recursion in plain C loops was slower (48 against 25 ms drift off, 88 against 40 ms with
+drift); so it runs as a C stage loop that calls scipy's BLAS and LAPACK
+(``solvers.reachable_riccati_native``, where a C compiler works; numpy otherwise): 13
+against 23 ms CPU per factorisation of grasp, side by side in one process. Its solve and
+the line search's rollout (K-4) are plain C matrix-vector loops beside it.
 
 Stopping: the constraint violation (a in [F(a,0), F(a,1)], the drift rows, a_0's box) at
 most ``primal_tol`` (1e-9, units of a), the dual infeasibility |grad L|_inf and the
@@ -94,7 +101,7 @@ __all__ = ["IPM_PRIMAL_TOL", "IPM_TOL", "ReachableNLP", "ecc_range", "solve_reac
 IPM_TOL = 1e-11  # dual infeasibility, complementarity (objective scaled by 1 / initial node cost)
 IPM_PRIMAL_TOL = 1e-9  # constraint violation, units of a
 KAPPA_EPSILON, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5  # IPOPT's monotone barrier update
-MU_INIT = 0.1
+MU_INIT = 0.01  # the first barrier parameter (IPOPT's default is 0.1)
 TAU_MIN, TAU_MAX = 0.99, 1.0 - 1e-6  # fraction to the boundary: a slack never reaches 0
 INTERIOR_PUSH = 0.01  # the initial point: this fraction of each reachable interval inside it
 ARMIJO, MAX_TRIALS = 1e-4, 40
@@ -202,6 +209,12 @@ class ReachableNLP:
             self.cost_hessian[:, j, j] = 2.0 * self.wd2
             self.a_mat = d.torque_matrix[:, :, self.free]
             self.s_mat = d.stiffness_matrix[:, :, self.free]
+            tg = d.torque_gain[:-1]
+            # the second-order term of Phi_k (``drift_bilinear``, RiccatiKKT.rollout (K-4))
+            self.drift_bilinear = (
+                np.concatenate([decl.frame_dt * tg, tg], axis=1),
+                self.s_mat[:-1],
+            )
         self.closed_form = _numpy_matches(decl)
         if not self.closed_form:
             ecc = _ecc_range_function(decl)
@@ -423,6 +436,7 @@ class _Loop:
     def __init__(self, nlp, state, factor, tol, primal_tol, curvature) -> None:
         self.nlp, self.st, self.factor = nlp, state, factor
         self.curvature, self.mu = curvature, MU_INIT
+        self.cost_hessian = nlp.scale * nlp.cost_hessian  # constant: scaled once
         self.tol, self.primal_tol = tol, primal_tol
         self.timer = _Timer()
         self.delta_last = 0.0
@@ -484,7 +498,7 @@ class _Loop:
     def hessian_blocks(self, ev, st):
         """H_k (T, nx, nx) of the condensed system and the coupling C_k (N, m)."""
         nlp, m, nc = self.nlp, self.nlp.m, self.nlp.nc
-        h = nlp.scale * nlp.cost_hessian.copy()
+        h = self.cost_hessian.copy()
         sig_lo, sig_hi = st.z_lo / st.s_lo, st.z_hi / st.s_hi
         diag = sig_lo + sig_hi
         diag[:-1] += sig_lo[1:] * ev["dlo"] ** 2 + sig_hi[1:] * ev["dhi"] ** 2
@@ -668,13 +682,9 @@ class _Loop:
         if not nlp.nc:
             step = alpha * dx
             return self.evaluate(st.a + step, st.y), step
-        gaps = (1.0 - alpha) * ev["h"]
-
-        def deviation(k, dx_k):
-            a_k, y_k = st.a[k] + dx_k[:m], st.y[k] + dx_k[m:]
-            return nlp.drift_step(k, a_k, y_k) + gaps[k] - st.y[k + 1]
-
+        # Phi_k(a_k + da, y_k + dy) + (1 - alpha) h_k - y_{k+1} = E_k dx - alpha h_k + the
+        # bilinear term of the stiffness rows (exactly: Phi_k is bilinear in a and dq)
         start = time.perf_counter()
-        step = self.fac.rollout(alpha, dx[0, :m], deviation)
+        step = self.fac.rollout(alpha, dx[0, :m], -alpha * ev["h"], nlp.drift_bilinear)
         self.timer.add("function", start)
         return self.evaluate(st.a + step[:, :m], st.y + step[:, m:]), step

@@ -13,6 +13,7 @@ from problems.dynamic_cme import ReachableCMEProblem
 from solvers.reachable import solve_reachable
 from solvers.reachable_ipm import ecc_range, solve_reachable_ipm
 from solvers.reachable_kkt import BandedKKT, RiccatiKKT, StageKKT, dense_solution
+from solvers.reachable_riccati_native import load_native
 
 
 def _reachable_violation(decl: ReachableCMEProblem, activation: np.ndarray) -> float:
@@ -176,21 +177,89 @@ def _close(x: np.ndarray, ref: np.ndarray) -> bool:
 def test_the_structured_solves_equal_a_dense_solve_of_the_kkt_system(data, drift):
     kkt, q, e = _random_kkt(data, drift)
     x_ref, lam_ref = dense_solution(kkt, q, e)
-    fac = RiccatiKKT.factor(kkt)
+    fac = RiccatiKKT.factor(kkt, native=False)
     assert fac is not None  # positive definite by construction
+    if load_native() is not None:  # the compiled recursion: the same factorisation
+        compiled = RiccatiKKT.factor(kkt, native=True)
+        for mine, ref in ((compiled.cost_to_go, fac.cost_to_go),
+                          (compiled.transitions, fac.transitions),
+                          (np.asarray(compiled.inverses), np.asarray(fac.inverses))):  # fmt: skip
+            assert _close(mine, ref)
+        x_c, lam_c = compiled.solve(q, e)
+        assert _close(x_c, x_ref) and (not drift or _close(lam_c, lam_ref))
+        fac.solve(q, e)
+        assert _close(compiled.feed, fac.feed)
+        if drift:
+            assert _close(compiled.rollout(1.0, x_c[0, : kkt.n_muscles], e), x_ref)
     x2, _ = fac.solve(2.0 * q, 2.0 * e)  # two right-hand sides, one factorisation
     assert _close(x2, 2.0 * x_ref)
     x, lam = fac.solve(q, e)
     assert _close(x, x_ref) and (not drift or _close(lam, lam_ref))
     if drift:  # the feedback rollout of the last solve, dynamics linear: the same step
         m = kkt.n_muscles
-        step = fac.rollout(1.0, x[0, :m], lambda k, dx: kkt.dynamics[k] @ dx + e[k])
+        step = fac.rollout(1.0, x[0, :m], e)
         assert _close(step, x_ref)
     else:
         xb, _ = BandedKKT.factor(kkt).solve(q, e)
         assert _close(xb, x_ref)
 
 
+@settings(max_examples=30, deadline=None)
+@given(data=st.data(), alpha=st.floats(0.05, 1.0), native=st.booleans())
+def test_the_bilinear_rollout_is_the_feedback_law_through_its_dynamics(data, alpha, native):
+    """(K-4): the a-rows follow a_{k+1} = -(K_k dx_k + alpha feed_k) with K_k = P_aa^-1 F_k
+    of (K-3), recomputed here from the cost-to-go, and the y-rows the bilinear dynamics."""
+    if native and load_native() is None:
+        return  # no C compiler: the numpy route only
+    kkt, q, e = _random_kkt(data, True)
+    m, ny, n = kkt.n_muscles, kkt.ny, kkt.n_stages - 1
+    c = ny // 2
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31 - 1), label="seed2"))
+    outer, s_mat = rng.normal(size=(n, ny, c)), rng.normal(size=(n, c, m))
+    offset, first = rng.normal(size=(n, ny)), rng.normal(size=m)
+    fac = RiccatiKKT.factor(kkt, native=native)
+    x, _ = fac.solve(q, e)
+    step = fac.rollout(alpha, first, offset, (outer, s_mat))
+    p = fac.cost_to_go
+    ref = np.zeros_like(step)
+    ref[0, :m] = alpha * first
+    for k in range(n):
+        f = p[k + 1, :m, m:] @ kkt.dynamics[k]
+        f[:, :m] += np.diag(kkt.coupling[k])
+        gain = np.linalg.solve(p[k + 1, :m, :m], f)
+        da = ref[k, :m]
+        ref[k + 1, :m] = -(gain @ ref[k] + alpha * fac.feed[k])
+        bil = outer[k] @ ((s_mat[k] @ da) * ref[k, m : m + c])
+        ref[k + 1, m:] = kkt.dynamics[k] @ ref[k] + offset[k] + bil
+    assert _close(step, ref)
+    # the feedforward of the last solve: its own x at alpha = 1 with the linear dynamics
+    assert _close(fac.rollout(1.0, x[0, :m], e, (0.0 * outer, s_mat)), x)
+
+
+def test_the_drift_step_is_its_jacobian_plus_the_bilinear_term():
+    """Phi_k(a + da, y + dy) - Phi_k(a, y) = E_k dx + U_k ((S_k da) * ddq) exactly (the
+    rollout of the IPM's line search uses this instead of Phi_k)."""
+    from solvers.reachable_ipm import ReachableNLP
+
+    nlp = ReachableNLP(small_problem(8, True, seed=3))
+    rng = np.random.default_rng(4)
+    a, y = rng.uniform(0, 1, size=(nlp.t, nlp.m)), rng.normal(size=(nlp.t, 2 * nlp.nc))
+    dx = rng.normal(size=(nlp.t, nlp.nx))
+    _, jac = nlp.drift_all(a, y)
+    outer, s_mat = nlp.drift_bilinear
+    for k in range(nlp.t - 1):
+        da, dy = dx[k, : nlp.m], dx[k, nlp.m :]
+        change = nlp.drift_step(k, a[k] + da, y[k] + dy) - nlp.drift_step(k, a[k], y[k])
+        model = jac[k] @ dx[k] + outer[k] @ ((s_mat[k] @ da) * dy[: nlp.nc])
+        np.testing.assert_allclose(change, model, rtol=1e-12, atol=1e-12)
+
+
 def test_an_indefinite_system_is_reported_not_factorised():
     kkt = StageKKT(-np.eye(2)[None].repeat(3, axis=0), np.zeros((2, 2)), np.zeros((2, 0, 2)), 2)
-    assert RiccatiKKT.factor(kkt) is None and BandedKKT.factor(kkt) is None
+    assert RiccatiKKT.factor(kkt, native=False) is None and BandedKKT.factor(kkt) is None
+    if load_native() is not None:
+        assert RiccatiKKT.factor(kkt, native=True) is None
+        # positive definite but at the first stage: the compiled loop reports stage 0 too
+        h = np.eye(2)[None].repeat(3, axis=0)
+        h[0] = -np.eye(2)
+        assert RiccatiKKT.factor(StageKKT(h, np.zeros((2, 2)), np.zeros((2, 0, 2)), 2)) is None
