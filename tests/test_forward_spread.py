@@ -48,7 +48,7 @@ def test_bad_arguments_name_the_field(grasp_any):
 def test_spread_findings_tell_chance_from_a_real_difference():
     """Two movements where the OCP tracks worse: on one a perturbed repeat reaches the
     sequential method's tracking (within the noise), on the other none does."""
-    from experiments.kinds.movement_cmes.stiffness import spread_findings, spread_table
+    from experiments.kinds.movement_cmes.spread import spread_findings, spread_table
 
     rows, spread = [], []
     cases = {"a": (5.0, 2.0, [1.5, 6.0]), "b": (5.0, 2.0, [4.5, 5.5])}  # ocp, seq, perturbed

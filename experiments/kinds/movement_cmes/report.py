@@ -26,10 +26,10 @@ from experiments.kinds.movement_cmes.figures import (
 )
 from experiments.kinds.movement_cmes.findings import findings
 from experiments.kinds.movement_cmes.render import render_cases
+from experiments.kinds.movement_cmes.spread import spread_findings
 from experiments.kinds.movement_cmes.stiffness import (
     correlations,
     desired_measured,
-    spread_findings,
     stiffness_findings,
 )
 from experiments.kinds.movement_cmes.tables import FINGERS

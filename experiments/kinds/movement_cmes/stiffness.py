@@ -18,9 +18,8 @@ eq. 3-11) and ``tracking`` (the forward check's mean |deviation| per case and cD
 - ``level_table``: per level, each method's tracking, on how many movements the OCP
   tracks at least as well as the sequential method, and the OCP's solves (converged,
   wall seconds, iterations) from ``ocp_stats``.
-- ``spread_table`` / ``spread_findings``: each case's tracking beside its perturbed forward
-  checks (``forward_spread`` table), and whether an OCP that tracks worse than the
-  sequential method does so beyond what 1% of excitation noise alone makes.
+
+The forward-check spread under excitation noise is in ``spread.py``.
 """
 
 from __future__ import annotations
@@ -40,8 +39,6 @@ __all__ = [
     "level_table",
     "r_side_by_side",
     "slopes",
-    "spread_findings",
-    "spread_table",
     "stiffness_findings",
     "stiffness_gain",
 ]
@@ -366,67 +363,4 @@ def stiffness_findings(
         "",
         _negative_stiffness(stiffness, labels),
     ]
-    return "\n".join(lines)
-
-
-def spread_table(tracking: pd.DataFrame, spread: pd.DataFrame) -> pd.DataFrame:
-    """The nominal tracking of each case beside its perturbed forward checks.
-
-    Parameters
-    ----------
-    tracking : pandas.DataFrame
-        The ``tracking`` table.
-    spread : pandas.DataFrame
-        The ``forward_spread`` table (movement, stiffness, method, repeat, dof,
-        mean_abs_dev_pct_rom), from ``solvers.forward_spread``.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per case: movement, stiffness, method, ``nominal`` (mean |deviation| over
-        the cDOFs, % of ROM) and ``perturbed_min``, ``perturbed_median``,
-        ``perturbed_max`` over the repeats of the same mean.
-    """
-    keys = ["movement", "stiffness", "method"]
-    nominal = tracking[tracking.controlled].groupby(keys, sort=False).mean_abs_dev_pct_rom.mean()
-    per_repeat = spread.groupby([*keys, "repeat"], sort=False).mean_abs_dev_pct_rom.mean()
-    stats = per_repeat.groupby(level=keys, sort=False).agg(["min", "median", "max"])
-    stats.columns = [f"perturbed_{c}" for c in stats.columns]
-    return nominal.rename("nominal").to_frame().join(stats, how="inner").reset_index()
-
-
-def spread_findings(tracking: pd.DataFrame, spread: pd.DataFrame, noise: float) -> str:
-    """Where the OCP tracks worse than the sequential method, whether 1% (``noise``) of
-    excitation noise on the OCP's own solution already spans the difference."""
-    table = spread_table(tracking, spread)
-    lines = [
-        "### How much of the tracking is chance (open-loop sensitivity)",
-        "",
-        f"Each solution simulated again with its excitations x (1 + {noise:g} z), z standard "
-        "normal (`forward_spread`): mean |deviation| over the cDOFs, % of ROM, unperturbed "
-        "and over the perturbed repeats:",
-        "",
-        md_table(table.assign(stiffness=table.stiffness.map(_level)), floatfmt=".2f"),
-    ]
-    wide = table.pivot_table(
-        index=["stiffness", "movement"], columns="method", values=["nominal", "perturbed_min"]
-    )
-    if ("nominal", "ocp") not in wide or ("nominal", "sequential") not in wide:
-        return "\n".join(lines)
-    worse = wide[wide[("nominal", "ocp")] > wide[("nominal", "sequential")]]
-    reached = worse[worse[("perturbed_min", "ocp")] <= worse[("nominal", "sequential")]]
-    lines += [
-        "",
-        f"The OCP tracks worse than the sequential method in {len(worse)} of {len(wide)} "
-        f"cases; in {len(reached)} of them a perturbed repeat of the OCP's own solution "
-        "tracks as well as the sequential one, so the difference is within what the noise "
-        "alone makes:",
-    ]
-    for (level, movement), row in worse.iterrows():
-        verdict = "within the noise" if (level, movement) in reached.index else "beyond it"
-        lines.append(
-            f"- {movement}, {_level(level)}: OCP {row[('nominal', 'ocp')]:.2f}% (perturbed "
-            f"from {row[('perturbed_min', 'ocp')]:.2f}%), sequential "
-            f"{row[('nominal', 'sequential')]:.2f}%: {verdict}"
-        )
     return "\n".join(lines)
