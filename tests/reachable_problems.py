@@ -5,7 +5,7 @@ so the reach constraints are active; optionally a random drift model."""
 import casadi as ca
 import numpy as np
 
-from ocp.muscle import integrate_activation
+from ocp.muscle import integrate_activation, integrate_frame
 from problems.dynamic_cme import DriftModel, ReachableCMEProblem
 from problems.static_cme import CMEWeights, StaticCMECost
 
@@ -45,3 +45,12 @@ def small_problem(t: int, drift: bool, seed: int = 0) -> ReachableCMEProblem:
         drift=model,
         prior_weight=0.1,
     )
+
+
+def assert_reproduced_by_integrator(activation: np.ndarray, excitation: np.ndarray) -> None:
+    """The forward integrator (``ocp.muscle.integrate_frame``), driven by a solution's
+    excitations from its first activation, reproduces its activations."""
+    a = activation[0]
+    for k in range(len(activation) - 1):
+        a = integrate_frame(a, excitation[k], DT, SUBSTEPS)
+        np.testing.assert_allclose(a, activation[k + 1], atol=1e-6)

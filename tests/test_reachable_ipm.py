@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reachable_problems import DT, SUBSTEPS, small_problem
+from reachable_problems import DT, SUBSTEPS, assert_reproduced_by_integrator, small_problem
 
 from ocp.muscle import integrate_frame
 from problems.dynamic_cme import ReachableCMEProblem
@@ -85,10 +85,7 @@ def test_the_ipm_optimum_equals_ipopts_at_tight_tolerance_on_a_small_problem(dri
     assert abs(result.objective - reference.objective) <= 1e-7 * abs(reference.objective)
     assert result.primal_residual <= 1e-9 and _reachable_violation(decl, activation) <= 1e-9
     assert not clipped.any()
-    a = activation[0]
-    for k in range(len(activation) - 1):  # the forward integrator reproduces it
-        a = integrate_frame(a, excitation[k], DT, SUBSTEPS)
-        np.testing.assert_allclose(a, activation[k + 1], atol=1e-6)
+    assert_reproduced_by_integrator(activation, excitation)
 
 
 def test_the_riccati_route_and_the_banded_route_agree_without_drift():

@@ -4,9 +4,8 @@ reachable-activation problems, and its derivatives against CasADi's AD of the wh
 import casadi as ca
 import numpy as np
 import pytest
-from reachable_problems import DT, N_M, SUBSTEPS, small_problem
+from reachable_problems import N_M, assert_reproduced_by_integrator, small_problem
 
-from ocp.muscle import integrate_frame
 from solvers.reachable import solve_reachable
 from solvers.reachable_sqp import (
     FREE_ACTIVATION_BOUNDS,
@@ -26,10 +25,7 @@ def test_the_sqp_optimum_equals_ipopts_to_1e_6(drift):
     assert abs(result.objective - reference.objective) <= 1e-6 * abs(reference.objective)
     assert result.primal_residual < 1e-9
     assert not clipped.any() and np.all((excitation >= 0) & (excitation <= 1))
-    a = activation[0]
-    for k in range(len(activation) - 1):  # the forward integrator reproduces it
-        a = integrate_frame(a, excitation[k], DT, SUBSTEPS)
-        np.testing.assert_allclose(a, activation[k + 1], atol=1e-6)
+    assert_reproduced_by_integrator(activation, excitation)
 
 
 def test_the_kkt_conditions_hold_by_automatic_differentiation_of_the_whole_nlp():
