@@ -29,6 +29,7 @@ import pandas as pd
 
 from experiments.kinds.movement_cmes.figures import _level
 from experiments.kinds.movement_cmes.targets import TARGETS
+from experiments.reporting.targets import find_target
 from experiments.reporting.tools import md_table
 
 _R_COLUMNS = ["r_frames", "r_within_level", "r_case_means"]
@@ -102,7 +103,7 @@ def correlations(stiffness: pd.DataFrame) -> pd.DataFrame:
 
 
 #: the seed's mean r of coactivation against measured stiffness (Fig. 3-7B), declared once
-SEED_R = next(t.seed for t in TARGETS if t.name == "coactivation_stiffness_r")
+SEED_R = find_target(TARGETS, "coactivation_stiffness_r").seed
 SEED_COLUMN = "seed (Fig. 3-7B)"
 
 

@@ -22,6 +22,7 @@ import pandas as pd
 
 from experiments.core.context import RunContext
 from experiments.kinds.polynomials.targets import SEED_UP, TARGETS
+from experiments.reporting.targets import find_target
 from experiments.reporting.tools import Tables, md_table
 from ocp.kinematics_source import exact_source
 from ocp.opensim.model import resolve_osim
@@ -35,11 +36,13 @@ __all__ = ["RAW_TABLE", "raw_path_rows", "repair_model", "repair_report", "repai
 #: the table of the repaired muscles' fits on their original paths
 RAW_TABLE = "raw_paths"
 _SHORT = {"unconstrained": "UP", "constrained": "CP", "exact": "exact"}
-_SEED_CP = {t.name: t.seed for t in TARGETS}
 #: the seed's Table 2-2 means over its 33 actuators (test RMSE, %), per mode
 SEED_TABLE_2_2 = {
     "unconstrained": (SEED_UP["rmse_length_pct"], SEED_UP["rmse_moment_arm_pct"]),
-    "constrained": (_SEED_CP["rmse_length"], _SEED_CP["rmse_moment_arm"]),
+    "constrained": (
+        find_target(TARGETS, "rmse_length").seed,
+        find_target(TARGETS, "rmse_moment_arm").seed,
+    ),
 }
 
 
