@@ -10,7 +10,7 @@ movements: [grasp/neutral]
 methods: [sequential]        # add ocp for the trajectory optimisation (movements.yaml)
 stiffness: [any, 0, 1]        # multiples of K* (Table 3-2); "any" = no stiffness rows
 uncontrolled_dofs: prescribed # non-controlled DOFs follow the desired trajectory
-solver: clarabel
+solver: auto                  # per-frame QPs: native batch box-LSQ; clarabel, osqp: CVXPY
 weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
 inverse_ecc: analytic         # the seed's eq. 3-8; "discrete" inverts the forward integrator
 activation_rate: central

@@ -11,9 +11,9 @@ movements: [all]
 methods: [sequential, ocp]
 stiffness: [any, 0, 0.5, 1, 1.5, 2]
 uncontrolled_dofs: prescribed
-solver: clarabel
+solver: auto
 weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
-ocp: {drift_weight: 1.0, prior_weight: 0.01}  # formulation: reachable (default), IPOPT
+ocp: {drift_weight: 1.0, prior_weight: 0.01}  # formulation: reachable (default), solver: auto (ipm)
 executor: {workers: 2}       # one movement x level per chunk
 diagnostics: false
 on_failed_solve: count       # a failed OCP is listed in ocp_stats, never used as a result

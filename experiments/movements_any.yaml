@@ -12,7 +12,7 @@ movements: [all]
 methods: [sequential, ocp]
 stiffness: [any]
 uncontrolled_dofs: prescribed
-solver: clarabel
+solver: auto
 weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
 ocp: {drift_weight: 1.0, prior_weight: 0.01}
 forward_spread: {noise: 0.01, repeats: 8}

@@ -17,7 +17,7 @@ methods: [sequential, ocp]
 stiffness: [0, 0.5, 1, 1.5, 2]
 stiffness_unit: nm_per_rad
 uncontrolled_dofs: prescribed
-solver: clarabel
+solver: auto
 weights: {torque: 1.0, metabolic: 1.0e-4, stiffness: 1.0e-3}
 ocp: {drift_weight: 1.0, prior_weight: 0.01, solver: ipm}
 executor: {workers: 2}

@@ -29,8 +29,8 @@ from problems.static_cme import (
     CMEWeights,
     StaticCMECost,
     StaticRows,
+    central_difference_rows,
     max_static_torque,
-    static_rows,
 )
 
 __all__ = ["MovementCMEProblem", "stiffness_label"]
@@ -183,21 +183,20 @@ class MovementCMEProblem:
 
     def frame_rows(self) -> list[StaticRows]:
         """The static CME rows of every frame at the desired posture and velocity, with
-        stiffness rows always built (they measure stiffness even at the level "any")."""
-        c = self.model.controlled_index
-        return [
-            static_rows(
-                self.kinematics,
-                self.params,
-                self.desired.q[k],
-                self.desired.qdot[k],
-                self.tau_inverse[k],
-                c,
-                self.model.range_of_motion,
-                self.k_star_target,
-            )
-            for k in range(self.desired.q.shape[0])
-        ]
+        stiffness rows always built (they measure stiffness even at the level "any").
+
+        Built for all frames in one batch (``central_difference_rows``): the same rows as
+        ``static_rows`` frame by frame, in one kinematics call."""
+        rows = central_difference_rows(
+            self.kinematics,
+            self.params,
+            self.desired.q,
+            self.tau_inverse,
+            self.model.controlled_index,
+            self.model.range_of_motion,
+            qdot=self.desired.qdot,
+        )
+        return list(rows.at_stiffness(self.k_star_target))
 
     @property
     def stiffness_scale(self) -> np.ndarray | None:

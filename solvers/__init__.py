@@ -50,7 +50,7 @@ A whole movement: ``solve_movement(problem, method="sequential" | "ocp")`` then
     ``compare_ocp_solvers``
 
 ``sequential``: the seed's sequential method (per-frame QP, inverse ECC eq. 3-8)
-    ``solve_sequential``
+    ``solve_sequential``, ``sequential_backend``
 
 ``dynamic``: the dynamic CMEs by trajectory optimisation
     ``solve_dynamic``
@@ -175,6 +175,7 @@ from solvers.result import (
     finite_failure,
 )
 from solvers.sequential import (
+    sequential_backend,
     solve_sequential,
 )
 from solvers.stall_watch import (
@@ -254,6 +255,7 @@ __all__ = [
     "solve_reachable",
     "solve_regression",
     "solve_sequential",
+    "sequential_backend",
     "solve_static_levels",
     "solver_comparison",
     "split_solution",

@@ -38,9 +38,16 @@ FORMULATIONS = ("reachable", "shooting")
 REACHABLE_SOLVERS = ("ipopt", "sqp_hpipm", "ipm")
 
 
+def default_solver(formulation: str) -> str:
+    """The solver ``"auto"`` stands for: the structure-exploiting interior point ``"ipm"``
+    for ``"reachable"`` (its optimum at or below IPOPT's on every measured case, 4-13x
+    faster; docs/dynamic_cmes.md), IPOPT for ``"shooting"``."""
+    return "ipm" if formulation == "reachable" else "ipopt"
+
+
 def solve_dynamic(
     problem: MovementCMEProblem,
-    solver: str = "ipopt",
+    solver: str = "auto",
     transcription: Transcription = Transcription(),
     smoothing: float = DEFAULT_SMOOTHING,
     excitation_weight: float = 0.0,
@@ -58,6 +65,8 @@ def solve_dynamic(
     ``warm_start`` defaults to the seed's sequential solution (computed here if absent).
     The last frame's excitation repeats the last interval's. A failed solve is returned
     with its status in ``solves[0]``; callers count it and never treat it as a result.
+    ``solver="auto"`` is ``default_solver(formulation)``: ``"ipm"`` for ``"reachable"``,
+    ``"ipopt"`` for ``"shooting"``.
     ``transcription``, ``smoothing`` and ``excitation_weight`` apply to ``"shooting"``,
     ``drift_weight``, ``prior_weight`` and ``drift_at_any`` to ``"reachable"``
     (``problems.dynamic_cme.reachable_cme_problem``), as do ``fallback_tol`` and
@@ -72,6 +81,8 @@ def solve_dynamic(
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: {formulation!r}; allowed: {', '.join(FORMULATIONS)}")
+    if solver == "auto":
+        solver = default_solver(formulation)
     if formulation == "reachable" and solver not in REACHABLE_SOLVERS:
         raise ValueError(
             f"solver: {solver!r} with formulation 'reachable'; allowed: "

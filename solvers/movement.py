@@ -21,7 +21,7 @@ from ocp.dynamics import MuscleDrivenSimulator, SimulationResult
 from ocp.measures import deviation_pct_rom
 from problems.dynamic_cme import DEFAULT_DRIFT_WEIGHT, DEFAULT_PRIOR_WEIGHT, DEFAULT_SMOOTHING
 from problems.movement_cme import MovementCMEProblem
-from solvers.dynamic import solve_dynamic
+from solvers.dynamic import default_solver, solve_dynamic
 from solvers.movement_solution import MovementSolution
 from solvers.reachable import IPOPT_TOL
 from solvers.result import SolveError
@@ -48,8 +48,10 @@ class SequentialOptions:
 
     Attributes
     ----------
-    qp_solver : the per-frame QP backend, ``"clarabel"`` or ``"osqp"``.
-    qp_options : backend settings passed to ``solvers.qp.solve_qp``.
+    qp_solver : the per-frame QP backend: ``"auto"``, ``"native"``, ``"daqp"``,
+        ``"bvls"`` (all frames in one batch call) or ``"clarabel"``, ``"osqp"`` (CVXPY,
+        frame by frame); ``solvers.sequential``.
+    qp_options : settings of ``"clarabel"`` or ``"osqp"``, passed to ``solvers.qp.solve_qp``.
     activation_rate : ``"central"`` or ``"forward"`` differences of a for eq. 3-8.
     inverse_ecc : ``"analytic"`` (eq. 3-8) or ``"discrete"`` (the exact inverse of the
         forward integrator over each frame).
@@ -57,7 +59,7 @@ class SequentialOptions:
         ``"equality"`` (as a hard constraint; an unreachable torque is infeasible).
     """
 
-    qp_solver: str = "clarabel"
+    qp_solver: str = "auto"
     qp_options: Mapping[str, float | int | bool] = field(default_factory=dict)
     activation_rate: ActivationRate = "central"
     inverse_ecc: InverseECC = "analytic"
@@ -68,14 +70,17 @@ class SequentialOptions:
 class OCPOptions:
     """Options of the trajectory optimisation (``solvers.dynamic.solve_dynamic``).
 
-    ``formulation="reachable"`` (excitations eliminated, exact ECC step, IPOPT) uses
+    ``formulation="reachable"`` (excitations eliminated, exact ECC step) uses
     ``drift_weight``, ``drift_at_any``, ``prior_weight``, ``fallback_tol`` and
     ``stall_window``; ``"shooting"`` uses ``solver``, ``method``, ``integrator``,
     ``substeps``, ``smoothing`` and ``excitation_weight`` (docs/dynamic_cmes.md).
 
     Attributes
     ----------
-    solver : ``"ipopt"`` (the reference), ``"fatrop"`` (shooting only), ``"sqp_hpipm"``
+    solver : ``"auto"`` (the default: ``"ipm"`` for ``"reachable"``, ``"ipopt"`` for
+        ``"shooting"``, ``solvers.dynamic.default_solver``; resolved on construction, so
+        ``OCPOptions().solver == "ipm"``), ``"ipopt"`` (the reference), ``"fatrop"``
+        (shooting only), ``"sqp_hpipm"``
         (reachable only: the Gauss-Newton SQP on HPIPM, ``solvers.reachable_sqp``;
         measured slower than IPOPT on MyoHand, docs/dynamic_cmes.md) or ``"ipm"``
         (reachable only: the structure-exploiting interior point, ``solvers.reachable_ipm``,
@@ -93,7 +98,7 @@ class OCPOptions:
     drift_weight: float = DEFAULT_DRIFT_WEIGHT
     drift_at_any: bool = False
     prior_weight: float = DEFAULT_PRIOR_WEIGHT
-    solver: Literal["ipopt", "fatrop", "sqp_hpipm", "ipm"] = "ipopt"
+    solver: Literal["auto", "ipopt", "fatrop", "sqp_hpipm", "ipm"] = "auto"
     method: Literal["multiple_shooting", "trapezoidal"] = "multiple_shooting"
     integrator: Literal["model", "rk4"] = "model"
     substeps: int = 5
@@ -104,6 +109,10 @@ class OCPOptions:
     fallback_tol: float | None = 1e-6
     stall_window: int = 50
     sqp_max_iter: int = 60
+
+    def __post_init__(self) -> None:
+        if self.solver == "auto":
+            object.__setattr__(self, "solver", default_solver(self.formulation))
 
     def solver_options(self) -> dict[str, dict[str, float | int]]:
         """The backend options ``solve_dynamic`` passes on: ``{solver: {max_iter, tol}}``

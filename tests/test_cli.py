@@ -235,7 +235,7 @@ def test_set_overrides_a_field_and_bad_overrides_name_it(tmp_path, capsys):
 def test_schema_lists_documented_fields(capsys):
     assert main(["schema", "movement_cmes"]) == 0
     out = capsys.readouterr().out
-    assert "ocp.solver: one of: ipopt, fatrop, sqp_hpipm, ipm = ipopt" in out
+    assert "ocp.solver: one of: auto, ipopt, fatrop, sqp_hpipm, ipm = auto" in out
     assert main(["schema", "dance"]) == 2
 
 

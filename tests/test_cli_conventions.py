@@ -476,7 +476,7 @@ def test_schema_renders_the_bounds_and_defaults_of_the_kinds(capsys):
     assert main(["schema", "movement_cmes"]) == 0
     out = capsys.readouterr().out
     for line in (
-        "solver: one of: clarabel, osqp = clarabel",
+        "solver: one of: auto, native, daqp, bvls, clarabel, osqp = auto",
         "joint_damping_scale: float in [0, 100] = 1.0",
         "exclude_muscles: list of str = []",
         "movements: list of (str or JointAngleFile (fields: file, name, columns, windows,",

@@ -477,4 +477,9 @@ def test_an_unknown_solver_option_is_one_line(tmp_path, capsys, solver):
     assert code == 2
     line = _one_error_line(capsys.readouterr().err)
     assert "field 'solver_options'" in line and "no_such_option" in line
-    assert main(["validate", "grasp.yaml", "--set", "solver_options={max_iter: 50}"]) == 0
+    good = ["validate", "grasp.yaml", "--set", f"solver={solver}"]
+    assert main([*good, "--set", "solver_options={max_iter: 50}"]) == 0
+    # the default solver (auto: the batch box-LSQ) takes no options, and says so
+    assert main(["validate", "grasp.yaml", "--set", "solver_options={max_iter: 50}"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "field 'solver_options'" in line and "clarabel or osqp" in line

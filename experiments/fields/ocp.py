@@ -19,7 +19,8 @@ class OCPOptions(BaseModel):
     """The trajectory optimisation of dynamic CMEs as configured: the fields and defaults
     of ``solvers.movement.OCPOptions`` (``options()``), validated (docs/dynamic_cmes.md).
 
-    ``formulation: reachable`` (excitations eliminated, exact ECC, IPOPT) uses
+    ``formulation: reachable`` (excitations eliminated, exact ECC; solved by the
+    structure-exploiting interior point ``ipm`` unless ``solver`` says otherwise) uses
     ``drift_weight``, ``drift_at_any`` and ``prior_weight``; ``shooting`` uses solver,
     method, integrator, substeps, smoothing and excitation_weight.
     """
@@ -43,9 +44,10 @@ class OCPOptions(BaseModel):
         description="w of w^2 ||a - a_sequential||^2 per frame: the optimum nearest the seed's "
         "per-frame solution where the cost is flat (reachable), 0..1e6",
     )
-    solver: Literal["ipopt", "fatrop", "sqp_hpipm", "ipm"] = Field(
-        _OCP.solver,
-        description="ipopt (the reference), fatrop (shooting only), sqp_hpipm (reachable "
+    solver: Literal["auto", "ipopt", "fatrop", "sqp_hpipm", "ipm"] = Field(
+        "auto",
+        description="auto (ipm for reachable, ipopt for shooting), ipopt (the reference), "
+        "fatrop (shooting only), sqp_hpipm (reachable "
         "only: Gauss-Newton SQP on HPIPM, slower on MyoHand) or ipm (reachable only: the "
         "structure-exploiting interior point; max_iter is its limit), docs/dynamic_cmes.md",
     )

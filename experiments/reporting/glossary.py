@@ -126,7 +126,12 @@ GLOSSARY: tuple[Term, ...] = (
         "optimal control problem: the trajectory optimisation of a whole movement through "
         "the ECC ODE (docs/dynamic_cmes.md).",
     ),
-    Term("NLP", r"\bNLP\b", "nonlinear program, solved here by IPOPT."),
+    Term(
+        "NLP",
+        r"\bNLP\b",
+        "nonlinear program, solved here by IPOPT or, for the reachable OCP, by the "
+        "structure-exploiting interior point (ipm).",
+    ),
     Term(
         "frame",
         r"\bframes?\b",

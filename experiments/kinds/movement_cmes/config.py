@@ -32,6 +32,7 @@ from ocp.movements.entries import (
     build_movements,
     file_controlled_dofs,
 )
+from solvers.sequential import sequential_backend
 
 
 class Config(ModelFields, ExperimentConfig):
@@ -72,7 +73,13 @@ class Config(ModelFields, ExperimentConfig):
     )
     stiffness_unit: StiffnessUnitField = "k_star"
     uncontrolled_dofs: Literal["prescribed", "held", "free"] = "prescribed"
-    solver: Literal["clarabel", "osqp"] = "clarabel"
+    solver: Literal["auto", "native", "daqp", "bvls", "clarabel", "osqp"] = Field(
+        "auto",
+        description="the sequential method's per-frame QP backend: auto (native, the "
+        "compiled batch box-LSQ, where a C compiler works; clarabel for torque_tracking "
+        "equality), native, daqp or bvls (all frames in one batch call), clarabel or osqp "
+        "(CVXPY, frame by frame; solver_options are theirs)",
+    )
     torque_tracking: Literal["least_squares", "equality"] = Field(
         "least_squares",
         description="least_squares is the seed form; equality is OpenSim Static Optimization "
@@ -109,6 +116,10 @@ class Config(ModelFields, ExperimentConfig):
             The first field that fails.
         """
         model = check_model_fields(self)
+        with checking("solver"):
+            sequential_backend(self.solver, self.torque_tracking)
+        with checking("solver_options"):
+            sequential_backend(self.solver, self.torque_tracking, self.solver_options)
         with checking("exclude_muscles"):
             model.muscle_index(self.exclude_muscles)
         with checking("movements"), warnings.catch_warnings():
