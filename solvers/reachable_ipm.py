@@ -92,7 +92,12 @@ import numpy as np
 from ocp.muscle import ACTIVATION_TIME, DEACTIVATION_TIME
 from ocp.native.blas import blas_threads
 from problems.dynamic_cme import ReachableCMEProblem
-from problems.reachable_stage import recover_excitation
+from problems.reachable_stage import (
+    StageParameters,
+    drift_position,
+    drift_velocity,
+    recover_excitation,
+)
 from solvers.reachable_kkt import BandedKKT, RiccatiKKT, StageKKT
 from solvers.result import SolveResult
 
@@ -252,13 +257,27 @@ class ReachableNLP:
             y[k + 1] = self.drift_step(k, a[k], y[k])
         return y
 
+    def drift_parameters(self, k: int | slice) -> StageParameters:
+        """The drift data of frame ``k`` over the free muscles, for the one declaration of
+        the recursion (``problems.reachable_stage.drift_velocity``, ``drift_position``); a
+        slice of frames gives a leading stage axis, with the vectors as columns."""
+        d = self.decl.drift
+        column = (lambda v: v[..., None]) if isinstance(k, slice) else (lambda v: v)
+        return StageParameters(
+            None, None, None,
+            torque_matrix=self.a_mat[k],
+            torque_target=column(d.torque_target[k]),
+            stiffness_matrix=self.s_mat[k],
+            passive_stiffness=column(d.passive_stiffness[k]),
+            velocity_gain=d.velocity_gain[k],
+            torque_gain=d.torque_gain[k],
+        )  # fmt: skip
+
     def drift_step(self, k: int, a: np.ndarray, y: np.ndarray) -> np.ndarray:
-        d, nc = self.decl.drift, self.nc
-        dq, dv = y[:nc], y[nc:]
-        stiffness = self.s_mat[k] @ a + d.passive_stiffness[k]
-        tau = self.a_mat[k] @ a - d.torque_target[k] + stiffness * dq
-        dv_next = d.velocity_gain[k] @ dv + d.torque_gain[k] @ tau
-        return np.concatenate([dq + self.decl.frame_dt * dv_next, dv_next])
+        """Phi_k(a_k, y_k) = y_{k+1}, the drift recursion of frame ``k``."""
+        dq, dv = y[: self.nc], y[self.nc :]
+        dv_next = drift_velocity(self.drift_parameters(k), a, dq, dv)
+        return np.concatenate([drift_position(dq, dv_next, self.decl.frame_dt), dv_next])
 
     def objective(self, a: np.ndarray, y: np.ndarray) -> float:
         """f (unscaled)."""
@@ -299,12 +318,12 @@ class ReachableNLP:
         d, nc, m, dt = self.decl.drift, self.nc, self.m, self.decl.frame_dt
         n = self.t - 1
         ak, dq, dv = a[:-1], y[:-1, :nc], y[:-1, nc:]
+        par = self.drift_parameters(slice(0, n))
+        dv_next = drift_velocity(par, ak[..., None], dq[..., None], dv[..., None])[..., 0]
+        h = y[1:] - np.concatenate([drift_position(dq, dv_next, dt), dv_next], axis=1)
+        # the derivatives: d tau / d dq = S a + dtau_pass/dq, d tau / d a = A + dq * S
         s_a = np.einsum("tcm,tm->tc", self.s_mat[:-1], ak) + d.passive_stiffness[:-1]
-        tau = np.einsum("tcm,tm->tc", self.a_mat[:-1], ak) - d.torque_target[:-1] + s_a * dq
         tg, vg = d.torque_gain[:-1], d.velocity_gain[:-1]
-        dv_next = np.einsum("tij,tj->ti", vg, dv) + np.einsum("tij,tj->ti", tg, tau)
-        phi = np.concatenate([dq + dt * dv_next, dv_next], axis=1)
-        h = y[1:] - phi
         g_a = self.a_mat[:-1] + dq[:, :, None] * self.s_mat[:-1]  # d tau / d a
         e_v = np.zeros((n, nc, self.nx))
         e_v[:, :, :m] = np.einsum("tij,tjm->tim", tg, g_a)
