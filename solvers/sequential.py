@@ -109,10 +109,13 @@ def sequential_backend(
 
     Raises
     ------
-    InputError : one line naming the field and what is allowed: an unknown solver, a batch
+    InputError : one line naming the field and what is allowed: an unknown solver or
+        ``torque_tracking``, a batch
         solver with ``torque_tracking="equality"`` or with ``qp_options``, ``native``
         without a C compiler.
     """
+    if torque_tracking not in ("least_squares", "equality"):
+        raise InputError(f"torque_tracking: {torque_tracking!r}; allowed: least_squares, equality")
     if qp_solver not in SEQUENTIAL_QP_SOLVERS:
         raise InputError(
             f"solver: unknown QP solver {qp_solver!r}; allowed: {', '.join(SEQUENTIAL_QP_SOLVERS)}"

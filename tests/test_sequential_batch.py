@@ -88,6 +88,7 @@ def test_auto_is_the_batch_for_least_squares_and_clarabel_for_hard_torque_tracki
         ("gurobi", "least_squares", None, "^solver: unknown QP solver 'gurobi'; allowed: auto"),
         ("native", "equality", None, "^solver: 'native' solves least-squares"),
         ("auto", "least_squares", {"eps_abs": 1e-9}, "^solver_options: .* batch solver"),
+        ("auto", "hard", None, "^torque_tracking: 'hard'; allowed: least_squares, equality"),
     ],
 )
 def test_a_backend_the_method_cannot_run_is_one_line_naming_the_field(
