@@ -11,8 +11,9 @@ The per-stage parameters, the dynamics (eq. 3-1 stepped exactly; the drift recur
 docs/dynamic_cmes.md), the stage cost (the static CME cost of eq. 3-7 and 3-10, the prior,
 the drift penalty), the bounds and the initial guess, and the recovery of the eliminated
 excitations are written here and nowhere else. A route (``solvers/reachable.py``,
-``solvers/reachable_sqp.py``, ``solvers/reachable_ipm.py``) chooses the order of the variables in a stage
-(:class:`StageLayout`), whether to lift the residual, and how to assemble derivatives.
+``solvers/reachable_sqp.py``, ``solvers/reachable_ipm.py``) chooses the order of the
+variables in a stage (:class:`StageLayout`), whether to lift the residual, and how to
+assemble derivatives.
 The drift functions use ``@`` and ``*`` only, so the same code evaluates them on casadi
 SX (a route's stage) and on numpy arrays (the guess's recursion, and the interior point's
 recursion frame by frame or batched over a leading stage axis with column vectors). The
