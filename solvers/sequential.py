@@ -110,9 +110,8 @@ def sequential_backend(
     Raises
     ------
     InputError : one line naming the field and what is allowed: an unknown solver or
-        ``torque_tracking``, a batch
-        solver with ``torque_tracking="equality"`` or with ``qp_options``, ``native``
-        without a C compiler.
+        ``torque_tracking``, a batch solver with ``torque_tracking="equality"`` or with
+        ``qp_options``, ``native`` without a C compiler.
     """
     if torque_tracking not in ("least_squares", "equality"):
         raise InputError(f"torque_tracking: {torque_tracking!r}; allowed: least_squares, equality")
