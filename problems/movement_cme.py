@@ -10,6 +10,7 @@ trajectory optimisation, ``solvers/dynamic.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def stiffness_label(level: float | None) -> str:
     return "any" if level is None else f"{level:g}"
 
 
-@dataclass
+@dataclass(frozen=True)
 class MovementCMEProblem:
     """Computed muscle excitations that reproduce ``desired`` at the cDOFs.
 
@@ -181,12 +182,14 @@ class MovementCMEProblem:
         """Desired stiffness per cDOF (zeros for "any", where it only serves measurement)."""
         return self.k_star_reference * (0.0 if self.stiffness is None else self.stiffness)
 
-    def frame_rows(self) -> list[StaticRows]:
-        """The static CME rows of every frame at the desired posture and velocity, with
-        stiffness rows always built (they measure stiffness even at the level "any").
-
-        Built for all frames in one batch (``central_difference_rows``): the same rows as
-        ``static_rows`` frame by frame, in one kinematics call."""
+    @cached_property
+    def batch_rows(self) -> StaticRows:
+        """The static CME rows of all frames as one batch (a leading frame axis), at the
+        desired posture and velocity, with stiffness rows always built (they measure
+        stiffness even at the level "any"): one ``central_difference_rows`` call, the same
+        rows as ``static_rows`` frame by frame. Built once per problem (the problem is
+        frozen), so the sequential method, its use as the OCP's warm start and the OCP
+        share them."""
         rows = central_difference_rows(
             self.kinematics,
             self.params,
@@ -196,7 +199,11 @@ class MovementCMEProblem:
             self.model.range_of_motion,
             qdot=self.desired.qdot,
         )
-        return list(rows.at_stiffness(self.k_star_target))
+        return rows.at_stiffness(self.k_star_target)
+
+    def frame_rows(self) -> list[StaticRows]:
+        """``batch_rows`` frame by frame (one ``StaticRows`` per frame)."""
+        return list(self.batch_rows)
 
     @property
     def stiffness_scale(self) -> np.ndarray | None:

@@ -85,7 +85,7 @@ def solve_sequential(
     if backend in QP_SOLVERS:
         solves = _cvxpy_solves(problem, rows, backend, qp_options, torque_tracking)
     else:
-        solves = _batch_solves(problem, rows, backend)
+        solves = _batch_solves(problem, backend)
     activation = np.clip(np.array([r.x for r in solves]), 0.0, 1.0)
     excitation, clipped = _excitation(
         activation, desired.frame_dt, activation_rate, inverse_ecc, substeps or _substeps(problem)
@@ -160,18 +160,14 @@ def _cvxpy_solves(
     return solves
 
 
-def _batch_solves(
-    problem: MovementCMEProblem, rows: list[StaticRows], solver: str
-) -> list[SolveResult]:
+def _batch_solves(problem: MovementCMEProblem, solver: str) -> list[SolveResult]:
     """Every frame's QP min ||C a - d||^2, 0 <= a <= upper in one batch call; one
     ``SolveResult`` per frame, its share of the batch's wall time as ``solve_seconds``."""
     upper = np.ones(len(problem.muscle_names))
     upper[problem.model.muscle_index(problem.excluded_muscles)] = 0.0
-    pairs = [problem.cost.stacked(frame) for frame in rows]
-    matrix = np.stack([c for c, _ in pairs])
-    target = np.stack([d for _, d in pairs])
+    matrix, target = problem.cost.stacked(problem.batch_rows)
     batch = solve_box_lsq_batch(matrix, target, upper, solver=solver)
-    share = batch.seconds / max(1, len(rows))
+    share = batch.seconds / max(1, len(batch.x))
     return [
         SolveResult(
             x=batch.x[k].copy(),
