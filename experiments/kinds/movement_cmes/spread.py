@@ -9,6 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from experiments.kinds.movement_cmes.figures import _level
+from experiments.kinds.movement_cmes.tables import case_tracking
 from experiments.reporting.tools import md_table
 
 __all__ = ["spread_findings", "spread_table"]
@@ -33,7 +34,7 @@ def spread_table(tracking: pd.DataFrame, spread: pd.DataFrame) -> pd.DataFrame:
         ``perturbed_max`` over the repeats of the same mean.
     """
     keys = ["movement", "stiffness", "method"]
-    nominal = tracking[tracking.controlled].groupby(keys, sort=False).mean_abs_dev_pct_rom.mean()
+    nominal = case_tracking(tracking)
     per_repeat = spread.groupby([*keys, "repeat"], sort=False).mean_abs_dev_pct_rom.mean()
     stats = per_repeat.groupby(level=keys, sort=False).agg(["min", "median", "max"])
     stats.columns = [f"perturbed_{c}" for c in stats.columns]

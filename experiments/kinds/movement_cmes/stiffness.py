@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.kinds.movement_cmes.figures import _level
+from experiments.kinds.movement_cmes.tables import case_tracking
 from experiments.kinds.movement_cmes.targets import TARGETS
 from experiments.reporting.targets import find_target
 from experiments.reporting.tools import md_table
@@ -161,12 +162,12 @@ def level_table(tracking: pd.DataFrame, stats: pd.DataFrame) -> pd.DataFrame:
         ``ocp converged`` ("n of m" cases), ``ocp wall s median`` / ``max`` and ``ocp
         iterations median`` / ``max`` over all of the level's OCPs, failed ones included.
     """
-    controlled = tracking[tracking.controlled].assign(stiffness=lambda t: t.stiffness.astype(str))
-    keys = ["stiffness", "movement", "method"]
-    per_case = controlled.groupby(keys, sort=False).mean_abs_dev_pct_rom.mean().unstack("method")
+    keys = ("stiffness", "movement", "method")
+    per_case = case_tracking(tracking.assign(stiffness=tracking.stiffness.astype(str)), keys)
+    per_case = per_case.unstack("method")
     stats = stats.assign(stiffness=stats.stiffness.astype(str))
     ocp = stats[stats.method == "ocp"]
-    levels = list(dict.fromkeys([*stats.stiffness, *controlled.stiffness]))
+    levels = list(dict.fromkeys([*stats.stiffness, *per_case.index.get_level_values(0)]))
     rows = []
     for level in levels:
         row: dict = {"stiffness": level}

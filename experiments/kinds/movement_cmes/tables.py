@@ -11,10 +11,19 @@ from ocp.model import base_name
 from problems.movement_cme import MovementCMEProblem
 from solvers.movement_solution import MovementSolution
 
-__all__ = ["FINGERS", "THUMB", "collect", "diagnostic_row", "stats_row"]
+__all__ = ["FINGERS", "THUMB", "case_tracking", "collect", "diagnostic_row", "stats_row"]
 
 THUMB = ("cmc_flexion", "cmc_abduction")
 FINGERS = ("mcp2_flexion", "mcp3_flexion", "mcp4_flexion", "mcp5_flexion")
+
+
+def case_tracking(
+    tracking: pd.DataFrame, keys: tuple[str, ...] = ("movement", "stiffness", "method")
+) -> pd.Series:
+    """Each case's tracking from the ``tracking`` table: the mean |deviation| over its
+    cDOFs (% of ROM), indexed by ``keys`` in the order the cases come."""
+    controlled = tracking[tracking.controlled]
+    return controlled.groupby(list(keys), sort=False).mean_abs_dev_pct_rom.mean()
 
 
 def stats_row(problem: MovementCMEProblem, solution: MovementSolution, sim) -> dict:
